@@ -1,0 +1,105 @@
+//! Compressed sparse row matrices: one per link class, rows = sink nodes,
+//! columns = source nodes, values = weights c_ij. 8 bytes per link
+//! (u32 column + f32 weight) plus one u32 row pointer per sink node.
+
+/// A CSR matrix of link weights.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Csr {
+    pub rows: usize,
+    pub cols: usize,
+    /// `rows + 1` offsets into `col_idx` / `weights`.
+    pub row_ptr: Vec<u32>,
+    pub col_idx: Vec<u32>,
+    pub weights: Vec<f32>,
+}
+
+impl Csr {
+    /// An empty matrix of the given shape.
+    pub fn empty(rows: usize, cols: usize) -> Self {
+        Csr {
+            rows,
+            cols,
+            row_ptr: vec![0; rows + 1],
+            col_idx: Vec::new(),
+            weights: Vec::new(),
+        }
+    }
+
+    /// Number of stored links.
+    pub fn nnz(&self) -> usize {
+        self.col_idx.len()
+    }
+
+    /// The index range of row `i` in `col_idx` / `weights`.
+    pub fn row(&self, i: usize) -> std::ops::Range<usize> {
+        self.row_ptr[i] as usize..self.row_ptr[i + 1] as usize
+    }
+
+    /// Bytes this matrix occupies (row pointers, columns, weights).
+    pub fn bytes(&self) -> usize {
+        4 * self.row_ptr.len() + 4 * self.col_idx.len() + 4 * self.weights.len()
+    }
+
+    /// Builds a matrix from per-row lists of `(column, weight)`.
+    pub fn from_rows(cols: usize, rows: &[Vec<(u32, f32)>]) -> Self {
+        let mut m = Csr::empty(rows.len(), cols);
+        let total: usize = rows.iter().map(|r| r.len()).sum();
+        m.col_idx.reserve(total);
+        m.weights.reserve(total);
+        for (i, r) in rows.iter().enumerate() {
+            for &(c, w) in r {
+                m.col_idx.push(c);
+                m.weights.push(w);
+            }
+            m.row_ptr[i + 1] = m.col_idx.len() as u32;
+        }
+        m
+    }
+
+    /// Row ranges `[start, end)` of chunks whose links each take at most
+    /// `max_bytes` (column indices or weights, whichever buffer is bound), so
+    /// a class larger than an adapter's binding limit can be split. A single
+    /// row larger than the limit gets a chunk of its own.
+    pub fn chunks(&self, max_bytes: usize) -> Vec<(usize, usize)> {
+        let max_links = (max_bytes / 4).max(1);
+        let mut out = Vec::new();
+        let mut start = 0;
+        while start < self.rows {
+            let base = self.row_ptr[start] as usize;
+            let mut end = start + 1;
+            while end < self.rows && (self.row_ptr[end + 1] as usize - base) <= max_links {
+                end += 1;
+            }
+            out.push((start, end));
+            start = end;
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_and_chunks_cover_every_link_once() {
+        let rows: Vec<Vec<(u32, f32)>> = (0..10)
+            .map(|i| (0..(i % 4)).map(|c| (c as u32, c as f32)).collect())
+            .collect();
+        let m = Csr::from_rows(4, &rows);
+        assert_eq!(m.nnz(), rows.iter().map(|r| r.len()).sum::<usize>());
+        assert_eq!(m.row(3).len(), 3);
+        let chunks = m.chunks(12); // 3 links per chunk at most
+        let mut covered = 0;
+        let mut next = 0;
+        for &(s, e) in &chunks {
+            assert_eq!(s, next);
+            let links = m.row_ptr[e] - m.row_ptr[s];
+            assert!(links <= 3, "chunk {s}..{e} has {links} links");
+            covered += links;
+            next = e;
+        }
+        assert_eq!(next, 10);
+        assert_eq!(covered as usize, m.nnz());
+    }
+}

@@ -1,0 +1,57 @@
+//! Engines: what computes the neural and learning phases of a cycle. The CPU
+//! reference ([`cpu::CpuEngine`]) defines the behaviour; every other engine
+//! is measured against it.
+
+pub mod cpu;
+
+use crate::state::{Stage, State};
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum EngineError {
+    #[error("no GPU adapter: {0}")]
+    NoAdapter(String),
+    #[error("GPU device error: {0}")]
+    Device(String),
+    #[error("engine state mismatch: {0}")]
+    BadState(String),
+    #[error("numeric fault: {0}")]
+    NonFinite(String),
+}
+
+/// Which engine a run asked for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Backend {
+    Auto,
+    Gpu,
+    Cpu,
+}
+
+/// The contract every engine implements. Area and class indices are those
+/// of the [`crate::network::Network`] the engine was built from.
+pub trait Engine {
+    /// `"cpu"` or `"gpu"`.
+    fn kind(&self) -> &'static str;
+    /// A description of the device (the adapter's name on the GPU).
+    fn device_name(&self) -> String;
+    /// World input: set an input area's output (retina, oscillator, clamp).
+    fn set_output(&mut self, area: usize, values: &[f32]) -> Result<(), EngineError>;
+    /// The neural and learning phases of cycle `t` (equations.md section 5).
+    fn step(&mut self, t: u64) -> Result<(), EngineError>;
+    /// Cycles `from..to` with no world exchange between them.
+    fn run(&mut self, from: u64, to: u64) -> Result<(), EngineError> {
+        for t in from..to {
+            self.step(t)?;
+        }
+        Ok(())
+    }
+    /// One stage of one area, `nodes` floats, row-major.
+    fn read_stage(&mut self, area: usize, stage: Stage) -> Result<Vec<f32>, EngineError>;
+    /// One class' weights in CSR order.
+    fn read_weights(&mut self, class: usize) -> Result<Vec<f32>, EngineError>;
+    /// The full state.
+    fn state(&mut self) -> Result<State, EngineError>;
+    /// Replace the full state (shapes must match the network).
+    fn set_state(&mut self, state: &State) -> Result<(), EngineError>;
+}

@@ -1,0 +1,12 @@
+//! nsp: the Neurobotics Simulation Package (Saxon 1991) as a GPU/CPU neural
+//! field simulator.
+
+pub mod csr;
+pub mod engine;
+pub mod equations;
+pub mod growth;
+pub mod model;
+pub mod network;
+pub mod schedule;
+pub mod state;
+pub mod world;

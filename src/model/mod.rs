@@ -1,0 +1,84 @@
+//! Model files: serde types with their defaults, parsing with JSON-path
+//! errors, and semantic validation.
+
+mod types;
+mod validate;
+
+pub use types::*;
+pub use validate::{parse_record_spec, RecordItem};
+
+use thiserror::Error;
+
+/// The built-in Neurobot II model (`assets/neurobot2.json`).
+pub const NEUROBOT2_JSON: &str = include_str!("../../assets/neurobot2.json");
+
+/// A fault in a model file, with the JSON path of the fault.
+#[derive(Debug, Error, Clone, PartialEq)]
+#[error("{path}: {message}")]
+pub struct ModelError {
+    pub path: String,
+    pub message: String,
+}
+
+impl ModelError {
+    pub fn new(path: impl Into<String>, message: impl Into<String>) -> Self {
+        ModelError {
+            path: path.into(),
+            message: message.into(),
+        }
+    }
+}
+
+impl Model {
+    /// Parses and validates a model from JSON text.
+    pub fn from_json(text: &str) -> Result<Model, ModelError> {
+        let value: serde_json::Value = serde_json::from_str(text).map_err(|e| {
+            ModelError::new(
+                "(file)",
+                format!("not valid JSON at line {}, column {}: {e}", e.line(), e.column()),
+            )
+        })?;
+        Model::from_value(value)
+    }
+
+    /// Parses and validates a model from a JSON value.
+    pub fn from_value(value: serde_json::Value) -> Result<Model, ModelError> {
+        validate::check_numbers(&value, &mut String::new())?;
+        let model: Model = serde_path_to_error::deserialize(value).map_err(|e| {
+            let path = e.path().to_string();
+            let message = validate::explain_serde(&e.inner().to_string());
+            ModelError::new(if path.is_empty() { ".".into() } else { path }, message)
+        })?;
+        validate::validate(&model)?;
+        Ok(model)
+    }
+
+    /// Reads a model file; `None` gives the built-in Neurobot II.
+    pub fn load(path: Option<&std::path::Path>) -> Result<Model, ModelError> {
+        match path {
+            None => Model::from_json(NEUROBOT2_JSON),
+            Some(p) => {
+                let bytes = std::fs::read(p)
+                    .map_err(|e| ModelError::new("(file)", format!("cannot read {}: {e}", p.display())))?;
+                let text = String::from_utf8(bytes)
+                    .map_err(|e| ModelError::new("(file)", format!("{} is not UTF-8: {e}", p.display())))?;
+                Model::from_json(&text)
+            }
+        }
+    }
+
+    /// The model with every default filled in (per-area neuron parameters
+    /// made explicit), as written to `manifest.json`.
+    pub fn resolved(&self) -> Model {
+        let mut m = self.clone();
+        for a in &mut m.areas {
+            a.neuron = NeuronOverrides::full(&a.neuron.apply(&self.neuron));
+        }
+        m.neuron.refractory_gain = Some(self.neuron.refractory_gain());
+        m
+    }
+
+    pub fn area_index(&self, name: &str) -> Option<usize> {
+        self.areas.iter().position(|a| a.name == name)
+    }
+}

@@ -1,0 +1,781 @@
+//! Serde types of a model file. Every field carries its default here, so the
+//! resolved model written to `manifest.json` shows every value that was used.
+//! Symbols refer to `docs/equations.md`.
+
+use crate::schedule::Schedule;
+use serde::{Deserialize, Serialize};
+
+/// A whole model: areas, gross-links, world, recording and drawing.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Model {
+    #[serde(default = "default_name")]
+    pub name: String,
+    /// Seed of growth (link placement, initial weights) and of node noise.
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// Cycles `nsp run` simulates unless `--cycles` says otherwise.
+    #[serde(default = "default_cycles")]
+    pub cycles: u64,
+    /// Neuron parameters shared by every area unless an area overrides them.
+    #[serde(default)]
+    pub neuron: NeuronParams,
+    pub areas: Vec<Area>,
+    #[serde(default)]
+    pub links: Vec<GrossLink>,
+    #[serde(default)]
+    pub world: World,
+    #[serde(default)]
+    pub record: Record,
+    #[serde(default)]
+    pub draw: Draw,
+}
+
+fn default_name() -> String {
+    "model".into()
+}
+fn default_seed() -> u64 {
+    1991
+}
+fn default_cycles() -> u64 {
+    400
+}
+
+/// Parameters of the activation equations (equations.md section 3).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NeuronParams {
+    /// theta_I: threshold of the shunting gate sigmoid.
+    #[serde(default)]
+    pub theta_inhibition: f32,
+    /// eps_I: steepness of the gate sigmoid; negative so inhibition closes it.
+    #[serde(default = "d_eps_inhibition")]
+    pub eps_inhibition: f32,
+    /// theta_O: threshold of the output sigmoid.
+    #[serde(default = "d_theta_output")]
+    pub theta_output: f32,
+    /// eps_O: steepness of the output sigmoid.
+    #[serde(default = "d_eps_output")]
+    pub eps_output: f32,
+    /// omega_S: fraction of the previous activation kept (decay term W).
+    #[serde(default)]
+    pub decay: f32,
+    /// v_D: growth coefficient of depression.
+    #[serde(default)]
+    pub depression_growth: f32,
+    /// omega_D: decay coefficient of depression.
+    #[serde(default)]
+    pub depression_decay: f32,
+    /// theta_D: depression level that starts a refractory period.
+    #[serde(default = "d_depression_threshold")]
+    pub depression_threshold: f32,
+    /// n_ref: refractory cycles (0 switches refractoriness off).
+    #[serde(default)]
+    pub refractory_cycles: u32,
+    /// g_ref: gain phi_D during refractoriness; `null` means theta_D (thesis).
+    #[serde(default)]
+    pub refractory_gain: Option<f32>,
+    /// lambda: damping of the running average s*.
+    #[serde(default = "d_average_damping")]
+    pub average_damping: f32,
+    #[serde(default)]
+    pub noise: Noise,
+}
+
+fn d_eps_inhibition() -> f32 {
+    -2.0
+}
+fn d_theta_output() -> f32 {
+    0.3
+}
+fn d_eps_output() -> f32 {
+    0.1
+}
+fn d_depression_threshold() -> f32 {
+    1.0
+}
+fn d_average_damping() -> f32 {
+    0.2
+}
+
+impl Default for NeuronParams {
+    fn default() -> Self {
+        NeuronParams {
+            theta_inhibition: 0.0,
+            eps_inhibition: d_eps_inhibition(),
+            theta_output: d_theta_output(),
+            eps_output: d_eps_output(),
+            decay: 0.0,
+            depression_growth: 0.0,
+            depression_decay: 0.0,
+            depression_threshold: d_depression_threshold(),
+            refractory_cycles: 0,
+            refractory_gain: None,
+            average_damping: d_average_damping(),
+            noise: Noise::default(),
+        }
+    }
+}
+
+impl NeuronParams {
+    /// g_ref with its thesis default (theta_D) filled in.
+    pub fn refractory_gain(&self) -> f32 {
+        self.refractory_gain.unwrap_or(self.depression_threshold)
+    }
+}
+
+/// Gaussian node noise `mean + sd * n` added to the activation.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Noise {
+    #[serde(default)]
+    pub mean: f32,
+    #[serde(default)]
+    pub sd: f32,
+}
+
+/// Per-area overrides of [`NeuronParams`]; absent fields take the model's.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NeuronOverrides {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub theta_inhibition: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub eps_inhibition: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub theta_output: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub eps_output: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub decay: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub depression_growth: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub depression_decay: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub depression_threshold: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub refractory_cycles: Option<u32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub refractory_gain: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub average_damping: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise: Option<Noise>,
+}
+
+impl NeuronOverrides {
+    /// The area's parameters: each override, else the model-wide value.
+    pub fn apply(&self, base: &NeuronParams) -> NeuronParams {
+        NeuronParams {
+            theta_inhibition: self.theta_inhibition.unwrap_or(base.theta_inhibition),
+            eps_inhibition: self.eps_inhibition.unwrap_or(base.eps_inhibition),
+            theta_output: self.theta_output.unwrap_or(base.theta_output),
+            eps_output: self.eps_output.unwrap_or(base.eps_output),
+            decay: self.decay.unwrap_or(base.decay),
+            depression_growth: self.depression_growth.unwrap_or(base.depression_growth),
+            depression_decay: self.depression_decay.unwrap_or(base.depression_decay),
+            depression_threshold: self
+                .depression_threshold
+                .unwrap_or(base.depression_threshold),
+            refractory_cycles: self.refractory_cycles.unwrap_or(base.refractory_cycles),
+            refractory_gain: self.refractory_gain.or(base.refractory_gain),
+            average_damping: self.average_damping.unwrap_or(base.average_damping),
+            noise: self.noise.unwrap_or(base.noise),
+        }
+    }
+
+    /// Overrides that set every field, so a resolved model is explicit.
+    pub fn full(p: &NeuronParams) -> Self {
+        NeuronOverrides {
+            theta_inhibition: Some(p.theta_inhibition),
+            eps_inhibition: Some(p.eps_inhibition),
+            theta_output: Some(p.theta_output),
+            eps_output: Some(p.eps_output),
+            decay: Some(p.decay),
+            depression_growth: Some(p.depression_growth),
+            depression_decay: Some(p.depression_decay),
+            depression_threshold: Some(p.depression_threshold),
+            refractory_cycles: Some(p.refractory_cycles),
+            refractory_gain: Some(p.refractory_gain()),
+            average_damping: Some(p.average_damping),
+            noise: Some(p.noise),
+        }
+    }
+}
+
+/// What drives an area.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AreaKind {
+    /// Output set by the world (retina, oscillator) or clamped by the caller.
+    Input,
+    /// Updated by the activation equations.
+    Cortical,
+    /// Cortical, and read by the arm.
+    Sender,
+}
+
+/// A pseudo-brain area: a `width x height` sheet of nodes.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Area {
+    pub name: String,
+    /// `[width, height]` in nodes.
+    pub size: [u32; 2],
+    #[serde(default = "d_kind")]
+    pub kind: AreaKind,
+    /// The sa-cycle: when the area's neural update runs.
+    #[serde(default)]
+    pub schedule: Schedule,
+    #[serde(default)]
+    pub calibration: Calibration,
+    #[serde(default)]
+    pub neuron: NeuronOverrides,
+}
+
+fn d_kind() -> AreaKind {
+    AreaKind::Cortical
+}
+
+impl Area {
+    pub fn width(&self) -> usize {
+        self.size[0] as usize
+    }
+    pub fn height(&self) -> usize {
+        self.size[1] as usize
+    }
+    pub fn nodes(&self) -> usize {
+        self.width() * self.height()
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CalibrationMode {
+    /// `g_k = calibration / F_a,sign` from the fan-in measured after growth.
+    FanIn,
+    /// `g_k` = the class' own `gain`.
+    Manual,
+}
+
+/// How the scale factors w_k of the classes into this area are set.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Calibration {
+    #[serde(default = "d_cal_mode")]
+    pub mode: CalibrationMode,
+    /// calibration_a: target mean excitatory drive (thesis estimated-calibration).
+    #[serde(default = "one_f")]
+    pub excitatory: f32,
+    /// inhibitory_calibration_a: target mean inhibitory drive.
+    #[serde(default = "one_f")]
+    pub inhibitory: f32,
+}
+
+fn d_cal_mode() -> CalibrationMode {
+    CalibrationMode::FanIn
+}
+fn one_f() -> f32 {
+    1.0
+}
+
+impl Default for Calibration {
+    fn default() -> Self {
+        Calibration {
+            mode: CalibrationMode::FanIn,
+            excitatory: 1.0,
+            inhibitory: 1.0,
+        }
+    }
+}
+
+/// Border handling of a gross-link's candidate source positions.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Border {
+    /// Thesis "bounce-back": -1 maps to 1, width maps to width-2.
+    Mirror,
+    /// Torus.
+    Wrap,
+    /// Candidates outside the sheet are dropped.
+    Clip,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GrowthMode {
+    /// Each candidate grows with probability |p(d)| (the thesis).
+    Probabilistic,
+    /// Every candidate grows one link whose weight is scaled by |p(d)|.
+    Weighted,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Axis {
+    X,
+    Y,
+}
+
+/// Connectivity functions of the thesis' Table 2. Distances and sigmas are in
+/// source node units.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Connectivity {
+    /// `p = peak * exp(-d^2 / (2 sigma^2))`, excitatory.
+    Gaussian {
+        range: f32,
+        sigma: f32,
+        #[serde(default = "one_f")]
+        peak: f32,
+    },
+    /// The same, inhibitory.
+    InhibitoryGaussian {
+        range: f32,
+        sigma: f32,
+        #[serde(default = "one_f")]
+        peak: f32,
+    },
+    /// Difference of Gaussians normalised so `p(0) = peak`; negative p grows
+    /// an inhibitory link.
+    LateralInhibition {
+        range: f32,
+        sigma_e: f32,
+        sigma_i: f32,
+        #[serde(default = "one_f")]
+        peak: f32,
+    },
+    /// Rings with outer radii `radii[m] * range` and probability
+    /// `probabilities[m]` (negative = inhibitory).
+    LateralInhibitionRings {
+        range: f32,
+        radii: Vec<f32>,
+        probabilities: Vec<f32>,
+    },
+    /// Node i to node i (areas of the same size).
+    OneToOne {
+        #[serde(default = "one_f")]
+        probability: f32,
+    },
+    /// Every source node to every sink node.
+    Full {
+        #[serde(default = "one_f")]
+        probability: f32,
+    },
+    /// The larger area is cut into as many stripes along `axis` as the
+    /// smaller has nodes; stripe m connects to node m.
+    Segmented {
+        #[serde(default = "d_axis")]
+        axis: Axis,
+        #[serde(default = "one_f")]
+        probability: f32,
+    },
+}
+
+fn d_axis() -> Axis {
+    Axis::X
+}
+
+impl Connectivity {
+    pub fn type_name(&self) -> &'static str {
+        match self {
+            Connectivity::Gaussian { .. } => "gaussian",
+            Connectivity::InhibitoryGaussian { .. } => "inhibitory_gaussian",
+            Connectivity::LateralInhibition { .. } => "lateral_inhibition",
+            Connectivity::LateralInhibitionRings { .. } => "lateral_inhibition_rings",
+            Connectivity::OneToOne { .. } => "one_to_one",
+            Connectivity::Full { .. } => "full",
+            Connectivity::Segmented { .. } => "segmented",
+        }
+    }
+}
+
+/// A gross-link: a patterned projection from one area to another, growing
+/// links of one or more classes.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GrossLink {
+    pub name: String,
+    pub from: String,
+    pub to: String,
+    #[serde(default = "d_border")]
+    pub border: Border,
+    pub connectivity: Connectivity,
+    #[serde(default = "d_growth")]
+    pub growth: GrowthMode,
+    /// Whether a self gross-link may link a node to itself.
+    #[serde(default)]
+    pub self_links: bool,
+    pub classes: Vec<LinkClass>,
+}
+
+fn d_border() -> Border {
+    Border::Mirror
+}
+fn d_growth() -> GrowthMode {
+    GrowthMode::Probabilistic
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Sign {
+    Excitatory,
+    Inhibitory,
+}
+
+/// Initial weight rule of a class.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum WeightInit {
+    /// Uniform in `[lo, hi]`.
+    Uniform([f32; 2]),
+    /// Every link the same.
+    Constant(f32),
+}
+
+impl Default for WeightInit {
+    fn default() -> Self {
+        WeightInit::Constant(1.0)
+    }
+}
+
+/// One link class of a gross-link (thesis `VC-LI-LINK`, `VC-LI-INHIB-LINK`).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkClass {
+    pub name: String,
+    #[serde(default = "d_sign")]
+    pub sign: Sign,
+    /// p_k: the class' priority in the scale factor `w_k = p_k g_k`.
+    #[serde(default = "one_f")]
+    pub priority: f32,
+    /// theta_E,k: presynaptic outputs at or below it are ignored.
+    #[serde(default)]
+    pub threshold: f32,
+    #[serde(default)]
+    pub weight: WeightInit,
+    /// g_k in `manual` calibration mode.
+    #[serde(default = "one_f")]
+    pub gain: f32,
+    #[serde(default)]
+    pub learn: Option<Learn>,
+}
+
+fn d_sign() -> Sign {
+    Sign::Excitatory
+}
+
+/// The learn-cycle of a class and its rule (equations.md section 4).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Learn {
+    #[serde(default)]
+    pub schedule: Schedule,
+    /// delta: link learn rate.
+    #[serde(default = "d_rate")]
+    pub rate: f32,
+    /// theta_post: averaging threshold on s*.
+    #[serde(default = "d_theta_post")]
+    pub theta_post: f32,
+    /// theta_pre: modifying threshold on the presynaptic output.
+    #[serde(default = "d_theta_pre")]
+    pub theta_pre: f32,
+    /// R for `[both_above, pre_above_post_below, pre_below_post_above, both_below]`.
+    #[serde(default = "d_rule")]
+    pub rule: [f32; 4],
+}
+
+fn d_rate() -> f32 {
+    0.1
+}
+fn d_theta_post() -> f32 {
+    0.04
+}
+fn d_theta_pre() -> f32 {
+    0.1
+}
+fn d_rule() -> [f32; 4] {
+    [1.0, -1.0, 0.0, 0.0]
+}
+
+/// The world around the brain (equations.md section 6).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct World {
+    /// `[x0, y0, x1, y1]`: where objects bounce and what the world view shows.
+    #[serde(default = "d_bounds")]
+    pub bounds: [f32; 4],
+    #[serde(default)]
+    pub arm: Option<Arm>,
+    #[serde(default)]
+    pub eye: Option<Eye>,
+    #[serde(default)]
+    pub oscillators: Vec<Oscillator>,
+    #[serde(default)]
+    pub objects: Vec<Object>,
+}
+
+fn d_bounds() -> [f32; 4] {
+    [-4.0, -4.0, 4.0, 4.0]
+}
+
+impl Default for World {
+    fn default() -> Self {
+        World {
+            bounds: d_bounds(),
+            arm: None,
+            eye: None,
+            oscillators: Vec::new(),
+            objects: Vec::new(),
+        }
+    }
+}
+
+/// A planar arm moved by agonist/antagonist node pairs of a sender area.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Arm {
+    /// The sender area; node 2j is joint j's agonist, 2j+1 its antagonist.
+    pub sender: String,
+    /// Segment lengths (world units); their count is the number of joints.
+    #[serde(default = "d_lengths")]
+    pub lengths: Vec<f32>,
+    /// Segment thickness seen by the eye (world units).
+    #[serde(default = "d_arm_width")]
+    pub width: f32,
+    #[serde(default)]
+    pub base: [f32; 2],
+    /// Initial joint angles (radians), each relative to the previous segment.
+    #[serde(default = "d_angles")]
+    pub angles: Vec<f32>,
+    /// `[lo, hi]` joint limits (radians) per joint.
+    #[serde(default = "d_limits")]
+    pub limits: Vec<[f32; 2]>,
+    /// Gain from the agonist-antagonist difference to the target velocity.
+    #[serde(default = "d_arm_gain")]
+    pub gain: f32,
+    /// Velocity decay (thesis 0.7).
+    #[serde(default = "d_arm_decay")]
+    pub decay: f32,
+    /// Velocity change (thesis 0.3).
+    #[serde(default = "d_arm_change")]
+    pub change: f32,
+    /// Lower clamp of the target velocity (radians per move).
+    #[serde(default = "d_v_floor")]
+    pub v_floor: f32,
+    /// Upper clamp of the target velocity (radians per move).
+    #[serde(default = "d_v_ceiling")]
+    pub v_ceiling: f32,
+    /// The output-effect cycle.
+    #[serde(default)]
+    pub schedule: Schedule,
+}
+
+fn d_lengths() -> Vec<f32> {
+    vec![1.2, 1.0, 0.8]
+}
+fn d_arm_width() -> f32 {
+    0.25
+}
+fn d_angles() -> Vec<f32> {
+    vec![0.6, 0.6, 0.6]
+}
+fn d_limits() -> Vec<[f32; 2]> {
+    vec![[-0.2, 2.2], [-1.6, 1.6], [-1.6, 1.6]]
+}
+fn d_arm_gain() -> f32 {
+    0.5
+}
+fn d_arm_decay() -> f32 {
+    0.7
+}
+fn d_arm_change() -> f32 {
+    0.3
+}
+fn d_v_floor() -> f32 {
+    -0.2
+}
+fn d_v_ceiling() -> f32 {
+    0.2
+}
+
+impl Arm {
+    pub fn joints(&self) -> usize {
+        self.lengths.len()
+    }
+}
+
+/// The eye: a view rectangle scan-converted onto a retina area.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Eye {
+    /// The input area that receives the image.
+    pub retina: String,
+    /// Lower-left corner of the view rectangle (world units).
+    #[serde(default = "d_view_origin")]
+    pub origin: [f32; 2],
+    /// Width and height of the view rectangle (world units).
+    #[serde(default = "d_view_size")]
+    pub size: [f32; 2],
+    /// Samples per cell side; 0 means exact area coverage.
+    #[serde(default = "d_supersample")]
+    pub supersample: u32,
+    /// The external-input cycle.
+    #[serde(default)]
+    pub schedule: Schedule,
+}
+
+fn d_view_origin() -> [f32; 2] {
+    [-3.5, -3.5]
+}
+fn d_view_size() -> [f32; 2] {
+    [7.0, 7.0]
+}
+fn d_supersample() -> u32 {
+    4
+}
+
+/// A motor oscillator driving an input area.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Oscillator {
+    pub area: String,
+    /// Period in cycles.
+    #[serde(default = "d_period")]
+    pub period: f32,
+    #[serde(default = "one_f")]
+    pub amplitude: f32,
+    /// Phase of node m (radians); absent: agonist 0, antagonist pi, and
+    /// joint j shifted by j * 2pi / joints.
+    #[serde(default)]
+    pub phases: Option<Vec<f32>>,
+    #[serde(default)]
+    pub schedule: Schedule,
+}
+
+fn d_period() -> f32 {
+    200.0
+}
+
+/// The shape of a world object.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ObjectShape {
+    Disc,
+    Rect,
+}
+
+/// A non-self object: seen by the eye, not moved by the brain.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Object {
+    #[serde(default = "d_object_shape")]
+    pub shape: ObjectShape,
+    pub center: [f32; 2],
+    /// Radius of a disc (world units).
+    #[serde(default = "d_object_radius")]
+    pub radius: f32,
+    /// Width and height of a rectangle (world units).
+    #[serde(default = "d_object_size")]
+    pub size: [f32; 2],
+    /// World units per cycle; objects bounce off the world bounds.
+    #[serde(default)]
+    pub velocity: [f32; 2],
+}
+
+fn d_object_shape() -> ObjectShape {
+    ObjectShape::Disc
+}
+fn d_object_radius() -> f32 {
+    0.5
+}
+fn d_object_size() -> [f32; 2] {
+    [1.0, 1.0]
+}
+
+/// What `nsp run` records unless flags say otherwise.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Record {
+    /// `AREA.STAGE`, `AREA` or `all`, comma-separated; empty records nothing.
+    #[serde(default)]
+    pub spec: String,
+    #[serde(default)]
+    pub schedule: Schedule,
+}
+
+impl Default for Record {
+    fn default() -> Self {
+        Record {
+            spec: String::new(),
+            schedule: Schedule::every_cycle(),
+        }
+    }
+}
+
+/// Node shape in density plots (thesis NODE-SHAPE).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NodeShape {
+    Square,
+    Circle,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Colormap {
+    /// Thesis-like grey scale: high values dark.
+    Grey,
+    /// Perceptual, viridis-like.
+    Viridis,
+}
+
+/// One panel of the environment frame.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Panel {
+    pub area: String,
+    #[serde(default = "d_stage")]
+    pub stage: String,
+    /// Fixed `[lo, hi]` value range; absent: each frame's own range.
+    #[serde(default)]
+    pub range: Option<[f32; 2]>,
+}
+
+fn d_stage() -> String {
+    "output".into()
+}
+
+/// The draw-cycle and what the environment frame shows.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Draw {
+    #[serde(default)]
+    pub schedule: Schedule,
+    /// Panels; empty means every area's output.
+    #[serde(default)]
+    pub panels: Vec<Panel>,
+    #[serde(default = "d_shape")]
+    pub shape: NodeShape,
+    #[serde(default = "d_colormap")]
+    pub colormap: Colormap,
+}
+
+fn d_shape() -> NodeShape {
+    NodeShape::Circle
+}
+fn d_colormap() -> Colormap {
+    Colormap::Grey
+}
+
+impl Default for Draw {
+    fn default() -> Self {
+        Draw {
+            schedule: Schedule::every_cycle(),
+            panels: Vec::new(),
+            shape: d_shape(),
+            colormap: d_colormap(),
+        }
+    }
+}

@@ -1,0 +1,127 @@
+//! Node state ("stages") of every area and the full simulation state that
+//! engines expose for equivalence tests and checkpoints.
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
+
+/// A recordable stage of a node.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Stage {
+    NetInput,
+    Inhibition,
+    Activation,
+    Output,
+    Depression,
+    Average,
+    /// The refractory counter r_i, exposed as float.
+    Refractory,
+}
+
+impl Stage {
+    pub const ALL: [Stage; 7] = [
+        Stage::NetInput,
+        Stage::Inhibition,
+        Stage::Activation,
+        Stage::Output,
+        Stage::Depression,
+        Stage::Average,
+        Stage::Refractory,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::NetInput => "net_input",
+            Stage::Inhibition => "inhibition",
+            Stage::Activation => "activation",
+            Stage::Output => "output",
+            Stage::Depression => "depression",
+            Stage::Average => "average",
+            Stage::Refractory => "refractory",
+        }
+    }
+
+    /// Names of every stage, for error messages.
+    pub fn names() -> Vec<&'static str> {
+        Stage::ALL.iter().map(|s| s.name()).collect()
+    }
+}
+
+impl fmt::Display for Stage {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Stage {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Stage::ALL
+            .iter()
+            .copied()
+            .find(|st| st.name() == s)
+            .ok_or_else(|| format!("unknown stage \"{s}\" (stages: {})", Stage::names().join(", ")))
+    }
+}
+
+/// Every stage of one area, each `nodes` long, row-major `[height, width]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AreaState {
+    pub net_input: Vec<f32>,
+    pub inhibition: Vec<f32>,
+    pub activation: Vec<f32>,
+    pub output: Vec<f32>,
+    pub depression: Vec<f32>,
+    pub average: Vec<f32>,
+    pub refractory: Vec<u32>,
+}
+
+impl AreaState {
+    /// All zeros, with every output at `output0`.
+    pub fn new(nodes: usize, output0: f32) -> Self {
+        AreaState {
+            net_input: vec![0.0; nodes],
+            inhibition: vec![0.0; nodes],
+            activation: vec![0.0; nodes],
+            output: vec![output0; nodes],
+            depression: vec![0.0; nodes],
+            average: vec![0.0; nodes],
+            refractory: vec![0; nodes],
+        }
+    }
+
+    pub fn nodes(&self) -> usize {
+        self.output.len()
+    }
+
+    /// One stage as floats (the counter converted).
+    pub fn stage(&self, stage: Stage) -> Vec<f32> {
+        match stage {
+            Stage::Refractory => self.refractory.iter().map(|&r| r as f32).collect(),
+            s => self.float_stage(s).to_vec(),
+        }
+    }
+
+    /// A float stage by reference; `Refractory` is not a float stage and
+    /// returns the output instead of panicking, so callers must route it
+    /// through [`AreaState::stage`].
+    pub fn float_stage(&self, stage: Stage) -> &[f32] {
+        match stage {
+            Stage::NetInput => &self.net_input,
+            Stage::Inhibition => &self.inhibition,
+            Stage::Activation => &self.activation,
+            Stage::Output | Stage::Refractory => &self.output,
+            Stage::Depression => &self.depression,
+            Stage::Average => &self.average,
+        }
+    }
+}
+
+/// The whole dynamic state of a network: every area's stages and every link
+/// class' weights (in the class' CSR order).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct State {
+    pub areas: Vec<AreaState>,
+    pub weights: Vec<Vec<f32>>,
+}
