@@ -55,3 +55,21 @@ pub trait Engine {
     /// Replace the full state (shapes must match the network).
     fn set_state(&mut self, state: &State) -> Result<(), EngineError>;
 }
+
+/// Builds the engine a run asked for. Returns the engine and a line saying
+/// which one it is (and why, when `auto` fell back to the CPU).
+pub fn select(backend: Backend, net: crate::network::Network) -> Result<(Box<dyn Engine>, String), EngineError> {
+    match backend {
+        Backend::Cpu => Ok((Box::new(cpu::CpuEngine::new(net)), "engine: cpu (reference)".into())),
+        Backend::Gpu | Backend::Auto => {
+            let why = "the GPU engine is not built into this version".to_string();
+            if backend == Backend::Gpu {
+                return Err(EngineError::NoAdapter(why));
+            }
+            Ok((
+                Box::new(cpu::CpuEngine::new(net)),
+                format!("engine: cpu (no GPU engine: {why})"),
+            ))
+        }
+    }
+}

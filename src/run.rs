@@ -1,0 +1,249 @@
+//! `nsp run`: grow a model, simulate it closed-loop on an engine, and write
+//! the output directory (formats.md).
+
+use crate::engine::{self, Backend, Engine};
+use crate::growth;
+use crate::model::{parse_record_spec, Model, ModelError};
+use crate::network::Network;
+use crate::record::outdir::{self, OutDirError};
+use crate::record::recorder::{RecordError, Recorder};
+use crate::schedule::Schedule;
+use crate::simulation::Simulation;
+use serde_json::json;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use thiserror::Error;
+
+/// Everything `nsp run` can be told.
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    pub model: Option<PathBuf>,
+    pub cycles: Option<u64>,
+    pub backend: Backend,
+    pub seed: Option<u64>,
+    /// `None`: the default `nsp-out/`, which is replaced freely.
+    pub out: Option<PathBuf>,
+    pub record: Option<String>,
+    pub record_every: Option<u64>,
+    pub no_frames: bool,
+    pub force: bool,
+    pub quiet: bool,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        RunOptions {
+            model: None,
+            cycles: None,
+            backend: Backend::Auto,
+            seed: None,
+            out: None,
+            record: None,
+            record_every: None,
+            no_frames: false,
+            force: false,
+            quiet: false,
+        }
+    }
+}
+
+/// What a finished run reports.
+#[derive(Clone, Debug)]
+pub struct RunSummary {
+    pub out: PathBuf,
+    pub engine: String,
+    pub device: String,
+    pub cycles: u64,
+    pub growth_s: f64,
+    pub simulate_s: f64,
+    pub synapses: usize,
+}
+
+#[derive(Debug, Error)]
+pub enum RunError {
+    /// Bad input (model or flags): exit code 2.
+    #[error(transparent)]
+    Input(#[from] ModelError),
+    #[error(transparent)]
+    OutDir(#[from] OutDirError),
+    #[error(transparent)]
+    Growth(#[from] growth::GrowthError),
+    #[error(transparent)]
+    Engine(#[from] engine::EngineError),
+    #[error(transparent)]
+    Record(#[from] RecordError),
+    #[error("{0}")]
+    Output(String),
+}
+
+impl RunError {
+    /// Whether the fault is the user's input (exit code 2).
+    pub fn is_input(&self) -> bool {
+        matches!(self, RunError::Input(_)) || matches!(self, RunError::OutDir(OutDirError::NotEmpty(_)))
+    }
+}
+
+/// The default output directory.
+pub const DEFAULT_OUT: &str = "nsp-out";
+
+/// A model with the run's flags applied, checked before anything is written.
+pub struct Prepared {
+    pub model: Model,
+    pub cycles: u64,
+    pub record: Vec<crate::model::RecordItem>,
+    pub record_schedule: Schedule,
+    pub out: PathBuf,
+}
+
+/// Loads the model and applies and checks every flag; writes nothing.
+pub fn prepare(opts: &RunOptions) -> Result<Prepared, RunError> {
+    let mut model = Model::load(opts.model.as_deref())?;
+    if let Some(seed) = opts.seed {
+        model.seed = seed;
+    }
+    let cycles = opts.cycles.unwrap_or(model.cycles);
+    model.cycles = cycles;
+    let (spec, spec_path) = match &opts.record {
+        Some(s) => (s.clone(), "--record"),
+        None => (model.record.spec.clone(), "record.spec"),
+    };
+    let record = parse_record_spec(&model, &spec, spec_path)?;
+    let mut record_schedule = model.record.schedule;
+    if let Some(every) = opts.record_every {
+        if every == 0 {
+            return Err(ModelError::new("--record-every", "must be at least 1 (got 0)").into());
+        }
+        record_schedule = Schedule::new(0, every, None);
+    }
+    model.record.spec = spec;
+    model.record.schedule = record_schedule;
+    let out = opts.out.clone().unwrap_or_else(|| PathBuf::from(DEFAULT_OUT));
+    outdir::check(&out, opts.force || opts.out.is_none())?;
+    Ok(Prepared {
+        model,
+        cycles,
+        record,
+        record_schedule,
+        out,
+    })
+}
+
+fn io_out(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
+    move |e| RunError::Output(format!("{}: {e}", path.display()))
+}
+
+/// Writes every class' weights as SciPy CSR `.npz` files into `dir`.
+pub fn write_weights(dir: &Path, net: &Network, engine: &mut dyn Engine) -> Result<(), RunError> {
+    std::fs::create_dir_all(dir).map_err(io_out(dir))?;
+    for (k, class) in net.classes.iter().enumerate() {
+        let w = engine.read_weights(k)?;
+        let path = dir.join(format!("{}.npz", class.name));
+        crate::record::npz::write_csr_npz(
+            &path,
+            class.csr.rows,
+            class.csr.cols,
+            &class.csr.row_ptr,
+            &class.csr.col_idx,
+            &w,
+        )
+        .map_err(|e| RunError::Output(format!("{}: {e}", path.display())))?;
+    }
+    Ok(())
+}
+
+/// Runs a whole job: grow, simulate, record, draw, write the manifest.
+pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
+    let prep = prepare(opts)?;
+    let Prepared {
+        model,
+        cycles,
+        record,
+        record_schedule,
+        out,
+    } = prep;
+
+    let t0 = Instant::now();
+    let net = growth::grow(&model)?;
+    let growth_s = t0.elapsed().as_secs_f64();
+
+    let (engine, note) = engine::select(opts.backend, net.clone())?;
+    if !opts.quiet {
+        eprintln!("nsp: {note}");
+    }
+    let kind = engine.kind().to_string();
+    let device = engine.device_name();
+
+    outdir::prepare(&out)?;
+    let mut sim = Simulation::new(&model, engine);
+    write_weights(&out.join("links/initial"), &net, sim.engine.as_mut())?;
+    let mut recorder = if record.is_empty() {
+        None
+    } else {
+        Some(Recorder::create(&out.join("record"), &net, &sim.world, &record, record_schedule)?)
+    };
+    let mut drawer = if opts.no_frames {
+        None
+    } else {
+        Some(crate::draw::FrameDrawer::new(&model, &net, &out.join("frames")))
+    };
+
+    let progress = crate::progress::Progress::new(cycles, opts.quiet);
+    let t1 = Instant::now();
+    for _ in 0..cycles {
+        let t = sim.cycle;
+        sim.step()?;
+        if let Some(r) = &mut recorder {
+            r.record(t, sim.engine.as_mut(), &sim.world)?;
+        }
+        if let Some(d) = &mut drawer {
+            d.draw(t, sim.engine.as_mut(), &sim.world)
+                .map_err(|e| RunError::Output(e.to_string()))?;
+        }
+        progress.tick(t + 1);
+    }
+    let simulate_s = t1.elapsed().as_secs_f64();
+    progress.finish();
+    if let Some(r) = &mut recorder {
+        r.flush()?;
+    }
+    write_weights(&out.join("links/final"), &net, sim.engine.as_mut())?;
+    if let Some(d) = drawer {
+        d.finish(&out, &net, sim.engine.as_mut())
+            .map_err(|e| RunError::Output(e.to_string()))?;
+    }
+
+    let manifest = json!({
+        "nsp_version": env!("CARGO_PKG_VERSION"),
+        "model": model.resolved(),
+        "seed": model.seed,
+        "backend": opts.backend,
+        "engine": kind,
+        "adapter": device,
+        "cycles": cycles,
+        "timing": {"growth_s": growth_s, "simulate_s": simulate_s, "cycles": cycles},
+        "wall_s": t0.elapsed().as_secs_f64(),
+        "network": {
+            "nodes": net.nodes(),
+            "synapses": net.synapses(),
+            "learning_synapses": net.learning_synapses(),
+            "classes": net.classes.iter().map(|c| json!({
+                "name": c.name, "synapses": c.csr.nnz(), "scale": c.scale
+            })).collect::<Vec<_>>(),
+        },
+        "recorded": {
+            "frames": recorder.as_ref().map(|r| r.frames()).unwrap_or(0),
+            "items": record.iter().map(|i| format!("{}.{}", net.areas[i.area].name, i.stage)).collect::<Vec<_>>(),
+        },
+    });
+    let text = serde_json::to_string_pretty(&manifest).map_err(|e| RunError::Output(e.to_string()))?;
+    outdir::write_whole(&out.join("manifest.json"), text.as_bytes())?;
+    Ok(RunSummary {
+        out,
+        engine: kind,
+        device,
+        cycles,
+        growth_s,
+        simulate_s,
+        synapses: net.synapses(),
+    })
+}
