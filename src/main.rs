@@ -4,7 +4,7 @@
 use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
 use nsp::engine::Backend;
-use nsp::run::{RunError, RunOptions};
+use nsp::run::RunOptions;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -15,8 +15,9 @@ struct Cli {
     command: Option<Command>,
 }
 
-#[derive(Clone, Copy, ValueEnum)]
+#[derive(Clone, Copy, Default, ValueEnum)]
 enum BackendArg {
+    #[default]
     Auto,
     Gpu,
     Cpu,
@@ -32,19 +33,26 @@ impl From<BackendArg> for Backend {
     }
 }
 
-#[derive(clap::Args)]
+#[derive(clap::Args, Default)]
 struct RunArgs {
     /// Model file (JSON); the built-in Neurobot II when absent.
     model: Option<PathBuf>,
-    /// Cycles to simulate (default: the model's `cycles`).
+    /// Seed of growth and noise (default: the model's `seed`).
+    #[arg(long)]
+    seed: Option<u64>,
+    #[command(flatten)]
+    job: JobArgs,
+}
+
+/// Flags shared by `run` and `resume`.
+#[derive(clap::Args, Default)]
+struct JobArgs {
+    /// Cycles to simulate (default: the model's `cycles`; on resume, the rest of the original run).
     #[arg(long)]
     cycles: Option<u64>,
     /// Engine: auto (GPU if any, else CPU), gpu, or cpu.
     #[arg(long, value_enum, default_value = "auto")]
     backend: BackendArg,
-    /// Seed of growth and noise (default: the model's `seed`).
-    #[arg(long)]
-    seed: Option<u64>,
     /// Output directory (default nsp-out/, which is replaced on every run).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -63,12 +71,22 @@ struct RunArgs {
     /// No progress bar or notes on stderr.
     #[arg(long, short)]
     quiet: bool,
+    /// Write DIR/checkpoints/cycle_NNNNNN/ every N cycles.
+    #[arg(long)]
+    checkpoint_every: Option<u64>,
 }
 
 #[derive(Subcommand)]
 enum Command {
     /// Grow and simulate a model, writing the output directory.
     Run(RunArgs),
+    /// Continue a run from a checkpoint directory.
+    Resume {
+        /// A checkpoint directory (DIR/checkpoints/cycle_NNNNNN).
+        checkpoint: PathBuf,
+        #[command(flatten)]
+        job: JobArgs,
+    },
     /// Print areas, link classes, synapse counts and a memory estimate.
     Inspect {
         /// Model file (JSON); the built-in Neurobot II when absent.
@@ -84,18 +102,20 @@ enum Command {
 #[error("{0}")]
 struct InputError(String);
 
-fn run_cmd(args: RunArgs) -> anyhow::Result<()> {
+fn run_cmd(model: Option<PathBuf>, seed: Option<u64>, resume: Option<PathBuf>, job: JobArgs) -> anyhow::Result<()> {
     let opts = RunOptions {
-        model: args.model,
-        cycles: args.cycles,
-        backend: args.backend.into(),
-        seed: args.seed,
-        out: args.out,
-        record: args.record,
-        record_every: args.record_every,
-        no_frames: args.no_frames,
-        force: args.force,
-        quiet: args.quiet,
+        model,
+        cycles: job.cycles,
+        backend: job.backend.into(),
+        seed,
+        out: job.out,
+        record: job.record,
+        record_every: job.record_every,
+        no_frames: job.no_frames,
+        force: job.force,
+        quiet: job.quiet,
+        checkpoint_every: job.checkpoint_every,
+        resume,
     };
     match nsp::run::run(&opts) {
         Ok(s) => {
@@ -114,7 +134,6 @@ fn run_cmd(args: RunArgs) -> anyhow::Result<()> {
             Ok(())
         }
         Err(e) if e.is_input() => Err(InputError(e.to_string()).into()),
-        Err(e @ RunError::Engine(nsp::engine::EngineError::NoAdapter(_))) => Err(e.into()),
         Err(e) => Err(e.into()),
     }
 }
@@ -132,19 +151,9 @@ fn inspect_cmd(model: Option<PathBuf>, seed: Option<u64>) -> anyhow::Result<()> 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        None => run_cmd(RunArgs {
-            model: None,
-            cycles: None,
-            backend: BackendArg::Auto,
-            seed: None,
-            out: None,
-            record: None,
-            record_every: None,
-            no_frames: false,
-            force: false,
-            quiet: false,
-        }),
-        Some(Command::Run(args)) => run_cmd(args),
+        None => run_cmd(None, None, None, JobArgs::default()),
+        Some(Command::Run(a)) => run_cmd(a.model, a.seed, None, a.job),
+        Some(Command::Resume { checkpoint, job }) => run_cmd(None, None, Some(checkpoint), job),
         Some(Command::Inspect { model, seed }) => inspect_cmd(model, seed),
     };
     match result {

@@ -28,6 +28,10 @@ pub struct RunOptions {
     pub no_frames: bool,
     pub force: bool,
     pub quiet: bool,
+    /// Write a checkpoint every N cycles.
+    pub checkpoint_every: Option<u64>,
+    /// Continue from this checkpoint instead of starting a model at cycle 0.
+    pub resume: Option<PathBuf>,
 }
 
 impl Default for RunOptions {
@@ -43,6 +47,8 @@ impl Default for RunOptions {
             no_frames: false,
             force: false,
             quiet: false,
+            checkpoint_every: None,
+            resume: None,
         }
     }
 }
@@ -74,12 +80,23 @@ pub enum RunError {
     Record(#[from] RecordError),
     #[error("{0}")]
     Output(String),
+    #[error(transparent)]
+    Checkpoint(#[from] crate::record::checkpoint::CheckpointError),
+    /// A NaN or infinity appeared in the state.
+    #[error("numeric fault: {0}")]
+    NonFinite(String),
 }
 
 impl RunError {
     /// Whether the fault is the user's input (exit code 2).
     pub fn is_input(&self) -> bool {
-        matches!(self, RunError::Input(_)) || matches!(self, RunError::OutDir(OutDirError::NotEmpty(_)))
+        use crate::record::checkpoint::CheckpointError as C;
+        matches!(
+            self,
+            RunError::Input(_)
+                | RunError::OutDir(OutDirError::NotEmpty(_))
+                | RunError::Checkpoint(C::Invalid { .. } | C::Model(_) | C::Io { .. })
+        )
     }
 }
 
@@ -89,6 +106,10 @@ pub const DEFAULT_OUT: &str = "nsp-out";
 /// A model with the run's flags applied, checked before anything is written.
 pub struct Prepared {
     pub model: Model,
+    /// The checkpoint to continue from, if resuming.
+    pub resume: Option<(PathBuf, crate::record::checkpoint::Checkpoint)>,
+    /// The first cycle to run.
+    pub start: u64,
     pub cycles: u64,
     pub record: Vec<crate::model::RecordItem>,
     pub record_schedule: Schedule,
@@ -97,12 +118,28 @@ pub struct Prepared {
 
 /// Loads the model and applies and checks every flag; writes nothing.
 pub fn prepare(opts: &RunOptions) -> Result<Prepared, RunError> {
-    let mut model = Model::load(opts.model.as_deref())?;
+    let (mut model, resume) = match &opts.resume {
+        None => (Model::load(opts.model.as_deref())?, None),
+        Some(path) => {
+            if opts.seed.is_some() {
+                return Err(ModelError::new("--seed", "a resumed run keeps its checkpoint's seed").into());
+            }
+            let ck = crate::record::checkpoint::read(path)?;
+            (ck.model.clone(), Some((path.clone(), ck)))
+        }
+    };
     if let Some(seed) = opts.seed {
         model.seed = seed;
     }
-    let cycles = opts.cycles.unwrap_or(model.cycles);
-    model.cycles = cycles;
+    let start = resume.as_ref().map_or(0, |(_, ck)| ck.cycle);
+    // A resumed run finishes the original run unless told otherwise.
+    let cycles = opts.cycles.unwrap_or(model.cycles.saturating_sub(start));
+    if resume.is_none() {
+        model.cycles = cycles;
+    }
+    if opts.checkpoint_every == Some(0) {
+        return Err(ModelError::new("--checkpoint-every", "must be at least 1 (got 0)").into());
+    }
     let (spec, spec_path) = match &opts.record {
         Some(s) => (s.clone(), "--record"),
         None => (model.record.spec.clone(), "record.spec"),
@@ -121,6 +158,8 @@ pub fn prepare(opts: &RunOptions) -> Result<Prepared, RunError> {
     outdir::check(&out, opts.force || opts.out.is_none())?;
     Ok(Prepared {
         model,
+        resume,
+        start,
         cycles,
         record,
         record_schedule,
@@ -151,30 +190,49 @@ pub fn write_weights(dir: &Path, net: &Network, engine: &mut dyn Engine) -> Resu
     Ok(())
 }
 
+/// How often the state is scanned for NaN and infinity.
+const GUARD_EVERY: u64 = 16;
+
 /// Runs a whole job: grow, simulate, record, draw, write the manifest.
 pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
-    let prep = prepare(opts)?;
     let Prepared {
         model,
+        resume,
+        start,
         cycles,
         record,
         record_schedule,
         out,
-    } = prep;
+    } = prepare(opts)?;
 
     let t0 = Instant::now();
     let net = growth::grow(&model)?;
     let growth_s = t0.elapsed().as_secs_f64();
+    if let Some((path, ck)) = &resume {
+        crate::record::checkpoint::check_fits(ck, &net, path)?;
+    }
 
-    let (engine, note) = engine::select(opts.backend, net.clone())?;
+    let (mut engine, note) = engine::select(opts.backend, net.clone())?;
     if !opts.quiet {
         eprintln!("nsp: {note}");
     }
     let kind = engine.kind().to_string();
     let device = engine.device_name();
+    if let Some((_, ck)) = &resume {
+        engine.set_state(&ck.state)?;
+    }
 
     outdir::prepare(&out)?;
     let mut sim = Simulation::new(&model, engine);
+    sim.cycle = start;
+    if let Some((path, ck)) = &resume {
+        sim.world
+            .try_set_state(&ck.world)
+            .map_err(|e| crate::record::checkpoint::CheckpointError::Invalid {
+                path: path.clone(),
+                message: e.to_string(),
+            })?;
+    }
     write_weights(&out.join("links/initial"), &net, sim.engine.as_mut())?;
     let mut recorder = if record.is_empty() {
         None
@@ -189,22 +247,49 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
 
     let progress = crate::progress::Progress::new(cycles, opts.quiet);
     let t1 = Instant::now();
-    for _ in 0..cycles {
+    let end = start + cycles;
+    let mut fault = None;
+    while sim.cycle < end {
         let t = sim.cycle;
         sim.step()?;
+        if (t + 1 - start) % GUARD_EVERY == 0 || t + 1 == end {
+            if let Some(f) = sim.engine.find_non_finite()? {
+                fault = Some(f.describe(&net, t));
+            }
+        }
         if let Some(r) = &mut recorder {
             r.record(t, sim.engine.as_mut(), &sim.world)?;
+        }
+        if fault.is_some() {
+            break;
         }
         if let Some(d) = &mut drawer {
             d.draw(t, sim.engine.as_mut(), &sim.world)
                 .map_err(|e| RunError::Output(e.to_string()))?;
         }
-        progress.tick(t + 1);
+        if let Some(n) = opts.checkpoint_every {
+            if (t + 1) % n == 0 {
+                let state = sim.engine.state()?;
+                crate::record::checkpoint::write(
+                    &out.join("checkpoints"),
+                    &model,
+                    &net,
+                    t + 1,
+                    &state,
+                    &sim.world.state(),
+                )?;
+            }
+        }
+        progress.tick(t + 1 - start);
     }
     let simulate_s = t1.elapsed().as_secs_f64();
     progress.finish();
     if let Some(r) = &mut recorder {
         r.flush()?;
+    }
+    if let Some(f) = fault {
+        // What was recorded so far stays on disk, whole.
+        return Err(RunError::NonFinite(f));
     }
     write_weights(&out.join("links/final"), &net, sim.engine.as_mut())?;
     if let Some(d) = drawer {
@@ -219,19 +304,23 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
         "backend": opts.backend,
         "engine": kind,
         "adapter": device,
+        "start_cycle": start,
         "cycles": cycles,
+        "resumed_from": resume.as_ref().map(|(p, _)| p.display().to_string()),
         "timing": {"growth_s": growth_s, "simulate_s": simulate_s, "cycles": cycles},
         "wall_s": t0.elapsed().as_secs_f64(),
         "network": {
             "nodes": net.nodes(),
             "synapses": net.synapses(),
             "learning_synapses": net.learning_synapses(),
+            "memory_estimate_bytes": net.memory_estimate(),
             "classes": net.classes.iter().map(|c| json!({
                 "name": c.name, "synapses": c.csr.nnz(), "scale": c.scale
             })).collect::<Vec<_>>(),
         },
         "recorded": {
             "frames": recorder.as_ref().map(|r| r.frames()).unwrap_or(0),
+            "schedule": record_schedule,
             "items": record.iter().map(|i| format!("{}.{}", net.areas[i.area].name, i.stage)).collect::<Vec<_>>(),
         },
     });

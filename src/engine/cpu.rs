@@ -248,6 +248,24 @@ impl Engine for CpuEngine {
         })
     }
 
+    fn find_non_finite(&mut self) -> Result<Option<super::NonFinite>, EngineError> {
+        for (a, s) in self.areas.iter().enumerate() {
+            if let Some(f) = super::NonFinite::in_area(a, s) {
+                return Ok(Some(f));
+            }
+        }
+        for (k, c) in self.net.classes.iter().enumerate() {
+            if let Some(l) = c.csr.weights.iter().position(|x| !x.is_finite()) {
+                return Ok(Some(super::NonFinite::Weight {
+                    class: k,
+                    link: l,
+                    value: c.csr.weights[l],
+                }));
+            }
+        }
+        Ok(None)
+    }
+
     fn set_state(&mut self, state: &State) -> Result<(), EngineError> {
         check_state_shape(&self.net, state)?;
         self.areas = state.areas.clone();

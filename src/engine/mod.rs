@@ -3,6 +3,7 @@
 //! is measured against it.
 
 pub mod cpu;
+pub mod gpu;
 
 use crate::state::{Stage, State};
 use thiserror::Error;
@@ -54,6 +55,77 @@ pub trait Engine {
     fn state(&mut self) -> Result<State, EngineError>;
     /// Replace the full state (shapes must match the network).
     fn set_state(&mut self, state: &State) -> Result<(), EngineError>;
+    /// The first NaN or infinity in any stage or weight, if there is one.
+    /// Engines override this with something cheaper than a full readback.
+    fn find_non_finite(&mut self) -> Result<Option<NonFinite>, EngineError> {
+        Ok(NonFinite::find(&self.state()?))
+    }
+}
+
+/// Where a NaN or infinity was found.
+#[derive(Clone, Debug, PartialEq)]
+pub enum NonFinite {
+    /// `area` index, stage and node index.
+    Stage { area: usize, stage: Stage, node: usize, value: f32 },
+    /// `class` index and link index.
+    Weight { class: usize, link: usize, value: f32 },
+}
+
+impl NonFinite {
+    /// Scans a state.
+    pub fn find(state: &State) -> Option<NonFinite> {
+        for (a, s) in state.areas.iter().enumerate() {
+            if let Some(f) = NonFinite::in_area(a, s) {
+                return Some(f);
+            }
+        }
+        for (k, w) in state.weights.iter().enumerate() {
+            if let Some(l) = w.iter().position(|x| !x.is_finite()) {
+                return Some(NonFinite::Weight { class: k, link: l, value: w[l] });
+            }
+        }
+        None
+    }
+
+    /// Scans one area's float stages.
+    pub fn in_area(area: usize, s: &crate::state::AreaState) -> Option<NonFinite> {
+        for stage in Stage::ALL {
+            if stage == Stage::Refractory {
+                continue;
+            }
+            let v = s.float_stage(stage);
+            if let Some(node) = v.iter().position(|x| !x.is_finite()) {
+                return Some(NonFinite::Stage { area, stage, node, value: v[node] });
+            }
+        }
+        None
+    }
+
+    /// A message naming the area or class, stage, node (x, y) and cycle.
+    pub fn describe(&self, net: &crate::network::Network, cycle: u64) -> String {
+        match self {
+            NonFinite::Stage { area, stage, node, value } => {
+                let a = &net.areas[*area];
+                format!(
+                    "{value} in area {} stage {stage} at node ({}, {}) after cycle {cycle}",
+                    a.name,
+                    node % a.width,
+                    node / a.width
+                )
+            }
+            NonFinite::Weight { class, link, value } => {
+                let c = &net.classes[*class];
+                let row = c.csr.row_ptr.partition_point(|&p| p as usize <= *link).saturating_sub(1);
+                let sink = &net.areas[c.to];
+                format!(
+                    "{value} in the weights of class {} (link {link}, sink node ({}, {})) after cycle {cycle}",
+                    c.name,
+                    row % sink.width,
+                    row / sink.width
+                )
+            }
+        }
+    }
 }
 
 /// Builds the engine a run asked for. Returns the engine and a line saying
