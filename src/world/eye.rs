@@ -41,7 +41,6 @@ pub struct Eye {
     /// Samples per cell side; 0 means exact-x scan lines.
     pub supersample: u32,
     pub schedule: Schedule,
-    spans: Vec<(f32, f32)>,
 }
 
 impl Eye {
@@ -54,7 +53,6 @@ impl Eye {
             height,
             supersample: cfg.supersample,
             schedule: cfg.schedule,
-            spans: Vec::new(),
         }
     }
 
@@ -74,7 +72,6 @@ impl Eye {
             height,
             supersample,
             schedule: Schedule::every_cycle(),
-            spans: Vec::new(),
         }
     }
 
@@ -92,7 +89,7 @@ impl Eye {
     }
 
     /// The retina image of `shapes`: `width * height` values in [0, 1].
-    pub fn image(&mut self, shapes: &[Shape]) -> Vec<f32> {
+    pub fn image(&self, shapes: &[Shape]) -> Vec<f32> {
         let mut out = vec![0.0; self.width * self.height];
         self.scan(shapes, &mut out);
         out
@@ -100,7 +97,7 @@ impl Eye {
 
     /// Scan-converts `shapes` into `out` (`width * height` values; a
     /// shorter slice gets only its first rows).
-    pub fn scan(&mut self, shapes: &[Shape], out: &mut [f32]) {
+    pub fn scan(&self, shapes: &[Shape], out: &mut [f32]) {
         out.iter_mut().for_each(|o| *o = 0.0);
         let (w, h) = (self.width, self.height);
         if w == 0 || h == 0 || !(self.size[0] > 0.0 && self.size[1] > 0.0) {
@@ -122,7 +119,7 @@ impl Eye {
         let col_step = cw / s as f64;
         let boxes: Vec<[f32; 4]> = shapes.iter().map(Shape::bbox).collect();
         let rows = (h * s).min(out.len() / w * s);
-        let spans = &mut self.spans;
+        let mut spans: Vec<(f32, f32)> = Vec::with_capacity(2 * shapes.len());
         for r in 0..rows {
             let y = (top - (r as f64 + 0.5) * row_step) as f32;
             spans.clear();

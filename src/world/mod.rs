@@ -166,9 +166,9 @@ impl World {
 
     /// The eye's image of the current scene, `(retina area, image)`,
     /// whatever its schedule.
-    pub fn eye_image(&mut self) -> Option<(usize, Vec<f32>)> {
+    pub fn eye_image(&self) -> Option<(usize, Vec<f32>)> {
+        let eye = self.eye.as_ref()?;
         let shapes = self.scene().shapes();
-        let eye = self.eye.as_mut()?;
         Some((eye.area, eye.image(&shapes)))
     }
 

@@ -60,7 +60,7 @@ impl Oscillator {
 /// antagonist of a joint are in opposite phase and the joints are spread
 /// evenly over the cycle. For an odd count, node m has phase `m * pi`.
 pub fn default_phases(nodes: usize) -> Vec<f32> {
-    if nodes % 2 == 0 {
+    if nodes.is_multiple_of(2) {
         let joints = (nodes / 2).max(1) as f64;
         (0..nodes)
             .map(|m| ((m / 2) as f64 * 2.0 * PI / joints + (m % 2) as f64 * PI) as f32)
