@@ -1,0 +1,130 @@
+// Shared by every kernel: the parameter structs (Rust twins in
+// src/engine/gpu/params.rs), the dispatch index and the scalar functions of
+// src/equations.rs, mirrored operation for operation.
+
+struct ChunkParams {
+    sink_node: u32,
+    sum_index: u32,
+    source_node: u32,
+    rows: u32,
+    nnz: u32,
+    accumulate: u32,
+    threshold: f32,
+    scale: f32,
+    rate: f32,
+    theta_post: f32,
+    theta_pre: f32,
+    _pad0: u32,
+    rule: vec4<f32>,
+}
+
+struct AreaParams {
+    node_offset: u32,
+    nodes: u32,
+    area_index: u32,
+    has_exc: u32,
+    has_inh: u32,
+    total_nodes: u32,
+    theta_inhibition: f32,
+    eps_inhibition: f32,
+    theta_output: f32,
+    eps_output: f32,
+    decay: f32,
+    depression_growth: f32,
+    depression_decay: f32,
+    depression_threshold: f32,
+    refractory_cycles: u32,
+    refractory_gain: f32,
+    average_damping: f32,
+    noise_mean: f32,
+    noise_sd: f32,
+    seed_lo: u32,
+    seed_hi: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
+}
+
+struct CycleParams {
+    cycle_lo: u32,
+    cycle_hi: u32,
+    _pad0: u32,
+    _pad1: u32,
+}
+
+// Threads per workgroup of every kernel (the Rust side dispatches
+// ceil(n / WG) groups, folded into x and y when x would pass the limit).
+const WG: u32 = 64u;
+
+fn flat_index(wg: vec3<u32>, nwg: vec3<u32>, lid: u32) -> u32 {
+    return (wg.y * nwg.x + wg.x) * WG + lid;
+}
+
+// sigma(x; theta, eps) = 1 / (1 + exp((theta - x) / eps)). The exponent is
+// clamped to +-80 so no kernel ever forms an infinity (WGSL leaves inf/NaN
+// results indeterminate); the CPU's value differs by less than 2e-35 there.
+fn sigmoid(x: f32, theta: f32, eps: f32) -> f32 {
+    return 1.0 / (1.0 + exp(clamp((theta - x) / eps, -80.0, 80.0)));
+}
+
+// One class' input to a node: c * (o - theta) if o > theta, else 0.
+fn thresholded(c: f32, o: f32, theta: f32) -> f32 {
+    if (o > theta) {
+        return c * (o - theta);
+    }
+    return 0.0;
+}
+
+// phi2(c) = (1 - x^2)^2 with x = 2c - 1.
+fn phi2(c: f32) -> f32 {
+    let x = 2.0 * c - 1.0;
+    let y = 1.0 - x * x;
+    return y * y;
+}
+
+fn rule_select(rule: vec4<f32>, pre_above: bool, post_above: bool) -> f32 {
+    if (pre_above) {
+        if (post_above) {
+            return rule.x;
+        }
+        return rule.y;
+    }
+    if (post_above) {
+        return rule.z;
+    }
+    return rule.w;
+}
+
+// The "lowbias32" finaliser, u32 arithmetic wraps as in Rust's wrapping_mul.
+fn mix32(x0: u32) -> u32 {
+    var x = x0;
+    x ^= x >> 16u;
+    x *= 0x7feb352du;
+    x ^= x >> 15u;
+    x *= 0x846ca68bu;
+    x ^= x >> 16u;
+    return x;
+}
+
+// noise_hash(seed, cycle, area, node, k) with the 64-bit seed and cycle
+// split into low and high words.
+fn noise_hash(seed_lo: u32, seed_hi: u32, cycle_lo: u32, cycle_hi: u32, area: u32, node: u32, k: u32) -> u32 {
+    var h = mix32(seed_lo ^ 0x9e3779b9u);
+    h = mix32(h ^ seed_hi);
+    h = mix32(h ^ cycle_lo);
+    h = mix32(h ^ cycle_hi);
+    h = mix32(h ^ area);
+    return mix32(h ^ (node * 2u + k));
+}
+
+// A uniform in (0, 1): 24 bits, offset by half a step.
+fn hash_uniform(h: u32) -> f32 {
+    return (f32(h >> 8u) + 0.5) * (1.0 / 16777216.0);
+}
+
+// Box-Muller on two hashed uniforms; 6.2831855 is f32 TAU.
+fn standard_normal(seed_lo: u32, seed_hi: u32, cycle_lo: u32, cycle_hi: u32, area: u32, node: u32) -> f32 {
+    let u1 = hash_uniform(noise_hash(seed_lo, seed_hi, cycle_lo, cycle_hi, area, node, 0u));
+    let u2 = hash_uniform(noise_hash(seed_lo, seed_hi, cycle_lo, cycle_hi, area, node, 1u));
+    return sqrt(-2.0 * log(u1)) * cos(6.2831855 * u2);
+}

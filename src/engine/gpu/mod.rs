@@ -1,0 +1,1189 @@
+//! The GPU engine: equations.md sections 3-5 as WGSL compute kernels on
+//! wgpu, equal to the CPU reference ([`super::cpu::CpuEngine`]) to float
+//! rounding. `docs/gpu.md` describes the buffers, the passes of a cycle,
+//! chunking and synchronisation.
+//!
+//! State lives on the device: one storage buffer per stage holding every
+//! area's nodes back to back (A and I share one `sums` buffer), a snapshot
+//! of every output, and per link class one set of CSR buffers per row
+//! chunk. A cycle is one command encoder: snapshot copy, net input per
+//! class chunk, node update per area, learning per class chunk. `run`
+//! encodes many cycles per submission; reads happen only on request.
+
+pub mod compare;
+pub mod params;
+
+use super::cpu::{check_state_shape, initial_state};
+use super::{Engine, EngineError};
+use crate::model::Sign;
+use crate::network::Network;
+use crate::state::{AreaState, Stage, State};
+use params::{AreaParams, ChunkParams, CycleParams};
+use std::sync::{mpsc, Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// WGSL shared by every kernel (structs, hash, sigmoid, ...).
+pub const COMMON_WGSL: &str = include_str!("../../../shaders/common.wgsl");
+/// Net input of one class chunk.
+pub const NET_INPUT_WGSL: &str = include_str!("../../../shaders/net_input.wgsl");
+/// The node update of one area.
+pub const NEURON_WGSL: &str = include_str!("../../../shaders/neuron.wgsl");
+/// Learning over the links of one class chunk.
+pub const LEARN_WGSL: &str = include_str!("../../../shaders/learn.wgsl");
+
+/// Threads per workgroup of every kernel (`WG` in common.wgsl).
+pub const WORKGROUP: u32 = 64;
+
+/// The complete WGSL source of every kernel as the engine compiles it
+/// (`common.wgsl` prepended), by name.
+pub fn shader_sources() -> Vec<(&'static str, String)> {
+    [
+        ("net_input", NET_INPUT_WGSL),
+        ("neuron", NEURON_WGSL),
+        ("learn", LEARN_WGSL),
+    ]
+    .into_iter()
+    .map(|(name, src)| (name, format!("{COMMON_WGSL}\n{src}")))
+    .collect()
+}
+
+/// Options of the GPU engine.
+#[derive(Clone, Debug)]
+pub struct GpuOptions {
+    /// Largest CSR column or weight buffer of one chunk, in bytes. `None`:
+    /// the adapter's `max_storage_buffer_binding_size`. A smaller value
+    /// (tests) splits classes into more row chunks; the adapter's limit
+    /// always applies on top.
+    pub max_binding_bytes: Option<u64>,
+    /// Most cycles [`Engine::run`] encodes into one submission.
+    pub max_cycles_per_submission: u32,
+    /// Longest wait for one submission or readback before the engine gives
+    /// up with an error (and refuses further work).
+    pub timeout: Duration,
+}
+
+impl Default for GpuOptions {
+    fn default() -> Self {
+        GpuOptions {
+            max_binding_bytes: None,
+            max_cycles_per_submission: 64,
+            timeout: Duration::from_secs(120),
+        }
+    }
+}
+
+const NO_ADAPTER_HINT: &str = "for the software adapter install lavapipe \
+     (`apt-get install mesa-vulkan-drivers`), or run with `--backend cpu`";
+
+fn type_rank(t: wgpu::DeviceType) -> u32 {
+    match t {
+        wgpu::DeviceType::DiscreteGpu => 0,
+        wgpu::DeviceType::IntegratedGpu => 1,
+        wgpu::DeviceType::VirtualGpu => 2,
+        wgpu::DeviceType::Other => 3,
+        wgpu::DeviceType::Cpu => 4,
+    }
+}
+
+fn backend_rank(b: wgpu::Backend) -> u32 {
+    match b {
+        wgpu::Backend::Vulkan | wgpu::Backend::Metal | wgpu::Backend::Dx12 => 0,
+        _ => 1,
+    }
+}
+
+/// Whether an adapter can run the kernels at all.
+fn usable(adapter: &wgpu::Adapter) -> bool {
+    let down = adapter.get_downlevel_capabilities();
+    let limits = adapter.limits();
+    down.flags.contains(wgpu::DownlevelFlags::COMPUTE_SHADERS)
+        && limits.max_storage_buffers_per_shader_stage >= 6
+        && limits.max_compute_workgroup_size_x >= WORKGROUP
+        && limits.max_compute_invocations_per_workgroup >= WORKGROUP
+}
+
+/// Chooses an adapter: `WGPU_BACKEND` restricts the backends (default:
+/// Vulkan, Metal, DX12), `WGPU_ADAPTER_NAME` picks the first adapter whose
+/// name contains it (case-insensitive); otherwise a hardware adapter is
+/// preferred (discrete, integrated, virtual, other) and a software one
+/// (lavapipe) is the fallback. Returns the adapter and its name.
+pub fn request_adapter() -> Result<(wgpu::Adapter, String), EngineError> {
+    let backends = wgpu::Backends::from_env().unwrap_or(wgpu::Backends::PRIMARY);
+    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle().with_env();
+    desc.backends = backends;
+    let instance = wgpu::Instance::new(desc);
+    let adapters = pollster::block_on(instance.enumerate_adapters(backends));
+    let infos: Vec<String> = adapters
+        .iter()
+        .map(|a| {
+            let i = a.get_info();
+            format!("{} ({:?}, {:?})", i.name, i.backend, i.device_type)
+        })
+        .collect();
+    let mut usable: Vec<wgpu::Adapter> = adapters.into_iter().filter(usable).collect();
+    let chosen = match std::env::var("WGPU_ADAPTER_NAME") {
+        Ok(want) if !want.is_empty() => {
+            let want = want.to_lowercase();
+            let pos = usable
+                .iter()
+                .position(|a| a.get_info().name.to_lowercase().contains(&want));
+            match pos {
+                Some(p) => usable.swap_remove(p),
+                None => {
+                    return Err(EngineError::NoAdapter(format!(
+                        "WGPU_ADAPTER_NAME={want:?} matches no usable adapter (found: {}); {NO_ADAPTER_HINT}",
+                        if infos.is_empty() { "none".to_string() } else { infos.join(", ") }
+                    )))
+                }
+            }
+        }
+        _ => {
+            usable.sort_by_key(|a| {
+                let i = a.get_info();
+                (type_rank(i.device_type), backend_rank(i.backend))
+            });
+            if usable.is_empty() {
+                return Err(EngineError::NoAdapter(format!(
+                    "no usable adapter for backends {backends:?} (found: {}); {NO_ADAPTER_HINT}",
+                    if infos.is_empty() {
+                        "none".to_string()
+                    } else {
+                        infos.join(", ")
+                    }
+                )));
+            }
+            usable.remove(0)
+        }
+    };
+    let name = chosen.get_info().name;
+    Ok((chosen, name))
+}
+
+/// One row chunk of one class on the device.
+struct Chunk {
+    rows: u32,
+    nnz: u32,
+    weights: wgpu::Buffer,
+    /// Row pointers, columns, weights (read-only): net input.
+    bind_read: wgpu::BindGroup,
+    /// The same with writable weights: learning (learning classes only).
+    bind_learn: Option<wgpu::BindGroup>,
+    /// Dynamic offset of its [`ChunkParams`] in the parameter buffer.
+    param_offset: u32,
+}
+
+struct ClassGpu {
+    chunks: Vec<Chunk>,
+}
+
+/// Storage buffers of the state, each covering every area's nodes.
+struct StateBuffers {
+    snapshot: wgpu::Buffer,
+    /// A_i at `[0, N)`, I_i at `[N, 2N)`.
+    sums: wgpu::Buffer,
+    activation: wgpu::Buffer,
+    output: wgpu::Buffer,
+    depression: wgpu::Buffer,
+    average: wgpu::Buffer,
+    refractory: wgpu::Buffer,
+}
+
+struct Pipelines {
+    net_input: wgpu::ComputePipeline,
+    neuron: wgpu::ComputePipeline,
+    learn: wgpu::ComputePipeline,
+}
+
+/// The GPU engine. It owns the network (for schedules and shapes); the
+/// weights that count are on the device.
+pub struct GpuEngine {
+    net: Network,
+    opts: GpuOptions,
+    adapter_name: String,
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    /// Set by the device-lost and uncaptured-error callbacks or a timeout;
+    /// once set, every call returns an error.
+    poison: Arc<Mutex<Option<String>>>,
+    total_nodes: u64,
+    node_offset: Vec<u64>,
+    state: StateBuffers,
+    classes: Vec<ClassGpu>,
+    pipelines: Pipelines,
+    bind_net_state: wgpu::BindGroup,
+    bind_neuron_state: wgpu::BindGroup,
+    bind_learn_state: wgpu::BindGroup,
+    /// Group 1 of the node update (area and cycle parameters).
+    bind_area_params: wgpu::BindGroup,
+    /// Group 2 of net input and learning (chunk parameters).
+    bind_chunk_params: wgpu::BindGroup,
+    cycles: wgpu::Buffer,
+    cycle_slots: u32,
+    /// Stride of the dynamic uniform records.
+    stride: u64,
+    area_param_offset: Vec<u32>,
+    max_groups: u32,
+    /// The newest submission not yet waited for.
+    in_flight: Option<wgpu::SubmissionIndex>,
+}
+
+fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+fn uniform_entry(binding: u32, size: u64) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Uniform,
+            has_dynamic_offset: true,
+            min_binding_size: wgpu::BufferSize::new(size),
+        },
+        count: None,
+    }
+}
+
+fn whole(b: &wgpu::Buffer, binding: u32) -> wgpu::BindGroupEntry<'_> {
+    wgpu::BindGroupEntry {
+        binding,
+        resource: b.as_entire_binding(),
+    }
+}
+
+fn sized(b: &wgpu::Buffer, binding: u32, size: u64) -> wgpu::BindGroupEntry<'_> {
+    wgpu::BindGroupEntry {
+        binding,
+        resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+            buffer: b,
+            offset: 0,
+            size: wgpu::BufferSize::new(size),
+        }),
+    }
+}
+
+fn align_up(x: u64, a: u64) -> u64 {
+    x.div_ceil(a) * a
+}
+
+impl GpuEngine {
+    /// Builds the engine on the adapter [`request_adapter`] chooses and
+    /// uploads the network's initial state.
+    pub fn new(net: Network, opts: GpuOptions) -> Result<GpuEngine, EngineError> {
+        let (adapter, name) = request_adapter()?;
+        GpuEngine::with_adapter(net, opts, adapter, name)
+    }
+
+    /// Builds the engine on a given adapter.
+    pub fn with_adapter(
+        net: Network,
+        opts: GpuOptions,
+        adapter: wgpu::Adapter,
+        adapter_name: String,
+    ) -> Result<GpuEngine, EngineError> {
+        let limits = adapter.limits();
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("nsp"),
+            required_features: wgpu::Features::empty(),
+            required_limits: limits.clone(),
+            ..Default::default()
+        }))
+        .map_err(|e| EngineError::Device(format!("cannot open {adapter_name}: {e}")))?;
+
+        let poison: Arc<Mutex<Option<String>>> = Arc::new(Mutex::new(None));
+        {
+            let p = poison.clone();
+            device.set_device_lost_callback(move |reason, msg| {
+                if reason != wgpu::DeviceLostReason::Destroyed {
+                    let mut g = p.lock().unwrap_or_else(|e| e.into_inner());
+                    g.get_or_insert(format!("device lost ({reason:?}): {msg}"));
+                }
+            });
+            let p = poison.clone();
+            device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+                let mut g = p.lock().unwrap_or_else(|e| e.into_inner());
+                g.get_or_insert(format!("{e}"));
+            }));
+        }
+
+        let binding_limit = limits
+            .max_storage_buffer_binding_size
+            .min(limits.max_buffer_size);
+        let chunk_limit = opts
+            .max_binding_bytes
+            .unwrap_or(u64::MAX)
+            .min(binding_limit)
+            .max(4);
+        let stride = align_up(256, limits.min_uniform_buffer_offset_alignment as u64);
+
+        // Node layout: areas back to back.
+        let mut node_offset = Vec::with_capacity(net.areas.len());
+        let mut total = 0u64;
+        for a in &net.areas {
+            node_offset.push(total);
+            total += a.nodes() as u64;
+        }
+        if total > u32::MAX as u64 / 2 || 8 * total > binding_limit {
+            return Err(EngineError::Device(format!(
+                "{total} nodes need a {} byte state buffer, above {adapter_name}'s binding limit of {binding_limit} bytes",
+                8 * total
+            )));
+        }
+
+        let usage_state = wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_DST
+            | wgpu::BufferUsages::COPY_SRC;
+        let mk = |label: &str, bytes: u64| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: bytes.max(4),
+                usage: usage_state,
+                mapped_at_creation: false,
+            })
+        };
+        let nb = 4 * total;
+        let state = StateBuffers {
+            snapshot: mk("snapshot", nb),
+            sums: mk("sums", 2 * nb),
+            activation: mk("activation", nb),
+            output: mk("output", nb),
+            depression: mk("depression", nb),
+            average: mk("average", nb),
+            refractory: mk("refractory", nb),
+        };
+
+        // Bind group layouts and pipelines.
+        let l_net_state = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("net_input state"),
+            entries: &[storage_entry(0, true), storage_entry(1, false)],
+        });
+        let l_neuron_state = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("neuron state"),
+            entries: &(0..6).map(|b| storage_entry(b, false)).collect::<Vec<_>>(),
+        });
+        let l_learn_state = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("learn state"),
+            entries: &[storage_entry(0, true), storage_entry(1, true)],
+        });
+        let l_csr_read = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("csr read"),
+            entries: &[
+                storage_entry(0, true),
+                storage_entry(1, true),
+                storage_entry(2, true),
+            ],
+        });
+        let l_csr_learn = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("csr learn"),
+            entries: &[
+                storage_entry(0, true),
+                storage_entry(1, true),
+                storage_entry(2, false),
+            ],
+        });
+        let chunk_size = std::mem::size_of::<ChunkParams>() as u64;
+        let area_size = std::mem::size_of::<AreaParams>() as u64;
+        let cycle_size = std::mem::size_of::<CycleParams>() as u64;
+        let l_chunk_params = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("chunk params"),
+            entries: &[uniform_entry(0, chunk_size)],
+        });
+        let l_area_params = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("area params"),
+            entries: &[uniform_entry(0, area_size), uniform_entry(1, cycle_size)],
+        });
+        let sources = shader_sources();
+        let pipeline = |name: &str, layouts: &[Option<&wgpu::BindGroupLayout>]| {
+            let src = &sources.iter().find(|s| s.0 == name).expect("kernel").1;
+            let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(name),
+                source: wgpu::ShaderSource::Wgsl(src.as_str().into()),
+            });
+            let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some(name),
+                bind_group_layouts: layouts,
+                immediate_size: 0,
+            });
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(name),
+                layout: Some(&layout),
+                module: &module,
+                entry_point: Some("main"),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+        };
+        let pipelines = Pipelines {
+            net_input: pipeline(
+                "net_input",
+                &[Some(&l_net_state), Some(&l_csr_read), Some(&l_chunk_params)],
+            ),
+            neuron: pipeline("neuron", &[Some(&l_neuron_state), Some(&l_area_params)]),
+            learn: pipeline(
+                "learn",
+                &[
+                    Some(&l_learn_state),
+                    Some(&l_csr_learn),
+                    Some(&l_chunk_params),
+                ],
+            ),
+        };
+
+        let s = &state;
+        let bind_net_state = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("net_input state"),
+            layout: &l_net_state,
+            entries: &[whole(&s.snapshot, 0), whole(&s.sums, 1)],
+        });
+        let bind_neuron_state = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("neuron state"),
+            layout: &l_neuron_state,
+            entries: &[
+                whole(&s.sums, 0),
+                whole(&s.activation, 1),
+                whole(&s.output, 2),
+                whole(&s.depression, 3),
+                whole(&s.average, 4),
+                whole(&s.refractory, 5),
+            ],
+        });
+        let bind_learn_state = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("learn state"),
+            layout: &l_learn_state,
+            entries: &[whole(&s.snapshot, 0), whole(&s.average, 1)],
+        });
+
+        // Parameter records: one per neural area, then one per class chunk.
+        let mut records: Vec<u8> = Vec::new();
+        let mut push_record = |bytes: &[u8]| -> u32 {
+            let off = records.len() as u64;
+            records.extend_from_slice(bytes);
+            records.resize(align_up(records.len() as u64, stride) as usize, 0);
+            off as u32
+        };
+        let mut area_param_offset = vec![0u32; net.areas.len()];
+        for (a, area) in net.areas.iter().enumerate() {
+            let p = &area.neuron;
+            let ap = AreaParams {
+                node_offset: node_offset[a] as u32,
+                nodes: area.nodes() as u32,
+                area_index: a as u32,
+                has_exc: net
+                    .classes
+                    .iter()
+                    .any(|c| c.to == a && c.sign == Sign::Excitatory)
+                    as u32,
+                has_inh: net
+                    .classes
+                    .iter()
+                    .any(|c| c.to == a && c.sign == Sign::Inhibitory)
+                    as u32,
+                total_nodes: total as u32,
+                theta_inhibition: p.theta_inhibition,
+                eps_inhibition: p.eps_inhibition,
+                theta_output: p.theta_output,
+                eps_output: p.eps_output,
+                decay: p.decay,
+                depression_growth: p.depression_growth,
+                depression_decay: p.depression_decay,
+                depression_threshold: p.depression_threshold,
+                refractory_cycles: p.refractory_cycles,
+                refractory_gain: p.refractory_gain(),
+                average_damping: p.average_damping,
+                noise_mean: p.noise.mean,
+                noise_sd: p.noise.sd,
+                seed_lo: net.seed as u32,
+                seed_hi: (net.seed >> 32) as u32,
+                ..AreaParams::default()
+            };
+            area_param_offset[a] = push_record(bytemuck::bytes_of(&ap));
+        }
+
+        let usage_csr = wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_DST
+            | wgpu::BufferUsages::COPY_SRC;
+        let mut classes = Vec::with_capacity(net.classes.len());
+        for (k, class) in net.classes.iter().enumerate() {
+            let csr = &class.csr;
+            let accumulate = net.classes[..k]
+                .iter()
+                .any(|c| c.to == class.to && c.sign == class.sign);
+            let sign_base = match class.sign {
+                Sign::Excitatory => 0,
+                Sign::Inhibitory => total,
+            };
+            let learn = class.learn.as_ref();
+            let mut chunks = Vec::new();
+            for (start, end) in csr.chunks(chunk_limit as usize) {
+                let base = csr.row_ptr[start] as usize;
+                let top = csr.row_ptr[end] as usize;
+                let nnz = top - base;
+                if 4 * nnz as u64 > binding_limit || 4 * (end - start + 1) as u64 > binding_limit {
+                    return Err(EngineError::Device(format!(
+                        "class {} has a row chunk of {nnz} links, above {adapter_name}'s binding limit of {binding_limit} bytes",
+                        class.name
+                    )));
+                }
+                let row_ptr: Vec<u32> = csr.row_ptr[start..=end]
+                    .iter()
+                    .map(|&r| r - base as u32)
+                    .collect();
+                let mk_init = |label: &str, bytes: &[u8]| {
+                    let b = device.create_buffer(&wgpu::BufferDescriptor {
+                        label: Some(label),
+                        size: (bytes.len() as u64).max(4),
+                        usage: usage_csr,
+                        mapped_at_creation: false,
+                    });
+                    if !bytes.is_empty() {
+                        queue.write_buffer(&b, 0, bytes);
+                    }
+                    b
+                };
+                let rp = mk_init("row_ptr", bytemuck::cast_slice(&row_ptr));
+                let ci = mk_init("col_idx", bytemuck::cast_slice(&csr.col_idx[base..top]));
+                let wt = mk_init("weights", bytemuck::cast_slice(&csr.weights[base..top]));
+                let sink_node = node_offset[class.to] + start as u64;
+                let cp = ChunkParams {
+                    sink_node: sink_node as u32,
+                    sum_index: (sign_base + sink_node) as u32,
+                    source_node: node_offset[class.from] as u32,
+                    rows: (end - start) as u32,
+                    nnz: nnz as u32,
+                    accumulate: accumulate as u32,
+                    threshold: class.threshold,
+                    scale: class.scale,
+                    rate: learn.map_or(0.0, |l| l.rate),
+                    theta_post: learn.map_or(0.0, |l| l.theta_post),
+                    theta_pre: learn.map_or(0.0, |l| l.theta_pre),
+                    _pad0: 0,
+                    rule: learn.map_or([0.0; 4], |l| l.rule),
+                };
+                let bind_read = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("csr read"),
+                    layout: &l_csr_read,
+                    entries: &[whole(&rp, 0), whole(&ci, 1), whole(&wt, 2)],
+                });
+                let bind_learn = learn.map(|_| {
+                    device.create_bind_group(&wgpu::BindGroupDescriptor {
+                        label: Some("csr learn"),
+                        layout: &l_csr_learn,
+                        entries: &[whole(&rp, 0), whole(&ci, 1), whole(&wt, 2)],
+                    })
+                });
+                chunks.push(Chunk {
+                    rows: (end - start) as u32,
+                    nnz: nnz as u32,
+                    weights: wt,
+                    bind_read,
+                    bind_learn,
+                    param_offset: push_record(bytemuck::bytes_of(&cp)),
+                });
+            }
+            classes.push(ClassGpu { chunks });
+        }
+
+        let params = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("params"),
+            size: (records.len() as u64).max(stride),
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        if !records.is_empty() {
+            queue.write_buffer(&params, 0, &records);
+        }
+        let cycle_slots = opts.max_cycles_per_submission.max(1);
+        let cycles = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("cycles"),
+            size: stride * cycle_slots as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let bind_chunk_params = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("chunk params"),
+            layout: &l_chunk_params,
+            entries: &[sized(&params, 0, chunk_size)],
+        });
+        let bind_area_params = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("area params"),
+            layout: &l_area_params,
+            entries: &[sized(&params, 0, area_size), sized(&cycles, 1, cycle_size)],
+        });
+
+        let mut engine = GpuEngine {
+            opts,
+            adapter_name,
+            device,
+            queue,
+            poison,
+            total_nodes: total,
+            node_offset,
+            state,
+            classes,
+            pipelines,
+            bind_net_state,
+            bind_neuron_state,
+            bind_learn_state,
+            bind_area_params,
+            bind_chunk_params,
+            cycles,
+            cycle_slots,
+            stride,
+            area_param_offset,
+            max_groups: limits.max_compute_workgroups_per_dimension.max(1),
+            in_flight: None,
+            net,
+        };
+        let init = initial_state(&engine.net);
+        engine.set_state(&init)?;
+        engine.check()?;
+        Ok(engine)
+    }
+
+    /// The network the engine was built from (its weights are as grown;
+    /// the current ones are on the device: [`Engine::read_weights`]).
+    pub fn network(&self) -> &Network {
+        &self.net
+    }
+
+    /// Row chunks of each class (more than one where a class exceeds the
+    /// binding limit).
+    pub fn chunk_counts(&self) -> Vec<usize> {
+        self.classes.iter().map(|c| c.chunks.len()).collect()
+    }
+
+    /// Err once a callback or a timeout has poisoned the engine.
+    fn check(&self) -> Result<(), EngineError> {
+        let g = self.poison.lock().unwrap_or_else(|e| e.into_inner());
+        match g.as_ref() {
+            Some(msg) => Err(EngineError::Device(msg.clone())),
+            None => Ok(()),
+        }
+    }
+
+    fn poison_with(&self, msg: String) -> EngineError {
+        let mut g = self.poison.lock().unwrap_or_else(|e| e.into_inner());
+        g.get_or_insert(msg.clone());
+        EngineError::Device(msg)
+    }
+
+    /// Waits (at most `opts.timeout`) until submission `idx` has finished.
+    fn wait(&mut self, idx: wgpu::SubmissionIndex) -> Result<(), EngineError> {
+        let r = self.device.poll(wgpu::PollType::Wait {
+            submission_index: Some(idx),
+            timeout: Some(self.opts.timeout),
+        });
+        self.check()?;
+        match r {
+            Ok(_) => Ok(()),
+            Err(e) => Err(self.poison_with(format!(
+                "waiting for the GPU on {} failed: {e}",
+                self.adapter_name
+            ))),
+        }
+    }
+
+    /// Submits one encoder; keeps at most two submissions in flight.
+    fn submit(&mut self, enc: wgpu::CommandEncoder) -> Result<(), EngineError> {
+        let idx = self.queue.submit(Some(enc.finish()));
+        self.check()?;
+        if let Some(prev) = self.in_flight.replace(idx) {
+            self.wait(prev)?;
+        }
+        Ok(())
+    }
+
+    fn dispatch(&self, pass: &mut wgpu::ComputePass<'_>, threads: u32) {
+        if threads == 0 {
+            return;
+        }
+        let groups = threads.div_ceil(WORKGROUP);
+        let x = groups.min(self.max_groups);
+        pass.dispatch_workgroups(x, groups.div_ceil(x), 1);
+    }
+
+    /// Encodes the neural and learning phases of cycle `t`, whose cycle
+    /// record is in slot `slot`. Returns false if nothing fires.
+    fn encode_cycle(&self, enc: &mut wgpu::CommandEncoder, t: u64, slot: u32) -> bool {
+        let net = &self.net;
+        let fires: Vec<bool> = net
+            .areas
+            .iter()
+            .map(|a| a.is_neural() && a.schedule.fires(t))
+            .collect();
+        let learns: Vec<bool> = net
+            .classes
+            .iter()
+            .map(|c| c.learn.as_ref().is_some_and(|l| l.schedule.fires(t)))
+            .collect();
+        if !fires.iter().any(|&f| f) && !learns.iter().any(|&l| l) {
+            return false;
+        }
+        // Neural phase: snapshot every output.
+        enc.copy_buffer_to_buffer(
+            &self.state.output,
+            0,
+            &self.state.snapshot,
+            0,
+            4 * self.total_nodes,
+        );
+        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some("cycle"),
+            timestamp_writes: None,
+        });
+        // Net input of every class into a scheduled area, in class order.
+        let mut bound = false;
+        for (k, class) in net.classes.iter().enumerate() {
+            if !fires[class.to] {
+                continue;
+            }
+            if !bound {
+                pass.set_pipeline(&self.pipelines.net_input);
+                pass.set_bind_group(0, &self.bind_net_state, &[]);
+                bound = true;
+            }
+            for ch in &self.classes[k].chunks {
+                pass.set_bind_group(1, &ch.bind_read, &[]);
+                pass.set_bind_group(2, &self.bind_chunk_params, &[ch.param_offset]);
+                self.dispatch(&mut pass, ch.rows);
+            }
+        }
+        // The node update of every scheduled area.
+        let cycle_offset = (slot as u64 * self.stride) as u32;
+        let mut bound = false;
+        for (a, area) in net.areas.iter().enumerate() {
+            if !fires[a] {
+                continue;
+            }
+            if !bound {
+                pass.set_pipeline(&self.pipelines.neuron);
+                pass.set_bind_group(0, &self.bind_neuron_state, &[]);
+                bound = true;
+            }
+            pass.set_bind_group(
+                1,
+                &self.bind_area_params,
+                &[self.area_param_offset[a], cycle_offset],
+            );
+            self.dispatch(&mut pass, area.nodes() as u32);
+        }
+        // Learning: post = the averages as they stand now, pre = snapshot.
+        let mut bound = false;
+        for (k, _) in net.classes.iter().enumerate().filter(|(k, _)| learns[*k]) {
+            if !bound {
+                pass.set_pipeline(&self.pipelines.learn);
+                pass.set_bind_group(0, &self.bind_learn_state, &[]);
+                bound = true;
+            }
+            for ch in &self.classes[k].chunks {
+                if let Some(bg) = &ch.bind_learn {
+                    pass.set_bind_group(1, bg, &[]);
+                    pass.set_bind_group(2, &self.bind_chunk_params, &[ch.param_offset]);
+                    self.dispatch(&mut pass, ch.nnz);
+                }
+            }
+        }
+        true
+    }
+
+    /// Cycles `from..to` in submissions of at most `max_cycles_per_submission`.
+    fn run_cycles(&mut self, from: u64, to: u64) -> Result<(), EngineError> {
+        self.check()?;
+        let mut t = from;
+        while t < to {
+            let n = (to - t).min(self.cycle_slots as u64) as u32;
+            let mut records = vec![0u8; (n as u64 * self.stride) as usize];
+            for i in 0..n {
+                let c = t + i as u64;
+                let rec = CycleParams {
+                    cycle_lo: c as u32,
+                    cycle_hi: (c >> 32) as u32,
+                    ..CycleParams::default()
+                };
+                let off = (i as u64 * self.stride) as usize;
+                records[off..off + std::mem::size_of::<CycleParams>()]
+                    .copy_from_slice(bytemuck::bytes_of(&rec));
+            }
+            let mut enc = self
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("cycles"),
+                });
+            let mut any = false;
+            for i in 0..n {
+                any |= self.encode_cycle(&mut enc, t + i as u64, i);
+            }
+            if any {
+                self.queue.write_buffer(&self.cycles, 0, &records);
+                self.submit(enc)?;
+            }
+            t += n as u64;
+        }
+        self.check()
+    }
+
+    /// Copies buffer regions `(buffer, byte offset, bytes)` back to the CPU
+    /// in one submission and one mapping.
+    fn read_regions(
+        &mut self,
+        regions: &[(&wgpu::Buffer, u64, u64)],
+    ) -> Result<Vec<Vec<u8>>, EngineError> {
+        self.check()?;
+        let total: u64 = regions.iter().map(|r| r.2).sum();
+        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size: total.max(4),
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut enc = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("readback"),
+            });
+        let mut at = 0;
+        for &(buf, off, size) in regions {
+            if size > 0 {
+                enc.copy_buffer_to_buffer(buf, off, &staging, at, size);
+            }
+            at += size;
+        }
+        let idx = self.queue.submit(Some(enc.finish()));
+        self.check()?;
+        let (tx, rx) = mpsc::channel();
+        staging.slice(..).map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.in_flight = None;
+        self.wait(idx)?;
+        let deadline = Instant::now() + self.opts.timeout;
+        let mapped = loop {
+            match rx.try_recv() {
+                Ok(r) => break r,
+                Err(mpsc::TryRecvError::Disconnected) => {
+                    return Err(self.poison_with("readback mapping was dropped".into()))
+                }
+                Err(mpsc::TryRecvError::Empty) => {
+                    if Instant::now() > deadline {
+                        return Err(self.poison_with(format!(
+                            "readback did not map within {:?}",
+                            self.opts.timeout
+                        )));
+                    }
+                    let _ = self.device.poll(wgpu::PollType::Poll);
+                    self.check()?;
+                    std::thread::sleep(Duration::from_millis(1));
+                }
+            }
+        };
+        mapped.map_err(|e| self.poison_with(format!("readback mapping failed: {e}")))?;
+        let out = {
+            let view = staging
+                .slice(..)
+                .get_mapped_range()
+                .map_err(|e| self.poison_with(format!("readback mapping failed: {e:?}")))?;
+            let mut out = Vec::with_capacity(regions.len());
+            let mut at = 0usize;
+            for r in regions {
+                out.push(view[at..at + r.2 as usize].to_vec());
+                at += r.2 as usize;
+            }
+            out
+        };
+        staging.unmap();
+        self.check()?;
+        Ok(out)
+    }
+
+    fn area_check(&self, area: usize) -> Result<(), EngineError> {
+        if area >= self.net.areas.len() {
+            return Err(EngineError::BadState(format!("no area {area}")));
+        }
+        Ok(())
+    }
+
+    /// The buffer and byte offset of one stage of one area.
+    fn stage_region(&self, area: usize, stage: Stage) -> (&wgpu::Buffer, u64, u64) {
+        let off = 4 * self.node_offset[area];
+        let n = 4 * self.net.areas[area].nodes() as u64;
+        let s = &self.state;
+        match stage {
+            Stage::NetInput => (&s.sums, off, n),
+            Stage::Inhibition => (&s.sums, 4 * self.total_nodes + off, n),
+            Stage::Activation => (&s.activation, off, n),
+            Stage::Output => (&s.output, off, n),
+            Stage::Depression => (&s.depression, off, n),
+            Stage::Average => (&s.average, off, n),
+            Stage::Refractory => (&s.refractory, off, n),
+        }
+    }
+}
+
+fn floats(bytes: &[u8]) -> Vec<f32> {
+    bytemuck::pod_collect_to_vec(bytes)
+}
+
+impl Engine for GpuEngine {
+    fn kind(&self) -> &'static str {
+        "gpu"
+    }
+
+    fn device_name(&self) -> String {
+        self.adapter_name.clone()
+    }
+
+    fn set_output(&mut self, area: usize, values: &[f32]) -> Result<(), EngineError> {
+        self.check()?;
+        self.area_check(area)?;
+        let a = &self.net.areas[area];
+        if values.len() != a.nodes() {
+            return Err(EngineError::BadState(format!(
+                "area {} has {} nodes, got {} values",
+                a.name,
+                a.nodes(),
+                values.len()
+            )));
+        }
+        if !values.is_empty() {
+            self.queue.write_buffer(
+                &self.state.output,
+                4 * self.node_offset[area],
+                bytemuck::cast_slice(values),
+            );
+        }
+        self.check()
+    }
+
+    fn step(&mut self, t: u64) -> Result<(), EngineError> {
+        self.run_cycles(t, t + 1)
+    }
+
+    fn run(&mut self, from: u64, to: u64) -> Result<(), EngineError> {
+        self.run_cycles(from, to)
+    }
+
+    fn read_stage(&mut self, area: usize, stage: Stage) -> Result<Vec<f32>, EngineError> {
+        self.area_check(area)?;
+        let (b, off, n) = self.stage_region(area, stage);
+        let b = b.clone();
+        let bytes = self.read_regions(&[(&b, off, n)])?.remove(0);
+        Ok(match stage {
+            Stage::Refractory => bytemuck::pod_collect_to_vec::<u8, u32>(&bytes)
+                .into_iter()
+                .map(|r| r as f32)
+                .collect(),
+            _ => floats(&bytes),
+        })
+    }
+
+    fn read_weights(&mut self, class: usize) -> Result<Vec<f32>, EngineError> {
+        let c = self
+            .classes
+            .get(class)
+            .ok_or_else(|| EngineError::BadState(format!("no class {class}")))?;
+        let bufs: Vec<(wgpu::Buffer, u64)> = c
+            .chunks
+            .iter()
+            .map(|ch| (ch.weights.clone(), 4 * ch.nnz as u64))
+            .collect();
+        let regions: Vec<(&wgpu::Buffer, u64, u64)> =
+            bufs.iter().map(|(b, n)| (b, 0, *n)).collect();
+        Ok(self
+            .read_regions(&regions)?
+            .concat()
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect())
+    }
+
+    fn state(&mut self) -> Result<State, EngineError> {
+        let s = &self.state;
+        let nb = 4 * self.total_nodes;
+        let mut bufs: Vec<(wgpu::Buffer, u64, u64)> = vec![
+            (s.sums.clone(), 0, 2 * nb),
+            (s.activation.clone(), 0, nb),
+            (s.output.clone(), 0, nb),
+            (s.depression.clone(), 0, nb),
+            (s.average.clone(), 0, nb),
+            (s.refractory.clone(), 0, nb),
+        ];
+        for c in &self.classes {
+            for ch in &c.chunks {
+                bufs.push((ch.weights.clone(), 0, 4 * ch.nnz as u64));
+            }
+        }
+        let regions: Vec<(&wgpu::Buffer, u64, u64)> =
+            bufs.iter().map(|(b, o, n)| (b, *o, *n)).collect();
+        let mut data = self.read_regions(&regions)?.into_iter();
+        let sums = floats(&data.next().unwrap_or_default());
+        let act = floats(&data.next().unwrap_or_default());
+        let out = floats(&data.next().unwrap_or_default());
+        let dep = floats(&data.next().unwrap_or_default());
+        let avg = floats(&data.next().unwrap_or_default());
+        let refr: Vec<u32> = bytemuck::pod_collect_to_vec(&data.next().unwrap_or_default());
+        let n = self.total_nodes as usize;
+        let areas = self
+            .net
+            .areas
+            .iter()
+            .enumerate()
+            .map(|(a, area)| {
+                let r = self.node_offset[a] as usize..self.node_offset[a] as usize + area.nodes();
+                AreaState {
+                    net_input: sums[r.clone()].to_vec(),
+                    inhibition: sums[n + r.start..n + r.end].to_vec(),
+                    activation: act[r.clone()].to_vec(),
+                    output: out[r.clone()].to_vec(),
+                    depression: dep[r.clone()].to_vec(),
+                    average: avg[r.clone()].to_vec(),
+                    refractory: refr[r].to_vec(),
+                }
+            })
+            .collect();
+        let weights = self
+            .classes
+            .iter()
+            .map(|c| {
+                c.chunks
+                    .iter()
+                    .flat_map(|_| floats(&data.next().unwrap_or_default()))
+                    .collect()
+            })
+            .collect();
+        Ok(State { areas, weights })
+    }
+
+    fn set_state(&mut self, state: &State) -> Result<(), EngineError> {
+        self.check()?;
+        check_state_shape(&self.net, state)?;
+        let n = self.total_nodes as usize;
+        let mut sums = vec![0f32; 2 * n];
+        let mut act = vec![0f32; n];
+        let mut out = vec![0f32; n];
+        let mut dep = vec![0f32; n];
+        let mut avg = vec![0f32; n];
+        let mut refr = vec![0u32; n];
+        for (a, st) in state.areas.iter().enumerate() {
+            let o = self.node_offset[a] as usize;
+            let m = st.nodes();
+            sums[o..o + m].copy_from_slice(&st.net_input);
+            sums[n + o..n + o + m].copy_from_slice(&st.inhibition);
+            act[o..o + m].copy_from_slice(&st.activation);
+            out[o..o + m].copy_from_slice(&st.output);
+            dep[o..o + m].copy_from_slice(&st.depression);
+            avg[o..o + m].copy_from_slice(&st.average);
+            refr[o..o + m].copy_from_slice(&st.refractory);
+        }
+        if n > 0 {
+            let s = &self.state;
+            let q = &self.queue;
+            q.write_buffer(&s.sums, 0, bytemuck::cast_slice(&sums));
+            q.write_buffer(&s.activation, 0, bytemuck::cast_slice(&act));
+            q.write_buffer(&s.output, 0, bytemuck::cast_slice(&out));
+            q.write_buffer(&s.depression, 0, bytemuck::cast_slice(&dep));
+            q.write_buffer(&s.average, 0, bytemuck::cast_slice(&avg));
+            q.write_buffer(&s.refractory, 0, bytemuck::cast_slice(&refr));
+        }
+        for (c, w) in self.classes.iter().zip(&state.weights) {
+            let mut at = 0usize;
+            for ch in &c.chunks {
+                let m = ch.nnz as usize;
+                if m > 0 {
+                    self.queue
+                        .write_buffer(&ch.weights, 0, bytemuck::cast_slice(&w[at..at + m]));
+                }
+                at += m;
+            }
+        }
+        self.check()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{AreaKind, NeuronParams};
+    use crate::network::AreaNet;
+    use crate::schedule::Schedule;
+
+    fn tiny() -> Network {
+        Network {
+            seed: 3,
+            areas: vec![AreaNet {
+                name: "a".into(),
+                width: 4,
+                height: 4,
+                kind: AreaKind::Cortical,
+                schedule: Schedule::every_cycle(),
+                neuron: NeuronParams::default(),
+            }],
+            classes: vec![],
+        }
+    }
+
+    fn engine() -> Option<GpuEngine> {
+        match GpuEngine::new(tiny(), GpuOptions::default()) {
+            Ok(e) => Some(e),
+            Err(EngineError::NoAdapter(m))
+                if std::env::var("NSP_REQUIRE_GPU").as_deref() != Ok("1") =>
+            {
+                eprintln!("SKIPPED (no GPU adapter): {m}");
+                None
+            }
+            Err(e) => panic!("{e}"),
+        }
+    }
+
+    #[test]
+    fn shader_sources_include_the_common_code() {
+        for (name, src) in shader_sources() {
+            assert!(src.contains("fn mix32"), "{name}");
+            assert!(src.contains("fn main"), "{name}");
+        }
+    }
+
+    #[test]
+    fn a_device_error_poisons_the_engine() {
+        let Some(mut e) = engine() else { return };
+        e.step(0).unwrap();
+        assert_eq!(e.read_stage(0, Stage::Output).unwrap().len(), 16);
+        // An out-of-bounds write is a validation error: the uncaptured-error
+        // callback poisons the engine and every later call fails.
+        e.queue.write_buffer(&e.state.output, 1 << 20, &[0u8; 4]);
+        for r in [
+            e.step(1).map(|_| ()),
+            e.read_stage(0, Stage::Output).map(|_| ()),
+            e.set_output(0, &[0.0; 16]),
+            e.state().map(|_| ()),
+        ] {
+            match r {
+                Err(EngineError::Device(m)) => assert!(!m.is_empty()),
+                other => panic!("expected a device error, got {other:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn a_timeout_is_an_error_not_a_hang() {
+        let Some(mut e) = engine() else { return };
+        e.opts.timeout = Duration::ZERO;
+        // Either the work finished at once or the wait timed out; with a
+        // zero timeout a wait must never block, and a timeout poisons.
+        let t0 = Instant::now();
+        let r = e.run(0, 500);
+        assert!(t0.elapsed() < Duration::from_secs(30));
+        if let Err(err) = r {
+            assert!(matches!(err, EngineError::Device(_)), "{err}");
+            assert!(e.step(0).is_err());
+        }
+    }
+}

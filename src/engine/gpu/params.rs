@@ -1,0 +1,172 @@
+//! The kernels' parameter structs. Each is `#[repr(C)]` and `bytemuck::Pod`
+//! here and declared with the same name, fields and order in
+//! `shaders/common.wgsl`; `tests/gpu_layout.rs` checks that the two agree
+//! in size and in every field's offset (WGSL uniform layout rules).
+
+use bytemuck::{Pod, Zeroable};
+
+/// One row chunk of one link class: what the net-input and the learning
+/// kernels need. Indices are global node indices into the state buffers.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct ChunkParams {
+    /// Global node index of the chunk's first sink row.
+    pub sink_node: u32,
+    /// Index into the `sums` buffer (A at `[0, N)`, I at `[N, 2N)`) of the
+    /// chunk's first sink row.
+    pub sum_index: u32,
+    /// Global node index of the source area's node 0.
+    pub source_node: u32,
+    /// Sink rows in this chunk.
+    pub rows: u32,
+    /// Links in this chunk.
+    pub nnz: u32,
+    /// 0: this is the first class of its sign into the sink area, so it
+    /// assigns (`0 + x` is exactly `x`); 1: it adds to what is there.
+    pub accumulate: u32,
+    /// theta_E,k.
+    pub threshold: f32,
+    /// w_k.
+    pub scale: f32,
+    /// delta.
+    pub rate: f32,
+    pub theta_post: f32,
+    pub theta_pre: f32,
+    pub _pad0: u32,
+    /// R: `[both_above, pre_above_post_below, pre_below_post_above, both_below]`.
+    pub rule: [f32; 4],
+}
+
+/// One neural area: where its nodes lie and its neuron parameters.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct AreaParams {
+    /// Global node index of the area's node 0.
+    pub node_offset: u32,
+    pub nodes: u32,
+    /// The area's index in the network (noise counter).
+    pub area_index: u32,
+    /// Whether any excitatory / inhibitory class ends in this area; if not,
+    /// A_i / I_i are 0 (and written as 0).
+    pub has_exc: u32,
+    pub has_inh: u32,
+    /// N, the total node count: I_i lives at `sums[N + node]`.
+    pub total_nodes: u32,
+    pub theta_inhibition: f32,
+    pub eps_inhibition: f32,
+    pub theta_output: f32,
+    pub eps_output: f32,
+    pub decay: f32,
+    pub depression_growth: f32,
+    pub depression_decay: f32,
+    pub depression_threshold: f32,
+    pub refractory_cycles: u32,
+    pub refractory_gain: f32,
+    pub average_damping: f32,
+    pub noise_mean: f32,
+    pub noise_sd: f32,
+    /// The network seed, low and high 32 bits.
+    pub seed_lo: u32,
+    pub seed_hi: u32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+    pub _pad2: u32,
+}
+
+/// The cycle number, low and high 32 bits (noise counter).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct CycleParams {
+    pub cycle_lo: u32,
+    pub cycle_hi: u32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+}
+
+/// The Rust layout of one parameter struct: its WGSL name, its size and
+/// every field's name and byte offset.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct StructLayout {
+    pub name: &'static str,
+    pub size: usize,
+    pub fields: Vec<(&'static str, usize)>,
+}
+
+macro_rules! layout {
+    ($t:ident { $($f:ident),* $(,)? }) => {
+        StructLayout {
+            name: stringify!($t),
+            size: std::mem::size_of::<$t>(),
+            fields: vec![$((stringify!($f), std::mem::offset_of!($t, $f))),*],
+        }
+    };
+}
+
+/// The Rust layouts of every parameter struct the kernels read.
+pub fn layouts() -> Vec<StructLayout> {
+    vec![
+        layout!(ChunkParams {
+            sink_node,
+            sum_index,
+            source_node,
+            rows,
+            nnz,
+            accumulate,
+            threshold,
+            scale,
+            rate,
+            theta_post,
+            theta_pre,
+            _pad0,
+            rule,
+        }),
+        layout!(AreaParams {
+            node_offset,
+            nodes,
+            area_index,
+            has_exc,
+            has_inh,
+            total_nodes,
+            theta_inhibition,
+            eps_inhibition,
+            theta_output,
+            eps_output,
+            decay,
+            depression_growth,
+            depression_decay,
+            depression_threshold,
+            refractory_cycles,
+            refractory_gain,
+            average_damping,
+            noise_mean,
+            noise_sd,
+            seed_lo,
+            seed_hi,
+            _pad0,
+            _pad1,
+            _pad2,
+        }),
+        layout!(CycleParams {
+            cycle_lo,
+            cycle_hi,
+            _pad0,
+            _pad1,
+        }),
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_field_is_listed_and_sizes_are_uniform_friendly() {
+        for l in layouts() {
+            assert_eq!(l.size % 16, 0, "{} is {} bytes", l.name, l.size);
+            // Fields are listed in declaration order and tile the struct.
+            let mut offsets: Vec<usize> = l.fields.iter().map(|f| f.1).collect();
+            offsets.sort_unstable();
+            assert_eq!(offsets, l.fields.iter().map(|f| f.1).collect::<Vec<_>>());
+        }
+    }
+}
