@@ -1,6 +1,6 @@
 // Learning over the non-zeros of one row chunk of one learning class
-// (equations.md 4), mirroring equations::learn_weight. One thread a link;
-// its row (for post = s*_i) is found by binary search in the row pointers.
+// (equations.md 4), mirroring equations::learn_weight. One thread a sink
+// row (post = s*_i is the row's), looping over the row's links.
 
 @group(0) @binding(0) var<storage, read> snapshot: array<f32>;
 @group(0) @binding(1) var<storage, read> average: array<f32>;
@@ -15,25 +15,19 @@ fn main(
     @builtin(num_workgroups) nwg: vec3<u32>,
     @builtin(local_invocation_index) lid: u32,
 ) {
-    let l = flat_index(wg, nwg, lid);
-    if (l >= cp.nnz) {
+    let i = flat_index(wg, nwg, lid);
+    if (i >= cp.rows) {
         return;
     }
-    // The row i with row_ptr[i] <= l < row_ptr[i + 1].
-    var lo = 0u;
-    var hi = cp.rows;
-    while (hi - lo > 1u) {
-        let mid = (lo + hi) / 2u;
-        if (row_ptr[mid] <= l) {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
+    let post = average[cp.sink_node + i];
+    let post_above = post > cp.theta_post;
+    let post_mag = abs(post - cp.theta_post);
+    let end = row_ptr[i + 1u];
+    for (var l = row_ptr[i]; l < end; l += 1u) {
+        let pre = snapshot[cp.source_node + col_idx[l]];
+        let c = weights[l];
+        let r = rule_select(cp.rule, pre > cp.theta_pre, post_above);
+        let dc = cp.rate * phi2(c) * post_mag * abs(pre - cp.theta_pre) * r;
+        weights[l] = clamp(c + dc, 0.0, 1.0);
     }
-    let post = average[cp.sink_node + lo];
-    let pre = snapshot[cp.source_node + col_idx[l]];
-    let c = weights[l];
-    let r = rule_select(cp.rule, pre > cp.theta_pre, post > cp.theta_post);
-    let dc = cp.rate * phi2(c) * abs(post - cp.theta_post) * abs(pre - cp.theta_pre) * r;
-    weights[l] = clamp(c + dc, 0.0, 1.0);
 }

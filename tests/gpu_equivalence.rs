@@ -676,3 +676,160 @@ fn random_states_one_step() {
         );
     }
 }
+
+// ---- grown models -----------------------------------------------------
+
+/// A model with every connectivity type, both signs, each border mode,
+/// both growth modes, learning on a skipping schedule, refractoriness,
+/// noise and areas on different schedules.
+const ALL_TYPES: &str = r#"{
+  "name": "all_types",
+  "seed": 77,
+  "neuron": {"decay": 0.5, "depression_growth": 0.3, "depression_decay": 0.7,
+             "depression_threshold": 0.9, "refractory_cycles": 3},
+  "areas": [
+    {"name": "in", "size": [9, 9], "kind": "input"},
+    {"name": "a", "size": [9, 9], "neuron": {"noise": {"mean": 0.0, "sd": 0.05}}},
+    {"name": "b", "size": [6, 6], "schedule": {"start": 1, "every": 2},
+     "calibration": {"mode": "manual"}},
+    {"name": "c", "size": [9, 9], "schedule": {"start": 0, "every": 3, "end": 150},
+     "neuron": {"refractory_gain": 0.3}},
+    {"name": "s", "size": [4, 1], "kind": "sender"}
+  ],
+  "links": [
+    {"name": "in2a", "from": "in", "to": "a", "connectivity": {"type": "gaussian", "range": 2.5, "sigma": 1.5},
+     "classes": [{"name": "exc", "weight": {"uniform": [0.3, 0.7]},
+                  "learn": {"schedule": {"start": 2, "every": 3}}}]},
+    {"name": "in2a_i", "from": "in", "to": "a", "border": "clip",
+     "connectivity": {"type": "inhibitory_gaussian", "range": 1.5, "sigma": 1.0, "peak": 0.5},
+     "classes": [{"name": "inh", "sign": "inhibitory", "threshold": 0.2, "weight": {"constant": 0.4}}]},
+    {"name": "a2a", "from": "a", "to": "a", "border": "wrap",
+     "connectivity": {"type": "lateral_inhibition", "range": 4.0, "sigma_e": 1.2, "sigma_i": 2.4},
+     "classes": [{"name": "exc", "priority": 0.5, "threshold": 0.1, "weight": {"constant": 0.9}},
+                 {"name": "inh", "sign": "inhibitory", "priority": 0.5, "threshold": 0.1, "weight": {"constant": 0.3}}]},
+    {"name": "a2b", "from": "a", "to": "b", "connectivity": {"type": "full", "probability": 0.3},
+     "classes": [{"name": "exc", "gain": 0.05, "threshold": 0.3, "weight": {"uniform": [0.1, 0.9]},
+                  "learn": {"schedule": {"start": 1, "every": 4}, "rule": [1.0, -0.5, 0.5, 0.0]}}]},
+    {"name": "b2b", "from": "b", "to": "b", "border": "clip", "growth": "weighted",
+     "connectivity": {"type": "lateral_inhibition_rings", "range": 3.0,
+                      "radii": [0.2, 0.4, 0.6, 1.0], "probabilities": [1.0, 0.5, -0.8, -0.3]},
+     "classes": [{"name": "exc", "gain": 0.3, "weight": {"constant": 0.8}},
+                 {"name": "inh", "sign": "inhibitory", "gain": 0.5, "weight": {"constant": 0.5},
+                  "learn": {"schedule": {"every": 5}}}]},
+    {"name": "in2c", "from": "in", "to": "c", "border": "mirror",
+     "connectivity": {"type": "gaussian", "range": 2.0, "sigma": 1.0},
+     "classes": [{"name": "exc", "weight": {"uniform": [0.4, 0.8]}}]},
+    {"name": "a2c", "from": "a", "to": "c", "connectivity": {"type": "one_to_one"},
+     "classes": [{"name": "inh", "sign": "inhibitory", "weight": {"constant": 0.6}}]},
+    {"name": "b2s", "from": "b", "to": "s", "connectivity": {"type": "segmented", "axis": "y"},
+     "classes": [{"name": "exc", "weight": {"constant": 0.7}}]}
+  ]
+}"#;
+
+fn grown(json: &str) -> (nsp::model::Model, Network) {
+    let model = nsp::model::Model::from_json(json).expect("model");
+    let net = nsp::growth::grow(&model).expect("growth");
+    (model, net)
+}
+
+#[test]
+fn every_connectivity_type_matches_cpu() {
+    let (_, net) = grown(ALL_TYPES);
+    for c in &net.classes {
+        assert!(c.csr.nnz() > 0, "{} grew nothing", c.name);
+    }
+    let drive = |t: u64| Some((0, retina9(t)));
+    one_step(net.clone(), GpuOptions::default(), 200, drive);
+    let end = free_run(net.clone(), GpuOptions::default(), 80, |t| {
+        (t < 40 || t.is_multiple_of(5)).then(|| (0, retina9(t)))
+    });
+    if let Some(end) = end {
+        for (k, c) in net
+            .classes
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| c.learn.is_some())
+        {
+            assert_ne!(end.weights[k], c.csr.weights, "{} did not learn", c.name);
+        }
+    }
+}
+
+/// The default model (Neurobot II) in its closed loop: eye, oscillator and
+/// arm run on the CPU around either engine.
+#[test]
+fn default_model_matches_cpu() {
+    let model = nsp::model::Model::load(None).expect("default model");
+    let net = nsp::growth::grow(&model).expect("growth");
+    // (a) one step from the CPU's state, every cycle of 200.
+    let Some(mut g) = gpu(net.clone(), GpuOptions::default()) else {
+        return;
+    };
+    let mut c = CpuEngine::new(net.clone());
+    let mut world = nsp::world::World::new(&model);
+    let mut moved = 0;
+    for t in 0..200 {
+        for (a, v) in world.input_phase(t) {
+            c.set_output(a, &v).unwrap();
+        }
+        g.set_state(&c.state().unwrap()).unwrap();
+        c.step(t).unwrap();
+        g.step(t).unwrap();
+        assert_close(
+            &net,
+            &format!("cycle {t}"),
+            &c.state().unwrap(),
+            &g.state().unwrap(),
+            Tolerance::ONE_STEP,
+        );
+        if world.arm_fires(t) {
+            if let Some(sender) = world.sender_area() {
+                let out = c.read_stage(sender, Stage::Output).unwrap();
+                moved += world.output_effect(&out).is_some() as u32;
+            }
+        }
+    }
+    assert!(moved > 0, "the arm never moved");
+    drop(g);
+    // (b) free run: two closed loops, one per engine, 100 cycles.
+    let g = gpu(net.clone(), GpuOptions::default()).unwrap();
+    let mut sc = nsp::simulation::Simulation::new(&model, Box::new(CpuEngine::new(net.clone())));
+    let mut sg = nsp::simulation::Simulation::new(&model, Box::new(g));
+    for t in 0..100 {
+        sc.step().unwrap();
+        sg.step().unwrap();
+        let (a, b) = (sc.engine.state().unwrap(), sg.engine.state().unwrap());
+        assert_close(
+            &net,
+            &format!("free run, cycle {t}"),
+            &a,
+            &b,
+            Tolerance::FREE_RUN,
+        );
+    }
+    // The arms moved alike.
+    let (wa, wb) = (sc.world.state(), sg.world.state());
+    assert_eq!(wa.angles.len(), 3);
+    for (x, y) in wa.angles.iter().zip(&wb.angles) {
+        assert!(
+            (x - y).abs() < 1e-3,
+            "arm angles {:?} vs {:?}",
+            wa.angles,
+            wb.angles
+        );
+    }
+}
+
+/// A moving blob on a 9 x 9 input.
+fn retina9(t: u64) -> Vec<f32> {
+    let (cx, cy) = (
+        4.0 + 3.0 * (t as f32 * 0.13).sin(),
+        4.0 + 3.0 * (t as f32 * 0.09).cos(),
+    );
+    (0..81)
+        .map(|i| {
+            let (x, y) = ((i % 9) as f32, (i / 9) as f32);
+            (-((x - cx).powi(2) + (y - cy).powi(2)) / 3.0).exp()
+        })
+        .collect()
+}

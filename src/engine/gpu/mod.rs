@@ -788,7 +788,7 @@ impl GpuEngine {
                 if let Some(bg) = &ch.bind_learn {
                     pass.set_bind_group(1, bg, &[]);
                     pass.set_bind_group(2, &self.bind_chunk_params, &[ch.param_offset]);
-                    self.dispatch(&mut pass, ch.nnz);
+                    self.dispatch(&mut pass, ch.rows);
                 }
             }
         }
