@@ -8,6 +8,7 @@ pub mod growth;
 pub mod model;
 pub mod network;
 pub mod record;
+pub mod render;
 pub mod schedule;
 pub mod state;
 pub mod world;

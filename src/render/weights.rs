@@ -1,0 +1,719 @@
+//! Weight maps of gross-links.
+//!
+//! * The mesh-of-meshes (thesis Figure 24): one small mesh per sink node,
+//!   laid out on the sink sheet; cell `(x, y)` of a mesh is the weight of
+//!   the link from source node `(x, y)` to that sink node. A 20x20 sheet
+//!   fully connected to itself (160,000 links) is 400 meshes of 20x20 cells.
+//! * The connectivity matrix (Figure 39): sink nodes down, source nodes
+//!   across, one pixel block per link; large matrices are binned (each pixel
+//!   shows the strongest link of its block).
+//!
+//! Colours: the thesis grey (no link white, stronger excitatory links
+//! darker; once inhibitory weights appear, no link is mid grey, excitatory
+//! darker and inhibitory lighter), or a diverging blue-white-red map
+//! (inhibitory blue, excitatory red), chosen by default when an excitatory
+//! and an inhibitory class are drawn together as signed weights.
+
+use super::colormap::{diverging, grey, Lut, Rgb};
+use super::density::{fmt_range, LABEL_PX, PAD, PANEL_BG, RAMP_H, TEXT_COLOUR};
+use super::raster::{canvas, fill_rect};
+use super::text::{draw_text, line_height, text_width};
+use super::{save_png, RenderError};
+use crate::csr::Csr;
+use crate::model::Sign;
+use crate::network::Network;
+use image::RgbaImage;
+use std::path::{Path, PathBuf};
+
+/// Colour scheme of a weight map.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum WeightMap {
+    /// Diverging when excitatory and inhibitory classes are drawn together,
+    /// thesis grey otherwise.
+    #[default]
+    Auto,
+    /// Thesis grey: excitatory dark, inhibitory light.
+    Grey,
+    /// Blue (inhibitory), white, red (excitatory).
+    Diverging,
+}
+
+/// How weight maps look.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WeightStyle {
+    pub map: WeightMap,
+    /// Legend text before the statistics, e.g. `r2vc.exc initial`.
+    pub title: Option<String>,
+    /// Largest side the grid aims for, in pixels.
+    pub max_px: u32,
+}
+
+impl Default for WeightStyle {
+    fn default() -> Self {
+        WeightStyle {
+            map: WeightMap::Auto,
+            title: None,
+            max_px: 1280,
+        }
+    }
+}
+
+impl WeightStyle {
+    pub fn titled(title: impl Into<String>) -> Self {
+        WeightStyle {
+            title: Some(title.into()),
+            ..WeightStyle::default()
+        }
+    }
+}
+
+/// The colours actually used.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Scheme {
+    /// Only non-negative weights: no link white, strong black.
+    GreyExcitatory,
+    /// Signed grey: no link mid grey, excitatory darker, inhibitory lighter.
+    GreySigned,
+    Diverging,
+}
+
+impl Scheme {
+    /// Background of cells without a link.
+    pub fn background(self) -> Rgb {
+        match self {
+            Scheme::GreyExcitatory => [255, 255, 255],
+            Scheme::GreySigned => [128, 128, 128],
+            Scheme::Diverging => diverging(0.0),
+        }
+    }
+
+    /// Colour between meshes.
+    pub fn gap(self) -> Rgb {
+        match self {
+            Scheme::GreyExcitatory => [175, 175, 188],
+            Scheme::GreySigned => [150, 170, 215],
+            Scheme::Diverging => [150, 150, 160],
+        }
+    }
+
+    /// Colour of signed weight `v` where `scale` is the largest magnitude.
+    pub fn colour(self, v: f32, scale: f32) -> Rgb {
+        let t = if scale > 0.0 { v / scale } else { 0.0 };
+        match self {
+            Scheme::GreyExcitatory => grey(t),
+            Scheme::GreySigned => grey(0.5 + 0.5 * t),
+            Scheme::Diverging => diverging(t),
+        }
+    }
+
+    /// The legend ramp over `[lo, hi]` of signed weight.
+    fn ramp_range(self, scale: f32) -> (f32, f32) {
+        match self {
+            Scheme::GreyExcitatory => (0.0, scale),
+            _ => (-scale, scale),
+        }
+    }
+}
+
+/// Signed weights of one or more classes of the same shape, summed per
+/// `(sink, source)` pair.
+#[derive(Clone, Debug)]
+pub struct SignedWeights {
+    pub rows: usize,
+    pub cols: usize,
+    /// `rows * cols` signed weights.
+    pub values: Vec<f32>,
+    /// Whether a link exists at each pair.
+    pub present: Vec<bool>,
+    pub links: usize,
+    pub has_excitatory: bool,
+    pub has_inhibitory: bool,
+    /// Largest |weight|.
+    pub max_abs: f32,
+    /// Smallest and largest signed weight of existing links.
+    pub range: (f32, f32),
+}
+
+impl SignedWeights {
+    /// Excitatory weights count as they are (a negative one is drawn as
+    /// inhibitory), inhibitory ones as `-|w|`.
+    pub fn new(classes: &[(&Csr, Sign)]) -> Self {
+        let rows = classes.iter().map(|c| c.0.rows).max().unwrap_or(0);
+        let cols = classes.iter().map(|c| c.0.cols).max().unwrap_or(0);
+        let mut values = vec![0.0f32; rows * cols];
+        let mut present = vec![false; rows * cols];
+        let mut links = 0;
+        let (mut has_e, mut has_i) = (false, false);
+        for (m, sign) in classes {
+            for r in 0..m.rows {
+                for k in m.row(r) {
+                    let c = m.col_idx[k] as usize;
+                    let w = m.weights[k];
+                    let v = match sign {
+                        Sign::Excitatory => w,
+                        Sign::Inhibitory => -w.abs(),
+                    };
+                    if v < 0.0 {
+                        has_i = true;
+                    } else {
+                        has_e = true;
+                    }
+                    values[r * cols + c] += v;
+                    present[r * cols + c] = true;
+                    links += 1;
+                }
+            }
+        }
+        let mut max_abs = 0.0f32;
+        let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+        for (v, p) in values.iter().zip(&present) {
+            if *p && v.is_finite() {
+                max_abs = max_abs.max(v.abs());
+                lo = lo.min(*v);
+                hi = hi.max(*v);
+            }
+        }
+        if lo > hi {
+            (lo, hi) = (0.0, 0.0);
+        }
+        SignedWeights {
+            rows,
+            cols,
+            values,
+            present,
+            links,
+            has_excitatory: has_e,
+            has_inhibitory: has_i,
+            max_abs,
+            range: (lo, hi),
+        }
+    }
+
+    /// The colours a style gives these weights.
+    pub fn scheme(&self, map: WeightMap) -> Scheme {
+        let signed = self.has_inhibitory || self.range.0 < 0.0;
+        match map {
+            WeightMap::Diverging => Scheme::Diverging,
+            WeightMap::Auto if self.has_excitatory && self.has_inhibitory => Scheme::Diverging,
+            _ if signed => Scheme::GreySigned,
+            _ => Scheme::GreyExcitatory,
+        }
+    }
+}
+
+fn legend_h() -> u32 {
+    PAD + line_height(LABEL_PX) + 2 + RAMP_H + 4
+}
+
+fn legend_text(title: Option<&str>, w: &SignedWeights, what: &str) -> String {
+    let stats = format!(
+        "{what}, {} links, w {}",
+        w.links,
+        fmt_range(w.range.0, w.range.1)
+    );
+    match title {
+        Some(t) => format!("{t}: {stats}"),
+        None => stats,
+    }
+}
+
+fn draw_weight_legend(img: &mut RgbaImage, text: &str, scheme: Scheme, scale: f32) {
+    draw_text(img, PAD as i32, PAD as i32, LABEL_PX, TEXT_COLOUR, text);
+    let ry = PAD + line_height(LABEL_PX) + 2;
+    let w = img.width().saturating_sub(2 * PAD).clamp(1, 240);
+    let (lo, hi) = scheme.ramp_range(scale.max(f32::MIN_POSITIVE));
+    for i in 0..w {
+        let v = lo + (hi - lo) * i as f32 / (w - 1).max(1) as f32;
+        fill_rect(
+            img,
+            (PAD + i) as i64,
+            ry as i64,
+            1,
+            RAMP_H as i64,
+            scheme.colour(v, scale),
+        );
+    }
+}
+
+/// Where things are in a mesh-of-meshes picture.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MeshLayout {
+    pub width: u32,
+    pub height: u32,
+    /// Pixels per link cell.
+    pub cell: u32,
+    /// Pixels between meshes.
+    pub gap: u32,
+    /// Top-left of the first mesh.
+    pub grid_x: u32,
+    pub grid_y: u32,
+    pub src_w: usize,
+    pub src_h: usize,
+    pub sink_w: usize,
+    pub sink_h: usize,
+}
+
+impl MeshLayout {
+    /// Top-left pixel of the mesh of sink node `sink`.
+    pub fn mesh_origin(&self, sink: usize) -> (u32, u32) {
+        let (sx, sy) = ((sink % self.sink_w) as u32, (sink / self.sink_w) as u32);
+        (
+            self.grid_x + sx * (self.src_w as u32 * self.cell + self.gap),
+            self.grid_y + sy * (self.src_h as u32 * self.cell + self.gap),
+        )
+    }
+
+    /// Top-left pixel of the cell of the link from `source` to `sink`.
+    pub fn cell_origin(&self, sink: usize, source: usize) -> (u32, u32) {
+        let (mx, my) = self.mesh_origin(sink);
+        let (x, y) = ((source % self.src_w) as u32, (source / self.src_w) as u32);
+        (mx + x * self.cell, my + y * self.cell)
+    }
+}
+
+/// The layout of a mesh-of-meshes of a `src_w x src_h` source sheet into a
+/// `sink_w x sink_h` sink sheet.
+pub fn mesh_layout(
+    src_w: usize,
+    src_h: usize,
+    sink_w: usize,
+    sink_h: usize,
+    style: &WeightStyle,
+) -> MeshLayout {
+    let (src_w, src_h, sink_w, sink_h) = (src_w.max(1), src_h.max(1), sink_w.max(1), sink_h.max(1));
+    let across = (sink_w * src_w).max(sink_h * src_h) as u32;
+    let cell = (style.max_px / across).clamp(1, 12);
+    let gap = if cell >= 4 { 2 } else { 1 };
+    let grid_w = sink_w as u32 * (src_w as u32 * cell + gap) - gap;
+    let grid_h = sink_h as u32 * (src_h as u32 * cell + gap) - gap;
+    // Room for a typical legend.
+    let legend_w = text_width(
+        &format!(
+            "{}: 0000x0000, 00000000 links, w [-0.00, 0.00]",
+            style.title.as_deref().unwrap_or("")
+        ),
+        LABEL_PX,
+    );
+    let inner = grid_w.max(legend_w);
+    MeshLayout {
+        width: inner + 2 * PAD,
+        height: legend_h() + grid_h + PAD,
+        cell,
+        gap,
+        grid_x: PAD + (inner - grid_w) / 2,
+        grid_y: legend_h(),
+        src_w,
+        src_h,
+        sink_w,
+        sink_h,
+    }
+}
+
+/// The mesh-of-meshes of one or more classes (each with its sign) of one
+/// gross-link, default style.
+pub fn mesh_of_meshes(
+    classes: &[(&Csr, Sign)],
+    src_w: usize,
+    src_h: usize,
+    sink_w: usize,
+    sink_h: usize,
+) -> RgbaImage {
+    mesh_of_meshes_styled(
+        classes,
+        src_w,
+        src_h,
+        sink_w,
+        sink_h,
+        &WeightStyle::default(),
+    )
+}
+
+/// The mesh-of-meshes with a style. Rows of the matrices are sink nodes
+/// (`sink_w * sink_h`), columns source nodes (`src_w * src_h`).
+pub fn mesh_of_meshes_styled(
+    classes: &[(&Csr, Sign)],
+    src_w: usize,
+    src_h: usize,
+    sink_w: usize,
+    sink_h: usize,
+    style: &WeightStyle,
+) -> RgbaImage {
+    let w = SignedWeights::new(classes);
+    let l = mesh_layout(src_w, src_h, sink_w, sink_h, style);
+    let scheme = w.scheme(style.map);
+    let mut img = canvas(l.width, l.height, PANEL_BG);
+    let what = format!("sink {sink_w}x{sink_h} of source {src_w}x{src_h}");
+    draw_weight_legend(
+        &mut img,
+        &legend_text(style.title.as_deref(), &w, &what),
+        scheme,
+        w.max_abs,
+    );
+    let grid_w = l.sink_w as u32 * (l.src_w as u32 * l.cell + l.gap) - l.gap;
+    let grid_h = l.sink_h as u32 * (l.src_h as u32 * l.cell + l.gap) - l.gap;
+    fill_rect(
+        &mut img,
+        l.grid_x as i64,
+        l.grid_y as i64,
+        grid_w as i64,
+        grid_h as i64,
+        scheme.gap(),
+    );
+    let (mw, mh) = (
+        l.src_w as i64 * l.cell as i64,
+        l.src_h as i64 * l.cell as i64,
+    );
+    let bg = scheme.background();
+    let sinks = l.sink_w * l.sink_h;
+    for s in 0..sinks {
+        let (mx, my) = l.mesh_origin(s);
+        fill_rect(&mut img, mx as i64, my as i64, mw, mh, bg);
+    }
+    let src_n = l.src_w * l.src_h;
+    for r in 0..w.rows.min(sinks) {
+        for c in 0..w.cols.min(src_n) {
+            let i = r * w.cols + c;
+            if !w.present[i] {
+                continue;
+            }
+            let (x, y) = l.cell_origin(r, c);
+            let col = scheme.colour(w.values[i], w.max_abs);
+            fill_rect(
+                &mut img,
+                x as i64,
+                y as i64,
+                l.cell as i64,
+                l.cell as i64,
+                col,
+            );
+        }
+    }
+    img
+}
+
+/// Where things are in a connectivity matrix picture.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MatrixLayout {
+    pub width: u32,
+    pub height: u32,
+    /// Pixels per node (1 when binned).
+    pub cell: u32,
+    /// Nodes per pixel (1 unless the matrix is larger than the picture).
+    pub bin: u32,
+    pub grid_x: u32,
+    pub grid_y: u32,
+    pub rows: usize,
+    pub cols: usize,
+}
+
+impl MatrixLayout {
+    /// Top-left pixel of link `(sink, source)`'s block.
+    pub fn cell_origin(&self, sink: usize, source: usize) -> (u32, u32) {
+        (
+            self.grid_x + source as u32 / self.bin * self.cell,
+            self.grid_y + sink as u32 / self.bin * self.cell,
+        )
+    }
+}
+
+/// The layout of a `rows x cols` connectivity matrix.
+pub fn matrix_layout(rows: usize, cols: usize, style: &WeightStyle) -> MatrixLayout {
+    let n = rows.max(cols).max(1) as u32;
+    let max_px = style.max_px.max(16);
+    let (cell, bin) = if n <= max_px {
+        ((max_px / n).clamp(1, 12), 1)
+    } else {
+        (1, n.div_ceil(max_px))
+    };
+    let grid_w = (cols.max(1) as u32).div_ceil(bin) * cell;
+    let grid_h = (rows.max(1) as u32).div_ceil(bin) * cell;
+    let legend_w = text_width(
+        &format!(
+            "{}: sink 000000 x source 000000, 00000000 links, w [-0.00, 0.00]",
+            style.title.as_deref().unwrap_or("")
+        ),
+        LABEL_PX,
+    );
+    let inner = grid_w.max(legend_w);
+    MatrixLayout {
+        width: inner + 2 * PAD,
+        height: legend_h() + grid_h + PAD,
+        cell,
+        bin,
+        grid_x: PAD + (inner - grid_w) / 2,
+        grid_y: legend_h(),
+        rows,
+        cols,
+    }
+}
+
+/// The connectivity density plot (Figure 39) of one or more classes.
+pub fn connectivity_matrix(classes: &[(&Csr, Sign)]) -> RgbaImage {
+    connectivity_matrix_styled(classes, &WeightStyle::default())
+}
+
+/// [`connectivity_matrix`] with a style.
+pub fn connectivity_matrix_styled(classes: &[(&Csr, Sign)], style: &WeightStyle) -> RgbaImage {
+    let w = SignedWeights::new(classes);
+    let l = matrix_layout(w.rows, w.cols, style);
+    let scheme = w.scheme(style.map);
+    let mut img = canvas(l.width, l.height, PANEL_BG);
+    let what = format!("sink {} x source {}", w.rows, w.cols);
+    draw_weight_legend(
+        &mut img,
+        &legend_text(style.title.as_deref(), &w, &what),
+        scheme,
+        w.max_abs,
+    );
+    let bw = w.cols.div_ceil(l.bin as usize).max(1);
+    let bh = w.rows.div_ceil(l.bin as usize).max(1);
+    // Strongest signed value of each block.
+    let mut block = vec![f32::NAN; bw * bh];
+    for r in 0..w.rows {
+        for c in 0..w.cols {
+            let i = r * w.cols + c;
+            if !w.present[i] {
+                continue;
+            }
+            let b = (r / l.bin as usize) * bw + c / l.bin as usize;
+            let v = w.values[i];
+            if block[b].is_nan() || v.abs() > block[b].abs() {
+                block[b] = v;
+            }
+        }
+    }
+    let bg = scheme.background();
+    for by in 0..bh {
+        for bx in 0..bw {
+            let v = block[by * bw + bx];
+            let col = if v.is_nan() {
+                bg
+            } else {
+                scheme.colour(v, w.max_abs)
+            };
+            fill_rect(
+                &mut img,
+                (l.grid_x + bx as u32 * l.cell) as i64,
+                (l.grid_y + by as u32 * l.cell) as i64,
+                l.cell as i64,
+                l.cell as i64,
+                col,
+            );
+        }
+    }
+    img
+}
+
+/// A `(width, height)` square sheet of `n` nodes, if `n` is a square.
+pub fn square_sheet(n: usize) -> Option<(usize, usize)> {
+    let s = (n as f64).sqrt().round() as usize;
+    (s * s == n && n > 0).then_some((s, s))
+}
+
+/// A sheet's `(width, height)` in nodes.
+type Sheet = (usize, usize);
+
+/// What a run's `manifest.json` says about a weight file `LINK.CLASS.npz`:
+/// source and sink sheet sizes and the class' sign.
+fn manifest_info(npz: &Path) -> Option<(Sheet, Sheet, Sign)> {
+    let stem = npz.file_stem()?.to_str()?;
+    let (link, class) = stem.split_once('.')?;
+    let manifest = npz
+        .ancestors()
+        .skip(1)
+        .take(4)
+        .map(|d| d.join("manifest.json"))
+        .find(|p| p.is_file())?;
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(manifest).ok()?).ok()?;
+    let model = if v.get("areas").is_some() {
+        &v
+    } else {
+        v.get("model")?
+    };
+    let l = model
+        .get("links")?
+        .as_array()?
+        .iter()
+        .find(|l| l.get("name").and_then(|n| n.as_str()) == Some(link))?;
+    let size = |area: &str| -> Option<(usize, usize)> {
+        let a = model
+            .get("areas")?
+            .as_array()?
+            .iter()
+            .find(|a| a.get("name").and_then(|n| n.as_str()) == Some(area))?;
+        let s = a.get("size")?.as_array()?;
+        Some((s.first()?.as_u64()? as usize, s.get(1)?.as_u64()? as usize))
+    };
+    let src = size(l.get("from")?.as_str()?)?;
+    let sink = size(l.get("to")?.as_str()?)?;
+    let sign = l
+        .get("classes")?
+        .as_array()?
+        .iter()
+        .find(|c| c.get("name").and_then(|n| n.as_str()) == Some(class))
+        .and_then(|c| c.get("sign")?.as_str().map(String::from));
+    let sign = match sign.as_deref() {
+        Some("inhibitory") => Sign::Inhibitory,
+        _ => Sign::Excitatory,
+    };
+    Some((src, sink, sign))
+}
+
+/// Renders a saved weight file (`LINK.CLASS.npz`) as a PNG: the
+/// mesh-of-meshes when the source and sink sheet shapes are known (given,
+/// read from the run's `manifest.json` next to `links/`, or guessed as
+/// square sheets from the matrix shape), else the connectivity matrix.
+/// The class' sign comes from the manifest when there is one; without it
+/// the stored values are drawn as they are (negative ones as inhibitory).
+pub fn render_weights_file(
+    npz: &Path,
+    out: &Path,
+    src_shape: Option<(usize, usize)>,
+    sink_shape: Option<(usize, usize)>,
+) -> Result<(), RenderError> {
+    let m = crate::record::npz::read_csr_npz(npz)?.into_csr();
+    let info = manifest_info(npz);
+    let fits = |s: (usize, usize), n: usize| s.0 * s.1 == n;
+    let pick = |given: Option<(usize, usize)>, from_manifest: Option<(usize, usize)>, n: usize| {
+        given
+            .or(from_manifest.filter(|&s| fits(s, n)))
+            .or_else(|| square_sheet(n))
+            .filter(|&s| fits(s, n))
+    };
+    if let Some(s) = src_shape.filter(|&s| !fits(s, m.cols)) {
+        return Err(RenderError::Invalid(format!(
+            "source shape {}x{} does not match the file's {} columns",
+            s.0, s.1, m.cols
+        )));
+    }
+    if let Some(s) = sink_shape.filter(|&s| !fits(s, m.rows)) {
+        return Err(RenderError::Invalid(format!(
+            "sink shape {}x{} does not match the file's {} rows",
+            s.0, s.1, m.rows
+        )));
+    }
+    let src = pick(src_shape, info.map(|i| i.0), m.cols);
+    let sink = pick(sink_shape, info.map(|i| i.1), m.rows);
+    let sign = info.map_or(Sign::Excitatory, |i| i.2);
+    let title = npz
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let style = WeightStyle::titled(title);
+    let img = match (src, sink) {
+        (Some(s), Some(k)) => mesh_of_meshes_styled(&[(&m, sign)], s.0, s.1, k.0, k.1, &style),
+        _ => connectivity_matrix_styled(&[(&m, sign)], &style),
+    };
+    save_png(&img, out)
+}
+
+/// The mesh-of-meshes of one class of a grown network, with `weights`
+/// (in the class' CSR order, e.g. learned ones from an engine) in place of
+/// the grown weights when given.
+pub fn class_figure(
+    net: &Network,
+    class: usize,
+    weights: Option<&[f32]>,
+    title: &str,
+) -> RgbaImage {
+    let c = &net.classes[class];
+    let (src, sink) = (&net.areas[c.from], &net.areas[c.to]);
+    let owned;
+    let m = match weights {
+        Some(w) if w.len() == c.csr.nnz() => {
+            let mut m = c.csr.clone();
+            m.weights.copy_from_slice(w);
+            owned = m;
+            &owned
+        }
+        _ => &c.csr,
+    };
+    mesh_of_meshes_styled(
+        &[(m, c.sign)],
+        src.width,
+        src.height,
+        sink.width,
+        sink.height,
+        &WeightStyle::titled(title),
+    )
+}
+
+/// Writes `DIR/LINK.CLASS.TAG.png` for every class of `net` (and
+/// `DIR/LINK.TAG.png`, the classes drawn together as signed weights, for
+/// every gross-link with both an excitatory and an inhibitory class).
+/// `weights[k]` replaces class `k`'s grown weights when present. Returns the
+/// files written.
+pub fn write_weight_figures(
+    net: &Network,
+    weights: Option<&[Vec<f32>]>,
+    dir: &Path,
+    tag: &str,
+) -> Result<Vec<PathBuf>, RenderError> {
+    std::fs::create_dir_all(dir).map_err(|e| RenderError::io(dir, e))?;
+    let mut written = Vec::new();
+    let mut mats: Vec<Csr> = Vec::with_capacity(net.classes.len());
+    for (k, c) in net.classes.iter().enumerate() {
+        let mut m = c.csr.clone();
+        if let Some(w) = weights
+            .and_then(|w| w.get(k))
+            .filter(|w| w.len() == m.nnz())
+        {
+            m.weights.copy_from_slice(w);
+        }
+        mats.push(m);
+    }
+    for (k, c) in net.classes.iter().enumerate() {
+        let (src, sink) = (&net.areas[c.from], &net.areas[c.to]);
+        let title = format!("{} {tag}", c.name);
+        let img = mesh_of_meshes_styled(
+            &[(&mats[k], c.sign)],
+            src.width,
+            src.height,
+            sink.width,
+            sink.height,
+            &WeightStyle::titled(title),
+        );
+        let p = dir.join(format!("{}.{tag}.png", c.name));
+        save_png(&img, &p)?;
+        written.push(p);
+    }
+    let mut links: Vec<usize> = net.classes.iter().map(|c| c.link).collect();
+    links.dedup();
+    for link in links {
+        let members: Vec<usize> = (0..net.classes.len())
+            .filter(|&k| net.classes[k].link == link)
+            .collect();
+        let signs = |s: Sign| members.iter().any(|&k| net.classes[k].sign == s);
+        if !(signs(Sign::Excitatory) && signs(Sign::Inhibitory)) {
+            continue;
+        }
+        let c0 = &net.classes[members[0]];
+        let name = c0.name.split('.').next().unwrap_or(&c0.name).to_string();
+        let (src, sink) = (&net.areas[c0.from], &net.areas[c0.to]);
+        let classes: Vec<(&Csr, Sign)> = members
+            .iter()
+            .map(|&k| (&mats[k], net.classes[k].sign))
+            .collect();
+        let img = mesh_of_meshes_styled(
+            &classes,
+            src.width,
+            src.height,
+            sink.width,
+            sink.height,
+            &WeightStyle::titled(format!("{name} {tag}")),
+        );
+        let p = dir.join(format!("{name}.{tag}.png"));
+        save_png(&img, &p)?;
+        written.push(p);
+    }
+    Ok(written)
+}
+
+/// The legend's colour lookup of a scheme (for callers composing their own
+/// pictures).
+pub fn scheme_lut(scheme: Scheme) -> Lut {
+    Lut::from_fn(|t| match scheme {
+        Scheme::GreyExcitatory => scheme.colour(t, 1.0),
+        _ => scheme.colour(2.0 * t - 1.0, 1.0),
+    })
+}
