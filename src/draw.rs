@@ -1,38 +1,132 @@
-//! Phase 5 drawing: environment frames on the draw-cycle, the flip-book and
-//! weight maps at the end of a run.
+//! Phase 5 drawing: environment frames on the draw-cycle (and the flip-book
+//! assembled from them as they are drawn), and weight maps of every class
+//! after growth and at the end of a run.
 
-use crate::engine::Engine;
+use crate::engine::{Engine, EngineError};
 use crate::model::Model;
 use crate::network::Network;
+use crate::render::frame::{environment_frame_styled, FrameStyle, PanelImage};
+use crate::render::gif::GifWriter;
+use crate::render::{save_png, RenderError};
+use crate::schedule::Schedule;
+use crate::state::Stage;
 use crate::world::World;
 use std::path::{Path, PathBuf};
+use thiserror::Error;
 
-/// Draws `DIR/frames/frame_NNNNNN.png` on every draw-cycle.
+#[derive(Debug, Error)]
+pub enum DrawError {
+    #[error(transparent)]
+    Render(#[from] RenderError),
+    #[error(transparent)]
+    Engine(#[from] EngineError),
+}
+
+/// One panel to draw: area index, stage, fixed range.
+#[derive(Clone, Debug)]
+struct PanelSpec {
+    area: usize,
+    stage: Stage,
+    range: Option<[f32; 2]>,
+}
+
+/// How long each frame shows in the flip-book.
+const GIF_DELAY_MS: u32 = 80;
+
+/// Draws `DIR/frames/frame_NNNNNN.png` on every draw-cycle and streams the
+/// same frames into `DIR/animation.gif`.
 pub struct FrameDrawer {
     dir: PathBuf,
-    schedule: crate::schedule::Schedule,
-    frames: Vec<PathBuf>,
+    schedule: Schedule,
+    panels: Vec<PanelSpec>,
+    style: FrameStyle,
+    gif: Option<GifWriter>,
+    gif_path: PathBuf,
+    frames: usize,
 }
 
 impl FrameDrawer {
-    pub fn new(model: &Model, _net: &Network, dir: &Path) -> Self {
+    /// A drawer for a validated model: its `draw` panels, or every area's
+    /// output when it names none. `out` is the run's output directory.
+    pub fn new(model: &Model, net: &Network, out: &Path) -> Self {
+        let panels = if model.draw.panels.is_empty() {
+            (0..net.areas.len())
+                .map(|area| PanelSpec {
+                    area,
+                    stage: Stage::Output,
+                    range: Some([0.0, 1.0]),
+                })
+                .collect()
+        } else {
+            model
+                .draw
+                .panels
+                .iter()
+                .filter_map(|p| {
+                    Some(PanelSpec {
+                        area: net.area_index(&p.area)?,
+                        stage: p.stage.parse().ok()?,
+                        range: p.range,
+                    })
+                })
+                .collect()
+        };
         FrameDrawer {
-            dir: dir.to_path_buf(),
+            dir: out.join("frames"),
             schedule: model.draw.schedule,
-            frames: Vec::new(),
+            panels,
+            style: FrameStyle::from_draw(&model.draw).with_title(model.name.clone()),
+            gif: None,
+            gif_path: out.join("animation.gif"),
+            frames: 0,
         }
     }
 
-    pub fn draw(&mut self, t: u64, _engine: &mut dyn Engine, _world: &World) -> Result<(), String> {
+    /// Draws the frame of cycle `t` if the draw-cycle fires.
+    pub fn draw(&mut self, t: u64, engine: &mut dyn Engine, world: &World, net: &Network) -> Result<(), DrawError> {
         if !self.schedule.fires(t) {
             return Ok(());
         }
-        let _ = &self.dir;
+        let mut panels = Vec::with_capacity(self.panels.len());
+        for p in &self.panels {
+            let a = &net.areas[p.area];
+            let values = engine.read_stage(p.area, p.stage)?;
+            panels.push(PanelImage::new(a.name.clone(), p.stage, a.width, a.height, values).with_range(p.range));
+        }
+        let img = environment_frame_styled(&world.scene(), &panels, t, &self.style);
+        if self.frames == 0 {
+            std::fs::create_dir_all(&self.dir).map_err(|e| RenderError::io(&self.dir, e))?;
+        }
+        save_png(&img, &self.dir.join(format!("frame_{t:06}.png")))?;
+        if self.gif.is_none() {
+            self.gif = Some(GifWriter::create(&self.gif_path, img.width(), img.height(), GIF_DELAY_MS)?);
+        }
+        if let Some(g) = &mut self.gif {
+            g.push(&img)?;
+        }
+        self.frames += 1;
         Ok(())
     }
 
-    pub fn finish(self, _out: &Path, _net: &Network, _engine: &mut dyn Engine) -> Result<(), String> {
-        let _ = self.frames;
-        Ok(())
+    /// Frames drawn so far.
+    pub fn frames(&self) -> usize {
+        self.frames
     }
+
+    /// Closes the flip-book.
+    pub fn finish(self) -> Result<usize, DrawError> {
+        match self.gif {
+            Some(g) => Ok(g.finish()?),
+            None => Ok(0),
+        }
+    }
+}
+
+/// Writes `DIR/figures/LINK.CLASS.TAG.png` (and the signed pair maps) for
+/// the weights an engine holds now.
+pub fn weight_figures(dir: &Path, net: &Network, engine: &mut dyn Engine, tag: &str) -> Result<Vec<PathBuf>, DrawError> {
+    let weights = (0..net.classes.len())
+        .map(|k| engine.read_weights(k))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(crate::render::weights::write_weight_figures(net, Some(&weights), dir, tag)?)
 }

@@ -81,6 +81,8 @@ pub enum RunError {
     #[error("{0}")]
     Output(String),
     #[error(transparent)]
+    Draw(#[from] crate::draw::DrawError),
+    #[error(transparent)]
     Checkpoint(#[from] crate::record::checkpoint::CheckpointError),
     /// A NaN or infinity appeared in the state.
     #[error("numeric fault: {0}")]
@@ -95,6 +97,7 @@ impl RunError {
             self,
             RunError::Input(_)
                 | RunError::OutDir(OutDirError::NotEmpty(_))
+                | RunError::Growth(growth::GrowthError::Invalid { .. })
                 | RunError::Checkpoint(C::Invalid { .. } | C::Model(_) | C::Io { .. })
         )
     }
@@ -155,6 +158,15 @@ pub fn prepare(opts: &RunOptions) -> Result<Prepared, RunError> {
     model.record.spec = spec;
     model.record.schedule = record_schedule;
     let out = opts.out.clone().unwrap_or_else(|| PathBuf::from(DEFAULT_OUT));
+    // `--out` at (or under) something that is not a directory is bad input.
+    if let Some(f) = out.ancestors().find(|a| a.exists()).filter(|a| !a.is_dir()) {
+        let message = if f == out {
+            format!("{} is a file, not a directory", out.display())
+        } else {
+            format!("{} is under {}, which is a file", out.display(), f.display())
+        };
+        return Err(ModelError::new("--out", message).into());
+    }
     outdir::check(&out, opts.force || opts.out.is_none())?;
     Ok(Prepared {
         model,
@@ -242,7 +254,8 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
     let mut drawer = if opts.no_frames {
         None
     } else {
-        Some(crate::draw::FrameDrawer::new(&model, &net, &out.join("frames")))
+        crate::draw::weight_figures(&out.join("figures"), &net, sim.engine.as_mut(), "initial")?;
+        Some(crate::draw::FrameDrawer::new(&model, &net, &out))
     };
 
     let progress = crate::progress::Progress::new(cycles, opts.quiet);
@@ -264,8 +277,7 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
             break;
         }
         if let Some(d) = &mut drawer {
-            d.draw(t, sim.engine.as_mut(), &sim.world)
-                .map_err(|e| RunError::Output(e.to_string()))?;
+            d.draw(t, sim.engine.as_mut(), &sim.world, &net)?;
         }
         if let Some(n) = opts.checkpoint_every {
             if (t + 1) % n == 0 {
@@ -292,9 +304,10 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
         return Err(RunError::NonFinite(f));
     }
     write_weights(&out.join("links/final"), &net, sim.engine.as_mut())?;
+    let frames = drawer.as_ref().map_or(0, |d| d.frames());
     if let Some(d) = drawer {
-        d.finish(&out, &net, sim.engine.as_mut())
-            .map_err(|e| RunError::Output(e.to_string()))?;
+        d.finish()?;
+        crate::draw::weight_figures(&out.join("figures"), &net, sim.engine.as_mut(), "final")?;
     }
 
     let manifest = json!({
@@ -318,6 +331,7 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
                 "name": c.name, "synapses": c.csr.nnz(), "scale": c.scale
             })).collect::<Vec<_>>(),
         },
+        "frames": frames,
         "recorded": {
             "frames": recorder.as_ref().map(|r| r.frames()).unwrap_or(0),
             "schedule": record_schedule,

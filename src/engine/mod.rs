@@ -133,15 +133,37 @@ impl NonFinite {
 pub fn select(backend: Backend, net: crate::network::Network) -> Result<(Box<dyn Engine>, String), EngineError> {
     match backend {
         Backend::Cpu => Ok((Box::new(cpu::CpuEngine::new(net)), "engine: cpu (reference)".into())),
-        Backend::Gpu | Backend::Auto => {
-            let why = "the GPU engine is not built into this version".to_string();
-            if backend == Backend::Gpu {
-                return Err(EngineError::NoAdapter(why));
-            }
-            Ok((
-                Box::new(cpu::CpuEngine::new(net)),
-                format!("engine: cpu (no GPU engine: {why})"),
-            ))
+        Backend::Gpu => {
+            let e = gpu::GpuEngine::new(net, gpu::GpuOptions::default())?;
+            let note = format!("engine: gpu ({})", e.device_name());
+            Ok((Box::new(e), note))
         }
+        Backend::Auto => match gpu::request_adapter() {
+            // A software adapter (lavapipe) computes correctly but is much
+            // slower than the CPU engine (docs/gpu.md), so `auto` takes it
+            // only when asked to with NSP_AUTO_SOFTWARE=1.
+            Ok((adapter, name))
+                if adapter.get_info().device_type == wgpu::DeviceType::Cpu
+                    && std::env::var_os("NSP_AUTO_SOFTWARE").is_none() =>
+            {
+                Ok((
+                    Box::new(cpu::CpuEngine::new(net)),
+                    format!(
+                        "engine: cpu (the only GPU adapter is the software one, {name}, which is slower \
+                         than the CPU engine; --backend gpu runs on it)"
+                    ),
+                ))
+            }
+            Ok((adapter, name)) => {
+                let e = gpu::GpuEngine::with_adapter(net, gpu::GpuOptions::default(), adapter, name)?;
+                let note = format!("engine: gpu ({})", e.device_name());
+                Ok((Box::new(e), note))
+            }
+            Err(EngineError::NoAdapter(why)) => Ok((
+                Box::new(cpu::CpuEngine::new(net)),
+                format!("engine: cpu (no GPU adapter: {why})"),
+            )),
+            Err(e) => Err(e),
+        },
     }
 }
