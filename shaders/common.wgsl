@@ -52,6 +52,13 @@ struct CycleParams {
     _pad1: u32,
 }
 
+struct ScanParams {
+    n: u32,
+    slot: u32,
+    start: u32,
+    _pad0: u32,
+}
+
 // Threads per workgroup of every kernel (the Rust side dispatches
 // ceil(n / WG) groups, folded into x and y when x would pass the limit).
 const WG: u32 = 64u;

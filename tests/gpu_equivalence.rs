@@ -833,3 +833,53 @@ fn retina9(t: u64) -> Vec<f32> {
         })
         .collect()
 }
+
+#[test]
+fn the_non_finite_guard_finds_what_a_state_scan_finds() {
+    use nsp::engine::NonFinite;
+    let net = sheet_net();
+    let opts = GpuOptions {
+        max_binding_bytes: Some(256),
+        ..GpuOptions::default()
+    };
+    let Some(mut g) = gpu(net.clone(), opts) else {
+        return;
+    };
+    assert_eq!(g.find_non_finite().unwrap(), None);
+    let base = initial_state(&net);
+    type Poke = fn(&mut State);
+    let pokes: [Poke; 7] = [
+        |s| s.areas[2].inhibition[7] = f32::NAN,
+        |s| s.areas[1].average[99] = f32::INFINITY,
+        |s| {
+            s.areas[3].net_input[0] = f32::NEG_INFINITY;
+            s.areas[2].depression[3] = f32::NAN;
+            s.areas[2].inhibition[40] = f32::NAN;
+        },
+        |s| {
+            s.areas[4].activation[5] = f32::NAN;
+            s.areas[4].output[1] = f32::NAN;
+        },
+        |s| s.weights[4][200] = f32::NAN,
+        |s| {
+            s.weights[5][3] = f32::INFINITY;
+            s.weights[4][150] = f32::NAN;
+        },
+        |s| {
+            s.weights[0][1] = f32::NAN;
+            s.areas[0].output[50] = f32::INFINITY;
+        },
+    ];
+    for (i, poke) in pokes.iter().enumerate() {
+        let mut s = base.clone();
+        poke(&mut s);
+        g.set_state(&s).unwrap();
+        let want = NonFinite::find(&s);
+        assert!(want.is_some());
+        let got = g.find_non_finite().unwrap();
+        // NaN != NaN: compare the places and the values' kinds.
+        assert_eq!(format!("{got:?}"), format!("{want:?}"), "poke {i}");
+    }
+    g.set_state(&base).unwrap();
+    assert_eq!(g.find_non_finite().unwrap(), None);
+}

@@ -12,7 +12,7 @@ fn parse(name: &str, src: &str) -> naga::Module {
 #[test]
 fn every_shader_parses_and_validates() {
     let sources = shader_sources();
-    assert_eq!(sources.len(), 3);
+    assert_eq!(sources.len(), 4);
     for (name, src) in &sources {
         let module = parse(name, src);
         let mut v = naga::valid::Validator::new(
@@ -93,4 +93,5 @@ fn rust_sizes_are_what_the_buffers_assume() {
     assert_eq!(std::mem::size_of::<params::ChunkParams>(), 64);
     assert_eq!(std::mem::size_of::<params::AreaParams>(), 96);
     assert_eq!(std::mem::size_of::<params::CycleParams>(), 16);
+    assert_eq!(std::mem::size_of::<params::ScanParams>(), 16);
 }

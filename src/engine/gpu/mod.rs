@@ -14,11 +14,11 @@ pub mod compare;
 pub mod params;
 
 use super::cpu::{check_state_shape, initial_state};
-use super::{Engine, EngineError};
+use super::{Engine, EngineError, NonFinite};
 use crate::model::Sign;
 use crate::network::Network;
 use crate::state::{AreaState, Stage, State};
-use params::{AreaParams, ChunkParams, CycleParams};
+use params::{AreaParams, ChunkParams, CycleParams, ScanParams};
 use std::sync::{mpsc, Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -30,6 +30,8 @@ pub const NET_INPUT_WGSL: &str = include_str!("../../../shaders/net_input.wgsl")
 pub const NEURON_WGSL: &str = include_str!("../../../shaders/neuron.wgsl");
 /// Learning over the links of one class chunk.
 pub const LEARN_WGSL: &str = include_str!("../../../shaders/learn.wgsl");
+/// The non-finite guard.
+pub const SCAN_WGSL: &str = include_str!("../../../shaders/scan.wgsl");
 
 /// Threads per workgroup of every kernel (`WG` in common.wgsl).
 pub const WORKGROUP: u32 = 64;
@@ -41,6 +43,7 @@ pub fn shader_sources() -> Vec<(&'static str, String)> {
         ("net_input", NET_INPUT_WGSL),
         ("neuron", NEURON_WGSL),
         ("learn", LEARN_WGSL),
+        ("scan", SCAN_WGSL),
     ]
     .into_iter()
     .map(|(name, src)| (name, format!("{COMMON_WGSL}\n{src}")))
@@ -192,6 +195,23 @@ struct Pipelines {
     net_input: wgpu::ComputePipeline,
     neuron: wgpu::ComputePipeline,
     learn: wgpu::ComputePipeline,
+    scan: wgpu::ComputePipeline,
+}
+
+/// What one region of the non-finite scan covers.
+#[derive(Clone, Copy, Debug)]
+enum ScanWhat {
+    /// One float stage over every area.
+    Stage(Stage),
+    /// One weight chunk: its class and the chunk's first link.
+    Weights { class: usize, first_link: usize },
+}
+
+struct ScanRegion {
+    what: ScanWhat,
+    n: u32,
+    bind: wgpu::BindGroup,
+    param_offset: u32,
 }
 
 /// The GPU engine. It owns the network (for schedules and shapes); the
@@ -225,6 +245,11 @@ pub struct GpuEngine {
     max_groups: u32,
     /// The newest submission not yet waited for.
     in_flight: Option<wgpu::SubmissionIndex>,
+    scan_regions: Vec<ScanRegion>,
+    /// Group 1 of the scan (region parameters).
+    bind_scan_params: wgpu::BindGroup,
+    /// One u32 per scan region: the first non-finite index or u32::MAX.
+    found: wgpu::Buffer,
 }
 
 fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
@@ -397,6 +422,15 @@ impl GpuEngine {
             label: Some("chunk params"),
             entries: &[uniform_entry(0, chunk_size)],
         });
+        let scan_size = std::mem::size_of::<ScanParams>() as u64;
+        let l_scan_data = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("scan data"),
+            entries: &[storage_entry(0, true), storage_entry(1, false)],
+        });
+        let l_scan_params = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("scan params"),
+            entries: &[uniform_entry(0, scan_size)],
+        });
         let l_area_params = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("area params"),
             entries: &[uniform_entry(0, area_size), uniform_entry(1, cycle_size)],
@@ -436,6 +470,7 @@ impl GpuEngine {
                     Some(&l_chunk_params),
                 ],
             ),
+            scan: pipeline("scan", &[Some(&l_scan_data), Some(&l_scan_params)]),
         };
 
         let s = &state;
@@ -592,6 +627,78 @@ impl GpuEngine {
             classes.push(ClassGpu { chunks });
         }
 
+        // The non-finite scan: every float stage, every weight chunk, as
+        // (what, buffer, first value, values).
+        let mut scan_list: Vec<(ScanWhat, &wgpu::Buffer, u64, u64)> = vec![
+            (ScanWhat::Stage(Stage::NetInput), &state.sums, 0, total),
+            (
+                ScanWhat::Stage(Stage::Inhibition),
+                &state.sums,
+                total,
+                total,
+            ),
+            (
+                ScanWhat::Stage(Stage::Activation),
+                &state.activation,
+                0,
+                total,
+            ),
+            (ScanWhat::Stage(Stage::Output), &state.output, 0, total),
+            (
+                ScanWhat::Stage(Stage::Depression),
+                &state.depression,
+                0,
+                total,
+            ),
+            (ScanWhat::Stage(Stage::Average), &state.average, 0, total),
+        ];
+        for (k, c) in classes.iter().enumerate() {
+            let mut first_link = 0;
+            for ch in &c.chunks {
+                scan_list.push((
+                    ScanWhat::Weights {
+                        class: k,
+                        first_link,
+                    },
+                    &ch.weights,
+                    0,
+                    ch.nnz as u64,
+                ));
+                first_link += ch.nnz as usize;
+            }
+        }
+        scan_list.retain(|r| r.3 > 0);
+        let found = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("non-finite found"),
+            size: 4 * (scan_list.len() as u64).max(1),
+            usage: wgpu::BufferUsages::STORAGE
+                | wgpu::BufferUsages::COPY_SRC
+                | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let scan_regions: Vec<ScanRegion> = scan_list
+            .iter()
+            .enumerate()
+            .map(|(slot, &(what, buf, start, n))| {
+                let sp = ScanParams {
+                    n: n as u32,
+                    slot: slot as u32,
+                    start: start as u32,
+                    _pad0: 0,
+                };
+                ScanRegion {
+                    what,
+                    n: n as u32,
+                    bind: device.create_bind_group(&wgpu::BindGroupDescriptor {
+                        label: Some("scan data"),
+                        layout: &l_scan_data,
+                        entries: &[whole(buf, 0), whole(&found, 1)],
+                    }),
+                    param_offset: push_record(bytemuck::bytes_of(&sp)),
+                }
+            })
+            .collect();
+
         let params = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("params"),
             size: (records.len() as u64).max(stride),
@@ -612,6 +719,11 @@ impl GpuEngine {
             label: Some("chunk params"),
             layout: &l_chunk_params,
             entries: &[sized(&params, 0, chunk_size)],
+        });
+        let bind_scan_params = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("scan params"),
+            layout: &l_scan_params,
+            entries: &[sized(&params, 0, scan_size)],
         });
         let bind_area_params = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("area params"),
@@ -641,6 +753,9 @@ impl GpuEngine {
             area_param_offset,
             max_groups: limits.max_compute_workgroups_per_dimension.max(1),
             in_flight: None,
+            scan_regions,
+            bind_scan_params,
+            found,
             net,
         };
         let init = initial_state(&engine.net);
@@ -1060,6 +1175,76 @@ impl Engine for GpuEngine {
             })
             .collect();
         Ok(State { areas, weights })
+    }
+
+    /// A scan kernel over every float stage and weight on the device; only
+    /// one u32 per region (and the offending value) comes back. Reports
+    /// what [`NonFinite::find`] reports on the full state.
+    fn find_non_finite(&mut self) -> Result<Option<NonFinite>, EngineError> {
+        self.check()?;
+        if self.scan_regions.is_empty() {
+            return Ok(None);
+        }
+        let none = vec![u32::MAX; self.scan_regions.len()];
+        self.queue
+            .write_buffer(&self.found, 0, bytemuck::cast_slice(&none));
+        let mut enc = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("scan"),
+            });
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("scan"),
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(&self.pipelines.scan);
+            for r in &self.scan_regions {
+                pass.set_bind_group(0, &r.bind, &[]);
+                pass.set_bind_group(1, &self.bind_scan_params, &[r.param_offset]);
+                self.dispatch(&mut pass, r.n);
+            }
+        }
+        self.submit(enc)?;
+        let found = self.found.clone();
+        let bytes = self.read_regions(&[(&found, 0, 4 * self.scan_regions.len() as u64)])?;
+        let found: Vec<u32> = bytemuck::pod_collect_to_vec(&bytes[0]);
+        // The state scan's order: the first area with a bad node, in it the
+        // first stage (Stage order), in that the first node; then weights.
+        let mut best: Option<(usize, usize, Stage, usize)> = None;
+        for (r, &idx) in self.scan_regions.iter().zip(&found) {
+            let (ScanWhat::Stage(stage), false) = (r.what, idx == u32::MAX) else {
+                continue;
+            };
+            let global = idx as u64;
+            let area = self.node_offset.partition_point(|&o| o <= global) - 1;
+            let rank = Stage::ALL.iter().position(|&s| s == stage).unwrap_or(0);
+            if best.is_none_or(|b| (area, rank) < (b.0, b.1)) {
+                best = Some((
+                    area,
+                    rank,
+                    stage,
+                    (global - self.node_offset[area]) as usize,
+                ));
+            }
+        }
+        if let Some((area, _, stage, node)) = best {
+            let value = self.read_stage(area, stage)?[node];
+            return Ok(Some(NonFinite::Stage {
+                area,
+                stage,
+                node,
+                value,
+            }));
+        }
+        for (r, &idx) in self.scan_regions.iter().zip(&found) {
+            if let (ScanWhat::Weights { class, first_link }, false) = (r.what, idx == u32::MAX) {
+                let link = first_link + idx as usize;
+                let value = self.read_weights(class)?[link];
+                return Ok(Some(NonFinite::Weight { class, link, value }));
+            }
+        }
+        Ok(None)
     }
 
     fn set_state(&mut self, state: &State) -> Result<(), EngineError> {

@@ -83,6 +83,19 @@ pub struct CycleParams {
     pub _pad1: u32,
 }
 
+/// One buffer region the non-finite scan looks at.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct ScanParams {
+    /// Values in the region (from index 0 of the bound buffer).
+    pub n: u32,
+    /// Where the kernel records the region's first non-finite index.
+    pub slot: u32,
+    /// Index of the region's first value in the bound buffer.
+    pub start: u32,
+    pub _pad0: u32,
+}
+
 /// The Rust layout of one parameter struct: its WGSL name, its size and
 /// every field's name and byte offset.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -151,6 +164,12 @@ pub fn layouts() -> Vec<StructLayout> {
             cycle_hi,
             _pad0,
             _pad1,
+        }),
+        layout!(ScanParams {
+            n,
+            slot,
+            start,
+            _pad0
         }),
     ]
 }
