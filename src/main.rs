@@ -1,7 +1,6 @@
 //! The `nsp` command line: parse flags, call the library, map errors to exit
 //! codes (0 success, 2 bad input, 1 anything else).
 
-use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
 use nsp::engine::Backend;
 use nsp::run::RunOptions;
@@ -38,7 +37,7 @@ struct RunArgs {
     /// Model file (JSON); the built-in Neurobot II when absent.
     model: Option<PathBuf>,
     /// Seed of growth and noise (default: the model's `seed`).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     seed: Option<u64>,
     #[command(flatten)]
     job: JobArgs,
@@ -48,7 +47,7 @@ struct RunArgs {
 #[derive(clap::Args, Default)]
 struct JobArgs {
     /// Cycles to simulate (default: the model's `cycles`; on resume, the rest of the original run).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     cycles: Option<u64>,
     /// Engine: auto (GPU if any, else CPU), gpu, or cpu.
     #[arg(long, value_enum, default_value = "auto")]
@@ -60,7 +59,7 @@ struct JobArgs {
     #[arg(long)]
     record: Option<String>,
     /// Record every N cycles (from cycle 0).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     record_every: Option<u64>,
     /// Do not draw environment frames.
     #[arg(long)]
@@ -72,7 +71,7 @@ struct JobArgs {
     #[arg(long, short)]
     quiet: bool,
     /// Write DIR/checkpoints/cycle_NNNNNN/ every N cycles.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     checkpoint_every: Option<u64>,
 }
 
@@ -92,7 +91,7 @@ enum Command {
         /// Model file (JSON); the built-in Neurobot II when absent.
         model: Option<PathBuf>,
         /// Seed of growth (default: the model's `seed`).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         seed: Option<u64>,
     },
 }
@@ -143,13 +142,22 @@ fn inspect_cmd(model: Option<PathBuf>, seed: Option<u64>) -> anyhow::Result<()> 
     if let Some(s) = seed {
         m.seed = s;
     }
-    let net = nsp::growth::grow(&m).context("growing the network")?;
+    // Growth refuses some valid-looking models (too many candidates); that
+    // is the model's fault, with its JSON path.
+    let net = nsp::growth::grow(&m).map_err(|e| InputError(e.to_string()))?;
     print!("{}", nsp::inspect::describe(&m, &net));
     Ok(())
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) if !e.use_stderr() => e.exit(), // --help, --version: exit 0
+        Err(e) => {
+            eprintln!("error: {}", one_line(&clap_message(&e)));
+            return ExitCode::from(2);
+        }
+    };
     let result = match cli.command {
         None => run_cmd(None, None, None, JobArgs::default()),
         Some(Command::Run(a)) => run_cmd(a.model, a.seed, None, a.job),
@@ -159,7 +167,7 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", one_line(&format!("{e:#}")));
             if e.downcast_ref::<InputError>().is_some() {
                 ExitCode::from(2)
             } else {
@@ -167,4 +175,26 @@ fn main() -> ExitCode {
             }
         }
     }
+}
+
+/// A clap error as one line: its message, tips and usage joined, without
+/// clap's "error: " prefix and "For more information" footer.
+fn clap_message(e: &clap::Error) -> String {
+    let text = e.render().to_string();
+    let parts: Vec<String> = text
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && !l.starts_with("For more information"))
+        .map(|l| l.strip_prefix("error: ").unwrap_or(l))
+        .map(|l| l.strip_prefix("Usage: ").map_or(l.to_string(), |u| format!("usage: {u}")))
+        .collect();
+    parts.join("; ")
+}
+
+/// Error text as one terminal line: control characters (a newline in a key
+/// of a hostile model file, an escape sequence) are shown escaped.
+fn one_line(s: &str) -> String {
+    s.chars()
+        .map(|c| if c.is_control() { c.escape_default().to_string() } else { c.to_string() })
+        .collect()
 }

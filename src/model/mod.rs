@@ -1,9 +1,11 @@
 //! Model files: serde types with their defaults, parsing with JSON-path
 //! errors, and semantic validation.
 
+mod json;
 mod types;
 mod validate;
 
+pub use json::MAX_MODEL_BYTES;
 pub use types::*;
 pub use validate::{parse_record_spec, RecordItem};
 
@@ -32,13 +34,7 @@ impl ModelError {
 impl Model {
     /// Parses and validates a model from JSON text.
     pub fn from_json(text: &str) -> Result<Model, ModelError> {
-        let value: serde_json::Value = serde_json::from_str(text).map_err(|e| {
-            ModelError::new(
-                "(file)",
-                format!("not valid JSON at line {}, column {}: {e}", e.line(), e.column()),
-            )
-        })?;
-        Model::from_value(value)
+        Model::from_value(json::parse(text)?)
     }
 
     /// Parses and validates a model from a JSON value.
@@ -57,13 +53,7 @@ impl Model {
     pub fn load(path: Option<&std::path::Path>) -> Result<Model, ModelError> {
         match path {
             None => Model::from_json(NEUROBOT2_JSON),
-            Some(p) => {
-                let bytes = std::fs::read(p)
-                    .map_err(|e| ModelError::new("(file)", format!("cannot read {}: {e}", p.display())))?;
-                let text = String::from_utf8(bytes)
-                    .map_err(|e| ModelError::new("(file)", format!("{} is not UTF-8: {e}", p.display())))?;
-                Model::from_json(&text)
-            }
+            Some(p) => Model::from_json(&json::read(p)?),
         }
     }
 
