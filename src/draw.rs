@@ -83,7 +83,13 @@ impl FrameDrawer {
     }
 
     /// Draws the frame of cycle `t` if the draw-cycle fires.
-    pub fn draw(&mut self, t: u64, engine: &mut dyn Engine, world: &World, net: &Network) -> Result<(), DrawError> {
+    pub fn draw(
+        &mut self,
+        t: u64,
+        engine: &mut dyn Engine,
+        world: &World,
+        net: &Network,
+    ) -> Result<(), DrawError> {
         if !self.schedule.fires(t) {
             return Ok(());
         }
@@ -91,7 +97,10 @@ impl FrameDrawer {
         for p in &self.panels {
             let a = &net.areas[p.area];
             let values = engine.read_stage(p.area, p.stage)?;
-            panels.push(PanelImage::new(a.name.clone(), p.stage, a.width, a.height, values).with_range(p.range));
+            panels.push(
+                PanelImage::new(a.name.clone(), p.stage, a.width, a.height, values)
+                    .with_range(p.range),
+            );
         }
         let img = environment_frame_styled(&world.scene(), &panels, t, &self.style);
         if self.frames == 0 {
@@ -99,7 +108,12 @@ impl FrameDrawer {
         }
         save_png(&img, &self.dir.join(format!("frame_{t:06}.png")))?;
         if self.gif.is_none() {
-            self.gif = Some(GifWriter::create(&self.gif_path, img.width(), img.height(), GIF_DELAY_MS)?);
+            self.gif = Some(GifWriter::create(
+                &self.gif_path,
+                img.width(),
+                img.height(),
+                GIF_DELAY_MS,
+            )?);
         }
         if let Some(g) = &mut self.gif {
             g.push(&img)?;
@@ -124,9 +138,19 @@ impl FrameDrawer {
 
 /// Writes `DIR/figures/LINK.CLASS.TAG.png` (and the signed pair maps) for
 /// the weights an engine holds now.
-pub fn weight_figures(dir: &Path, net: &Network, engine: &mut dyn Engine, tag: &str) -> Result<Vec<PathBuf>, DrawError> {
+pub fn weight_figures(
+    dir: &Path,
+    net: &Network,
+    engine: &mut dyn Engine,
+    tag: &str,
+) -> Result<Vec<PathBuf>, DrawError> {
     let weights = (0..net.classes.len())
         .map(|k| engine.read_weights(k))
         .collect::<Result<Vec<_>, _>>()?;
-    Ok(crate::render::weights::write_weight_figures(net, Some(&weights), dir, tag)?)
+    Ok(crate::render::weights::write_weight_figures(
+        net,
+        Some(&weights),
+        dir,
+        tag,
+    )?)
 }

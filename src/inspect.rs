@@ -18,9 +18,17 @@ fn human_bytes(b: usize) -> String {
 /// A human-readable description of a grown model.
 pub fn describe(model: &Model, net: &Network) -> String {
     let mut s = String::new();
-    let _ = writeln!(s, "model {} (seed {}, {} cycles)", model.name, model.seed, model.cycles);
+    let _ = writeln!(
+        s,
+        "model {} (seed {}, {} cycles)",
+        model.name, model.seed, model.cycles
+    );
     let _ = writeln!(s, "\nareas:");
-    let _ = writeln!(s, "  {:<14} {:>11} {:>9} {:>9}  schedule", "name", "size", "kind", "nodes");
+    let _ = writeln!(
+        s,
+        "  {:<14} {:>11} {:>9} {:>9}  schedule",
+        "name", "size", "kind", "nodes"
+    );
     for a in &net.areas {
         let sch = &a.schedule;
         let end = sch.end.map(|e| e.to_string()).unwrap_or_else(|| "-".into());

@@ -17,3 +17,5 @@ pub mod inspect;
 pub mod progress;
 pub mod run;
 pub mod simulation;
+pub mod bench;
+pub mod experiments;

@@ -8,7 +8,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "nsp", version, about = "Neurobotics Simulation Package: neural fields after Saxon (1991)")]
+#[command(
+    name = "nsp",
+    version,
+    about = "Neurobotics Simulation Package: neural fields after Saxon (1991)"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -86,6 +90,45 @@ enum Command {
         #[command(flatten)]
         job: JobArgs,
     },
+    /// Run a thesis experiment and write DIR/report.json and its figures.
+    Experiment {
+        /// node, bubbles, tracing, self_org, neurobot1 or neurobot2.
+        name: String,
+        /// Output directory (default nsp-out/experiments/NAME).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Engine for the parts that run on an engine.
+        #[arg(long, value_enum, default_value = "auto")]
+        backend: BackendArg,
+        /// A shorter run for a quick look.
+        #[arg(long)]
+        quick: bool,
+        /// Replace earlier output in a non-empty --out directory.
+        #[arg(long)]
+        force: bool,
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Time models on engines and print a table (with --json, one object per row).
+    Bench {
+        /// Model files; the built-in Neurobot II when none.
+        models: Vec<PathBuf>,
+        /// Engines to time, comma-separated (cpu, gpu).
+        #[arg(long, value_delimiter = ',', default_value = "cpu")]
+        engines: Vec<BackendArg>,
+        /// Timed cycles per row.
+        #[arg(long, default_value_t = 200)]
+        cycles: u64,
+        /// Untimed cycles before timing.
+        #[arg(long, default_value_t = 20)]
+        warmup: u64,
+        /// Print one JSON object per row instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Render pictures from saved files.
+    #[command(subcommand)]
+    Render(RenderCommand),
     /// Print areas, link classes, synapse counts and a memory estimate.
     Inspect {
         /// Model file (JSON); the built-in Neurobot II when absent.
@@ -96,12 +139,123 @@ enum Command {
     },
 }
 
+#[derive(Subcommand)]
+enum RenderCommand {
+    /// A weight file (LINK.CLASS.npz) as a mesh-of-meshes PNG.
+    Weights {
+        file: PathBuf,
+        /// Output PNG (default: FILE with .png).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Source sheet WxH (default: from the run's manifest, or square).
+        #[arg(long, value_parser = parse_shape)]
+        source: Option<(usize, usize)>,
+        /// Sink sheet WxH (default: from the run's manifest, or square).
+        #[arg(long, value_parser = parse_shape)]
+        sink: Option<(usize, usize)>,
+    },
+}
+
+fn parse_shape(s: &str) -> Result<(usize, usize), String> {
+    let (w, h) = s
+        .split_once('x')
+        .ok_or_else(|| format!("expected WxH, got \"{s}\""))?;
+    let p = |v: &str| {
+        v.parse::<usize>()
+            .ok()
+            .filter(|&n| n > 0)
+            .ok_or_else(|| format!("expected WxH with positive sizes, got \"{s}\""))
+    };
+    Ok((p(w)?, p(h)?))
+}
+
+fn experiment_cmd(
+    name: String,
+    out: Option<PathBuf>,
+    backend: BackendArg,
+    quick: bool,
+    force: bool,
+    quiet: bool,
+) -> anyhow::Result<()> {
+    if !nsp::experiments::NAMES.contains(&name.as_str()) {
+        return Err(
+            InputError(nsp::experiments::ExperimentError::Unknown(name).to_string()).into(),
+        );
+    }
+    let explicit = out.is_some();
+    let out = out.unwrap_or_else(|| PathBuf::from("nsp-out/experiments").join(&name));
+    nsp::record::outdir::check(&out, force || !explicit).map_err(|e| InputError(e.to_string()))?;
+    nsp::record::outdir::prepare(&out)?;
+    let opts = nsp::experiments::ExperimentOptions {
+        out: out.clone(),
+        backend: backend.into(),
+        quick,
+        quiet,
+    };
+    let report = nsp::experiments::run(&name, &opts)?;
+    let text = serde_json::to_string_pretty(&report)?;
+    nsp::record::outdir::write_whole(&out.join("report.json"), text.as_bytes())?;
+    println!("{text}");
+    if !quiet {
+        eprintln!(
+            "nsp: experiment {name} -> {}",
+            out.join("report.json").display()
+        );
+    }
+    Ok(())
+}
+
+fn bench_cmd(
+    models: Vec<PathBuf>,
+    engines: Vec<BackendArg>,
+    cycles: u64,
+    warmup: u64,
+    json: bool,
+) -> anyhow::Result<()> {
+    if cycles == 0 {
+        return Err(InputError("--cycles: must be at least 1 (got 0)".into()).into());
+    }
+    let opts = nsp::bench::BenchOptions {
+        models,
+        engines: engines.into_iter().map(Into::into).collect(),
+        cycles,
+        warmup,
+    };
+    let rows = nsp::bench::run(&opts).map_err(anyhow::Error::msg)?;
+    if json {
+        for r in &rows {
+            println!("{}", serde_json::to_string(r)?);
+        }
+    } else {
+        print!("{}", nsp::bench::table(&rows));
+    }
+    Ok(())
+}
+
+fn render_weights_cmd(
+    file: PathBuf,
+    out: Option<PathBuf>,
+    source: Option<(usize, usize)>,
+    sink: Option<(usize, usize)>,
+) -> anyhow::Result<()> {
+    let out = out.unwrap_or_else(|| file.with_extension("png"));
+    nsp::render::weights::render_weights_file(&file, &out, source, sink)
+        .map_err(|e| InputError(e.to_string()))?;
+    eprintln!("nsp: {}", out.display());
+    Ok(())
+}
+
 /// A fault in what the user gave us: exit code 2.
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 struct InputError(String);
 
-fn run_cmd(model: Option<PathBuf>, seed: Option<u64>, resume: Option<PathBuf>, job: JobArgs) -> anyhow::Result<()> {
+fn run_cmd(
+    model: Option<PathBuf>,
+    seed: Option<u64>,
+    resume: Option<PathBuf>,
+    job: JobArgs,
+) -> anyhow::Result<()> {
     let opts = RunOptions {
         model,
         cycles: job.cycles,
@@ -163,6 +317,27 @@ fn main() -> ExitCode {
         Some(Command::Run(a)) => run_cmd(a.model, a.seed, None, a.job),
         Some(Command::Resume { checkpoint, job }) => run_cmd(None, None, Some(checkpoint), job),
         Some(Command::Inspect { model, seed }) => inspect_cmd(model, seed),
+        Some(Command::Experiment {
+            name,
+            out,
+            backend,
+            quick,
+            force,
+            quiet,
+        }) => experiment_cmd(name, out, backend, quick, force, quiet),
+        Some(Command::Bench {
+            models,
+            engines,
+            cycles,
+            warmup,
+            json,
+        }) => bench_cmd(models, engines, cycles, warmup, json),
+        Some(Command::Render(RenderCommand::Weights {
+            file,
+            out,
+            source,
+            sink,
+        })) => render_weights_cmd(file, out, source, sink),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -186,7 +361,10 @@ fn clap_message(e: &clap::Error) -> String {
         .map(str::trim)
         .filter(|l| !l.is_empty() && !l.starts_with("For more information"))
         .map(|l| l.strip_prefix("error: ").unwrap_or(l))
-        .map(|l| l.strip_prefix("Usage: ").map_or(l.to_string(), |u| format!("usage: {u}")))
+        .map(|l| {
+            l.strip_prefix("Usage: ")
+                .map_or(l.to_string(), |u| format!("usage: {u}"))
+        })
         .collect();
     parts.join("; ")
 }
@@ -195,6 +373,12 @@ fn clap_message(e: &clap::Error) -> String {
 /// of a hostile model file, an escape sequence) are shown escaped.
 fn one_line(s: &str) -> String {
     s.chars()
-        .map(|c| if c.is_control() { c.escape_default().to_string() } else { c.to_string() })
+        .map(|c| {
+            if c.is_control() {
+                c.escape_default().to_string()
+            } else {
+                c.to_string()
+            }
+        })
         .collect()
 }

@@ -36,10 +36,9 @@ impl Progress {
                 return;
             }
             let b = ProgressBar::with_draw_target(Some(self.total), ProgressDrawTarget::stderr());
-            let style = ProgressStyle::with_template(
-                "{bar:40} {pos}/{len} cycles  {per_sec}  eta {eta}",
-            )
-            .unwrap_or_else(|_| ProgressStyle::default_bar());
+            let style =
+                ProgressStyle::with_template("{bar:40} {pos}/{len} cycles  {per_sec}  eta {eta}")
+                    .unwrap_or_else(|_| ProgressStyle::default_bar());
             b.set_style(style);
             *bar = Some(b);
         }

@@ -125,7 +125,9 @@ pub fn prepare(opts: &RunOptions) -> Result<Prepared, RunError> {
         None => (Model::load(opts.model.as_deref())?, None),
         Some(path) => {
             if opts.seed.is_some() {
-                return Err(ModelError::new("--seed", "a resumed run keeps its checkpoint's seed").into());
+                return Err(
+                    ModelError::new("--seed", "a resumed run keeps its checkpoint's seed").into(),
+                );
             }
             let ck = crate::record::checkpoint::read(path)?;
             (ck.model.clone(), Some((path.clone(), ck)))
@@ -157,13 +159,20 @@ pub fn prepare(opts: &RunOptions) -> Result<Prepared, RunError> {
     }
     model.record.spec = spec;
     model.record.schedule = record_schedule;
-    let out = opts.out.clone().unwrap_or_else(|| PathBuf::from(DEFAULT_OUT));
+    let out = opts
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(DEFAULT_OUT));
     // `--out` at (or under) something that is not a directory is bad input.
     if let Some(f) = out.ancestors().find(|a| a.exists()).filter(|a| !a.is_dir()) {
         let message = if f == out {
             format!("{} is a file, not a directory", out.display())
         } else {
-            format!("{} is under {}, which is a file", out.display(), f.display())
+            format!(
+                "{} is under {}, which is a file",
+                out.display(),
+                f.display()
+            )
         };
         return Err(ModelError::new("--out", message).into());
     }
@@ -238,18 +247,24 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
     let mut sim = Simulation::new(&model, engine);
     sim.cycle = start;
     if let Some((path, ck)) = &resume {
-        sim.world
-            .try_set_state(&ck.world)
-            .map_err(|e| crate::record::checkpoint::CheckpointError::Invalid {
+        sim.world.try_set_state(&ck.world).map_err(|e| {
+            crate::record::checkpoint::CheckpointError::Invalid {
                 path: path.clone(),
                 message: e.to_string(),
-            })?;
+            }
+        })?;
     }
     write_weights(&out.join("links/initial"), &net, sim.engine.as_mut())?;
     let mut recorder = if record.is_empty() {
         None
     } else {
-        Some(Recorder::create(&out.join("record"), &net, &sim.world, &record, record_schedule)?)
+        Some(Recorder::create(
+            &out.join("record"),
+            &net,
+            &sim.world,
+            &record,
+            record_schedule,
+        )?)
     };
     let mut drawer = if opts.no_frames {
         None
@@ -338,7 +353,8 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
             "items": record.iter().map(|i| format!("{}.{}", net.areas[i.area].name, i.stage)).collect::<Vec<_>>(),
         },
     });
-    let text = serde_json::to_string_pretty(&manifest).map_err(|e| RunError::Output(e.to_string()))?;
+    let text =
+        serde_json::to_string_pretty(&manifest).map_err(|e| RunError::Output(e.to_string()))?;
     outdir::write_whole(&out.join("manifest.json"), text.as_bytes())?;
     Ok(RunSummary {
         out,

@@ -61,7 +61,12 @@ impl FromStr for Stage {
             .iter()
             .copied()
             .find(|st| st.name() == s)
-            .ok_or_else(|| format!("unknown stage \"{s}\" (stages: {})", Stage::names().join(", ")))
+            .ok_or_else(|| {
+                format!(
+                    "unknown stage \"{s}\" (stages: {})",
+                    Stage::names().join(", ")
+                )
+            })
     }
 }
 

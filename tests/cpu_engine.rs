@@ -9,7 +9,14 @@ use nsp::network::{AreaNet, ClassNet, Network};
 use nsp::schedule::Schedule;
 use nsp::state::Stage;
 
-fn area(name: &str, w: usize, h: usize, kind: AreaKind, schedule: Schedule, neuron: NeuronParams) -> AreaNet {
+fn area(
+    name: &str,
+    w: usize,
+    h: usize,
+    kind: AreaKind,
+    schedule: Schedule,
+    neuron: NeuronParams,
+) -> AreaNet {
     AreaNet {
         name: name.into(),
         width: w,
@@ -46,14 +53,42 @@ fn small_net(schedule_a: Schedule) -> Network {
     Network {
         seed: 7,
         areas: vec![
-            area("input", 2, 1, AreaKind::Input, Schedule::every_cycle(), p.clone()),
+            area(
+                "input",
+                2,
+                1,
+                AreaKind::Input,
+                Schedule::every_cycle(),
+                p.clone(),
+            ),
             area("a", 2, 1, AreaKind::Cortical, schedule_a, p.clone()),
             area("b", 1, 1, AreaKind::Cortical, Schedule::every_cycle(), p),
         ],
         classes: vec![
-            class("in.exc", 0, 1, Sign::Excitatory, 2.0, Csr::from_rows(2, &[vec![(0, 0.5), (1, 1.0)], vec![(1, 0.25)]])),
-            class("ab.inh", 1, 2, Sign::Inhibitory, 3.0, Csr::from_rows(2, &[vec![(0, 1.0), (1, 1.0)]])),
-            class("ba.exc", 2, 1, Sign::Excitatory, 1.0, Csr::from_rows(1, &[vec![(0, 0.8)], vec![]])),
+            class(
+                "in.exc",
+                0,
+                1,
+                Sign::Excitatory,
+                2.0,
+                Csr::from_rows(2, &[vec![(0, 0.5), (1, 1.0)], vec![(1, 0.25)]]),
+            ),
+            class(
+                "ab.inh",
+                1,
+                2,
+                Sign::Inhibitory,
+                3.0,
+                Csr::from_rows(2, &[vec![(0, 1.0), (1, 1.0)]]),
+            ),
+            class(
+                "ba.exc",
+                2,
+                1,
+                Sign::Excitatory,
+                1.0,
+                Csr::from_rows(1, &[vec![(0, 0.8)], vec![]]),
+            ),
         ],
     }
 }
@@ -79,7 +114,10 @@ fn one_cycle_matches_the_equations_by_hand() {
     let a1 = 2.0 * thr(0.25, 0.6);
     let gate = sigmoid(0.0, 0.0, -2.0); // no inhibition into a
     let net = e.read_stage(1, Stage::NetInput).unwrap();
-    assert!((net[0] - a0).abs() < 1e-6 && (net[1] - a1).abs() < 1e-6, "{net:?}");
+    assert!(
+        (net[0] - a0).abs() < 1e-6 && (net[1] - a1).abs() < 1e-6,
+        "{net:?}"
+    );
     let act = e.read_stage(1, Stage::Activation).unwrap();
     assert!((act[0] - a0 * gate).abs() < 1e-6);
     let out = e.read_stage(1, Stage::Output).unwrap();
@@ -161,7 +199,11 @@ fn state_round_trips_and_runs_are_deterministic() {
         e.state().unwrap()
     };
     let s1 = run(&net);
-    assert_eq!(s1, run(&net), "same network and seed: same state bit for bit");
+    assert_eq!(
+        s1,
+        run(&net),
+        "same network and seed: same state bit for bit"
+    );
     let mut other = net.clone();
     other.seed = 8;
     assert_ne!(s1, run(&other), "the seed changes the noise");
@@ -170,5 +212,8 @@ fn state_round_trips_and_runs_are_deterministic() {
     assert_eq!(e.state().unwrap(), s1);
     let mut bad = s1.clone();
     bad.areas[1].output.pop();
-    assert!(e.set_state(&bad).is_err(), "a state of the wrong shape is refused");
+    assert!(
+        e.set_state(&bad).is_err(),
+        "a state of the wrong shape is refused"
+    );
 }

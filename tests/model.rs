@@ -68,33 +68,107 @@ fn area_overrides_replace_only_what_they_name() {
 #[test]
 fn every_fault_names_its_json_path() {
     let cases: Vec<(&str, Box<dyn FnOnce(&mut Value)>)> = vec![
-        ("links[0].to", Box::new(|v| v["links"][0]["to"] = json!("visul"))),
-        ("links[0].from", Box::new(|v| v["links"][0]["from"] = json!("nowhere"))),
-        ("areas[1].name", Box::new(|v| v["areas"][1]["name"] = json!("retina"))),
-        ("links[1].name", Box::new(|v| v["links"][1]["name"] = json!("r2v"))),
-        ("areas[0].size[0]", Box::new(|v| v["areas"][0]["size"] = json!([0, 4]))),
-        ("areas[0].size", Box::new(|v| v["areas"][0]["size"] = json!([-3, 4]))),
-        ("areas[1].schedule.every", Box::new(|v| v["areas"][1]["schedule"] = json!({"every": 0}))),
-        ("links[0].connectivity.type", Box::new(|v| {
-            v["links"][0]["connectivity"] = json!({"type": "one_to_one"});
-            v["areas"][0]["size"] = json!([5, 4]);
-        })),
-        ("links[0].connectivity.peak", Box::new(|v| v["links"][0]["connectivity"]["peak"] = json!(1.5))),
-        ("links[0].classes[0].weight.uniform", Box::new(|v| v["links"][0]["classes"][0]["weight"] = json!({"uniform": [0.8, 0.2]}))),
-        ("neuron.decay", Box::new(|v| v["neuron"] = json!({"decay": 1e300}))),
-        ("links[0].connectivity", Box::new(|v| v["links"][0]["connectivity"]["type"] = json!("gausian"))),
-        ("record.spec", Box::new(|v| v["record"] = json!({"spec": "visual.outptu"}))),
-        ("world.arm.sender", Box::new(|v| v["areas"][2]["size"] = json!([4, 1]))),
-        ("areas[1]", Box::new(|v| v["areas"][1]["sise"] = json!([4, 4]))),
-        ("links[1].connectivity.sigma_i", Box::new(|v| v["links"][1]["connectivity"]["sigma_i"] = json!(0.5))),
-        ("links[1].classes", Box::new(|v| { v["links"][1]["classes"].as_array_mut().unwrap().pop(); })),
-        ("world.eye.retina", Box::new(|v| v["world"]["eye"]["retina"] = json!("visual"))),
-        ("links[0].classes[0].learn.schedule.every", Box::new(|v| v["links"][0]["classes"][0]["learn"] = json!({"schedule": {"every": 0}}))),
-        ("draw.panels[0].stage", Box::new(|v| v["draw"] = json!({"panels": [{"area": "visual", "stage": "glow"}]}))),
-        ("areas[0].kind", Box::new(|v| v["areas"][0]["kind"] = json!("inptu"))),
-        ("links[0].to", Box::new(|v| v["links"][0]["to"] = json!("retina"))),
-        ("world.arm.limits[0]", Box::new(|v| v["world"]["arm"]["limits"] = json!([[1.0, 0.0], [0, 1], [0, 1]]))),
-        ("areas[0].size", Box::new(|v| v["areas"][0]["size"] = json!([65536, 65536]))),
+        (
+            "links[0].to",
+            Box::new(|v| v["links"][0]["to"] = json!("visul")),
+        ),
+        (
+            "links[0].from",
+            Box::new(|v| v["links"][0]["from"] = json!("nowhere")),
+        ),
+        (
+            "areas[1].name",
+            Box::new(|v| v["areas"][1]["name"] = json!("retina")),
+        ),
+        (
+            "links[1].name",
+            Box::new(|v| v["links"][1]["name"] = json!("r2v")),
+        ),
+        (
+            "areas[0].size[0]",
+            Box::new(|v| v["areas"][0]["size"] = json!([0, 4])),
+        ),
+        (
+            "areas[0].size",
+            Box::new(|v| v["areas"][0]["size"] = json!([-3, 4])),
+        ),
+        (
+            "areas[1].schedule.every",
+            Box::new(|v| v["areas"][1]["schedule"] = json!({"every": 0})),
+        ),
+        (
+            "links[0].connectivity.type",
+            Box::new(|v| {
+                v["links"][0]["connectivity"] = json!({"type": "one_to_one"});
+                v["areas"][0]["size"] = json!([5, 4]);
+            }),
+        ),
+        (
+            "links[0].connectivity.peak",
+            Box::new(|v| v["links"][0]["connectivity"]["peak"] = json!(1.5)),
+        ),
+        (
+            "links[0].classes[0].weight.uniform",
+            Box::new(|v| v["links"][0]["classes"][0]["weight"] = json!({"uniform": [0.8, 0.2]})),
+        ),
+        (
+            "neuron.decay",
+            Box::new(|v| v["neuron"] = json!({"decay": 1e300})),
+        ),
+        (
+            "links[0].connectivity",
+            Box::new(|v| v["links"][0]["connectivity"]["type"] = json!("gausian")),
+        ),
+        (
+            "record.spec",
+            Box::new(|v| v["record"] = json!({"spec": "visual.outptu"})),
+        ),
+        (
+            "world.arm.sender",
+            Box::new(|v| v["areas"][2]["size"] = json!([4, 1])),
+        ),
+        (
+            "areas[1]",
+            Box::new(|v| v["areas"][1]["sise"] = json!([4, 4])),
+        ),
+        (
+            "links[1].connectivity.sigma_i",
+            Box::new(|v| v["links"][1]["connectivity"]["sigma_i"] = json!(0.5)),
+        ),
+        (
+            "links[1].classes",
+            Box::new(|v| {
+                v["links"][1]["classes"].as_array_mut().unwrap().pop();
+            }),
+        ),
+        (
+            "world.eye.retina",
+            Box::new(|v| v["world"]["eye"]["retina"] = json!("visual")),
+        ),
+        (
+            "links[0].classes[0].learn.schedule.every",
+            Box::new(|v| v["links"][0]["classes"][0]["learn"] = json!({"schedule": {"every": 0}})),
+        ),
+        (
+            "draw.panels[0].stage",
+            Box::new(|v| v["draw"] = json!({"panels": [{"area": "visual", "stage": "glow"}]})),
+        ),
+        (
+            "areas[0].kind",
+            Box::new(|v| v["areas"][0]["kind"] = json!("inptu")),
+        ),
+        (
+            "links[0].to",
+            Box::new(|v| v["links"][0]["to"] = json!("retina")),
+        ),
+        (
+            "world.arm.limits[0]",
+            Box::new(|v| v["world"]["arm"]["limits"] = json!([[1.0, 0.0], [0, 1], [0, 1]])),
+        ),
+        (
+            "areas[0].size",
+            Box::new(|v| v["areas"][0]["size"] = json!([65536, 65536])),
+        ),
     ];
     for (path, edit) in cases {
         let e = fault(edit);

@@ -35,17 +35,35 @@ fn the_closed_loop_sways_the_arm_and_keeps_both_cortices_alive() {
     }
     for (k, name) in ["visual", "motor"].iter().enumerate() {
         let m = means[k].iter().sum::<f32>() / means[k].len() as f32;
-        assert!((0.02..=0.9).contains(&m), "{name} mean output {m} over the second half");
-        assert!(spread[k] > 0.1, "{name}: every node has nearly the same value");
+        assert!(
+            (0.02..=0.9).contains(&m),
+            "{name} mean output {m} over the second half"
+        );
+        assert!(
+            spread[k] > 0.1,
+            "{name}: every node has nearly the same value"
+        );
     }
     for (j, [lo, hi]) in limits.iter().enumerate() {
         let a: Vec<f32> = angles.iter().map(|v| v[j]).collect();
-        let (min, max) = a.iter().fold((f32::MAX, f32::MIN), |(l, h), &x| (l.min(x), h.max(x)));
-        assert!(min >= lo - 1e-6 && max <= hi + 1e-6, "joint {j} left its limits: [{min}, {max}]");
+        let (min, max) = a
+            .iter()
+            .fold((f32::MAX, f32::MIN), |(l, h), &x| (l.min(x), h.max(x)));
+        assert!(
+            min >= lo - 1e-6 && max <= hi + 1e-6,
+            "joint {j} left its limits: [{min}, {max}]"
+        );
         let coverage = (max - min) / (hi - lo);
-        assert!(coverage >= 0.4, "joint {j} covered only {coverage:.2} of its range");
+        assert!(
+            coverage >= 0.4,
+            "joint {j} covered only {coverage:.2} of its range"
+        );
         // Direction changes of the moves (the arm moves every other cycle).
-        let steps: Vec<f32> = a.windows(2).map(|w| w[1] - w[0]).filter(|d| d.abs() > 1e-4).collect();
+        let steps: Vec<f32> = a
+            .windows(2)
+            .map(|w| w[1] - w[0])
+            .filter(|d| d.abs() > 1e-4)
+            .collect();
         let turns = steps.windows(2).filter(|w| w[0] * w[1] < 0.0).count();
         assert!(turns >= 6, "joint {j} does not sway ({turns} turns)");
     }

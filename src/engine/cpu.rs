@@ -244,7 +244,12 @@ impl Engine for CpuEngine {
     fn state(&mut self) -> Result<State, EngineError> {
         Ok(State {
             areas: self.areas.clone(),
-            weights: self.net.classes.iter().map(|c| c.csr.weights.clone()).collect(),
+            weights: self
+                .net
+                .classes
+                .iter()
+                .map(|c| c.csr.weights.clone())
+                .collect(),
         })
     }
 

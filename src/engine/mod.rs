@@ -66,9 +66,18 @@ pub trait Engine {
 #[derive(Clone, Debug, PartialEq)]
 pub enum NonFinite {
     /// `area` index, stage and node index.
-    Stage { area: usize, stage: Stage, node: usize, value: f32 },
+    Stage {
+        area: usize,
+        stage: Stage,
+        node: usize,
+        value: f32,
+    },
     /// `class` index and link index.
-    Weight { class: usize, link: usize, value: f32 },
+    Weight {
+        class: usize,
+        link: usize,
+        value: f32,
+    },
 }
 
 impl NonFinite {
@@ -81,7 +90,11 @@ impl NonFinite {
         }
         for (k, w) in state.weights.iter().enumerate() {
             if let Some(l) = w.iter().position(|x| !x.is_finite()) {
-                return Some(NonFinite::Weight { class: k, link: l, value: w[l] });
+                return Some(NonFinite::Weight {
+                    class: k,
+                    link: l,
+                    value: w[l],
+                });
             }
         }
         None
@@ -95,7 +108,12 @@ impl NonFinite {
             }
             let v = s.float_stage(stage);
             if let Some(node) = v.iter().position(|x| !x.is_finite()) {
-                return Some(NonFinite::Stage { area, stage, node, value: v[node] });
+                return Some(NonFinite::Stage {
+                    area,
+                    stage,
+                    node,
+                    value: v[node],
+                });
             }
         }
         None
@@ -104,7 +122,12 @@ impl NonFinite {
     /// A message naming the area or class, stage, node (x, y) and cycle.
     pub fn describe(&self, net: &crate::network::Network, cycle: u64) -> String {
         match self {
-            NonFinite::Stage { area, stage, node, value } => {
+            NonFinite::Stage {
+                area,
+                stage,
+                node,
+                value,
+            } => {
                 let a = &net.areas[*area];
                 format!(
                     "{value} in area {} stage {stage} at node ({}, {}) after cycle {cycle}",
@@ -115,7 +138,11 @@ impl NonFinite {
             }
             NonFinite::Weight { class, link, value } => {
                 let c = &net.classes[*class];
-                let row = c.csr.row_ptr.partition_point(|&p| p as usize <= *link).saturating_sub(1);
+                let row = c
+                    .csr
+                    .row_ptr
+                    .partition_point(|&p| p as usize <= *link)
+                    .saturating_sub(1);
                 let sink = &net.areas[c.to];
                 format!(
                     "{value} in the weights of class {} (link {link}, sink node ({}, {})) after cycle {cycle}",
@@ -130,7 +157,10 @@ impl NonFinite {
 
 /// Builds the engine a run asked for. Returns the engine and a line saying
 /// which one it is (and why, when `auto` fell back to the CPU).
-pub fn select(backend: Backend, net: crate::network::Network) -> Result<(Box<dyn Engine>, String), EngineError> {
+pub fn select(
+    backend: Backend,
+    net: crate::network::Network,
+) -> Result<(Box<dyn Engine>, String), EngineError> {
     match backend {
         Backend::Cpu => Ok((Box::new(cpu::CpuEngine::new(net)), "engine: cpu (reference)".into())),
         Backend::Gpu => {

@@ -67,11 +67,7 @@ pub(super) fn explain_serde(msg: &str) -> String {
     for kind in ["unknown field `", "unknown variant `"] {
         if let Some(rest) = msg.strip_prefix(kind) {
             if let Some((word, tail)) = rest.split_once('`') {
-                let options: Vec<&str> = tail
-                    .split('`')
-                    .skip(1)
-                    .step_by(2)
-                    .collect();
+                let options: Vec<&str> = tail.split('`').skip(1).step_by(2).collect();
                 if let Some(best) = did_you_mean(word, options.iter().copied()) {
                     return format!("{msg} (did you mean `{best}`?)");
                 }
@@ -87,7 +83,10 @@ fn check_name(path: &str, name: &str) -> R {
             .chars()
             .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
     {
-        return err(path, format!("name \"{name}\" must be non-empty [a-z0-9_]+"));
+        return err(
+            path,
+            format!("name \"{name}\" must be non-empty [a-z0-9_]+"),
+        );
     }
     Ok(())
 }
@@ -98,7 +97,10 @@ fn check_schedule(path: &str, s: &Schedule) -> R {
     }
     if let Some(end) = s.end {
         if end < s.start {
-            return err(format!("{path}.end"), format!("end {end} is before start {}", s.start));
+            return err(
+                format!("{path}.end"),
+                format!("end {end} is before start {}", s.start),
+            );
         }
     }
     Ok(())
@@ -126,7 +128,10 @@ fn area_ref(model: &Model, path: &str, name: &str) -> Result<usize, ModelError> 
             .unwrap_or_default();
         ModelError::new(
             path,
-            format!("no area named \"{name}\" ({hint}areas: {})", names.join(", ")),
+            format!(
+                "no area named \"{name}\" ({hint}areas: {})",
+                names.join(", ")
+            ),
         )
     })
 }
@@ -138,9 +143,17 @@ fn check_neuron(path: &str, p: &NeuronParams) -> R {
     if p.eps_output == 0.0 {
         return err(format!("{path}.eps_output"), "must not be 0");
     }
-    check_range(&format!("{path}.average_damping"), p.average_damping, 0.0, 1.0)?;
+    check_range(
+        &format!("{path}.average_damping"),
+        p.average_damping,
+        0.0,
+        1.0,
+    )?;
     if p.noise.sd < 0.0 {
-        return err(format!("{path}.noise.sd"), format!("must be >= 0, got {}", p.noise.sd));
+        return err(
+            format!("{path}.noise.sd"),
+            format!("must be >= 0, got {}", p.noise.sd),
+        );
     }
     Ok(())
 }
@@ -154,7 +167,11 @@ pub struct RecordItem {
 
 /// Parses a record spec (`all`, `AREA`, `AREA.STAGE`, comma-separated) into
 /// sorted, de-duplicated items. `path` names where the spec came from.
-pub fn parse_record_spec(model: &Model, spec: &str, path: &str) -> Result<Vec<RecordItem>, ModelError> {
+pub fn parse_record_spec(
+    model: &Model,
+    spec: &str,
+    path: &str,
+) -> Result<Vec<RecordItem>, ModelError> {
     let mut items = Vec::new();
     for part in spec.split(',').map(str::trim).filter(|p| !p.is_empty()) {
         if part == "all" {
@@ -276,7 +293,11 @@ fn check_connectivity(path: &str, c: &Connectivity, from: &Area, to: &Area) -> R
         }
         Connectivity::Segmented { axis, probability } => {
             check_range(&format!("{p}.probability"), *probability, 0.0, 1.0)?;
-            let (big, small) = if from.nodes() >= to.nodes() { (from, to) } else { (to, from) };
+            let (big, small) = if from.nodes() >= to.nodes() {
+                (from, to)
+            } else {
+                (to, from)
+            };
             let extent = match axis {
                 Axis::X => big.width(),
                 Axis::Y => big.height(),
@@ -302,7 +323,10 @@ fn check_class(path: &str, c: &LinkClass) -> R {
     match c.weight {
         WeightInit::Uniform([lo, hi]) => {
             if lo > hi {
-                return err(format!("{path}.weight.uniform"), format!("lo {lo} > hi {hi}"));
+                return err(
+                    format!("{path}.weight.uniform"),
+                    format!("lo {lo} > hi {hi}"),
+                );
             }
             check_range(&format!("{path}.weight.uniform[0]"), lo, 0.0, 1.0)?;
             check_range(&format!("{path}.weight.uniform[1]"), hi, 0.0, 1.0)?;
@@ -310,15 +334,24 @@ fn check_class(path: &str, c: &LinkClass) -> R {
         WeightInit::Constant(w) => check_range(&format!("{path}.weight.constant"), w, 0.0, 1.0)?,
     }
     if c.priority < 0.0 {
-        return err(format!("{path}.priority"), format!("must be >= 0, got {}", c.priority));
+        return err(
+            format!("{path}.priority"),
+            format!("must be >= 0, got {}", c.priority),
+        );
     }
     if c.gain < 0.0 {
-        return err(format!("{path}.gain"), format!("must be >= 0, got {}", c.gain));
+        return err(
+            format!("{path}.gain"),
+            format!("must be >= 0, got {}", c.gain),
+        );
     }
     if let Some(l) = &c.learn {
         check_schedule(&format!("{path}.learn.schedule"), &l.schedule)?;
         if l.rate < 0.0 {
-            return err(format!("{path}.learn.rate"), format!("must be >= 0, got {}", l.rate));
+            return err(
+                format!("{path}.learn.rate"),
+                format!("must be >= 0, got {}", l.rate),
+            );
         }
     }
     Ok(())
@@ -332,7 +365,10 @@ fn check_link(model: &Model, i: usize, link: &GrossLink) -> R {
     if to.kind == AreaKind::Input {
         return err(
             format!("{path}.to"),
-            format!("area \"{}\" is an input area; links can only feed cortical or sender areas", to.name),
+            format!(
+                "area \"{}\" is an input area; links can only feed cortical or sender areas",
+                to.name
+            ),
         );
     }
     check_connectivity(&path, &link.connectivity, from, to)?;
@@ -342,7 +378,10 @@ fn check_link(model: &Model, i: usize, link: &GrossLink) -> R {
     for (k, c) in link.classes.iter().enumerate() {
         check_class(&format!("{path}.classes[{k}]"), c)?;
         if link.classes[..k].iter().any(|o| o.name == c.name) {
-            return err(format!("{path}.classes[{k}].name"), format!("duplicate class name \"{}\"", c.name));
+            return err(
+                format!("{path}.classes[{k}].name"),
+                format!("duplicate class name \"{}\"", c.name),
+            );
         }
     }
     let count = |s: Sign| link.classes.iter().filter(|c| c.sign == s).count();
@@ -351,12 +390,18 @@ fn check_link(model: &Model, i: usize, link: &GrossLink) -> R {
             if link.classes.len() != 1 {
                 return err(
                     format!("{path}.classes"),
-                    format!("{} grows one class of links; give exactly one class", link.connectivity.type_name()),
+                    format!(
+                        "{} grows one class of links; give exactly one class",
+                        link.connectivity.type_name()
+                    ),
                 );
             }
         }
         Some((exc, inh)) => {
-            for (grows, sign, word) in [(exc, Sign::Excitatory, "excitatory"), (inh, Sign::Inhibitory, "inhibitory")] {
+            for (grows, sign, word) in [
+                (exc, Sign::Excitatory, "excitatory"),
+                (inh, Sign::Inhibitory, "inhibitory"),
+            ] {
                 let n = count(sign);
                 if grows && n != 1 {
                     return err(
@@ -370,7 +415,10 @@ fn check_link(model: &Model, i: usize, link: &GrossLink) -> R {
                 if !grows && n > 0 {
                     return err(
                         format!("{path}.classes"),
-                        format!("{} grows no {word} links, but a class has sign {word}", link.connectivity.type_name()),
+                        format!(
+                            "{} grows no {word} links, but a class has sign {word}",
+                            link.connectivity.type_name()
+                        ),
                     );
                 }
             }
@@ -383,12 +431,21 @@ fn check_world(model: &Model) -> R {
     let w = &model.world;
     let [x0, y0, x1, y1] = w.bounds;
     if x0 >= x1 || y0 >= y1 {
-        return err("world.bounds", format!("expected [x0, y0, x1, y1] with x0 < x1 and y0 < y1, got {:?}", w.bounds));
+        return err(
+            "world.bounds",
+            format!(
+                "expected [x0, y0, x1, y1] with x0 < x1 and y0 < y1, got {:?}",
+                w.bounds
+            ),
+        );
     }
     if let Some(arm) = &w.arm {
         let a = &model.areas[area_ref(model, "world.arm.sender", &arm.sender)?];
         if a.kind != AreaKind::Sender {
-            return err("world.arm.sender", format!("area \"{}\" must have kind \"sender\"", a.name));
+            return err(
+                "world.arm.sender",
+                format!("area \"{}\" must have kind \"sender\"", a.name),
+            );
         }
         let j = arm.joints();
         if j == 0 {
@@ -410,31 +467,55 @@ fn check_world(model: &Model) -> R {
         }
         check_positive("world.arm.width", arm.width)?;
         if arm.angles.len() != j {
-            return err("world.arm.angles", format!("expected {j} angles (one per joint), got {}", arm.angles.len()));
+            return err(
+                "world.arm.angles",
+                format!(
+                    "expected {j} angles (one per joint), got {}",
+                    arm.angles.len()
+                ),
+            );
         }
         if arm.limits.len() != j {
-            return err("world.arm.limits", format!("expected {j} limits (one per joint), got {}", arm.limits.len()));
+            return err(
+                "world.arm.limits",
+                format!(
+                    "expected {j} limits (one per joint), got {}",
+                    arm.limits.len()
+                ),
+            );
         }
         for (i, [lo, hi]) in arm.limits.iter().enumerate() {
             if lo > hi {
-                return err(format!("world.arm.limits[{i}]"), format!("lo {lo} > hi {hi}"));
+                return err(
+                    format!("world.arm.limits[{i}]"),
+                    format!("lo {lo} > hi {hi}"),
+                );
             }
             check_range(&format!("world.arm.angles[{i}]"), arm.angles[i], *lo, *hi)?;
         }
         if arm.v_floor > arm.v_ceiling {
-            return err("world.arm.v_floor", format!("v_floor {} > v_ceiling {}", arm.v_floor, arm.v_ceiling));
+            return err(
+                "world.arm.v_floor",
+                format!("v_floor {} > v_ceiling {}", arm.v_floor, arm.v_ceiling),
+            );
         }
         check_schedule("world.arm.schedule", &arm.schedule)?;
     }
     if let Some(eye) = &w.eye {
         let a = &model.areas[area_ref(model, "world.eye.retina", &eye.retina)?];
         if a.kind != AreaKind::Input {
-            return err("world.eye.retina", format!("area \"{}\" must have kind \"input\"", a.name));
+            return err(
+                "world.eye.retina",
+                format!("area \"{}\" must have kind \"input\"", a.name),
+            );
         }
         check_positive("world.eye.size[0]", eye.size[0])?;
         check_positive("world.eye.size[1]", eye.size[1])?;
         if eye.supersample > 64 {
-            return err("world.eye.supersample", format!("at most 64 samples per side, got {}", eye.supersample));
+            return err(
+                "world.eye.supersample",
+                format!("at most 64 samples per side, got {}", eye.supersample),
+            );
         }
         check_schedule("world.eye.schedule", &eye.schedule)?;
     }
@@ -450,10 +531,16 @@ fn check_world(model: &Model) -> R {
         let ai = area_ref(model, &format!("{path}.area"), &o.area)?;
         let a = &model.areas[ai];
         if a.kind != AreaKind::Input {
-            return err(format!("{path}.area"), format!("area \"{}\" must have kind \"input\"", a.name));
+            return err(
+                format!("{path}.area"),
+                format!("area \"{}\" must have kind \"input\"", a.name),
+            );
         }
         if let Some((_, by)) = driven.iter().find(|(d, _)| *d == ai) {
-            return err(format!("{path}.area"), format!("area \"{}\" is already driven by {by}", a.name));
+            return err(
+                format!("{path}.area"),
+                format!("area \"{}\" is already driven by {by}", a.name),
+            );
         }
         driven.push((ai, path.clone()));
         check_positive(&format!("{path}.period"), o.period)?;
@@ -461,7 +548,12 @@ fn check_world(model: &Model) -> R {
             if ph.len() != a.nodes() {
                 return err(
                     format!("{path}.phases"),
-                    format!("expected {} phases (one per node of \"{}\"), got {}", a.nodes(), a.name, ph.len()),
+                    format!(
+                        "expected {} phases (one per node of \"{}\"), got {}",
+                        a.nodes(),
+                        a.name,
+                        ph.len()
+                    ),
                 );
             }
         }
@@ -491,26 +583,41 @@ pub(super) fn validate(model: &Model) -> R {
         let path = format!("areas[{i}]");
         check_name(&format!("{path}.name"), &a.name)?;
         if model.areas[..i].iter().any(|o| o.name == a.name) {
-            return err(format!("{path}.name"), format!("duplicate area name \"{}\"", a.name));
+            return err(
+                format!("{path}.name"),
+                format!("duplicate area name \"{}\"", a.name),
+            );
         }
         for (d, &s) in a.size.iter().enumerate() {
             if s == 0 || s > MAX_SIDE {
-                return err(format!("{path}.size[{d}]"), format!("expected 1..={MAX_SIDE} nodes, got {s}"));
+                return err(
+                    format!("{path}.size[{d}]"),
+                    format!("expected 1..={MAX_SIDE} nodes, got {s}"),
+                );
             }
         }
         let nodes = a.size[0] as u64 * a.size[1] as u64;
         if nodes > MAX_AREA_NODES {
-            return err(format!("{path}.size"), format!("{nodes} nodes is more than the {MAX_AREA_NODES} an area may have"));
+            return err(
+                format!("{path}.size"),
+                format!("{nodes} nodes is more than the {MAX_AREA_NODES} an area may have"),
+            );
         }
         check_schedule(&format!("{path}.schedule"), &a.schedule)?;
         check_neuron(&format!("{path}.neuron"), &a.neuron.apply(&model.neuron))?;
         if a.calibration.excitatory < 0.0 || a.calibration.inhibitory < 0.0 {
-            return err(format!("{path}.calibration"), "calibration values must be >= 0");
+            return err(
+                format!("{path}.calibration"),
+                "calibration values must be >= 0",
+            );
         }
     }
     for (i, l) in model.links.iter().enumerate() {
         if model.links[..i].iter().any(|o| o.name == l.name) {
-            return err(format!("links[{i}].name"), format!("duplicate link name \"{}\"", l.name));
+            return err(
+                format!("links[{i}].name"),
+                format!("duplicate link name \"{}\"", l.name),
+            );
         }
         check_link(model, i, l)?;
     }
@@ -525,7 +632,10 @@ pub(super) fn validate(model: &Model) -> R {
             .map_err(|m| ModelError::new(format!("draw.panels[{i}].stage"), m))?;
         if let Some([lo, hi]) = p.range {
             if lo >= hi {
-                return err(format!("draw.panels[{i}].range"), format!("lo {lo} must be below hi {hi}"));
+                return err(
+                    format!("draw.panels[{i}].range"),
+                    format!("lo {lo} must be below hi {hi}"),
+                );
             }
         }
     }

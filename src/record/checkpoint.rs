@@ -29,7 +29,10 @@ pub const VERSION: u32 = 1;
 #[derive(Debug, Error)]
 pub enum CheckpointError {
     #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error(transparent)]
     Npy(#[from] NpyError),
     #[error(transparent)]
@@ -64,8 +67,16 @@ pub struct NetworkShape {
 impl NetworkShape {
     pub fn of(net: &Network) -> Self {
         NetworkShape {
-            areas: net.areas.iter().map(|a| (a.name.clone(), a.nodes())).collect(),
-            classes: net.classes.iter().map(|c| (c.name.clone(), c.csr.nnz())).collect(),
+            areas: net
+                .areas
+                .iter()
+                .map(|a| (a.name.clone(), a.nodes()))
+                .collect(),
+            classes: net
+                .classes
+                .iter()
+                .map(|c| (c.name.clone(), c.csr.nnz()))
+                .collect(),
         }
     }
 }
@@ -132,11 +143,22 @@ pub fn write(
             npy::write_f32(&p, &shape, s.float_stage(stage))?;
         }
         let r: Vec<i64> = s.refractory.iter().map(|&r| r as i64).collect();
-        npy::write_i64(&tmp.join(format!("areas/{}.refractory.npy", a.name)), &shape, &r)?;
+        npy::write_i64(
+            &tmp.join(format!("areas/{}.refractory.npy", a.name)),
+            &shape,
+            &r,
+        )?;
     }
     for (c, w) in net.classes.iter().zip(&state.weights) {
         let p = tmp.join(format!("links/{}.npz", c.name));
-        npz::write_csr_npz(&p, c.csr.rows, c.csr.cols, &c.csr.row_ptr, &c.csr.col_idx, w)?;
+        npz::write_csr_npz(
+            &p,
+            c.csr.rows,
+            c.csr.cols,
+            &c.csr.row_ptr,
+            &c.csr.col_idx,
+            w,
+        )?;
     }
     let header = Header {
         format: FORMAT.into(),
@@ -168,14 +190,19 @@ pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
     let raw: serde_json::Value =
         serde_json::from_str(&text).map_err(|e| invalid(&hpath, format!("not valid JSON: {e}")))?;
     if raw.get("format").and_then(|f| f.as_str()) != Some(FORMAT) {
-        return Err(invalid(&hpath, format!("not an nsp checkpoint (no \"format\": \"{FORMAT}\")")));
+        return Err(invalid(
+            &hpath,
+            format!("not an nsp checkpoint (no \"format\": \"{FORMAT}\")"),
+        ));
     }
     match raw.get("version").and_then(|v| v.as_u64()) {
         Some(v) if v == VERSION as u64 => {}
         v => {
             return Err(invalid(
                 &hpath,
-                format!("checkpoint version {v:?} is not supported (this nsp reads version {VERSION})"),
+                format!(
+                    "checkpoint version {v:?} is not supported (this nsp reads version {VERSION})"
+                ),
             ))
         }
     }
@@ -188,7 +215,10 @@ pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
             let p = dir.join(format!("areas/{name}.{stage}.npy"));
             let a = npy::read_npy::<f32>(&p)?;
             if a.data.len() != *nodes {
-                return Err(invalid(&p, format!("{} values, area has {nodes} nodes", a.data.len())));
+                return Err(invalid(
+                    &p,
+                    format!("{} values, area has {nodes} nodes", a.data.len()),
+                ));
             }
             let slot = match stage {
                 Stage::NetInput => &mut s.net_input,
@@ -203,7 +233,10 @@ pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
         let p = dir.join(format!("areas/{name}.refractory.npy"));
         let r = npy::read_npy::<i64>(&p)?;
         if r.data.len() != *nodes || r.data.iter().any(|&x| !(0..=u32::MAX as i64).contains(&x)) {
-            return Err(invalid(&p, "refractory counters of the wrong size or range"));
+            return Err(invalid(
+                &p,
+                "refractory counters of the wrong size or range",
+            ));
         }
         s.refractory = r.data.into_iter().map(|x| x as u32).collect();
         areas.push(s);
@@ -214,7 +247,10 @@ pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
         let p = dir.join(format!("links/{name}.npz"));
         let m = npz::read_csr_npz(&p)?;
         if m.nnz() != *nnz {
-            return Err(invalid(&p, format!("{} links, checkpoint says {nnz}", m.nnz())));
+            return Err(invalid(
+                &p,
+                format!("{} links, checkpoint says {nnz}", m.nnz()),
+            ));
         }
         weights.push(m.data);
         structure.push((m.indptr, m.indices));

@@ -46,7 +46,10 @@ pub fn check(dir: &Path, replace: bool) -> Result<(), OutDirError> {
     if dir.exists() && !dir.is_dir() {
         return Err(OutDirError::Io {
             path: dir.to_path_buf(),
-            source: io::Error::new(io::ErrorKind::AlreadyExists, "exists and is not a directory"),
+            source: io::Error::new(
+                io::ErrorKind::AlreadyExists,
+                "exists and is not a directory",
+            ),
         });
     }
     if !replace && is_non_empty(dir) {

@@ -62,7 +62,8 @@ impl Recorder {
         for &item in items {
             let area = &net.areas[item.area];
             let path = dir.join(format!("{}.{}.npy", area.name, item.stage));
-            let app = NpyAppender::create(&path, &[area.height, area.width]).map_err(npy_err(&path))?;
+            let app =
+                NpyAppender::create(&path, &[area.height, area.width]).map_err(npy_err(&path))?;
             recorders.push((item, app));
         }
         let cpath = dir.join("cycles.npy");
@@ -89,20 +90,29 @@ impl Recorder {
     }
 
     /// Records the state after cycle `t` if the schedule fires.
-    pub fn record(&mut self, t: u64, engine: &mut dyn Engine, world: &World) -> Result<(), RecordError> {
+    pub fn record(
+        &mut self,
+        t: u64,
+        engine: &mut dyn Engine,
+        world: &World,
+    ) -> Result<(), RecordError> {
         if !self.fires(t) {
             return Ok(());
         }
         for (item, app) in &mut self.items {
             let values = engine.read_stage(item.area, item.stage)?;
-            app.append(&values).map_err(npy_err(&app.path().to_path_buf()))?;
+            app.append(&values)
+                .map_err(npy_err(&app.path().to_path_buf()))?;
         }
         if let (Some(app), Some(arm)) = (&mut self.angles, world.arm()) {
-            app.append(arm.angles()).map_err(npy_err(&app.path().to_path_buf()))?;
+            app.append(arm.angles())
+                .map_err(npy_err(&app.path().to_path_buf()))?;
         }
         // The cycle numbers go last: a reader that trusts cycles.npy sees only
         // frames whose stages were all written.
-        self.cycles.append(&[t as i64]).map_err(npy_err(&self.cycles.path().to_path_buf()))?;
+        self.cycles
+            .append(&[t as i64])
+            .map_err(npy_err(&self.cycles.path().to_path_buf()))?;
         if self.last_flush.elapsed() >= FLUSH_EVERY {
             self.flush()?;
         }
@@ -117,7 +127,9 @@ impl Recorder {
         if let Some(app) = &mut self.angles {
             app.flush().map_err(npy_err(&app.path().to_path_buf()))?;
         }
-        self.cycles.flush().map_err(npy_err(&self.cycles.path().to_path_buf()))?;
+        self.cycles
+            .flush()
+            .map_err(npy_err(&self.cycles.path().to_path_buf()))?;
         self.last_flush = Instant::now();
         Ok(())
     }

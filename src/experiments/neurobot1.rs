@@ -1,0 +1,9 @@
+//! The `neurobot1` experiment.
+
+use super::{ExperimentError, ExperimentOptions};
+
+pub fn run(_opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentError> {
+    Err(ExperimentError::Failed(
+        "the neurobot1 experiment is not implemented yet".into(),
+    ))
+}

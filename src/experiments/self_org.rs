@@ -1,0 +1,9 @@
+//! The `self_org` experiment.
+
+use super::{ExperimentError, ExperimentOptions};
+
+pub fn run(_opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentError> {
+    Err(ExperimentError::Failed(
+        "the self_org experiment is not implemented yet".into(),
+    ))
+}

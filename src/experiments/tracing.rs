@@ -1,0 +1,9 @@
+//! The `tracing` experiment.
+
+use super::{ExperimentError, ExperimentOptions};
+
+pub fn run(_opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentError> {
+    Err(ExperimentError::Failed(
+        "the tracing experiment is not implemented yet".into(),
+    ))
+}
