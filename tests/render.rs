@@ -348,6 +348,10 @@ fn full_20x20_self_connection_stays_legible() {
     let t = Instant::now();
     let img = mesh_of_meshes(&[(&m, Sign::Excitatory)], 20, 20, 20, 20);
     let took = t.elapsed();
+    println!(
+        "160,000-link mesh-of-meshes {:?} in {took:?}",
+        img.dimensions()
+    );
     let l = mesh_layout(20, 20, 20, 20, &WeightStyle::default());
     assert!(l.cell >= 2, "cells of {} px", l.cell);
     assert!(l.gap >= 1);
@@ -712,6 +716,26 @@ fn samples() {
         &d.join("density.png"),
     )
     .unwrap();
+    let values: Vec<f32> = (0..100 * 16)
+        .map(|i| 0.5 + 0.5 * ((i % 100) as f32 * 0.1 + (i / 100) as f32 * 0.4).sin())
+        .collect();
+    heat_map(
+        &d.join("heat.png"),
+        &HeatMap {
+            title: "Visual output over time",
+            x_label: "cycle",
+            y_label: "node",
+            value_label: "output",
+            values: &values,
+            cols: 100,
+            rows: 16,
+            x_range: (0.0, 100.0),
+            y_range: (0.0, 16.0),
+            colormap: Colormap::Viridis,
+            range: None,
+        },
+    )
+    .unwrap();
     let s1: Vec<(f64, f64)> = (0..200)
         .map(|i| (i as f64, (i as f64 * 0.05).sin()))
         .collect();
@@ -723,4 +747,53 @@ fn samples() {
         &[("output", s1)],
     )
     .unwrap();
+}
+
+#[test]
+fn default_model_weight_figures_show_lateral_inhibition() {
+    let model = nsp::model::Model::load(None).unwrap();
+    let net = nsp::growth::grow(&model).unwrap();
+    let d = tmpdir("figures");
+    let written = write_weight_figures(&net, None, &d, "initial").unwrap();
+    for c in &net.classes {
+        let p = d.join(format!("{}.initial.png", c.name));
+        assert!(written.contains(&p) && p.is_file(), "{p:?}");
+    }
+    let vc2vc = d.join("vc2vc.initial.png");
+    assert!(written.contains(&vc2vc), "paired figure: {written:?}");
+    let img = image::open(&vc2vc).unwrap().to_rgba8();
+    let visual = &net.areas[net.area_index("visual").unwrap()];
+    let (w, h) = (visual.width, visual.height);
+    let l = mesh_layout(w, h, w, h, &WeightStyle::titled("vc2vc initial"));
+    assert_eq!(img.dimensions(), (l.width, l.height));
+    // The mesh of a central sink node: excitatory (red) next to it,
+    // inhibitory (blue) further out.
+    let (cx, cy) = (w / 2, h / 2);
+    let sink = cy * w + cx;
+    let (mut near_red, mut near_blue, mut far_blue, mut far_red) = (0, 0, 0, 0);
+    for y in 0..h {
+        for x in 0..w {
+            let (px, py) = l.cell_origin(sink, y * w + x);
+            let c = rgb(img.get_pixel(px + l.cell / 2, py + l.cell / 2));
+            let (red, blue) = (
+                c[0] as i32 > c[2] as i32 + 40,
+                c[2] as i32 > c[0] as i32 + 40,
+            );
+            let d = (((x as i32 - cx as i32).pow(2) + (y as i32 - cy as i32).pow(2)) as f32).sqrt();
+            if d <= 1.0 {
+                near_red += red as u32;
+                near_blue += blue as u32;
+            } else if d >= 3.0 {
+                far_blue += blue as u32;
+                far_red += red as u32;
+            }
+        }
+    }
+    assert!(
+        near_red >= 3,
+        "excitatory centre: {near_red} of 4 neighbours"
+    );
+    assert_eq!(near_blue, 0, "no inhibition next to the node");
+    assert!(far_blue >= 3, "inhibitory ring: {far_blue} cells");
+    assert!(far_red < far_blue, "ring mostly inhibitory: {far_red} red");
 }

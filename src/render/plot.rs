@@ -56,7 +56,7 @@ fn padded(lo: f64, hi: f64, pad: f64) -> (f64, f64) {
 /// Tick labels with as many decimals as the axis span needs, and no `-0`.
 fn tick(v: f64, span: f64) -> String {
     let decimals = if span > 0.0 {
-        (2.0 - span.log10().floor()).clamp(0.0, 6.0) as usize
+        (1.0 - span.log10().floor()).clamp(0.0, 6.0) as usize
     } else {
         2
     };

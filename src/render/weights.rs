@@ -46,6 +46,10 @@ pub struct WeightStyle {
     pub title: Option<String>,
     /// Largest side the grid aims for, in pixels.
     pub max_px: u32,
+    /// The link weight drawn at full colour (e.g. `1.0`, the learning rule's
+    /// ceiling, to compare initial and final maps); `None`: each sign's
+    /// largest weight.
+    pub scale: Option<f32>,
 }
 
 impl Default for WeightStyle {
@@ -54,6 +58,7 @@ impl Default for WeightStyle {
             map: WeightMap::Auto,
             title: None,
             max_px: 1280,
+            scale: None,
         }
     }
 }
@@ -96,85 +101,99 @@ impl Scheme {
         }
     }
 
-    /// Colour of signed weight `v` where `scale` is the largest magnitude.
-    pub fn colour(self, v: f32, scale: f32) -> Rgb {
-        let t = if scale > 0.0 { v / scale } else { 0.0 };
+    /// Colour of a normalised signed weight `v` in `[-1, 1]`.
+    pub fn colour(self, v: f32) -> Rgb {
         match self {
-            Scheme::GreyExcitatory => grey(t),
-            Scheme::GreySigned => grey(0.5 + 0.5 * t),
-            Scheme::Diverging => diverging(t),
+            Scheme::GreyExcitatory => grey(v),
+            Scheme::GreySigned => grey(0.5 + 0.5 * v),
+            Scheme::Diverging => diverging(v),
         }
     }
 
-    /// The legend ramp over `[lo, hi]` of signed weight.
-    fn ramp_range(self, scale: f32) -> (f32, f32) {
+    /// The legend ramp's span of normalised weight.
+    fn ramp_range(self) -> (f32, f32) {
         match self {
-            Scheme::GreyExcitatory => (0.0, scale),
-            _ => (-scale, scale),
+            Scheme::GreyExcitatory => (0.0, 1.0),
+            _ => (-1.0, 1.0),
         }
     }
 }
 
 /// Signed weights of one or more classes of the same shape, summed per
-/// `(sink, source)` pair.
+/// `(sink, source)` pair and normalised to `[-1, 1]`.
 #[derive(Clone, Debug)]
 pub struct SignedWeights {
     pub rows: usize,
     pub cols: usize,
-    /// `rows * cols` signed weights.
+    /// `rows * cols` normalised signed weights: excitatory weights divided
+    /// by the excitatory scale, inhibitory ones by the inhibitory scale and
+    /// negated, summed per pair and clamped to `[-1, 1]`.
     pub values: Vec<f32>,
     /// Whether a link exists at each pair.
     pub present: Vec<bool>,
     pub links: usize,
     pub has_excitatory: bool,
     pub has_inhibitory: bool,
-    /// Largest |weight|.
-    pub max_abs: f32,
-    /// Smallest and largest signed weight of existing links.
-    pub range: (f32, f32),
+    /// Range of the stored excitatory and inhibitory link weights
+    /// (magnitudes), `None` where a sign has no link.
+    pub excitatory: Option<(f32, f32)>,
+    pub inhibitory: Option<(f32, f32)>,
+    /// What a weight of full colour is, per sign.
+    pub scale: (f32, f32),
 }
 
 impl SignedWeights {
     /// Excitatory weights count as they are (a negative one is drawn as
-    /// inhibitory), inhibitory ones as `-|w|`.
-    pub fn new(classes: &[(&Csr, Sign)]) -> Self {
+    /// inhibitory), inhibitory ones as `-|w|`. `scale`: the weight drawn at
+    /// full colour for both signs; `None`: each sign's largest link weight,
+    /// so a pattern of weak inhibitory links shows as clearly as one of
+    /// strong excitatory links.
+    pub fn new(classes: &[(&Csr, Sign)], scale: Option<f32>) -> Self {
         let rows = classes.iter().map(|c| c.0.rows).max().unwrap_or(0);
         let cols = classes.iter().map(|c| c.0.cols).max().unwrap_or(0);
+        let signed = |w: f32, sign: &Sign| match sign {
+            Sign::Excitatory => w,
+            Sign::Inhibitory => -w.abs(),
+        };
+        let mut exc: Option<(f32, f32)> = None;
+        let mut inh: Option<(f32, f32)> = None;
+        let widen = |r: &mut Option<(f32, f32)>, v: f32| {
+            let (lo, hi) = r.unwrap_or((v, v));
+            *r = Some((lo.min(v), hi.max(v)));
+        };
+        let mut links = 0;
+        for (m, sign) in classes {
+            for &w in &m.weights {
+                let v = signed(w, sign);
+                if v.is_finite() {
+                    if v < 0.0 {
+                        widen(&mut inh, -v);
+                    } else {
+                        widen(&mut exc, v);
+                    }
+                }
+            }
+            links += m.nnz();
+        }
+        let pos = |s: f32| if s > 0.0 && s.is_finite() { s } else { 1.0 };
+        let scale = match scale {
+            Some(s) => (pos(s), pos(s)),
+            None => (pos(exc.map_or(1.0, |r| r.1)), pos(inh.map_or(1.0, |r| r.1))),
+        };
         let mut values = vec![0.0f32; rows * cols];
         let mut present = vec![false; rows * cols];
-        let mut links = 0;
-        let (mut has_e, mut has_i) = (false, false);
         for (m, sign) in classes {
             for r in 0..m.rows {
                 for k in m.row(r) {
-                    let c = m.col_idx[k] as usize;
-                    let w = m.weights[k];
-                    let v = match sign {
-                        Sign::Excitatory => w,
-                        Sign::Inhibitory => -w.abs(),
-                    };
-                    if v < 0.0 {
-                        has_i = true;
-                    } else {
-                        has_e = true;
-                    }
-                    values[r * cols + c] += v;
-                    present[r * cols + c] = true;
-                    links += 1;
+                    let i = r * cols + m.col_idx[k] as usize;
+                    let v = signed(m.weights[k], sign);
+                    values[i] += if v < 0.0 { v / scale.1 } else { v / scale.0 };
+                    present[i] = true;
                 }
             }
         }
-        let mut max_abs = 0.0f32;
-        let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-        for (v, p) in values.iter().zip(&present) {
-            if *p && v.is_finite() {
-                max_abs = max_abs.max(v.abs());
-                lo = lo.min(*v);
-                hi = hi.max(*v);
-            }
-        }
-        if lo > hi {
-            (lo, hi) = (0.0, 0.0);
+        for v in &mut values {
+            *v = v.clamp(-1.0, 1.0);
         }
         SignedWeights {
             rows,
@@ -182,20 +201,20 @@ impl SignedWeights {
             values,
             present,
             links,
-            has_excitatory: has_e,
-            has_inhibitory: has_i,
-            max_abs,
-            range: (lo, hi),
+            has_excitatory: exc.is_some(),
+            has_inhibitory: inh.is_some(),
+            excitatory: exc,
+            inhibitory: inh,
+            scale,
         }
     }
 
     /// The colours a style gives these weights.
     pub fn scheme(&self, map: WeightMap) -> Scheme {
-        let signed = self.has_inhibitory || self.range.0 < 0.0;
         match map {
             WeightMap::Diverging => Scheme::Diverging,
             WeightMap::Auto if self.has_excitatory && self.has_inhibitory => Scheme::Diverging,
-            _ if signed => Scheme::GreySigned,
+            _ if self.has_inhibitory => Scheme::GreySigned,
             _ => Scheme::GreyExcitatory,
         }
     }
@@ -206,22 +225,24 @@ fn legend_h() -> u32 {
 }
 
 fn legend_text(title: Option<&str>, w: &SignedWeights, what: &str) -> String {
-    let stats = format!(
-        "{what}, {} links, w {}",
-        w.links,
-        fmt_range(w.range.0, w.range.1)
-    );
+    let mut stats = format!("{what}, {} links", w.links);
+    if let Some((lo, hi)) = w.excitatory {
+        stats += &format!(", exc {}", fmt_range(lo, hi));
+    }
+    if let Some((lo, hi)) = w.inhibitory {
+        stats += &format!(", inh {}", fmt_range(lo, hi));
+    }
     match title {
         Some(t) => format!("{t}: {stats}"),
         None => stats,
     }
 }
 
-fn draw_weight_legend(img: &mut RgbaImage, text: &str, scheme: Scheme, scale: f32) {
+fn draw_weight_legend(img: &mut RgbaImage, text: &str, scheme: Scheme) {
     draw_text(img, PAD as i32, PAD as i32, LABEL_PX, TEXT_COLOUR, text);
     let ry = PAD + line_height(LABEL_PX) + 2;
     let w = img.width().saturating_sub(2 * PAD).clamp(1, 240);
-    let (lo, hi) = scheme.ramp_range(scale.max(f32::MIN_POSITIVE));
+    let (lo, hi) = scheme.ramp_range();
     for i in 0..w {
         let v = lo + (hi - lo) * i as f32 / (w - 1).max(1) as f32;
         fill_rect(
@@ -230,7 +251,7 @@ fn draw_weight_legend(img: &mut RgbaImage, text: &str, scheme: Scheme, scale: f3
             ry as i64,
             1,
             RAMP_H as i64,
-            scheme.colour(v, scale),
+            scheme.colour(v),
         );
     }
 }
@@ -289,7 +310,7 @@ pub fn mesh_layout(
     // Room for a typical legend.
     let legend_w = text_width(
         &format!(
-            "{}: 0000x0000, 00000000 links, w [-0.00, 0.00]",
+            "{}: sink 000x000 of source 000x000, 0000000 links, exc [0.00, 0.00], inh [0.00, 0.00]",
             style.title.as_deref().unwrap_or("")
         ),
         LABEL_PX,
@@ -338,7 +359,7 @@ pub fn mesh_of_meshes_styled(
     sink_h: usize,
     style: &WeightStyle,
 ) -> RgbaImage {
-    let w = SignedWeights::new(classes);
+    let w = SignedWeights::new(classes, style.scale);
     let l = mesh_layout(src_w, src_h, sink_w, sink_h, style);
     let scheme = w.scheme(style.map);
     let mut img = canvas(l.width, l.height, PANEL_BG);
@@ -347,7 +368,6 @@ pub fn mesh_of_meshes_styled(
         &mut img,
         &legend_text(style.title.as_deref(), &w, &what),
         scheme,
-        w.max_abs,
     );
     let grid_w = l.sink_w as u32 * (l.src_w as u32 * l.cell + l.gap) - l.gap;
     let grid_h = l.sink_h as u32 * (l.src_h as u32 * l.cell + l.gap) - l.gap;
@@ -377,7 +397,7 @@ pub fn mesh_of_meshes_styled(
                 continue;
             }
             let (x, y) = l.cell_origin(r, c);
-            let col = scheme.colour(w.values[i], w.max_abs);
+            let col = scheme.colour(w.values[i]);
             fill_rect(
                 &mut img,
                 x as i64,
@@ -429,7 +449,7 @@ pub fn matrix_layout(rows: usize, cols: usize, style: &WeightStyle) -> MatrixLay
     let grid_h = (rows.max(1) as u32).div_ceil(bin) * cell;
     let legend_w = text_width(
         &format!(
-            "{}: sink 000000 x source 000000, 00000000 links, w [-0.00, 0.00]",
+            "{}: sink 000000 x source 000000, 0000000 links, exc [0.00, 0.00], inh [0.00, 0.00]",
             style.title.as_deref().unwrap_or("")
         ),
         LABEL_PX,
@@ -454,7 +474,7 @@ pub fn connectivity_matrix(classes: &[(&Csr, Sign)]) -> RgbaImage {
 
 /// [`connectivity_matrix`] with a style.
 pub fn connectivity_matrix_styled(classes: &[(&Csr, Sign)], style: &WeightStyle) -> RgbaImage {
-    let w = SignedWeights::new(classes);
+    let w = SignedWeights::new(classes, style.scale);
     let l = matrix_layout(w.rows, w.cols, style);
     let scheme = w.scheme(style.map);
     let mut img = canvas(l.width, l.height, PANEL_BG);
@@ -463,7 +483,6 @@ pub fn connectivity_matrix_styled(classes: &[(&Csr, Sign)], style: &WeightStyle)
         &mut img,
         &legend_text(style.title.as_deref(), &w, &what),
         scheme,
-        w.max_abs,
     );
     let bw = w.cols.div_ceil(l.bin as usize).max(1);
     let bh = w.rows.div_ceil(l.bin as usize).max(1);
@@ -486,11 +505,7 @@ pub fn connectivity_matrix_styled(classes: &[(&Csr, Sign)], style: &WeightStyle)
     for by in 0..bh {
         for bx in 0..bw {
             let v = block[by * bw + bx];
-            let col = if v.is_nan() {
-                bg
-            } else {
-                scheme.colour(v, w.max_abs)
-            };
+            let col = if v.is_nan() { bg } else { scheme.colour(v) };
             fill_rect(
                 &mut img,
                 (l.grid_x + bx as u32 * l.cell) as i64,
@@ -713,7 +728,7 @@ pub fn write_weight_figures(
 /// pictures).
 pub fn scheme_lut(scheme: Scheme) -> Lut {
     Lut::from_fn(|t| match scheme {
-        Scheme::GreyExcitatory => scheme.colour(t, 1.0),
-        _ => scheme.colour(2.0 * t - 1.0, 1.0),
+        Scheme::GreyExcitatory => scheme.colour(t),
+        _ => scheme.colour(2.0 * t - 1.0),
     })
 }
