@@ -19,3 +19,4 @@ pub mod run;
 pub mod simulation;
 pub mod bench;
 pub mod experiments;
+pub mod resources;

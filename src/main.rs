@@ -298,6 +298,7 @@ fn inspect_cmd(model: Option<PathBuf>, seed: Option<u64>) -> anyhow::Result<()> 
     }
     // Growth refuses some valid-looking models (too many candidates); that
     // is the model's fault, with its JSON path.
+    nsp::resources::check_fits(&m, None).map_err(|e| InputError(e.to_string()))?;
     let net = nsp::growth::grow(&m).map_err(|e| InputError(e.to_string()))?;
     print!("{}", nsp::inspect::describe(&m, &net));
     Ok(())

@@ -226,6 +226,7 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
         out,
     } = prepare(opts)?;
 
+    crate::resources::check_fits(&model, None)?;
     let t0 = Instant::now();
     let net = growth::grow(&model)?;
     let growth_s = t0.elapsed().as_secs_f64();

@@ -15,6 +15,7 @@
 pub mod border;
 pub mod calibration;
 pub mod connectivity;
+pub mod estimate;
 
 use crate::csr::Csr;
 use crate::model::{Area, Connectivity, GrossLink, GrowthMode, Model, Sign, WeightInit};

@@ -182,8 +182,12 @@ pub fn write(
 pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
     let dir = if path.is_dir() {
         path.to_path_buf()
-    } else {
+    } else if path.file_name() == Some("checkpoint.json".as_ref()) {
         path.parent().map(Path::to_path_buf).unwrap_or_default()
+    } else if path.exists() {
+        return Err(invalid(path, "not a checkpoint directory (expected DIR/checkpoints/cycle_NNNNNN)"));
+    } else {
+        return Err(invalid(path, "no such checkpoint directory"));
     };
     let hpath = dir.join("checkpoint.json");
     let text = std::fs::read_to_string(&hpath).map_err(io(&hpath))?;
