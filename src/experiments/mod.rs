@@ -8,6 +8,7 @@ use std::path::PathBuf;
 use thiserror::Error;
 
 pub mod bubbles;
+pub mod metrics;
 pub mod neurobot1;
 pub mod neurobot2;
 pub mod node;

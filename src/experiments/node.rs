@@ -1,9 +1,517 @@
-//! The `node` experiment.
+//! The `node` experiment (thesis Section 5.1.1, Figures 23 and 40).
+//!
+//! 1. Figure 40: one node driven by an input ramp, computed twice: by a
+//!    stand-alone implementation of the single-neuron equations written
+//!    here from equations.md section 3 (it does not call
+//!    [`crate::equations`]), and by the engines, where the node is a 1x1
+//!    cortical area fed through a `one_to_one` link by a 1x1 input area
+//!    whose output is clamped with [`Engine::set_output`]. The report gives
+//!    the largest absolute difference per engine over every cycle and the
+//!    net-input, activation, output and depression stages.
+//! 2. Figure 23: a row of nodes, each with its own constant input (a
+//!    linearly varied input signal, as in the thesis), simulated on the
+//!    engine; a heat map of activation over input and time and a plot of
+//!    slices show where refractoriness makes the node oscillate.
+//!    `oscillation_onset` is found by bisection on the stand-alone node
+//!    (see [`oscillates`] for the definition).
 
 use super::{ExperimentError, ExperimentOptions};
+use crate::engine::{self, cpu::CpuEngine, gpu, Backend, Engine};
+use crate::model::{Model, NeuronParams};
+use crate::render::{self, plot, HeatMap};
+use crate::state::Stage;
+use serde_json::json;
 
-pub fn run(_opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentError> {
-    Err(ExperimentError::Failed(
-        "the node experiment is not implemented yet".into(),
-    ))
+/// The model: a 1x1 input area, a 1x1 cortical node, one link of weight 1
+/// and gain 1, and the Neurobot II neuron parameters (with refractoriness).
+pub const MODEL_JSON: &str = include_str!("../../assets/experiments/node.json");
+
+/// Cycles a constant input is held before its oscillation is judged.
+pub const SETTLE_CYCLES: usize = 1000;
+/// Cycles over which it is judged.
+pub const WINDOW_CYCLES: usize = 200;
+/// Peak-to-peak activation in the window above which a node oscillates.
+pub const OSCILLATION_EPS: f64 = 1e-3;
+
+/// One cycle of one node.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Sample {
+    pub net_input: f32,
+    pub activation: f32,
+    pub output: f32,
+    pub depression: f32,
+}
+
+impl Sample {
+    /// The largest absolute difference over the four stages.
+    pub fn max_diff(&self, other: &Sample) -> f32 {
+        [
+            (self.net_input - other.net_input).abs(),
+            (self.activation - other.activation).abs(),
+            (self.output - other.output).abs(),
+            (self.depression - other.depression).abs(),
+        ]
+        .into_iter()
+        .fold(0.0, f32::max)
+    }
+}
+
+/// The stand-alone single neuron: equations.md section 3 for one node whose
+/// only input is one excitatory link of weight `c` and scale `w` from a
+/// clamped sender with threshold `theta_e`, no inhibition, no noise. Plain
+/// f32 arithmetic, written out here.
+#[derive(Clone, Debug)]
+pub struct StandaloneNode {
+    p: NeuronParams,
+    c: f32,
+    w: f32,
+    theta_e: f32,
+    s: f32,
+    d: f32,
+    r: u32,
+    avg: f32,
+}
+
+impl StandaloneNode {
+    pub fn new(p: &NeuronParams, c: f32, w: f32, theta_e: f32) -> Self {
+        StandaloneNode {
+            p: p.clone(),
+            c,
+            w,
+            theta_e,
+            s: 0.0,
+            d: 0.0,
+            r: 0,
+            avg: 0.0,
+        }
+    }
+
+    /// The logistic `1 / (1 + exp((theta - x) / eps))`.
+    fn logistic(x: f32, theta: f32, eps: f32) -> f32 {
+        1.0 / (1.0 + ((theta - x) / eps).exp())
+    }
+
+    /// One update with the sender's output `u`.
+    pub fn step(&mut self, u: f32) -> Sample {
+        let p = &self.p;
+        // Input: the link passes c (u - theta_E) when u is above threshold.
+        let raw = if u > self.theta_e {
+            self.c * (u - self.theta_e)
+        } else {
+            0.0
+        };
+        let a = self.w * raw;
+        // No inhibitory input: the gate sits at its resting opening.
+        let inh = 0.0f32;
+        let gate = Self::logistic(inh, p.theta_inhibition, p.eps_inhibition);
+        // Depression from the previous activation; refractory counter.
+        let mut d = p.depression_growth * self.s + p.depression_decay * self.d;
+        if self.r == 0 && d > p.depression_threshold {
+            self.r = p.refractory_cycles;
+        }
+        let phi = if self.r > 0 {
+            self.r -= 1;
+            if self.r == 0 {
+                d = 0.0;
+            }
+            p.refractory_gain.unwrap_or(p.depression_threshold)
+        } else {
+            1.0
+        };
+        let mut s = a * gate * phi + p.decay * self.s;
+        if s < 0.0 {
+            s = 0.0;
+        }
+        let o = Self::logistic(s, p.theta_output, p.eps_output);
+        self.avg = p.average_damping * s + (1.0 - p.average_damping) * self.avg;
+        self.s = s;
+        self.d = d;
+        Sample {
+            net_input: a,
+            activation: s,
+            output: o,
+            depression: d,
+        }
+    }
+
+    /// The trace of a sequence of inputs from the resting state.
+    pub fn trace(p: &NeuronParams, c: f32, w: f32, theta_e: f32, inputs: &[f32]) -> Vec<Sample> {
+        let mut n = StandaloneNode::new(p, c, w, theta_e);
+        inputs.iter().map(|&u| n.step(u)).collect()
+    }
+}
+
+/// Whether a node held at constant input `u` oscillates: after
+/// [`SETTLE_CYCLES`] cycles, the peak-to-peak range of its activation over
+/// the next [`WINDOW_CYCLES`] cycles exceeds [`OSCILLATION_EPS`]. A node
+/// that settles to a fixed point (or decays) has a range of zero there.
+pub fn oscillates(trace: &[f32]) -> bool {
+    peak_to_peak(trace) > OSCILLATION_EPS
+}
+
+/// The peak-to-peak activation in the judging window of a trace.
+pub fn peak_to_peak(trace: &[f32]) -> f64 {
+    let w =
+        &trace[SETTLE_CYCLES.min(trace.len())..(SETTLE_CYCLES + WINDOW_CYCLES).min(trace.len())];
+    let (lo, hi) = w
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+            (lo.min(v as f64), hi.max(v as f64))
+        });
+    if w.is_empty() {
+        0.0
+    } else {
+        hi - lo
+    }
+}
+
+/// The smallest period `p` (cycles) with `|a[t + p] - a[t]| < 1e-5` over the
+/// judging window, if there is one up to 100.
+pub fn period(trace: &[f32]) -> Option<usize> {
+    let w =
+        &trace[SETTLE_CYCLES.min(trace.len())..(SETTLE_CYCLES + WINDOW_CYCLES).min(trace.len())];
+    (1..=100.min(w.len() / 2)).find(|&p| (0..w.len() - p).all(|t| (w[t + p] - w[t]).abs() < 1e-5))
+}
+
+/// The node's link parameters from the grown network: (c, w, theta_E).
+fn link_of(net: &crate::network::Network) -> (f32, f32, f32) {
+    let c = &net.classes[0];
+    (c.csr.weights[0], c.scale, c.threshold)
+}
+
+/// Runs `inputs` through an engine of the node network, one clamped input
+/// per cycle, and reads the node's stages after each cycle.
+fn engine_trace(e: &mut dyn Engine, inputs: &[f32]) -> Result<Vec<Sample>, ExperimentError> {
+    let mut out = Vec::with_capacity(inputs.len());
+    for (t, &u) in inputs.iter().enumerate() {
+        e.set_output(0, &[u]).map_err(ExperimentError::failed)?;
+        e.step(t as u64).map_err(ExperimentError::failed)?;
+        let read = |e: &mut dyn Engine, s: Stage| -> Result<f32, ExperimentError> {
+            Ok(e.read_stage(1, s).map_err(ExperimentError::failed)?[0])
+        };
+        out.push(Sample {
+            net_input: read(e, Stage::NetInput)?,
+            activation: read(e, Stage::Activation)?,
+            output: read(e, Stage::Output)?,
+            depression: read(e, Stage::Depression)?,
+        });
+    }
+    Ok(out)
+}
+
+/// Largest differences, overall and per stage.
+fn diffs(a: &[Sample], b: &[Sample]) -> serde_json::Value {
+    let m = |f: fn(&Sample) -> f32| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (f(x) - f(y)).abs() as f64)
+            .fold(0.0, f64::max)
+    };
+    json!({
+        "net_input": m(|s| s.net_input),
+        "activation": m(|s| s.activation),
+        "output": m(|s| s.output),
+        "depression": m(|s| s.depression),
+    })
+}
+
+fn max_diff(a: &[Sample], b: &[Sample]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| x.max_diff(y) as f64)
+        .fold(0.0, f64::max)
+}
+
+/// Bisection for the oscillation onset on `[lo, hi]` where `lo` does not
+/// oscillate and `hi` does, to `tol`.
+fn bisect_onset(osc: impl Fn(f32) -> bool, mut lo: f32, mut hi: f32, tol: f32) -> f32 {
+    while hi - lo > tol {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        if osc(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    hi
+}
+
+pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentError> {
+    let model = Model::from_json(MODEL_JSON).map_err(ExperimentError::failed)?;
+    let model_text: serde_json::Value =
+        serde_json::from_str(MODEL_JSON).map_err(ExperimentError::failed)?;
+    let net = crate::growth::grow(&model).map_err(ExperimentError::failed)?;
+    let p = net.areas[1].neuron.clone();
+    let (c, w, theta_e) = link_of(&net);
+
+    // ---- Figure 40: the ramp, stand-alone against each engine. ----------
+    let ramp_cycles = if opts.quick { 240 } else { 600 };
+    let u_max = 1.2f32;
+    let inputs: Vec<f32> = (0..ramp_cycles)
+        .map(|t| u_max * t as f32 / (ramp_cycles - 1) as f32)
+        .collect();
+    let alone = StandaloneNode::trace(&p, c, w, theta_e, &inputs);
+
+    let mut engines = serde_json::Map::new();
+    let mut traces: Vec<(&'static str, Vec<Sample>)> = Vec::new();
+    let mut worst = 0.0f64;
+    {
+        let mut cpu = CpuEngine::new(net.clone());
+        let tr = engine_trace(&mut cpu, &inputs)?;
+        let d = max_diff(&alone, &tr);
+        worst = worst.max(d);
+        engines.insert(
+            "cpu".into(),
+            json!({"ran": true, "device": cpu.device_name(), "max_abs_diff": d, "by_stage": diffs(&alone, &tr)}),
+        );
+        traces.push(("cpu", tr));
+    }
+    if opts.backend == Backend::Cpu {
+        engines.insert("gpu".into(), json!({"ran": false, "why": "--backend cpu"}));
+    } else {
+        match gpu::GpuEngine::new(net.clone(), gpu::GpuOptions::default()) {
+            Ok(mut g) => {
+                let tr = engine_trace(&mut g, &inputs)?;
+                let d = max_diff(&alone, &tr);
+                worst = worst.max(d);
+                engines.insert(
+                    "gpu".into(),
+                    json!({"ran": true, "device": g.device_name(), "max_abs_diff": d, "by_stage": diffs(&alone, &tr)}),
+                );
+                traces.push(("gpu", tr));
+            }
+            Err(e) => {
+                engines.insert("gpu".into(), json!({"ran": false, "why": e.to_string()}));
+            }
+        }
+    }
+    let ran: Vec<&str> = traces.iter().map(|t| t.0).collect();
+
+    // ---- Oscillation onset, by bisection on the stand-alone node. -------
+    let held = |u: f32| -> Vec<f32> {
+        let mut n = StandaloneNode::new(&p, c, w, theta_e);
+        (0..SETTLE_CYCLES + WINDOW_CYCLES)
+            .map(|_| n.step(u).activation)
+            .collect()
+    };
+    let sweep_levels = 241usize;
+    let sweep_max = 1.5f32;
+    let level = |k: usize| sweep_max * k as f32 / (sweep_levels - 1) as f32;
+    let sweep: Vec<bool> = (0..sweep_levels)
+        .map(|k| oscillates(&held(level(k))))
+        .collect();
+    let first = sweep.iter().position(|&o| o);
+    let monotone = first.is_some_and(|k| sweep[k..].iter().all(|&o| o));
+    let onset = first.map(|k| {
+        if k == 0 {
+            0.0
+        } else {
+            bisect_onset(|u| oscillates(&held(u)), level(k - 1), level(k), 1e-5)
+        }
+    });
+    // Where the fixed point's depression reaches theta_D: D* = v_D s* /
+    // (1 - omega_D), s* = w c u g0 / (1 - omega_S), g0 the resting gate.
+    let g0 = 1.0 / (1.0 + ((p.theta_inhibition - 0.0) / p.eps_inhibition).exp()) as f64;
+    let predicted =
+        p.depression_threshold as f64 * (1.0 - p.depression_decay as f64) * (1.0 - p.decay as f64)
+            / (p.depression_growth as f64 * g0 * (w * c) as f64)
+            + theta_e as f64;
+    let above = onset.map(|o| held((o + 0.05).min(sweep_max)));
+    let osc_period = above.as_ref().and_then(|t| period(t));
+    let osc_amplitude = above.as_ref().map(|t| peak_to_peak(t));
+
+    // ---- Figure 23: a row of nodes with linearly varied constant inputs,
+    // on the selected engine. ------------------------------------------
+    let char_levels = if opts.quick { 31 } else { 61 };
+    let char_cycles = if opts.quick { 80 } else { 120 };
+    let char_max = 1.5f32;
+    let char_inputs: Vec<f32> = (0..char_levels)
+        .map(|k| char_max * k as f32 / (char_levels - 1) as f32)
+        .collect();
+    let mut row_model = model.clone();
+    for a in &mut row_model.areas {
+        a.size = [char_levels as u32, 1];
+    }
+    let row_net = crate::growth::grow(&row_model).map_err(ExperimentError::failed)?;
+    let (mut eng, note) = engine::select(opts.backend, row_net).map_err(ExperimentError::failed)?;
+    eng.set_output(0, &char_inputs)
+        .map_err(ExperimentError::failed)?;
+    // values[r * cols + c]: row r = input level, column c = cycle.
+    let mut act = vec![0.0f32; char_levels * char_cycles];
+    for t in 0..char_cycles {
+        eng.step(t as u64).map_err(ExperimentError::failed)?;
+        let a = eng
+            .read_stage(1, Stage::Activation)
+            .map_err(ExperimentError::failed)?;
+        for (k, &v) in a.iter().enumerate() {
+            act[k * char_cycles + t] = v;
+        }
+    }
+    let mut char_diff = 0.0f64;
+    for (k, &u) in char_inputs.iter().enumerate() {
+        let mut n = StandaloneNode::new(&p, c, w, theta_e);
+        for t in 0..char_cycles {
+            let s = n.step(u);
+            char_diff = char_diff.max((s.activation - act[k * char_cycles + t]).abs() as f64);
+        }
+    }
+
+    // ---- Figures. -------------------------------------------------------
+    let mut figures = Vec::new();
+    let series = |name: &str, tr: &[Sample], g: fn(&Sample) -> f32| {
+        (
+            name.to_string(),
+            tr.iter()
+                .enumerate()
+                .map(|(t, s)| (t as f64, g(s) as f64))
+                .collect::<Vec<_>>(),
+        )
+    };
+    // An unnamed one-point series leaves headroom for the legend.
+    let headroom = |tr: &[Sample]| {
+        let top = tr
+            .iter()
+            .map(|s| s.activation.max(s.output))
+            .fold(1.0f32, f32::max);
+        (String::new(), vec![(0.0, 1.45 * top as f64)])
+    };
+    let ramp_series = |tr: &[Sample]| {
+        vec![
+            series("activation", tr, |s| s.activation),
+            series("output", tr, |s| s.output),
+            headroom(tr),
+        ]
+    };
+    let top = plot::line_plot_image(
+        &format!("Stand-alone single neuron, input ramp 0 to {u_max}"),
+        "cycle",
+        "value",
+        &ramp_series(&alone),
+    )
+    .map_err(ExperimentError::failed)?;
+    let mut panels = vec![top];
+    for (name, tr) in &traces {
+        panels.push(
+            plot::line_plot_image(
+                &format!(
+                    "The same node in the NSP, {name} engine (max |diff| {:.1e})",
+                    max_diff(&alone, tr)
+                ),
+                "cycle",
+                "value",
+                &ramp_series(tr),
+            )
+            .map_err(ExperimentError::failed)?,
+        );
+    }
+    let fig40 = stack_vertically(&panels);
+    let path = opts.out.join("node_ramp.png");
+    render::save_png(&fig40, &path).map_err(ExperimentError::failed)?;
+    figures.push("node_ramp.png");
+
+    let title = format!(
+        "Activation of {char_levels} nodes, each at a constant input ({})",
+        eng.kind()
+    );
+    plot::heat_map(
+        &opts.out.join("node_characterisation.png"),
+        &HeatMap {
+            title: &title,
+            x_label: "cycle",
+            y_label: "constant input",
+            value_label: "activation",
+            values: &act,
+            cols: char_cycles,
+            rows: char_levels,
+            x_range: (0.0, char_cycles as f64),
+            y_range: (0.0, char_max as f64),
+            colormap: crate::model::Colormap::Viridis,
+            range: None,
+        },
+    )
+    .map_err(ExperimentError::failed)?;
+    figures.push("node_characterisation.png");
+
+    let slice_inputs = [0.3f32, 0.6, 0.85, 0.95, 1.2, 1.5];
+    let mut slices: Vec<(String, Vec<(f64, f64)>)> = slice_inputs
+        .iter()
+        .map(|&u| {
+            let mut n = StandaloneNode::new(&p, c, w, theta_e);
+            (
+                format!("input {u:.2}"),
+                (0..char_cycles)
+                    .map(|t| (t as f64, n.step(u).activation as f64))
+                    .collect(),
+            )
+        })
+        .collect();
+    let top = slices
+        .iter()
+        .flat_map(|s| s.1.iter().map(|p| p.1))
+        .fold(1.0, f64::max);
+    slices.push((String::new(), vec![(0.0, 1.3 * top)]));
+    plot::line_plot(
+        &opts.out.join("node_slices.png"),
+        "Single-node activation over time at constant inputs",
+        "cycle",
+        "activation",
+        &slices,
+    )
+    .map_err(ExperimentError::failed)?;
+    figures.push("node_slices.png");
+
+    Ok(json!({
+        "experiment": "node",
+        "thesis": "Section 5.1.1, Figures 23 and 40",
+        "ramp": {"cycles": ramp_cycles, "input": [0.0, u_max]},
+        "link": {"weight": c, "scale": w, "threshold": theta_e},
+        "neuron": model_text["neuron"].clone(),
+        "engines": engines,
+        "engines_ran": ran,
+        "max_abs_diff": worst,
+        "oscillation_onset": onset.map(|o| round_to(o as f64, 5)),
+        "oscillation_onset_predicted": round_to(predicted, 6),
+        "oscillation_definition": format!(
+            "smallest constant input (the clamped sender output; net input = scale * weight * input) at which \
+             the activation's peak-to-peak range over cycles {SETTLE_CYCLES}..{} exceeds {OSCILLATION_EPS}; \
+             bisection to 1e-5 on the stand-alone node after a sweep of {sweep_levels} levels in [0, {sweep_max}]",
+            SETTLE_CYCLES + WINDOW_CYCLES
+        ),
+        "oscillation_sweep_monotone": monotone,
+        "oscillation_above_onset": {
+            "input": onset.map(|o| round_to((o + 0.05).min(sweep_max) as f64, 5)),
+            "period": osc_period,
+            "peak_to_peak": osc_amplitude,
+        },
+        "characterisation": {
+            "levels": char_levels,
+            "cycles": char_cycles,
+            "input": [0.0, char_max],
+            "engine": note,
+            "max_abs_diff_vs_standalone": char_diff,
+        },
+        "figures": figures,
+    }))
+}
+
+/// `x` rounded to `decimals` decimal places (reports show what was
+/// resolved, not float noise).
+pub(crate) fn round_to(x: f64, decimals: usize) -> f64 {
+    format!("{x:.decimals$}").parse().unwrap_or(x)
+}
+
+/// Images stacked top to bottom on a white background, left-aligned.
+pub(crate) fn stack_vertically(images: &[image::RgbaImage]) -> image::RgbaImage {
+    let w = images.iter().map(|i| i.width()).max().unwrap_or(1);
+    let h = images.iter().map(|i| i.height()).sum::<u32>().max(1);
+    let mut out = render::raster::canvas(w, h, [255, 255, 255]);
+    let mut y = 0;
+    for img in images {
+        render::raster::blit(&mut out, img, 0, y);
+        y += img.height();
+    }
+    out
 }
