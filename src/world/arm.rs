@@ -215,14 +215,14 @@ impl ArmState {
 }
 
 fn positions(base: Point, lengths: &[f32], angles: &[f32]) -> Vec<Point> {
-    let mut p = base;
+    let mut p = glam::Vec2::from(base);
     let mut theta = 0.0f32;
     let mut out = Vec::with_capacity(lengths.len() + 1);
-    out.push(p);
+    out.push(p.to_array());
     for (&l, &a) in lengths.iter().zip(angles) {
         theta += a;
-        p = [p[0] + l * theta.cos(), p[1] + l * theta.sin()];
-        out.push(p);
+        p += l * glam::Vec2::from_angle(theta);
+        out.push(p.to_array());
     }
     out
 }

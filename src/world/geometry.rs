@@ -3,7 +3,10 @@
 //! query the eye's scan conversion needs (the span a shape covers on a
 //! horizontal line).
 
-/// A point or vector in world units, y up.
+use glam::Vec2;
+
+/// A point or vector in world units, y up (plain arrays in the API, glam's
+/// `Vec2` for the arithmetic).
 pub type Point = [f32; 2];
 
 /// A convex shape in world units.
@@ -131,23 +134,25 @@ fn capsule_span(a: Point, b: Point, r: f32, y: f32) -> Option<(f32, f32)> {
 }
 
 pub fn dist(a: Point, b: Point) -> f32 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
+    Vec2::from(a).distance(Vec2::from(b))
 }
 
 /// Distance from point `p` to the segment `a`-`b`.
 pub fn dist_point_segment(p: Point, a: Point, b: Point) -> f32 {
-    let d = [b[0] - a[0], b[1] - a[1]];
-    let l2 = d[0] * d[0] + d[1] * d[1];
+    let (p, a, b) = (Vec2::from(p), Vec2::from(a), Vec2::from(b));
+    let d = b - a;
+    let l2 = d.length_squared();
     let t = if l2 > 0.0 {
-        (((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / l2).clamp(0.0, 1.0)
+        ((p - a).dot(d) / l2).clamp(0.0, 1.0)
     } else {
         0.0
     };
-    dist(p, [a[0] + t * d[0], a[1] + t * d[1]])
+    p.distance(a + t * d)
 }
 
 fn cross(o: Point, a: Point, b: Point) -> f32 {
-    (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+    let o = Vec2::from(o);
+    (Vec2::from(a) - o).perp_dot(Vec2::from(b) - o)
 }
 
 /// Whether the closed segments `a`-`b` and `c`-`d` share a point.
