@@ -117,10 +117,10 @@ enum Command {
         #[arg(long, value_delimiter = ',', default_value = "cpu")]
         engines: Vec<BackendArg>,
         /// Timed cycles per row.
-        #[arg(long, default_value_t = 200)]
+        #[arg(long, default_value_t = 200, allow_negative_numbers = true)]
         cycles: u64,
         /// Untimed cycles before timing.
-        #[arg(long, default_value_t = 20)]
+        #[arg(long, default_value_t = 20, allow_negative_numbers = true)]
         warmup: u64,
         /// Print one JSON object per row instead of a table.
         #[arg(long)]
@@ -357,17 +357,31 @@ fn main() -> ExitCode {
 /// clap's "error: " prefix and "For more information" footer.
 fn clap_message(e: &clap::Error) -> String {
     let text = e.render().to_string();
-    let parts: Vec<String> = text
+    let usage = text
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("Usage: "))
+        .map(|u| format!("usage: {u}"));
+    if e.kind() == clap::error::ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand {
+        // clap would print the whole help here.
+        return match usage {
+            Some(u) => format!("a subcommand is required; {u}"),
+            None => "a subcommand is required".into(),
+        };
+    }
+    let mut line = String::new();
+    for l in text
         .lines()
         .map(str::trim)
         .filter(|l| !l.is_empty() && !l.starts_with("For more information"))
-        .map(|l| l.strip_prefix("error: ").unwrap_or(l))
-        .map(|l| {
-            l.strip_prefix("Usage: ")
-                .map_or(l.to_string(), |u| format!("usage: {u}"))
-        })
-        .collect();
-    parts.join("; ")
+    {
+        let l = l.strip_prefix("error: ").unwrap_or(l);
+        let l = l.strip_prefix("Usage: ").map_or(l.to_string(), |u| format!("usage: {u}"));
+        if !line.is_empty() {
+            line.push_str(if line.ends_with(':') { " " } else { "; " });
+        }
+        line.push_str(&l);
+    }
+    line
 }
 
 /// Error text as one terminal line: control characters (a newline in a key

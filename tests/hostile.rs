@@ -266,7 +266,7 @@ const ENUM_KEYS: &[&str] = &[
 ];
 
 fn odd_number(rng: &mut ChaCha8Rng, raw: &mut Raw, old: Option<f64>) -> Value {
-    let v = match rng.random_range(0..40) {
+    let v = match rng.random_range(0..43) {
         0 => Value::from(0),
         1 => serde_json::json!(-0.0),
         2 => Value::from(-1),
@@ -297,7 +297,11 @@ fn odd_number(rng: &mut ChaCha8Rng, raw: &mut Raw, old: Option<f64>) -> Value {
         27 => serde_json::json!(0.9999999),
         28 => Value::from(64),
         29 => Value::from(65),
-        30..=33 => {
+        // Around f32::MAX: the first two round to it, the last to infinity.
+        30 => serde_json::json!(3.4028235e38),
+        31 => serde_json::json!(-3.40282346e38),
+        32 => serde_json::json!(3.4028236e38),
+        33..=36 => {
             let text = *pick(
                 rng,
                 &[
@@ -890,6 +894,16 @@ fn check_case(i: usize, how: &str, bytes: &[u8], scratch: &Path, t: &mut Tally) 
         }
         Verdict::Valid(m) => {
             t.valid += 1;
+            // The resolved model (what manifest.json holds) parses back.
+            let resolved = serde_json::to_string(&m.resolved()).unwrap();
+            if let Err(e) = Model::from_json(&resolved) {
+                let file = failures_dir().join(format!("lib-case-{i}.json"));
+                std::fs::write(&file, bytes).unwrap();
+                t.bad_error.push((
+                    i,
+                    format!("{how}: the resolved model does not re-parse: {e} -> {}", file.display()),
+                ));
+            }
             if cost(&m) > SMALL {
                 t.skipped_large += 1;
                 return;
@@ -972,7 +986,7 @@ fn ten_thousand_mutated_models_never_panic_and_always_name_a_path() {
     );
     assert!(
         t.panics.is_empty() && t.bad_error.is_empty(),
-        "panics: {:#?}\nerrors without a JSON path: {:#?}",
+        "panics: {:#?}\nerrors without a JSON path, or resolved models that do not re-parse: {:#?}",
         &t.panics[..t.panics.len().min(20)],
         &t.bad_error[..t.bad_error.len().min(20)]
     );

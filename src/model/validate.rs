@@ -20,7 +20,10 @@ pub(super) fn check_numbers(v: &serde_json::Value, path: &mut String) -> R {
     match v {
         serde_json::Value::Number(n) => {
             if let Some(f) = n.as_f64() {
-                if !f.is_finite() || f.abs() > f32::MAX as f64 {
+                // Judged by the f32 it becomes: a value that rounds to
+                // f32::MAX (as the resolved model in manifest.json writes
+                // it) is fine; one that becomes infinity is not.
+                if !f.is_finite() || !(f as f32).is_finite() {
                     let p = if path.is_empty() { "." } else { path.as_str() };
                     return err(p, format!("number {n} is not a finite 32-bit float"));
                 }
