@@ -2,29 +2,16 @@
 // src/engine/gpu/params.rs), the dispatch index and the scalar functions of
 // src/equations.rs, mirrored operation for operation.
 
-struct ChunkParams {
-    sink_node: u32,
-    sum_index: u32,
-    source_node: u32,
-    rows: u32,
-    nnz: u32,
-    accumulate: u32,
-    threshold: f32,
-    scale: f32,
-    rate: f32,
-    theta_post: f32,
-    theta_pre: f32,
-    _pad0: u32,
-    rule: vec4<f32>,
-}
-
 struct AreaParams {
     node_offset: u32,
-    nodes: u32,
+    rows: u32,
+    first_node: u32,
     area_index: u32,
-    has_exc: u32,
-    has_inh: u32,
     total_nodes: u32,
+    class_first: u32,
+    class_count: u32,
+    seed_lo: u32,
+    seed_hi: u32,
     theta_inhibition: f32,
     eps_inhibition: f32,
     theta_output: f32,
@@ -38,11 +25,27 @@ struct AreaParams {
     average_damping: f32,
     noise_mean: f32,
     noise_sd: f32,
-    seed_lo: u32,
-    seed_hi: u32,
     _pad0: u32,
     _pad1: u32,
-    _pad2: u32,
+}
+
+struct ClassEntry {
+    source_node: u32,
+    sign: u32,
+    threshold: f32,
+    scale: f32,
+}
+
+struct LearnParams {
+    sink_node: u32,
+    source_node: u32,
+    rows: u32,
+    row_ptr_base: u32,
+    rate: f32,
+    theta_post: f32,
+    theta_pre: f32,
+    _pad0: u32,
+    rule: vec4<f32>,
 }
 
 struct CycleParams {
@@ -82,6 +85,50 @@ fn thresholded(c: f32, o: f32, theta: f32) -> f32 {
     return 0.0;
 }
 
+// The previous state of a node that one neural update reads, and what the
+// update writes (equations::NodePrev / NodeNext).
+struct NodePrev {
+    activation: f32,
+    depression: f32,
+    average: f32,
+    refractory: u32,
+}
+
+struct NodeNext {
+    activation: f32,
+    output: f32,
+    depression: f32,
+    average: f32,
+    refractory: u32,
+}
+
+// Steps 2-6 of equations.md section 3 (equations::update_node).
+fn update_node(p: AreaParams, prev: NodePrev, a: f32, inh: f32, noise: f32) -> NodeNext {
+    // 2. Shunting gate: eps_I < 0, so more inhibition closes it.
+    let gate = sigmoid(inh, p.theta_inhibition, p.eps_inhibition);
+    // 3. Depression and the refractory counter (the thesis' counter form).
+    var d = p.depression_growth * prev.activation + p.depression_decay * prev.depression;
+    var r = prev.refractory;
+    if (r == 0u && d > p.depression_threshold) {
+        r = p.refractory_cycles;
+    }
+    var phi_d = 1.0;
+    if (r > 0u) {
+        r -= 1u;
+        if (r == 0u) {
+            d = 0.0;
+        }
+        phi_d = p.refractory_gain;
+    }
+    // 4. Activation with decay and noise, rectified.
+    let s = max(a * gate * phi_d + p.decay * prev.activation + noise, 0.0);
+    // 5. Output sigmoid. 6. Running average.
+    let o = sigmoid(s, p.theta_output, p.eps_output);
+    let lambda = p.average_damping;
+    let avg = lambda * s + (1.0 - lambda) * prev.average;
+    return NodeNext(s, o, d, avg, r);
+}
+
 // phi2(c) = (1 - x^2)^2 with x = 2c - 1.
 fn phi2(c: f32) -> f32 {
     let x = 2.0 * c - 1.0;
@@ -89,6 +136,8 @@ fn phi2(c: f32) -> f32 {
     return y * y;
 }
 
+// The rule selector R from [both_above, pre_above_post_below,
+// pre_below_post_above, both_below].
 fn rule_select(rule: vec4<f32>, pre_above: bool, post_above: bool) -> f32 {
     if (pre_above) {
         if (post_above) {

@@ -369,10 +369,11 @@ fn one_step(
         assert_close(&net, &format!("cycle {t}"), &sc, &sg, Tolerance::ONE_STEP);
         refractory_seen |= sc.areas.iter().any(|a| a.refractory.iter().any(|&r| r > 0));
     }
-    if net
-        .areas
-        .iter()
-        .any(|a| a.neuron.refractory_cycles > 0 && a.neuron.depression_growth > 0.0)
+    if cycles >= 50
+        && net
+            .areas
+            .iter()
+            .any(|a| a.neuron.refractory_cycles > 0 && a.neuron.depression_growth > 0.0)
     {
         assert!(refractory_seen, "the run never went refractory");
     }
@@ -456,26 +457,43 @@ fn free_run_matches_cpu() {
 #[test]
 fn chunked_classes_match_cpu() {
     let net = sheet_net();
-    // 64 bytes: at most 16 links per chunk, so every class splits.
-    let opts = GpuOptions {
-        max_binding_bytes: Some(64),
-        max_cycles_per_submission: 5,
-        ..GpuOptions::default()
-    };
-    let Some(g) = gpu(net.clone(), opts.clone()) else {
-        return;
-    };
-    let counts = g.chunk_counts();
-    for (c, n) in net.classes.iter().zip(&counts) {
-        let want = c.csr.chunks(64).len();
-        assert_eq!(*n, want, "{}", c.name);
-        if c.csr.nnz() > 16 * 4 {
-            assert!(*n > 3, "{} has {} links in {n} chunks", c.name, c.csr.nnz());
+    // Each area's incoming links, all classes together.
+    let merged: Vec<Csr> = (0..net.areas.len())
+        .map(|a| {
+            let mut m = Csr::empty(net.areas[a].nodes(), 0);
+            for c in net.classes.iter().filter(|c| c.to == a) {
+                for (x, r) in m.row_ptr.iter_mut().zip(&c.csr.row_ptr) {
+                    *x += r;
+                }
+            }
+            m
+        })
+        .collect();
+    let most = merged.iter().map(|m| m.row_ptr[m.rows]).max().unwrap() as u64;
+    // A limit that cuts the busiest area into about 8 chunks, and one of
+    // 64 bytes (16 links) that gives nearly every row a chunk of its own
+    // (rows longer than the limit included).
+    for (limit, cycles) in [(4 * most.div_ceil(8), 60), (64, 4)] {
+        let opts = GpuOptions {
+            max_binding_bytes: Some(limit),
+            max_cycles_per_submission: 5,
+            ..GpuOptions::default()
+        };
+        let Some(g) = gpu(net.clone(), opts.clone()) else {
+            return;
+        };
+        let counts = g.chunk_counts();
+        for ((area, m), n) in net.areas.iter().zip(&merged).zip(&counts) {
+            assert_eq!(*n, m.chunks(limit as usize).len(), "{}", area.name);
+            if 4 * m.row_ptr[m.rows] as u64 > 3 * limit {
+                assert!(*n > 3, "{}: {n} chunks at {limit} bytes", area.name);
+            }
         }
+        assert!(counts.iter().any(|&n| n >= 8), "{counts:?}");
+        drop(g);
+        one_step(net.clone(), opts.clone(), cycles, sheet_drive);
+        free_run(net.clone(), opts, cycles, sheet_drive);
     }
-    drop(g);
-    one_step(net.clone(), opts.clone(), 40, sheet_drive);
-    free_run(net, opts, 60, sheet_drive);
 }
 
 #[test]

@@ -5,10 +5,11 @@
 //!
 //! State lives on the device: one storage buffer per stage holding every
 //! area's nodes back to back (A and I share one `sums` buffer), a snapshot
-//! of every output, and per link class one set of CSR buffers per row
-//! chunk. A cycle is one command encoder: snapshot copy, net input per
-//! class chunk, node update per area, learning per class chunk. `run`
-//! encodes many cycles per submission; reads happen only on request.
+//! of every output, and per sink area its incoming classes' CSR links packed
+//! class by class into one set of buffers per row chunk. A cycle is one
+//! command encoder: snapshot copy, one kernel per scheduled area chunk (net
+//! input of every class, then the node update), learning per class chunk.
+//! `run` encodes many cycles per submission; reads happen only on request.
 
 pub mod compare;
 pub mod params;
@@ -18,16 +19,14 @@ use super::{Engine, EngineError, NonFinite};
 use crate::model::Sign;
 use crate::network::Network;
 use crate::state::{AreaState, Stage, State};
-use params::{AreaParams, ChunkParams, CycleParams, ScanParams};
+use params::{AreaParams, ClassEntry, CycleParams, LearnParams, ScanParams};
 use std::sync::{mpsc, Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// WGSL shared by every kernel (structs, hash, sigmoid, ...).
 pub const COMMON_WGSL: &str = include_str!("../../../shaders/common.wgsl");
-/// Net input of one class chunk.
-pub const NET_INPUT_WGSL: &str = include_str!("../../../shaders/net_input.wgsl");
-/// The node update of one area.
-pub const NEURON_WGSL: &str = include_str!("../../../shaders/neuron.wgsl");
+/// Net input and node update of one area chunk.
+pub const AREA_WGSL: &str = include_str!("../../../shaders/area.wgsl");
 /// Learning over the links of one class chunk.
 pub const LEARN_WGSL: &str = include_str!("../../../shaders/learn.wgsl");
 /// The non-finite guard.
@@ -36,12 +35,16 @@ pub const SCAN_WGSL: &str = include_str!("../../../shaders/scan.wgsl");
 /// Threads per workgroup of every kernel (`WG` in common.wgsl).
 pub const WORKGROUP: u32 = 64;
 
+/// Storage buffers the area kernel binds (8 of state, 3 of links); an
+/// adapter must allow this many per shader stage (WebGPU's default is 8;
+/// native adapters allow 16 or more; lavapipe 32).
+pub const STORAGE_BUFFERS_NEEDED: u32 = 11;
+
 /// The complete WGSL source of every kernel as the engine compiles it
 /// (`common.wgsl` prepended), by name.
 pub fn shader_sources() -> Vec<(&'static str, String)> {
     [
-        ("net_input", NET_INPUT_WGSL),
-        ("neuron", NEURON_WGSL),
+        ("area", AREA_WGSL),
         ("learn", LEARN_WGSL),
         ("scan", SCAN_WGSL),
     ]
@@ -100,7 +103,7 @@ fn usable(adapter: &wgpu::Adapter) -> bool {
     let down = adapter.get_downlevel_capabilities();
     let limits = adapter.limits();
     down.flags.contains(wgpu::DownlevelFlags::COMPUTE_SHADERS)
-        && limits.max_storage_buffers_per_shader_stage >= 6
+        && limits.max_storage_buffers_per_shader_stage >= STORAGE_BUFFERS_NEEDED
         && limits.max_compute_workgroup_size_x >= WORKGROUP
         && limits.max_compute_invocations_per_workgroup >= WORKGROUP
 }
@@ -162,21 +165,33 @@ pub fn request_adapter() -> Result<(wgpu::Adapter, String), EngineError> {
     Ok((chosen, name))
 }
 
-/// One row chunk of one class on the device.
+/// One row chunk of one sink area's incoming links on the device.
 struct Chunk {
+    /// Sink rows in the chunk.
     rows: u32,
-    nnz: u32,
     weights: wgpu::Buffer,
-    /// Row pointers, columns, weights (read-only): net input.
+    /// Row pointers, columns, weights (read-only): the area kernel.
     bind_read: wgpu::BindGroup,
-    /// The same with writable weights: learning (learning classes only).
+    /// The same with writable weights: learning (if a class learns).
     bind_learn: Option<wgpu::BindGroup>,
-    /// Dynamic offset of its [`ChunkParams`] in the parameter buffer.
+    /// Dynamic offset of the chunk's [`AreaParams`] record.
     param_offset: u32,
+    /// Per class slot: first link in the chunk and links.
+    slots: Vec<(u64, u64)>,
 }
 
-struct ClassGpu {
+/// A sink area's incoming links: the classes (network indices) in slot
+/// order and the row chunks.
+struct AreaGpu {
     chunks: Vec<Chunk>,
+}
+
+/// Where a class lives: its sink area, its slot there, and per chunk the
+/// dynamic offset of its [`LearnParams`] record (learning classes).
+struct ClassGpu {
+    area: usize,
+    slot: usize,
+    learn_offsets: Vec<u32>,
 }
 
 /// Storage buffers of the state, each covering every area's nodes.
@@ -192,8 +207,7 @@ struct StateBuffers {
 }
 
 struct Pipelines {
-    net_input: wgpu::ComputePipeline,
-    neuron: wgpu::ComputePipeline,
+    area: wgpu::ComputePipeline,
     learn: wgpu::ComputePipeline,
     scan: wgpu::ComputePipeline,
 }
@@ -228,20 +242,21 @@ pub struct GpuEngine {
     total_nodes: u64,
     node_offset: Vec<u64>,
     state: StateBuffers,
+    areas: Vec<AreaGpu>,
     classes: Vec<ClassGpu>,
     pipelines: Pipelines,
-    bind_net_state: wgpu::BindGroup,
-    bind_neuron_state: wgpu::BindGroup,
+    bind_area_state: wgpu::BindGroup,
     bind_learn_state: wgpu::BindGroup,
-    /// Group 1 of the node update (area and cycle parameters).
+    /// Group 2 of the area kernel (area chunk and cycle parameters).
     bind_area_params: wgpu::BindGroup,
-    /// Group 2 of net input and learning (chunk parameters).
-    bind_chunk_params: wgpu::BindGroup,
+    /// Group 2 of learning (learning class chunk parameters).
+    bind_learn_params: wgpu::BindGroup,
+    /// Keeps the class table alive (bound in `bind_area_state`).
+    _class_table: wgpu::Buffer,
     cycles: wgpu::Buffer,
     cycle_slots: u32,
     /// Stride of the dynamic uniform records.
     stride: u64,
-    area_param_offset: Vec<u32>,
     max_groups: u32,
     /// The newest submission not yet waited for.
     in_flight: Option<wgpu::SubmissionIndex>,
@@ -387,13 +402,18 @@ impl GpuEngine {
         };
 
         // Bind group layouts and pipelines.
-        let l_net_state = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("net_input state"),
-            entries: &[storage_entry(0, true), storage_entry(1, false)],
-        });
-        let l_neuron_state = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("neuron state"),
-            entries: &(0..6).map(|b| storage_entry(b, false)).collect::<Vec<_>>(),
+        let l_area_state = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("area state"),
+            entries: &[
+                storage_entry(0, true),
+                storage_entry(1, true),
+                storage_entry(2, false),
+                storage_entry(3, false),
+                storage_entry(4, false),
+                storage_entry(5, false),
+                storage_entry(6, false),
+                storage_entry(7, false),
+            ],
         });
         let l_learn_state = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("learn state"),
@@ -415,14 +435,18 @@ impl GpuEngine {
                 storage_entry(2, false),
             ],
         });
-        let chunk_size = std::mem::size_of::<ChunkParams>() as u64;
         let area_size = std::mem::size_of::<AreaParams>() as u64;
+        let learn_size = std::mem::size_of::<LearnParams>() as u64;
         let cycle_size = std::mem::size_of::<CycleParams>() as u64;
-        let l_chunk_params = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("chunk params"),
-            entries: &[uniform_entry(0, chunk_size)],
-        });
         let scan_size = std::mem::size_of::<ScanParams>() as u64;
+        let l_area_params = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("area params"),
+            entries: &[uniform_entry(0, area_size), uniform_entry(1, cycle_size)],
+        });
+        let l_learn_params = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("learn params"),
+            entries: &[uniform_entry(0, learn_size)],
+        });
         let l_scan_data = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("scan data"),
             entries: &[storage_entry(0, true), storage_entry(1, false)],
@@ -430,10 +454,6 @@ impl GpuEngine {
         let l_scan_params = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("scan params"),
             entries: &[uniform_entry(0, scan_size)],
-        });
-        let l_area_params = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("area params"),
-            entries: &[uniform_entry(0, area_size), uniform_entry(1, cycle_size)],
         });
         let sources = shader_sources();
         let pipeline = |name: &str, layouts: &[Option<&wgpu::BindGroupLayout>]| {
@@ -457,38 +477,206 @@ impl GpuEngine {
             })
         };
         let pipelines = Pipelines {
-            net_input: pipeline(
-                "net_input",
-                &[Some(&l_net_state), Some(&l_csr_read), Some(&l_chunk_params)],
+            area: pipeline(
+                "area",
+                &[Some(&l_area_state), Some(&l_csr_read), Some(&l_area_params)],
             ),
-            neuron: pipeline("neuron", &[Some(&l_neuron_state), Some(&l_area_params)]),
             learn: pipeline(
                 "learn",
                 &[
                     Some(&l_learn_state),
                     Some(&l_csr_learn),
-                    Some(&l_chunk_params),
+                    Some(&l_learn_params),
                 ],
             ),
             scan: pipeline("scan", &[Some(&l_scan_data), Some(&l_scan_params)]),
         };
 
+        // Parameter records (dynamic uniform offsets, `stride` apart).
+        let mut records: Vec<u8> = Vec::new();
+        let mut push_record = |bytes: &[u8]| -> u32 {
+            let off = records.len() as u64;
+            records.extend_from_slice(bytes);
+            records.resize(align_up(records.len() as u64, stride) as usize, 0);
+            off as u32
+        };
+
+        // Per sink area: its classes in network order (slots), the class
+        // table, and the packed links per row chunk.
+        let usage_csr = wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_DST
+            | wgpu::BufferUsages::COPY_SRC;
+        let upload = |label: &str, bytes: &[u8]| {
+            let b = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: (bytes.len() as u64).max(4),
+                usage: usage_csr,
+                mapped_at_creation: false,
+            });
+            if !bytes.is_empty() {
+                queue.write_buffer(&b, 0, bytes);
+            }
+            b
+        };
+        let mut class_table: Vec<ClassEntry> = Vec::new();
+        let mut classes: Vec<Option<ClassGpu>> = (0..net.classes.len()).map(|_| None).collect();
+        let mut areas = Vec::with_capacity(net.areas.len());
+        for (a, area) in net.areas.iter().enumerate() {
+            let slots: Vec<usize> = (0..net.classes.len())
+                .filter(|&k| net.classes[k].to == a)
+                .collect();
+            let class_first = class_table.len() as u32;
+            for &k in &slots {
+                let c = &net.classes[k];
+                class_table.push(ClassEntry {
+                    source_node: node_offset[c.from] as u32,
+                    sign: (c.sign == Sign::Inhibitory) as u32,
+                    threshold: c.threshold,
+                    scale: c.scale,
+                });
+                classes[k] = Some(ClassGpu {
+                    area: a,
+                    slot: 0,
+                    learn_offsets: Vec::new(),
+                });
+            }
+            for (j, &k) in slots.iter().enumerate() {
+                if let Some(c) = classes[k].as_mut() {
+                    c.slot = j;
+                }
+            }
+            // Row chunks over the area's links of all its classes together.
+            let n = area.nodes();
+            let mut merged = crate::csr::Csr::empty(n, 0);
+            for &k in &slots {
+                for (m, r) in merged.row_ptr.iter_mut().zip(&net.classes[k].csr.row_ptr) {
+                    *m += r;
+                }
+            }
+            let any_learn = slots.iter().any(|&k| net.classes[k].learn.is_some());
+            let p = &area.neuron;
+            let mut chunks = Vec::new();
+            for (start, end) in merged.chunks(chunk_limit as usize) {
+                let rows = end - start;
+                let mut row_ptr: Vec<u32> = Vec::with_capacity(slots.len() * (rows + 1));
+                let mut cols: Vec<u32> = Vec::new();
+                let mut wts: Vec<f32> = Vec::new();
+                let mut chunk_slots = Vec::with_capacity(slots.len());
+                for &k in &slots {
+                    let csr = &net.classes[k].csr;
+                    let (lo, hi) = (csr.row_ptr[start] as usize, csr.row_ptr[end] as usize);
+                    let base = cols.len() as u32;
+                    row_ptr.extend(
+                        csr.row_ptr[start..=end]
+                            .iter()
+                            .map(|&r| base + r - lo as u32),
+                    );
+                    chunk_slots.push((base as u64, (hi - lo) as u64));
+                    cols.extend_from_slice(&csr.col_idx[lo..hi]);
+                    wts.extend_from_slice(&csr.weights[lo..hi]);
+                }
+                let biggest = 4 * (cols.len().max(row_ptr.len()) as u64);
+                if biggest > binding_limit || cols.len() as u64 > u32::MAX as u64 / 2 {
+                    return Err(EngineError::Device(format!(
+                        "area {} has a row chunk of {} links, above {adapter_name}'s binding limit of {binding_limit} bytes",
+                        area.name,
+                        cols.len()
+                    )));
+                }
+                let rp = upload("row_ptr", bytemuck::cast_slice(&row_ptr));
+                let ci = upload("col_idx", bytemuck::cast_slice(&cols));
+                let wt = upload("weights", bytemuck::cast_slice(&wts));
+                let ap = AreaParams {
+                    node_offset: (node_offset[a] + start as u64) as u32,
+                    rows: rows as u32,
+                    first_node: start as u32,
+                    area_index: a as u32,
+                    total_nodes: total as u32,
+                    class_first,
+                    class_count: slots.len() as u32,
+                    seed_lo: net.seed as u32,
+                    seed_hi: (net.seed >> 32) as u32,
+                    theta_inhibition: p.theta_inhibition,
+                    eps_inhibition: p.eps_inhibition,
+                    theta_output: p.theta_output,
+                    eps_output: p.eps_output,
+                    decay: p.decay,
+                    depression_growth: p.depression_growth,
+                    depression_decay: p.depression_decay,
+                    depression_threshold: p.depression_threshold,
+                    refractory_cycles: p.refractory_cycles,
+                    refractory_gain: p.refractory_gain(),
+                    average_damping: p.average_damping,
+                    noise_mean: p.noise.mean,
+                    noise_sd: p.noise.sd,
+                    _pad0: 0,
+                    _pad1: 0,
+                };
+                for (j, &k) in slots.iter().enumerate() {
+                    let c = &net.classes[k];
+                    if let Some(l) = &c.learn {
+                        let lp = LearnParams {
+                            sink_node: (node_offset[a] + start as u64) as u32,
+                            source_node: node_offset[c.from] as u32,
+                            rows: rows as u32,
+                            row_ptr_base: (j * (rows + 1)) as u32,
+                            rate: l.rate,
+                            theta_post: l.theta_post,
+                            theta_pre: l.theta_pre,
+                            _pad0: 0,
+                            rule: l.rule,
+                        };
+                        let off = push_record(bytemuck::bytes_of(&lp));
+                        if let Some(cg) = classes[k].as_mut() {
+                            cg.learn_offsets.push(off);
+                        }
+                    }
+                }
+                let bind_read = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("csr read"),
+                    layout: &l_csr_read,
+                    entries: &[whole(&rp, 0), whole(&ci, 1), whole(&wt, 2)],
+                });
+                let bind_learn = any_learn.then(|| {
+                    device.create_bind_group(&wgpu::BindGroupDescriptor {
+                        label: Some("csr learn"),
+                        layout: &l_csr_learn,
+                        entries: &[whole(&rp, 0), whole(&ci, 1), whole(&wt, 2)],
+                    })
+                });
+                chunks.push(Chunk {
+                    rows: rows as u32,
+                    weights: wt,
+                    bind_read,
+                    bind_learn,
+                    param_offset: push_record(bytemuck::bytes_of(&ap)),
+                    slots: chunk_slots,
+                });
+            }
+            areas.push(AreaGpu { chunks });
+        }
+        let classes: Vec<ClassGpu> = classes
+            .into_iter()
+            .map(|c| c.expect("every class has a sink"))
+            .collect();
+        if class_table.is_empty() {
+            class_table.push(ClassEntry::default());
+        }
+        let class_table_buf = upload("class table", bytemuck::cast_slice(&class_table));
+
         let s = &state;
-        let bind_net_state = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("net_input state"),
-            layout: &l_net_state,
-            entries: &[whole(&s.snapshot, 0), whole(&s.sums, 1)],
-        });
-        let bind_neuron_state = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("neuron state"),
-            layout: &l_neuron_state,
+        let bind_area_state = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("area state"),
+            layout: &l_area_state,
             entries: &[
-                whole(&s.sums, 0),
-                whole(&s.activation, 1),
-                whole(&s.output, 2),
-                whole(&s.depression, 3),
-                whole(&s.average, 4),
-                whole(&s.refractory, 5),
+                whole(&s.snapshot, 0),
+                whole(&class_table_buf, 1),
+                whole(&s.sums, 2),
+                whole(&s.activation, 3),
+                whole(&s.output, 4),
+                whole(&s.depression, 5),
+                whole(&s.average, 6),
+                whole(&s.refractory, 7),
             ],
         });
         let bind_learn_state = device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -497,138 +685,8 @@ impl GpuEngine {
             entries: &[whole(&s.snapshot, 0), whole(&s.average, 1)],
         });
 
-        // Parameter records: one per neural area, then one per class chunk.
-        let mut records: Vec<u8> = Vec::new();
-        let mut push_record = |bytes: &[u8]| -> u32 {
-            let off = records.len() as u64;
-            records.extend_from_slice(bytes);
-            records.resize(align_up(records.len() as u64, stride) as usize, 0);
-            off as u32
-        };
-        let mut area_param_offset = vec![0u32; net.areas.len()];
-        for (a, area) in net.areas.iter().enumerate() {
-            let p = &area.neuron;
-            let ap = AreaParams {
-                node_offset: node_offset[a] as u32,
-                nodes: area.nodes() as u32,
-                area_index: a as u32,
-                has_exc: net
-                    .classes
-                    .iter()
-                    .any(|c| c.to == a && c.sign == Sign::Excitatory)
-                    as u32,
-                has_inh: net
-                    .classes
-                    .iter()
-                    .any(|c| c.to == a && c.sign == Sign::Inhibitory)
-                    as u32,
-                total_nodes: total as u32,
-                theta_inhibition: p.theta_inhibition,
-                eps_inhibition: p.eps_inhibition,
-                theta_output: p.theta_output,
-                eps_output: p.eps_output,
-                decay: p.decay,
-                depression_growth: p.depression_growth,
-                depression_decay: p.depression_decay,
-                depression_threshold: p.depression_threshold,
-                refractory_cycles: p.refractory_cycles,
-                refractory_gain: p.refractory_gain(),
-                average_damping: p.average_damping,
-                noise_mean: p.noise.mean,
-                noise_sd: p.noise.sd,
-                seed_lo: net.seed as u32,
-                seed_hi: (net.seed >> 32) as u32,
-                ..AreaParams::default()
-            };
-            area_param_offset[a] = push_record(bytemuck::bytes_of(&ap));
-        }
-
-        let usage_csr = wgpu::BufferUsages::STORAGE
-            | wgpu::BufferUsages::COPY_DST
-            | wgpu::BufferUsages::COPY_SRC;
-        let mut classes = Vec::with_capacity(net.classes.len());
-        for (k, class) in net.classes.iter().enumerate() {
-            let csr = &class.csr;
-            let accumulate = net.classes[..k]
-                .iter()
-                .any(|c| c.to == class.to && c.sign == class.sign);
-            let sign_base = match class.sign {
-                Sign::Excitatory => 0,
-                Sign::Inhibitory => total,
-            };
-            let learn = class.learn.as_ref();
-            let mut chunks = Vec::new();
-            for (start, end) in csr.chunks(chunk_limit as usize) {
-                let base = csr.row_ptr[start] as usize;
-                let top = csr.row_ptr[end] as usize;
-                let nnz = top - base;
-                if 4 * nnz as u64 > binding_limit || 4 * (end - start + 1) as u64 > binding_limit {
-                    return Err(EngineError::Device(format!(
-                        "class {} has a row chunk of {nnz} links, above {adapter_name}'s binding limit of {binding_limit} bytes",
-                        class.name
-                    )));
-                }
-                let row_ptr: Vec<u32> = csr.row_ptr[start..=end]
-                    .iter()
-                    .map(|&r| r - base as u32)
-                    .collect();
-                let mk_init = |label: &str, bytes: &[u8]| {
-                    let b = device.create_buffer(&wgpu::BufferDescriptor {
-                        label: Some(label),
-                        size: (bytes.len() as u64).max(4),
-                        usage: usage_csr,
-                        mapped_at_creation: false,
-                    });
-                    if !bytes.is_empty() {
-                        queue.write_buffer(&b, 0, bytes);
-                    }
-                    b
-                };
-                let rp = mk_init("row_ptr", bytemuck::cast_slice(&row_ptr));
-                let ci = mk_init("col_idx", bytemuck::cast_slice(&csr.col_idx[base..top]));
-                let wt = mk_init("weights", bytemuck::cast_slice(&csr.weights[base..top]));
-                let sink_node = node_offset[class.to] + start as u64;
-                let cp = ChunkParams {
-                    sink_node: sink_node as u32,
-                    sum_index: (sign_base + sink_node) as u32,
-                    source_node: node_offset[class.from] as u32,
-                    rows: (end - start) as u32,
-                    nnz: nnz as u32,
-                    accumulate: accumulate as u32,
-                    threshold: class.threshold,
-                    scale: class.scale,
-                    rate: learn.map_or(0.0, |l| l.rate),
-                    theta_post: learn.map_or(0.0, |l| l.theta_post),
-                    theta_pre: learn.map_or(0.0, |l| l.theta_pre),
-                    _pad0: 0,
-                    rule: learn.map_or([0.0; 4], |l| l.rule),
-                };
-                let bind_read = device.create_bind_group(&wgpu::BindGroupDescriptor {
-                    label: Some("csr read"),
-                    layout: &l_csr_read,
-                    entries: &[whole(&rp, 0), whole(&ci, 1), whole(&wt, 2)],
-                });
-                let bind_learn = learn.map(|_| {
-                    device.create_bind_group(&wgpu::BindGroupDescriptor {
-                        label: Some("csr learn"),
-                        layout: &l_csr_learn,
-                        entries: &[whole(&rp, 0), whole(&ci, 1), whole(&wt, 2)],
-                    })
-                });
-                chunks.push(Chunk {
-                    rows: (end - start) as u32,
-                    nnz: nnz as u32,
-                    weights: wt,
-                    bind_read,
-                    bind_learn,
-                    param_offset: push_record(bytemuck::bytes_of(&cp)),
-                });
-            }
-            classes.push(ClassGpu { chunks });
-        }
-
-        // The non-finite scan: every float stage, every weight chunk, as
-        // (what, buffer, first value, values).
+        // The non-finite scan: every float stage, then every class' weights
+        // chunk by chunk, as (what, buffer, first value, values).
         let mut scan_list: Vec<(ScanWhat, &wgpu::Buffer, u64, u64)> = vec![
             (ScanWhat::Stage(Stage::NetInput), &state.sums, 0, total),
             (
@@ -654,17 +712,18 @@ impl GpuEngine {
         ];
         for (k, c) in classes.iter().enumerate() {
             let mut first_link = 0;
-            for ch in &c.chunks {
+            for ch in &areas[c.area].chunks {
+                let (base, len) = ch.slots[c.slot];
                 scan_list.push((
                     ScanWhat::Weights {
                         class: k,
                         first_link,
                     },
                     &ch.weights,
-                    0,
-                    ch.nnz as u64,
+                    base,
+                    len,
                 ));
-                first_link += ch.nnz as usize;
+                first_link += len as usize;
             }
         }
         scan_list.retain(|r| r.3 > 0);
@@ -715,20 +774,20 @@ impl GpuEngine {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let bind_chunk_params = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("chunk params"),
-            layout: &l_chunk_params,
-            entries: &[sized(&params, 0, chunk_size)],
+        let bind_area_params = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("area params"),
+            layout: &l_area_params,
+            entries: &[sized(&params, 0, area_size), sized(&cycles, 1, cycle_size)],
+        });
+        let bind_learn_params = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("learn params"),
+            layout: &l_learn_params,
+            entries: &[sized(&params, 0, learn_size)],
         });
         let bind_scan_params = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("scan params"),
             layout: &l_scan_params,
             entries: &[sized(&params, 0, scan_size)],
-        });
-        let bind_area_params = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("area params"),
-            layout: &l_area_params,
-            entries: &[sized(&params, 0, area_size), sized(&cycles, 1, cycle_size)],
         });
 
         let mut engine = GpuEngine {
@@ -740,17 +799,17 @@ impl GpuEngine {
             total_nodes: total,
             node_offset,
             state,
+            areas,
             classes,
             pipelines,
-            bind_net_state,
-            bind_neuron_state,
+            bind_area_state,
             bind_learn_state,
             bind_area_params,
-            bind_chunk_params,
+            bind_learn_params,
+            _class_table: class_table_buf,
             cycles,
             cycle_slots,
             stride,
-            area_param_offset,
             max_groups: limits.max_compute_workgroups_per_dimension.max(1),
             in_flight: None,
             scan_regions,
@@ -770,10 +829,24 @@ impl GpuEngine {
         &self.net
     }
 
-    /// Row chunks of each class (more than one where a class exceeds the
-    /// binding limit).
+    /// Row chunks of each area's packed incoming links (more than one
+    /// where they exceed the binding limit; one for an area without links).
     pub fn chunk_counts(&self) -> Vec<usize> {
-        self.classes.iter().map(|c| c.chunks.len()).collect()
+        self.areas.iter().map(|a| a.chunks.len()).collect()
+    }
+
+    /// The device regions `(buffer, byte offset, bytes)` of one class'
+    /// weights, in CSR order.
+    fn weight_regions(&self, class: usize) -> Vec<(wgpu::Buffer, u64, u64)> {
+        let c = &self.classes[class];
+        self.areas[c.area]
+            .chunks
+            .iter()
+            .map(|ch| {
+                let (base, len) = ch.slots[c.slot];
+                (ch.weights.clone(), 4 * base, 4 * len)
+            })
+            .collect()
     }
 
     /// Err once a callback or a timeout has poisoned the engine.
@@ -843,7 +916,7 @@ impl GpuEngine {
         if !fires.iter().any(|&f| f) && !learns.iter().any(|&l| l) {
             return false;
         }
-        // Neural phase: snapshot every output.
+        // Neural phase: snapshot every output ...
         enc.copy_buffer_to_buffer(
             &self.state.output,
             0,
@@ -855,54 +928,40 @@ impl GpuEngine {
             label: Some("cycle"),
             timestamp_writes: None,
         });
-        // Net input of every class into a scheduled area, in class order.
-        let mut bound = false;
-        for (k, class) in net.classes.iter().enumerate() {
-            if !fires[class.to] {
-                continue;
-            }
-            if !bound {
-                pass.set_pipeline(&self.pipelines.net_input);
-                pass.set_bind_group(0, &self.bind_net_state, &[]);
-                bound = true;
-            }
-            for ch in &self.classes[k].chunks {
-                pass.set_bind_group(1, &ch.bind_read, &[]);
-                pass.set_bind_group(2, &self.bind_chunk_params, &[ch.param_offset]);
-                self.dispatch(&mut pass, ch.rows);
-            }
-        }
-        // The node update of every scheduled area.
+        // ... then every scheduled area from the snapshot: net input of all
+        // its classes and the node update, one dispatch per row chunk.
         let cycle_offset = (slot as u64 * self.stride) as u32;
         let mut bound = false;
-        for (a, area) in net.areas.iter().enumerate() {
+        for (a, area) in self.areas.iter().enumerate() {
             if !fires[a] {
                 continue;
             }
             if !bound {
-                pass.set_pipeline(&self.pipelines.neuron);
-                pass.set_bind_group(0, &self.bind_neuron_state, &[]);
+                pass.set_pipeline(&self.pipelines.area);
+                pass.set_bind_group(0, &self.bind_area_state, &[]);
                 bound = true;
             }
-            pass.set_bind_group(
-                1,
-                &self.bind_area_params,
-                &[self.area_param_offset[a], cycle_offset],
-            );
-            self.dispatch(&mut pass, area.nodes() as u32);
+            for ch in &area.chunks {
+                pass.set_bind_group(1, &ch.bind_read, &[]);
+                pass.set_bind_group(2, &self.bind_area_params, &[ch.param_offset, cycle_offset]);
+                self.dispatch(&mut pass, ch.rows);
+            }
         }
         // Learning: post = the averages as they stand now, pre = snapshot.
         let mut bound = false;
-        for (k, _) in net.classes.iter().enumerate().filter(|(k, _)| learns[*k]) {
+        for (k, c) in self.classes.iter().enumerate() {
+            if !learns[k] {
+                continue;
+            }
             if !bound {
                 pass.set_pipeline(&self.pipelines.learn);
                 pass.set_bind_group(0, &self.bind_learn_state, &[]);
                 bound = true;
             }
-            for ch in &self.classes[k].chunks {
+            for (ch, &off) in self.areas[c.area].chunks.iter().zip(&c.learn_offsets) {
                 if let Some(bg) = &ch.bind_learn {
                     pass.set_bind_group(1, bg, &[]);
-                    pass.set_bind_group(2, &self.bind_chunk_params, &[ch.param_offset]);
+                    pass.set_bind_group(2, &self.bind_learn_params, &[off]);
                     self.dispatch(&mut pass, ch.rows);
                 }
             }
@@ -1101,23 +1160,13 @@ impl Engine for GpuEngine {
     }
 
     fn read_weights(&mut self, class: usize) -> Result<Vec<f32>, EngineError> {
-        let c = self
-            .classes
-            .get(class)
-            .ok_or_else(|| EngineError::BadState(format!("no class {class}")))?;
-        let bufs: Vec<(wgpu::Buffer, u64)> = c
-            .chunks
-            .iter()
-            .map(|ch| (ch.weights.clone(), 4 * ch.nnz as u64))
-            .collect();
+        if class >= self.classes.len() {
+            return Err(EngineError::BadState(format!("no class {class}")));
+        }
+        let bufs = self.weight_regions(class);
         let regions: Vec<(&wgpu::Buffer, u64, u64)> =
-            bufs.iter().map(|(b, n)| (b, 0, *n)).collect();
-        Ok(self
-            .read_regions(&regions)?
-            .concat()
-            .chunks_exact(4)
-            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-            .collect())
+            bufs.iter().map(|(b, o, n)| (b, *o, *n)).collect();
+        Ok(floats(&self.read_regions(&regions)?.concat()))
     }
 
     fn state(&mut self) -> Result<State, EngineError> {
@@ -1131,11 +1180,14 @@ impl Engine for GpuEngine {
             (s.average.clone(), 0, nb),
             (s.refractory.clone(), 0, nb),
         ];
-        for c in &self.classes {
-            for ch in &c.chunks {
-                bufs.push((ch.weights.clone(), 0, 4 * ch.nnz as u64));
-            }
-        }
+        let per_class: Vec<usize> = (0..self.classes.len())
+            .map(|k| {
+                let r = self.weight_regions(k);
+                let n = r.len();
+                bufs.extend(r);
+                n
+            })
+            .collect();
         let regions: Vec<(&wgpu::Buffer, u64, u64)> =
             bufs.iter().map(|(b, o, n)| (b, *o, *n)).collect();
         let mut data = self.read_regions(&regions)?.into_iter();
@@ -1164,12 +1216,10 @@ impl Engine for GpuEngine {
                 }
             })
             .collect();
-        let weights = self
-            .classes
+        let weights = per_class
             .iter()
-            .map(|c| {
-                c.chunks
-                    .iter()
+            .map(|&n| {
+                (0..n)
                     .flat_map(|_| floats(&data.next().unwrap_or_default()))
                     .collect()
             })
@@ -1278,13 +1328,13 @@ impl Engine for GpuEngine {
             q.write_buffer(&s.average, 0, bytemuck::cast_slice(&avg));
             q.write_buffer(&s.refractory, 0, bytemuck::cast_slice(&refr));
         }
-        for (c, w) in self.classes.iter().zip(&state.weights) {
+        for (k, w) in state.weights.iter().enumerate() {
             let mut at = 0usize;
-            for ch in &c.chunks {
-                let m = ch.nnz as usize;
+            for (buf, off, bytes) in self.weight_regions(k) {
+                let m = bytes as usize / 4;
                 if m > 0 {
                     self.queue
-                        .write_buffer(&ch.weights, 0, bytemuck::cast_slice(&w[at..at + m]));
+                        .write_buffer(&buf, off, bytemuck::cast_slice(&w[at..at + m]));
                 }
                 at += m;
             }

@@ -1,57 +1,33 @@
 //! The kernels' parameter structs. Each is `#[repr(C)]` and `bytemuck::Pod`
 //! here and declared with the same name, fields and order in
 //! `shaders/common.wgsl`; `tests/gpu_layout.rs` checks that the two agree
-//! in size and in every field's offset (WGSL uniform layout rules).
+//! in size and in every field's offset (WGSL layout rules).
 
 use bytemuck::{Pod, Zeroable};
 
-/// One row chunk of one link class: what the net-input and the learning
-/// kernels need. Indices are global node indices into the state buffers.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
-pub struct ChunkParams {
-    /// Global node index of the chunk's first sink row.
-    pub sink_node: u32,
-    /// Index into the `sums` buffer (A at `[0, N)`, I at `[N, 2N)`) of the
-    /// chunk's first sink row.
-    pub sum_index: u32,
-    /// Global node index of the source area's node 0.
-    pub source_node: u32,
-    /// Sink rows in this chunk.
-    pub rows: u32,
-    /// Links in this chunk.
-    pub nnz: u32,
-    /// 0: this is the first class of its sign into the sink area, so it
-    /// assigns (`0 + x` is exactly `x`); 1: it adds to what is there.
-    pub accumulate: u32,
-    /// theta_E,k.
-    pub threshold: f32,
-    /// w_k.
-    pub scale: f32,
-    /// delta.
-    pub rate: f32,
-    pub theta_post: f32,
-    pub theta_pre: f32,
-    pub _pad0: u32,
-    /// R: `[both_above, pre_above_post_below, pre_below_post_above, both_below]`.
-    pub rule: [f32; 4],
-}
-
-/// One neural area: where its nodes lie and its neuron parameters.
+/// One row chunk of one neural area: where its nodes lie, where its
+/// incoming classes are listed, and the area's neuron parameters. Node
+/// indices are global (areas lie back to back in the state buffers).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct AreaParams {
-    /// Global node index of the area's node 0.
+    /// Global node index of the chunk's first node.
     pub node_offset: u32,
-    pub nodes: u32,
+    /// Nodes (sink rows) in the chunk.
+    pub rows: u32,
+    /// Index within the area of the chunk's first node (noise counter).
+    pub first_node: u32,
     /// The area's index in the network (noise counter).
     pub area_index: u32,
-    /// Whether any excitatory / inhibitory class ends in this area; if not,
-    /// A_i / I_i are 0 (and written as 0).
-    pub has_exc: u32,
-    pub has_inh: u32,
     /// N, the total node count: I_i lives at `sums[N + node]`.
     pub total_nodes: u32,
+    /// The area's incoming classes: `class_table[class_first ..
+    /// class_first + class_count]`, in network class order.
+    pub class_first: u32,
+    pub class_count: u32,
+    /// The network seed, low and high 32 bits.
+    pub seed_lo: u32,
+    pub seed_hi: u32,
     pub theta_inhibition: f32,
     pub eps_inhibition: f32,
     pub theta_output: f32,
@@ -65,12 +41,44 @@ pub struct AreaParams {
     pub average_damping: f32,
     pub noise_mean: f32,
     pub noise_sd: f32,
-    /// The network seed, low and high 32 bits.
-    pub seed_lo: u32,
-    pub seed_hi: u32,
     pub _pad0: u32,
     pub _pad1: u32,
-    pub _pad2: u32,
+}
+
+/// One link class as the net input sees it (an element of the class
+/// table storage buffer).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct ClassEntry {
+    /// Global node index of the source area's node 0.
+    pub source_node: u32,
+    /// 0 excitatory (adds to A), 1 inhibitory (adds to I).
+    pub sign: u32,
+    /// theta_E,k.
+    pub threshold: f32,
+    /// w_k.
+    pub scale: f32,
+}
+
+/// One learning class within one row chunk of its sink area.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct LearnParams {
+    /// Global node index of the chunk's first sink row.
+    pub sink_node: u32,
+    /// Global node index of the source area's node 0.
+    pub source_node: u32,
+    /// Sink rows in the chunk.
+    pub rows: u32,
+    /// Where the class' row pointers start in the chunk's `row_ptr`.
+    pub row_ptr_base: u32,
+    /// delta.
+    pub rate: f32,
+    pub theta_post: f32,
+    pub theta_pre: f32,
+    pub _pad0: u32,
+    /// R: `[both_above, pre_above_post_below, pre_below_post_above, both_below]`.
+    pub rule: [f32; 4],
 }
 
 /// The cycle number, low and high 32 bits (noise counter).
@@ -87,7 +95,7 @@ pub struct CycleParams {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct ScanParams {
-    /// Values in the region (from index 0 of the bound buffer).
+    /// Values in the region.
     pub n: u32,
     /// Where the kernel records the region's first non-finite index.
     pub slot: u32,
@@ -118,28 +126,16 @@ macro_rules! layout {
 /// The Rust layouts of every parameter struct the kernels read.
 pub fn layouts() -> Vec<StructLayout> {
     vec![
-        layout!(ChunkParams {
-            sink_node,
-            sum_index,
-            source_node,
-            rows,
-            nnz,
-            accumulate,
-            threshold,
-            scale,
-            rate,
-            theta_post,
-            theta_pre,
-            _pad0,
-            rule,
-        }),
         layout!(AreaParams {
             node_offset,
-            nodes,
+            rows,
+            first_node,
             area_index,
-            has_exc,
-            has_inh,
             total_nodes,
+            class_first,
+            class_count,
+            seed_lo,
+            seed_hi,
             theta_inhibition,
             eps_inhibition,
             theta_output,
@@ -153,11 +149,25 @@ pub fn layouts() -> Vec<StructLayout> {
             average_damping,
             noise_mean,
             noise_sd,
-            seed_lo,
-            seed_hi,
             _pad0,
             _pad1,
-            _pad2,
+        }),
+        layout!(ClassEntry {
+            source_node,
+            sign,
+            threshold,
+            scale,
+        }),
+        layout!(LearnParams {
+            sink_node,
+            source_node,
+            rows,
+            row_ptr_base,
+            rate,
+            theta_post,
+            theta_pre,
+            _pad0,
+            rule,
         }),
         layout!(CycleParams {
             cycle_lo,
@@ -183,9 +193,10 @@ mod tests {
         for l in layouts() {
             assert_eq!(l.size % 16, 0, "{} is {} bytes", l.name, l.size);
             // Fields are listed in declaration order and tile the struct.
-            let mut offsets: Vec<usize> = l.fields.iter().map(|f| f.1).collect();
-            offsets.sort_unstable();
-            assert_eq!(offsets, l.fields.iter().map(|f| f.1).collect::<Vec<_>>());
+            let offsets: Vec<usize> = l.fields.iter().map(|f| f.1).collect();
+            let mut sorted = offsets.clone();
+            sorted.sort_unstable();
+            assert_eq!(offsets, sorted, "{}", l.name);
         }
     }
 }

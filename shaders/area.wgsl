@@ -1,0 +1,72 @@
+// One neural update of one row chunk of one area (equations.md section 3):
+// the net input of every class into the area, in class order, then the
+// node update. One thread a node.
+//
+// 1. S_k,i = sum_j c_ij (o_j - theta_k) [o_j > theta_k] over row i of
+//    class k, in CSR order, from the start-of-phase snapshot;
+//    A_i = sum_{k exc} w_k S_k,i, I_i = sum_{k inh} w_k S_k,i, summed from
+//    0 in class order, as the CPU does.
+// 2-6. update_node (common.wgsl).
+//
+// The chunk's links are packed class by class: class slot j's row
+// pointers are row_ptr[j * (rows + 1) ..], absolute in col_idx / weights.
+
+@group(0) @binding(0) var<storage, read> snapshot: array<f32>;
+@group(0) @binding(1) var<storage, read> class_table: array<ClassEntry>;
+@group(0) @binding(2) var<storage, read_write> sums: array<f32>;
+@group(0) @binding(3) var<storage, read_write> activation: array<f32>;
+@group(0) @binding(4) var<storage, read_write> output: array<f32>;
+@group(0) @binding(5) var<storage, read_write> depression: array<f32>;
+@group(0) @binding(6) var<storage, read_write> average: array<f32>;
+@group(0) @binding(7) var<storage, read_write> refractory: array<u32>;
+@group(1) @binding(0) var<storage, read> row_ptr: array<u32>;
+@group(1) @binding(1) var<storage, read> col_idx: array<u32>;
+@group(1) @binding(2) var<storage, read> weights: array<f32>;
+@group(2) @binding(0) var<uniform> ap: AreaParams;
+@group(2) @binding(1) var<uniform> cyc: CycleParams;
+
+@compute @workgroup_size(64)
+fn main(
+    @builtin(workgroup_id) wg: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let i = flat_index(wg, nwg, lid);
+    if (i >= ap.rows) {
+        return;
+    }
+    let g = ap.node_offset + i;
+    // 1. Input.
+    var a = 0.0;
+    var inh = 0.0;
+    for (var j = 0u; j < ap.class_count; j += 1u) {
+        let k = class_table[ap.class_first + j];
+        let base = j * (ap.rows + 1u);
+        let end = row_ptr[base + i + 1u];
+        var s = 0.0;
+        for (var l = row_ptr[base + i]; l < end; l += 1u) {
+            let o = snapshot[k.source_node + col_idx[l]];
+            s += thresholded(weights[l], o, k.threshold);
+        }
+        if (k.sign == 0u) {
+            a += k.scale * s;
+        } else {
+            inh += k.scale * s;
+        }
+    }
+    // Noise from the counter hash of (seed, cycle, area, node).
+    var noise = 0.0;
+    if (ap.noise_sd > 0.0) {
+        noise = ap.noise_mean + ap.noise_sd * standard_normal(ap.seed_lo, ap.seed_hi, cyc.cycle_lo, cyc.cycle_hi, ap.area_index, ap.first_node + i);
+    }
+    // 2-6.
+    let prev = NodePrev(activation[g], depression[g], average[g], refractory[g]);
+    let next = update_node(ap, prev, a, inh, noise);
+    sums[g] = a;
+    sums[ap.total_nodes + g] = inh;
+    activation[g] = next.activation;
+    output[g] = next.output;
+    depression[g] = next.depression;
+    average[g] = next.average;
+    refractory[g] = next.refractory;
+}
