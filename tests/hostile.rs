@@ -416,6 +416,30 @@ const ENUM_VALUES: &[(&str, &[&str])] = &[
 /// integers), enum values swapped for other valid ones, optional keys
 /// dropped.
 fn tweak_value(rng: &mut ChaCha8Rng, doc: &mut Value, paths: &[Vec<Seg>]) {
+    // Now and then an area becomes huge but valid (up to the 2^27-node
+    // limit), for the resource guard and the growth limits.
+    let sizes: Vec<&Vec<Seg>> = paths
+        .iter()
+        .filter(|p| p.len() == 3 && matches!(&p[2], Seg::Key(k) if k == "size"))
+        .collect();
+    if !sizes.is_empty() && rng.random_bool(0.06) {
+        let path = (*pick(rng, &sizes)).clone();
+        let big = *pick(
+            rng,
+            &[
+                [65536, 1],
+                [65536, 2048],
+                [1, 65536],
+                [4096, 4096],
+                [11585, 11585],
+                [300, 300],
+            ],
+        );
+        if let Some(node) = node_mut(doc, &path) {
+            *node = serde_json::json!(big);
+        }
+        return;
+    }
     let path = pick(rng, paths).clone();
     let key = match path.last() {
         Some(Seg::Key(k)) => k.clone(),
@@ -803,6 +827,11 @@ fn names_a_path(e: &ModelError, bytes: &[u8]) -> bool {
     let text = String::from_utf8_lossy(bytes);
     matches!(serde_json::from_str::<Value>(&text), Ok(Value::Object(m)) if m.keys().any(|k| p.starts_with(k.as_str())))
         || text.contains(&format!("\"{first}"))
+        || {
+            // The key as the file spells it (escaped).
+            let quoted = serde_json::to_string(first).unwrap_or_default();
+            text.contains(quoted.trim_end_matches('"'))
+        }
 }
 
 #[derive(Default, Debug)]
@@ -901,8 +930,29 @@ fn check_case(i: usize, how: &str, bytes: &[u8], scratch: &Path, t: &mut Tally) 
                 std::fs::write(&file, bytes).unwrap();
                 t.bad_error.push((
                     i,
-                    format!("{how}: the resolved model does not re-parse: {e} -> {}", file.display()),
+                    format!(
+                        "{how}: the resolved model does not re-parse: {e} -> {}",
+                        file.display()
+                    ),
                 ));
+            }
+            // The resource guard's estimate copes with any valid model.
+            match catch_unwind(AssertUnwindSafe(|| {
+                nsp::resources::check_fits(&m, Some(1e9))
+            })) {
+                Ok(Err(e)) if e.path.is_empty() || e.message.is_empty() => t
+                    .bad_error
+                    .push((i, format!("{how}: resource guard: {e:?}"))),
+                Ok(_) => {}
+                Err(p) => {
+                    let file = failures_dir().join(format!("lib-case-{i}.json"));
+                    std::fs::write(&file, bytes).unwrap();
+                    t.panics.push((
+                        i,
+                        format!("{how} (resource estimate)"),
+                        format!("{} -> {}", panic_text(&*p), file.display()),
+                    ));
+                }
             }
             if cost(&m) > SMALL {
                 t.skipped_large += 1;
