@@ -4,6 +4,7 @@
 
 pub mod cpu;
 pub mod gpu;
+pub mod parallel;
 
 use crate::state::{Stage, State};
 use thiserror::Error;
@@ -162,7 +163,13 @@ pub fn select(
     net: crate::network::Network,
 ) -> Result<(Box<dyn Engine>, String), EngineError> {
     match backend {
-        Backend::Cpu => Ok((Box::new(cpu::CpuEngine::new(net)), "engine: cpu (reference)".into())),
+        // The multi-core engine: bit-identical to the reference on any
+        // thread count (tests/parallel.rs), which stays for the tests.
+        Backend::Cpu => {
+            let e = parallel::ParallelEngine::try_new(net, parallel::ParallelOptions::default())?;
+            let note = format!("engine: cpu ({})", e.device_name());
+            Ok((Box::new(e), note))
+        }
         Backend::Gpu => {
             let e = gpu::GpuEngine::new(net, gpu::GpuOptions::default())?;
             let note = format!("engine: gpu ({})", e.device_name());

@@ -1,0 +1,769 @@
+//! The multi-core CPU engine: the reference engine's arithmetic, bit for
+//! bit, with the rows of every area split across rayon's threads and the
+//! passes arranged for memory bandwidth.
+//!
+//! What makes it the same as [`super::cpu::CpuEngine`], whatever the thread
+//! count:
+//! - every row's sum `S_k,i` is accumulated in CSR order from `+0.0`, every
+//!   node adds its classes' `w_k S_k,i` in class order, and the node and
+//!   learning updates are the expressions of [`crate::equations`];
+//! - no row depends on another row of the same cycle: presynaptic values
+//!   come from per-cycle buffers made before the rows run, so which thread
+//!   takes which rows, and in what order, changes nothing.
+//!
+//! What makes it fast:
+//! - the thresholded presynaptic value `t_j = (o_j - theta) [o_j > theta]`
+//!   is made once per source area and class threshold per cycle, so a link
+//!   costs one gather, one multiply and one add (`c * t_j` is the very
+//!   product the reference forms; for `o_j <= theta` it is `+-0`, which
+//!   leaves a sum that is never `-0.0` unchanged; a class holding a NaN or
+//!   infinite weight takes the reference's branch instead);
+//! - rows are summed several at a time, each in its own order, so the
+//!   additions of different rows overlap instead of waiting on each other;
+//! - one pass per cycle: a chunk of rows gets its input, its node update and
+//!   then the learning of its rows while their links are still in cache
+//!   (learning of row `i` needs only `s*_i`, just updated, and the
+//!   start-of-phase presynaptic outputs), so a learning link costs one read
+//!   from memory instead of two;
+//! - no allocation per cycle; outputs are written in place (no snapshot
+//!   copy), because the rows read the per-cycle buffers, not the outputs.
+
+use super::cpu::{check_state_shape, initial_state};
+use super::{Engine, EngineError, NonFinite};
+use crate::equations::{self, LearnParams, NodePrev};
+use crate::model::Sign;
+use crate::network::Network;
+use crate::state::{AreaState, Stage, State};
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Tuning of the work split. None of it changes a result.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ParallelOptions {
+    /// Links (over all classes into an area) a chunk of rows aims at: small
+    /// enough for the chunk's links to stay in cache between its input and
+    /// learning passes, large enough to amortise scheduling.
+    pub chunk_links: usize,
+    /// Most rows in one chunk (bounds the node-update work of a chunk).
+    pub chunk_rows: usize,
+    /// A cycle with less work than this (links plus nodes) runs on the
+    /// calling thread: spreading it would cost more than it saves.
+    pub sequential_below: usize,
+}
+
+impl Default for ParallelOptions {
+    fn default() -> Self {
+        ParallelOptions {
+            chunk_links: 24 * 1024,
+            chunk_rows: 2048,
+            sequential_below: 24 * 1024,
+        }
+    }
+}
+
+/// Rows `rows` of area `area`: the unit of parallel work.
+#[derive(Clone, Debug)]
+struct Chunk {
+    area: usize,
+    rows: std::ops::Range<usize>,
+    /// Links of these rows over all classes into the area.
+    links: usize,
+}
+
+/// Raw views of one area's stages, handed to the threads. Chunks of the
+/// same area own disjoint row ranges, so no element is written by two
+/// threads or written by one while another reads it.
+#[derive(Clone, Copy)]
+struct AreaPtrs {
+    net_input: *mut f32,
+    inhibition: *mut f32,
+    activation: *mut f32,
+    output: *mut f32,
+    depression: *mut f32,
+    average: *mut f32,
+    refractory: *mut u32,
+}
+
+impl AreaPtrs {
+    const NULL: AreaPtrs = AreaPtrs {
+        net_input: std::ptr::null_mut(),
+        inhibition: std::ptr::null_mut(),
+        activation: std::ptr::null_mut(),
+        output: std::ptr::null_mut(),
+        depression: std::ptr::null_mut(),
+        average: std::ptr::null_mut(),
+        refractory: std::ptr::null_mut(),
+    };
+}
+
+// SAFETY: the pointers are only dereferenced inside one cycle's parallel
+// region, under the disjointness rule above, and are rebuilt from the
+// owning vectors at the start of every cycle.
+unsafe impl Send for AreaPtrs {}
+unsafe impl Sync for AreaPtrs {}
+
+/// A class' weight array, for the same use as [`AreaPtrs`]: a chunk reads
+/// and writes only the links of its own rows.
+#[derive(Clone, Copy)]
+struct WeightPtr(*mut f32);
+
+// SAFETY: as for `AreaPtrs`.
+unsafe impl Send for WeightPtr {}
+unsafe impl Sync for WeightPtr {}
+
+/// Which buffer a class reads its presynaptic values from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct PreKey {
+    from: usize,
+    threshold_bits: u32,
+}
+
+/// The multi-core engine. It owns the network; learning updates the CSR
+/// weights in place.
+pub struct ParallelEngine {
+    net: Network,
+    opts: ParallelOptions,
+    areas: Vec<AreaState>,
+    chunks: Vec<Chunk>,
+    /// Classes into each area, in class order.
+    classes_into: Vec<Vec<usize>>,
+    /// Learning classes into each area, in class order.
+    learn_into: Vec<Vec<usize>>,
+    /// Distinct (source area, threshold) pairs and their `t_j` buffers.
+    pre_keys: Vec<PreKey>,
+    pre_t: Vec<Vec<f32>>,
+    class_pre: Vec<usize>,
+    /// Start-of-phase outputs of neural areas that feed a learning class
+    /// (their outputs are overwritten in place while learning reads them).
+    /// Empty for other areas.
+    snapshot: Vec<Vec<f32>>,
+    /// Whether every weight of a class is finite (the fast input path).
+    finite: Vec<bool>,
+    /// Set by learning when a class got a NaN weight.
+    nan_seen: Vec<AtomicBool>,
+    learn_params: Vec<Option<LearnParams>>,
+    // Per-cycle scratch, allocated once.
+    area_fires: Vec<bool>,
+    learn_fires: Vec<bool>,
+    pre_needed: Vec<bool>,
+    snap_needed: Vec<bool>,
+    area_ptrs: Vec<AreaPtrs>,
+    weight_ptrs: Vec<WeightPtr>,
+}
+
+/// Checks what the kernels rely on instead of bounds checks: every class'
+/// shape matches its areas, row pointers are monotone and end at the link
+/// count, and every column is a source node.
+fn check_network(net: &Network) -> Result<(), EngineError> {
+    for c in &net.classes {
+        let bad = |what: String| EngineError::BadState(format!("class {}: {what}", c.name));
+        let (Some(to), Some(from)) = (net.areas.get(c.to), net.areas.get(c.from)) else {
+            return Err(bad("area index out of range".into()));
+        };
+        let m = &c.csr;
+        if m.rows != to.nodes() || m.cols != from.nodes() || m.row_ptr.len() != m.rows + 1 {
+            return Err(bad(format!(
+                "{}x{} matrix with {} row pointers between areas of {} and {} nodes",
+                m.rows,
+                m.cols,
+                m.row_ptr.len(),
+                to.nodes(),
+                from.nodes()
+            )));
+        }
+        if m.weights.len() != m.col_idx.len()
+            || m.row_ptr[0] != 0
+            || m.row_ptr[m.rows] as usize != m.col_idx.len()
+            || m.row_ptr.windows(2).any(|w| w[0] > w[1])
+        {
+            return Err(bad("inconsistent row pointers".into()));
+        }
+        if m.col_idx.par_iter().any(|&j| j as usize >= m.cols) {
+            return Err(bad("column index out of range".into()));
+        }
+    }
+    Ok(())
+}
+
+fn all_finite(w: &[f32]) -> bool {
+    w.par_chunks(1 << 16)
+        .all(|c| c.iter().all(|x| x.is_finite()))
+}
+
+impl ParallelEngine {
+    /// Builds the engine with the default work split. Panics on a network
+    /// whose CSR arrays are inconsistent (growth never makes one); see
+    /// [`ParallelEngine::try_new`].
+    pub fn new(net: Network) -> Self {
+        Self::try_new(net, ParallelOptions::default()).expect("a consistent network")
+    }
+
+    /// Builds the engine, checking the network's CSR arrays.
+    pub fn try_new(net: Network, opts: ParallelOptions) -> Result<Self, EngineError> {
+        check_network(&net)?;
+        let n_areas = net.areas.len();
+        let n_classes = net.classes.len();
+        let mut classes_into = vec![Vec::new(); n_areas];
+        let mut learn_into = vec![Vec::new(); n_areas];
+        let mut pre_keys: Vec<PreKey> = Vec::new();
+        let mut class_pre = Vec::with_capacity(n_classes);
+        let mut feeds_learning = vec![false; n_areas];
+        for (k, c) in net.classes.iter().enumerate() {
+            classes_into[c.to].push(k);
+            if c.learn.is_some() {
+                learn_into[c.to].push(k);
+                feeds_learning[c.from] = true;
+            }
+            let key = PreKey {
+                from: c.from,
+                threshold_bits: c.threshold.to_bits(),
+            };
+            let idx = pre_keys.iter().position(|&p| p == key).unwrap_or_else(|| {
+                pre_keys.push(key);
+                pre_keys.len() - 1
+            });
+            class_pre.push(idx);
+        }
+        let pre_t = pre_keys
+            .iter()
+            .map(|p| vec![0.0; net.areas[p.from].nodes()])
+            .collect();
+        let snapshot = net
+            .areas
+            .iter()
+            .zip(&feeds_learning)
+            .map(|(a, &f)| {
+                if f && a.is_neural() {
+                    vec![0.0; a.nodes()]
+                } else {
+                    Vec::new()
+                }
+            })
+            .collect();
+
+        // Chunks: consecutive rows of one area up to `chunk_links` links or
+        // `chunk_rows` rows. Areas nobody updates or learns into get none.
+        let mut chunks = Vec::new();
+        for (a, area) in net.areas.iter().enumerate() {
+            if !area.is_neural() && learn_into[a].is_empty() {
+                continue;
+            }
+            let n = area.nodes();
+            let row_links = |i: usize| -> usize {
+                classes_into[a]
+                    .iter()
+                    .map(|&k| net.classes[k].csr.row(i).len())
+                    .sum()
+            };
+            let mut start = 0;
+            while start < n {
+                let mut end = start;
+                let mut links = 0;
+                while end < n
+                    && (end == start
+                        || (links < opts.chunk_links.max(1)
+                            && end - start < opts.chunk_rows.max(1)))
+                {
+                    links += row_links(end);
+                    end += 1;
+                }
+                chunks.push(Chunk {
+                    area: a,
+                    rows: start..end,
+                    links,
+                });
+                start = end;
+            }
+        }
+
+        let state = initial_state(&net);
+        let finite = net
+            .classes
+            .iter()
+            .map(|c| all_finite(&c.csr.weights))
+            .collect();
+        let learn_params = net
+            .classes
+            .iter()
+            .map(|c| c.learn.as_ref().map(LearnParams::from))
+            .collect();
+        Ok(ParallelEngine {
+            opts,
+            areas: state.areas,
+            chunks,
+            classes_into,
+            learn_into,
+            pre_t,
+            class_pre,
+            snapshot,
+            finite,
+            nan_seen: (0..n_classes).map(|_| AtomicBool::new(false)).collect(),
+            learn_params,
+            area_fires: vec![false; n_areas],
+            learn_fires: vec![false; n_classes],
+            pre_needed: vec![false; pre_keys.len()],
+            snap_needed: vec![false; n_areas],
+            area_ptrs: vec![AreaPtrs::NULL; n_areas],
+            weight_ptrs: vec![WeightPtr(std::ptr::null_mut()); n_classes],
+            pre_keys,
+            net,
+        })
+    }
+
+    pub fn network(&self) -> &Network {
+        &self.net
+    }
+
+    /// The state of one area, borrowed.
+    pub fn area(&self, area: usize) -> &AreaState {
+        &self.areas[area]
+    }
+
+    /// Bytes this engine holds: node stages, per-cycle presynaptic buffers,
+    /// snapshots, and the network's CSR arrays (what `nsp inspect`
+    /// estimates with [`Network::memory_estimate`]).
+    pub fn allocated_bytes(&self) -> usize {
+        let stages: usize = self.areas.iter().map(|a| a.nodes() * 4 * 7).sum();
+        let pre: usize = self.pre_t.iter().map(|v| v.len() * 4).sum();
+        let snap: usize = self.snapshot.iter().map(|v| v.len() * 4).sum();
+        let links: usize = self.net.classes.iter().map(|c| c.csr.bytes()).sum();
+        stages + pre + snap + links
+    }
+
+    /// Number of chunks (for tests of the work split).
+    pub fn chunk_count(&self) -> usize {
+        self.chunks.len()
+    }
+
+    /// Decides what cycle `t` runs and prepares the presynaptic buffers.
+    fn prepare(&mut self, t: u64) -> usize {
+        let net = &self.net;
+        for (f, a) in self.area_fires.iter_mut().zip(&net.areas) {
+            *f = a.is_neural() && a.schedule.fires(t);
+        }
+        for (f, c) in self.learn_fires.iter_mut().zip(&net.classes) {
+            *f = c.learn.as_ref().is_some_and(|l| l.schedule.fires(t));
+        }
+        self.pre_needed.fill(false);
+        self.snap_needed.fill(false);
+        for (k, c) in net.classes.iter().enumerate() {
+            if self.area_fires[c.to] {
+                self.pre_needed[self.class_pre[k]] = true;
+            }
+            // A learning class reads the start-of-phase output of its source;
+            // only a source updated this cycle needs a copy of it.
+            if self.learn_fires[k] && self.area_fires[c.from] {
+                self.snap_needed[c.from] = true;
+            }
+        }
+        let mut work = 0;
+        for c in &self.chunks {
+            if self.area_fires[c.area] {
+                work += c.links + c.rows.len();
+            } else if self.learn_into[c.area].iter().any(|&k| self.learn_fires[k]) {
+                work += c.links;
+            }
+        }
+        let parallel = work >= self.opts.sequential_below;
+        for (p, key) in self.pre_keys.iter().enumerate() {
+            if !self.pre_needed[p] {
+                continue;
+            }
+            let theta = f32::from_bits(key.threshold_bits);
+            let o = &self.areas[key.from].output;
+            let t_buf = &mut self.pre_t[p];
+            let f = |(t, &o): (&mut f32, &f32)| {
+                *t = if o > theta { o - theta } else { 0.0 };
+            };
+            if parallel && o.len() >= 1 << 15 {
+                t_buf
+                    .par_iter_mut()
+                    .zip(o.par_iter())
+                    .with_min_len(1 << 13)
+                    .for_each(f);
+            } else {
+                t_buf.iter_mut().zip(o.iter()).for_each(f);
+            }
+        }
+        for a in 0..self.areas.len() {
+            if self.snap_needed[a] {
+                self.snapshot[a].copy_from_slice(&self.areas[a].output);
+            }
+        }
+        for (p, s) in self.area_ptrs.iter_mut().zip(self.areas.iter_mut()) {
+            *p = AreaPtrs {
+                net_input: s.net_input.as_mut_ptr(),
+                inhibition: s.inhibition.as_mut_ptr(),
+                activation: s.activation.as_mut_ptr(),
+                output: s.output.as_mut_ptr(),
+                depression: s.depression.as_mut_ptr(),
+                average: s.average.as_mut_ptr(),
+                refractory: s.refractory.as_mut_ptr(),
+            };
+        }
+        for (p, c) in self.weight_ptrs.iter_mut().zip(self.net.classes.iter_mut()) {
+            *p = WeightPtr(c.csr.weights.as_mut_ptr());
+        }
+        work
+    }
+
+    /// One chunk of cycle `t`: input, node update and learning of its rows.
+    ///
+    /// # Safety
+    /// Must run inside [`Engine::step`] after [`ParallelEngine::prepare`]
+    /// of this cycle, and no other thread may work on the same rows of the
+    /// same area at the same time.
+    unsafe fn run_chunk(&self, chunk: &Chunk, t: u64) {
+        let a = chunk.area;
+        let (r0, r1) = (chunk.rows.start, chunk.rows.end);
+        let n = r1 - r0;
+        let p = self.area_ptrs[a];
+        if self.area_fires[a] {
+            // This chunk's rows of A and I: nobody else touches them.
+            let exc = std::slice::from_raw_parts_mut(p.net_input.add(r0), n);
+            let inh = std::slice::from_raw_parts_mut(p.inhibition.add(r0), n);
+            exc.fill(0.0);
+            inh.fill(0.0);
+            // 1. Input, class by class in class order.
+            for &k in &self.classes_into[a] {
+                let class = &self.net.classes[k];
+                let acc = match class.sign {
+                    Sign::Excitatory => &mut *exc,
+                    Sign::Inhibitory => &mut *inh,
+                };
+                let csr = &class.csr;
+                // Only this chunk's links are read (and, for a learning
+                // class, written below, after this read).
+                let w = self.weight_ptrs[k].0 as *const f32;
+                let tj = self.pre_t[self.class_pre[k]].as_ptr();
+                let scale = class.scale;
+                let emit = |i: usize, s: f32| {
+                    let x = acc.get_unchecked_mut(i - r0);
+                    *x += scale * s;
+                };
+                let cols = csr.col_idx.as_ptr();
+                if self.finite[k] {
+                    row_sums::<false>(&csr.row_ptr, cols, w, tj, r0, r1, emit);
+                } else {
+                    row_sums::<true>(&csr.row_ptr, cols, w, tj, r0, r1, emit);
+                }
+            }
+            // 2-6. Node update.
+            update_nodes(&self.net, a, &p, r0, r1, t);
+        }
+        // Learning of this chunk's rows: post = s*_i as it stands now.
+        for &k in &self.learn_into[a] {
+            if !self.learn_fires[k] {
+                continue;
+            }
+            let Some(l) = self.learn_params[k].as_ref() else {
+                continue;
+            };
+            let class = &self.net.classes[k];
+            let pre: *const f32 = if self.area_fires[class.from] {
+                self.snapshot[class.from].as_ptr()
+            } else {
+                // Not updated this cycle: nobody writes these outputs now.
+                self.area_ptrs[class.from].output
+            };
+            let post = std::slice::from_raw_parts(p.average.add(r0) as *const f32, n);
+            let csr = &class.csr;
+            let w = self.weight_ptrs[k].0;
+            if learn_rows(l, &csr.row_ptr, csr.col_idx.as_ptr(), w, pre, post, r0) {
+                self.nan_seen[k].store(true, Ordering::Relaxed);
+            }
+        }
+    }
+}
+
+/// Rows interleaved per group in [`row_sums`].
+const LANES: usize = 4;
+
+/// One link's term: `c * t` (see the module notes) or, with `EXACT`, the
+/// reference's branch, for classes holding non-finite weights.
+#[inline(always)]
+fn term<const EXACT: bool>(c: f32, t: f32) -> f32 {
+    if EXACT {
+        // t > 0 exactly when o > theta (t is o - theta then, else 0).
+        if t > 0.0 {
+            c * t
+        } else {
+            0.0
+        }
+    } else {
+        c * t
+    }
+}
+
+/// `S_i = sum over the links of row i, in order, of c_ij t_j` for rows
+/// `r0..r1`, calling `emit(i, S_i)` for each. Groups of [`LANES`] rows are
+/// summed side by side (each row still in its own order).
+///
+/// # Safety
+/// `row_ptr`, `cols`, `w` and `t` must be a consistent class (see
+/// [`check_network`]) and its presynaptic buffer; the links of these rows
+/// must not be written meanwhile.
+#[inline(always)]
+unsafe fn row_sums<const EXACT: bool>(
+    row_ptr: &[u32],
+    cols: *const u32,
+    w: *const f32,
+    t: *const f32,
+    r0: usize,
+    r1: usize,
+    mut emit: impl FnMut(usize, f32),
+) {
+    let link = |l: usize| -> f32 { term::<EXACT>(*w.add(l), *t.add(*cols.add(l) as usize)) };
+    let mut i = r0;
+    while i + LANES <= r1 {
+        let mut st = [0usize; LANES];
+        let mut len = [0usize; LANES];
+        for r in 0..LANES {
+            st[r] = *row_ptr.get_unchecked(i + r) as usize;
+            len[r] = *row_ptr.get_unchecked(i + r + 1) as usize - st[r];
+        }
+        let m = len.iter().copied().min().unwrap_or(0);
+        let mx = len.iter().copied().max().unwrap_or(0);
+        let mut s = [0.0f32; LANES];
+        for j in 0..m {
+            for r in 0..LANES {
+                s[r] += link(st[r] + j);
+            }
+        }
+        // Rows longer than the shortest: each lane adds only its own links.
+        for j in m..mx {
+            for r in 0..LANES {
+                if j < len[r] {
+                    s[r] += link(st[r] + j);
+                }
+            }
+        }
+        for (r, &sr) in s.iter().enumerate() {
+            emit(i + r, sr);
+        }
+        i += LANES;
+    }
+    while i < r1 {
+        let (a, b) = (
+            *row_ptr.get_unchecked(i) as usize,
+            *row_ptr.get_unchecked(i + 1) as usize,
+        );
+        let mut s = 0.0f32;
+        for l in a..b {
+            s += link(l);
+        }
+        emit(i, s);
+        i += 1;
+    }
+}
+
+/// Steps 2-6 for nodes `r0..r1` of area `a`, reading the inputs just summed.
+///
+/// # Safety
+/// `p` must point at area `a`'s stages and the rows must be this thread's.
+#[inline]
+unsafe fn update_nodes(net: &Network, a: usize, p: &AreaPtrs, r0: usize, r1: usize, t: u64) {
+    let area = &net.areas[a];
+    let np = &area.neuron;
+    let noisy = np.noise.sd > 0.0;
+    for i in r0..r1 {
+        let noise = if noisy {
+            np.noise.mean
+                + np.noise.sd * equations::standard_normal(net.seed, t, a as u32, i as u32)
+        } else {
+            0.0
+        };
+        let prev = NodePrev {
+            activation: *p.activation.add(i),
+            depression: *p.depression.add(i),
+            average: *p.average.add(i),
+            refractory: *p.refractory.add(i),
+        };
+        let next =
+            equations::update_node(np, prev, *p.net_input.add(i), *p.inhibition.add(i), noise);
+        *p.activation.add(i) = next.activation;
+        *p.output.add(i) = next.output;
+        *p.depression.add(i) = next.depression;
+        *p.average.add(i) = next.average;
+        *p.refractory.add(i) = next.refractory;
+    }
+}
+
+/// Learning of rows `r0..r0 + post.len()` of one class (`post` holds those
+/// rows' s*). The arithmetic is [`equations::learn_weight`]'s, operation for
+/// operation, with the per-row parts taken out of the link loop. Returns
+/// whether a weight became NaN.
+///
+/// # Safety
+/// `row_ptr`, `cols` and `w` must be a consistent class (see
+/// [`check_network`]) and `pre` its source's start-of-phase outputs; no
+/// other thread may touch the links of these rows meanwhile.
+#[inline]
+unsafe fn learn_rows(
+    l: &LearnParams,
+    row_ptr: &[u32],
+    cols: *const u32,
+    w: *mut f32,
+    pre: *const f32,
+    post: &[f32],
+    r0: usize,
+) -> bool {
+    let mut nan = false;
+    for (i, &post_i) in (r0..).zip(post) {
+        let post_above = post_i > l.theta_post;
+        let post_abs = (post_i - l.theta_post).abs();
+        let (r_pre_above, r_pre_below) = if post_above {
+            (l.rule[0], l.rule[2])
+        } else {
+            (l.rule[1], l.rule[3])
+        };
+        let (a, b) = (
+            *row_ptr.get_unchecked(i) as usize,
+            *row_ptr.get_unchecked(i + 1) as usize,
+        );
+        for idx in a..b {
+            let o = *pre.add(*cols.add(idx) as usize);
+            let c = *w.add(idx);
+            let r = if o > l.theta_pre {
+                r_pre_above
+            } else {
+                r_pre_below
+            };
+            let dc = l.rate * equations::phi2(c) * post_abs * (o - l.theta_pre).abs() * r;
+            let c2 = (c + dc).clamp(0.0, 1.0);
+            nan |= c2.is_nan();
+            *w.add(idx) = c2;
+        }
+    }
+    nan
+}
+
+impl Engine for ParallelEngine {
+    fn kind(&self) -> &'static str {
+        "cpu"
+    }
+
+    fn device_name(&self) -> String {
+        format!("cpu parallel ({} threads)", rayon::current_num_threads())
+    }
+
+    fn set_output(&mut self, area: usize, values: &[f32]) -> Result<(), EngineError> {
+        let out = &mut self
+            .areas
+            .get_mut(area)
+            .ok_or_else(|| EngineError::BadState(format!("no area {area}")))?
+            .output;
+        if out.len() != values.len() {
+            return Err(EngineError::BadState(format!(
+                "area {} has {} nodes, got {} values",
+                self.net.areas[area].name,
+                out.len(),
+                values.len()
+            )));
+        }
+        out.copy_from_slice(values);
+        Ok(())
+    }
+
+    fn step(&mut self, t: u64) -> Result<(), EngineError> {
+        let work = self.prepare(t);
+        let this = &*self;
+        let active = |c: &&Chunk| {
+            this.area_fires[c.area] || this.learn_into[c.area].iter().any(|&k| this.learn_fires[k])
+        };
+        // SAFETY: chunks own disjoint rows, and `prepare` just made the
+        // pointer tables for this cycle; nothing resizes the vectors behind
+        // them until the loop ends.
+        if work >= self.opts.sequential_below {
+            self.chunks
+                .par_iter()
+                .with_max_len(1)
+                .filter(active)
+                .for_each(|c| unsafe { this.run_chunk(c, t) });
+        } else {
+            for c in self.chunks.iter().filter(active) {
+                unsafe { this.run_chunk(c, t) };
+            }
+        }
+        for (k, seen) in self.nan_seen.iter().enumerate() {
+            if seen.swap(false, Ordering::Relaxed) {
+                self.finite[k] = false;
+            }
+        }
+        Ok(())
+    }
+
+    fn read_stage(&mut self, area: usize, stage: Stage) -> Result<Vec<f32>, EngineError> {
+        self.areas
+            .get(area)
+            .map(|a| a.stage(stage))
+            .ok_or_else(|| EngineError::BadState(format!("no area {area}")))
+    }
+
+    fn read_weights(&mut self, class: usize) -> Result<Vec<f32>, EngineError> {
+        self.net
+            .classes
+            .get(class)
+            .map(|c| c.csr.weights.clone())
+            .ok_or_else(|| EngineError::BadState(format!("no class {class}")))
+    }
+
+    fn state(&mut self) -> Result<State, EngineError> {
+        Ok(State {
+            areas: self.areas.clone(),
+            weights: self
+                .net
+                .classes
+                .iter()
+                .map(|c| c.csr.weights.clone())
+                .collect(),
+        })
+    }
+
+    fn set_state(&mut self, state: &State) -> Result<(), EngineError> {
+        check_state_shape(&self.net, state)?;
+        self.areas = state.areas.clone();
+        for (k, (c, w)) in self.net.classes.iter_mut().zip(&state.weights).enumerate() {
+            c.csr.weights.copy_from_slice(w);
+            self.finite[k] = all_finite(w);
+        }
+        Ok(())
+    }
+
+    fn find_non_finite(&mut self) -> Result<Option<NonFinite>, EngineError> {
+        // The reference's search order: areas, float stages, nodes; then
+        // classes and links. Each array is scanned in parallel.
+        for (a, s) in self.areas.iter().enumerate() {
+            for stage in Stage::ALL {
+                if stage == Stage::Refractory {
+                    continue;
+                }
+                let v = s.float_stage(stage);
+                if let Some(node) = v.par_iter().position_first(|x| !x.is_finite()) {
+                    return Ok(Some(NonFinite::Stage {
+                        area: a,
+                        stage,
+                        node,
+                        value: v[node],
+                    }));
+                }
+            }
+        }
+        for (k, c) in self.net.classes.iter().enumerate() {
+            if self.finite[k] {
+                // Learning never makes an infinity and flags every NaN it
+                // makes; growth and set_state checked the rest.
+                continue;
+            }
+            let w = &c.csr.weights;
+            if let Some(l) = w.par_iter().position_first(|x| !x.is_finite()) {
+                return Ok(Some(NonFinite::Weight {
+                    class: k,
+                    link: l,
+                    value: w[l],
+                }));
+            }
+        }
+        Ok(None)
+    }
+}

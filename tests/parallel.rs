@@ -1,0 +1,571 @@
+//! The multi-core engine against the reference, bit for bit: grown models
+//! (the built-in Neurobot II with its world, and models with learning,
+//! noise, refractoriness and schedules), on 1, 2 and 3 threads, with the
+//! default work split and with one cut into tiny chunks.
+
+use nsp::csr::Csr;
+use nsp::engine::cpu::CpuEngine;
+use nsp::engine::parallel::{ParallelEngine, ParallelOptions};
+use nsp::engine::{Engine, NonFinite};
+use nsp::equations::hash_uniform;
+use nsp::equations::mix32;
+use nsp::model::{AreaKind, Learn, Model, NeuronParams, Sign};
+use nsp::network::{AreaNet, ClassNet, Network};
+use nsp::schedule::Schedule;
+use nsp::simulation::Simulation;
+use nsp::state::{Stage, State};
+use nsp::world::{MoveOutcome, World};
+
+/// The first difference between two states, bit for bit (so `-0.0` and
+/// `0.0`, or two NaN payloads, differ too), or `None`.
+fn first_difference(a: &State, b: &State) -> Option<String> {
+    if a.areas.len() != b.areas.len() || a.weights.len() != b.weights.len() {
+        return Some("different shapes".into());
+    }
+    for (ai, (x, y)) in a.areas.iter().zip(&b.areas).enumerate() {
+        for stage in Stage::ALL {
+            let (u, v) = (x.stage(stage), y.stage(stage));
+            if u.len() != v.len() {
+                return Some(format!("area {ai} {stage}: lengths differ"));
+            }
+            if stage == Stage::Refractory {
+                if let Some(i) =
+                    (0..x.refractory.len()).find(|&i| x.refractory[i] != y.refractory[i])
+                {
+                    return Some(format!(
+                        "area {ai} refractory node {i}: {} vs {}",
+                        x.refractory[i], y.refractory[i]
+                    ));
+                }
+                continue;
+            }
+            let (u, v) = (x.float_stage(stage), y.float_stage(stage));
+            if let Some(i) = (0..u.len()).find(|&i| u[i].to_bits() != v[i].to_bits()) {
+                return Some(format!(
+                    "area {ai} {stage} node {i}: {:e} vs {:e}",
+                    u[i], v[i]
+                ));
+            }
+        }
+    }
+    for (k, (u, v)) in a.weights.iter().zip(&b.weights).enumerate() {
+        if u.len() != v.len() {
+            return Some(format!("class {k}: lengths differ"));
+        }
+        if let Some(l) = (0..u.len()).find(|&l| u[l].to_bits() != v[l].to_bits()) {
+            return Some(format!("class {k} link {l}: {:e} vs {:e}", u[l], v[l]));
+        }
+    }
+    None
+}
+
+fn assert_same(reference: &mut dyn Engine, other: &mut dyn Engine, what: &str) {
+    let (a, b) = (reference.state().unwrap(), other.state().unwrap());
+    if let Some(d) = first_difference(&a, &b) {
+        panic!("{what}: {d}");
+    }
+}
+
+fn pool(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+}
+
+/// Work splits to test: the default, and tiny chunks that always run in
+/// parallel (many chunk boundaries, rows split mid-area).
+fn splits() -> [ParallelOptions; 2] {
+    [
+        ParallelOptions::default(),
+        ParallelOptions {
+            chunk_links: 37,
+            chunk_rows: 5,
+            sequential_below: 0,
+        },
+    ]
+}
+
+/// Deterministic input outputs in [0, 1] for area `a` at cycle `t`, with
+/// some exact zeros and values at and below typical thresholds.
+fn input_pattern(nodes: usize, a: usize, t: u64) -> Vec<f32> {
+    (0..nodes)
+        .map(|i| {
+            let h = mix32(mix32(i as u32 ^ 0x51ed) ^ (t as u32).wrapping_mul(0x9e37) ^ a as u32);
+            match h % 7 {
+                0 => 0.0,
+                1 => 0.1,
+                _ => hash_uniform(h),
+            }
+        })
+        .collect()
+}
+
+/// Runs `cycles` cycles of both engines with fresh input patterns on every
+/// input area each cycle, comparing full states every `every` cycles.
+fn run_both(net: &Network, cycles: u64, every: u64, what: &str) {
+    let mut reference = CpuEngine::new(net.clone());
+    let mut engines: Vec<(String, usize, ParallelEngine)> = Vec::new();
+    for threads in [1, 2, 3] {
+        for (s, opts) in splits().into_iter().enumerate() {
+            let e = ParallelEngine::try_new(net.clone(), opts).unwrap();
+            engines.push((format!("{what}, {threads} threads, split {s}"), threads, e));
+        }
+    }
+    let pools: Vec<rayon::ThreadPool> = [1, 2, 3].into_iter().map(pool).collect();
+    for t in 0..cycles {
+        let inputs: Vec<(usize, Vec<f32>)> = net
+            .areas
+            .iter()
+            .enumerate()
+            .filter(|(_, a)| a.kind == AreaKind::Input)
+            .map(|(i, a)| (i, input_pattern(a.nodes(), i, t)))
+            .collect();
+        for (i, v) in &inputs {
+            reference.set_output(*i, v).unwrap();
+        }
+        reference.step(t).unwrap();
+        for (name, threads, e) in engines.iter_mut() {
+            pools[*threads - 1].install(|| {
+                for (i, v) in &inputs {
+                    e.set_output(*i, v).unwrap();
+                }
+                e.step(t).unwrap();
+            });
+            if (t + 1) % every == 0 || t + 1 == cycles {
+                assert_same(&mut reference, e, &format!("{name}, after cycle {t}"));
+            }
+        }
+    }
+}
+
+#[test]
+fn comparator_catches_a_one_ulp_difference() {
+    let model = Model::load(None).unwrap();
+    let net = nsp::growth::grow(&model).unwrap();
+    let mut e = CpuEngine::new(net);
+    for t in 0..10 {
+        e.step(t).unwrap();
+    }
+    let s = e.state().unwrap();
+    assert_eq!(first_difference(&s, &s.clone()), None);
+    let ulp = |x: f32| f32::from_bits(x.to_bits() + 1);
+    // One ulp in one stage of one node.
+    let mut b = s.clone();
+    b.areas[1].activation[17] = ulp(b.areas[1].activation[17]);
+    let d = first_difference(&s, &b).expect("a one-ulp stage change is caught");
+    assert!(d.contains("area 1 activation node 17"), "{d}");
+    // One ulp in one weight.
+    let mut b = s.clone();
+    let last = b.weights[0].len() - 1;
+    b.weights[0][last] = ulp(b.weights[0][last]);
+    let d = first_difference(&s, &b).expect("a one-ulp weight change is caught");
+    assert!(d.contains(&format!("class 0 link {last}")), "{d}");
+    // The sign of zero and the refractory counter count too.
+    let mut b = s.clone();
+    b.areas[0].net_input[0] = -0.0;
+    assert!(first_difference(&s, &b).is_some());
+    let mut b = s.clone();
+    b.areas[2].refractory[3] += 1;
+    assert!(first_difference(&s, &b).is_some());
+    // And the engines' own states go through it: a perturbed engine state
+    // differs from the reference's.
+    let mut p = ParallelEngine::new(e.network().clone());
+    let mut b = s.clone();
+    b.areas[1].output[0] = ulp(b.areas[1].output[0]);
+    p.set_state(&b).unwrap();
+    assert!(first_difference(&e.state().unwrap(), &p.state().unwrap()).is_some());
+}
+
+/// One closed-loop cycle (the phases of `Simulation::step`) on an engine
+/// that runs inside a given thread pool.
+fn world_cycle(
+    world: &mut World,
+    engine: &mut ParallelEngine,
+    pool: &rayon::ThreadPool,
+    t: u64,
+) -> Option<MoveOutcome> {
+    for (area, values) in world.input_phase(t) {
+        engine.set_output(area, &values).unwrap();
+    }
+    pool.install(|| engine.step(t).unwrap());
+    if world.arm_fires(t) {
+        if let Some(sender) = world.sender_area() {
+            let out = engine.read_stage(sender, Stage::Output).unwrap();
+            return world.output_effect(&out);
+        }
+    }
+    None
+}
+
+#[test]
+fn neurobot2_closed_loop_is_bit_identical_on_1_2_3_threads() {
+    let model = Model::load(None).unwrap();
+    let net = nsp::growth::grow(&model).unwrap();
+    assert!(net.learning_synapses() > 0);
+    let cycles = 400;
+    let mut reference = Simulation::new(&model, Box::new(CpuEngine::new(net.clone())));
+    let mut runs: Vec<(String, usize, World, ParallelEngine)> = Vec::new();
+    for threads in [1, 2, 3] {
+        for (s, opts) in splits().into_iter().enumerate() {
+            let e = ParallelEngine::try_new(net.clone(), opts).unwrap();
+            runs.push((
+                format!("neurobot2, {threads} threads, split {s}"),
+                threads,
+                World::new(&model),
+                e,
+            ));
+        }
+    }
+    let pools: Vec<rayon::ThreadPool> = [1, 2, 3].into_iter().map(pool).collect();
+    let mut moves = 0;
+    for t in 0..cycles {
+        let ev = reference.step().unwrap();
+        moves += ev.arm.is_some() as usize;
+        for (name, threads, world, e) in runs.iter_mut() {
+            let m = world_cycle(world, e, &pools[*threads - 1], t);
+            assert_eq!(ev.arm, m, "{name}: arm moves differ at cycle {t}");
+            if t % 10 == 9 {
+                assert_same(reference.engine.as_mut(), e, &format!("{name}, cycle {t}"));
+            }
+        }
+    }
+    assert!(moves > 0, "the arm never moved");
+    // The run did something: weights learned.
+    let w0 = &net.classes[0].csr.weights;
+    let w1 = reference.engine.read_weights(0).unwrap();
+    assert!(
+        w0.iter().zip(&w1).any(|(a, b)| a != b),
+        "no learning happened"
+    );
+}
+
+/// A model with everything the engines branch on: several areas with their
+/// own schedules (one with an end), noise, refractoriness, thresholds per
+/// class, excitatory and inhibitory classes, learning from an input area,
+/// from a neural area updated in the same cycle, and into an area on a
+/// schedule of its own; mirror, wrap and clip borders.
+const RICH_MODEL: &str = r#"{
+  "name": "rich",
+  "seed": 4242,
+  "neuron": {"decay": 0.6, "depression_growth": 0.4, "depression_decay": 0.6,
+             "depression_threshold": 0.5, "refractory_cycles": 3},
+  "areas": [
+    {"name": "in", "size": [24, 20], "kind": "input"},
+    {"name": "a", "size": [20, 18], "schedule": {"start": 0, "every": 1},
+     "neuron": {"noise": {"mean": 0.01, "sd": 0.05}}},
+    {"name": "b", "size": [16, 16], "schedule": {"start": 1, "every": 2, "end": 150},
+     "calibration": {"mode": "manual"}},
+    {"name": "c", "size": [4, 2], "kind": "sender", "schedule": {"start": 2, "every": 3},
+     "neuron": {"refractory_cycles": 0, "decay": 0.2}}
+  ],
+  "links": [
+    {"name": "in2a", "from": "in", "to": "a", "border": "mirror",
+     "connectivity": {"type": "gaussian", "range": 3.5, "sigma": 1.5},
+     "classes": [{"name": "e", "priority": 2.0, "threshold": 0.1, "weight": {"uniform": [0.2, 0.9]},
+                  "learn": {"schedule": {"start": 1, "every": 1}, "rate": 0.3, "theta_post": 0.05,
+                            "theta_pre": 0.2, "rule": [1, -1, 0.5, -0.25]}}]},
+    {"name": "a2a", "from": "a", "to": "a", "border": "wrap",
+     "connectivity": {"type": "lateral_inhibition", "range": 4.0, "sigma_e": 1.2, "sigma_i": 2.4},
+     "classes": [{"name": "e", "sign": "excitatory", "priority": 0.5, "weight": {"constant": 0.9}},
+                 {"name": "i", "sign": "inhibitory", "priority": 0.7, "threshold": 0.3, "weight": {"constant": 0.3}}]},
+    {"name": "a2b", "from": "a", "to": "b", "border": "clip",
+     "connectivity": {"type": "gaussian", "range": 5.0, "sigma": 3.0, "peak": 0.7},
+     "classes": [{"name": "e", "gain": 0.8, "weight": {"uniform": [0.1, 0.6]},
+                  "learn": {"schedule": {"start": 0, "every": 2}, "rate": 0.2}}]},
+    {"name": "b2a", "from": "b", "to": "a",
+     "connectivity": {"type": "inhibitory_gaussian", "range": 3.0, "sigma": 2.0, "peak": 0.5},
+     "classes": [{"name": "i", "sign": "inhibitory", "threshold": 0.05, "weight": {"constant": 0.5},
+                  "learn": {"schedule": {"start": 3, "every": 4, "end": 120}}}]},
+    {"name": "b2b", "from": "b", "to": "b", "growth": "weighted",
+     "connectivity": {"type": "lateral_inhibition_rings", "range": 3.0,
+                      "radii": [0.3, 0.6, 1.0], "probabilities": [1.0, -0.6, -0.3]},
+     "classes": [{"name": "e", "sign": "excitatory", "gain": 0.5, "weight": {"constant": 0.8},
+                  "learn": {"schedule": {"start": 2, "every": 1}, "rate": 0.05}},
+                 {"name": "i", "sign": "inhibitory", "gain": 0.9, "weight": {"constant": 0.4}}]},
+    {"name": "b2c", "from": "b", "to": "c", "connectivity": {"type": "segmented", "axis": "y"},
+     "classes": [{"name": "e", "weight": {"constant": 0.7}}]},
+    {"name": "in2c", "from": "in", "to": "c", "connectivity": {"type": "full", "probability": 0.2},
+     "classes": [{"name": "e", "threshold": 0.5, "weight": {"uniform": [0.0, 1.0]},
+                  "learn": {"schedule": {"start": 2, "every": 3}}}]}
+  ]
+}"#;
+
+#[test]
+fn rich_model_is_bit_identical_on_1_2_3_threads() {
+    let model = Model::from_json(RICH_MODEL).unwrap();
+    let net = nsp::growth::grow(&model).unwrap();
+    assert!(net.classes.iter().filter(|c| c.learn.is_some()).count() >= 4);
+    assert!(net.areas.iter().any(|a| a.neuron.noise.sd > 0.0));
+    run_both(&net, 200, 7, "rich model");
+}
+
+#[test]
+fn default_split_runs_in_parallel_on_a_bigger_model() {
+    // Enough links that the default options take the parallel path and cut
+    // areas into several chunks.
+    let text = RICH_MODEL
+        .replace("[24, 20]", "[96, 80]")
+        .replace("[20, 18]", "[90, 84]")
+        .replace("[16, 16]", "[64, 64]");
+    let model = Model::from_json(&text).unwrap();
+    let net = nsp::growth::grow(&model).unwrap();
+    let e = ParallelEngine::new(net.clone());
+    assert!(net.synapses() > 4 * ParallelOptions::default().chunk_links);
+    assert!(e.chunk_count() > 8, "{} chunks", e.chunk_count());
+    run_both(&net, 40, 10, "bigger rich model");
+}
+
+/// A hand-built network with what models cannot say but networks can: a
+/// learning class into an input area, an empty class, empty rows, a class
+/// from an area into itself that learns while the area updates.
+fn odd_network() -> Network {
+    let area = |name: &str, w, h, kind, schedule| AreaNet {
+        name: String::from(name),
+        width: w,
+        height: h,
+        kind,
+        schedule,
+        neuron: NeuronParams {
+            decay: 0.3,
+            ..NeuronParams::default()
+        },
+    };
+    let learn = |every| {
+        Some(Learn {
+            schedule: Schedule::new(0, every, None),
+            rate: 0.4,
+            theta_post: 0.02,
+            theta_pre: 0.1,
+            rule: [1.0, -1.0, 0.0, 0.0],
+        })
+    };
+    // Rows with 0..=9 links to scattered columns.
+    let rows = |n: usize, cols: usize, salt: u32| -> Csr {
+        let r: Vec<Vec<(u32, f32)>> = (0..n)
+            .map(|i| {
+                let len = mix32(i as u32 ^ salt) % 10;
+                (0..len)
+                    .map(|j| {
+                        let h = mix32(i as u32 * 31 + j + salt);
+                        (h % cols as u32, hash_uniform(mix32(h)))
+                    })
+                    .collect()
+            })
+            .collect();
+        Csr::from_rows(cols, &r)
+    };
+    let class = |name: &str, from, to, sign, csr: Csr, learn: Option<Learn>| ClassNet {
+        name: String::from(name),
+        link: 0,
+        class: 0,
+        from,
+        to,
+        sign,
+        threshold: 0.15,
+        priority: 1.0,
+        scale: 0.37,
+        learn,
+        csr,
+    };
+    Network {
+        seed: 3,
+        areas: vec![
+            area("in", 11, 3, AreaKind::Input, Schedule::every_cycle()),
+            area("x", 13, 5, AreaKind::Cortical, Schedule::every_cycle()),
+        ],
+        classes: vec![
+            class("in2x", 0, 1, Sign::Excitatory, rows(65, 33, 1), learn(1)),
+            class("x2x", 1, 1, Sign::Excitatory, rows(65, 65, 2), learn(2)),
+            class("x2xi", 1, 1, Sign::Inhibitory, rows(65, 65, 3), None),
+            class("x2in", 1, 0, Sign::Excitatory, rows(33, 65, 4), learn(1)),
+            class(
+                "empty",
+                0,
+                1,
+                Sign::Inhibitory,
+                Csr::empty(65, 33),
+                learn(3),
+            ),
+        ],
+    }
+}
+
+#[test]
+fn odd_network_is_bit_identical() {
+    run_both(&odd_network(), 60, 1, "odd network");
+}
+
+#[test]
+fn non_finite_weights_take_the_reference_branch() {
+    // A NaN and an infinite weight on links whose presynaptic value is at
+    // or below threshold contribute nothing in the reference; the fast
+    // path's `c * 0` would make NaN. The engines must still agree, and
+    // agree on where the fault is.
+    let net = odd_network();
+    let mut reference = CpuEngine::new(net.clone());
+    let mut p = ParallelEngine::new(net.clone());
+    let mut s = reference.state().unwrap();
+    s.weights[2][3] = f32::NAN;
+    s.weights[2][5] = f32::INFINITY;
+    s.weights[1][0] = f32::NEG_INFINITY;
+    reference.set_state(&s).unwrap();
+    p.set_state(&s).unwrap();
+    assert_eq!(
+        p.find_non_finite().unwrap(),
+        reference.find_non_finite().unwrap()
+    );
+    for t in 0..20 {
+        reference.step(t).unwrap();
+        p.step(t).unwrap();
+        assert_same(
+            &mut reference,
+            &mut p,
+            &format!("non-finite weights, cycle {t}"),
+        );
+        let (a, b) = (
+            reference.find_non_finite().unwrap(),
+            p.find_non_finite().unwrap(),
+        );
+        let same = match (&a, &b) {
+            (
+                Some(NonFinite::Stage {
+                    area,
+                    stage,
+                    node,
+                    value,
+                }),
+                Some(NonFinite::Stage {
+                    area: a2,
+                    stage: s2,
+                    node: n2,
+                    value: v2,
+                }),
+            ) => (area, stage, node, value.to_bits()) == (a2, s2, n2, v2.to_bits()),
+            (
+                Some(NonFinite::Weight { class, link, value }),
+                Some(NonFinite::Weight {
+                    class: c2,
+                    link: l2,
+                    value: v2,
+                }),
+            ) => (class, link, value.to_bits()) == (c2, l2, v2.to_bits()),
+            (None, None) => true,
+            _ => false,
+        };
+        assert!(same, "cycle {t}: {a:?} vs {b:?}");
+    }
+}
+
+#[test]
+fn learning_nan_is_found_and_switches_the_class_to_the_exact_path() {
+    // A NaN presynaptic output makes learning write NaN weights; the
+    // engine must report them (it skips classes it knows are finite).
+    let net = odd_network();
+    let mut reference = CpuEngine::new(net.clone());
+    let mut p = ParallelEngine::new(net);
+    let mut v = input_pattern(33, 0, 0);
+    v[4] = f32::NAN;
+    v[9] = f32::INFINITY;
+    for t in 0..6 {
+        reference.set_output(0, &v).unwrap();
+        p.set_output(0, &v).unwrap();
+        reference.step(t).unwrap();
+        p.step(t).unwrap();
+        assert_same(&mut reference, &mut p, &format!("NaN input, cycle {t}"));
+    }
+    let (a, b) = (
+        reference.find_non_finite().unwrap(),
+        p.find_non_finite().unwrap(),
+    );
+    assert!(a.is_some());
+    assert_eq!(format!("{a:?}"), format!("{b:?}"));
+}
+
+#[test]
+fn state_round_trip_and_reads_match_the_reference() {
+    let model = Model::from_json(RICH_MODEL).unwrap();
+    let net = nsp::growth::grow(&model).unwrap();
+    let mut reference = CpuEngine::new(net.clone());
+    let mut p = ParallelEngine::new(net.clone());
+    assert_same(&mut reference, &mut p, "initial state");
+    for t in 0..30 {
+        reference.step(t).unwrap();
+        p.step(t).unwrap();
+    }
+    // Resume a fresh engine from the state at cycle 30 and go on.
+    let s = p.state().unwrap();
+    let mut q = ParallelEngine::new(net.clone());
+    q.set_state(&s).unwrap();
+    for t in 30..60 {
+        reference.step(t).unwrap();
+        q.step(t).unwrap();
+    }
+    assert_same(&mut reference, &mut q, "resumed at 30");
+    for a in 0..net.areas.len() {
+        for stage in Stage::ALL {
+            assert_eq!(
+                reference.read_stage(a, stage).unwrap(),
+                q.read_stage(a, stage).unwrap()
+            );
+        }
+    }
+    for k in 0..net.classes.len() {
+        assert_eq!(
+            reference.read_weights(k).unwrap(),
+            q.read_weights(k).unwrap()
+        );
+    }
+    assert!(q.read_stage(99, Stage::Output).is_err());
+    assert!(q.set_output(1, &[0.0]).is_err());
+    assert!(q
+        .set_state(&State {
+            areas: vec![],
+            weights: vec![]
+        })
+        .is_err());
+    assert_eq!(q.kind(), "cpu");
+}
+
+#[test]
+fn run_equals_steps_and_select_cpu_is_the_parallel_engine() {
+    let model = Model::load(None).unwrap();
+    let net = nsp::growth::grow(&model).unwrap();
+    let mut a = ParallelEngine::new(net.clone());
+    let mut b = CpuEngine::new(net.clone());
+    a.run(0, 50).unwrap();
+    b.run(0, 50).unwrap();
+    assert_same(&mut b, &mut a, "run(0, 50)");
+    let (mut e, note) = nsp::engine::select(nsp::engine::Backend::Cpu, net).unwrap();
+    assert!(note.contains("parallel"), "{note}");
+    e.run(0, 50).unwrap();
+    assert_same(&mut b, e.as_mut(), "select(cpu)");
+}
+
+#[test]
+fn inconsistent_networks_are_refused() {
+    let mut net = odd_network();
+    net.classes[0].csr.col_idx[0] = 1000;
+    assert!(ParallelEngine::try_new(net, ParallelOptions::default()).is_err());
+    let mut net = odd_network();
+    net.classes[1].csr.row_ptr[3] = 0;
+    assert!(ParallelEngine::try_new(net, ParallelOptions::default()).is_err());
+    let mut net = odd_network();
+    net.classes[2].csr.rows = 3;
+    assert!(ParallelEngine::try_new(net, ParallelOptions::default()).is_err());
+}
+
+#[test]
+fn memory_estimate_is_within_ten_percent_of_what_the_engines_hold() {
+    for text in [nsp::model::NEUROBOT2_JSON, RICH_MODEL] {
+        let model = Model::from_json(text).unwrap();
+        let net = nsp::growth::grow(&model).unwrap();
+        let est = net.memory_estimate() as f64;
+        let held = ParallelEngine::new(net.clone()).allocated_bytes() as f64;
+        assert!(
+            (held / est - 1.0).abs() <= 0.10,
+            "{}: estimate {est}, held {held}",
+            model.name
+        );
+    }
+}
