@@ -154,3 +154,48 @@ pub fn weight_figures(
         tag,
     )?)
 }
+
+/// Renders frame `frame` (negative: from the end) of a recording
+/// `DIR/record/AREA.STAGE.npy` (float32 `[frames, height, width]`) as a
+/// density plot, labelled with the area, stage, range and recorded cycle.
+pub fn density_from_recording(
+    npy: &Path,
+    frame: i64,
+    style: &crate::render::density::DensityStyle,
+    out: &Path,
+) -> Result<(), String> {
+    let a = crate::record::npy::read_npy::<f32>(npy).map_err(|e| e.to_string())?;
+    let [frames, height, width] = a.shape[..] else {
+        return Err(format!("{}: expected a [frames, height, width] recording, got shape {:?}", npy.display(), a.shape));
+    };
+    if frames == 0 {
+        return Err(format!("{}: the recording has no frames", npy.display()));
+    }
+    let index = if frame < 0 { frames as i64 + frame } else { frame };
+    if index < 0 || index >= frames as i64 {
+        return Err(format!("--frame {frame}: the recording has {frames} frames"));
+    }
+    let i = index as usize;
+    let n = width * height;
+    let values = &a.data[i * n..(i + 1) * n];
+    // AREA.STAGE from the file name; the recorded cycle from cycles.npy beside it.
+    let stem = npy.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let (area, stage) = stem.split_once('.').unwrap_or((stem.as_str(), ""));
+    let mut style = style.clone();
+    if style.label.is_none() {
+        style.label = Some(match stage.parse::<Stage>() {
+            Ok(st) => crate::render::density::stage_label(area, st),
+            Err(_) => stem.clone(),
+        });
+    }
+    let cycle = npy
+        .parent()
+        .map(|d| d.join("cycles.npy"))
+        .and_then(|p| crate::record::npy::read_npy::<i64>(&p).ok())
+        .and_then(|c| c.data.get(i).copied());
+    if let (Some(c), Some(label)) = (cycle, style.label.as_mut()) {
+        label.push_str(&format!(" (cycle {c})"));
+    }
+    let img = crate::render::density::density_plot(values, width, height, &style);
+    save_png(&img, out).map_err(|e| e.to_string())
+}

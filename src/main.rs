@@ -139,8 +139,37 @@ enum Command {
     },
 }
 
+#[derive(Clone, Copy, ValueEnum)]
+enum ShapeArg {
+    Circle,
+    Square,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ColormapArg {
+    Grey,
+    Viridis,
+}
+
 #[derive(Subcommand)]
 enum RenderCommand {
+    /// One frame of a recording (DIR/record/AREA.STAGE.npy) as a density plot.
+    Density {
+        file: PathBuf,
+        /// Frame index; negative counts from the end (-1: the last).
+        #[arg(long, default_value_t = -1, allow_negative_numbers = true)]
+        frame: i64,
+        /// Output PNG (default: FILE with .png).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[arg(long, value_enum, default_value = "circle")]
+        shape: ShapeArg,
+        #[arg(long, value_enum, default_value = "grey")]
+        colormap: ColormapArg,
+        /// Fixed value range LO,HI (default: the frame's own range).
+        #[arg(long, value_delimiter = ',', num_args = 2, allow_negative_numbers = true)]
+        range: Option<Vec<f32>>,
+    },
     /// A weight file (LINK.CLASS.npz) as a mesh-of-meshes PNG.
     Weights {
         file: PathBuf,
@@ -245,6 +274,39 @@ fn render_weights_cmd(
     Ok(())
 }
 
+fn render_density_cmd(
+    file: PathBuf,
+    frame: i64,
+    out: Option<PathBuf>,
+    shape: ShapeArg,
+    colormap: ColormapArg,
+    range: Option<Vec<f32>>,
+) -> anyhow::Result<()> {
+    use nsp::render::density::{DensityStyle, ValueRange};
+    let range = match range.as_deref() {
+        None => ValueRange::PerFrame,
+        Some([lo, hi]) if lo.is_finite() && hi.is_finite() && lo < hi => ValueRange::Fixed(*lo, *hi),
+        Some(r) => return Err(InputError(format!("--range: expected LO,HI with LO < HI, got {r:?}")).into()),
+    };
+    let style = DensityStyle {
+        shape: match shape {
+            ShapeArg::Circle => nsp::model::NodeShape::Circle,
+            ShapeArg::Square => nsp::model::NodeShape::Square,
+        },
+        colormap: match colormap {
+            ColormapArg::Grey => nsp::model::Colormap::Grey,
+            ColormapArg::Viridis => nsp::model::Colormap::Viridis,
+        },
+        range,
+        label: None,
+        cell: None,
+    };
+    let out = out.unwrap_or_else(|| file.with_extension("png"));
+    nsp::draw::density_from_recording(&file, frame, &style, &out).map_err(InputError)?;
+    eprintln!("nsp: {}", out.display());
+    Ok(())
+}
+
 /// A fault in what the user gave us: exit code 2.
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
@@ -339,6 +401,14 @@ fn main() -> ExitCode {
             source,
             sink,
         })) => render_weights_cmd(file, out, source, sink),
+        Some(Command::Render(RenderCommand::Density {
+            file,
+            frame,
+            out,
+            shape,
+            colormap,
+            range,
+        })) => render_density_cmd(file, frame, out, shape, colormap, range),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
