@@ -1,9 +1,670 @@
-//! The `bubbles` experiment.
+//! The `bubbles` experiment (thesis Section 5.2.2 and 5.3.1, Figures 1
+//! and 2): a retina projecting with a moderate Gaussian onto a visual sheet
+//! with difference-of-Gaussians lateral links. The eye looks at a large disc
+//! that drifts to the right; the sheet breaks the broad input into several
+//! evenly spaced activity bubbles that move with it. The same input through
+//! the Kohonen abstraction (one winner and its neighbourhood) gives one
+//! bubble.
+//!
+//! Measured (see docs/experiments.md, `## bubbles`):
+//! - `bubbles`: 4-connected regions of the final output above half its
+//!   maximum ([`metrics::half_max_regions`]);
+//! - `spacing`, `spacing_cv`: mean nearest-neighbour distance of their
+//!   value-weighted centroids (nodes) and its coefficient of variation;
+//! - `predicted_spacing`: `2 pi / k*`, `k* != 0` the peak of the real
+//!   Fourier transform of the mean lateral kernel measured from the grown
+//!   links and their scale factors ([`metrics::MeanKernel`]);
+//! - `drift`: how far the lattice moved while the input moved, by tracking
+//!   bubbles from sample to sample.
+//!
+//! Both growth modes of equations.md section 7 are run: `weighted` (the
+//! main result) and `probabilistic` (reported under `probabilistic`).
 
+use super::metrics::{self, MeanKernel, Region};
+use super::node::{round_to, stack_vertically};
 use super::{ExperimentError, ExperimentOptions};
+use crate::model::{Connectivity, GrowthMode, Model, NodeShape, Sign};
+use crate::network::Network;
+use crate::render::{
+    self, density::density_layout, density_plot, frame::environment_frame_styled, plot, raster,
+    text::draw_text, DensityStyle, FrameStyle, GifWriter, PanelImage, ValueRange,
+};
+use crate::simulation::Simulation;
+use crate::state::Stage;
+use image::RgbaImage;
+use serde_json::json;
 
-pub fn run(_opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentError> {
-    Err(ExperimentError::Failed(
-        "the bubbles experiment is not implemented yet".into(),
-    ))
+/// Retina 48x48 -> visual 48x48 (Gaussian, range 4, sigma 2), visual ->
+/// visual difference of Gaussians (range 8, sigma_e 2.4, sigma_i 4.8),
+/// leaky integration (decay 0.5), fan-in calibration 2 / 12; the eye sees a
+/// disc of radius 2.2 world units (15 retina nodes) drifting right.
+pub const MODEL_JSON: &str = include_str!("../../assets/experiments/bubbles.json");
+
+/// Cycles between tracked samples.
+const TRACK_EVERY: u64 = 5;
+/// Cycles before bubbles are tracked and frames are drawn.
+const SETTLE: u64 = 100;
+
+/// The name of an area's gross-link by role, from the model.
+const FEED: &str = "r2vc";
+const LATERAL: &str = "vc2vc";
+
+/// The Kohonen abstraction of the same sheet: the winner is the node with
+/// the largest feed-forward net input (nodes within `1e-4` relative of the
+/// largest count as tied, since a flat input gives equal sums up to float
+/// rounding; the winner is the tied node nearest their centroid); the output is the neighbourhood
+/// `exp(-d^2 / (2 sigma^2))` for `d <= radius` around it, 0 elsewhere.
+pub fn kohonen(
+    net_input: &[f32],
+    width: usize,
+    height: usize,
+    sigma: f64,
+    radius: f64,
+) -> Vec<f32> {
+    let n = width * height;
+    let max = metrics::finite_max(&net_input[..n]).unwrap_or(0.0);
+    let tol = 1e-4 * max.abs();
+    let tied: Vec<usize> = (0..n).filter(|&i| net_input[i] >= max - tol).collect();
+    let (cx, cy) = (
+        tied.iter().map(|&i| (i % width) as f64).sum::<f64>() / tied.len().max(1) as f64,
+        tied.iter().map(|&i| (i / width) as f64).sum::<f64>() / tied.len().max(1) as f64,
+    );
+    let d2 = |i: usize, x: f64, y: f64| {
+        let (dx, dy) = ((i % width) as f64 - x, (i / width) as f64 - y);
+        dx * dx + dy * dy
+    };
+    let winner = tied
+        .iter()
+        .copied()
+        .min_by(|&a, &b| d2(a, cx, cy).total_cmp(&d2(b, cx, cy)))
+        .unwrap_or(0);
+    let (wx, wy) = ((winner % width) as f64, (winner / width) as f64);
+    (0..n)
+        .map(|i| {
+            let d = d2(i, wx, wy);
+            if d <= radius * radius {
+                (-d / (2.0 * sigma * sigma)).exp() as f32
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
+/// The feed-forward net input `sum_k w_k sum_j c_ij (o_j - theta_k)+` of
+/// the classes of gross-link `link` into their sink, from source outputs
+/// `pre`.
+pub fn feed_net_input(net: &Network, link: usize, pre: &[f32]) -> Vec<f32> {
+    let mut out: Vec<f32> = Vec::new();
+    for c in net.classes.iter().filter(|c| c.link == link) {
+        if out.is_empty() {
+            out = vec![0.0; c.csr.rows];
+        }
+        let sign = if c.sign == Sign::Excitatory {
+            1.0
+        } else {
+            -1.0
+        };
+        for (i, acc) in out.iter_mut().enumerate() {
+            let mut s = 0.0f32;
+            for l in c.csr.row(i) {
+                let o = pre[c.csr.col_idx[l] as usize];
+                if o > c.threshold {
+                    s += c.csr.weights[l] * (o - c.threshold);
+                }
+            }
+            *acc += sign * c.scale * s;
+        }
+    }
+    out
+}
+
+/// One sample of a run.
+struct Sample {
+    cycle: u64,
+    retina: Vec<f32>,
+    output: Vec<f32>,
+    /// The disc's centre in retina node coordinates `[x, y]`.
+    input_centre: [f64; 2],
+}
+
+/// One growth mode's run.
+struct ModeRun {
+    mode: GrowthMode,
+    engine: String,
+    net: Network,
+    samples: Vec<Sample>,
+    kernel: MeanKernel,
+    k_star: f64,
+    spectrum: Vec<(f64, f64)>,
+    width: usize,
+    height: usize,
+}
+
+impl ModeRun {
+    fn last(&self) -> &Sample {
+        self.samples.last().expect("at least one sample")
+    }
+    fn regions(&self, s: &Sample) -> Vec<Region> {
+        metrics::half_max_regions(&s.output, self.width, self.height)
+    }
+    fn predicted_spacing(&self) -> f64 {
+        2.0 * std::f64::consts::PI / self.k_star
+    }
+}
+
+fn centroids(r: &[Region]) -> Vec<[f64; 2]> {
+    r.iter().map(|r| r.centroid).collect()
+}
+
+/// The model with every gross-link grown in `mode`.
+fn with_mode(model: &Model, mode: GrowthMode) -> Model {
+    let mut m = model.clone();
+    for l in &mut m.links {
+        l.growth = mode;
+    }
+    m
+}
+
+fn link_index(model: &Model, name: &str) -> Result<usize, ExperimentError> {
+    model
+        .links
+        .iter()
+        .position(|l| l.name == name)
+        .ok_or_else(|| ExperimentError::Failed(format!("the bubbles model has no link {name}")))
+}
+
+fn lateral_range(model: &Model) -> Result<(f64, f64), ExperimentError> {
+    let l = &model.links[link_index(model, LATERAL)?];
+    match l.connectivity {
+        Connectivity::LateralInhibition { range, sigma_e, .. } => {
+            Ok((range as f64, sigma_e as f64))
+        }
+        _ => Err(ExperimentError::Failed(
+            "the lateral link of the bubbles model must be lateral_inhibition".into(),
+        )),
+    }
+}
+
+/// Runs one growth mode for `cycles`, sampling every [`TRACK_EVERY`]
+/// cycles from [`SETTLE`] on (and the last cycle); writes the flip-book
+/// when `gif` is given.
+fn run_mode(
+    model: &Model,
+    mode: GrowthMode,
+    opts: &ExperimentOptions,
+    cycles: u64,
+    gif: Option<(&std::path::Path, u64)>,
+) -> Result<ModeRun, ExperimentError> {
+    let m = with_mode(model, mode);
+    let net = crate::growth::grow(&m).map_err(ExperimentError::failed)?;
+    let (range, _) = lateral_range(&m)?;
+    let lateral = link_index(&m, LATERAL)?;
+    let classes: Vec<usize> = (0..net.classes.len())
+        .filter(|&k| net.classes[k].link == lateral)
+        .collect();
+    let r = range.ceil() as usize;
+    let kernel = MeanKernel::measure(&net, &classes, r, r);
+    let (k_star, _, spectrum) = metrics::spectrum_peak(&kernel, 720, 12);
+
+    let retina = m
+        .area_index("retina")
+        .ok_or_else(|| ExperimentError::Failed("no retina".into()))?;
+    let visual = m
+        .area_index("visual")
+        .ok_or_else(|| ExperimentError::Failed("no visual".into()))?;
+    let (width, height) = (m.areas[visual].width(), m.areas[visual].height());
+    let (engine, note) =
+        crate::engine::select(opts.backend, net.clone()).map_err(ExperimentError::failed)?;
+    let mut sim = Simulation::new(&m, engine);
+    let eye = m
+        .world
+        .eye
+        .clone()
+        .ok_or_else(|| ExperimentError::Failed("no eye".into()))?;
+    let (rw, rh) = (m.areas[retina].width(), m.areas[retina].height());
+    let to_nodes = |c: [f32; 2]| {
+        [
+            (c[0] - eye.origin[0]) as f64 / eye.size[0] as f64 * rw as f64 - 0.5,
+            (eye.origin[1] + eye.size[1] - c[1]) as f64 / eye.size[1] as f64 * rh as f64 - 0.5,
+        ]
+    };
+    let style = FrameStyle {
+        shape: NodeShape::Square,
+        ..FrameStyle::from_draw(&m.draw)
+    }
+    .with_title(format!("bubbles ({})", mode_name(mode)));
+    let mut writer: Option<GifWriter> = None;
+    let mut samples = Vec::new();
+    for _ in 0..cycles {
+        sim.step().map_err(ExperimentError::failed)?;
+        let t = sim.cycle - 1;
+        let sample_now =
+            (t >= SETTLE && (t - SETTLE).is_multiple_of(TRACK_EVERY)) || t + 1 == cycles;
+        let frame_now = gif.is_some_and(|(_, every)| t >= SETTLE / 2 && t.is_multiple_of(every));
+        if !(sample_now || frame_now) {
+            continue;
+        }
+        let ret = sim
+            .engine
+            .read_stage(retina, Stage::Output)
+            .map_err(ExperimentError::failed)?;
+        let out = sim
+            .engine
+            .read_stage(visual, Stage::Output)
+            .map_err(ExperimentError::failed)?;
+        if frame_now {
+            let panels = [
+                PanelImage::new("retina", Stage::Output, rw, rh, ret.clone())
+                    .with_range(Some([0.0, 1.0])),
+                PanelImage::new("visual", Stage::Output, width, height, out.clone())
+                    .with_range(Some([0.0, 1.0])),
+            ];
+            let img = environment_frame_styled(&sim.world.scene(), &panels, t, &style);
+            if writer.is_none() {
+                let (path, _) = gif.expect("frame_now implies gif");
+                writer = Some(
+                    GifWriter::create(path, img.width(), img.height(), 120)
+                        .map_err(ExperimentError::failed)?,
+                );
+            }
+            writer
+                .as_mut()
+                .expect("created")
+                .push(&img)
+                .map_err(ExperimentError::failed)?;
+        }
+        if sample_now {
+            let c = sim
+                .world
+                .objects()
+                .first()
+                .map(|o| o.center)
+                .unwrap_or([0.0, 0.0]);
+            samples.push(Sample {
+                cycle: t,
+                retina: ret,
+                output: out,
+                input_centre: to_nodes(c),
+            });
+        }
+    }
+    if let Some(w) = writer {
+        w.finish().map_err(ExperimentError::failed)?;
+    }
+    Ok(ModeRun {
+        mode,
+        engine: note,
+        net,
+        samples,
+        kernel,
+        k_star,
+        spectrum,
+        width,
+        height,
+    })
+}
+
+fn mode_name(m: GrowthMode) -> &'static str {
+    match m {
+        GrowthMode::Weighted => "weighted",
+        GrowthMode::Probabilistic => "probabilistic",
+    }
+}
+
+/// Bubble tracking from sample to sample: each bubble is matched to the
+/// nearest bubble of the next sample if that is closer than `max_step`;
+/// the mean displacement of the matched bubbles is summed over the steps.
+/// Returns `([dx, dy] lattice shift, matched fraction)`.
+fn track(run: &ModeRun, max_step: f64) -> ([f64; 2], f64) {
+    let mut shift = [0.0, 0.0];
+    let (mut matched, mut total) = (0usize, 0usize);
+    let cents: Vec<Vec<[f64; 2]>> = run
+        .samples
+        .iter()
+        .filter(|s| s.cycle >= SETTLE)
+        .map(|s| centroids(&run.regions(s)))
+        .collect();
+    for pair in cents.windows(2) {
+        let (a, b) = (&pair[0], &pair[1]);
+        let mut d = [0.0, 0.0];
+        let mut n = 0usize;
+        for p in a {
+            total += 1;
+            let best = b
+                .iter()
+                .map(|q| ([q[0] - p[0], q[1] - p[1]], (q[0] - p[0]).hypot(q[1] - p[1])))
+                .min_by(|x, y| x.1.total_cmp(&y.1));
+            if let Some((v, dist)) = best {
+                if dist < max_step {
+                    d[0] += v[0];
+                    d[1] += v[1];
+                    n += 1;
+                }
+            }
+        }
+        matched += n;
+        if n > 0 {
+            shift[0] += d[0] / n as f64;
+            shift[1] += d[1] / n as f64;
+        }
+    }
+    (
+        shift,
+        if total > 0 {
+            matched as f64 / total as f64
+        } else {
+            0.0
+        },
+    )
+}
+
+fn summary(run: &ModeRun) -> serde_json::Value {
+    let last = run.last();
+    let regions = run.regions(last);
+    let sp = metrics::spacing(&centroids(&regions));
+    json!({
+        "bubbles": regions.len(),
+        "spacing": sp.map(|s| round_to(s.mean, 3)),
+        "spacing_cv": sp.map(|s| round_to(s.cv, 4)),
+        "predicted_spacing": round_to(run.predicted_spacing(), 3),
+        "bubble_sizes": regions.iter().map(|r| r.size()).collect::<Vec<_>>(),
+        "centroids": regions.iter().map(|r| [round_to(r.centroid[0], 2), round_to(r.centroid[1], 2)]).collect::<Vec<_>>(),
+        "engine": run.engine,
+        "links": run.net.synapses(),
+    })
+}
+
+/// Over the tracked samples: bubble count and spacing at each.
+fn history(run: &ModeRun, every: u64) -> Vec<serde_json::Value> {
+    run.samples
+        .iter()
+        .filter(|s| (s.cycle - SETTLE).is_multiple_of(every) || s.cycle == run.last().cycle)
+        .map(|s| {
+            let r = run.regions(s);
+            let sp = metrics::spacing(&centroids(&r));
+            json!({
+                "cycle": s.cycle,
+                "bubbles": r.len(),
+                "spacing": sp.map(|s| round_to(s.mean, 3)),
+                "spacing_cv": sp.map(|s| round_to(s.cv, 4)),
+            })
+        })
+        .collect()
+}
+
+/// A density plot of a sheet with the centroids of its bubbles marked.
+fn marked_plot(
+    values: &[f32],
+    w: usize,
+    h: usize,
+    label: &str,
+    cell: u32,
+    mark: bool,
+) -> RgbaImage {
+    let style = DensityStyle {
+        shape: NodeShape::Square,
+        colormap: crate::model::Colormap::Grey,
+        range: ValueRange::Fixed(0.0, 1.0),
+        label: Some(label.to_string()),
+        cell: Some(cell),
+    };
+    let mut img = density_plot(values, w, h, &style);
+    if mark {
+        let l = density_layout(w, h, &style);
+        for r in metrics::half_max_regions(values, w, h) {
+            let px = l.grid_x as f32 + (r.centroid[0] as f32 + 0.5) * cell as f32;
+            let py = l.grid_y as f32 + (r.centroid[1] as f32 + 0.5) * cell as f32;
+            raster::disc(&mut img, [px, py], cell as f32 * 0.6, [220, 40, 40]);
+        }
+    }
+    img
+}
+
+/// Images in rows, left-aligned, with a gap, on a light background; an
+/// optional caption line above each row.
+pub(crate) fn image_grid(rows: &[(Option<String>, Vec<RgbaImage>)], gap: u32) -> RgbaImage {
+    let cap_h = 18u32;
+    let row_w = |r: &Vec<RgbaImage>| r.iter().map(|i| i.width() + gap).sum::<u32>() + gap;
+    let row_h = |r: &Vec<RgbaImage>| r.iter().map(|i| i.height()).max().unwrap_or(0);
+    let w = rows.iter().map(|r| row_w(&r.1)).max().unwrap_or(1);
+    let h = rows
+        .iter()
+        .map(|r| row_h(&r.1) + gap + if r.0.is_some() { cap_h } else { 0 })
+        .sum::<u32>()
+        + gap;
+    let mut out = raster::canvas(w, h, [250, 250, 250]);
+    let mut y = gap;
+    for (cap, imgs) in rows {
+        if let Some(c) = cap {
+            draw_text(&mut out, gap as i32, y as i32, 14.0, [20, 20, 20], c);
+            y += cap_h;
+        }
+        let mut x = gap;
+        for img in imgs {
+            raster::blit(&mut out, img, x, y);
+            x += img.width() + gap;
+        }
+        y += row_h(imgs) + gap;
+    }
+    out
+}
+
+pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentError> {
+    let model = Model::from_json(MODEL_JSON).map_err(ExperimentError::failed)?;
+    let cycles: u64 = if opts.quick { 200 } else { model.cycles };
+    let gif_every = if opts.quick { 25 } else { 6 };
+    let gif_path = opts.out.join("bubbles_drift.gif");
+    let main = run_mode(
+        &model,
+        GrowthMode::Weighted,
+        opts,
+        cycles,
+        Some((&gif_path, gif_every)),
+    )?;
+    let prob = run_mode(&model, GrowthMode::Probabilistic, opts, cycles, None)?;
+    let (w, h) = (main.width, main.height);
+    let (range, sigma_e) = lateral_range(&model)?;
+
+    // Kohonen: the same retinal image through the same feed-forward links.
+    let feed = link_index(&model, FEED)?;
+    let koh_of = |s: &Sample| {
+        kohonen(
+            &feed_net_input(&main.net, feed, &s.retina),
+            w,
+            h,
+            sigma_e,
+            range,
+        )
+    };
+    let koh = koh_of(main.last());
+    let koh_bubbles = metrics::count_bubbles(&koh, w, h);
+
+    // Drift: lattice shift against input shift, in nodes.
+    let spacing_now = metrics::spacing(&centroids(&main.regions(main.last())));
+    let max_step = spacing_now.map_or(4.0, |s| 0.4 * s.mean);
+    let (shift, matched) = track(&main, max_step);
+    let tracked: Vec<&Sample> = main.samples.iter().filter(|s| s.cycle >= SETTLE).collect();
+    let input_shift = match (tracked.first(), tracked.last()) {
+        (Some(a), Some(b)) => [
+            b.input_centre[0] - a.input_centre[0],
+            b.input_centre[1] - a.input_centre[1],
+        ],
+        _ => [0.0, 0.0],
+    };
+    let drift_cycles = match (tracked.first(), tracked.last()) {
+        (Some(a), Some(b)) => b.cycle - a.cycle,
+        _ => 0,
+    };
+
+    // ---- Figures. -------------------------------------------------------
+    let mut figures = vec![];
+    let cell = 3;
+    let last = main.last();
+    let fig1 = image_grid(
+        &[(
+            Some(format!(
+                "cycle {}: Kohonen abstraction (1 winner) | network, weighted growth | network, probabilistic growth",
+                last.cycle
+            )),
+            vec![
+                marked_plot(&last.retina, w, h, "Retina-Out", cell, false),
+                marked_plot(&koh, w, h, "Kohonen-Out", cell, true),
+                marked_plot(&last.output, w, h, "Visual-Out (weighted)", cell, true),
+                marked_plot(&prob.last().output, w, h, "Visual-Out (probabilistic)", cell, true),
+            ],
+        )],
+        6,
+    );
+    render::save_png(&fig1, &opts.out.join("bubbles.png")).map_err(ExperimentError::failed)?;
+    figures.push("bubbles.png");
+
+    // Drift strip: five moments after settling.
+    let picks: Vec<&Sample> = {
+        let n = tracked.len();
+        (0..5)
+            .filter_map(|i| tracked.get(i * (n.max(1) - 1) / 4).copied())
+            .collect()
+    };
+    let strip = image_grid(
+        &[
+            (
+                Some("retina (the disc drifts right)".into()),
+                picks
+                    .iter()
+                    .map(|s| {
+                        marked_plot(
+                            &s.retina,
+                            w,
+                            h,
+                            &format!("Retina c{}", s.cycle),
+                            cell,
+                            false,
+                        )
+                    })
+                    .collect(),
+            ),
+            (
+                Some("visual output, weighted growth (red: bubble centroids)".into()),
+                picks
+                    .iter()
+                    .map(|s| {
+                        marked_plot(&s.output, w, h, &format!("Visual c{}", s.cycle), cell, true)
+                    })
+                    .collect(),
+            ),
+            (
+                Some("Kohonen abstraction of the same input".into()),
+                picks
+                    .iter()
+                    .map(|s| {
+                        marked_plot(
+                            &koh_of(s),
+                            w,
+                            h,
+                            &format!("Kohonen c{}", s.cycle),
+                            cell,
+                            true,
+                        )
+                    })
+                    .collect(),
+            ),
+        ],
+        6,
+    );
+    render::save_png(&strip, &opts.out.join("bubbles_drift.png"))
+        .map_err(ExperimentError::failed)?;
+    figures.push("bubbles_drift.png");
+    figures.push("bubbles_drift.gif");
+
+    // The measured kernel and its transform.
+    let r = main.kernel.radius as i64;
+    let profile = |k: &MeanKernel| -> Vec<(f64, f64)> {
+        (-r..=r).map(|dx| (dx as f64, k.at(dx, 0))).collect()
+    };
+    let k_plot = plot::line_plot_image(
+        "Mean lateral kernel K(dx, 0) from the grown links (w_k c_ij, exc - inh)",
+        "offset dx (nodes)",
+        "K",
+        &[
+            ("weighted growth", profile(&main.kernel)),
+            ("probabilistic growth", profile(&prob.kernel)),
+        ],
+    )
+    .map_err(ExperimentError::failed)?;
+    let spec: Vec<(f64, f64)> = main.spectrum.clone();
+    let fk = metrics::MeanKernel::radial_spectrum(&main.kernel, &[main.k_star], 12)[0];
+    let s_plot = plot::line_plot_image(
+        &format!(
+            "Its real Fourier transform; peak k* = {:.3}, 2 pi / k* = {:.2} nodes",
+            main.k_star,
+            main.predicted_spacing()
+        ),
+        "k (radians per node)",
+        "F(k)",
+        &[
+            ("F(k), direction-averaged".to_string(), spec),
+            (
+                "k*".to_string(),
+                vec![(main.k_star, fk), (main.k_star, 0.0)],
+            ),
+        ],
+    )
+    .map_err(ExperimentError::failed)?;
+    render::save_png(
+        &stack_vertically(&[k_plot, s_plot]),
+        &opts.out.join("bubbles_kernel.png"),
+    )
+    .map_err(ExperimentError::failed)?;
+    figures.push("bubbles_kernel.png");
+
+    let regions = main.regions(last);
+    let sp = metrics::spacing(&centroids(&regions));
+    let predicted = main.predicted_spacing();
+    let n_bubbles = regions.len();
+    let spacing = sp.map(|s| s.mean);
+    let cv = sp.map(|s| s.cv);
+    let within = spacing.map(|s| (s / predicted - 1.0).abs());
+    let prob_summary = summary(&prob);
+    Ok(json!({
+        "experiment": "bubbles",
+        "thesis": "Sections 1.1.3, 5.2.2 and 5.3.1, Figures 1 and 2",
+        "sheet": [w, h],
+        "cycles": cycles,
+        "measured_at_cycle": last.cycle,
+        "growth": mode_name(main.mode),
+        "engine": main.engine,
+        "bubbles": n_bubbles,
+        "spacing": spacing.map(|s| round_to(s, 3)),
+        "spacing_cv": cv.map(|c| round_to(c, 4)),
+        "predicted_spacing": round_to(predicted, 3),
+        "k_star": round_to(main.k_star, 5),
+        "spacing_relative_error": within.map(|e| round_to(e, 4)),
+        "kohonen_bubbles": koh_bubbles,
+        "weighted": summary(&main),
+        "probabilistic": prob_summary,
+        "kernel": {
+            "radius": main.kernel.radius,
+            "sinks_averaged": main.kernel.sinks,
+            "sum": round_to(main.kernel.values.iter().sum::<f64>(), 5),
+            "centre_row": (-r..=r).map(|dx| round_to(main.kernel.at(dx, 0), 6)).collect::<Vec<_>>(),
+        },
+        "drift": {
+            "cycles": drift_cycles,
+            "input_shift_nodes": [round_to(input_shift[0], 2), round_to(input_shift[1], 2)],
+            "lattice_shift_nodes": [round_to(shift[0], 2), round_to(shift[1], 2)],
+            "ratio_x": if input_shift[0].abs() > 0.0 { Some(round_to(shift[0] / input_shift[0], 3)) } else { None },
+            "matched_fraction": round_to(matched, 3),
+            "max_step_nodes": round_to(max_step, 2),
+            "every_cycles": TRACK_EVERY,
+        },
+        "history": history(&main, 50),
+        "targets": {
+            "bubbles_at_least_3": n_bubbles >= 3,
+            "spacing_cv_at_most_0.3": cv.is_some_and(|c| c <= 0.3),
+            "spacing_within_25_percent_of_predicted": within.is_some_and(|e| e <= 0.25),
+            "kohonen_bubbles_is_1": koh_bubbles == 1,
+        },
+        "figures": figures,
+    }))
 }

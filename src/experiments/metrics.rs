@@ -175,7 +175,7 @@ pub fn spacing(points: &[[f64; 2]]) -> Option<Spacing> {
 /// gets there.
 pub fn half_life(trace: &[f64], start: usize, baseline: f64) -> Option<usize> {
     let a0 = *trace.get(start)? - baseline;
-    if !(a0 > 0.0) {
+    if a0.is_nan() || a0 <= 0.0 {
         return None;
     }
     trace[start + 1..]

@@ -288,6 +288,25 @@ pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentErro
             }
         }
     }
+    // The engine `--backend` selects (e.g. a multi-core CPU engine), when
+    // it is not one of the two above.
+    {
+        let (mut e, note) =
+            engine::select(opts.backend, net.clone()).map_err(ExperimentError::failed)?;
+        let dev = e.device_name();
+        let known =
+            dev == "cpu reference" || traces.iter().any(|(k, _)| *k == "gpu") && e.kind() == "gpu";
+        if !known {
+            let tr = engine_trace(e.as_mut(), &inputs)?;
+            let d = max_diff(&alone, &tr);
+            worst = worst.max(d);
+            engines.insert(
+                "selected".into(),
+                json!({"ran": true, "device": dev, "note": note, "max_abs_diff": d, "by_stage": diffs(&alone, &tr)}),
+            );
+            traces.push(("selected", tr));
+        }
+    }
     let ran: Vec<&str> = traces.iter().map(|t| t.0).collect();
 
     // ---- Oscillation onset, by bisection on the stand-alone node. -------
