@@ -834,6 +834,23 @@ fn names_a_path(e: &ModelError, bytes: &[u8]) -> bool {
         }
 }
 
+/// Inputs that once broke a guarantee.
+const REGRESSIONS: &[&[u8]] = &[
+    // Duplicate empty key at the top level: an empty path (tests/fuzz).
+    br#"{"": 1, "": 2}"#,
+    br#"{"areas": [{"name": "x", "size": [1, 1]}], "": 0, "": 0}"#,
+    // Rounds to f32::MAX: the resolved model did not re-parse.
+    br#"{"areas": [{"name": "x", "size": [1, 1]}], "neuron": {"theta_output": 3.4028235e38}}"#,
+    // A newline and a NUL in keys and names: a multi-line error.
+    b"{\"areas\": [{\"name\": \"x\", \"size\": [1, 1], \"line\\nbreak\": 1}]}",
+    b"{\"areas\": [{\"name\": \"a\\u0000b\", \"size\": [1, 1]}]}",
+    // Truncated, empty, a BOM, a lone invalid byte.
+    br#"{"areas": [{"name": "x", "si"#,
+    b"",
+    b"\xef\xbb\xbf{}",
+    b"\xff",
+];
+
 #[derive(Default, Debug)]
 struct Tally {
     cases: usize,
@@ -1007,9 +1024,14 @@ fn ten_thousand_mutated_models_never_panic_and_always_name_a_path() {
     let scratch = scratch_file("lib");
     let mut t = Tally::default();
     let start = std::time::Instant::now();
+    // Inputs that once broke a guarantee (found by this test or by
+    // tests/fuzz), then the random cases.
+    for (i, bytes) in REGRESSIONS.iter().enumerate() {
+        check_case(i, "regression", bytes, &scratch, &mut t);
+    }
     for i in 0..cases {
         let (how, bytes) = make_case(&mut rng, &seeds);
-        check_case(i, &how, &bytes, &scratch, &mut t);
+        check_case(REGRESSIONS.len() + i, &how, &bytes, &scratch, &mut t);
     }
     let _ = std::fs::remove_file(&scratch);
     eprintln!(
@@ -1101,6 +1123,40 @@ fn a_sample_through_the_binary_exits_2_with_one_line_and_writes_nothing() {
     let mut problems = Vec::new();
     let (mut invalid, mut valid, mut skipped) = (0, 0, 0);
     let start = std::time::Instant::now();
+    // The regressions first: one `error:` line each (or a clean run).
+    for (k, bytes) in REGRESSIONS.iter().enumerate() {
+        let file = dir.join(format!("regression-{k}.json"));
+        std::fs::write(&file, bytes).unwrap();
+        let out = dir.join(format!("regression-out-{k}"));
+        let (f, o) = (file.to_str().unwrap(), out.to_str().unwrap());
+        let (code, _, stderr) = nsp(&[
+            "run",
+            f,
+            "--out",
+            o,
+            "--cycles",
+            "2",
+            "--backend",
+            "cpu",
+            "--no-frames",
+            "-q",
+        ]);
+        let what = format!("regression {k} {}", file.display());
+        match parse(bytes, &file) {
+            Verdict::Invalid(e) => {
+                if let Err(p) = check_rejection(&what, &e, code, &stderr) {
+                    problems.push(p);
+                }
+                if out.exists() {
+                    problems.push(format!("{what}: --out directory was created"));
+                }
+            }
+            Verdict::Valid(_) if code != 0 => {
+                problems.push(format!("{what}: exit {code}: {stderr}"))
+            }
+            Verdict::Valid(_) => {}
+        }
+    }
     let mut i = 0;
     while invalid < 110 || valid < 40 {
         i += 1;

@@ -195,6 +195,8 @@ impl<'de> Visitor<'de> for Strict<'_> {
                 format!("{}.{k}", self.path)
             };
             if m.contains_key(&k) {
+                // An empty key at the top level has no path of its own.
+                let path = if path.is_empty() { ".".into() } else { path };
                 *self.dup.borrow_mut() = Some((path, k));
                 return Err(de::Error::custom("duplicate key"));
             }
@@ -207,6 +209,8 @@ impl<'de> Visitor<'de> for Strict<'_> {
 
 /// Parses model text into a JSON value; every fault names a JSON path.
 pub fn parse(text: &str) -> Result<Value, ModelError> {
+    // A byte order mark (some Windows editors write one) is not content.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let dup = RefCell::new(None);
     let mut de = serde_json::Deserializer::from_str(text);
     let r = Strict {
@@ -309,6 +313,7 @@ mod tests {
         let e = parse(r#"{"seed": 1, "world": {"bounds": [], "bounds": []}}"#).unwrap_err();
         assert_eq!(e.path, "world.bounds", "{e}");
         assert!(e.message.contains("duplicate key \"bounds\""), "{e}");
+        assert_eq!(parse(r#"{"": 1, "": 2}"#).unwrap_err().path, ".");
         assert_eq!(parse("[[[1]]]").unwrap(), serde_json::json!([[[1]]]));
         let deep = "[".repeat(10_000);
         assert!(parse(&deep)
