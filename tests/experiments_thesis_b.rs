@@ -1,0 +1,243 @@
+//! The thesis experiments `self_org`, `neurobot1` and `neurobot2` in quick
+//! mode: their reports carry the measured keys and meet the thesis'
+//! criteria, and their metric functions catch wrong input.
+
+use nsp::engine::Backend;
+use nsp::experiments::neurobot1::{
+    self, cell_orientations, flipped_fraction, quantization_error, topographic_error, Som, DIM,
+};
+use nsp::experiments::neurobot2::{coverage, fraction_any, mean_sd};
+use nsp::experiments::self_org::{compare_responses, count_bubbles, pearson};
+use nsp::experiments::{run, ExperimentOptions};
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use std::path::PathBuf;
+
+/// A fresh output directory under the system's temporary directory.
+fn out_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("nsp-thesis-b-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn quick(name: &str) -> (serde_json::Value, PathBuf) {
+    let out = out_dir(name);
+    let opts = ExperimentOptions {
+        out: out.clone(),
+        backend: Backend::Cpu,
+        quick: true,
+        quiet: true,
+    };
+    let r = run(name, &opts).unwrap_or_else(|e| panic!("{name}: {e}"));
+    for f in r["figures"].as_array().expect("figures") {
+        let p = out.join(f.as_str().unwrap());
+        assert!(
+            std::fs::metadata(&p).map(|m| m.len() > 0).unwrap_or(false),
+            "{name}: figure {} missing",
+            p.display()
+        );
+    }
+    (r, out)
+}
+
+fn num(r: &serde_json::Value, key: &str) -> f64 {
+    r[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("report has no number {key}: {r}"))
+}
+
+#[test]
+fn self_org_discriminates_the_sixteen_images() {
+    let (r, out) = quick("self_org");
+    let same = num(&r, "same_image_corr");
+    let cross = num(&r, "cross_image_corr");
+    let nn = num(&r, "nn_accuracy");
+    let bubbles = num(&r, "bubbles_per_response");
+    assert_eq!(num(&r, "images"), 16.0);
+    assert!((-1.0..=1.0).contains(&same) && (-1.0..=1.0).contains(&cross));
+    // The thesis criteria (quick mode runs the full protocol).
+    assert!(nn >= 14.0, "nn_accuracy {nn}");
+    assert!(same - cross >= 0.2, "same {same} cross {cross}");
+    assert!(bubbles >= 1.0, "bubbles_per_response {bubbles}");
+    // The untrained control is reported next to it.
+    assert!(r["untrained"]["nn_accuracy"].as_u64().is_some());
+    let _ = std::fs::remove_dir_all(out);
+}
+
+#[test]
+fn neurobot1_map_is_topographic_and_folds_in_image_space() {
+    let (r, out) = quick("neurobot1");
+    let te = num(&r, "topographic_error");
+    let qe = num(&r, "quantization_error");
+    assert!(te <= 0.05, "topographic_error {te}");
+    // About a cell's width of a 20x20 map on data normalised to [0, 1].
+    assert!(qe > 0.0 && qe < 0.08, "quantization_error {qe}");
+    assert!(num(&r, "config_space_flipped_cells") <= 0.05);
+    assert!(num(&r, "image_space_flipped_cells") >= 0.3);
+    for f in ["data.npy", "som_weights.npy", "minisom_compare.py"] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    let data = nsp::record::npy::read_npy::<f32>(&out.join("data.npy")).unwrap();
+    assert_eq!(data.shape, vec![2000, DIM]);
+    assert!(data.data.iter().all(|v| (0.0..=1.0).contains(v)));
+    let _ = std::fs::remove_dir_all(out);
+}
+
+#[test]
+fn neurobot2_loop_stays_alive_and_babbles() {
+    let (r, out) = quick("neurobot2");
+    for key in ["fraction_saturated", "fraction_dead"] {
+        let f = num(&r, key);
+        assert!((0.0..=1.0).contains(&f), "{key} {f}");
+        let h = r["second_half"][key].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&h), "second half {key} {h}");
+    }
+    for area in ["visual", "motor", "sender"] {
+        let a = &r["areas"][area];
+        assert!(a["mean"].as_f64().unwrap() > 0.0, "{area}: {a}");
+        assert!(a["sd_over_time"].as_f64().unwrap() >= 0.0);
+    }
+    let cov: Vec<f64> = r["coverage"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c.as_f64().unwrap())
+        .collect();
+    assert_eq!(cov.len(), 3);
+    assert!(cov.iter().all(|&c| c > 0.0 && c <= 1.0), "coverage {cov:?}");
+    assert!(r["arm"]["moves"].as_u64().unwrap() > 0);
+    assert!(r["arm"]["refused"].as_u64().is_some());
+    assert!(r["arm"]["limit_stops"].as_u64().is_some());
+    let _ = std::fs::remove_dir_all(out);
+}
+
+#[test]
+fn correlation_and_response_comparison_catch_wrong_input() {
+    let a: Vec<f32> = (0..50).map(|i| ((i * 7) % 13) as f32).collect();
+    assert!((pearson(&a, &a) - 1.0).abs() < 1e-12);
+    let neg: Vec<f32> = a.iter().map(|v| -2.0 * v + 3.0).collect();
+    assert!((pearson(&a, &neg) + 1.0).abs() < 1e-12);
+    let flat = vec![1.0f32; 50];
+    assert_eq!(pearson(&flat, &flat), 1.0);
+    assert_eq!(pearson(&flat, &a), 0.0);
+    // Distinct responses, repeated exactly: perfect discrimination.
+    let set: Vec<Vec<f32>> = (0..16)
+        .map(|k| (0..64).map(|i| ((i * (k + 2)) % 19) as f32).collect())
+        .collect();
+    let c = compare_responses(&set, &set);
+    assert_eq!(c.nn_accuracy, 16);
+    assert!((c.same_image_corr - 1.0).abs() < 1e-12);
+    assert!(c.cross_image_corr < 0.5);
+    // Responses shuffled between images: nearly nothing is recognised.
+    let mut shuffled = set.clone();
+    shuffled.rotate_left(1);
+    let c = compare_responses(&set, &shuffled);
+    assert_eq!(c.nn_accuracy, 0);
+    assert!(c.same_image_corr < c.cross_image_corr + 0.2);
+    // One response for every image: no discrimination, whatever the ties.
+    let same: Vec<Vec<f32>> = vec![set[0].clone(); 16];
+    let c = compare_responses(&same, &same);
+    assert_eq!(c.nn_accuracy, 1);
+    assert!((c.same_image_corr - c.cross_image_corr).abs() < 1e-12);
+}
+
+#[test]
+fn bubble_count_sees_separate_regions() {
+    let (w, h) = (12, 10);
+    let mut v = vec![0.05f32; w * h];
+    for (x, y) in [(2, 2), (3, 2), (2, 3), (8, 7), (9, 7)] {
+        v[y * w + x] = 1.0;
+    }
+    assert_eq!(count_bubbles(&v, w, h), 2);
+    // Diagonal contact does not join regions; a bridge does.
+    v[4 * w + 4] = 0.9;
+    assert_eq!(count_bubbles(&v, w, h), 3);
+    assert_eq!(count_bubbles(&vec![0.0; w * h], w, h), 0);
+    assert_eq!(count_bubbles(&vec![0.3; w * h], w, h), 1);
+}
+
+/// A `w x h` map laid out on a grid in the first two dimensions.
+fn grid_som(w: usize, h: usize) -> Som {
+    let weights = (0..w * h)
+        .map(|k| {
+            let (x, y) = (
+                (k % w) as f64 / (w - 1) as f64,
+                (k / w) as f64 / (h - 1) as f64,
+            );
+            let mut v = [0.0; DIM];
+            v[0] = x;
+            v[1] = y;
+            v
+        })
+        .collect();
+    Som {
+        width: w,
+        height: h,
+        weights,
+    }
+}
+
+#[test]
+fn som_errors_catch_a_scrambled_map() {
+    let som = grid_som(10, 10);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let data: Vec<[f64; DIM]> = (0..2000)
+        .map(|_| {
+            let mut v = [0.0; DIM];
+            v[0] = rand::Rng::random::<f64>(&mut rng);
+            v[1] = rand::Rng::random::<f64>(&mut rng);
+            v
+        })
+        .collect();
+    let te = topographic_error(&som, &data, true);
+    assert!(te < 0.01, "ordered map te {te}");
+    // Samples on the nodes themselves: no quantization error.
+    assert!(quantization_error(&som, &som.weights) < 1e-12);
+    let qe = quantization_error(&som, &data);
+    assert!(qe > 0.0 && qe < 0.08, "qe {qe}");
+    // The same weights on shuffled lattice positions: same quantization
+    // error, topographic error high.
+    let mut scrambled = som.clone();
+    scrambled.weights.shuffle(&mut rng);
+    assert!((quantization_error(&scrambled, &data) - qe).abs() < 1e-9);
+    let te = topographic_error(&scrambled, &data, true);
+    assert!(te > 0.5, "scrambled map te {te}");
+    // Orientation: an ordered sheet has no flipped cell; mirroring half of
+    // it flips about half.
+    assert_eq!(flipped_fraction(&cell_orientations(&som, [0, 1])), 0.0);
+    let mut folded = som.clone();
+    for v in folded.weights.iter_mut() {
+        if v[0] > 0.5 {
+            v[0] = 1.0 - v[0];
+        }
+    }
+    let f = flipped_fraction(&cell_orientations(&folded, [0, 1]));
+    assert!((0.3..=0.5).contains(&f), "folded {f}");
+}
+
+#[test]
+fn som_training_is_deterministic() {
+    let mut cfg = neurobot1::Config::builtin();
+    cfg.samples = 300;
+    cfg.map = [6, 6];
+    cfg.sigma = [3.0, 1.0];
+    let data = neurobot1::sample(&cfg);
+    let (a, _) = neurobot1::train(&cfg, &data.norm, 2000);
+    let (b, _) = neurobot1::train(&cfg, &data.norm, 2000);
+    assert_eq!(a, b);
+    let [x, y] = neurobot1::forward(&cfg.arm, 0.0, 0.0);
+    assert!((x - 2.2).abs() < 1e-12 && y.abs() < 1e-12);
+}
+
+#[test]
+fn time_series_helpers() {
+    let (m, sd) = mean_sd(&[1.0, 3.0]);
+    assert_eq!((m, sd), (2.0, 1.0));
+    let a = vec![0.5, 0.95, 0.5];
+    let b = vec![0.01, 0.5, 0.5];
+    assert!((fraction_any(&[&a, &b], |v| v > 0.9) - 1.0 / 3.0).abs() < 1e-12);
+    assert!((fraction_any(&[&a, &b], |v| v < 0.02) - 1.0 / 3.0).abs() < 1e-12);
+    assert_eq!(coverage(&[0.0, 1.0], 0.0, 2.0), 0.5);
+    assert_eq!(coverage(&[], 0.0, 2.0), 0.0);
+}
