@@ -242,6 +242,45 @@ pub fn parse(text: &str) -> Result<Value, ModelError> {
     })
 }
 
+/// Makes a fault inside an internally tagged object (`connectivity`) name
+/// its field: serde buffers such objects, so its path stops at the object.
+/// `segments` is the path serde gave, `path` its text, `message` its error.
+pub fn refine_tagged(
+    root: &Value,
+    segments: &serde_path_to_error::Path,
+    path: &str,
+    message: &str,
+) -> Option<String> {
+    use serde_path_to_error::Segment;
+    let mut node = root;
+    for s in segments.iter() {
+        node = match s {
+            Segment::Seq { index } => node.get(index)?,
+            Segment::Map { key } => node.get(key)?,
+            _ => return None,
+        };
+    }
+    let obj = node.as_object()?;
+    if !matches!(segments.iter().last(), Some(Segment::Map { key }) if key == "connectivity")
+        || !obj.contains_key("type")
+        || message.starts_with("missing field")
+    {
+        return None;
+    }
+    if let Some(rest) = message.strip_prefix("unknown field `") {
+        return rest.split_once('`').map(|(k, _)| format!("{path}.{k}"));
+    }
+    // The culprit is the first field whose removal changes the error.
+    obj.keys().filter(|k| *k != "type").find_map(|k| {
+        let mut without = obj.clone();
+        without.remove(k);
+        match serde_json::from_value::<super::Connectivity>(Value::Object(without)) {
+            Err(e) if e.to_string() == message => None,
+            _ => Some(format!("{path}.{k}")),
+        }
+    })
+}
+
 /// Reads a model file as text: at most [`MAX_MODEL_BYTES`], UTF-8 (a byte
 /// order mark is skipped), with the JSON path of an invalid byte.
 pub fn read(p: &Path) -> Result<String, ModelError> {
@@ -293,6 +332,39 @@ pub fn read(p: &Path) -> Result<String, ModelError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn faults_inside_connectivity_name_the_field() {
+        let fault = |c: &str| {
+            let text = format!(
+                r#"{{"areas": [{{"name": "a", "size": [4, 4]}}], "links": [{{"name": "l",
+                   "from": "a", "to": "a", "connectivity": {c}, "classes": [{{"name": "e"}}]}}]}}"#
+            );
+            crate::model::Model::from_json(&text).unwrap_err().path
+        };
+        let p = "links[0].connectivity";
+        assert_eq!(
+            fault(r#"{"type": "gaussian", "range": "x", "sigma": 1}"#),
+            format!("{p}.range")
+        );
+        assert_eq!(
+            fault(r#"{"type": "gaussian", "range": 1, "sigma": [1]}"#),
+            format!("{p}.sigma")
+        );
+        assert_eq!(
+            fault(r#"{"type": "gaussian", "range": 1, "sigma": 1, "sgima": 1}"#),
+            format!("{p}.sgima")
+        );
+        assert_eq!(
+            fault(r#"{"type": "segmented", "axis": "z"}"#),
+            format!("{p}.axis")
+        );
+        assert_eq!(
+            fault(r#"{"type": "gausian", "range": 1, "sigma": 1}"#),
+            format!("{p}.type")
+        );
+        assert_eq!(fault(r#"{"type": "gaussian", "range": 1}"#), p);
+    }
 
     #[test]
     fn the_path_at_a_fault_names_the_innermost_value() {

@@ -40,9 +40,11 @@ impl Model {
     /// Parses and validates a model from a JSON value.
     pub fn from_value(value: serde_json::Value) -> Result<Model, ModelError> {
         validate::check_numbers(&value, &mut String::new())?;
-        let model: Model = serde_path_to_error::deserialize(value).map_err(|e| {
+        let model: Model = serde_path_to_error::deserialize(&value).map_err(|e| {
             let path = e.path().to_string();
-            let message = validate::explain_serde(&e.inner().to_string());
+            let inner = e.inner().to_string();
+            let path = json::refine_tagged(&value, e.path(), &path, &inner).unwrap_or(path);
+            let message = validate::explain_serde(&inner);
             ModelError::new(if path.is_empty() { ".".into() } else { path }, message)
         })?;
         validate::validate(&model)?;
