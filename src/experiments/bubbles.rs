@@ -36,8 +36,9 @@ use serde_json::json;
 
 /// Retina 48x48 -> visual 48x48 (Gaussian, range 4, sigma 2), visual ->
 /// visual difference of Gaussians (range 8, sigma_e 2.4, sigma_i 4.8),
-/// leaky integration (decay 0.5), fan-in calibration 2 / 12; the eye sees a
-/// disc of radius 2.2 world units (15 retina nodes) drifting right.
+/// leaky integration (decay 0.5), fan-in calibration 1.5 / 12; the eye sees a
+/// disc of radius 2.8 world units (19 retina nodes) drifting right at
+/// 0.004 units (0.027 nodes) per cycle.
 pub const MODEL_JSON: &str = include_str!("../../assets/experiments/bubbles.json");
 
 /// Cycles between tracked samples.

@@ -519,7 +519,8 @@ pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentErro
 /// `x` rounded to `decimals` decimal places (reports show what was
 /// resolved, not float noise).
 pub(crate) fn round_to(x: f64, decimals: usize) -> f64 {
-    format!("{x:.decimals$}").parse().unwrap_or(x)
+    // `+ 0.0` turns -0.0 into 0.0.
+    format!("{x:.decimals$}").parse().unwrap_or(x) + 0.0
 }
 
 /// Images stacked top to bottom on a white background, left-aligned.
