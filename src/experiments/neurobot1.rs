@@ -237,7 +237,19 @@ pub fn exp_decay(v: [f64; 2], frac: f64) -> f64 {
 /// Trains a map; returns it and the quantization error at 21 points of
 /// training (iteration, error).
 pub fn train(cfg: &Config, data: &[[f64; DIM]], iterations: usize) -> (Som, Vec<(f64, f64)>) {
+    train_seeded(cfg, data, iterations, 0)
+}
+
+/// [`train`] with another stream of random numbers (initialisation and
+/// sample order) for `stream != 0`, on the same data.
+pub fn train_seeded(
+    cfg: &Config,
+    data: &[[f64; DIM]],
+    iterations: usize,
+    stream: u64,
+) -> (Som, Vec<(f64, f64)>) {
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x0050_4d5f_736f_6d31);
+    rng.set_stream(stream);
     let mut som = Som::random_samples(cfg.map[0], cfg.map[1], data, &mut rng);
     let mut curve = vec![(0.0, quantization_error(&som, data))];
     let checkpoints = 20;
@@ -467,19 +479,25 @@ variants = {{
 }}
 results = {{}}
 for name, kw in variants.items():
-    if kw == "ours":
-        som = MiniSom(W, H, data.shape[1], sigma=SIGMA[0], learning_rate=LR[0],
-                      decay_function=ours_lr, random_seed=SEED)
-        som._sigma_decay_function = ours_sigma
-    else:
-        som = MiniSom(W, H, data.shape[1], sigma=SIGMA[0], learning_rate=LR[0],
-                      random_seed=SEED, **kw)
-    som.random_weights_init(data)
-    som.train(data, T, random_order=True)
-    results[name] = dict(quantization_error=float(som.quantization_error(data)),
-                         topographic_error=float(som.topographic_error(data)))
-    print(f"{{name:45s}} QE {{results[name]['quantization_error']:.4f}}  TE {{results[name]['topographic_error']:.4f}}")
-out = dict(minisom_version=minisom.__version__ if hasattr(minisom, "__version__") else "unknown",
+    qe, te = [], []
+    for seed in range(SEED, SEED + 5):
+        if kw == "ours":
+            som = MiniSom(W, H, data.shape[1], sigma=SIGMA[0], learning_rate=LR[0],
+                          decay_function=ours_lr, random_seed=seed)
+            som._sigma_decay_function = ours_sigma
+        else:
+            som = MiniSom(W, H, data.shape[1], sigma=SIGMA[0], learning_rate=LR[0],
+                          random_seed=seed, **kw)
+        som.random_weights_init(data)
+        som.train(data, T, random_order=True)
+        qe.append(float(som.quantization_error(data)))
+        te.append(float(som.topographic_error(data)))
+    results[name] = dict(quantization_error=qe, topographic_error=te,
+                         qe_mean=float(np.mean(qe)), qe_sd=float(np.std(qe)),
+                         te_mean=float(np.mean(te)))
+    print(f"{{name:45s}} QE {{np.mean(qe):.4f}} +- {{np.std(qe):.4f}} (seed {{SEED}}: {{qe[0]:.4f}})  TE {{np.mean(te):.4f}}")
+from importlib.metadata import version
+out = dict(minisom_version=version("minisom"),
            map=[W, H], iterations=T, samples=len(data), results=results)
 with open(os.path.join(here, "minisom.json"), "w") as f:
     json.dump(out, f, indent=2)
@@ -526,6 +544,20 @@ pub fn run_with(
     let qe = quantization_error(&som, &data.norm);
     let te = topographic_error(&som, &data.norm, true);
     let te4 = topographic_error(&som, &data.norm, false);
+    // The same training from four other random streams (initialisation
+    // and sample order), on the same data: the spread of the errors.
+    let mut qes = vec![qe];
+    let mut tes = vec![te];
+    for stream in 1..=4 {
+        let (m, _) = train_seeded(cfg, &data.norm, iterations, stream);
+        qes.push(quantization_error(&m, &data.norm));
+        tes.push(topographic_error(&m, &data.norm, true));
+    }
+    let spread = |v: &[f64]| {
+        let m = v.iter().sum::<f64>() / v.len() as f64;
+        let sd = (v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / v.len() as f64).sqrt();
+        json!({"values": v, "mean": m, "sd": sd})
+    };
     let real: Vec<[f64; DIM]> = som.weights.iter().map(|w| data.denorm(w)).collect();
     let real_som = Som {
         weights: real.clone(),
@@ -594,6 +626,10 @@ pub fn run_with(
         "quantization_error": qe,
         "topographic_error": te,
         "topographic_error_4": te4,
+        "training_streams": {
+            "quantization_error": spread(&qes),
+            "topographic_error": spread(&tes),
+        },
         "image_space_flipped_cells": flipped_fraction(&image_orient),
         "config_space_flipped_cells": flipped_fraction(&config_orient),
         "normalisation_ranges": data.ranges,

@@ -719,6 +719,22 @@ pub fn run_with(
     let c = &o.comparison;
     let p = &cfg.protocol;
     let last = o.weight_trace.last().copied().unwrap_or_default();
+    // How far each image's own response stands above its nearest rival.
+    let margins: Vec<f64> = c
+        .matrix
+        .iter()
+        .enumerate()
+        .map(|(i, row)| {
+            let rival = row
+                .iter()
+                .enumerate()
+                .filter(|&(j, _)| j != i)
+                .map(|(_, &r)| r)
+                .fold(f64::NEG_INFINITY, f64::max);
+            row[i] - rival
+        })
+        .collect();
+    let min_margin = margins.iter().copied().fold(f64::INFINITY, f64::min);
     // Tests in which some cortex node's output passed 0.5.
     let active = o
         .responses
@@ -739,6 +755,8 @@ pub fn run_with(
         "nn_accuracy": c.nn_accuracy,
         "images": o.images.len(),
         "nearest": c.nearest,
+        "nn_margins": margins,
+        "nn_margin_min": min_margin,
         "bubbles_per_response": o.bubbles_per_response,
         "responses_with_active_node": active,
         "responses": o.responses.iter().map(Vec::len).sum::<usize>(),
