@@ -281,7 +281,7 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
     while sim.cycle < end {
         let t = sim.cycle;
         sim.step()?;
-        if (t + 1 - start) % GUARD_EVERY == 0 || t + 1 == end {
+        if (t + 1 - start).is_multiple_of(GUARD_EVERY) || t + 1 == end {
             if let Some(f) = sim.engine.find_non_finite()? {
                 fault = Some(f.describe(&net, t));
             }
@@ -296,7 +296,7 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
             d.draw(t, sim.engine.as_mut(), &sim.world, &net)?;
         }
         if let Some(n) = opts.checkpoint_every {
-            if (t + 1) % n == 0 {
+            if (t + 1).is_multiple_of(n) {
                 let state = sim.engine.state()?;
                 crate::record::checkpoint::write(
                     &out.join("checkpoints"),

@@ -50,7 +50,7 @@ impl Schedule {
                 return false;
             }
         }
-        (t - self.start) % self.every == 0
+        (t - self.start).is_multiple_of(self.every)
     }
 }
 

@@ -67,7 +67,8 @@ fn area_overrides_replace_only_what_they_name() {
 
 #[test]
 fn every_fault_names_its_json_path() {
-    let cases: Vec<(&str, Box<dyn FnOnce(&mut Value)>)> = vec![
+    type Edit = Box<dyn FnOnce(&mut Value)>;
+    let cases: Vec<(&str, Edit)> = vec![
         (
             "links[0].to",
             Box::new(|v| v["links"][0]["to"] = json!("visul")),

@@ -695,7 +695,7 @@ fn d_object_size() -> [f32; 2] {
 }
 
 /// What `nsp run` records unless flags say otherwise.
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Record {
     /// `AREA.STAGE`, `AREA` or `all`, comma-separated; empty records nothing.
@@ -703,15 +703,6 @@ pub struct Record {
     pub spec: String,
     #[serde(default)]
     pub schedule: Schedule,
-}
-
-impl Default for Record {
-    fn default() -> Self {
-        Record {
-            spec: String::new(),
-            schedule: Schedule::every_cycle(),
-        }
-    }
 }
 
 /// Node shape in density plots (thesis NODE-SHAPE).

@@ -101,18 +101,16 @@ impl Recorder {
         }
         for (item, app) in &mut self.items {
             let values = engine.read_stage(item.area, item.stage)?;
-            app.append(&values)
-                .map_err(npy_err(&app.path().to_path_buf()))?;
+            app.append(&values).map_err(npy_err(app.path()))?;
         }
         if let (Some(app), Some(arm)) = (&mut self.angles, world.arm()) {
-            app.append(arm.angles())
-                .map_err(npy_err(&app.path().to_path_buf()))?;
+            app.append(arm.angles()).map_err(npy_err(app.path()))?;
         }
         // The cycle numbers go last: a reader that trusts cycles.npy sees only
         // frames whose stages were all written.
         self.cycles
             .append(&[t as i64])
-            .map_err(npy_err(&self.cycles.path().to_path_buf()))?;
+            .map_err(npy_err(self.cycles.path()))?;
         if self.last_flush.elapsed() >= FLUSH_EVERY {
             self.flush()?;
         }
@@ -122,14 +120,12 @@ impl Recorder {
     /// Writes every file's header with the frames appended so far.
     pub fn flush(&mut self) -> Result<(), RecordError> {
         for (_, app) in &mut self.items {
-            app.flush().map_err(npy_err(&app.path().to_path_buf()))?;
+            app.flush().map_err(npy_err(app.path()))?;
         }
         if let Some(app) = &mut self.angles {
-            app.flush().map_err(npy_err(&app.path().to_path_buf()))?;
+            app.flush().map_err(npy_err(app.path()))?;
         }
-        self.cycles
-            .flush()
-            .map_err(npy_err(&self.cycles.path().to_path_buf()))?;
+        self.cycles.flush().map_err(npy_err(self.cycles.path()))?;
         self.last_flush = Instant::now();
         Ok(())
     }
