@@ -22,8 +22,8 @@
 @group(1) @binding(0) var<storage, read> row_ptr: array<u32>;
 @group(1) @binding(1) var<storage, read> col_idx: array<u32>;
 @group(1) @binding(2) var<storage, read> weights: array<f32>;
-@group(2) @binding(0) var<uniform> ap: AreaParams;
-@group(2) @binding(1) var<uniform> cyc: CycleParams;
+@group(2) @binding(0) var<storage, read> ap: AreaParams;
+@group(2) @binding(1) var<storage, read> cyc: CycleParams;
 
 @compute @workgroup_size(64)
 fn main(

@@ -8,7 +8,7 @@
 @group(1) @binding(0) var<storage, read> row_ptr: array<u32>;
 @group(1) @binding(1) var<storage, read> col_idx: array<u32>;
 @group(1) @binding(2) var<storage, read_write> weights: array<f32>;
-@group(2) @binding(0) var<uniform> lp: LearnParams;
+@group(2) @binding(0) var<storage, read> lp: LearnParams;
 
 @compute @workgroup_size(64)
 fn main(

@@ -5,7 +5,7 @@
 
 @group(0) @binding(0) var<storage, read> data: array<u32>;
 @group(0) @binding(1) var<storage, read_write> found: array<atomic<u32>>;
-@group(1) @binding(0) var<uniform> sp: ScanParams;
+@group(1) @binding(0) var<storage, read> sp: ScanParams;
 
 @compute @workgroup_size(64)
 fn main(

@@ -28,13 +28,29 @@ const SHEET: &str = r#"{
   ]
 }"#;
 
+/// CPU seconds (user + system, all threads) this process has used so far
+/// (Linux; 0 elsewhere). Lavapipe runs on the CPU, so on a loaded machine
+/// cycles per CPU second is the steadier figure.
+fn cpu_seconds() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
+        return 0.0;
+    };
+    // After the ")" that ends the command name, utime and stime are the
+    // 12th and 13th fields, in clock ticks (100 per second).
+    let rest = stat.rsplit(')').next().unwrap_or("");
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = |i: usize| f.get(i).and_then(|x| x.parse::<f64>().ok()).unwrap_or(0.0);
+    (ticks(11) + ticks(12)) / 100.0
+}
+
 fn rate(what: &str, cycles: u64, f: impl FnOnce()) {
-    let t0 = Instant::now();
+    let (t0, c0) = (Instant::now(), cpu_seconds());
     f();
-    let s = t0.elapsed().as_secs_f64();
+    let (s, c) = (t0.elapsed().as_secs_f64(), cpu_seconds() - c0);
     println!(
-        "{what}: {:.0} cycles/s ({cycles} cycles in {s:.2} s)",
-        cycles as f64 / s
+        "{what}: {:.0} cycles/s wall, {:.0} per CPU second ({cycles} cycles, {s:.2} s, {c:.2} CPU s)",
+        cycles as f64 / s,
+        cycles as f64 / c.max(0.01)
     );
 }
 
@@ -78,9 +94,13 @@ fn measure(name: &str, model: &Model, cycles: u64) {
         },
     );
     let mut c = CpuEngine::new(net);
-    let cpu_cycles = (cycles / 4).max(10);
+    // Enough cycles for about a second of CPU time.
+    let t0 = Instant::now();
+    c.run(0, 10).unwrap();
+    let per = t0.elapsed().as_secs_f64().max(1e-7) / 10.0;
+    let cpu_cycles = ((1.0 / per) as u64).clamp(10, 1_000_000);
     rate(&format!("{name} cpu reference run()"), cpu_cycles, || {
-        c.run(0, cpu_cycles).unwrap()
+        c.run(10, 10 + cpu_cycles).unwrap()
     });
 }
 

@@ -35,10 +35,10 @@ pub const SCAN_WGSL: &str = include_str!("../../../shaders/scan.wgsl");
 /// Threads per workgroup of every kernel (`WG` in common.wgsl).
 pub const WORKGROUP: u32 = 64;
 
-/// Storage buffers the area kernel binds (8 of state, 3 of links); an
-/// adapter must allow this many per shader stage (WebGPU's default is 8;
-/// native adapters allow 16 or more; lavapipe 32).
-pub const STORAGE_BUFFERS_NEEDED: u32 = 11;
+/// Storage buffers the area kernel binds (8 of state, 3 of links, 2 of
+/// parameters); an adapter must allow this many per shader stage (WebGPU's
+/// default is 8; native adapters allow 16 or more; lavapipe 32).
+pub const STORAGE_BUFFERS_NEEDED: u32 = 13;
 
 /// The complete WGSL source of every kernel as the engine compiles it
 /// (`common.wgsl` prepended), by name.
@@ -104,6 +104,7 @@ fn usable(adapter: &wgpu::Adapter) -> bool {
     let limits = adapter.limits();
     down.flags.contains(wgpu::DownlevelFlags::COMPUTE_SHADERS)
         && limits.max_storage_buffers_per_shader_stage >= STORAGE_BUFFERS_NEEDED
+        && limits.max_dynamic_storage_buffers_per_pipeline_layout >= 2
         && limits.max_compute_workgroup_size_x >= WORKGROUP
         && limits.max_compute_invocations_per_workgroup >= WORKGROUP
 }
@@ -280,12 +281,12 @@ fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
     }
 }
 
-fn uniform_entry(binding: u32, size: u64) -> wgpu::BindGroupLayoutEntry {
+fn params_entry(binding: u32, size: u64) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
         binding,
         visibility: wgpu::ShaderStages::COMPUTE,
         ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Uniform,
+            ty: wgpu::BufferBindingType::Storage { read_only: true },
             has_dynamic_offset: true,
             min_binding_size: wgpu::BufferSize::new(size),
         },
@@ -363,7 +364,12 @@ impl GpuEngine {
             .unwrap_or(u64::MAX)
             .min(binding_limit)
             .max(4);
-        let stride = align_up(256, limits.min_uniform_buffer_offset_alignment as u64);
+        let stride = align_up(
+            256,
+            (limits
+                .min_uniform_buffer_offset_alignment
+                .max(limits.min_storage_buffer_offset_alignment)) as u64,
+        );
 
         // Node layout: areas back to back.
         let mut node_offset = Vec::with_capacity(net.areas.len());
@@ -441,11 +447,11 @@ impl GpuEngine {
         let scan_size = std::mem::size_of::<ScanParams>() as u64;
         let l_area_params = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("area params"),
-            entries: &[uniform_entry(0, area_size), uniform_entry(1, cycle_size)],
+            entries: &[params_entry(0, area_size), params_entry(1, cycle_size)],
         });
         let l_learn_params = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("learn params"),
-            entries: &[uniform_entry(0, learn_size)],
+            entries: &[params_entry(0, learn_size)],
         });
         let l_scan_data = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("scan data"),
@@ -453,7 +459,7 @@ impl GpuEngine {
         });
         let l_scan_params = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("scan params"),
-            entries: &[uniform_entry(0, scan_size)],
+            entries: &[params_entry(0, scan_size)],
         });
         let sources = shader_sources();
         let pipeline = |name: &str, layouts: &[Option<&wgpu::BindGroupLayout>]| {
@@ -761,7 +767,7 @@ impl GpuEngine {
         let params = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("params"),
             size: (records.len() as u64).max(stride),
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
         if !records.is_empty() {
@@ -771,7 +777,7 @@ impl GpuEngine {
         let cycles = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("cycles"),
             size: stride * cycle_slots as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
         let bind_area_params = device.create_bind_group(&wgpu::BindGroupDescriptor {
