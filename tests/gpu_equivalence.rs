@@ -23,7 +23,13 @@ fn gpu(net: Network, opts: GpuOptions) -> Option<GpuEngine> {
         Err(EngineError::NoAdapter(m))
             if std::env::var("NSP_REQUIRE_GPU").as_deref() != Ok("1") =>
         {
-            eprintln!("SKIPPED (no GPU adapter; set NSP_REQUIRE_GPU=1 to fail instead): {m}");
+            // Straight to stderr, past the test harness' capture, so the skip
+            // shows in a normal `cargo test` run.
+            use std::io::Write;
+            let _ = writeln!(
+                std::io::stderr(),
+                "SKIPPED GPU test (no GPU adapter; NSP_REQUIRE_GPU=1 makes this a failure): {m}"
+            );
             None
         }
         Err(e) => panic!("GPU engine: {e}"),

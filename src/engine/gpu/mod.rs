@@ -1377,7 +1377,13 @@ mod tests {
             Err(EngineError::NoAdapter(m))
                 if std::env::var("NSP_REQUIRE_GPU").as_deref() != Ok("1") =>
             {
-                eprintln!("SKIPPED (no GPU adapter): {m}");
+                // Straight to stderr, past the test harness' capture, so the skip
+                // shows in a normal `cargo test` run.
+                use std::io::Write;
+                let _ = writeln!(
+                    std::io::stderr(),
+                    "SKIPPED GPU unit test (no GPU adapter; NSP_REQUIRE_GPU=1 makes this a failure): {m}"
+                );
                 None
             }
             Err(e) => panic!("{e}"),
