@@ -58,7 +58,7 @@ pub fn shader_sources() -> Vec<(&'static str, String)> {
 pub struct GpuOptions {
     /// Largest CSR column or weight buffer of one chunk, in bytes. `None`:
     /// the adapter's `max_storage_buffer_binding_size`. A smaller value
-    /// (tests) splits classes into more row chunks; the adapter's limit
+    /// (tests) splits each area's links into more row chunks; the adapter's limit
     /// always applies on top.
     pub max_binding_bytes: Option<u64>,
     /// Most cycles [`Engine::run`] encodes into one submission.
