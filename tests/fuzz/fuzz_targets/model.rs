@@ -23,15 +23,15 @@ fn cost(m: &Model) -> f64 {
                 (2.0 * *range as f64 + 2.0).powi(2)
             }
             Connectivity::OneToOne { .. } => 1.0,
-            Connectivity::Full { .. } | Connectivity::Segmented { .. } => {
-                m.areas[f].nodes() as f64
-            }
+            Connectivity::Full { .. } | Connectivity::Segmented { .. } => m.areas[f].nodes() as f64,
         };
         c += m.areas[t].nodes() as f64 * per_row;
     }
-    let eye = m.world.eye.as_ref().map_or(0.0, |e| {
-        (e.supersample.max(1) as f64).powi(2) * 256.0
-    });
+    let eye = m
+        .world
+        .eye
+        .as_ref()
+        .map_or(0.0, |e| (e.supersample.max(1) as f64).powi(2) * 256.0);
     c + eye + 50.0 * (m.world.objects.len() + m.world.oscillators.len()) as f64
 }
 
@@ -41,7 +41,10 @@ fuzz_target!(|data: &[u8]| {
     match Model::from_json(&text) {
         Err(e) => {
             assert!(!e.path.is_empty(), "error without a path: {e:?}");
-            assert!(!e.message.trim().is_empty(), "error without a message: {e:?}");
+            assert!(
+                !e.message.trim().is_empty(),
+                "error without a message: {e:?}"
+            );
         }
         Ok(m) => {
             // The resolved model (manifest.json) must parse back.
@@ -49,8 +52,7 @@ fuzz_target!(|data: &[u8]| {
             Model::from_json(&resolved).expect("the resolved model re-parses");
             if cost(&m) <= 2e6 {
                 if let Ok(net) = nsp::growth::grow(&m) {
-                    let (engine, _) =
-                        nsp::engine::select(nsp::engine::Backend::Cpu, net).unwrap();
+                    let (engine, _) = nsp::engine::select(nsp::engine::Backend::Cpu, net).unwrap();
                     let mut sim = nsp::simulation::Simulation::new(&m, engine);
                     for _ in 0..3 {
                         if sim.step().is_err() {
