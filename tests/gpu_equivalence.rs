@@ -907,3 +907,23 @@ fn the_non_finite_guard_finds_what_a_state_scan_finds() {
     g.set_state(&base).unwrap();
     assert_eq!(g.find_non_finite().unwrap(), None);
 }
+
+#[test]
+fn gpu_runs_are_bit_for_bit_reproducible() {
+    let net = sheet_net();
+    let mut states = Vec::new();
+    for per in [64, 3] {
+        let opts = GpuOptions {
+            max_cycles_per_submission: per,
+            ..GpuOptions::default()
+        };
+        let Some(mut g) = gpu(net.clone(), opts) else {
+            return;
+        };
+        g.set_output(0, &retina(0)).unwrap();
+        g.run(0, 30).unwrap();
+        states.push(g.state().unwrap());
+    }
+    // Every thread sums its rows in a fixed order: no atomics, no races.
+    assert!(states[0] == states[1], "two GPU runs differ");
+}
