@@ -254,3 +254,65 @@ fn a_killed_run_leaves_only_whole_files() {
     assert!(checked_files > 0, "no run got far enough to record");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The GPU engine resumes within the equivalence tolerance of an
+/// uninterrupted GPU run (skipped without an adapter unless
+/// `NSP_REQUIRE_GPU=1`).
+#[test]
+fn a_resumed_gpu_run_agrees_with_the_uninterrupted_one() {
+    if let Err(nsp::engine::EngineError::NoAdapter(m)) = nsp::engine::gpu::request_adapter() {
+        if std::env::var("NSP_REQUIRE_GPU").as_deref() != Ok("1") {
+            use std::io::Write;
+            let _ = writeln!(
+                std::io::stderr(),
+                "SKIPPED GPU test (no GPU adapter; NSP_REQUIRE_GPU=1 makes this a failure): {m}"
+            );
+            return;
+        }
+        panic!("NSP_REQUIRE_GPU=1 but no adapter: {m}");
+    }
+    let dir = tmp("gpu");
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = dir.join("model.json");
+    std::fs::write(&model, MODEL).unwrap();
+    let n = 20;
+    let gpu = |o: RunOptions| RunOptions {
+        backend: Backend::Gpu,
+        ..o
+    };
+    let full = dir.join("full");
+    run(&gpu(RunOptions {
+        model: Some(model.clone()),
+        ..opts(&full, 2 * n)
+    }))
+    .unwrap();
+    let half = dir.join("half");
+    run(&gpu(RunOptions {
+        model: Some(model.clone()),
+        checkpoint_every: Some(n),
+        ..opts(&half, n)
+    }))
+    .unwrap();
+    let resumed = dir.join("resumed");
+    let ck = half.join(format!("checkpoints/cycle_{n:06}"));
+    run(&gpu(RunOptions {
+        resume: Some(ck),
+        ..opts(&resumed, n)
+    }))
+    .unwrap();
+    for stage in ["activation", "output", "average", "net_input"] {
+        let name = format!("visual.{stage}.npy");
+        let a = read_npy::<f32>(&full.join("record").join(&name)).unwrap();
+        let b = read_npy::<f32>(&resumed.join("record").join(&name)).unwrap();
+        let tail = &a.data[a.data.len() - b.data.len()..];
+        for (x, y) in tail.iter().zip(&b.data) {
+            assert!((x - y).abs() <= 1e-5 + 1e-4 * x.abs(), "{name}: {x} vs {y}");
+        }
+    }
+    let a = read_csr_npz(&full.join("links/final/r2v.exc.npz")).unwrap();
+    let b = read_csr_npz(&resumed.join("links/final/r2v.exc.npz")).unwrap();
+    for (x, y) in a.data.iter().zip(&b.data) {
+        assert!((x - y).abs() <= 1e-5 + 1e-4 * x.abs(), "weights {x} vs {y}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
