@@ -109,12 +109,30 @@ fn usable(adapter: &wgpu::Adapter) -> bool {
         && limits.max_compute_invocations_per_workgroup >= WORKGROUP
 }
 
+/// Mesa's Vulkan drivers probe for a Wayland display when an instance is
+/// created and print "error: XDG_RUNTIME_DIR is invalid or not set" on a
+/// headless machine, though compute needs no display. Pointing the variable
+/// at the temporary directory (only when it is unset and there is no
+/// Wayland display) keeps stderr for nsp's own messages. It runs before any
+/// thread of ours reads the environment.
+fn quiet_headless_wsi() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        if std::env::var_os("XDG_RUNTIME_DIR").is_none()
+            && std::env::var_os("WAYLAND_DISPLAY").is_none()
+        {
+            std::env::set_var("XDG_RUNTIME_DIR", std::env::temp_dir());
+        }
+    });
+}
+
 /// Chooses an adapter: `WGPU_BACKEND` restricts the backends (default:
 /// Vulkan, Metal, DX12), `WGPU_ADAPTER_NAME` picks the first adapter whose
 /// name contains it (case-insensitive); otherwise a hardware adapter is
 /// preferred (discrete, integrated, virtual, other) and a software one
 /// (lavapipe) is the fallback. Returns the adapter and its name.
 pub fn request_adapter() -> Result<(wgpu::Adapter, String), EngineError> {
+    quiet_headless_wsi();
     let backends = wgpu::Backends::from_env().unwrap_or(wgpu::Backends::PRIMARY);
     let mut desc = wgpu::InstanceDescriptor::new_without_display_handle().with_env();
     desc.backends = backends;
