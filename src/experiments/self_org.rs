@@ -236,53 +236,9 @@ pub fn compare_responses(first: &[Vec<f32>], second: &[Vec<f32>]) -> Comparison 
     }
 }
 
-/// Number of 4-connected regions of a `width x height` sheet whose values
-/// are above half the sheet's maximum (0 when the maximum is not positive).
-pub fn count_bubbles(values: &[f32], width: usize, height: usize) -> usize {
-    let n = (width * height).min(values.len());
-    let max = values[..n]
-        .iter()
-        .copied()
-        .filter(|v| v.is_finite())
-        .fold(f32::NEG_INFINITY, f32::max);
-    if max <= 0.0 {
-        return 0;
-    }
-    let above: Vec<bool> = values[..n].iter().map(|&v| v > 0.5 * max).collect();
-    let mut seen = vec![false; n];
-    let mut regions = 0;
-    let mut stack = Vec::new();
-    for start in 0..n {
-        if !above[start] || seen[start] {
-            continue;
-        }
-        regions += 1;
-        seen[start] = true;
-        stack.push(start);
-        while let Some(i) = stack.pop() {
-            let (x, y) = (i % width, i / width);
-            let mut visit = |j: usize| {
-                if j < n && above[j] && !seen[j] {
-                    seen[j] = true;
-                    stack.push(j);
-                }
-            };
-            if x > 0 {
-                visit(i - 1);
-            }
-            if x + 1 < width {
-                visit(i + 1);
-            }
-            if y > 0 {
-                visit(i - width);
-            }
-            if y + 1 < height {
-                visit(i + width);
-            }
-        }
-    }
-    regions
-}
+/// Activity bubbles of a response: the shared definition (4-connected
+/// regions above half the sheet's maximum).
+pub use super::metrics::count_bubbles;
 
 /// One test presentation's result.
 #[derive(Clone, Debug)]
