@@ -1,7 +1,28 @@
 //! `nsp bench`: grow, warm up and time models on engines (issue 6).
+//!
+//! Per model: grow it (timed), then per engine: build it, put a fixed
+//! pattern on the input areas (the world's first input phase where the
+//! model has a world, a hashed pattern in [0, 1] elsewhere), run the
+//! warm-up cycles, then time `Engine::run(warmup, warmup + cycles)`, the
+//! engine's own cycles with no world exchange between them, up to a final
+//! small readback so a GPU has finished. `bytes` is what the equations have
+//! to move per cycle (see [`traffic`]), the same for every engine, so
+//! `gb_per_s / probe_gb_per_s` is the fraction of the memory roofline
+//! reached, with `probe_gb_per_s` measured by [`copy_probe`] in the same
+//! run.
 
-use crate::engine::Backend;
+use crate::engine::gpu::{GpuEngine, GpuOptions};
+use crate::engine::parallel::{ParallelEngine, ParallelOptions};
+use crate::engine::{Backend, Engine, EngineError};
+use crate::equations;
+use crate::growth;
+use crate::model::Model;
+use crate::network::Network;
+use crate::state::Stage;
+use crate::world::World;
+use rayon::prelude::*;
 use std::path::PathBuf;
+use std::time::Instant;
 
 /// What `nsp bench` is told.
 #[derive(Clone, Debug)]
@@ -30,9 +51,203 @@ pub struct BenchRow {
     pub probe_gb_per_s: f64,
 }
 
-/// Runs the benchmark.
-pub fn run(_opts: &BenchOptions) -> Result<Vec<BenchRow>, String> {
-    Err("nsp bench is not implemented yet".into())
+/// Bytes and link updates of one cycle.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Traffic {
+    pub bytes: usize,
+    /// Links whose term enters an input sum plus links learned.
+    pub synapse_updates: usize,
+}
+
+/// Bytes a cycle of the equations has to move through memory at least, and
+/// its link updates, at cycle `t`:
+/// - every class into an area updated at `t`: its columns and weights
+///   (8 bytes a link) and row pointers (4 bytes a row), read once;
+/// - every learning class learning at `t`: 4 bytes a link written (and its
+///   columns, weights and row pointers read, unless the input pass of the
+///   same cycle already counted them: an engine can learn a row while its
+///   links are in cache);
+/// - every updated node: its previous activation, depression, average and
+///   counter read (16 bytes) and its seven stages written (28 bytes);
+/// - every source area read at `t`: its outputs, 4 bytes a node, once.
+pub fn traffic(net: &Network, t: u64) -> Traffic {
+    let fires: Vec<bool> = net
+        .areas
+        .iter()
+        .map(|a| a.is_neural() && a.schedule.fires(t))
+        .collect();
+    let mut bytes = 0;
+    let mut updates = 0;
+    let mut source_read = vec![false; net.areas.len()];
+    for c in &net.classes {
+        let csr_bytes = 8 * c.csr.nnz() + 4 * (c.csr.rows + 1);
+        if fires[c.to] {
+            bytes += csr_bytes;
+            updates += c.csr.nnz();
+            source_read[c.from] = true;
+        }
+        if c.learn.as_ref().is_some_and(|l| l.schedule.fires(t)) {
+            bytes += 4 * c.csr.nnz();
+            updates += c.csr.nnz();
+            if !fires[c.to] {
+                bytes += csr_bytes;
+                source_read[c.from] = true;
+            }
+        }
+    }
+    for (a, area) in net.areas.iter().enumerate() {
+        if fires[a] {
+            bytes += 44 * area.nodes();
+        }
+        if source_read[a] {
+            bytes += 4 * area.nodes();
+        }
+    }
+    Traffic {
+        bytes,
+        synapse_updates: updates,
+    }
+}
+
+/// The mean [`traffic`] over cycles `from..to`.
+pub fn mean_traffic(net: &Network, from: u64, to: u64) -> (f64, f64) {
+    let n = to.saturating_sub(from).max(1) as f64;
+    let (mut b, mut u) = (0.0, 0.0);
+    for t in from..to {
+        let x = traffic(net, t);
+        b += x.bytes as f64;
+        u += x.synapse_updates as f64;
+    }
+    (b / n, u / n)
+}
+
+/// Copy bandwidth of this machine in GB/s (1e9 bytes): a `mib` MiB buffer
+/// copied into another by all of rayon's threads, `reps` times; the best
+/// time counts the bytes read plus the bytes written.
+pub fn copy_probe(mib: usize, reps: usize) -> f64 {
+    let n = (mib << 20) / 8;
+    let src: Vec<u64> = (0..n as u64).into_par_iter().collect();
+    let mut dst = vec![0u64; n];
+    // Touch the destination so page faults are not timed.
+    dst.par_chunks_mut(1 << 14).for_each(|c| c.fill(1));
+    let mut best = f64::INFINITY;
+    for _ in 0..reps.max(1) {
+        let t0 = Instant::now();
+        dst.par_chunks_mut(1 << 17)
+            .zip(src.par_chunks(1 << 17))
+            .for_each(|(d, s)| d.copy_from_slice(s));
+        best = best.min(t0.elapsed().as_secs_f64());
+    }
+    std::hint::black_box(&dst);
+    2.0 * (n * 8) as f64 / best / 1e9
+}
+
+/// The input a benchmark runs with: the world's first input phase where
+/// the model has a world, and a fixed hashed pattern in [0, 1] on every
+/// other input area.
+pub fn bench_inputs(model: &Model, net: &Network) -> Vec<(usize, Vec<f32>)> {
+    let mut world = World::new(model);
+    let mut out = world.input_phase(0);
+    for (a, area) in net.areas.iter().enumerate() {
+        if area.is_neural() || out.iter().any(|(i, _)| *i == a) {
+            continue;
+        }
+        let v = (0..area.nodes() as u32)
+            .map(|i| equations::hash_uniform(equations::mix32(i ^ equations::mix32(a as u32))))
+            .collect();
+        out.push((a, v));
+    }
+    out
+}
+
+/// Builds the engine a row asks for: `cpu` is the multi-core engine,
+/// `gpu` the wgpu engine, `auto` what `nsp run` would choose.
+pub fn build_engine(backend: Backend, net: Network) -> Result<Box<dyn Engine>, EngineError> {
+    match backend {
+        Backend::Cpu => Ok(Box::new(ParallelEngine::try_new(
+            net,
+            ParallelOptions::default(),
+        )?)),
+        Backend::Gpu => Ok(Box::new(GpuEngine::new(net, GpuOptions::default())?)),
+        Backend::Auto => crate::engine::select(Backend::Auto, net).map(|(e, _)| e),
+    }
+}
+
+fn backend_name(b: Backend) -> &'static str {
+    match b {
+        Backend::Cpu => "cpu",
+        Backend::Gpu => "gpu",
+        Backend::Auto => "auto",
+    }
+}
+
+/// Times `cycles` cycles after `warmup` on an engine already fed its input;
+/// returns seconds per cycle. Ends with a one-area readback, so an engine
+/// that queues work (the GPU) has done it.
+pub fn time_cycles(engine: &mut dyn Engine, warmup: u64, cycles: u64) -> Result<f64, EngineError> {
+    engine.run(0, warmup)?;
+    engine.read_stage(0, Stage::Output)?;
+    let t0 = Instant::now();
+    engine.run(warmup, warmup + cycles)?;
+    engine.read_stage(0, Stage::Output)?;
+    Ok(t0.elapsed().as_secs_f64() / cycles.max(1) as f64)
+}
+
+/// Runs the benchmark. An engine that cannot be built (no GPU adapter) is
+/// left out with a note on stderr; a model that cannot be read or grown is
+/// an error.
+pub fn run(opts: &BenchOptions) -> Result<Vec<BenchRow>, String> {
+    let probe = copy_probe(256, 5);
+    let paths: Vec<Option<&std::path::Path>> = if opts.models.is_empty() {
+        vec![None]
+    } else {
+        opts.models.iter().map(|p| Some(p.as_path())).collect()
+    };
+    let mut rows = Vec::new();
+    for path in paths {
+        let shown = path.map_or("built-in neurobot2".into(), |p| p.display().to_string());
+        let model = Model::load(path).map_err(|e| format!("{shown}: {e}"))?;
+        crate::resources::check_fits(&model, None).map_err(|e| format!("{shown}: {e}"))?;
+        let t0 = Instant::now();
+        let net = growth::grow(&model).map_err(|e| format!("{shown}: {e}"))?;
+        let growth_s = t0.elapsed().as_secs_f64();
+        let inputs = bench_inputs(&model, &net);
+        let (bytes, updates) = mean_traffic(&net, opts.warmup, opts.warmup + opts.cycles);
+        for &backend in &opts.engines {
+            let mut engine = match build_engine(backend, net.clone()) {
+                Ok(e) => e,
+                Err(e) => {
+                    eprintln!(
+                        "nsp bench: {} on {}: skipped ({e})",
+                        model.name,
+                        backend_name(backend)
+                    );
+                    continue;
+                }
+            };
+            let fault =
+                |e: EngineError| format!("{} on {}: {e}", model.name, backend_name(backend));
+            for (a, v) in &inputs {
+                engine.set_output(*a, v).map_err(fault)?;
+            }
+            let s = time_cycles(engine.as_mut(), opts.warmup, opts.cycles).map_err(fault)?;
+            rows.push(BenchRow {
+                model: model.name.clone(),
+                engine: engine.kind().to_string(),
+                adapter: engine.device_name(),
+                nodes: net.nodes(),
+                synapses: net.synapses(),
+                learning_synapses: net.learning_synapses(),
+                bytes: bytes.round() as usize,
+                growth_s,
+                s_per_cycle: s,
+                synapse_updates_per_s: updates / s,
+                gb_per_s: bytes / s / 1e9,
+                probe_gb_per_s: probe,
+            });
+        }
+    }
+    Ok(rows)
 }
 
 /// The rows as an aligned text table.

@@ -5,7 +5,7 @@
 
 use nsp::csr::Csr;
 use nsp::engine::cpu::CpuEngine;
-use nsp::engine::parallel::{ParallelEngine, ParallelOptions};
+use nsp::engine::parallel::{Kernel, ParallelEngine, ParallelOptions};
 use nsp::engine::{Engine, NonFinite};
 use nsp::equations::hash_uniform;
 use nsp::equations::mix32;
@@ -73,17 +73,25 @@ fn pool(threads: usize) -> rayon::ThreadPool {
         .unwrap()
 }
 
-/// Work splits to test: the default, and tiny chunks that always run in
-/// parallel (many chunk boundaries, rows split mid-area).
-fn splits() -> [ParallelOptions; 2] {
-    [
-        ParallelOptions::default(),
-        ParallelOptions {
-            chunk_links: 37,
-            chunk_rows: 5,
-            sequential_below: 0,
-        },
-    ]
+/// Work splits to test: the default with every kernel this CPU has, and
+/// tiny chunks that always run in parallel (many chunk boundaries, rows
+/// split mid-area, groups cut short).
+fn splits() -> Vec<ParallelOptions> {
+    let mut v: Vec<ParallelOptions> = [Kernel::Scalar, Kernel::Avx2, Kernel::Avx512]
+        .into_iter()
+        .filter(|k| k.available())
+        .map(|kernel| ParallelOptions {
+            kernel,
+            ..ParallelOptions::default()
+        })
+        .collect();
+    v.push(ParallelOptions {
+        chunk_links: 37,
+        chunk_rows: 21,
+        sequential_below: 0,
+        kernel: Kernel::Auto,
+    });
+    v
 }
 
 /// Deterministic input outputs in [0, 1] for area `a` at cycle `t`, with
@@ -107,9 +115,9 @@ fn run_both(net: &Network, cycles: u64, every: u64, what: &str) {
     let mut reference = CpuEngine::new(net.clone());
     let mut engines: Vec<(String, usize, ParallelEngine)> = Vec::new();
     for threads in [1, 2, 3] {
-        for (s, opts) in splits().into_iter().enumerate() {
+        for opts in splits() {
             let e = ParallelEngine::try_new(net.clone(), opts).unwrap();
-            engines.push((format!("{what}, {threads} threads, split {s}"), threads, e));
+            engines.push((format!("{what}, {threads} threads, {opts:?}"), threads, e));
         }
     }
     let pools: Vec<rayon::ThreadPool> = [1, 2, 3].into_iter().map(pool).collect();
@@ -207,10 +215,10 @@ fn neurobot2_closed_loop_is_bit_identical_on_1_2_3_threads() {
     let mut reference = Simulation::new(&model, Box::new(CpuEngine::new(net.clone())));
     let mut runs: Vec<(String, usize, World, ParallelEngine)> = Vec::new();
     for threads in [1, 2, 3] {
-        for (s, opts) in splits().into_iter().enumerate() {
+        for opts in splits() {
             let e = ParallelEngine::try_new(net.clone(), opts).unwrap();
             runs.push((
-                format!("neurobot2, {threads} threads, split {s}"),
+                format!("neurobot2, {threads} threads, {opts:?}"),
                 threads,
                 World::new(&model),
                 e,
@@ -402,9 +410,15 @@ fn non_finite_weights_take_the_reference_branch() {
     // or below threshold contribute nothing in the reference; the fast
     // path's `c * 0` would make NaN. The engines must still agree, and
     // agree on where the fault is.
+    for opts in splits() {
+        non_finite_weights_case(opts);
+    }
+}
+
+fn non_finite_weights_case(opts: ParallelOptions) {
     let net = odd_network();
     let mut reference = CpuEngine::new(net.clone());
-    let mut p = ParallelEngine::new(net.clone());
+    let mut p = ParallelEngine::try_new(net.clone(), opts).unwrap();
     let mut s = reference.state().unwrap();
     s.weights[2][3] = f32::NAN;
     s.weights[2][5] = f32::INFINITY;
@@ -453,7 +467,7 @@ fn non_finite_weights_take_the_reference_branch() {
             (None, None) => true,
             _ => false,
         };
-        assert!(same, "cycle {t}: {a:?} vs {b:?}");
+        assert!(same, "{opts:?}, cycle {t}: {a:?} vs {b:?}");
     }
 }
 
@@ -461,9 +475,15 @@ fn non_finite_weights_take_the_reference_branch() {
 fn learning_nan_is_found_and_switches_the_class_to_the_exact_path() {
     // A NaN presynaptic output makes learning write NaN weights; the
     // engine must report them (it skips classes it knows are finite).
+    for opts in splits() {
+        learning_nan_case(opts);
+    }
+}
+
+fn learning_nan_case(opts: ParallelOptions) {
     let net = odd_network();
     let mut reference = CpuEngine::new(net.clone());
-    let mut p = ParallelEngine::new(net);
+    let mut p = ParallelEngine::try_new(net, opts).unwrap();
     let mut v = input_pattern(33, 0, 0);
     v[4] = f32::NAN;
     v[9] = f32::INFINITY;
@@ -472,7 +492,11 @@ fn learning_nan_is_found_and_switches_the_class_to_the_exact_path() {
         p.set_output(0, &v).unwrap();
         reference.step(t).unwrap();
         p.step(t).unwrap();
-        assert_same(&mut reference, &mut p, &format!("NaN input, cycle {t}"));
+        assert_same(
+            &mut reference,
+            &mut p,
+            &format!("NaN input, {opts:?}, cycle {t}"),
+        );
     }
     let (a, b) = (
         reference.find_non_finite().unwrap(),

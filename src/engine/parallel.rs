@@ -49,6 +49,8 @@ pub struct ParallelOptions {
     /// A cycle with less work than this (links plus nodes) runs on the
     /// calling thread: spreading it would cost more than it saves.
     pub sequential_below: usize,
+    /// Which instruction set the link loops use.
+    pub kernel: Kernel,
 }
 
 impl Default for ParallelOptions {
@@ -57,6 +59,56 @@ impl Default for ParallelOptions {
             chunk_links: 24 * 1024,
             chunk_rows: 2048,
             sequential_below: 24 * 1024,
+            kernel: Kernel::Auto,
+        }
+    }
+}
+
+/// The link loops' instruction set. Every kernel computes the same bits
+/// (tests/parallel.rs runs each against the reference); they differ in
+/// speed only.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kernel {
+    /// The widest this CPU has.
+    Auto,
+    /// Portable Rust.
+    Scalar,
+    /// x86-64 AVX2 gathers, 8 rows (input) or 8 links (learning) at once.
+    Avx2,
+    /// x86-64 AVX-512F gathers, 16 at once.
+    Avx512,
+}
+
+impl Kernel {
+    /// Whether this CPU can run the kernel.
+    pub fn available(self) -> bool {
+        match self {
+            Kernel::Auto | Kernel::Scalar => true,
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2 => std::is_x86_feature_detected!("avx2"),
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx512 => std::is_x86_feature_detected!("avx512f"),
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
+    }
+
+    /// `Auto` resolved for this CPU.
+    pub fn resolve(self) -> Kernel {
+        match self {
+            Kernel::Auto if Kernel::Avx512.available() => Kernel::Avx512,
+            Kernel::Auto if Kernel::Avx2.available() => Kernel::Avx2,
+            Kernel::Auto => Kernel::Scalar,
+            k => k,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Kernel::Auto => "auto",
+            Kernel::Scalar => "scalar",
+            Kernel::Avx2 => "avx2",
+            Kernel::Avx512 => "avx512",
         }
     }
 }
@@ -123,6 +175,11 @@ struct PreKey {
 pub struct ParallelEngine {
     net: Network,
     opts: ParallelOptions,
+    /// The resolved kernel.
+    kernel: Kernel,
+    /// Per class: whether the gather kernels can index it (links and
+    /// source nodes below 2^31); otherwise it takes the scalar loops.
+    gatherable: Vec<bool>,
     areas: Vec<AreaState>,
     chunks: Vec<Chunk>,
     /// Classes into each area, in class order.
@@ -201,6 +258,18 @@ impl ParallelEngine {
     /// Builds the engine, checking the network's CSR arrays.
     pub fn try_new(net: Network, opts: ParallelOptions) -> Result<Self, EngineError> {
         check_network(&net)?;
+        let kernel = opts.kernel.resolve();
+        if !kernel.available() {
+            return Err(EngineError::BadState(format!(
+                "the {} kernel needs CPU features this machine lacks",
+                kernel.name()
+            )));
+        }
+        let gatherable = net
+            .classes
+            .iter()
+            .map(|c| c.csr.nnz() < i32::MAX as usize && c.csr.cols < i32::MAX as usize)
+            .collect();
         let n_areas = net.areas.len();
         let n_classes = net.classes.len();
         let mut classes_into = vec![Vec::new(); n_areas];
@@ -289,6 +358,8 @@ impl ParallelEngine {
             .collect();
         Ok(ParallelEngine {
             opts,
+            kernel,
+            gatherable,
             areas: state.areas,
             chunks,
             classes_into,
@@ -437,15 +508,29 @@ impl ParallelEngine {
                 let w = self.weight_ptrs[k].0 as *const f32;
                 let tj = self.pre_t[self.class_pre[k]].as_ptr();
                 let scale = class.scale;
+                let cols = csr.col_idx.as_ptr();
+                let rp = csr.row_ptr.as_ptr();
+                // Rows the vector kernel leaves (fewer than a group) go on
+                // in the scalar loop.
+                let mut done = r0;
+                if self.finite[k] && self.gatherable[k] {
+                    let accp = acc.as_mut_ptr();
+                    done = match self.kernel {
+                        #[cfg(target_arch = "x86_64")]
+                        Kernel::Avx512 => simd::sums_avx512(rp, cols, w, tj, r0, r1, accp, scale),
+                        #[cfg(target_arch = "x86_64")]
+                        Kernel::Avx2 => simd::sums_avx2(rp, cols, w, tj, r0, r1, accp, scale),
+                        _ => r0,
+                    };
+                }
                 let emit = |i: usize, s: f32| {
                     let x = acc.get_unchecked_mut(i - r0);
                     *x += scale * s;
                 };
-                let cols = csr.col_idx.as_ptr();
                 if self.finite[k] {
-                    row_sums::<false>(&csr.row_ptr, cols, w, tj, r0, r1, emit);
+                    row_sums::<false>(&csr.row_ptr, cols, w, tj, done, r1, emit);
                 } else {
-                    row_sums::<true>(&csr.row_ptr, cols, w, tj, r0, r1, emit);
+                    row_sums::<true>(&csr.row_ptr, cols, w, tj, done, r1, emit);
                 }
             }
             // 2-6. Node update.
@@ -469,7 +554,19 @@ impl ParallelEngine {
             let post = std::slice::from_raw_parts(p.average.add(r0) as *const f32, n);
             let csr = &class.csr;
             let w = self.weight_ptrs[k].0;
-            if learn_rows(l, &csr.row_ptr, csr.col_idx.as_ptr(), w, pre, post, r0) {
+            let (rp, cols) = (csr.row_ptr.as_ptr(), csr.col_idx.as_ptr());
+            let nan = match self.kernel {
+                #[cfg(target_arch = "x86_64")]
+                Kernel::Avx512 if self.gatherable[k] => {
+                    simd::learn_avx512(l, rp, cols, w, pre, post, r0)
+                }
+                #[cfg(target_arch = "x86_64")]
+                Kernel::Avx2 if self.gatherable[k] => {
+                    simd::learn_avx2(l, rp, cols, w, pre, post, r0)
+                }
+                _ => learn_rows(l, &csr.row_ptr, cols, w, pre, post, r0),
+            };
+            if nan {
                 self.nan_seen[k].store(true, Ordering::Relaxed);
             }
         }
@@ -477,7 +574,7 @@ impl ParallelEngine {
 }
 
 /// Rows interleaved per group in [`row_sums`].
-const LANES: usize = 4;
+const LANES: usize = 8;
 
 /// One link's term: `c * t` (see the module notes) or, with `EXACT`, the
 /// reference's branch, for classes holding non-finite weights.
@@ -497,7 +594,10 @@ fn term<const EXACT: bool>(c: f32, t: f32) -> f32 {
 
 /// `S_i = sum over the links of row i, in order, of c_ij t_j` for rows
 /// `r0..r1`, calling `emit(i, S_i)` for each. Groups of [`LANES`] rows are
-/// summed side by side (each row still in its own order).
+/// summed side by side, each row in its own order; a lane whose row is
+/// shorter than the group's longest adds `+0.0` (reading its own last
+/// link again), which leaves its sum unchanged, so no lane waits on a
+/// branch.
 ///
 /// # Safety
 /// `row_ptr`, `cols`, `w` and `t` must be a consistent class (see
@@ -522,19 +622,18 @@ unsafe fn row_sums<const EXACT: bool>(
             st[r] = *row_ptr.get_unchecked(i + r) as usize;
             len[r] = *row_ptr.get_unchecked(i + r + 1) as usize - st[r];
         }
-        let m = len.iter().copied().min().unwrap_or(0);
         let mx = len.iter().copied().max().unwrap_or(0);
         let mut s = [0.0f32; LANES];
-        for j in 0..m {
+        if mx > 0 {
+            // Some row has links, so index 0 exists: empty rows read it.
+            let mut last = [0usize; LANES];
             for r in 0..LANES {
-                s[r] += link(st[r] + j);
+                last[r] = if len[r] > 0 { st[r] + len[r] - 1 } else { 0 };
             }
-        }
-        // Rows longer than the shortest: each lane adds only its own links.
-        for j in m..mx {
-            for r in 0..LANES {
-                if j < len[r] {
-                    s[r] += link(st[r] + j);
+            for j in 0..mx {
+                for r in 0..LANES {
+                    let v = link((st[r] + j).min(last[r]));
+                    s[r] += if j < len[r] { v } else { 0.0 };
                 }
             }
         }
@@ -644,7 +743,11 @@ impl Engine for ParallelEngine {
     }
 
     fn device_name(&self) -> String {
-        format!("cpu parallel ({} threads)", rayon::current_num_threads())
+        format!(
+            "cpu parallel ({} threads, {} kernel)",
+            rayon::current_num_threads(),
+            self.kernel.name()
+        )
     }
 
     fn set_output(&mut self, area: usize, values: &[f32]) -> Result<(), EngineError> {
@@ -765,5 +868,296 @@ impl Engine for ParallelEngine {
             }
         }
         Ok(None)
+    }
+}
+
+/// The gather kernels. Each does what the scalar loops do, lane for lane:
+/// the same products and sums in the same order per row (input), the same
+/// expression per link (learning); a lane with nothing to do is masked
+/// off, so it reads nothing and adds `+0.0` or stores nothing.
+#[cfg(target_arch = "x86_64")]
+mod simd {
+    use crate::equations::LearnParams;
+    use std::arch::x86_64::*;
+
+    /// Input sums of rows `r0..` in groups of 16, `acc[i - r0] += scale *
+    /// S_i`; returns the first row not done (fewer than 16 left).
+    ///
+    /// # Safety
+    /// AVX-512F must be present; the class must be consistent and
+    /// gatherable (links and columns below 2^31); `acc` must hold
+    /// `r1 - r0` floats.
+    #[target_feature(enable = "avx512f")]
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn sums_avx512(
+        rp: *const u32,
+        cols: *const u32,
+        w: *const f32,
+        t: *const f32,
+        r0: usize,
+        r1: usize,
+        acc: *mut f32,
+        scale: f32,
+    ) -> usize {
+        let one = _mm512_set1_epi32(1);
+        let sc = _mm512_set1_ps(scale);
+        let mut i = r0;
+        while i + 16 <= r1 {
+            let base = *rp.add(i) as usize;
+            let b = _mm512_set1_epi32(base as i32);
+            // Offsets relative to the group's first link: below 2^31.
+            let st = _mm512_sub_epi32(_mm512_loadu_si512(rp.add(i) as *const _), b);
+            let en = _mm512_sub_epi32(_mm512_loadu_si512(rp.add(i + 1) as *const _), b);
+            let len = _mm512_sub_epi32(en, st);
+            let longest = _mm512_reduce_max_epi32(len);
+            let cp = cols.add(base) as *const i32;
+            let wp = w.add(base);
+            let mut s = _mm512_setzero_ps();
+            let mut j = _mm512_setzero_si512();
+            let mut l = st;
+            for _ in 0..longest {
+                let ok = _mm512_cmpgt_epi32_mask(len, j);
+                let c = _mm512_mask_i32gather_epi32::<4>(_mm512_setzero_si512(), ok, l, cp);
+                let wv = _mm512_mask_i32gather_ps::<4>(_mm512_setzero_ps(), ok, l, wp);
+                let tv = _mm512_mask_i32gather_ps::<4>(_mm512_setzero_ps(), ok, c, t);
+                s = _mm512_add_ps(s, _mm512_mul_ps(wv, tv));
+                j = _mm512_add_epi32(j, one);
+                l = _mm512_add_epi32(l, one);
+            }
+            let ap = acc.add(i - r0);
+            _mm512_storeu_ps(ap, _mm512_add_ps(_mm512_loadu_ps(ap), _mm512_mul_ps(sc, s)));
+            i += 16;
+        }
+        i
+    }
+
+    /// [`sums_avx512`] in groups of 8 with AVX2.
+    ///
+    /// # Safety
+    /// As for [`sums_avx512`], with AVX2.
+    #[target_feature(enable = "avx2")]
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn sums_avx2(
+        rp: *const u32,
+        cols: *const u32,
+        w: *const f32,
+        t: *const f32,
+        r0: usize,
+        r1: usize,
+        acc: *mut f32,
+        scale: f32,
+    ) -> usize {
+        let one = _mm256_set1_epi32(1);
+        let sc = _mm256_set1_ps(scale);
+        let mut i = r0;
+        while i + 8 <= r1 {
+            let base = *rp.add(i) as usize;
+            let b = _mm256_set1_epi32(base as i32);
+            let st = _mm256_sub_epi32(_mm256_loadu_si256(rp.add(i) as *const __m256i), b);
+            let en = _mm256_sub_epi32(_mm256_loadu_si256(rp.add(i + 1) as *const __m256i), b);
+            let len = _mm256_sub_epi32(en, st);
+            let mut longest = 0;
+            for r in 0..8 {
+                longest = longest.max(*rp.add(i + r + 1) - *rp.add(i + r));
+            }
+            let cp = cols.add(base) as *const i32;
+            let wp = w.add(base);
+            let mut s = _mm256_setzero_ps();
+            let mut j = _mm256_setzero_si256();
+            let mut l = st;
+            for _ in 0..longest {
+                let ok = _mm256_cmpgt_epi32(len, j);
+                let okf = _mm256_castsi256_ps(ok);
+                let c = _mm256_mask_i32gather_epi32::<4>(_mm256_setzero_si256(), cp, l, ok);
+                let wv = _mm256_mask_i32gather_ps::<4>(_mm256_setzero_ps(), wp, l, okf);
+                let tv = _mm256_mask_i32gather_ps::<4>(_mm256_setzero_ps(), t, c, okf);
+                s = _mm256_add_ps(s, _mm256_mul_ps(wv, tv));
+                j = _mm256_add_epi32(j, one);
+                l = _mm256_add_epi32(l, one);
+            }
+            let ap = acc.add(i - r0);
+            _mm256_storeu_ps(ap, _mm256_add_ps(_mm256_loadu_ps(ap), _mm256_mul_ps(sc, s)));
+            i += 8;
+        }
+        i
+    }
+
+    /// The per-row factors of learning: `|post - theta_post|` and the rule
+    /// values for a presynaptic value above and below `theta_pre`.
+    #[inline(always)]
+    fn row_factors(lp: &LearnParams, post: f32) -> (f32, f32, f32) {
+        let (ra, rb) = if post > lp.theta_post {
+            (lp.rule[0], lp.rule[2])
+        } else {
+            (lp.rule[1], lp.rule[3])
+        };
+        ((post - lp.theta_post).abs(), ra, rb)
+    }
+
+    /// Learning of rows `r0..r0 + post.len()`, 16 links at a time straight
+    /// through the rows' links (a block may span several rows: its lanes
+    /// take their row's factors), so stores never hold up the next loads.
+    /// Per link, as [`crate::equations::learn_weight`]:
+    /// `R = o > theta_pre ? rule(above) : rule(below)`, `x = 2c - 1`,
+    /// `phi2 = (1 - x x)^2`, `dc = rate phi2 |post - theta_post|
+    /// |o - theta_pre| R` (left to right), `c' = min(1, max(0, c + dc))`
+    /// (NaN stays NaN, as with `clamp`). Returns whether a NaN was written.
+    ///
+    /// # Safety
+    /// AVX-512F must be present; the class must be consistent and
+    /// gatherable; `pre` must hold the source's nodes; the links of these
+    /// rows must be this thread's.
+    #[target_feature(enable = "avx512f")]
+    pub unsafe fn learn_avx512(
+        lp: &LearnParams,
+        rp: *const u32,
+        cols: *const u32,
+        w: *mut f32,
+        pre: *const f32,
+        post: &[f32],
+        r0: usize,
+    ) -> bool {
+        let r1 = r0 + post.len();
+        let (mut l, end) = (*rp.add(r0) as usize, *rp.add(r1) as usize);
+        let rate = _mm512_set1_ps(lp.rate);
+        let tpre = _mm512_set1_ps(lp.theta_pre);
+        let two = _mm512_set1_ps(2.0);
+        let one = _mm512_set1_ps(1.0);
+        let zero = _mm512_setzero_ps();
+        let mut nan: __mmask16 = 0;
+        let mut row = r0;
+        while l < end {
+            let n = (end - l).min(16);
+            let m: __mmask16 = if n == 16 { 0xffff } else { (1u16 << n) - 1 };
+            // The rows these lanes belong to: from the one holding link l.
+            while *rp.add(row + 1) as usize <= l {
+                row += 1;
+            }
+            let (mut pa, mut ra, mut rb) = (zero, zero, zero);
+            let mut k = row;
+            loop {
+                let lo = (*rp.add(k) as usize).max(l) - l;
+                let hi = (*rp.add(k + 1) as usize).min(l + n) - l;
+                let mk = (((1u32 << hi) - 1) & !((1u32 << lo) - 1)) as __mmask16;
+                let (p, a, b) = row_factors(lp, *post.get_unchecked(k - r0));
+                pa = _mm512_mask_mov_ps(pa, mk, _mm512_set1_ps(p));
+                ra = _mm512_mask_mov_ps(ra, mk, _mm512_set1_ps(a));
+                rb = _mm512_mask_mov_ps(rb, mk, _mm512_set1_ps(b));
+                if *rp.add(k + 1) as usize >= l + n {
+                    break;
+                }
+                k += 1;
+            }
+            row = k;
+            let ci = _mm512_maskz_loadu_epi32(m, cols.add(l) as *const i32);
+            let c = _mm512_maskz_loadu_ps(m, w.add(l));
+            let o = _mm512_mask_i32gather_ps::<4>(zero, m, ci, pre);
+            let above = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(o, tpre);
+            let r = _mm512_mask_blend_ps(above, rb, ra);
+            let x = _mm512_sub_ps(_mm512_mul_ps(two, c), one);
+            let y = _mm512_sub_ps(one, _mm512_mul_ps(x, x));
+            let phi = _mm512_mul_ps(y, y);
+            let d = _mm512_abs_ps(_mm512_sub_ps(o, tpre));
+            let dc = _mm512_mul_ps(
+                _mm512_mul_ps(_mm512_mul_ps(_mm512_mul_ps(rate, phi), pa), d),
+                r,
+            );
+            let c2 = _mm512_min_ps(one, _mm512_max_ps(zero, _mm512_add_ps(c, dc)));
+            nan |= _mm512_mask_cmp_ps_mask::<_CMP_UNORD_Q>(m, c2, c2);
+            if n == 16 {
+                _mm512_storeu_ps(w.add(l), c2);
+            } else {
+                _mm512_mask_storeu_ps(w.add(l), m, c2);
+            }
+            l += 16;
+        }
+        nan != 0
+    }
+
+    /// [`learn_avx512`] 8 links at a time with AVX2.
+    ///
+    /// # Safety
+    /// As for [`learn_avx512`], with AVX2.
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn learn_avx2(
+        lp: &LearnParams,
+        rp: *const u32,
+        cols: *const u32,
+        w: *mut f32,
+        pre: *const f32,
+        post: &[f32],
+        r0: usize,
+    ) -> bool {
+        let r1 = r0 + post.len();
+        let (mut l, end) = (*rp.add(r0) as usize, *rp.add(r1) as usize);
+        let rate = _mm256_set1_ps(lp.rate);
+        let tpre = _mm256_set1_ps(lp.theta_pre);
+        let two = _mm256_set1_ps(2.0);
+        let one = _mm256_set1_ps(1.0);
+        let zero = _mm256_setzero_ps();
+        let abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fff_ffff));
+        let lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+        let mut nan = 0;
+        let mut row = r0;
+        while l < end {
+            let n = (end - l).min(8);
+            let m = _mm256_cmpgt_epi32(_mm256_set1_epi32(n as i32), lane);
+            let mf = _mm256_castsi256_ps(m);
+            while *rp.add(row + 1) as usize <= l {
+                row += 1;
+            }
+            let (mut pa, mut ra, mut rb) = (zero, zero, zero);
+            let mut k = row;
+            loop {
+                let lo = (*rp.add(k) as usize).max(l) - l;
+                let hi = (*rp.add(k + 1) as usize).min(l + n) - l;
+                // lanes lo..hi: lane >= lo and lane < hi
+                let mk = _mm256_castsi256_ps(_mm256_andnot_si256(
+                    _mm256_cmpgt_epi32(_mm256_set1_epi32(lo as i32), lane),
+                    _mm256_cmpgt_epi32(_mm256_set1_epi32(hi as i32), lane),
+                ));
+                let (p, a, b) = row_factors(lp, *post.get_unchecked(k - r0));
+                pa = _mm256_blendv_ps(pa, _mm256_set1_ps(p), mk);
+                ra = _mm256_blendv_ps(ra, _mm256_set1_ps(a), mk);
+                rb = _mm256_blendv_ps(rb, _mm256_set1_ps(b), mk);
+                if *rp.add(k + 1) as usize >= l + n {
+                    break;
+                }
+                k += 1;
+            }
+            row = k;
+            let (ci, c) = if n == 8 {
+                (
+                    _mm256_loadu_si256(cols.add(l) as *const __m256i),
+                    _mm256_loadu_ps(w.add(l)),
+                )
+            } else {
+                (
+                    _mm256_maskload_epi32(cols.add(l) as *const i32, m),
+                    _mm256_maskload_ps(w.add(l), m),
+                )
+            };
+            let o = _mm256_mask_i32gather_ps::<4>(zero, pre, ci, mf);
+            let above = _mm256_cmp_ps::<_CMP_GT_OQ>(o, tpre);
+            let r = _mm256_blendv_ps(rb, ra, above);
+            let x = _mm256_sub_ps(_mm256_mul_ps(two, c), one);
+            let y = _mm256_sub_ps(one, _mm256_mul_ps(x, x));
+            let phi = _mm256_mul_ps(y, y);
+            let d = _mm256_and_ps(_mm256_sub_ps(o, tpre), abs_mask);
+            let dc = _mm256_mul_ps(
+                _mm256_mul_ps(_mm256_mul_ps(_mm256_mul_ps(rate, phi), pa), d),
+                r,
+            );
+            let c2 = _mm256_min_ps(one, _mm256_max_ps(zero, _mm256_add_ps(c, dc)));
+            let bad = _mm256_and_ps(_mm256_cmp_ps::<_CMP_UNORD_Q>(c2, c2), mf);
+            nan |= _mm256_movemask_ps(bad);
+            if n == 8 {
+                _mm256_storeu_ps(w.add(l), c2);
+            } else {
+                _mm256_maskstore_ps(w.add(l), m, c2);
+            }
+            l += 8;
+        }
+        nan != 0
     }
 }
