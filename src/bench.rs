@@ -9,7 +9,7 @@
 //! to move per cycle (see [`traffic`]), the same for every engine, so
 //! `gb_per_s / probe_gb_per_s` is the fraction of the memory roofline
 //! reached, with `probe_gb_per_s` measured by [`copy_probe`] in the same
-//! run.
+//! run (a 256 MiB buffer, or `NSP_BENCH_PROBE_MIB`).
 
 use crate::engine::gpu::{GpuEngine, GpuOptions};
 use crate::engine::parallel::{ParallelEngine, ParallelOptions};
@@ -197,7 +197,11 @@ pub fn time_cycles(engine: &mut dyn Engine, warmup: u64, cycles: u64) -> Result<
 /// left out with a note on stderr; a model that cannot be read or grown is
 /// an error.
 pub fn run(opts: &BenchOptions) -> Result<Vec<BenchRow>, String> {
-    let probe = copy_probe(256, 5);
+    let mib = std::env::var("NSP_BENCH_PROBE_MIB")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(256);
+    let probe = copy_probe(mib, 5);
     let paths: Vec<Option<&std::path::Path>> = if opts.models.is_empty() {
         vec![None]
     } else {

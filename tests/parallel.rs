@@ -581,14 +581,31 @@ fn inconsistent_networks_are_refused() {
 
 #[test]
 fn memory_estimate_is_within_ten_percent_of_what_the_engines_hold() {
-    for text in [nsp::model::NEUROBOT2_JSON, RICH_MODEL] {
+    let darwin3 = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/assets/bench/darwin3.json"
+    ))
+    .unwrap();
+    for text in [nsp::model::NEUROBOT2_JSON, RICH_MODEL, darwin3.as_str()] {
         let model = Model::from_json(text).unwrap();
         let net = nsp::growth::grow(&model).unwrap();
         let est = net.memory_estimate() as f64;
-        let held = ParallelEngine::new(net.clone()).allocated_bytes() as f64;
+        // The reference: seven stages and the snapshot per node, A and I
+        // scratch for the largest area, the CSR arrays.
+        let max_nodes = net.areas.iter().map(|a| a.nodes()).max().unwrap_or(0);
+        let csr: usize = net.classes.iter().map(|c| c.csr.bytes()).sum();
+        let reference = (32 * net.nodes() + 8 * max_nodes + csr) as f64;
+        assert!(
+            (reference / est - 1.0).abs() <= 0.10,
+            "{}: estimate {est}, reference engine {reference}",
+            model.name
+        );
+        // The multi-core engine, built from the grown network itself (not a
+        // clone, which would have exact capacities already).
+        let held = ParallelEngine::new(net).allocated_bytes() as f64;
         assert!(
             (held / est - 1.0).abs() <= 0.10,
-            "{}: estimate {est}, held {held}",
+            "{}: estimate {est}, parallel engine {held}",
             model.name
         );
     }

@@ -256,8 +256,15 @@ impl ParallelEngine {
     }
 
     /// Builds the engine, checking the network's CSR arrays.
-    pub fn try_new(net: Network, opts: ParallelOptions) -> Result<Self, EngineError> {
+    pub fn try_new(mut net: Network, opts: ParallelOptions) -> Result<Self, EngineError> {
         check_network(&net)?;
+        // Growth builds the CSR arrays by appending, which can leave half
+        // as much again unused; the engine holds them for the whole run.
+        for c in &mut net.classes {
+            c.csr.row_ptr.shrink_to_fit();
+            c.csr.col_idx.shrink_to_fit();
+            c.csr.weights.shrink_to_fit();
+        }
         let kernel = opts.kernel.resolve();
         if !kernel.available() {
             return Err(EngineError::BadState(format!(
@@ -390,14 +397,36 @@ impl ParallelEngine {
         &self.areas[area]
     }
 
-    /// Bytes this engine holds: node stages, per-cycle presynaptic buffers,
-    /// snapshots, and the network's CSR arrays (what `nsp inspect`
-    /// estimates with [`Network::memory_estimate`]).
+    /// Bytes this engine holds in its large arrays (by capacity): node
+    /// stages, per-cycle presynaptic buffers, snapshots and the network's
+    /// CSR arrays; what `nsp inspect` estimates with
+    /// [`Network::memory_estimate`]. Per-area and per-class bookkeeping
+    /// (a few words each) is left out.
     pub fn allocated_bytes(&self) -> usize {
-        let stages: usize = self.areas.iter().map(|a| a.nodes() * 4 * 7).sum();
-        let pre: usize = self.pre_t.iter().map(|v| v.len() * 4).sum();
-        let snap: usize = self.snapshot.iter().map(|v| v.len() * 4).sum();
-        let links: usize = self.net.classes.iter().map(|c| c.csr.bytes()).sum();
+        let f = |v: &Vec<f32>| v.capacity() * 4;
+        let stages: usize = self
+            .areas
+            .iter()
+            .map(|a| {
+                f(&a.net_input)
+                    + f(&a.inhibition)
+                    + f(&a.activation)
+                    + f(&a.output)
+                    + f(&a.depression)
+                    + f(&a.average)
+                    + a.refractory.capacity() * 4
+            })
+            .sum();
+        let pre: usize = self.pre_t.iter().map(f).sum();
+        let snap: usize = self.snapshot.iter().map(f).sum();
+        let links: usize = self
+            .net
+            .classes
+            .iter()
+            .map(|c| {
+                4 * (c.csr.row_ptr.capacity() + c.csr.col_idx.capacity() + c.csr.weights.capacity())
+            })
+            .sum();
         stages + pre + snap + links
     }
 
@@ -880,6 +909,23 @@ mod simd {
     use crate::equations::LearnParams;
     use std::arch::x86_64::*;
 
+    /// How far ahead of the group being summed the input kernels prefetch
+    /// columns and weights, in links. Measured on this project's 2-core
+    /// machine: 256 took 14-15% off edelman and sheet1024 (memory-bound)
+    /// and left darwin3 (cache-resident) unchanged.
+    const PREFETCH_LINKS: usize = 256;
+
+    /// Prefetches columns and weights from link `*next` up to `to`, one
+    /// cache line (16 links) at a time, and moves `*next` on.
+    #[inline(always)]
+    unsafe fn prefetch(cols: *const u32, w: *const f32, next: &mut usize, to: usize) {
+        while *next < to {
+            _mm_prefetch::<_MM_HINT_T0>(w.add(*next) as *const i8);
+            _mm_prefetch::<_MM_HINT_T0>(cols.add(*next) as *const i8);
+            *next += 16;
+        }
+    }
+
     /// Input sums of rows `r0..` in groups of 16, `acc[i - r0] += scale *
     /// S_i`; returns the first row not done (fewer than 16 left).
     ///
@@ -902,8 +948,12 @@ mod simd {
         let one = _mm512_set1_epi32(1);
         let sc = _mm512_set1_ps(scale);
         let mut i = r0;
+        let last = *rp.add(r1) as usize;
+        let mut next = *rp.add(r0) as usize;
         while i + 16 <= r1 {
             let base = *rp.add(i) as usize;
+            let ahead = (*rp.add(i + 16) as usize + PREFETCH_LINKS).min(last);
+            prefetch(cols, w, &mut next, ahead);
             let b = _mm512_set1_epi32(base as i32);
             // Offsets relative to the group's first link: below 2^31.
             let st = _mm512_sub_epi32(_mm512_loadu_si512(rp.add(i) as *const _), b);
@@ -950,8 +1000,12 @@ mod simd {
         let one = _mm256_set1_epi32(1);
         let sc = _mm256_set1_ps(scale);
         let mut i = r0;
+        let last = *rp.add(r1) as usize;
+        let mut next = *rp.add(r0) as usize;
         while i + 8 <= r1 {
             let base = *rp.add(i) as usize;
+            let ahead = (*rp.add(i + 8) as usize + PREFETCH_LINKS).min(last);
+            prefetch(cols, w, &mut next, ahead);
             let b = _mm256_set1_epi32(base as i32);
             let st = _mm256_sub_epi32(_mm256_loadu_si256(rp.add(i) as *const __m256i), b);
             let en = _mm256_sub_epi32(_mm256_loadu_si256(rp.add(i + 1) as *const __m256i), b);

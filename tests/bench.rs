@@ -1,0 +1,281 @@
+//! `nsp bench`: the traffic model, the copy probe, the rows, the table and
+//! the CLI's JSON lines. Plus an ignored profiling helper (see
+//! docs/benchmarks.md).
+
+use nsp::bench::{self, BenchOptions};
+use nsp::csr::Csr;
+use nsp::engine::parallel::{Kernel, ParallelEngine, ParallelOptions};
+use nsp::engine::{Backend, Engine};
+use nsp::model::{AreaKind, Learn, Model, NeuronParams, Sign};
+use nsp::network::{AreaNet, ClassNet, Network};
+use nsp::schedule::Schedule;
+
+/// in (4 nodes, input) -> a (3 nodes, every 2 cycles from 0) with 5 links
+/// that learn every 3 cycles from 0; a -> a with 2 links.
+fn tiny() -> Network {
+    let area = |name: &str, n: usize, kind, schedule| AreaNet {
+        name: name.into(),
+        width: n,
+        height: 1,
+        kind,
+        schedule,
+        neuron: NeuronParams::default(),
+    };
+    let class = |name: &str, from, to, csr: Csr, learn: Option<Learn>| ClassNet {
+        name: name.into(),
+        link: 0,
+        class: 0,
+        from,
+        to,
+        sign: Sign::Excitatory,
+        threshold: 0.0,
+        priority: 1.0,
+        scale: 1.0,
+        learn,
+        csr,
+    };
+    let in2a = Csr::from_rows(
+        4,
+        &[
+            vec![(0, 0.5), (1, 0.5)],
+            vec![(2, 0.5)],
+            vec![(1, 0.5), (3, 0.5)],
+        ],
+    );
+    let a2a = Csr::from_rows(3, &[vec![(1, 0.5)], vec![], vec![(0, 0.5)]]);
+    Network {
+        seed: 1,
+        areas: vec![
+            area("in", 4, AreaKind::Input, Schedule::every_cycle()),
+            area("a", 3, AreaKind::Cortical, Schedule::new(0, 2, None)),
+        ],
+        classes: vec![
+            class(
+                "in2a",
+                0,
+                1,
+                in2a,
+                Some(Learn {
+                    schedule: Schedule::new(0, 3, None),
+                    rate: 0.1,
+                    theta_post: 0.04,
+                    theta_pre: 0.1,
+                    rule: [1.0, -1.0, 0.0, 0.0],
+                }),
+            ),
+            class("a2a", 1, 1, a2a, None),
+        ],
+    }
+}
+
+#[test]
+fn traffic_counts_what_a_cycle_must_move() {
+    let net = tiny();
+    // t = 0: a updates and in2a learns. CSR of both classes (8 B a link,
+    // 4 B a row pointer), in2a's weights written, a's 3 nodes (44 B each),
+    // the outputs of in (4 nodes) and a (3 nodes) read.
+    let csr = 8 * 5 + 4 * 4 + 8 * 2 + 4 * 4;
+    let t0 = bench::traffic(&net, 0);
+    assert_eq!(t0.bytes, csr + 4 * 5 + 44 * 3 + 4 * (4 + 3));
+    assert_eq!(t0.synapse_updates, 5 + 2 + 5);
+    // t = 1: nothing fires.
+    assert_eq!(bench::traffic(&net, 1), bench::Traffic::default());
+    // t = 2: a updates, no learning.
+    let t2 = bench::traffic(&net, 2);
+    assert_eq!(t2.bytes, csr + 44 * 3 + 4 * (4 + 3));
+    assert_eq!(t2.synapse_updates, 7);
+    // t = 3: only learning: its CSR is read as well, and its source.
+    let t3 = bench::traffic(&net, 3);
+    assert_eq!(t3.bytes, 8 * 5 + 4 * 4 + 4 * 5 + 4 * 4);
+    assert_eq!(t3.synapse_updates, 5);
+    let (b, u) = bench::mean_traffic(&net, 0, 4);
+    assert_eq!(b, (t0.bytes + t2.bytes + t3.bytes) as f64 / 4.0);
+    assert_eq!(u, 24.0 / 4.0);
+}
+
+#[test]
+fn copy_probe_measures_something() {
+    let gbs = bench::copy_probe(8, 2);
+    assert!(gbs.is_finite() && gbs > 0.01, "{gbs}");
+}
+
+#[test]
+fn bench_inputs_cover_every_input_area_with_values_in_0_1() {
+    let model = Model::load(None).unwrap();
+    let net = nsp::growth::grow(&model).unwrap();
+    let inputs = bench::bench_inputs(&model, &net);
+    let inputs_areas: Vec<usize> = (0..net.areas.len())
+        .filter(|&a| !net.areas[a].is_neural())
+        .collect();
+    let mut got: Vec<usize> = inputs.iter().map(|(a, _)| *a).collect();
+    got.sort();
+    assert_eq!(got, inputs_areas);
+    for (a, v) in &inputs {
+        assert_eq!(v.len(), net.areas[*a].nodes());
+        assert!(v.iter().all(|x| (0.0..=1.0).contains(x)));
+    }
+    // Some retina cell sees the scene.
+    assert!(inputs.iter().any(|(_, v)| v.iter().any(|&x| x > 0.0)));
+}
+
+#[test]
+fn run_fills_every_field_of_a_row() {
+    let opts = BenchOptions {
+        models: vec![],
+        engines: vec![Backend::Cpu],
+        cycles: 20,
+        warmup: 3,
+    };
+    let rows = bench::run(&opts).unwrap();
+    assert_eq!(rows.len(), 1);
+    let r = &rows[0];
+    let model = Model::load(None).unwrap();
+    let net = nsp::growth::grow(&model).unwrap();
+    assert_eq!(r.model, "neurobot2");
+    assert_eq!(r.engine, "cpu");
+    assert!(r.adapter.contains("parallel"), "{}", r.adapter);
+    assert_eq!(
+        (r.nodes, r.synapses, r.learning_synapses),
+        (net.nodes(), net.synapses(), net.learning_synapses())
+    );
+    let (bytes, updates) = bench::mean_traffic(&net, 3, 23);
+    assert_eq!(r.bytes, bytes.round() as usize);
+    for x in [
+        r.growth_s,
+        r.s_per_cycle,
+        r.synapse_updates_per_s,
+        r.gb_per_s,
+        r.probe_gb_per_s,
+    ] {
+        assert!(x.is_finite() && x > 0.0, "{r:?}");
+    }
+    assert!((r.synapse_updates_per_s * r.s_per_cycle / updates - 1.0).abs() < 1e-9);
+    assert!((r.gb_per_s * r.s_per_cycle * 1e9 / bytes - 1.0).abs() < 1e-9);
+    let table = bench::table(&rows);
+    assert!(
+        table.lines().count() == 2 && table.contains("neurobot2"),
+        "{table}"
+    );
+}
+
+#[test]
+fn a_model_that_cannot_be_read_is_an_error() {
+    let opts = BenchOptions {
+        models: vec!["/no/such/model.json".into()],
+        engines: vec![Backend::Cpu],
+        cycles: 1,
+        warmup: 0,
+    };
+    let e = bench::run(&opts).unwrap_err();
+    assert!(e.contains("/no/such/model.json"), "{e}");
+}
+
+#[test]
+fn cli_prints_one_json_object_per_row() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_nsp"))
+        .args(["bench", "--cycles", "5", "--warmup", "1", "--json"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 1, "{text}");
+    let v: serde_json::Value = serde_json::from_str(lines[0]).unwrap();
+    for key in [
+        "model",
+        "engine",
+        "adapter",
+        "nodes",
+        "synapses",
+        "learning_synapses",
+        "bytes",
+        "growth_s",
+        "s_per_cycle",
+        "synapse_updates_per_s",
+        "gb_per_s",
+        "probe_gb_per_s",
+    ] {
+        assert!(v.get(key).is_some(), "no {key} in {v}");
+    }
+    let zero = std::process::Command::new(env!("CARGO_BIN_EXE_nsp"))
+        .args(["bench", "--cycles", "0"])
+        .output()
+        .unwrap();
+    assert_eq!(zero.status.code(), Some(2));
+}
+
+fn cpu_seconds() -> f64 {
+    let s = std::fs::read_to_string("/proc/self/stat").unwrap();
+    let rest = &s[s.rfind(')').unwrap() + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    (f[11].parse::<f64>().unwrap() + f[12].parse::<f64>().unwrap()) / 100.0
+}
+
+fn time_parts(name: &str, net: Network, cycles: u64, opts: ParallelOptions) {
+    let model_inputs: Vec<(usize, Vec<f32>)> = net
+        .areas
+        .iter()
+        .enumerate()
+        .filter(|(_, a)| !a.is_neural())
+        .map(|(i, a)| (i, vec![0.5; a.nodes()]))
+        .collect();
+    let mut e = ParallelEngine::try_new(net, opts).unwrap();
+    for (a, v) in &model_inputs {
+        e.set_output(*a, v).unwrap();
+    }
+    e.run(0, 10).unwrap();
+    let c0 = cpu_seconds();
+    let t0 = std::time::Instant::now();
+    e.run(10, 10 + cycles).unwrap();
+    let wall = t0.elapsed().as_secs_f64() / cycles as f64;
+    let cpu = (cpu_seconds() - c0) / cycles as f64;
+    println!(
+        "{name:<14} wall {:8.3} ms/cycle  cpu {:8.3} ms/cycle",
+        wall * 1e3,
+        cpu * 1e3
+    );
+}
+
+/// Where a cycle's time goes: the full cycle, without learning, and the
+/// node updates alone, in wall and process CPU time (CPU time is less
+/// disturbed by other work on a shared machine). NSP_PROFILE_MODEL (default
+/// assets/bench/darwin3.json), NSP_PROFILE_CYCLES (300), NSP_KERNEL
+/// (auto, scalar, avx2, avx512), RAYON_NUM_THREADS.
+#[test]
+#[ignore]
+fn profile_parts() {
+    let path = std::env::var("NSP_PROFILE_MODEL").unwrap_or_else(|_| {
+        concat!(env!("CARGO_MANIFEST_DIR"), "/assets/bench/darwin3.json").into()
+    });
+    let cycles = std::env::var("NSP_PROFILE_CYCLES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(300);
+    let kernel = match std::env::var("NSP_KERNEL").as_deref() {
+        Ok("scalar") => Kernel::Scalar,
+        Ok("avx2") => Kernel::Avx2,
+        Ok("avx512") => Kernel::Avx512,
+        _ => Kernel::Auto,
+    };
+    let opts = ParallelOptions {
+        kernel,
+        ..ParallelOptions::default()
+    };
+    let model = Model::load(Some(std::path::Path::new(&path))).unwrap();
+    let net = nsp::growth::grow(&model).unwrap();
+    time_parts("full", net.clone(), cycles, opts);
+    if std::env::var_os("NSP_PROFILE_FULL_ONLY").is_some() {
+        return;
+    }
+    let mut n = net.clone();
+    for c in &mut n.classes {
+        c.learn = None;
+    }
+    time_parts("no learning", n.clone(), cycles, opts);
+    n.classes.clear();
+    time_parts("nodes only", n, cycles, opts);
+}
