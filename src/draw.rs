@@ -166,20 +166,33 @@ pub fn density_from_recording(
 ) -> Result<(), String> {
     let a = crate::record::npy::read_npy::<f32>(npy).map_err(|e| e.to_string())?;
     let [frames, height, width] = a.shape[..] else {
-        return Err(format!("{}: expected a [frames, height, width] recording, got shape {:?}", npy.display(), a.shape));
+        return Err(format!(
+            "{}: expected a [frames, height, width] recording, got shape {:?}",
+            npy.display(),
+            a.shape
+        ));
     };
     if frames == 0 {
         return Err(format!("{}: the recording has no frames", npy.display()));
     }
-    let index = if frame < 0 { frames as i64 + frame } else { frame };
+    let index = if frame < 0 {
+        frames as i64 + frame
+    } else {
+        frame
+    };
     if index < 0 || index >= frames as i64 {
-        return Err(format!("--frame {frame}: the recording has {frames} frames"));
+        return Err(format!(
+            "--frame {frame}: the recording has {frames} frames"
+        ));
     }
     let i = index as usize;
     let n = width * height;
     let values = &a.data[i * n..(i + 1) * n];
     // AREA.STAGE from the file name; the recorded cycle from cycles.npy beside it.
-    let stem = npy.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let stem = npy
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let (area, stage) = stem.split_once('.').unwrap_or((stem.as_str(), ""));
     let mut style = style.clone();
     if style.label.is_none() {

@@ -167,7 +167,12 @@ enum RenderCommand {
         #[arg(long, value_enum, default_value = "grey")]
         colormap: ColormapArg,
         /// Fixed value range LO,HI (default: the frame's own range).
-        #[arg(long, value_delimiter = ',', num_args = 2, allow_negative_numbers = true)]
+        #[arg(
+            long,
+            value_delimiter = ',',
+            num_args = 2,
+            allow_negative_numbers = true
+        )]
         range: Option<Vec<f32>>,
     },
     /// A weight file (LINK.CLASS.npz) as a mesh-of-meshes PNG.
@@ -285,8 +290,14 @@ fn render_density_cmd(
     use nsp::render::density::{DensityStyle, ValueRange};
     let range = match range.as_deref() {
         None => ValueRange::PerFrame,
-        Some([lo, hi]) if lo.is_finite() && hi.is_finite() && lo < hi => ValueRange::Fixed(*lo, *hi),
-        Some(r) => return Err(InputError(format!("--range: expected LO,HI with LO < HI, got {r:?}")).into()),
+        Some([lo, hi]) if lo.is_finite() && hi.is_finite() && lo < hi => {
+            ValueRange::Fixed(*lo, *hi)
+        }
+        Some(r) => {
+            return Err(
+                InputError(format!("--range: expected LO,HI with LO < HI, got {r:?}")).into(),
+            )
+        }
     };
     let style = DensityStyle {
         shape: match shape {
@@ -445,7 +456,9 @@ fn clap_message(e: &clap::Error) -> String {
         .filter(|l| !l.is_empty() && !l.starts_with("For more information"))
     {
         let l = l.strip_prefix("error: ").unwrap_or(l);
-        let l = l.strip_prefix("Usage: ").map_or(l.to_string(), |u| format!("usage: {u}"));
+        let l = l
+            .strip_prefix("Usage: ")
+            .map_or(l.to_string(), |u| format!("usage: {u}"));
         if !line.is_empty() {
             line.push_str(if line.ends_with(':') { " " } else { "; " });
         }

@@ -16,17 +16,27 @@
 //!   is made once per source area and class threshold per cycle, so a link
 //!   costs one gather, one multiply and one add (`c * t_j` is the very
 //!   product the reference forms; for `o_j <= theta` it is `+-0`, which
-//!   leaves a sum that is never `-0.0` unchanged; a class holding a NaN or
+//!   leaves the sum unchanged, as the reference's `+ 0.0` does, because a
+//!   sum started at `+0.0` never becomes `-0.0` when rounding to nearest;
+//!   a class holding a NaN or
 //!   infinite weight takes the reference's branch instead);
 //! - rows are summed several at a time, each in its own order, so the
-//!   additions of different rows overlap instead of waiting on each other;
+//!   additions of different rows overlap instead of waiting on each other:
+//!   16 rows in the lanes of AVX-512 gathers, 8 with AVX2, 8 interleaved
+//!   scalar rows elsewhere ([`Kernel`], chosen at run time; every kernel is
+//!   tested against the reference), with software prefetch of the links
+//!   ahead;
+//! - learning, whose links are independent, runs 16 (or 8) links at a
+//!   time straight through a chunk's rows;
 //! - one pass per cycle: a chunk of rows gets its input, its node update and
 //!   then the learning of its rows while their links are still in cache
 //!   (learning of row `i` needs only `s*_i`, just updated, and the
 //!   start-of-phase presynaptic outputs), so a learning link costs one read
 //!   from memory instead of two;
-//! - no allocation per cycle; outputs are written in place (no snapshot
-//!   copy), because the rows read the per-cycle buffers, not the outputs.
+//! - no allocation per cycle; outputs are written in place, because the
+//!   rows read the per-cycle buffers, not the outputs (only a neural area
+//!   that feeds a learning class has its outputs copied at the start of a
+//!   cycle in which both fire: learning needs the raw start-of-phase `o_j`).
 
 use super::cpu::{check_state_shape, initial_state};
 use super::{Engine, EngineError, NonFinite};

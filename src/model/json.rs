@@ -261,7 +261,7 @@ pub fn refine_tagged(
         };
     }
     let obj = node.as_object()?;
-    if !matches!(segments.iter().last(), Some(Segment::Map { key }) if key == "connectivity")
+    if !matches!(segments.iter().next_back(), Some(Segment::Map { key }) if key == "connectivity")
         || !obj.contains_key("type")
         || message.starts_with("missing field")
     {

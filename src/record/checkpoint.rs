@@ -185,7 +185,10 @@ pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
     } else if path.file_name() == Some("checkpoint.json".as_ref()) {
         path.parent().map(Path::to_path_buf).unwrap_or_default()
     } else if path.exists() {
-        return Err(invalid(path, "not a checkpoint directory (expected DIR/checkpoints/cycle_NNNNNN)"));
+        return Err(invalid(
+            path,
+            "not a checkpoint directory (expected DIR/checkpoints/cycle_NNNNNN)",
+        ));
     } else {
         return Err(invalid(path, "no such checkpoint directory"));
     };
