@@ -261,10 +261,16 @@ fn profile_parts() {
         Ok("avx512") => Kernel::Avx512,
         _ => Kernel::Auto,
     };
-    let opts = ParallelOptions {
+    let mut opts = ParallelOptions {
         kernel,
         ..ParallelOptions::default()
     };
+    if let Some(n) = std::env::var("NSP_TRANSPOSE_MIN_FAN_IN")
+        .ok()
+        .and_then(|s| s.parse().ok())
+    {
+        opts.transpose_min_fan_in = n;
+    }
     let model = Model::load(Some(std::path::Path::new(&path))).unwrap();
     let net = nsp::growth::grow(&model).unwrap();
     time_parts("full", net.clone(), cycles, opts);

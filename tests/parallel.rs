@@ -73,23 +73,33 @@ fn pool(threads: usize) -> rayon::ThreadPool {
         .unwrap()
 }
 
-/// Work splits to test: the default with every kernel this CPU has, and
-/// tiny chunks that always run in parallel (many chunk boundaries, rows
-/// split mid-area, groups cut short).
+/// Work splits to test: every kernel this CPU has (the vector ones with
+/// and without the transposing input kernel), and tiny chunks that always
+/// run in parallel (many chunk boundaries, rows split mid-area, groups cut
+/// short).
 fn splits() -> Vec<ParallelOptions> {
-    let mut v: Vec<ParallelOptions> = [Kernel::Scalar, Kernel::Avx2, Kernel::Avx512]
-        .into_iter()
-        .filter(|k| k.available())
-        .map(|kernel| ParallelOptions {
-            kernel,
-            ..ParallelOptions::default()
-        })
-        .collect();
+    let mut v = vec![ParallelOptions {
+        kernel: Kernel::Scalar,
+        ..ParallelOptions::default()
+    }];
+    for kernel in [Kernel::Avx2, Kernel::Avx512] {
+        if !kernel.available() {
+            continue;
+        }
+        // The transposing kernel for every class, and for none.
+        for transpose_min_fan_in in [0, usize::MAX] {
+            v.push(ParallelOptions {
+                kernel,
+                transpose_min_fan_in,
+                ..ParallelOptions::default()
+            });
+        }
+    }
     v.push(ParallelOptions {
         chunk_links: 37,
         chunk_rows: 21,
         sequential_below: 0,
-        kernel: Kernel::Auto,
+        ..ParallelOptions::default()
     });
     v
 }

@@ -61,6 +61,12 @@ pub struct ParallelOptions {
     pub sequential_below: usize,
     /// Which instruction set the link loops use.
     pub kernel: Kernel,
+    /// With AVX2 or AVX-512: classes with at least this mean fan-in sum
+    /// 8 rows at a time from contiguous loads of each row's links, one
+    /// gather of `t_j` per 8 links and an 8x8 transpose of the products
+    /// ([`Kernel`]'s gathers of columns and weights cost more load slots);
+    /// sparser classes gather across rows. 0: always; `usize::MAX`: never.
+    pub transpose_min_fan_in: usize,
 }
 
 impl Default for ParallelOptions {
@@ -70,6 +76,7 @@ impl Default for ParallelOptions {
             chunk_rows: 2048,
             sequential_below: 24 * 1024,
             kernel: Kernel::Auto,
+            transpose_min_fan_in: 12,
         }
     }
 }
@@ -190,6 +197,8 @@ pub struct ParallelEngine {
     /// Per class: whether the gather kernels can index it (links and
     /// source nodes below 2^31); otherwise it takes the scalar loops.
     gatherable: Vec<bool>,
+    /// Per class: whether it takes the transposing kernel.
+    transpose: Vec<bool>,
     areas: Vec<AreaState>,
     chunks: Vec<Chunk>,
     /// Classes into each area, in class order.
@@ -287,6 +296,11 @@ impl ParallelEngine {
             .iter()
             .map(|c| c.csr.nnz() < i32::MAX as usize && c.csr.cols < i32::MAX as usize)
             .collect();
+        let transpose = net
+            .classes
+            .iter()
+            .map(|c| c.csr.nnz() >= opts.transpose_min_fan_in.saturating_mul(c.csr.rows))
+            .collect();
         let n_areas = net.areas.len();
         let n_classes = net.classes.len();
         let mut classes_into = vec![Vec::new(); n_areas];
@@ -377,6 +391,7 @@ impl ParallelEngine {
             opts,
             kernel,
             gatherable,
+            transpose,
             areas: state.areas,
             chunks,
             classes_into,
@@ -555,6 +570,10 @@ impl ParallelEngine {
                 if self.finite[k] && self.gatherable[k] {
                     let accp = acc.as_mut_ptr();
                     done = match self.kernel {
+                        #[cfg(target_arch = "x86_64")]
+                        Kernel::Avx512 | Kernel::Avx2 if self.transpose[k] => {
+                            simd::sums_transposed(rp, cols, w, tj, r0, r1, accp, scale)
+                        }
                         #[cfg(target_arch = "x86_64")]
                         Kernel::Avx512 => simd::sums_avx512(rp, cols, w, tj, r0, r1, accp, scale),
                         #[cfg(target_arch = "x86_64")]
@@ -987,6 +1006,95 @@ mod simd {
             let ap = acc.add(i - r0);
             _mm512_storeu_ps(ap, _mm512_add_ps(_mm512_loadu_ps(ap), _mm512_mul_ps(sc, s)));
             i += 16;
+        }
+        i
+    }
+
+    /// An 8x8 transpose: afterwards `r[k]` lane `j` is what was `r[j]` lane
+    /// `k`.
+    #[inline(always)]
+    unsafe fn transpose8(r: &mut [__m256; 8]) {
+        let mut t = [_mm256_setzero_ps(); 8];
+        for k in 0..4 {
+            t[2 * k] = _mm256_unpacklo_ps(r[2 * k], r[2 * k + 1]);
+            t[2 * k + 1] = _mm256_unpackhi_ps(r[2 * k], r[2 * k + 1]);
+        }
+        let mut u = [_mm256_setzero_ps(); 8];
+        for g in 0..2 {
+            let b = 4 * g;
+            u[b] = _mm256_shuffle_ps::<0x44>(t[b], t[b + 2]);
+            u[b + 1] = _mm256_shuffle_ps::<0xEE>(t[b], t[b + 2]);
+            u[b + 2] = _mm256_shuffle_ps::<0x44>(t[b + 1], t[b + 3]);
+            u[b + 3] = _mm256_shuffle_ps::<0xEE>(t[b + 1], t[b + 3]);
+        }
+        for k in 0..4 {
+            r[k] = _mm256_permute2f128_ps::<0x20>(u[k], u[4 + k]);
+            r[4 + k] = _mm256_permute2f128_ps::<0x31>(u[k], u[4 + k]);
+        }
+    }
+
+    /// Input sums of rows `r0..` in groups of 8 (as [`sums_avx512`]), from
+    /// blocks of 8 links per row: each row's columns and weights are loaded
+    /// contiguously, `t_j` gathered, the products multiplied, and the 8x8
+    /// block transposed so that step `k` adds every row's `k`-th product of
+    /// the block: each row still adds its products in link order. Lanes
+    /// past a row's end load nothing and add `+0.0`.
+    ///
+    /// # Safety
+    /// As for [`sums_avx512`], with AVX2.
+    #[target_feature(enable = "avx2")]
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn sums_transposed(
+        rp: *const u32,
+        cols: *const u32,
+        w: *const f32,
+        t: *const f32,
+        r0: usize,
+        r1: usize,
+        acc: *mut f32,
+        scale: f32,
+    ) -> usize {
+        let lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+        let sc = _mm256_set1_ps(scale);
+        let zero = _mm256_setzero_ps();
+        let last = *rp.add(r1) as usize;
+        let mut next = *rp.add(r0) as usize;
+        let mut i = r0;
+        while i + 8 <= r1 {
+            let ahead = (*rp.add(i + 8) as usize + PREFETCH_LINKS).min(last);
+            prefetch(cols, w, &mut next, ahead);
+            let mut st = [0usize; 8];
+            let mut len = [0usize; 8];
+            let mut longest = 0;
+            for r in 0..8 {
+                st[r] = *rp.add(i + r) as usize;
+                len[r] = *rp.add(i + r + 1) as usize - st[r];
+                longest = longest.max(len[r]);
+            }
+            let mut s = zero;
+            let mut j0 = 0;
+            while j0 < longest {
+                let mut p = [zero; 8];
+                for r in 0..8 {
+                    let rem = len[r].saturating_sub(j0).min(8) as i32;
+                    let m = _mm256_cmpgt_epi32(_mm256_set1_epi32(rem), lane);
+                    // A fully masked load touches no memory; the address
+                    // may lie past the row, so it is formed without `add`.
+                    let at = st[r] + j0;
+                    let ci = _mm256_maskload_epi32(cols.wrapping_add(at) as *const i32, m);
+                    let wv = _mm256_maskload_ps(w.wrapping_add(at), m);
+                    let tv = _mm256_mask_i32gather_ps::<4>(zero, t, ci, _mm256_castsi256_ps(m));
+                    p[r] = _mm256_mul_ps(wv, tv);
+                }
+                transpose8(&mut p);
+                for pk in p.iter().take((longest - j0).min(8)) {
+                    s = _mm256_add_ps(s, *pk);
+                }
+                j0 += 8;
+            }
+            let ap = acc.add(i - r0);
+            _mm256_storeu_ps(ap, _mm256_add_ps(_mm256_loadu_ps(ap), _mm256_mul_ps(sc, s)));
+            i += 8;
         }
         i
     }
