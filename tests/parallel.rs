@@ -414,6 +414,49 @@ fn odd_network_is_bit_identical() {
     run_both(&odd_network(), 60, 1, "odd network");
 }
 
+/// Activations whose rectified sum is `-0.0` (which models cannot make,
+/// but networks can: a negative refractory gain and decay, noise of mean
+/// `-0.0` with a subnormal spread): the vector node update hands such
+/// blocks to the reference's code.
+#[test]
+fn negative_zero_activations_match_the_reference() {
+    let neuron = NeuronParams {
+        decay: -0.5,
+        depression_growth: 1.0,
+        depression_threshold: -1.0,
+        refractory_cycles: 3,
+        refractory_gain: Some(-0.5),
+        noise: nsp::model::Noise {
+            mean: -0.0,
+            sd: 1e-45,
+        },
+        ..NeuronParams::default()
+    };
+    let net = Network {
+        seed: 11,
+        areas: vec![AreaNet {
+            name: "z".into(),
+            width: 40,
+            height: 3,
+            kind: AreaKind::Cortical,
+            schedule: Schedule::every_cycle(),
+            neuron,
+        }],
+        classes: vec![],
+    };
+    // At cycle 0 every node is refractory (phi = -0.5), so its sum is
+    // (+0 * gate * -0.5) + (-0.5 * +0) + noise = -0.0 + noise, and the noise
+    // is -0.0 + 1e-45 n = -0.0 wherever -0.5 < n < 0.
+    let hits = (0..120u32)
+        .filter(|&i| {
+            let n = nsp::equations::standard_normal(11, 0, 0, i);
+            (-0.5..0.0).contains(&n)
+        })
+        .count();
+    assert!(hits > 0, "no node reaches x = -0.0");
+    run_both(&net, 12, 1, "negative zeros");
+}
+
 #[test]
 fn non_finite_weights_take_the_reference_branch() {
     // A NaN and an infinite weight on links whose presynaptic value is at

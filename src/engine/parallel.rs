@@ -592,7 +592,7 @@ impl ParallelEngine {
                 }
             }
             // 2-6. Node update.
-            update_nodes(&self.net, a, &p, r0, r1, t);
+            update_nodes(&self.net, a, &p, r0, r1, t, self.kernel);
         }
         // Learning of this chunk's rows: post = s*_i as it stands now.
         for &k in &self.learn_into[a] {
@@ -714,28 +714,64 @@ unsafe fn row_sums<const EXACT: bool>(
     }
 }
 
-/// Steps 2-6 for nodes `r0..r1` of area `a`, reading the inputs just summed.
+/// Steps 2-6 for nodes `r0..r1` of area `a`, reading the inputs just summed:
+/// blocks of [`NODE_LANES`] nodes through [`update_block`] (vectorised
+/// where the kernel allows), the rest one by one with
+/// [`equations::update_node`].
 ///
 /// # Safety
 /// `p` must point at area `a`'s stages and the rows must be this thread's.
 #[inline]
-unsafe fn update_nodes(net: &Network, a: usize, p: &AreaPtrs, r0: usize, r1: usize, t: u64) {
-    let area = &net.areas[a];
-    let np = &area.neuron;
-    let noisy = np.noise.sd > 0.0;
+unsafe fn update_nodes(
+    net: &Network,
+    a: usize,
+    p: &AreaPtrs,
+    r0: usize,
+    r1: usize,
+    t: u64,
+    kernel: Kernel,
+) {
+    let mut i = r0;
+    #[cfg(target_arch = "x86_64")]
+    match kernel {
+        Kernel::Avx512 => i = update_blocks_avx512(net, a, p, r0, r1, t),
+        Kernel::Avx2 => i = update_blocks_avx2(net, a, p, r0, r1, t),
+        _ => {}
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = kernel;
+    update_one_by_one(net, a, p, i, r1, t);
+}
+
+/// Noise of node `i` at cycle `t` (0 without noise), as the reference.
+#[inline(always)]
+fn noise_of(net: &Network, a: usize, i: usize, t: u64) -> f32 {
+    let np = &net.areas[a].neuron;
+    if np.noise.sd > 0.0 {
+        np.noise.mean + np.noise.sd * equations::standard_normal(net.seed, t, a as u32, i as u32)
+    } else {
+        0.0
+    }
+}
+
+/// The reference's node update, node by node. Never inlined, so it is
+/// compiled for the baseline target like the reference, not inside a
+/// function with wider vector features (where `f32::max` might lower
+/// differently for signed zeros).
+///
+/// # Safety
+/// As for [`update_nodes`].
+#[inline(never)]
+unsafe fn update_one_by_one(net: &Network, a: usize, p: &AreaPtrs, r0: usize, r1: usize, t: u64) {
+    let np = &net.areas[a].neuron;
     for i in r0..r1 {
-        let noise = if noisy {
-            np.noise.mean
-                + np.noise.sd * equations::standard_normal(net.seed, t, a as u32, i as u32)
-        } else {
-            0.0
-        };
         let prev = NodePrev {
             activation: *p.activation.add(i),
             depression: *p.depression.add(i),
             average: *p.average.add(i),
             refractory: *p.refractory.add(i),
         };
+        let noise = noise_of(net, a, i, t);
         let next =
             equations::update_node(np, prev, *p.net_input.add(i), *p.inhibition.add(i), noise);
         *p.activation.add(i) = next.activation;
@@ -744,6 +780,150 @@ unsafe fn update_nodes(net: &Network, a: usize, p: &AreaPtrs, r0: usize, r1: usi
         *p.average.add(i) = next.average;
         *p.refractory.add(i) = next.refractory;
     }
+}
+
+/// Nodes per block of [`update_block`].
+const NODE_LANES: usize = 16;
+
+/// [`equations::update_node`] for the [`NODE_LANES`] nodes from `i`, lane
+/// by lane the same operations in the same order, written as loops over
+/// the lanes so that the compiler can vectorise all but the `exp` calls
+/// (which stay the platform's `f32::exp`, as in the reference). The one
+/// operation whose result the reference leaves to the compiler,
+/// `max(x, 0.0)` for `x = -0.0`, is avoided: a block holding such an `x`
+/// is redone node by node. Returns nothing; writes the nodes' stages.
+///
+/// # Safety
+/// As for [`update_nodes`], for nodes `i..i + NODE_LANES`.
+#[inline(always)]
+unsafe fn update_block(net: &Network, a: usize, p: &AreaPtrs, i: usize, t: u64) {
+    const L: usize = NODE_LANES;
+    let np = &net.areas[a].neuron;
+    let ld = |q: *mut f32| -> [f32; L] { std::ptr::read_unaligned(q.add(i) as *const [f32; L]) };
+    let (inh, exc) = (ld(p.inhibition), ld(p.net_input));
+    let (s_prev, d_prev, avg_prev) = (ld(p.activation), ld(p.depression), ld(p.average));
+    let r_prev: [u32; L] = std::ptr::read_unaligned(p.refractory.add(i) as *const [u32; L]);
+    let mut noise = [0.0f32; L];
+    if np.noise.sd > 0.0 {
+        for (k, n) in noise.iter_mut().enumerate() {
+            *n = noise_of(net, a, i + k, t);
+        }
+    }
+    // 2. Gate: sigmoid(I; theta_I, eps_I) = 1 / (1 + exp((theta_I - I) / eps_I)).
+    let mut e = [0.0f32; L];
+    for k in 0..L {
+        e[k] = (np.theta_inhibition - inh[k]) / np.eps_inhibition;
+    }
+    for x in e.iter_mut() {
+        *x = x.exp();
+    }
+    let mut gate = [0.0f32; L];
+    for k in 0..L {
+        gate[k] = 1.0 / (1.0 + e[k]);
+    }
+    // 3. Depression and the refractory counter.
+    let g_ref = np.refractory_gain();
+    let mut d = [0.0f32; L];
+    let mut r = [0u32; L];
+    let mut phi = [0.0f32; L];
+    for k in 0..L {
+        let mut dk = np.depression_growth * s_prev[k] + np.depression_decay * d_prev[k];
+        let mut rk = r_prev[k];
+        if rk == 0 && dk > np.depression_threshold {
+            rk = np.refractory_cycles;
+        }
+        let refr = rk > 0;
+        if refr {
+            rk -= 1;
+        }
+        if refr && rk == 0 {
+            dk = 0.0;
+        }
+        phi[k] = if refr { g_ref } else { 1.0 };
+        d[k] = dk;
+        r[k] = rk;
+    }
+    // 4. Activation, rectified: for x != -0.0, max(x, 0.0) is x if x > 0
+    // and 0.0 otherwise (NaN included).
+    let mut x = [0.0f32; L];
+    let mut neg_zero = false;
+    for k in 0..L {
+        x[k] = exc[k] * gate[k] * phi[k] + np.decay * s_prev[k] + noise[k];
+        neg_zero |= x[k].to_bits() == 0x8000_0000;
+    }
+    if neg_zero {
+        update_one_by_one(net, a, p, i, i + L, t);
+        return;
+    }
+    let mut s = [0.0f32; L];
+    for k in 0..L {
+        s[k] = if x[k] > 0.0 { x[k] } else { 0.0 };
+    }
+    // 5. Output sigmoid. 6. Running average.
+    for k in 0..L {
+        e[k] = (np.theta_output - s[k]) / np.eps_output;
+    }
+    for x in e.iter_mut() {
+        *x = x.exp();
+    }
+    let mut o = [0.0f32; L];
+    let mut avg = [0.0f32; L];
+    let lambda = np.average_damping;
+    for k in 0..L {
+        o[k] = 1.0 / (1.0 + e[k]);
+        avg[k] = lambda * s[k] + (1.0 - lambda) * avg_prev[k];
+    }
+    let st = |q: *mut f32, v: [f32; L]| std::ptr::write_unaligned(q.add(i) as *mut [f32; L], v);
+    st(p.activation, s);
+    st(p.output, o);
+    st(p.depression, d);
+    st(p.average, avg);
+    std::ptr::write_unaligned(p.refractory.add(i) as *mut [u32; L], r);
+}
+
+/// [`update_block`] over whole blocks of `r0..r1` with AVX-512; returns the
+/// first node not done.
+///
+/// # Safety
+/// As for [`update_nodes`]; AVX-512F must be present.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn update_blocks_avx512(
+    net: &Network,
+    a: usize,
+    p: &AreaPtrs,
+    r0: usize,
+    r1: usize,
+    t: u64,
+) -> usize {
+    let mut i = r0;
+    while i + NODE_LANES <= r1 {
+        update_block(net, a, p, i, t);
+        i += NODE_LANES;
+    }
+    i
+}
+
+/// [`update_blocks_avx512`] with AVX2.
+///
+/// # Safety
+/// As for [`update_nodes`]; AVX2 must be present.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn update_blocks_avx2(
+    net: &Network,
+    a: usize,
+    p: &AreaPtrs,
+    r0: usize,
+    r1: usize,
+    t: u64,
+) -> usize {
+    let mut i = r0;
+    while i + NODE_LANES <= r1 {
+        update_block(net, a, p, i, t);
+        i += NODE_LANES;
+    }
+    i
 }
 
 /// Learning of rows `r0..r0 + post.len()` of one class (`post` holds those
