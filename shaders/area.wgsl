@@ -1,6 +1,7 @@
 // One neural update of one row chunk of one area (equations.md section 3):
 // the net input of every class into the area, in class order, then the
-// node update. One thread a node.
+// node update, then (area_learning) the learning of the classes fused
+// into this kernel. One thread a node.
 //
 // 1. S_k,i = sum_j c_ij (o_j - theta_k) [o_j > theta_k] over row i of
 //    class k, in CSR order, from the start-of-phase snapshot;
@@ -8,8 +9,9 @@
 //    0 in class order, as the CPU does.
 // 2-6. update_node (common.wgsl).
 //
-// The chunk's links are packed class by class: class slot j's row
-// pointers are row_ptr[j * (rows + 1) ..], absolute in col_idx / weights.
+// The chunk's links are packed class by class in the sliced layout
+// (links.wgsl); `weights` and `fused_learning` come from weights_read.wgsl
+// or from weights_learn.wgsl + fused.wgsl.
 
 @group(0) @binding(0) var<storage, read> snapshot: array<f32>;
 @group(0) @binding(1) var<storage, read> class_table: array<ClassEntry>;
@@ -19,9 +21,6 @@
 @group(0) @binding(5) var<storage, read_write> depression: array<f32>;
 @group(0) @binding(6) var<storage, read_write> average: array<f32>;
 @group(0) @binding(7) var<storage, read_write> refractory: array<u32>;
-@group(1) @binding(0) var<storage, read> row_ptr: array<u32>;
-@group(1) @binding(1) var<storage, read> col_idx: array<u32>;
-@group(1) @binding(2) var<storage, read> weights: array<f32>;
 @group(2) @binding(0) var<storage, read> ap: AreaParams;
 @group(2) @binding(1) var<storage, read> cyc: CycleParams;
 
@@ -39,12 +38,14 @@ fn main(
     // 1. Input.
     var a = 0.0;
     var inh = 0.0;
+    let words = slot_words(ap.rows);
     for (var j = 0u; j < ap.class_count; j += 1u) {
         let k = class_table[ap.class_first + j];
-        let base = j * (ap.rows + 1u);
-        let end = row_ptr[base + i + 1u];
+        let r = row_links(j * words, ap.rows, i);
+        let n = link_count(r);
         var s = 0.0;
-        for (var l = row_ptr[base + i]; l < end; l += 1u) {
+        for (var m = 0u; m < n; m += 1u) {
+            let l = link_at(r, m);
             let o = snapshot[k.source_node + col_idx[l]];
             s += thresholded(weights[l], o, k.threshold);
         }
@@ -69,4 +70,5 @@ fn main(
     depression[g] = next.depression;
     average[g] = next.average;
     refractory[g] = next.refractory;
+    fused_learning(i, next.average);
 }

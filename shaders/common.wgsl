@@ -29,11 +29,22 @@ struct AreaParams {
     _pad1: u32,
 }
 
+// One learning class' rule; `fused` (class table only): 1 if the class
+// learns inside the area kernel (same schedule as its sink area).
+struct LearnRule {
+    rule: vec4<f32>,
+    rate: f32,
+    theta_post: f32,
+    theta_pre: f32,
+    fused: u32,
+}
+
 struct ClassEntry {
     source_node: u32,
     sign: u32,
     threshold: f32,
     scale: f32,
+    learn: LearnRule,
 }
 
 struct LearnParams {
@@ -41,11 +52,7 @@ struct LearnParams {
     source_node: u32,
     rows: u32,
     row_ptr_base: u32,
-    rate: f32,
-    theta_post: f32,
-    theta_pre: f32,
-    _pad0: u32,
-    rule: vec4<f32>,
+    learn: LearnRule,
 }
 
 struct CycleParams {
@@ -149,6 +156,13 @@ fn rule_select(rule: vec4<f32>, pre_above: bool, post_above: bool) -> f32 {
         return rule.z;
     }
     return rule.w;
+}
+
+// One weight after learning (equations::learn_weight).
+fn learned_weight(l: LearnRule, c: f32, pre: f32, post: f32) -> f32 {
+    let r = rule_select(l.rule, pre > l.theta_pre, post > l.theta_post);
+    let dc = l.rate * phi2(c) * abs(post - l.theta_post) * abs(pre - l.theta_pre) * r;
+    return clamp(c + dc, 0.0, 1.0);
 }
 
 // The "lowbias32" finaliser, u32 arithmetic wraps as in Rust's wrapping_mul.

@@ -488,6 +488,17 @@ fn chunked_classes_match_cpu() {
         let Some(g) = gpu(net.clone(), opts.clone()) else {
             return;
         };
+        // r2v.exc learns on its sink's schedule (fused), v2m.exc and
+        // m2m.inh on their own (the learning kernel).
+        let learning: Vec<(bool, bool)> = net
+            .classes
+            .iter()
+            .zip(g.fused_learning())
+            .map(|(c, f)| (c.learn.is_some(), f))
+            .collect();
+        assert_eq!(learning[0], (true, true));
+        assert_eq!(learning[4], (true, false));
+        assert_eq!(learning[5], (true, false));
         let counts = g.chunk_counts();
         for ((area, m), n) in net.areas.iter().zip(&merged).zip(&counts) {
             assert_eq!(*n, m.chunks(limit as usize).len(), "{}", area.name);
@@ -704,8 +715,10 @@ fn random_states_one_step() {
 // ---- grown models -----------------------------------------------------
 
 /// A model with every connectivity type, both signs, each border mode,
-/// both growth modes, learning on a skipping schedule, refractoriness,
-/// noise and areas on different schedules.
+/// both growth modes, learning on skipping schedules (its own kernel) and
+/// on the sink area's schedule (fused into the area kernel, with clipped
+/// rows of unequal length and mirrored ones of equal length),
+/// refractoriness, noise and areas on different schedules.
 const ALL_TYPES: &str = r#"{
   "name": "all_types",
   "seed": 77,
@@ -726,7 +739,8 @@ const ALL_TYPES: &str = r#"{
                   "learn": {"schedule": {"start": 2, "every": 3}}}]},
     {"name": "in2a_i", "from": "in", "to": "a", "border": "clip",
      "connectivity": {"type": "inhibitory_gaussian", "range": 1.5, "sigma": 1.0, "peak": 0.5},
-     "classes": [{"name": "inh", "sign": "inhibitory", "threshold": 0.2, "weight": {"constant": 0.4}}]},
+     "classes": [{"name": "inh", "sign": "inhibitory", "threshold": 0.2, "weight": {"constant": 0.4},
+                  "learn": {"rate": 0.2, "theta_pre": 0.25}}]},
     {"name": "a2a", "from": "a", "to": "a", "border": "wrap",
      "connectivity": {"type": "lateral_inhibition", "range": 4.0, "sigma_e": 1.2, "sigma_i": 2.4},
      "classes": [{"name": "exc", "priority": 0.5, "threshold": 0.1, "weight": {"constant": 0.9}},
@@ -742,7 +756,8 @@ const ALL_TYPES: &str = r#"{
                   "learn": {"schedule": {"every": 5}}}]},
     {"name": "in2c", "from": "in", "to": "c", "border": "mirror",
      "connectivity": {"type": "gaussian", "range": 2.0, "sigma": 1.0},
-     "classes": [{"name": "exc", "weight": {"uniform": [0.4, 0.8]}}]},
+     "classes": [{"name": "exc", "weight": {"uniform": [0.4, 0.8]},
+                  "learn": {"schedule": {"start": 0, "every": 3, "end": 150}}}]},
     {"name": "a2c", "from": "a", "to": "c", "connectivity": {"type": "one_to_one"},
      "classes": [{"name": "inh", "sign": "inhibitory", "weight": {"constant": 0.6}}]},
     {"name": "b2s", "from": "b", "to": "s", "connectivity": {"type": "segmented", "axis": "y"},
@@ -761,6 +776,16 @@ fn every_connectivity_type_matches_cpu() {
     let (_, net) = grown(ALL_TYPES);
     for c in &net.classes {
         assert!(c.csr.nnz() > 0, "{} grew nothing", c.name);
+    }
+    if let Some(g) = gpu(net.clone(), GpuOptions::default()) {
+        let fused: Vec<&str> = net
+            .classes
+            .iter()
+            .zip(g.fused_learning())
+            .filter(|(_, f)| *f)
+            .map(|(c, _)| c.name.as_str())
+            .collect();
+        assert_eq!(fused, ["in2a_i.inh", "in2c.exc"]);
     }
     let drive = |t: u64| Some((0, retina9(t)));
     one_step(net.clone(), GpuOptions::default(), 200, drive);
@@ -906,6 +931,30 @@ fn the_non_finite_guard_finds_what_a_state_scan_finds() {
     }
     g.set_state(&base).unwrap();
     assert_eq!(g.find_non_finite().unwrap(), None);
+    // Unchunked, rows 0 and 1 of r2v.exc share a slice: row 1's first link
+    // lies before row 0's second on the device; CSR order decides.
+    let Some(mut g) = gpu(net.clone(), GpuOptions::default()) else {
+        return;
+    };
+    let r1 = net.classes[0].csr.row_ptr[1] as usize;
+    assert!(r1 >= 2);
+    let mut s = base.clone();
+    s.weights[0][r1] = f32::INFINITY;
+    s.weights[0][1] = f32::NAN;
+    g.set_state(&s).unwrap();
+    let want = NonFinite::find(&s);
+    assert!(matches!(
+        want,
+        Some(NonFinite::Weight {
+            class: 0,
+            link: 1,
+            ..
+        })
+    ));
+    assert_eq!(
+        format!("{:?}", g.find_non_finite().unwrap()),
+        format!("{want:?}")
+    );
 }
 
 #[test]

@@ -12,7 +12,8 @@ fn parse(name: &str, src: &str) -> naga::Module {
 #[test]
 fn every_shader_parses_and_validates() {
     let sources = shader_sources();
-    assert_eq!(sources.len(), 3);
+    let names: Vec<&str> = sources.iter().map(|s| s.0).collect();
+    assert_eq!(names, ["area", "area_learning", "learn", "scan"]);
     for (name, src) in &sources {
         let module = parse(name, src);
         let mut v = naga::valid::Validator::new(
@@ -91,7 +92,8 @@ fn param_structs_match_the_wgsl_layout() {
 #[test]
 fn rust_sizes_are_what_the_buffers_assume() {
     assert_eq!(std::mem::size_of::<params::AreaParams>(), 96);
-    assert_eq!(std::mem::size_of::<params::ClassEntry>(), 16);
+    assert_eq!(std::mem::size_of::<params::LearnRule>(), 32);
+    assert_eq!(std::mem::size_of::<params::ClassEntry>(), 48);
     assert_eq!(std::mem::size_of::<params::LearnParams>(), 48);
     assert_eq!(std::mem::size_of::<params::CycleParams>(), 16);
     assert_eq!(std::mem::size_of::<params::ScanParams>(), 16);

@@ -13,18 +13,28 @@
 
 pub mod compare;
 pub mod params;
+pub mod sliced;
 
 use super::cpu::{check_state_shape, initial_state};
 use super::{Engine, EngineError, NonFinite};
 use crate::model::Sign;
 use crate::network::Network;
 use crate::state::{AreaState, Stage, State};
-use params::{AreaParams, ClassEntry, CycleParams, LearnParams, ScanParams};
+use params::{AreaParams, ClassEntry, CycleParams, LearnParams, LearnRule, ScanParams};
+use sliced::Sliced;
 use std::sync::{mpsc, Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// WGSL shared by every kernel (structs, hash, sigmoid, ...).
 pub const COMMON_WGSL: &str = include_str!("../../../shaders/common.wgsl");
+/// The sliced link layout: row pointers, columns, link order.
+pub const LINKS_WGSL: &str = include_str!("../../../shaders/links.wgsl");
+/// Read-only weights, for the area kernel without fused learning.
+pub const WEIGHTS_READ_WGSL: &str = include_str!("../../../shaders/weights_read.wgsl");
+/// Writable weights and the learning of one row.
+pub const WEIGHTS_LEARN_WGSL: &str = include_str!("../../../shaders/weights_learn.wgsl");
+/// Learning fused into the area kernel.
+pub const FUSED_WGSL: &str = include_str!("../../../shaders/fused.wgsl");
 /// Net input and node update of one area chunk.
 pub const AREA_WGSL: &str = include_str!("../../../shaders/area.wgsl");
 /// Learning over the links of one class chunk.
@@ -40,17 +50,31 @@ pub const WORKGROUP: u32 = 64;
 /// default is 8; native adapters allow 16 or more; lavapipe 32).
 pub const STORAGE_BUFFERS_NEEDED: u32 = 13;
 
-/// The complete WGSL source of every kernel as the engine compiles it
-/// (`common.wgsl` prepended), by name.
+/// The complete WGSL source of every kernel as the engine compiles it, by
+/// name: `common.wgsl` and the snippets each kernel uses, then its own
+/// file. `area` and `area_learning` are one kernel, with read-only weights
+/// and with learning fused in.
 pub fn shader_sources() -> Vec<(&'static str, String)> {
-    [
-        ("area", AREA_WGSL),
-        ("learn", LEARN_WGSL),
-        ("scan", SCAN_WGSL),
-    ]
-    .into_iter()
-    .map(|(name, src)| (name, format!("{COMMON_WGSL}\n{src}")))
-    .collect()
+    let kernels: [(&str, &[&str]); 4] = [
+        ("area", &[LINKS_WGSL, WEIGHTS_READ_WGSL, AREA_WGSL]),
+        (
+            "area_learning",
+            &[LINKS_WGSL, WEIGHTS_LEARN_WGSL, FUSED_WGSL, AREA_WGSL],
+        ),
+        ("learn", &[LINKS_WGSL, WEIGHTS_LEARN_WGSL, LEARN_WGSL]),
+        ("scan", &[SCAN_WGSL]),
+    ];
+    kernels
+        .into_iter()
+        .map(|(name, parts)| {
+            let mut src = COMMON_WGSL.to_string();
+            for p in parts {
+                src.push('\n');
+                src.push_str(p);
+            }
+            (name, src)
+        })
+        .collect()
 }
 
 /// Options of the GPU engine.
@@ -184,8 +208,11 @@ pub fn request_adapter() -> Result<(wgpu::Adapter, String), EngineError> {
     Ok((chosen, name))
 }
 
-/// One row chunk of one sink area's incoming links on the device.
+/// One row chunk of one sink area's incoming links on the device, each
+/// class' links in the sliced layout ([`sliced`]).
 struct Chunk {
+    /// The area's first row in the chunk.
+    first_row: usize,
     /// Sink rows in the chunk.
     rows: u32,
     weights: wgpu::Buffer,
@@ -199,17 +226,20 @@ struct Chunk {
     slots: Vec<(u64, u64)>,
 }
 
-/// A sink area's incoming links: the classes (network indices) in slot
-/// order and the row chunks.
+/// A sink area's incoming links: the row chunks, and whether a class
+/// learns inside the area kernel (the `area_learning` pipeline).
 struct AreaGpu {
     chunks: Vec<Chunk>,
+    fused: bool,
 }
 
-/// Where a class lives: its sink area, its slot there, and per chunk the
-/// dynamic offset of its [`LearnParams`] record (learning classes).
+/// Where a class lives: its sink area, its slot there, whether its
+/// learning is fused into the area kernel, and per chunk the dynamic
+/// offset of its [`LearnParams`] record (learning classes).
 struct ClassGpu {
     area: usize,
     slot: usize,
+    fused: bool,
     learn_offsets: Vec<u32>,
 }
 
@@ -227,6 +257,7 @@ struct StateBuffers {
 
 struct Pipelines {
     area: wgpu::ComputePipeline,
+    area_learning: wgpu::ComputePipeline,
     learn: wgpu::ComputePipeline,
     scan: wgpu::ComputePipeline,
 }
@@ -236,7 +267,7 @@ struct Pipelines {
 enum ScanWhat {
     /// One float stage over every area.
     Stage(Stage),
-    /// One weight chunk: its class and the chunk's first link.
+    /// One weight chunk: its class and the chunk's first link (CSR order).
     Weights { class: usize, first_link: usize },
 }
 
@@ -505,6 +536,14 @@ impl GpuEngine {
                 "area",
                 &[Some(&l_area_state), Some(&l_csr_read), Some(&l_area_params)],
             ),
+            area_learning: pipeline(
+                "area_learning",
+                &[
+                    Some(&l_area_state),
+                    Some(&l_csr_learn),
+                    Some(&l_area_params),
+                ],
+            ),
             learn: pipeline(
                 "learn",
                 &[
@@ -552,15 +591,32 @@ impl GpuEngine {
             let class_first = class_table.len() as u32;
             for &k in &slots {
                 let c = &net.classes[k];
+                // Learning on the area's own schedule runs inside the area
+                // kernel; any other learns in its own kernel.
+                let fused = c
+                    .learn
+                    .as_ref()
+                    .is_some_and(|l| area.is_neural() && l.schedule == area.schedule);
                 class_table.push(ClassEntry {
                     source_node: node_offset[c.from] as u32,
                     sign: (c.sign == Sign::Inhibitory) as u32,
                     threshold: c.threshold,
                     scale: c.scale,
+                    learn: c
+                        .learn
+                        .as_ref()
+                        .map_or(LearnRule::default(), |l| LearnRule {
+                            rule: l.rule,
+                            rate: l.rate,
+                            theta_post: l.theta_post,
+                            theta_pre: l.theta_pre,
+                            fused: fused as u32,
+                        }),
                 });
                 classes[k] = Some(ClassGpu {
                     area: a,
                     slot: 0,
+                    fused,
                     learn_offsets: Vec::new(),
                 });
             }
@@ -582,7 +638,8 @@ impl GpuEngine {
             let mut chunks = Vec::new();
             for (start, end) in merged.chunks(chunk_limit as usize) {
                 let rows = end - start;
-                let mut row_ptr: Vec<u32> = Vec::with_capacity(slots.len() * (rows + 1));
+                let words = sliced::pointer_words(rows);
+                let mut row_ptr: Vec<u32> = Vec::with_capacity(slots.len() * words);
                 let mut cols: Vec<u32> = Vec::new();
                 let mut wts: Vec<f32> = Vec::new();
                 let mut chunk_slots = Vec::with_capacity(slots.len());
@@ -590,14 +647,11 @@ impl GpuEngine {
                     let csr = &net.classes[k].csr;
                     let (lo, hi) = (csr.row_ptr[start] as usize, csr.row_ptr[end] as usize);
                     let base = cols.len() as u32;
-                    row_ptr.extend(
-                        csr.row_ptr[start..=end]
-                            .iter()
-                            .map(|&r| base + r - lo as u32),
-                    );
+                    let layout = Sliced::new(&csr.row_ptr[start..=end]);
+                    row_ptr.extend(layout.pointers.iter().map(|&p| base + p));
                     chunk_slots.push((base as u64, (hi - lo) as u64));
-                    cols.extend_from_slice(&csr.col_idx[lo..hi]);
-                    wts.extend_from_slice(&csr.weights[lo..hi]);
+                    cols.extend(layout.to_device(&csr.col_idx[lo..hi]));
+                    wts.extend(layout.to_device(&csr.weights[lo..hi]));
                 }
                 let biggest = 4 * (cols.len().max(row_ptr.len()) as u64);
                 if biggest > binding_limit || cols.len() as u64 > u32::MAX as u64 / 2 {
@@ -638,17 +692,16 @@ impl GpuEngine {
                 };
                 for (j, &k) in slots.iter().enumerate() {
                     let c = &net.classes[k];
-                    if let Some(l) = &c.learn {
+                    if c.learn.is_some() {
                         let lp = LearnParams {
                             sink_node: (node_offset[a] + start as u64) as u32,
                             source_node: node_offset[c.from] as u32,
                             rows: rows as u32,
-                            row_ptr_base: (j * (rows + 1)) as u32,
-                            rate: l.rate,
-                            theta_post: l.theta_post,
-                            theta_pre: l.theta_pre,
-                            _pad0: 0,
-                            rule: l.rule,
+                            row_ptr_base: (j * words) as u32,
+                            learn: LearnRule {
+                                fused: 0,
+                                ..class_table[class_first as usize + j].learn
+                            },
                         };
                         let off = push_record(bytemuck::bytes_of(&lp));
                         if let Some(cg) = classes[k].as_mut() {
@@ -669,6 +722,7 @@ impl GpuEngine {
                     })
                 });
                 chunks.push(Chunk {
+                    first_row: start,
                     rows: rows as u32,
                     weights: wt,
                     bind_read,
@@ -677,7 +731,10 @@ impl GpuEngine {
                     slots: chunk_slots,
                 });
             }
-            areas.push(AreaGpu { chunks });
+            let fused = slots
+                .iter()
+                .any(|&k| classes[k].as_ref().is_some_and(|c| c.fused));
+            areas.push(AreaGpu { chunks, fused });
         }
         let classes: Vec<ClassGpu> = classes
             .into_iter()
@@ -859,8 +916,39 @@ impl GpuEngine {
         self.areas.iter().map(|a| a.chunks.len()).collect()
     }
 
+    /// Which classes learn inside the area kernel (their learning runs on
+    /// their sink area's schedule) rather than in a learning kernel of
+    /// their own.
+    pub fn fused_learning(&self) -> Vec<bool> {
+        self.classes.iter().map(|c| c.fused).collect()
+    }
+
+    /// The sliced layout of one class' links in each chunk (as
+    /// [`weight_regions`](Self::weight_regions) lists the chunks), rebuilt
+    /// from the host CSR: O(rows), so it need not be kept.
+    fn weight_layouts(&self, class: usize) -> Vec<Sliced> {
+        let c = &self.classes[class];
+        let row_ptr = &self.net.classes[class].csr.row_ptr;
+        self.areas[c.area]
+            .chunks
+            .iter()
+            .map(|ch| Sliced::new(&row_ptr[ch.first_row..=ch.first_row + ch.rows as usize]))
+            .collect()
+    }
+
+    /// Device values of one class' weights, region by region as
+    /// [`weight_regions`](Self::weight_regions) reads them, in CSR order.
+    fn weights_from_device(&self, class: usize, regions: &[Vec<u8>]) -> Vec<f32> {
+        self.weight_layouts(class)
+            .iter()
+            .zip(regions)
+            .flat_map(|(layout, bytes)| layout.from_device(&floats(bytes)))
+            .collect()
+    }
+
     /// The device regions `(buffer, byte offset, bytes)` of one class'
-    /// weights, in CSR order.
+    /// weights, one per chunk in row order; within a region the links lie
+    /// in the chunk's sliced layout.
     fn weight_regions(&self, class: usize) -> Vec<(wgpu::Buffer, u64, u64)> {
         let c = &self.classes[class];
         self.areas[c.area]
@@ -954,27 +1042,37 @@ impl GpuEngine {
         });
         // ... then every scheduled area from the snapshot: net input of all
         // its classes and the node update, one dispatch per row chunk.
+        // Areas with fused learning use the kernel with writable weights.
         let cycle_offset = (slot as u64 * self.stride) as u32;
-        let mut bound = false;
+        let mut bound: Option<bool> = None;
         for (a, area) in self.areas.iter().enumerate() {
             if !fires[a] {
                 continue;
             }
-            if !bound {
-                pass.set_pipeline(&self.pipelines.area);
+            if bound != Some(area.fused) {
+                pass.set_pipeline(if area.fused {
+                    &self.pipelines.area_learning
+                } else {
+                    &self.pipelines.area
+                });
                 pass.set_bind_group(0, &self.bind_area_state, &[]);
-                bound = true;
+                bound = Some(area.fused);
             }
             for ch in &area.chunks {
-                pass.set_bind_group(1, &ch.bind_read, &[]);
+                let links = match (&ch.bind_learn, area.fused) {
+                    (Some(bg), true) => bg,
+                    _ => &ch.bind_read,
+                };
+                pass.set_bind_group(1, links, &[]);
                 pass.set_bind_group(2, &self.bind_area_params, &[ch.param_offset, cycle_offset]);
                 self.dispatch(&mut pass, ch.rows);
             }
         }
-        // Learning: post = the averages as they stand now, pre = snapshot.
+        // Learning not fused into the area kernel: post = the averages as
+        // they stand now, pre = snapshot.
         let mut bound = false;
         for (k, c) in self.classes.iter().enumerate() {
-            if !learns[k] {
+            if !learns[k] || c.fused {
                 continue;
             }
             if !bound {
@@ -1190,7 +1288,8 @@ impl Engine for GpuEngine {
         let bufs = self.weight_regions(class);
         let regions: Vec<(&wgpu::Buffer, u64, u64)> =
             bufs.iter().map(|(b, o, n)| (b, *o, *n)).collect();
-        Ok(floats(&self.read_regions(&regions)?.concat()))
+        let bytes = self.read_regions(&regions)?;
+        Ok(self.weights_from_device(class, &bytes))
     }
 
     fn state(&mut self) -> Result<State, EngineError> {
@@ -1242,10 +1341,11 @@ impl Engine for GpuEngine {
             .collect();
         let weights = per_class
             .iter()
-            .map(|&n| {
-                (0..n)
-                    .flat_map(|_| floats(&data.next().unwrap_or_default()))
-                    .collect()
+            .enumerate()
+            .map(|(k, &n)| {
+                let chunks: Vec<Vec<u8>> =
+                    (0..n).map(|_| data.next().unwrap_or_default()).collect();
+                self.weights_from_device(k, &chunks)
             })
             .collect();
         Ok(State { areas, weights })
@@ -1313,8 +1413,14 @@ impl Engine for GpuEngine {
         }
         for (r, &idx) in self.scan_regions.iter().zip(&found) {
             if let (ScanWhat::Weights { class, first_link }, false) = (r.what, idx == u32::MAX) {
-                let link = first_link + idx as usize;
-                let value = self.read_weights(class)?[link];
+                // idx is the lowest position in the chunk's sliced layout,
+                // not necessarily the first link in CSR order: look there.
+                let w = self.read_weights(class)?;
+                let link = w[first_link..]
+                    .iter()
+                    .position(|x| !x.is_finite())
+                    .map_or(first_link + idx as usize, |p| first_link + p);
+                let value = w[link];
                 return Ok(Some(NonFinite::Weight { class, link, value }));
             }
         }
@@ -1354,11 +1460,13 @@ impl Engine for GpuEngine {
         }
         for (k, w) in state.weights.iter().enumerate() {
             let mut at = 0usize;
-            for (buf, off, bytes) in self.weight_regions(k) {
+            let layouts = self.weight_layouts(k);
+            for ((buf, off, bytes), layout) in self.weight_regions(k).into_iter().zip(&layouts) {
                 let m = bytes as usize / 4;
                 if m > 0 {
+                    let device = layout.to_device(&w[at..at + m]);
                     self.queue
-                        .write_buffer(&buf, off, bytemuck::cast_slice(&w[at..at + m]));
+                        .write_buffer(&buf, off, bytemuck::cast_slice(&device));
                 }
                 at += m;
             }

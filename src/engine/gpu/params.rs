@@ -45,6 +45,21 @@ pub struct AreaParams {
     pub _pad1: u32,
 }
 
+/// One learning class' rule, as the class table (fused learning) and
+/// [`LearnParams`] (the learning kernel) carry it.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct LearnRule {
+    /// R: `[both_above, pre_above_post_below, pre_below_post_above, both_below]`.
+    pub rule: [f32; 4],
+    /// delta.
+    pub rate: f32,
+    pub theta_post: f32,
+    pub theta_pre: f32,
+    /// Class table only: 1 if the class learns inside the area kernel.
+    pub fused: u32,
+}
+
 /// One link class as the net input sees it (an element of the class
 /// table storage buffer).
 #[repr(C)]
@@ -58,6 +73,8 @@ pub struct ClassEntry {
     pub threshold: f32,
     /// w_k.
     pub scale: f32,
+    /// The class' learning (all zero if it does not learn).
+    pub learn: LearnRule,
 }
 
 /// One learning class within one row chunk of its sink area.
@@ -70,15 +87,9 @@ pub struct LearnParams {
     pub source_node: u32,
     /// Sink rows in the chunk.
     pub rows: u32,
-    /// Where the class' row pointers start in the chunk's `row_ptr`.
+    /// Where the class' pointer words start in the chunk's `row_ptr`.
     pub row_ptr_base: u32,
-    /// delta.
-    pub rate: f32,
-    pub theta_post: f32,
-    pub theta_pre: f32,
-    pub _pad0: u32,
-    /// R: `[both_above, pre_above_post_below, pre_below_post_above, both_below]`.
-    pub rule: [f32; 4],
+    pub learn: LearnRule,
 }
 
 /// The cycle number, low and high 32 bits (noise counter).
@@ -152,22 +163,26 @@ pub fn layouts() -> Vec<StructLayout> {
             _pad0,
             _pad1,
         }),
+        layout!(LearnRule {
+            rule,
+            rate,
+            theta_post,
+            theta_pre,
+            fused,
+        }),
         layout!(ClassEntry {
             source_node,
             sign,
             threshold,
             scale,
+            learn,
         }),
         layout!(LearnParams {
             sink_node,
             source_node,
             rows,
             row_ptr_base,
-            rate,
-            theta_post,
-            theta_pre,
-            _pad0,
-            rule,
+            learn,
         }),
         layout!(CycleParams {
             cycle_lo,
