@@ -25,9 +25,11 @@ impl Csr {
         }
     }
 
-    /// Number of stored links.
+    /// Number of links, as the row pointers count them (so also for the
+    /// row pointers an engine keeps after moving columns and weights onto a
+    /// device).
     pub fn nnz(&self) -> usize {
-        self.col_idx.len()
+        self.row_ptr.last().map_or(0, |&n| n as usize)
     }
 
     /// The index range of row `i` in `col_idx` / `weights`.

@@ -315,6 +315,8 @@ pub struct GpuEngine {
     bind_scan_params: wgpu::BindGroup,
     /// One u32 per scan region: the first non-finite index or u32::MAX.
     found: wgpu::Buffer,
+    /// Bytes of every device buffer the engine holds.
+    device_bytes: u64,
 }
 
 fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
@@ -375,7 +377,7 @@ impl GpuEngine {
 
     /// Builds the engine on a given adapter.
     pub fn with_adapter(
-        net: Network,
+        mut net: Network,
         opts: GpuOptions,
         adapter: wgpu::Adapter,
         adapter_name: String,
@@ -434,10 +436,13 @@ impl GpuEngine {
             )));
         }
 
+        // Every buffer made here is counted (`allocated_bytes`).
+        let device_bytes = std::cell::Cell::new(0u64);
         let usage_state = wgpu::BufferUsages::STORAGE
             | wgpu::BufferUsages::COPY_DST
             | wgpu::BufferUsages::COPY_SRC;
         let mk = |label: &str, bytes: u64| {
+            device_bytes.set(device_bytes.get() + bytes.max(4));
             device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
                 size: bytes.max(4),
@@ -570,6 +575,7 @@ impl GpuEngine {
             | wgpu::BufferUsages::COPY_DST
             | wgpu::BufferUsages::COPY_SRC;
         let upload = |label: &str, bytes: &[u8]| {
+            device_bytes.set(device_bytes.get() + (bytes.len() as u64).max(4));
             let b = device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
                 size: (bytes.len() as u64).max(4),
@@ -855,6 +861,7 @@ impl GpuEngine {
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
+        device_bytes.set(device_bytes.get() + found.size() + params.size() + cycles.size());
         let bind_area_params = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("area params"),
             layout: &l_area_params,
@@ -871,6 +878,13 @@ impl GpuEngine {
             entries: &[sized(&params, 0, scan_size)],
         });
 
+        // The device holds the links now; the host keeps each class' row
+        // pointers (shapes, the sliced layouts) and nothing per link.
+        let init = initial_state(&net);
+        for c in &mut net.classes {
+            c.csr.col_idx = Vec::new();
+            c.csr.weights = Vec::new();
+        }
         let mut engine = GpuEngine {
             opts,
             adapter_name,
@@ -896,18 +910,34 @@ impl GpuEngine {
             scan_regions,
             bind_scan_params,
             found,
+            device_bytes: device_bytes.get(),
             net,
         };
-        let init = initial_state(&engine.net);
         engine.set_state(&init)?;
         engine.check()?;
         Ok(engine)
     }
 
-    /// The network the engine was built from (its weights are as grown;
-    /// the current ones are on the device: [`Engine::read_weights`]).
+    /// The network the engine was built from: its areas and classes, and
+    /// per class only the row pointers (columns and weights live on the
+    /// device: [`Engine::read_weights`]).
     pub fn network(&self) -> &Network {
         &self.net
+    }
+
+    /// Bytes the engine holds: every device buffer (state, links, pointer
+    /// words, parameters) and the host's row pointers. Compare
+    /// [`Network::memory_estimate`].
+    pub fn allocated_bytes(&self) -> usize {
+        let host: usize = self
+            .net
+            .classes
+            .iter()
+            .map(|c| {
+                4 * (c.csr.row_ptr.capacity() + c.csr.col_idx.capacity() + c.csr.weights.capacity())
+            })
+            .sum();
+        self.device_bytes as usize + host
     }
 
     /// Row chunks of each area's packed incoming links (more than one
