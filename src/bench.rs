@@ -8,8 +8,11 @@
 //! small readback so a GPU has finished. `bytes` is what the equations have
 //! to move per cycle (see [`traffic`]), the same for every engine, so
 //! `gb_per_s / probe_gb_per_s` is the fraction of the memory roofline
-//! reached, with `probe_gb_per_s` measured by [`copy_probe`] in the same
-//! run (a 256 MiB buffer, or `NSP_BENCH_PROBE_MIB`).
+//! reached, with `probe_gb_per_s` the copy bandwidth of the memory the
+//! engine runs on, measured in the same run: [`copy_probe`] on the host for
+//! the CPU engines and a software adapter (a 256 MiB buffer, or
+//! `NSP_BENCH_PROBE_MIB`), [`GpuEngine::copy_probe`] (a copy kernel over as
+//! much, up to the binding limit) for a hardware GPU. `probe` says which.
 
 use crate::engine::gpu::{GpuEngine, GpuOptions};
 use crate::engine::parallel::{ParallelEngine, ParallelOptions};
@@ -49,6 +52,8 @@ pub struct BenchRow {
     pub synapse_updates_per_s: f64,
     pub gb_per_s: f64,
     pub probe_gb_per_s: f64,
+    /// Which memory `probe_gb_per_s` measured: `host` or `device`.
+    pub probe: String,
 }
 
 /// Bytes and link updates of one cycle.
@@ -173,6 +178,26 @@ pub fn build_engine(backend: Backend, net: Network) -> Result<Box<dyn Engine>, E
     }
 }
 
+/// The engine of a row, the copy bandwidth of the memory it runs on and
+/// which probe measured it: the device's for the GPU engine on a hardware
+/// adapter, the host's (`host`, measured once per run) otherwise.
+fn engine_and_probe(
+    backend: Backend,
+    net: Network,
+    host: f64,
+    mib: u64,
+) -> Result<(Box<dyn Engine>, f64, &'static str), EngineError> {
+    if backend == Backend::Gpu {
+        let mut g = GpuEngine::new(net, GpuOptions::default())?;
+        if g.is_software() {
+            return Ok((Box::new(g), host, "host"));
+        }
+        let p = g.copy_probe(mib, 5)?;
+        return Ok((Box::new(g), p, "device"));
+    }
+    Ok((build_engine(backend, net)?, host, "host"))
+}
+
 fn backend_name(b: Backend) -> &'static str {
     match b {
         Backend::Cpu => "cpu",
@@ -218,17 +243,18 @@ pub fn run(opts: &BenchOptions) -> Result<Vec<BenchRow>, String> {
         let inputs = bench_inputs(&model, &net);
         let (bytes, updates) = mean_traffic(&net, opts.warmup, opts.warmup + opts.cycles);
         for &backend in &opts.engines {
-            let mut engine = match build_engine(backend, net.clone()) {
-                Ok(e) => e,
-                Err(e) => {
-                    eprintln!(
-                        "nsp bench: {} on {}: skipped ({e})",
-                        model.name,
-                        backend_name(backend)
-                    );
-                    continue;
-                }
-            };
+            let (mut engine, probe_gb_per_s, probe_kind) =
+                match engine_and_probe(backend, net.clone(), probe, mib as u64) {
+                    Ok(e) => e,
+                    Err(e) => {
+                        eprintln!(
+                            "nsp bench: {} on {}: skipped ({e})",
+                            model.name,
+                            backend_name(backend)
+                        );
+                        continue;
+                    }
+                };
             let fault =
                 |e: EngineError| format!("{} on {}: {e}", model.name, backend_name(backend));
             for (a, v) in &inputs {
@@ -247,7 +273,8 @@ pub fn run(opts: &BenchOptions) -> Result<Vec<BenchRow>, String> {
                 s_per_cycle: s,
                 synapse_updates_per_s: updates / s,
                 gb_per_s: bytes / s / 1e9,
-                probe_gb_per_s: probe,
+                probe_gb_per_s,
+                probe: probe_kind.to_string(),
             });
         }
     }

@@ -13,7 +13,7 @@ fn parse(name: &str, src: &str) -> naga::Module {
 fn every_shader_parses_and_validates() {
     let sources = shader_sources();
     let names: Vec<&str> = sources.iter().map(|s| s.0).collect();
-    assert_eq!(names, ["area", "area_learning", "learn", "scan"]);
+    assert_eq!(names, ["area", "area_learning", "learn", "scan", "probe"]);
     for (name, src) in &sources {
         let module = parse(name, src);
         let mut v = naga::valid::Validator::new(

@@ -1,6 +1,7 @@
 //! What the GPU engine holds: its device buffers and the host's row
 //! pointers come within 10% of `nsp inspect`'s estimate (8 bytes a link,
-//! 4 a row pointer, 32 a node), and the host keeps no per-link copy.
+//! 4 a row pointer, 32 a node), and the host keeps no per-link copy; the
+//! device's copy-bandwidth probe copies and reports a rate.
 
 use nsp::engine::gpu::{GpuEngine, GpuOptions};
 use nsp::engine::{Engine, EngineError};
@@ -60,4 +61,18 @@ fn gpu_memory_is_within_ten_percent_of_the_estimate() {
             assert_eq!(&g.read_weights(k).unwrap(), w, "{} class {k}", model.name);
         }
     }
+}
+
+#[test]
+fn the_device_copy_probe_copies_and_reports_a_rate() {
+    let model = Model::from_json(nsp::model::NEUROBOT2_JSON).unwrap();
+    let net = nsp::growth::grow(&model).unwrap();
+    let Some(mut g) = gpu(net) else { return };
+    // Two sizes: the dispatch folds into y only for the larger one.
+    for mib in [8, 1] {
+        let gbs = g.copy_probe(mib, 2).unwrap();
+        assert!(gbs.is_finite() && gbs > 0.01, "{mib} MiB: {gbs} GB/s");
+    }
+    // The engine still runs afterwards.
+    g.step(0).unwrap();
 }

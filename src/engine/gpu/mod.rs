@@ -41,6 +41,8 @@ pub const AREA_WGSL: &str = include_str!("../../../shaders/area.wgsl");
 pub const LEARN_WGSL: &str = include_str!("../../../shaders/learn.wgsl");
 /// The non-finite guard.
 pub const SCAN_WGSL: &str = include_str!("../../../shaders/scan.wgsl");
+/// The device copy-bandwidth probe (`nsp bench`).
+pub const PROBE_WGSL: &str = include_str!("../../../shaders/probe.wgsl");
 
 /// Threads per workgroup of every kernel (`WG` in common.wgsl).
 pub const WORKGROUP: u32 = 64;
@@ -55,7 +57,7 @@ pub const STORAGE_BUFFERS_NEEDED: u32 = 13;
 /// file. `area` and `area_learning` are one kernel, with read-only weights
 /// and with learning fused in.
 pub fn shader_sources() -> Vec<(&'static str, String)> {
-    let kernels: [(&str, &[&str]); 4] = [
+    let kernels: [(&str, &[&str]); 5] = [
         ("area", &[LINKS_WGSL, WEIGHTS_READ_WGSL, AREA_WGSL]),
         (
             "area_learning",
@@ -63,6 +65,7 @@ pub fn shader_sources() -> Vec<(&'static str, String)> {
         ),
         ("learn", &[LINKS_WGSL, WEIGHTS_LEARN_WGSL, LEARN_WGSL]),
         ("scan", &[SCAN_WGSL]),
+        ("probe", &[PROBE_WGSL]),
     ];
     kernels
         .into_iter()
@@ -284,6 +287,8 @@ pub struct GpuEngine {
     net: Network,
     opts: GpuOptions,
     adapter_name: String,
+    /// The adapter is a CPU (lavapipe): its memory is the host's.
+    software: bool,
     device: wgpu::Device,
     queue: wgpu::Queue,
     /// Set by the device-lost and uncaptured-error callbacks or a timeout;
@@ -383,6 +388,7 @@ impl GpuEngine {
         adapter_name: String,
     ) -> Result<GpuEngine, EngineError> {
         let limits = adapter.limits();
+        let software = adapter.get_info().device_type == wgpu::DeviceType::Cpu;
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("nsp"),
             required_features: wgpu::Features::empty(),
@@ -888,6 +894,7 @@ impl GpuEngine {
         let mut engine = GpuEngine {
             opts,
             adapter_name,
+            software,
             device,
             queue,
             poison,
@@ -938,6 +945,119 @@ impl GpuEngine {
             })
             .sum();
         self.device_bytes as usize + host
+    }
+
+    /// Whether the adapter is a software one running on the host's CPU
+    /// (lavapipe), whose memory is the host's.
+    pub fn is_software(&self) -> bool {
+        self.software
+    }
+
+    /// The device's copy bandwidth in GB/s (1e9 bytes, read plus written):
+    /// a copy kernel over a buffer of `mib` MiB (at most the binding
+    /// limit), best of `reps` timed submissions after one untimed one.
+    pub fn copy_probe(&mut self, mib: u64, reps: usize) -> Result<f64, EngineError> {
+        self.check()?;
+        let limits = self.device.limits();
+        let bytes = (mib << 20)
+            .min(limits.max_storage_buffer_binding_size)
+            .min(limits.max_buffer_size)
+            / 16
+            * 16;
+        let words = (bytes / 16) as u32;
+        if words == 0 {
+            return Err(EngineError::Device("copy probe of 0 bytes".into()));
+        }
+        let src = shader_sources()
+            .into_iter()
+            .find(|s| s.0 == "probe")
+            .map(|s| s.1)
+            .unwrap_or_default();
+        let module = self
+            .device
+            .create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some("probe"),
+                source: wgpu::ShaderSource::Wgsl(src.into()),
+            });
+        let pipeline = self
+            .device
+            .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some("probe"),
+                layout: None,
+                module: &module,
+                entry_point: Some("main"),
+                compilation_options: Default::default(),
+                cache: None,
+            });
+        let buffer = |label, filled: bool| {
+            let b = self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: bytes,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: filled,
+            });
+            if filled {
+                // Word i holds i, so the check below sees a real copy.
+                if let Ok(mut view) = b.slice(..).get_mapped_range_mut() {
+                    // The mapping is write-only: filled a piece at a time.
+                    const PIECE: usize = 1 << 18;
+                    let words = view.len() / 4;
+                    let mut piece: Vec<u32> = Vec::with_capacity(PIECE);
+                    for start in (0..words).step_by(PIECE) {
+                        let end = words.min(start + PIECE);
+                        piece.clear();
+                        piece.extend((start..end).map(|i| i as u32));
+                        view.slice(4 * start..4 * end)
+                            .copy_from_slice(bytemuck::cast_slice(&piece));
+                    }
+                }
+                b.unmap();
+            }
+            b
+        };
+        let (a, b) = (buffer("probe src", true), buffer("probe dst", false));
+        let bind = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("probe"),
+            layout: &pipeline.get_bind_group_layout(0),
+            entries: &[whole(&a, 0), whole(&b, 1)],
+        });
+        let mut best = f64::INFINITY;
+        for rep in 0..=reps.max(1) {
+            let mut enc = self
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("probe"),
+                });
+            {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("probe"),
+                    timestamp_writes: None,
+                });
+                pass.set_pipeline(&pipeline);
+                pass.set_bind_group(0, &bind, &[]);
+                self.dispatch(&mut pass, words);
+            }
+            if let Some(prev) = self.in_flight.take() {
+                self.wait(prev)?;
+            }
+            let t0 = Instant::now();
+            let idx = self.queue.submit(Some(enc.finish()));
+            self.wait(idx)?;
+            if rep > 0 {
+                best = best.min(t0.elapsed().as_secs_f64());
+            }
+        }
+        // The first and the last word arrived.
+        let last = bytes - 16;
+        let got = self.read_regions(&[(&b, 0, 16), (&b, last, 16)])?;
+        let want = |at: u64| -> Vec<u8> {
+            let w: Vec<u32> = (0..4).map(|j| (at / 4 + j) as u32).collect();
+            bytemuck::cast_slice(&w).to_vec()
+        };
+        if got != [want(0), want(last)] {
+            return Err(self.poison_with("the copy probe's kernel did not copy".into()));
+        }
+        Ok(2.0 * bytes as f64 / best / 1e9)
     }
 
     /// Row chunks of each area's packed incoming links (more than one
