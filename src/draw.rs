@@ -82,6 +82,11 @@ impl FrameDrawer {
         }
     }
 
+    /// Whether the draw-cycle fires at cycle `t`.
+    pub fn fires(&self, t: u64) -> bool {
+        self.schedule.fires(t)
+    }
+
     /// Draws the frame of cycle `t` if the draw-cycle fires.
     pub fn draw(
         &mut self,

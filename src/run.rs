@@ -278,10 +278,21 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
     let t1 = Instant::now();
     let end = start + cycles;
     let mut fault = None;
+    let guard_at = |t: u64| (t + 1 - start).is_multiple_of(GUARD_EVERY) || t + 1 == end;
     while sim.cycle < end {
-        let t = sim.cycle;
-        sim.step()?;
-        if (t + 1 - start).is_multiple_of(GUARD_EVERY) || t + 1 == end {
+        // The cycles up to the next one something below looks at run in
+        // one go (the world permitting): a GPU gets them in one submission.
+        let observed = |t: u64| {
+            guard_at(t)
+                || recorder.as_ref().is_some_and(|r| r.fires(t))
+                || drawer.as_ref().is_some_and(|d| d.fires(t))
+                || opts
+                    .checkpoint_every
+                    .is_some_and(|n| (t + 1).is_multiple_of(n))
+        };
+        sim.advance(end, observed)?;
+        let t = sim.cycle - 1;
+        if guard_at(t) {
             if let Some(f) = sim.engine.find_non_finite()? {
                 fault = Some(f.describe(&net, t));
             }

@@ -36,22 +36,54 @@ impl Simulation {
     /// Phases 1-4 of the next cycle: world input, neural, learning, output
     /// effect. Advances `cycle`.
     pub fn step(&mut self) -> Result<CycleEvents, EngineError> {
-        let t = self.cycle;
-        // 1. World input: oscillators and the eye write their input areas.
-        for (area, values) in self.world.input_phase(t) {
+        self.advance(self.cycle + 1, |_| true)
+    }
+
+    /// Phases 1-4 of the next cycles, as many as can run on the engine in
+    /// one go, up to `end` (exclusive): the run stops after a cycle whose
+    /// arm moves (the arm reads the engine), after one `observed` names
+    /// (the caller reads the state after it), and before one whose input
+    /// phase writes the engine (an oscillator or the eye fires). Cycles
+    /// between need the CPU only to move the objects, so the engine gets
+    /// them as one [`Engine::run`] (on a GPU, one submission per 64
+    /// cycles). The results are those of as many [`step`](Self::step)s.
+    /// Returns the events of the last cycle run; `cycle` is then one past
+    /// it. Runs at least one cycle if `cycle < end`.
+    pub fn advance(
+        &mut self,
+        end: u64,
+        observed: impl Fn(u64) -> bool,
+    ) -> Result<CycleEvents, EngineError> {
+        let t0 = self.cycle;
+        if t0 >= end {
+            return Ok(CycleEvents::default());
+        }
+        // 1. World input of the first cycle.
+        for (area, values) in self.world.input_phase(t0) {
             self.engine.set_output(area, &values)?;
         }
+        // The cycles after it whose input phase only moves the objects.
+        let mut last = t0;
+        while last + 1 < end
+            && !observed(last)
+            && !self.world.arm_fires(last)
+            && !self.world.input_fires(last + 1)
+        {
+            last += 1;
+            let none = self.world.input_phase(last);
+            debug_assert!(none.is_empty());
+        }
         // 2-3. Neural and learning phases on the engine.
-        self.engine.step(t)?;
-        // 4. Output effect: the arm reads its sender area and moves.
+        self.engine.run(t0, last + 1)?;
+        // 4. Output effect of the last cycle (no earlier one moved the arm).
         let mut events = CycleEvents::default();
-        if self.world.arm_fires(t) {
+        if self.world.arm_fires(last) {
             if let Some(sender) = self.world.sender_area() {
                 let out = self.engine.read_stage(sender, Stage::Output)?;
                 events.arm = self.world.output_effect(&out);
             }
         }
-        self.cycle = t + 1;
+        self.cycle = last + 1;
         Ok(events)
     }
 }

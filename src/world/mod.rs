@@ -158,6 +158,13 @@ impl World {
         out
     }
 
+    /// Whether the input phase of cycle `t` writes an input area (an
+    /// oscillator or the eye fires); if not, it only moves the objects.
+    pub fn input_fires(&self, t: u64) -> bool {
+        self.oscillators.iter().any(|o| o.schedule.fires(t))
+            || self.eye.as_ref().is_some_and(|e| e.schedule.fires(t))
+    }
+
     /// Moves every object one cycle, bouncing off the bounds.
     pub fn step_objects(&mut self) {
         let bounds = self.bounds;
