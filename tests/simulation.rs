@@ -9,10 +9,13 @@ use nsp::state::{Stage, State};
 use std::cell::RefCell;
 use std::rc::Rc;
 
+/// The engine calls made, as (from, to) cycle ranges.
+type Calls = Rc<RefCell<Vec<(u64, u64)>>>;
+
 /// The reference engine, logging every `run` and `step` as (from, to).
 struct Logged {
     inner: CpuEngine,
-    log: Rc<RefCell<Vec<(u64, u64)>>>,
+    log: Calls,
 }
 
 impl Engine for Logged {
@@ -47,7 +50,7 @@ impl Engine for Logged {
     }
 }
 
-fn simulation(model: &Model) -> (Simulation, Rc<RefCell<Vec<(u64, u64)>>>) {
+fn simulation(model: &Model) -> (Simulation, Calls) {
     let net = nsp::growth::grow(model).unwrap();
     let log = Rc::new(RefCell::new(Vec::new()));
     let engine = Logged {
