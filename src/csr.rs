@@ -37,6 +37,12 @@ impl Csr {
         self.row_ptr[i] as usize..self.row_ptr[i + 1] as usize
     }
 
+    /// Bytes its vectors have allocated (by capacity, so growth's slack
+    /// counts).
+    pub fn allocated_bytes(&self) -> usize {
+        4 * (self.row_ptr.capacity() + self.col_idx.capacity() + self.weights.capacity())
+    }
+
     /// Bytes this matrix occupies (row pointers, columns, weights).
     pub fn bytes(&self) -> usize {
         4 * self.row_ptr.len() + 4 * self.col_idx.len() + 4 * self.weights.len()

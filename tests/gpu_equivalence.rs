@@ -15,25 +15,11 @@ use nsp::state::{Stage, State};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-/// The GPU engine, or `None` (with a message) where there is no adapter and
-/// `NSP_REQUIRE_GPU` is not `1`.
+mod common;
+
+/// The GPU engine, or `None` with a visible skip ([`common::gpu_or_skip`]).
 fn gpu(net: Network, opts: GpuOptions) -> Option<GpuEngine> {
-    match GpuEngine::new(net, opts) {
-        Ok(e) => Some(e),
-        Err(EngineError::NoAdapter(m))
-            if std::env::var("NSP_REQUIRE_GPU").as_deref() != Ok("1") =>
-        {
-            // Straight to stderr, past the test harness' capture, so the skip
-            // shows in a normal `cargo test` run.
-            use std::io::Write;
-            let _ = writeln!(
-                std::io::stderr(),
-                "SKIPPED GPU test (no GPU adapter; NSP_REQUIRE_GPU=1 makes this a failure): {m}"
-            );
-            None
-        }
-        Err(e) => panic!("GPU engine: {e}"),
-    }
+    common::gpu_or_skip(net, opts)
 }
 
 // ---- hand-built networks ----------------------------------------------

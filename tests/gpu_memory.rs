@@ -4,24 +4,13 @@
 //! device's copy-bandwidth probe copies and reports a rate.
 
 use nsp::engine::gpu::{GpuEngine, GpuOptions};
-use nsp::engine::{Engine, EngineError};
+use nsp::engine::Engine;
 use nsp::model::Model;
 
+mod common;
+
 fn gpu(net: nsp::network::Network) -> Option<GpuEngine> {
-    match GpuEngine::new(net, GpuOptions::default()) {
-        Ok(e) => Some(e),
-        Err(EngineError::NoAdapter(m))
-            if std::env::var("NSP_REQUIRE_GPU").as_deref() != Ok("1") =>
-        {
-            use std::io::Write;
-            let _ = writeln!(
-                std::io::stderr(),
-                "SKIPPED GPU memory test (no GPU adapter; NSP_REQUIRE_GPU=1 makes this a failure): {m}"
-            );
-            None
-        }
-        Err(e) => panic!("{e}"),
-    }
+    common::gpu_or_skip(net, GpuOptions::default())
 }
 
 #[test]

@@ -448,9 +448,7 @@ impl ParallelEngine {
             .net
             .classes
             .iter()
-            .map(|c| {
-                4 * (c.csr.row_ptr.capacity() + c.csr.col_idx.capacity() + c.csr.weights.capacity())
-            })
+            .map(|c| c.csr.allocated_bytes())
             .sum();
         stages + pre + snap + links
     }

@@ -940,9 +940,7 @@ impl GpuEngine {
             .net
             .classes
             .iter()
-            .map(|c| {
-                4 * (c.csr.row_ptr.capacity() + c.csr.col_idx.capacity() + c.csr.weights.capacity())
-            })
+            .map(|c| c.csr.allocated_bytes())
             .sum();
         self.device_bytes as usize + host
     }

@@ -1,0 +1,26 @@
+//! Shared by the GPU test binaries: the GPU engine or a visible skip.
+
+use nsp::engine::gpu::{GpuEngine, GpuOptions};
+use nsp::engine::EngineError;
+use nsp::network::Network;
+
+/// The GPU engine, or `None` (with a message) where there is no adapter and
+/// `NSP_REQUIRE_GPU` is not `1`, which makes a missing adapter a failure.
+pub fn gpu_or_skip(net: Network, opts: GpuOptions) -> Option<GpuEngine> {
+    match GpuEngine::new(net, opts) {
+        Ok(e) => Some(e),
+        Err(EngineError::NoAdapter(m))
+            if std::env::var("NSP_REQUIRE_GPU").as_deref() != Ok("1") =>
+        {
+            // Straight to stderr, past the test harness' capture, so the skip
+            // shows in a normal `cargo test` run.
+            use std::io::Write;
+            let _ = writeln!(
+                std::io::stderr(),
+                "SKIPPED GPU test (no GPU adapter; NSP_REQUIRE_GPU=1 makes this a failure): {m}"
+            );
+            None
+        }
+        Err(e) => panic!("GPU engine: {e}"),
+    }
+}
