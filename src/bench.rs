@@ -180,22 +180,35 @@ pub fn build_engine(backend: Backend, net: Network) -> Result<Box<dyn Engine>, E
 
 /// The engine of a row, the copy bandwidth of the memory it runs on and
 /// which probe measured it: the device's for the GPU engine on a hardware
-/// adapter, the host's (`host`, measured once per run) otherwise.
+/// adapter, the host's (`host`, measured once per run) otherwise, and also
+/// where the device probe fails (say, no room for its buffers beside the
+/// model), with a note.
 fn engine_and_probe(
     backend: Backend,
-    net: Network,
+    net: &Network,
     host: f64,
     mib: u64,
 ) -> Result<(Box<dyn Engine>, f64, &'static str), EngineError> {
     if backend == Backend::Gpu {
-        let mut g = GpuEngine::new(net, GpuOptions::default())?;
+        let mut g = GpuEngine::new(net.clone(), GpuOptions::default())?;
         if g.is_software() {
             return Ok((Box::new(g), host, "host"));
         }
-        let p = g.copy_probe(mib, 5)?;
-        return Ok((Box::new(g), p, "device"));
+        return match g.copy_probe(mib, 5) {
+            Ok(p) => Ok((Box::new(g), p, "device")),
+            Err(e) => {
+                eprintln!("nsp bench: the device copy probe failed ({e}); the roofline is against the host's");
+                // A failed probe may have poisoned that engine: a fresh one.
+                drop(g);
+                Ok((
+                    Box::new(GpuEngine::new(net.clone(), GpuOptions::default())?),
+                    host,
+                    "host",
+                ))
+            }
+        };
     }
-    Ok((build_engine(backend, net)?, host, "host"))
+    Ok((build_engine(backend, net.clone())?, host, "host"))
 }
 
 fn backend_name(b: Backend) -> &'static str {
@@ -225,7 +238,8 @@ pub fn run(opts: &BenchOptions) -> Result<Vec<BenchRow>, String> {
     let mib = std::env::var("NSP_BENCH_PROBE_MIB")
         .ok()
         .and_then(|s| s.parse().ok())
-        .unwrap_or(256);
+        .unwrap_or(256)
+        .max(1);
     let probe = copy_probe(mib, 5);
     let paths: Vec<Option<&std::path::Path>> = if opts.models.is_empty() {
         vec![None]
@@ -244,7 +258,7 @@ pub fn run(opts: &BenchOptions) -> Result<Vec<BenchRow>, String> {
         let (bytes, updates) = mean_traffic(&net, opts.warmup, opts.warmup + opts.cycles);
         for &backend in &opts.engines {
             let (mut engine, probe_gb_per_s, probe_kind) =
-                match engine_and_probe(backend, net.clone(), probe, mib as u64) {
+                match engine_and_probe(backend, &net, probe, mib as u64) {
                     Ok(e) => e,
                     Err(e) => {
                         eprintln!(

@@ -668,9 +668,10 @@ impl GpuEngine {
                 let biggest = 4 * (cols.len().max(row_ptr.len()) as u64);
                 if biggest > binding_limit || cols.len() as u64 > u32::MAX as u64 / 2 {
                     return Err(EngineError::Device(format!(
-                        "area {} has a row chunk of {} links, above {adapter_name}'s binding limit of {binding_limit} bytes",
+                        "area {} has a row chunk of {} links ({} pointer words), above {adapter_name}'s binding limit of {binding_limit} bytes",
                         area.name,
-                        cols.len()
+                        cols.len(),
+                        row_ptr.len()
                     )));
                 }
                 let rp = upload("row_ptr", bytemuck::cast_slice(&row_ptr));
