@@ -653,7 +653,6 @@ impl GpuEngine {
                 let words = sliced::pointer_words(rows);
                 let mut row_ptr: Vec<u32> = Vec::with_capacity(slots.len() * words);
                 let mut cols: Vec<u32> = Vec::new();
-                let mut wts: Vec<f32> = Vec::new();
                 let mut chunk_slots = Vec::with_capacity(slots.len());
                 for &k in &slots {
                     let csr = &net.classes[k].csr;
@@ -663,7 +662,6 @@ impl GpuEngine {
                     row_ptr.extend(layout.pointers.iter().map(|&p| base + p));
                     chunk_slots.push((base as u64, (hi - lo) as u64));
                     cols.extend(layout.to_device(&csr.col_idx[lo..hi]));
-                    wts.extend(layout.to_device(&csr.weights[lo..hi]));
                 }
                 let biggest = 4 * (cols.len().max(row_ptr.len()) as u64);
                 if biggest > binding_limit || cols.len() as u64 > u32::MAX as u64 / 2 {
@@ -676,7 +674,8 @@ impl GpuEngine {
                 }
                 let rp = upload("row_ptr", bytemuck::cast_slice(&row_ptr));
                 let ci = upload("col_idx", bytemuck::cast_slice(&cols));
-                let wt = upload("weights", bytemuck::cast_slice(&wts));
+                // Filled by `set_state` with the initial state below.
+                let wt = mk("weights", 4 * cols.len() as u64);
                 let ap = AreaParams {
                     node_offset: (node_offset[a] + start as u64) as u32,
                     rows: rows as u32,
