@@ -156,6 +156,16 @@ impl NonFinite {
     }
 }
 
+/// The CPU engine `--backend cpu` and `auto`'s fallbacks use: the
+/// multi-core engine, bit for bit the reference's results on any thread
+/// count (tests/parallel.rs); the reference stays for the tests.
+fn cpu_engine(net: crate::network::Network) -> Result<Box<dyn Engine>, EngineError> {
+    Ok(Box::new(parallel::ParallelEngine::try_new(
+        net,
+        parallel::ParallelOptions::default(),
+    )?))
+}
+
 /// Builds the engine a run asked for. Returns the engine and a line saying
 /// which one it is (and why, when `auto` fell back to the CPU).
 pub fn select(
@@ -163,12 +173,10 @@ pub fn select(
     net: crate::network::Network,
 ) -> Result<(Box<dyn Engine>, String), EngineError> {
     match backend {
-        // The multi-core engine: bit-identical to the reference on any
-        // thread count (tests/parallel.rs), which stays for the tests.
         Backend::Cpu => {
-            let e = parallel::ParallelEngine::try_new(net, parallel::ParallelOptions::default())?;
+            let e = cpu_engine(net)?;
             let note = format!("engine: cpu ({})", e.device_name());
-            Ok((Box::new(e), note))
+            Ok((e, note))
         }
         Backend::Gpu => {
             let e = gpu::GpuEngine::new(net, gpu::GpuOptions::default())?;
@@ -183,23 +191,25 @@ pub fn select(
                 if adapter.get_info().device_type == wgpu::DeviceType::Cpu
                     && std::env::var_os("NSP_AUTO_SOFTWARE").is_none() =>
             {
-                Ok((
-                    Box::new(cpu::CpuEngine::new(net)),
-                    format!(
-                        "engine: cpu (the only GPU adapter is the software one, {name}, which is slower \
-                         than the CPU engine; --backend gpu runs on it)"
-                    ),
-                ))
+                let e = cpu_engine(net)?;
+                let note = format!(
+                    "engine: cpu ({}; the only GPU adapter is the software one, {name}, which is slower \
+                     than the CPU engine; --backend gpu runs on it)",
+                    e.device_name()
+                );
+                Ok((e, note))
             }
             Ok((adapter, name)) => {
-                let e = gpu::GpuEngine::with_adapter(net, gpu::GpuOptions::default(), adapter, name)?;
+                let e =
+                    gpu::GpuEngine::with_adapter(net, gpu::GpuOptions::default(), adapter, name)?;
                 let note = format!("engine: gpu ({})", e.device_name());
                 Ok((Box::new(e), note))
             }
-            Err(EngineError::NoAdapter(why)) => Ok((
-                Box::new(cpu::CpuEngine::new(net)),
-                format!("engine: cpu (no GPU adapter: {why})"),
-            )),
+            Err(EngineError::NoAdapter(why)) => {
+                let e = cpu_engine(net)?;
+                let note = format!("engine: cpu ({}; no GPU adapter: {why})", e.device_name());
+                Ok((e, note))
+            }
             Err(e) => Err(e),
         },
     }
