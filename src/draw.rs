@@ -6,7 +6,7 @@ use crate::engine::{Engine, EngineError};
 use crate::model::Model;
 use crate::network::Network;
 use crate::render::frame::{environment_frame_styled, FrameStyle, PanelImage};
-use crate::render::gif::GifWriter;
+use crate::render::gif::LazyGif;
 use crate::render::{save_png, RenderError};
 use crate::schedule::Schedule;
 use crate::state::Stage;
@@ -40,8 +40,7 @@ pub struct FrameDrawer {
     schedule: Schedule,
     panels: Vec<PanelSpec>,
     style: FrameStyle,
-    gif: Option<GifWriter>,
-    gif_path: PathBuf,
+    gif: LazyGif,
     frames: usize,
 }
 
@@ -76,8 +75,7 @@ impl FrameDrawer {
             schedule: model.draw.schedule,
             panels,
             style: FrameStyle::from_draw(&model.draw).with_title(model.name.clone()),
-            gif: None,
-            gif_path: out.join("animation.gif"),
+            gif: LazyGif::new(&out.join("animation.gif"), GIF_DELAY_MS),
             frames: 0,
         }
     }
@@ -112,17 +110,7 @@ impl FrameDrawer {
             std::fs::create_dir_all(&self.dir).map_err(|e| RenderError::io(&self.dir, e))?;
         }
         save_png(&img, &self.dir.join(format!("frame_{t:06}.png")))?;
-        if self.gif.is_none() {
-            self.gif = Some(GifWriter::create(
-                &self.gif_path,
-                img.width(),
-                img.height(),
-                GIF_DELAY_MS,
-            )?);
-        }
-        if let Some(g) = &mut self.gif {
-            g.push(&img)?;
-        }
+        self.gif.push(&img)?;
         self.frames += 1;
         Ok(())
     }
@@ -134,10 +122,7 @@ impl FrameDrawer {
 
     /// Closes the flip-book.
     pub fn finish(self) -> Result<usize, DrawError> {
-        match self.gif {
-            Some(g) => Ok(g.finish()?),
-            None => Ok(0),
-        }
+        Ok(self.gif.finish()?)
     }
 }
 

@@ -39,6 +39,37 @@ pub fn initial_state(net: &Network) -> State {
     }
 }
 
+// What the engines that keep their state on the host (this one and the
+// multi-core one) read out the same way.
+
+/// One stage of one area of a host-side state.
+pub(super) fn host_stage(
+    areas: &[AreaState],
+    area: usize,
+    stage: Stage,
+) -> Result<Vec<f32>, EngineError> {
+    areas
+        .get(area)
+        .map(|a| a.stage(stage))
+        .ok_or_else(|| EngineError::BadState(format!("no area {area}")))
+}
+
+/// One class' weights of a host-side network.
+pub(super) fn host_weights(net: &Network, class: usize) -> Result<Vec<f32>, EngineError> {
+    net.classes
+        .get(class)
+        .map(|c| c.csr.weights.clone())
+        .ok_or_else(|| EngineError::BadState(format!("no class {class}")))
+}
+
+/// The whole state of a host-side engine.
+pub(super) fn host_state(areas: &[AreaState], net: &Network) -> State {
+    State {
+        areas: areas.to_vec(),
+        weights: net.classes.iter().map(|c| c.csr.weights.clone()).collect(),
+    }
+}
+
 /// Checks that a state has the network's shapes.
 pub fn check_state_shape(net: &Network, state: &State) -> Result<(), EngineError> {
     if state.areas.len() != net.areas.len() || state.weights.len() != net.classes.len() {
@@ -227,30 +258,15 @@ impl Engine for CpuEngine {
     }
 
     fn read_stage(&mut self, area: usize, stage: Stage) -> Result<Vec<f32>, EngineError> {
-        self.areas
-            .get(area)
-            .map(|a| a.stage(stage))
-            .ok_or_else(|| EngineError::BadState(format!("no area {area}")))
+        host_stage(&self.areas, area, stage)
     }
 
     fn read_weights(&mut self, class: usize) -> Result<Vec<f32>, EngineError> {
-        self.net
-            .classes
-            .get(class)
-            .map(|c| c.csr.weights.clone())
-            .ok_or_else(|| EngineError::BadState(format!("no class {class}")))
+        host_weights(&self.net, class)
     }
 
     fn state(&mut self) -> Result<State, EngineError> {
-        Ok(State {
-            areas: self.areas.clone(),
-            weights: self
-                .net
-                .classes
-                .iter()
-                .map(|c| c.csr.weights.clone())
-                .collect(),
-        })
+        Ok(host_state(&self.areas, &self.net))
     }
 
     fn find_non_finite(&mut self) -> Result<Option<super::NonFinite>, EngineError> {

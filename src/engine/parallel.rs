@@ -38,7 +38,7 @@
 //!   that feeds a learning class has its outputs copied at the start of a
 //!   cycle in which both fire: learning needs the raw start-of-phase `o_j`).
 
-use super::cpu::{check_state_shape, initial_state};
+use super::cpu::{check_state_shape, host_stage, host_state, host_weights, initial_state};
 use super::{Engine, EngineError, NonFinite};
 use crate::equations::{self, LearnParams, NodePrev};
 use crate::model::Sign;
@@ -1033,30 +1033,15 @@ impl Engine for ParallelEngine {
     }
 
     fn read_stage(&mut self, area: usize, stage: Stage) -> Result<Vec<f32>, EngineError> {
-        self.areas
-            .get(area)
-            .map(|a| a.stage(stage))
-            .ok_or_else(|| EngineError::BadState(format!("no area {area}")))
+        host_stage(&self.areas, area, stage)
     }
 
     fn read_weights(&mut self, class: usize) -> Result<Vec<f32>, EngineError> {
-        self.net
-            .classes
-            .get(class)
-            .map(|c| c.csr.weights.clone())
-            .ok_or_else(|| EngineError::BadState(format!("no class {class}")))
+        host_weights(&self.net, class)
     }
 
     fn state(&mut self) -> Result<State, EngineError> {
-        Ok(State {
-            areas: self.areas.clone(),
-            weights: self
-                .net
-                .classes
-                .iter()
-                .map(|c| c.csr.weights.clone())
-                .collect(),
-        })
+        Ok(host_state(&self.areas, &self.net))
     }
 
     fn set_state(&mut self, state: &State) -> Result<(), EngineError> {

@@ -27,7 +27,7 @@ use crate::model::{Connectivity, GrowthMode, Model, NodeShape, Sign};
 use crate::network::Network;
 use crate::render::{
     self, density::density_layout, density_plot, frame::environment_frame_styled, plot, raster,
-    text::draw_text, DensityStyle, FrameStyle, GifWriter, PanelImage, ValueRange,
+    text::draw_text, DensityStyle, FrameStyle, LazyGif, PanelImage, ValueRange,
 };
 use crate::simulation::Simulation;
 use crate::state::Stage;
@@ -235,7 +235,7 @@ fn run_mode(
         ..FrameStyle::from_draw(&m.draw)
     }
     .with_title(format!("bubbles ({})", mode_name(mode)));
-    let mut writer: Option<GifWriter> = None;
+    let mut writer = gif.map(|(path, _)| LazyGif::new(path, 120));
     let mut samples = Vec::new();
     for _ in 0..cycles {
         sim.step().map_err(ExperimentError::failed)?;
@@ -262,18 +262,9 @@ fn run_mode(
                     .with_range(Some([0.0, 1.0])),
             ];
             let img = environment_frame_styled(&sim.world.scene(), &panels, t, &style);
-            if writer.is_none() {
-                let (path, _) = gif.expect("frame_now implies gif");
-                writer = Some(
-                    GifWriter::create(path, img.width(), img.height(), 120)
-                        .map_err(ExperimentError::failed)?,
-                );
+            if let Some(w) = &mut writer {
+                w.push(&img).map_err(ExperimentError::failed)?;
             }
-            writer
-                .as_mut()
-                .expect("created")
-                .push(&img)
-                .map_err(ExperimentError::failed)?;
         }
         if sample_now {
             let c = sim

@@ -24,7 +24,7 @@ use super::metrics;
 use super::node::round_to;
 use super::{ExperimentError, ExperimentOptions};
 use crate::model::{Model, NodeShape};
-use crate::render::{self, frame::environment_frame_styled, FrameStyle, GifWriter, PanelImage};
+use crate::render::{self, frame::environment_frame_styled, FrameStyle, LazyGif, PanelImage};
 use crate::simulation::Simulation;
 use crate::state::Stage;
 use serde_json::json;
@@ -145,7 +145,7 @@ fn simulate(
         engine: note,
     };
     let mut images = Vec::new();
-    let mut writer: Option<GifWriter> = None;
+    let mut writer = gif.map(|(path, _)| LazyGif::new(path, 80));
     for _ in 0..cycles {
         sim.step().map_err(ExperimentError::failed)?;
         let t = sim.cycle - 1;
@@ -168,19 +168,8 @@ fn simulate(
                     .with_range(Some([0.0, act_range])),
             ];
             let img = environment_frame_styled(&sim.world.scene(), &panels, t, &style);
-            if want_gif {
-                if writer.is_none() {
-                    let (path, _) = gif.expect("want_gif implies gif");
-                    writer = Some(
-                        GifWriter::create(path, img.width(), img.height(), 80)
-                            .map_err(ExperimentError::failed)?,
-                    );
-                }
-                writer
-                    .as_mut()
-                    .expect("created")
-                    .push(&img)
-                    .map_err(ExperimentError::failed)?;
+            if let (true, Some(w)) = (want_gif, &mut writer) {
+                w.push(&img).map_err(ExperimentError::failed)?;
             }
             if want_frame {
                 images.push(img);

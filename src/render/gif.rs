@@ -95,6 +95,44 @@ fn indices(img: &RgbaImage, w: u32, h: u32) -> Vec<u8> {
     out
 }
 
+/// A [`GifWriter`] made when the first frame is pushed, at that frame's
+/// size: for drawing loops that learn the size from their first frame.
+/// Without a frame nothing is written.
+pub struct LazyGif {
+    out: PathBuf,
+    delay_ms: u32,
+    writer: Option<GifWriter>,
+}
+
+impl LazyGif {
+    pub fn new(out: &Path, delay_ms: u32) -> Self {
+        LazyGif {
+            out: out.to_path_buf(),
+            delay_ms,
+            writer: None,
+        }
+    }
+
+    /// Appends a frame (the first one creates the file).
+    pub fn push(&mut self, img: &RgbaImage) -> Result<(), RenderError> {
+        let w = match &mut self.writer {
+            Some(w) => w,
+            None => self.writer.insert(GifWriter::create(
+                &self.out,
+                img.width(),
+                img.height(),
+                self.delay_ms,
+            )?),
+        };
+        w.push(img)
+    }
+
+    /// Finishes the file, if a frame was pushed; the frames written.
+    pub fn finish(self) -> Result<usize, RenderError> {
+        self.writer.map_or(Ok(0), GifWriter::finish)
+    }
+}
+
 /// Writes an animated GIF frame by frame, through a temporary file renamed
 /// into place by [`GifWriter::finish`].
 pub struct GifWriter {

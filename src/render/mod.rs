@@ -18,7 +18,7 @@ pub use frame::{
     environment_frame, environment_frame_styled, frame_layout, world_view, FrameStyle, PanelImage,
     WorldTransform,
 };
-pub use gif::{write_gif, write_gif_images, GifWriter};
+pub use gif::{write_gif, write_gif_images, GifWriter, LazyGif};
 pub use plot::{heat_map, line_plot, HeatMap};
 pub use weights::{
     connectivity_matrix, connectivity_matrix_styled, mesh_of_meshes, mesh_of_meshes_styled,
