@@ -5,27 +5,13 @@ use nsp::engine::cpu::CpuEngine;
 use nsp::engine::Engine;
 use nsp::equations::sigmoid;
 use nsp::model::{AreaKind, Learn, NeuronParams, Sign};
-use nsp::network::{AreaNet, ClassNet, Network};
+use nsp::network::{ClassNet, Network};
 use nsp::schedule::Schedule;
 use nsp::state::Stage;
 
-fn area(
-    name: &str,
-    w: usize,
-    h: usize,
-    kind: AreaKind,
-    schedule: Schedule,
-    neuron: NeuronParams,
-) -> AreaNet {
-    AreaNet {
-        name: name.into(),
-        width: w,
-        height: h,
-        kind,
-        schedule,
-        neuron,
-    }
-}
+mod common;
+
+use common::area;
 
 fn class(name: &str, from: usize, to: usize, sign: Sign, scale: f32, csr: Csr) -> ClassNet {
     ClassNet {

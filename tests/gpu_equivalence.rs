@@ -16,6 +16,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 mod common;
+use common::area;
 
 /// The GPU engine, or `None` with a visible skip ([`common::gpu_or_skip`]).
 fn gpu(net: Network, opts: GpuOptions) -> Option<GpuEngine> {
@@ -23,24 +24,6 @@ fn gpu(net: Network, opts: GpuOptions) -> Option<GpuEngine> {
 }
 
 // ---- hand-built networks ----------------------------------------------
-
-fn area(
-    name: &str,
-    w: usize,
-    h: usize,
-    kind: AreaKind,
-    schedule: Schedule,
-    neuron: NeuronParams,
-) -> AreaNet {
-    AreaNet {
-        name: name.into(),
-        width: w,
-        height: h,
-        kind,
-        schedule,
-        neuron,
-    }
-}
 
 fn cortex() -> NeuronParams {
     NeuronParams {

@@ -42,6 +42,29 @@ pub fn initial_state(net: &Network) -> State {
 // What the engines that keep their state on the host (this one and the
 // multi-core one) read out the same way.
 
+/// Writes one area's outputs of a host-side state.
+pub(super) fn host_set_output(
+    areas: &mut [AreaState],
+    net: &Network,
+    area: usize,
+    values: &[f32],
+) -> Result<(), EngineError> {
+    let out = &mut areas
+        .get_mut(area)
+        .ok_or_else(|| EngineError::BadState(format!("no area {area}")))?
+        .output;
+    if out.len() != values.len() {
+        return Err(EngineError::BadState(format!(
+            "area {} has {} nodes, got {} values",
+            net.areas[area].name,
+            out.len(),
+            values.len()
+        )));
+    }
+    out.copy_from_slice(values);
+    Ok(())
+}
+
 /// One stage of one area of a host-side state.
 pub(super) fn host_stage(
     areas: &[AreaState],
@@ -215,21 +238,7 @@ impl Engine for CpuEngine {
     }
 
     fn set_output(&mut self, area: usize, values: &[f32]) -> Result<(), EngineError> {
-        let out = &mut self
-            .areas
-            .get_mut(area)
-            .ok_or_else(|| EngineError::BadState(format!("no area {area}")))?
-            .output;
-        if out.len() != values.len() {
-            return Err(EngineError::BadState(format!(
-                "area {} has {} nodes, got {} values",
-                self.net.areas[area].name,
-                out.len(),
-                values.len()
-            )));
-        }
-        out.copy_from_slice(values);
-        Ok(())
+        host_set_output(&mut self.areas, &self.net, area, values)
     }
 
     fn step(&mut self, t: u64) -> Result<(), EngineError> {

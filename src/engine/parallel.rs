@@ -38,7 +38,9 @@
 //!   that feeds a learning class has its outputs copied at the start of a
 //!   cycle in which both fire: learning needs the raw start-of-phase `o_j`).
 
-use super::cpu::{check_state_shape, host_stage, host_state, host_weights, initial_state};
+use super::cpu::{
+    check_state_shape, host_set_output, host_stage, host_state, host_weights, initial_state,
+};
 use super::{Engine, EngineError, NonFinite};
 use crate::equations::{self, LearnParams, NodePrev};
 use crate::model::Sign;
@@ -987,21 +989,7 @@ impl Engine for ParallelEngine {
     }
 
     fn set_output(&mut self, area: usize, values: &[f32]) -> Result<(), EngineError> {
-        let out = &mut self
-            .areas
-            .get_mut(area)
-            .ok_or_else(|| EngineError::BadState(format!("no area {area}")))?
-            .output;
-        if out.len() != values.len() {
-            return Err(EngineError::BadState(format!(
-                "area {} has {} nodes, got {} values",
-                self.net.areas[area].name,
-                out.len(),
-                values.len()
-            )));
-        }
-        out.copy_from_slice(values);
-        Ok(())
+        host_set_output(&mut self.areas, &self.net, area, values)
     }
 
     fn step(&mut self, t: u64) -> Result<(), EngineError> {

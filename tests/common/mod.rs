@@ -1,8 +1,31 @@
-//! Shared by the GPU test binaries: the GPU engine or a visible skip.
+//! Shared by the engine test binaries: a hand-built area, and the GPU
+//! engine or a visible skip. (Each binary uses part of it.)
+#![allow(dead_code)]
 
 use nsp::engine::gpu::{GpuEngine, GpuOptions};
 use nsp::engine::EngineError;
-use nsp::network::Network;
+use nsp::model::{AreaKind, NeuronParams};
+use nsp::network::{AreaNet, Network};
+use nsp::schedule::Schedule;
+
+/// An area of a hand-built network.
+pub fn area(
+    name: &str,
+    w: usize,
+    h: usize,
+    kind: AreaKind,
+    schedule: Schedule,
+    neuron: NeuronParams,
+) -> AreaNet {
+    AreaNet {
+        name: name.into(),
+        width: w,
+        height: h,
+        kind,
+        schedule,
+        neuron,
+    }
+}
 
 /// The GPU engine, or `None` (with a message) where there is no adapter and
 /// `NSP_REQUIRE_GPU` is not `1`, which makes a missing adapter a failure.
