@@ -7,7 +7,7 @@
 //! `angle_0 + ... + angle_j` from the +x axis, so each angle is relative to
 //! the previous segment and joint 0's to the +x axis.
 //!
-//! Collisions, a **[decision]**: every segment is a capsule, the points
+//! Collisions, a **\[decision\]**: every segment is a capsule, the points
 //! within `width / 2` of its centre line (what the eye sees as well).
 //! - two non-adjacent segments (`|i - j| >= 2`) collide when their centre
 //!   lines come closer than `width`; adjacent segments share a joint and

@@ -15,7 +15,7 @@
 //! - `supersample = s >= 1`: `s x s` point samples per cell at the centres
 //!   of an `s x s` stratification of the cell; the output is the fraction of
 //!   samples inside.
-//! - `supersample = 0` **[decision]**: [`EXACT_ROWS`] sample rows per cell
+//! - `supersample = 0` **\[decision\]**: [`EXACT_ROWS`] sample rows per cell
 //!   (midpoint rule in y), each row's covered length computed exactly in x.
 //!   The error is far below 1% of a cell for shapes wider than a few rows.
 
