@@ -37,6 +37,24 @@ pub struct BenchOptions {
     pub warmup: u64,
 }
 
+/// Why `nsp bench` stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    /// A model that cannot be read, validated, fitted or grown: bad input.
+    #[error("{0}")]
+    Input(String),
+    /// An engine fault while timing.
+    #[error("{0}")]
+    Engine(String),
+}
+
+impl BenchError {
+    /// Whether the fault is the user's input (exit code 2).
+    pub fn is_input(&self) -> bool {
+        matches!(self, BenchError::Input(_))
+    }
+}
+
 /// One row of the table.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct BenchRow {
@@ -233,8 +251,8 @@ pub fn time_cycles(engine: &mut dyn Engine, warmup: u64, cycles: u64) -> Result<
 
 /// Runs the benchmark. An engine that cannot be built (no GPU adapter) is
 /// left out with a note on stderr; a model that cannot be read or grown is
-/// an error.
-pub fn run(opts: &BenchOptions) -> Result<Vec<BenchRow>, String> {
+/// an error ([`BenchError::Input`]).
+pub fn run(opts: &BenchOptions) -> Result<Vec<BenchRow>, BenchError> {
     let mib = std::env::var("NSP_BENCH_PROBE_MIB")
         .ok()
         .and_then(|s| s.parse().ok())
@@ -249,10 +267,11 @@ pub fn run(opts: &BenchOptions) -> Result<Vec<BenchRow>, String> {
     let mut rows = Vec::new();
     for path in paths {
         let shown = path.map_or("built-in neurobot2".into(), |p| p.display().to_string());
-        let model = Model::load(path).map_err(|e| format!("{shown}: {e}"))?;
-        crate::resources::check_fits(&model, None).map_err(|e| format!("{shown}: {e}"))?;
+        let input = |e: &dyn std::fmt::Display| BenchError::Input(format!("{shown}: {e}"));
+        let model = Model::load(path).map_err(|e| input(&e))?;
+        crate::resources::check_fits(&model, None).map_err(|e| input(&e))?;
         let t0 = Instant::now();
-        let net = growth::grow(&model).map_err(|e| format!("{shown}: {e}"))?;
+        let net = growth::grow(&model).map_err(|e| input(&e))?;
         let growth_s = t0.elapsed().as_secs_f64();
         let inputs = bench_inputs(&model, &net);
         let (bytes, updates) = mean_traffic(&net, opts.warmup, opts.warmup + opts.cycles);
@@ -269,8 +288,9 @@ pub fn run(opts: &BenchOptions) -> Result<Vec<BenchRow>, String> {
                         continue;
                     }
                 };
-            let fault =
-                |e: EngineError| format!("{} on {}: {e}", model.name, backend_name(backend));
+            let fault = |e: EngineError| {
+                BenchError::Engine(format!("{} on {}: {e}", model.name, backend_name(backend)))
+            };
             for (a, v) in &inputs {
                 engine.set_output(*a, v).map_err(fault)?;
             }

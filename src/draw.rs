@@ -33,10 +33,21 @@ struct PanelSpec {
 /// How long each frame shows in the flip-book.
 const GIF_DELAY_MS: u32 = 80;
 
-/// Draws `DIR/frames/frame_NNNNNN.png` on every draw-cycle and streams the
-/// same frames into `DIR/animation.gif`.
+/// The file name of the environment frame of cycle `cycle` in a run whose
+/// last cycle is `last_cycle`: `frame_NNNNNN.png`, the cycle zero-padded to
+/// the digits of `last_cycle` (at least 6), so that the names of one run
+/// sort in cycle order (`frame_0999990.png` before `frame_1000000.png`).
+pub fn frame_file_name(cycle: u64, last_cycle: u64) -> String {
+    let width = last_cycle.max(1).ilog10() as usize + 1;
+    format!("frame_{cycle:0w$}.png", w = width.max(6))
+}
+
+/// Draws `DIR/frames/frame_NNNNNN.png` (see [`frame_file_name`]) on every
+/// draw-cycle and streams the same frames into `DIR/animation.gif`.
 pub struct FrameDrawer {
     dir: PathBuf,
+    /// The run's last cycle, which sets the width of frame numbers.
+    last_cycle: u64,
     schedule: Schedule,
     panels: Vec<PanelSpec>,
     style: FrameStyle,
@@ -72,12 +83,21 @@ impl FrameDrawer {
         };
         FrameDrawer {
             dir: out.join("frames"),
+            last_cycle: model.cycles.saturating_sub(1),
             schedule: model.draw.schedule,
             panels,
             style: FrameStyle::from_draw(&model.draw).with_title(model.name.clone()),
             gif: LazyGif::new(&out.join("animation.gif"), GIF_DELAY_MS),
             frames: 0,
         }
+    }
+
+    /// The run's last cycle, when it is not the model's `cycles - 1` (a
+    /// resumed run told to go on past the original end): frame numbers are
+    /// padded to its digits.
+    pub fn with_last_cycle(mut self, last_cycle: u64) -> Self {
+        self.last_cycle = last_cycle;
+        self
     }
 
     /// Whether the draw-cycle fires at cycle `t`.
@@ -109,7 +129,7 @@ impl FrameDrawer {
         if self.frames == 0 {
             std::fs::create_dir_all(&self.dir).map_err(|e| RenderError::io(&self.dir, e))?;
         }
-        save_png(&img, &self.dir.join(format!("frame_{t:06}.png")))?;
+        save_png(&img, &self.dir.join(frame_file_name(t, self.last_cycle)))?;
         self.gif.push(&img)?;
         self.frames += 1;
         Ok(())
@@ -148,36 +168,50 @@ pub fn weight_figures(
 /// Renders frame `frame` (negative: from the end) of a recording
 /// `DIR/record/AREA.STAGE.npy` (float32 `[frames, height, width]`) as a
 /// density plot, labelled with the area, stage, range and recorded cycle.
+///
+/// Nothing is destroyed and nothing huge is allocated: `out` is checked
+/// with [`crate::render::check_output`] (never the recording itself); the
+/// header is read first and checked against the file's length, the
+/// picture's size against [`crate::render::MAX_PICTURE_SIDE`], and only
+/// then is the one frame read.
 pub fn density_from_recording(
     npy: &Path,
     frame: i64,
     style: &crate::render::density::DensityStyle,
     out: &Path,
 ) -> Result<(), String> {
-    let a = crate::record::npy::read_npy::<f32>(npy).map_err(|e| e.to_string())?;
-    let [frames, height, width] = a.shape[..] else {
+    use crate::record::npy as rec;
+    crate::render::check_output(npy, out).map_err(|e| e.to_string())?;
+    let header = rec::read_header(npy).map_err(|e| format!("{}: {e}", npy.display()))?;
+    let [frames, height, width] = header.shape[..] else {
         return Err(format!(
             "{}: expected a [frames, height, width] recording, got shape {:?}",
             npy.display(),
-            a.shape
+            header.shape
         ));
     };
+    header.check_complete(npy).map_err(|e| e.to_string())?;
     if frames == 0 {
         return Err(format!("{}: the recording has no frames", npy.display()));
     }
+    if width == 0 || height == 0 {
+        return Err(format!(
+            "{}: the recording's frames are empty (shape {:?})",
+            npy.display(),
+            header.shape
+        ));
+    }
     let index = if frame < 0 {
-        frames as i64 + frame
+        frames as i128 + frame as i128
     } else {
-        frame
+        frame as i128
     };
-    if index < 0 || index >= frames as i64 {
+    if index < 0 || index >= frames as i128 {
         return Err(format!(
             "--frame {frame}: the recording has {frames} frames"
         ));
     }
     let i = index as usize;
-    let n = width * height;
-    let values = &a.data[i * n..(i + 1) * n];
     // AREA.STAGE from the file name; the recorded cycle from cycles.npy beside it.
     let stem = npy
         .file_stem()
@@ -191,14 +225,25 @@ pub fn density_from_recording(
             Err(_) => stem.clone(),
         });
     }
-    let cycle = npy
-        .parent()
-        .map(|d| d.join("cycles.npy"))
-        .and_then(|p| crate::record::npy::read_npy::<i64>(&p).ok())
-        .and_then(|c| c.data.get(i).copied());
+    let cycle = npy.parent().map(|d| d.join("cycles.npy")).and_then(|p| {
+        let h = rec::read_header(&p).ok()?;
+        let c = rec::read_frame::<i64>(&p, &h, i).ok()?;
+        c.first().copied()
+    });
     if let (Some(c), Some(label)) = (cycle, style.label.as_mut()) {
         label.push_str(&format!(" (cycle {c})"));
     }
-    let img = crate::render::density::density_plot(values, width, height, &style);
+    let (pw, ph) = crate::render::density::density_picture_size(width, height, &style);
+    crate::render::check_picture_size(
+        &format!(
+            "{}: the density plot of a {width} x {height} sheet",
+            npy.display()
+        ),
+        pw,
+        ph,
+    )
+    .map_err(|e| e.to_string())?;
+    let values = rec::read_frame::<f32>(npy, &header, i).map_err(|e| e.to_string())?;
+    let img = crate::render::density::density_plot(&values, width, height, &style);
     save_png(&img, out).map_err(|e| e.to_string())
 }

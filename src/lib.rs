@@ -9,6 +9,7 @@ pub mod equations;
 pub mod experiments;
 pub mod growth;
 pub mod inspect;
+pub mod interrupt;
 pub mod model;
 pub mod network;
 pub mod progress;

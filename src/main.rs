@@ -50,7 +50,7 @@ struct RunArgs {
 /// Flags shared by `run` and `resume`.
 #[derive(clap::Args, Default)]
 struct JobArgs {
-    /// Cycles to simulate (default: the model's `cycles`; on resume, the rest of the original run).
+    /// Cycles to simulate (default: the model's `cycles`, 2000 for the built-in Neurobot II; on resume, the rest of the original run).
     #[arg(long, allow_negative_numbers = true)]
     cycles: Option<u64>,
     /// Engine: auto (GPU if any, else CPU), gpu, or cpu.
@@ -106,6 +106,7 @@ enum Command {
         /// Replace earlier output in a non-empty --out directory.
         #[arg(long)]
         force: bool,
+        /// No progress notes on stderr (the report is still printed on stdout).
         #[arg(long, short)]
         quiet: bool,
     },
@@ -113,7 +114,7 @@ enum Command {
     Bench {
         /// Model files; the built-in Neurobot II when none.
         models: Vec<PathBuf>,
-        /// Engines to time, comma-separated (cpu, gpu).
+        /// Engines to time, comma-separated: cpu, gpu, or auto (the engine `nsp run` picks: the GPU if there is one, else the CPU).
         #[arg(long, value_delimiter = ',', default_value = "cpu")]
         engines: Vec<BackendArg>,
         /// Timed cycles per row.
@@ -137,6 +138,20 @@ enum Command {
         #[arg(long, allow_negative_numbers = true)]
         seed: Option<u64>,
     },
+    /// Work with model files.
+    #[command(subcommand)]
+    Model(ModelCommand),
+}
+
+#[derive(Subcommand)]
+enum ModelCommand {
+    /// Print the resolved model (every default filled in) as JSON; it runs
+    /// as the same network: `nsp model dump > m.json && nsp run m.json`.
+    Dump {
+        /// Model file or run manifest (DIR/manifest.json); the built-in
+        /// Neurobot II when absent.
+        model: Option<PathBuf>,
+    },
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -155,25 +170,23 @@ enum ColormapArg {
 enum RenderCommand {
     /// One frame of a recording (DIR/record/AREA.STAGE.npy) as a density plot.
     Density {
+        /// A recording of a run, DIR/record/AREA.STAGE.npy (float32 [frames, height, width]); the cycle of each frame comes from cycles.npy beside it.
         file: PathBuf,
         /// Frame index; negative counts from the end (-1: the last).
         #[arg(long, default_value_t = -1, allow_negative_numbers = true)]
         frame: i64,
-        /// Output PNG (default: FILE with .png).
+        /// Output PNG (default: FILE with .png; never the input file itself).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// How each node is drawn: a filled circle or a square cell.
         #[arg(long, value_enum, default_value = "circle")]
         shape: ShapeArg,
+        /// Colours from the low to the high end of the range: grey (the thesis' white to black) or viridis (dark purple to yellow).
         #[arg(long, value_enum, default_value = "grey")]
         colormap: ColormapArg,
-        /// Fixed value range LO,HI (default: the frame's own range).
-        #[arg(
-            long,
-            value_delimiter = ',',
-            num_args = 2,
-            allow_negative_numbers = true
-        )]
-        range: Option<Vec<f32>>,
+        /// Fixed value range LO,HI, e.g. 0,1 or -1,1 (also LO HI); values outside are clamped (default: the frame's own range).
+        #[arg(long, value_name = "LO,HI", allow_hyphen_values = true, value_parser = parse_range)]
+        range: Option<(f32, f32)>,
     },
     /// A weight file (LINK.CLASS.npz) as a mesh-of-meshes PNG.
     Weights {
@@ -203,6 +216,45 @@ fn parse_shape(s: &str) -> Result<(usize, usize), String> {
     Ok((p(w)?, p(h)?))
 }
 
+/// `--range LO,HI`: two finite numbers, LO below HI.
+fn parse_range(s: &str) -> Result<(f32, f32), String> {
+    let bad = || format!("expected LO,HI with LO < HI, e.g. 0,1 or -1,1; got \"{s}\"");
+    let (lo, hi) = s.split_once(',').ok_or_else(bad)?;
+    let num = |v: &str| v.trim().parse::<f32>().ok().filter(|x| x.is_finite());
+    match (num(lo), num(hi)) {
+        (Some(lo), Some(hi)) if lo < hi => Ok((lo, hi)),
+        _ => Err(bad()),
+    }
+}
+
+/// `render density ... --range LO HI` (two numbers, the older form) as
+/// `--range LO,HI`, the one value clap parses.
+fn join_range_pair(args: Vec<std::ffi::OsString>) -> Vec<std::ffi::OsString> {
+    let word = |i: usize| args.get(i).and_then(|a| a.to_str());
+    if word(1) != Some("render") || word(2) != Some("density") {
+        return args;
+    }
+    let number = |a: Option<&str>| a.is_some_and(|s| !s.contains(',') && s.parse::<f32>().is_ok());
+    let mut out = Vec::with_capacity(args.len());
+    let mut i = 0;
+    while i < args.len() {
+        if word(i) == Some("--") {
+            out.extend_from_slice(&args[i..]);
+            break;
+        }
+        if word(i) == Some("--range") && number(word(i + 1)) && number(word(i + 2)) {
+            out.push(args[i].clone());
+            let (lo, hi) = (word(i + 1).unwrap_or(""), word(i + 2).unwrap_or(""));
+            out.push(format!("{lo},{hi}").into());
+            i += 3;
+            continue;
+        }
+        out.push(args[i].clone());
+        i += 1;
+    }
+    out
+}
+
 fn experiment_cmd(
     name: String,
     out: Option<PathBuf>,
@@ -218,17 +270,42 @@ fn experiment_cmd(
     }
     let explicit = out.is_some();
     let out = out.unwrap_or_else(|| PathBuf::from("nsp-out/experiments").join(&name));
-    nsp::record::outdir::check(&out, force || !explicit).map_err(|e| InputError(e.to_string()))?;
-    nsp::record::outdir::prepare(&out)?;
+    use nsp::record::outdir;
+    let replace = force || !explicit;
+    let input = |e: outdir::OutDirError| -> anyhow::Error {
+        if e.is_input() {
+            InputError(e.to_string()).into()
+        } else {
+            e.into()
+        }
+    };
+    outdir::check(&out, replace).map_err(input)?;
+    let _lock = nsp::record::lock::OutputLock::acquire(&out).map_err(input)?;
+    outdir::check_held(&out, replace).map_err(input)?;
+    outdir::clear(&out)?;
+    // The manifest marks the directory as nsp output from the start.
+    let manifest = |status: &str| {
+        let m = serde_json::json!({"nsp_version": env!("CARGO_PKG_VERSION"),
+                                   "experiment": name, "quick": quick, "status": status});
+        outdir::write_whole(&out.join(outdir::MANIFEST), m.to_string().as_bytes())
+    };
+    manifest("running")?;
     let opts = nsp::experiments::ExperimentOptions {
         out: out.clone(),
         backend: backend.into(),
         quick,
         quiet,
     };
-    let report = nsp::experiments::run(&name, &opts)?;
+    let report = match nsp::experiments::run(&name, &opts) {
+        Ok(r) => r,
+        Err(e) => {
+            let _ = manifest("failed");
+            return Err(e.into());
+        }
+    };
     let text = serde_json::to_string_pretty(&report)?;
-    nsp::record::outdir::write_whole(&out.join("report.json"), text.as_bytes())?;
+    outdir::write_whole(&out.join("report.json"), text.as_bytes())?;
+    manifest("completed")?;
     println!("{text}");
     if !quiet {
         eprintln!(
@@ -255,7 +332,13 @@ fn bench_cmd(
         cycles,
         warmup,
     };
-    let rows = nsp::bench::run(&opts).map_err(anyhow::Error::msg)?;
+    let rows = nsp::bench::run(&opts).map_err(|e| -> anyhow::Error {
+        if e.is_input() {
+            InputError(e.to_string()).into()
+        } else {
+            anyhow::Error::msg(e.to_string())
+        }
+    })?;
     if json {
         for r in &rows {
             println!("{}", serde_json::to_string(r)?);
@@ -285,19 +368,12 @@ fn render_density_cmd(
     out: Option<PathBuf>,
     shape: ShapeArg,
     colormap: ColormapArg,
-    range: Option<Vec<f32>>,
+    range: Option<(f32, f32)>,
 ) -> anyhow::Result<()> {
     use nsp::render::density::{DensityStyle, ValueRange};
-    let range = match range.as_deref() {
+    let range = match range {
         None => ValueRange::PerFrame,
-        Some([lo, hi]) if lo.is_finite() && hi.is_finite() && lo < hi => {
-            ValueRange::Fixed(*lo, *hi)
-        }
-        Some(r) => {
-            return Err(
-                InputError(format!("--range: expected LO,HI with LO < HI, got {r:?}")).into(),
-            )
-        }
+        Some((lo, hi)) => ValueRange::Fixed(lo, hi),
     };
     let style = DensityStyle {
         shape: match shape {
@@ -317,6 +393,11 @@ fn render_density_cmd(
     eprintln!("nsp: {}", out.display());
     Ok(())
 }
+
+/// A run stopped by a signal: its exit code (128 + signal), no error line.
+#[derive(Debug, thiserror::Error)]
+#[error("stopped")]
+struct Stopped(u8);
 
 /// A fault in what the user gave us: exit code 2.
 #[derive(Debug, thiserror::Error)]
@@ -342,8 +423,25 @@ fn run_cmd(
         quiet: job.quiet,
         checkpoint_every: job.checkpoint_every,
         resume,
+        // SIGINT and SIGTERM stop the run after its current cycle.
+        stop: nsp::interrupt::StopFlag::on_signals().ok(),
     };
     match nsp::run::run(&opts) {
+        Ok(nsp::run::RunSummary {
+            interrupted: Some(i),
+            out,
+            ..
+        }) => {
+            let signal = i.signal.unwrap_or(2);
+            let name = if signal == 15 { "SIGTERM" } else { "SIGINT" };
+            let at = i.last_cycle.map_or("before the first cycle".into(), |c| format!("after cycle {c}"));
+            let resume = i.checkpoint.map_or(String::new(), |c| format!("; continue with: nsp resume {}", c.display()));
+            eprintln!(
+                "nsp: stopped by {name} {at}; {} is complete up to there{resume}",
+                out.display()
+            );
+            Err(Stopped(128 + signal as u8).into())
+        }
         Ok(s) => {
             if !opts.quiet {
                 eprintln!(
@@ -364,6 +462,12 @@ fn run_cmd(
     }
 }
 
+fn model_dump_cmd(model: Option<PathBuf>) -> anyhow::Result<()> {
+    let m = nsp::model::Model::load(model.as_deref()).map_err(|e| InputError(e.to_string()))?;
+    println!("{}", serde_json::to_string_pretty(&m.resolved())?);
+    Ok(())
+}
+
 fn inspect_cmd(model: Option<PathBuf>, seed: Option<u64>) -> anyhow::Result<()> {
     let mut m = nsp::model::Model::load(model.as_deref()).map_err(|e| InputError(e.to_string()))?;
     if let Some(s) = seed {
@@ -378,7 +482,7 @@ fn inspect_cmd(model: Option<PathBuf>, seed: Option<u64>) -> anyhow::Result<()> 
 }
 
 fn main() -> ExitCode {
-    let cli = match Cli::try_parse() {
+    let cli = match Cli::try_parse_from(join_range_pair(std::env::args_os().collect())) {
         Ok(cli) => cli,
         Err(e) if !e.use_stderr() => e.exit(), // --help, --version: exit 0
         Err(e) => {
@@ -391,6 +495,7 @@ fn main() -> ExitCode {
         Some(Command::Run(a)) => run_cmd(a.model, a.seed, None, a.job),
         Some(Command::Resume { checkpoint, job }) => run_cmd(None, None, Some(checkpoint), job),
         Some(Command::Inspect { model, seed }) => inspect_cmd(model, seed),
+        Some(Command::Model(ModelCommand::Dump { model })) => model_dump_cmd(model),
         Some(Command::Experiment {
             name,
             out,
@@ -424,7 +529,10 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {}", one_line(&format!("{e:#}")));
+            if let Some(Stopped(code)) = e.downcast_ref::<Stopped>() {
+                return ExitCode::from(*code);
+            }
+            eprintln!("error: {}", one_line(&error_chain(&e)));
             if e.downcast_ref::<InputError>().is_some() {
                 ExitCode::from(2)
             } else {
@@ -432,6 +540,22 @@ fn main() -> ExitCode {
             }
         }
     }
+}
+
+/// An error and its causes joined by ": ", each cause only if the
+/// message so far does not already say it (our errors name their source).
+fn error_chain(e: &anyhow::Error) -> String {
+    let mut line = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if !line.contains(&text) {
+            if !line.is_empty() {
+                line.push_str(": ");
+            }
+            line.push_str(&text);
+        }
+    }
+    line
 }
 
 /// A clap error as one line: its message, tips and usage joined, without

@@ -1,11 +1,66 @@
 //! A progress bar for runs longer than about a second: cycles done, cycles
 //! per second, time left. Silent with `--quiet` and when stderr is not a
 //! terminal.
+//!
+//! The rate and the time left are computed here ([`rate_and_eta`]), from
+//! the cycles done since the run started and the time since then, not by
+//! indicatif: the bar appears only after a second, with the cycles of that
+//! second already done, and the engine reports cycles in batches, so
+//! indicatif's own estimate (positions per second since the bar appeared)
+//! showed millions of cycles per second and `eta 0s` throughout.
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::cell::RefCell;
 use std::io::IsTerminal;
 use std::time::{Duration, Instant};
+
+/// Cycles per second of a run that has done `done` cycles in `elapsed`,
+/// and the time the `total - done` cycles left will take at that rate;
+/// `None` before any cycle or any time has passed.
+pub fn rate_and_eta(done: u64, total: u64, elapsed: Duration) -> Option<(f64, Duration)> {
+    let secs = elapsed.as_secs_f64();
+    if done == 0 || secs <= 0.0 {
+        return None;
+    }
+    let rate = done as f64 / secs;
+    let left = total.saturating_sub(done) as f64 / rate;
+    Some((
+        rate,
+        Duration::try_from_secs_f64(left).unwrap_or(Duration::MAX),
+    ))
+}
+
+/// A rate as the bar shows it: `0.52`, `8.3`, `1234`.
+fn fmt_rate(rate: f64) -> String {
+    if rate < 10.0 {
+        format!("{rate:.2}")
+    } else if rate < 100.0 {
+        format!("{rate:.1}")
+    } else {
+        format!("{rate:.0}")
+    }
+}
+
+/// A time left as the bar shows it: `7s`, `3m 05s`, `2h 03m`.
+pub fn fmt_eta(d: Duration) -> String {
+    // Round up: "0s" only when nothing is left.
+    let s = d.as_secs() + u64::from(d.subsec_nanos() > 0);
+    if s < 60 {
+        format!("{s}s")
+    } else if s < 3600 {
+        format!("{}m {:02}s", s / 60, s % 60)
+    } else {
+        format!("{}h {:02}m", s / 3600, (s % 3600) / 60)
+    }
+}
+
+/// What the bar shows after its counter: `1234 cycles/s  eta 3m 05s`.
+pub fn status_text(done: u64, total: u64, elapsed: Duration) -> String {
+    match rate_and_eta(done, total, elapsed) {
+        Some((rate, eta)) => format!("{} cycles/s  eta {}", fmt_rate(rate), fmt_eta(eta)),
+        None => "- cycles/s  eta -".into(),
+    }
+}
 
 /// Shows itself only once a run has taken a second.
 pub struct Progress {
@@ -30,19 +85,20 @@ impl Progress {
         if !self.enabled {
             return;
         }
+        let elapsed = self.start.elapsed();
         let mut bar = self.bar.borrow_mut();
         if bar.is_none() {
-            if self.start.elapsed() < Duration::from_secs(1) {
+            if elapsed < Duration::from_secs(1) {
                 return;
             }
             let b = ProgressBar::with_draw_target(Some(self.total), ProgressDrawTarget::stderr());
-            let style =
-                ProgressStyle::with_template("{bar:40} {pos}/{len} cycles  {per_sec}  eta {eta}")
-                    .unwrap_or_else(|_| ProgressStyle::default_bar());
+            let style = ProgressStyle::with_template("{bar:40} {pos}/{len} cycles  {msg}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar());
             b.set_style(style);
             *bar = Some(b);
         }
         if let Some(b) = bar.as_ref() {
+            b.set_message(status_text(done, self.total, elapsed));
             b.set_position(done);
         }
     }

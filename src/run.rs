@@ -1,16 +1,26 @@
 //! `nsp run`: grow a model, simulate it closed-loop on an engine, and write
-//! the output directory (formats.md).
+//! the output directory (formats.md), losing nothing on the way: one writer
+//! per directory, a manifest from the first moment, consistent recordings
+//! after any fault, a clean stop on request (docs/reliability.md).
+
+mod observers;
+pub mod resume;
 
 use crate::engine::{self, Backend, Engine};
 use crate::growth;
+use crate::interrupt::StopFlag;
 use crate::model::{parse_record_spec, Model, ModelError};
 use crate::network::Network;
+use crate::record::lock::OutputLock;
 use crate::record::outdir::{self, OutDirError};
 use crate::record::recorder::{RecordError, Recorder};
 use crate::schedule::Schedule;
-use crate::simulation::Simulation;
+use crate::simulation::{Observer, Simulation};
+use observers::{Checkpointer, Drawing, Guard, Snapshot};
 use serde_json::json;
+use std::cell::RefCell;
 use std::path::{Path, PathBuf};
+use std::rc::Rc;
 use std::time::Instant;
 use thiserror::Error;
 
@@ -32,6 +42,8 @@ pub struct RunOptions {
     pub checkpoint_every: Option<u64>,
     /// Continue from this checkpoint instead of starting a model at cycle 0.
     pub resume: Option<PathBuf>,
+    /// Raised, the run stops after its current cycle and ends cleanly.
+    pub stop: Option<StopFlag>,
 }
 
 impl Default for RunOptions {
@@ -49,6 +61,7 @@ impl Default for RunOptions {
             quiet: false,
             checkpoint_every: None,
             resume: None,
+            stop: None,
         }
     }
 }
@@ -63,6 +76,18 @@ pub struct RunSummary {
     pub growth_s: f64,
     pub simulate_s: f64,
     pub synapses: usize,
+    /// Set when a stop request ended the run early: the signal, if one asked.
+    pub interrupted: Option<Interrupted>,
+}
+
+/// How a run that was asked to stop ended.
+#[derive(Clone, Debug)]
+pub struct Interrupted {
+    pub signal: Option<i32>,
+    /// The last cycle run.
+    pub last_cycle: Option<u64>,
+    /// The checkpoint written at the stop, to resume from.
+    pub checkpoint: Option<PathBuf>,
 }
 
 #[derive(Debug, Error)]
@@ -93,12 +118,16 @@ impl RunError {
     /// Whether the fault is the user's input (exit code 2).
     pub fn is_input(&self) -> bool {
         use crate::record::checkpoint::CheckpointError as C;
+        if let RunError::OutDir(e) = self {
+            return e.is_input();
+        }
         matches!(
             self,
             RunError::Input(_)
-                | RunError::OutDir(OutDirError::NotEmpty(_))
                 | RunError::Growth(growth::GrowthError::Invalid { .. })
-                | RunError::Checkpoint(C::Invalid { .. } | C::Model(_) | C::Io { .. })
+                // Reading a checkpoint reports every fault of its files as
+                // Invalid, naming the file; Io is a failed write (exit 1).
+                | RunError::Checkpoint(C::Invalid { .. } | C::Model(_))
         )
     }
 }
@@ -117,6 +146,9 @@ pub struct Prepared {
     pub record: Vec<crate::model::RecordItem>,
     pub record_schedule: Schedule,
     pub out: PathBuf,
+    /// Whether earlier nsp output in `out` is replaced (`--force`, or the
+    /// default `nsp-out/` of a fresh run).
+    pub replace: bool,
 }
 
 /// Loads the model and applies and checks every flag; writes nothing.
@@ -137,11 +169,15 @@ pub fn prepare(opts: &RunOptions) -> Result<Prepared, RunError> {
         model.seed = seed;
     }
     let start = resume.as_ref().map_or(0, |(_, ck)| ck.cycle);
-    // A resumed run finishes the original run unless told otherwise.
-    let cycles = opts.cycles.unwrap_or(model.cycles.saturating_sub(start));
-    if resume.is_none() {
-        model.cycles = cycles;
-    }
+    let cycles = cycles_to_run(
+        opts,
+        &model,
+        resume.as_ref().map(|(p, _)| p.as_path()),
+        start,
+    )?;
+    // The model's `cycles` is where this run ends, so that resuming one of
+    // its checkpoints finishes it.
+    model.cycles = start + cycles;
     if opts.checkpoint_every == Some(0) {
         return Err(ModelError::new("--checkpoint-every", "must be at least 1 (got 0)").into());
     }
@@ -159,11 +195,59 @@ pub fn prepare(opts: &RunOptions) -> Result<Prepared, RunError> {
     }
     model.record.spec = spec;
     model.record.schedule = record_schedule;
-    let out = opts
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(DEFAULT_OUT));
-    // `--out` at (or under) something that is not a directory is bad input.
+    let out = match (&opts.out, &resume) {
+        (Some(out), _) => out.clone(),
+        (None, Some((path, ck))) => resume::default_out(path, ck.cycle),
+        (None, None) => PathBuf::from(DEFAULT_OUT),
+    };
+    check_out_path(&out)?;
+    if let Some((path, _)) = &resume {
+        resume::refuse_out_holding(&out, path)?;
+    }
+    let replace = opts.force || (opts.out.is_none() && resume.is_none());
+    outdir::check(&out, replace)?;
+    Ok(Prepared {
+        model,
+        resume,
+        start,
+        cycles,
+        record,
+        record_schedule,
+        out,
+        replace,
+    })
+}
+
+/// `--cycles`, or what is left of the run a checkpoint was taken in.
+fn cycles_to_run(
+    opts: &RunOptions,
+    model: &Model,
+    resume: Option<&Path>,
+    start: u64,
+) -> Result<u64, RunError> {
+    if let Some(n) = opts.cycles {
+        return Ok(n);
+    }
+    let Some(path) = resume else {
+        return Ok(model.cycles);
+    };
+    match model.cycles.saturating_sub(start) {
+        0 => Err(ModelError::new(
+            "--cycles",
+            format!(
+                "{} is at cycle {start}, where its run of {} cycles ended, so nothing is left to \
+                 run; give --cycles N to continue for N more cycles",
+                path.display(),
+                model.cycles
+            ),
+        )
+        .into()),
+        left => Ok(left),
+    }
+}
+
+/// `--out` at (or under) something that is not a directory is bad input.
+fn check_out_path(out: &Path) -> Result<(), RunError> {
     if let Some(f) = out.ancestors().find(|a| a.exists()).filter(|a| !a.is_dir()) {
         let message = if f == out {
             format!("{} is a file, not a directory", out.display())
@@ -176,16 +260,7 @@ pub fn prepare(opts: &RunOptions) -> Result<Prepared, RunError> {
         };
         return Err(ModelError::new("--out", message).into());
     }
-    outdir::check(&out, opts.force || opts.out.is_none())?;
-    Ok(Prepared {
-        model,
-        resume,
-        start,
-        cycles,
-        record,
-        record_schedule,
-        out,
-    })
+    Ok(())
 }
 
 fn io_out(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
@@ -211,10 +286,29 @@ pub fn write_weights(dir: &Path, net: &Network, engine: &mut dyn Engine) -> Resu
     Ok(())
 }
 
-/// How often the state is scanned for NaN and infinity.
-const GUARD_EVERY: u64 = 16;
+/// The parts of a run its stages share.
+struct Job<'a> {
+    opts: &'a RunOptions,
+    model: &'a Model,
+    net: &'a Network,
+    out: &'a Path,
+    start: u64,
+    cycles: u64,
+    record: &'a [crate::model::RecordItem],
+    record_schedule: Schedule,
+    resumed_from: Option<PathBuf>,
+    engine: String,
+    device: String,
+    growth_s: f64,
+    t0: Instant,
+}
 
 /// Runs a whole job: grow, simulate, record, draw, write the manifest.
+///
+/// Nothing is written before every input is checked. The output directory
+/// is locked for the run's lifetime, marked by a manifest with `"status":
+/// "running"` from the start, and ends with a manifest whose `status` is
+/// `completed`, `interrupted` or `failed`.
 pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
     let Prepared {
         model,
@@ -224,6 +318,7 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
         record,
         record_schedule,
         out,
+        replace,
     } = prepare(opts)?;
 
     crate::resources::check_fits(&model, None)?;
@@ -233,18 +328,20 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
     if let Some((path, ck)) = &resume {
         crate::record::checkpoint::check_fits(ck, &net, path)?;
     }
-
     let (mut engine, note) = engine::select(opts.backend, net.clone())?;
     if !opts.quiet {
         eprintln!("nsp: {note}");
     }
-    let kind = engine.kind().to_string();
-    let device = engine.device_name();
-    if let Some((_, ck)) = &resume {
+    if let Some((path, ck)) = &resume {
         engine.set_state(&ck.state)?;
+        if !opts.quiet {
+            eprintln!(
+                "nsp: resuming {} at cycle {start} for {cycles} cycles into {} (the run it came from is left as it is)",
+                path.display(),
+                out.display()
+            );
+        }
     }
-
-    outdir::prepare(&out)?;
     let mut sim = Simulation::new(&model, engine);
     sim.cycle = start;
     if let Some((path, ck)) = &resume {
@@ -255,100 +352,212 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
             }
         })?;
     }
-    write_weights(&out.join("links/initial"), &net, sim.engine.as_mut())?;
-    let mut recorder = if record.is_empty() {
+
+    // One writer: the lock first, then the checks again under it (another
+    // run may have filled the directory since `prepare`).
+    let _lock = OutputLock::acquire(&out)?;
+    outdir::check_held(&out, replace)?;
+    outdir::clear(&out)?;
+    let job = Job {
+        opts,
+        model: &model,
+        net: &net,
+        out: &out,
+        start,
+        cycles,
+        record: &record,
+        record_schedule,
+        resumed_from: resume
+            .as_ref()
+            .map(|(p, _)| p.canonicalize().unwrap_or_else(|_| p.clone())),
+        engine: sim.engine.kind().to_string(),
+        device: sim.engine.device_name(),
+        growth_s,
+        t0,
+    };
+    write_manifest(&job, &Ending::Running)?;
+    match simulate(&job, &mut sim) {
+        Ok(ending) => {
+            write_manifest(&job, &ending)?;
+            Ok(job.summary(&ending))
+        }
+        Err(e) => {
+            // Whatever failed, the directory says so; a manifest that cannot
+            // be written (a full disk) leaves the "running" one.
+            let _ = write_manifest(&job, &Ending::Failed(e.to_string()));
+            Err(e)
+        }
+    }
+}
+
+/// How a run ended, for its manifest.
+enum Ending {
+    Running,
+    Completed(Finished),
+    Interrupted(Finished, Interrupted),
+    Failed(String),
+}
+
+/// What a run that ended (completed or stopped) did.
+struct Finished {
+    cycles_run: u64,
+    simulate_s: f64,
+    frames: usize,
+    recorded: u64,
+}
+
+impl Job<'_> {
+    fn summary(&self, ending: &Ending) -> RunSummary {
+        let (cycles, simulate_s, interrupted) = match ending {
+            Ending::Completed(f) => (f.cycles_run, f.simulate_s, None),
+            Ending::Interrupted(f, i) => (f.cycles_run, f.simulate_s, Some(i.clone())),
+            _ => (0, 0.0, None),
+        };
+        RunSummary {
+            out: self.out.to_path_buf(),
+            engine: self.engine.clone(),
+            device: self.device.clone(),
+            cycles,
+            growth_s: self.growth_s,
+            simulate_s,
+            synapses: self.net.synapses(),
+            interrupted,
+        }
+    }
+}
+
+/// The simulation proper, with its observers; on any error the temporary
+/// files are removed and the recordings left consistent (their `Drop`).
+fn simulate(job: &Job, sim: &mut Simulation) -> Result<Ending, RunError> {
+    let result = simulate_observed(job, sim);
+    if result.is_err() {
+        outdir::remove_temp_files(job.out);
+    }
+    result
+}
+
+fn simulate_observed(job: &Job, sim: &mut Simulation) -> Result<Ending, RunError> {
+    let (opts, net, out) = (job.opts, job.net, job.out);
+    write_weights(&out.join("links/initial"), net, sim.engine.as_mut())?;
+    let mut recorder = if job.record.is_empty() {
         None
     } else {
         Some(Recorder::create(
             &out.join("record"),
-            &net,
+            net,
             &sim.world,
-            &record,
-            record_schedule,
+            job.record,
+            job.record_schedule,
         )?)
     };
     let mut drawer = if opts.no_frames {
         None
     } else {
-        crate::draw::weight_figures(&out.join("figures"), &net, sim.engine.as_mut(), "initial")?;
-        Some(crate::draw::FrameDrawer::new(&model, &net, &out))
+        crate::draw::weight_figures(&out.join("figures"), net, sim.engine.as_mut(), "initial")?;
+        Some(crate::draw::FrameDrawer::new(job.model, net, out))
     };
-
-    let progress = crate::progress::Progress::new(cycles, opts.quiet);
+    let end = job.start + job.cycles;
+    let snapshot = Rc::new(RefCell::new(Snapshot::take(sim)?));
+    let mut guard = Guard::new(net, end, opts.checkpoint_every, Rc::clone(&snapshot));
+    let mut checkpointer = Checkpointer {
+        dir: out.join("checkpoints"),
+        model: job.model,
+        net,
+        every: opts.checkpoint_every,
+        snapshot,
+        end,
+        last: None,
+    };
+    let progress = crate::progress::Progress::new(job.cycles, opts.quiet);
     let t1 = Instant::now();
-    let end = start + cycles;
-    let mut fault = None;
-    let guard_at = |t: u64| (t + 1 - start).is_multiple_of(GUARD_EVERY) || t + 1 == end;
-    while sim.cycle < end {
-        // The cycles up to the next one something below looks at run in
-        // one go (the world permitting): a GPU gets them in one submission.
-        let observed = |t: u64| {
-            guard_at(t)
-                || recorder.as_ref().is_some_and(|r| r.fires(t))
-                || drawer.as_ref().is_some_and(|d| d.fires(t))
-                || opts
-                    .checkpoint_every
-                    .is_some_and(|n| (t + 1).is_multiple_of(n))
-        };
-        sim.advance(end, observed)?;
-        let t = sim.cycle - 1;
-        if guard_at(t) {
-            if let Some(f) = sim.engine.find_non_finite()? {
-                fault = Some(f.describe(&net, t));
-            }
+    let stop = opts.stop.clone().unwrap_or_default();
+    let reached = {
+        let mut drawing = drawer.as_mut().map(|drawer| Drawing { drawer, net });
+        let mut observers: Vec<&mut dyn Observer<Error = RunError>> = Vec::new();
+        if let Some(r) = recorder.as_mut() {
+            observers.push(r);
         }
-        if let Some(r) = &mut recorder {
-            r.record(t, sim.engine.as_mut(), &sim.world)?;
+        observers.push(&mut guard);
+        if let Some(d) = drawing.as_mut() {
+            observers.push(d);
         }
-        if fault.is_some() {
-            break;
-        }
-        if let Some(d) = &mut drawer {
-            d.draw(t, sim.engine.as_mut(), &sim.world, &net)?;
-        }
-        if let Some(n) = opts.checkpoint_every {
-            if (t + 1).is_multiple_of(n) {
-                let state = sim.engine.state()?;
-                crate::record::checkpoint::write(
-                    &out.join("checkpoints"),
-                    &model,
-                    &net,
-                    t + 1,
-                    &state,
-                    &sim.world.state(),
-                )?;
-            }
-        }
-        progress.tick(t + 1 - start);
-    }
+        observers.push(&mut checkpointer);
+        sim.run_until(end, &mut observers, |cycle| {
+            progress.tick(cycle - job.start);
+            !stop.is_raised()
+        })?
+    };
     let simulate_s = t1.elapsed().as_secs_f64();
     progress.finish();
     if let Some(r) = &mut recorder {
         r.flush()?;
     }
-    if let Some(f) = fault {
-        // What was recorded so far stays on disk, whole.
-        return Err(RunError::NonFinite(f));
-    }
-    write_weights(&out.join("links/final"), &net, sim.engine.as_mut())?;
+    let interrupted = if reached {
+        None
+    } else {
+        // A state to resume from, unless the last checkpoint is this one.
+        let current =
+            checkpointer.last.is_some() && checkpointer.snapshot.borrow().cycle == sim.cycle;
+        if !current {
+            checkpointer.write(sim)?;
+        }
+        Some(Interrupted {
+            signal: stop.signal(),
+            last_cycle: sim.cycle.checked_sub(1),
+            checkpoint: checkpointer.last.clone(),
+        })
+    };
+    write_weights(&out.join("links/final"), net, sim.engine.as_mut())?;
     let frames = drawer.as_ref().map_or(0, |d| d.frames());
     if let Some(d) = drawer {
         d.finish()?;
-        crate::draw::weight_figures(&out.join("figures"), &net, sim.engine.as_mut(), "final")?;
+        crate::draw::weight_figures(&out.join("figures"), net, sim.engine.as_mut(), "final")?;
     }
+    let finished = Finished {
+        cycles_run: sim.cycle - job.start,
+        simulate_s,
+        frames,
+        recorded: recorder.as_ref().map_or(0, |r| r.frames()),
+    };
+    Ok(match interrupted {
+        None => Ending::Completed(finished),
+        Some(i) => Ending::Interrupted(finished, i),
+    })
+}
 
-    let manifest = json!({
+/// Writes `DIR/manifest.json` for a run in the state `ending` says.
+fn write_manifest(job: &Job, ending: &Ending) -> Result<(), RunError> {
+    let net = job.net;
+    let status = match ending {
+        Ending::Running => "running",
+        Ending::Completed(_) => "completed",
+        Ending::Interrupted(..) => "interrupted",
+        Ending::Failed(_) => "failed",
+    };
+    let finished = match ending {
+        Ending::Completed(f) | Ending::Interrupted(f, _) => Some(f),
+        _ => None,
+    };
+    let cycles_run = finished.map_or(0, |f| f.cycles_run);
+    let mut manifest = json!({
         "nsp_version": env!("CARGO_PKG_VERSION"),
-        "model": model.resolved(),
-        "seed": model.seed,
-        "backend": opts.backend,
-        "engine": kind,
-        "adapter": device,
-        "start_cycle": start,
-        "cycles": cycles,
-        "resumed_from": resume.as_ref().map(|(p, _)| p.display().to_string()),
-        "timing": {"growth_s": growth_s, "simulate_s": simulate_s, "cycles": cycles},
-        "wall_s": t0.elapsed().as_secs_f64(),
+        "status": status,
+        "interrupted": matches!(ending, Ending::Interrupted(..)),
+        "model": job.model.resolved(),
+        "seed": job.model.seed,
+        "backend": job.opts.backend,
+        "engine": job.engine,
+        "adapter": job.device,
+        "start_cycle": job.start,
+        "cycles": cycles_run,
+        "cycles_planned": job.cycles,
+        "resumed_from": job.resumed_from.as_ref().map(|p| p.display().to_string()),
+        "timing": {
+            "growth_s": job.growth_s,
+            "simulate_s": finished.map_or(0.0, |f| f.simulate_s),
+            "cycles": cycles_run,
+        },
+        "wall_s": job.t0.elapsed().as_secs_f64(),
         "network": {
             "nodes": net.nodes(),
             "synapses": net.synapses(),
@@ -358,23 +567,23 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
                 "name": c.name, "synapses": c.csr.nnz(), "scale": c.scale
             })).collect::<Vec<_>>(),
         },
-        "frames": frames,
+        "frames": finished.map_or(0, |f| f.frames),
         "recorded": {
-            "frames": recorder.as_ref().map(|r| r.frames()).unwrap_or(0),
-            "schedule": record_schedule,
-            "items": record.iter().map(|i| format!("{}.{}", net.areas[i.area].name, i.stage)).collect::<Vec<_>>(),
+            "frames": finished.map_or(0, |f| f.recorded),
+            "schedule": job.record_schedule,
+            "items": job.record.iter().map(|i| format!("{}.{}", net.areas[i.area].name, i.stage)).collect::<Vec<_>>(),
         },
     });
+    if let Ending::Interrupted(_, i) = ending {
+        manifest["signal"] = json!(i.signal);
+        manifest["last_cycle"] = json!(i.last_cycle);
+        manifest["resume_from"] = json!(i.checkpoint.as_ref().map(|p| p.display().to_string()));
+    }
+    if let Ending::Failed(message) = ending {
+        manifest["error"] = json!(message);
+    }
     let text =
         serde_json::to_string_pretty(&manifest).map_err(|e| RunError::Output(e.to_string()))?;
-    outdir::write_whole(&out.join("manifest.json"), text.as_bytes())?;
-    Ok(RunSummary {
-        out,
-        engine: kind,
-        device,
-        cycles,
-        growth_s,
-        simulate_s,
-        synapses: net.synapses(),
-    })
+    outdir::write_whole(&job.out.join(outdir::MANIFEST), text.as_bytes())?;
+    Ok(())
 }

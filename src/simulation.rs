@@ -87,3 +87,42 @@ impl Simulation {
         Ok(events)
     }
 }
+
+/// Phase 5: something that looks at (or writes) the state after the cycles
+/// it fires on: the numeric guard, the recorder, the frame drawer, the
+/// checkpointer. [`Simulation::run_until`] runs the cycles between the ones
+/// some observer fires on in one go.
+pub trait Observer {
+    type Error;
+    /// Whether it looks at the state after cycle `t`.
+    fn fires(&self, t: u64) -> bool;
+    /// Looks at the state after cycle `t` (`sim.cycle` is `t + 1`).
+    fn observe(&mut self, t: u64, sim: &mut Simulation) -> Result<(), Self::Error>;
+}
+
+impl Simulation {
+    /// Runs up to cycle `end` (exclusive), calling every observer that
+    /// fires after each cycle, in order. After each stretch `keep_going`
+    /// is told the cycle reached and may stop the run early (an interrupt,
+    /// a progress bar's tick). Returns whether `end` was reached.
+    pub fn run_until<E: From<EngineError>>(
+        &mut self,
+        end: u64,
+        observers: &mut [&mut dyn Observer<Error = E>],
+        mut keep_going: impl FnMut(u64) -> bool,
+    ) -> Result<bool, E> {
+        while self.cycle < end {
+            self.advance(end, |t| observers.iter().any(|o| o.fires(t)))?;
+            let t = self.cycle - 1;
+            for o in observers.iter_mut() {
+                if o.fires(t) {
+                    o.observe(t, self)?;
+                }
+            }
+            if !keep_going(self.cycle) {
+                return Ok(self.cycle >= end);
+            }
+        }
+        Ok(true)
+    }
+}

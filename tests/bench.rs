@@ -167,7 +167,8 @@ fn a_model_that_cannot_be_read_is_an_error() {
         warmup: 0,
     };
     let e = bench::run(&opts).unwrap_err();
-    assert!(e.contains("/no/such/model.json"), "{e}");
+    assert!(e.to_string().contains("/no/such/model.json"), "{e}");
+    assert!(e.is_input(), "{e}");
 }
 
 #[test]

@@ -292,7 +292,8 @@ fn a_non_empty_out_without_force_is_refused_and_left_untouched() {
         std::fs::read_to_string(results.join("my_notes.txt")).unwrap(),
         "precious"
     );
-    // With --force the run goes ahead and keeps what is not nsp output.
+    // --force replaces only nsp output: a directory without a manifest is
+    // refused too (tests/run_safety.rs has --force over a real run).
     let (code, _, stderr) = nsp_in(
         &fx.dir,
         &[
@@ -309,12 +310,9 @@ fn a_non_empty_out_without_force_is_refused_and_left_untouched() {
             "--force",
         ],
     );
-    assert_eq!(code, 0, "{stderr}");
-    assert!(results.join("manifest.json").is_file());
-    assert_eq!(
-        std::fs::read_to_string(results.join("my_notes.txt")).unwrap(),
-        "precious"
-    );
+    assert_eq!(code, 2, "{stderr}");
+    assert!(stderr.contains("does not look like nsp output"), "{stderr}");
+    assert_eq!(listing(&results), before);
 }
 
 #[test]
@@ -417,7 +415,13 @@ fn bad_flags_of_every_other_subcommand_exit_2_with_one_line() {
     ];
     check_all(&fx, more);
     #[cfg(target_os = "linux")]
-    check_all(&fx, &[(&["inspect", "/dev/zero"], &["/dev/zero", "MiB"])]);
+    check_all(
+        &fx,
+        &[(
+            &["inspect", "/dev/zero"],
+            &["/dev/zero", "not a regular file"],
+        )],
+    );
 }
 
 #[test]

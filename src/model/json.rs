@@ -281,16 +281,53 @@ pub fn refine_tagged(
     })
 }
 
-/// Reads a model file as text: at most [`MAX_MODEL_BYTES`], UTF-8 (a byte
-/// order mark is skipped), with the JSON path of an invalid byte.
+/// What kind of special file `meta` describes, for a message.
+pub fn special_kind(meta: &std::fs::Metadata) -> &'static str {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        let t = meta.file_type();
+        if t.is_fifo() {
+            return "a FIFO (named pipe)";
+        }
+        if t.is_socket() {
+            return "a socket";
+        }
+        if t.is_char_device() {
+            return "a character device";
+        }
+        if t.is_block_device() {
+            return "a block device";
+        }
+    }
+    let _ = meta;
+    "a special file"
+}
+
+/// Reads a model file as text: a regular file (a FIFO or device is refused
+/// before it is opened), at most [`MAX_MODEL_BYTES`], UTF-8 (a byte order
+/// mark is skipped), with the JSON path of an invalid byte.
 pub fn read(p: &Path) -> Result<String, ModelError> {
     use std::io::Read;
     let cannot =
         |e: std::io::Error| ModelError::new("(file)", format!("cannot read {}: {e}", p.display()));
-    if p.is_dir() {
+    // Judged before opening: opening a FIFO would wait for a writer, and a
+    // device (`/dev/zero`, a terminal) is no model file either.
+    let meta = std::fs::metadata(p).map_err(cannot)?;
+    if meta.is_dir() {
         return Err(ModelError::new(
             "(file)",
             format!("{} is a directory, not a model file", p.display()),
+        ));
+    }
+    if !meta.is_file() {
+        return Err(ModelError::new(
+            "(file)",
+            format!(
+                "{} is {}, not a regular file; give a model file",
+                p.display(),
+                special_kind(&meta)
+            ),
         ));
     }
     let mut bytes = Vec::new();

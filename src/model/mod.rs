@@ -5,6 +5,7 @@ mod json;
 mod types;
 mod validate;
 
+pub(crate) use json::special_kind;
 pub use json::MAX_MODEL_BYTES;
 pub use types::*;
 pub use validate::{parse_record_spec, RecordItem};
@@ -29,6 +30,48 @@ impl ModelError {
             message: message.into(),
         }
     }
+
+    /// The same fault in a model found under key `prefix` of a larger
+    /// document (a run manifest's `model`).
+    pub fn under(mut self, prefix: &str) -> Self {
+        self.path = match self.path.as_str() {
+            "." => prefix.to_string(),
+            p if p.starts_with('(') => return self,
+            p if p.starts_with('[') => format!("{prefix}{p}"),
+            p => format!("{prefix}.{p}"),
+        };
+        self
+    }
+}
+
+/// What a top-level key says a JSON document is, when it is not a model.
+enum Document<'a> {
+    /// A model file.
+    Model,
+    /// A run manifest (`DIR/manifest.json`, it has `nsp_version`): its
+    /// `model` is the resolved model of the run.
+    Manifest(&'a serde_json::Value),
+    /// A checkpoint's `checkpoint.json`.
+    Checkpoint,
+}
+
+fn document(value: &serde_json::Value) -> Result<Document<'_>, ModelError> {
+    let Some(obj) = value.as_object() else {
+        return Ok(Document::Model);
+    };
+    if obj.contains_key("nsp_version") {
+        return match obj.get("model") {
+            Some(m) => Ok(Document::Manifest(m)),
+            None => Err(ModelError::new(
+                "model",
+                "a run manifest (it has \"nsp_version\") needs the run's \"model\"",
+            )),
+        };
+    }
+    if obj.get("format").and_then(|f| f.as_str()) == Some("nsp-checkpoint") {
+        return Ok(Document::Checkpoint);
+    }
+    Ok(Document::Model)
 }
 
 impl Model {
@@ -51,11 +94,26 @@ impl Model {
         Ok(model)
     }
 
-    /// Reads a model file; `None` gives the built-in Neurobot II.
+    /// Parses and validates a model file's text, or a run manifest's
+    /// (`DIR/manifest.json`), whose `model` is the run's resolved model.
+    pub fn from_document(text: &str) -> Result<Model, ModelError> {
+        let value = json::parse(text)?;
+        match document(&value)? {
+            Document::Model => Model::from_value(value),
+            Document::Manifest(m) => Model::from_value(m.clone()).map_err(|e| e.under("model")),
+            Document::Checkpoint => Err(ModelError::new(
+                "format",
+                "this is a checkpoint, not a model file; continue it with `nsp resume DIR`",
+            )),
+        }
+    }
+
+    /// Reads a model file or a run manifest (see [`Model::from_document`]);
+    /// `None` gives the built-in Neurobot II.
     pub fn load(path: Option<&std::path::Path>) -> Result<Model, ModelError> {
         match path {
             None => Model::from_json(NEUROBOT2_JSON),
-            Some(p) => Model::from_json(&json::read(p)?),
+            Some(p) => Model::from_document(&json::read(p)?),
         }
     }
 

@@ -8,6 +8,65 @@ use crate::state::Stage;
 pub const MAX_SIDE: u32 = 1 << 16;
 pub const MAX_AREA_NODES: u64 = 1 << 27;
 
+/// The longest file name, in bytes, that nsp may derive from a name. 255 is
+/// the limit of a path component on ext4, XFS, btrfs, tmpfs and most other
+/// file systems (`NAME_MAX`): an area, link or class name whose files would
+/// not fit is refused at validation, before anything is written, instead of
+/// failing a run midway with partial output.
+pub const MAX_FILE_NAME_BYTES: usize = 255;
+
+/// What a temporary name adds to the file it stands in for:
+/// `.NAME.tmpPID` (`record::npy::temp_path`), with room for a 10-digit pid.
+const TEMP_NAME_EXTRA: usize = ".".len() + ".tmp".len() + 10;
+
+/// The longest file name nsp writes for area `name`, temporary names
+/// included: `AREA.STAGE.npy` (recordings, `checkpoints/*/areas/`) with the
+/// longest stage name.
+pub fn longest_area_file_name(name: &str) -> usize {
+    let stage = Stage::ALL.iter().map(|s| s.name().len()).max().unwrap_or(0);
+    name.len() + ".".len() + stage + ".npy".len() + TEMP_NAME_EXTRA
+}
+
+/// The longest file name nsp writes for class `class` of gross-link `link`,
+/// temporary names included: `LINK.CLASS.npz` (weights, checkpoints) and
+/// `LINK.CLASS.initial.png` / `LINK.CLASS.final.png` (figures), the longest.
+pub fn longest_class_file_name(link: &str, class: &str) -> usize {
+    let suffix = [".npz", ".initial.png", ".final.png"]
+        .iter()
+        .map(|s| s.len())
+        .max()
+        .unwrap_or(0);
+    link.len() + ".".len() + class.len() + suffix + TEMP_NAME_EXTRA
+}
+
+/// A name as shown in a message: at most 24 characters of it.
+fn shown(name: &str) -> String {
+    if name.chars().count() <= 24 {
+        name.to_string()
+    } else {
+        format!("{}...", name.chars().take(24).collect::<String>())
+    }
+}
+
+/// Refuses a name whose longest derived file name (`longest`, for a name of
+/// `len` bytes) would not fit [`MAX_FILE_NAME_BYTES`].
+fn check_file_name(path: &str, name: &str, longest: usize, what: &str) -> R {
+    if longest > MAX_FILE_NAME_BYTES {
+        let most = name.len() - (longest - MAX_FILE_NAME_BYTES);
+        return err(
+            path,
+            format!(
+                "name \"{}\" ({} bytes) is too long: {what} would be {longest} bytes with its \
+                 temporary name, over the file system's {MAX_FILE_NAME_BYTES}-byte limit \
+                 (at most {most} bytes here)",
+                shown(name),
+                name.len()
+            ),
+        );
+    }
+    Ok(())
+}
+
 type R = Result<(), ModelError>;
 
 fn err(path: impl Into<String>, message: impl Into<String>) -> R {
@@ -146,6 +205,14 @@ fn check_neuron(path: &str, p: &NeuronParams) -> R {
     if p.eps_output == 0.0 {
         return err(format!("{path}.eps_output"), "must not be 0");
     }
+    // Fractions: the part of the previous value a node keeps.
+    check_range(&format!("{path}.decay"), p.decay, 0.0, 1.0)?;
+    check_range(
+        &format!("{path}.depression_decay"),
+        p.depression_decay,
+        0.0,
+        1.0,
+    )?;
     check_range(
         &format!("{path}.average_damping"),
         p.average_damping,
@@ -363,6 +430,12 @@ fn check_class(path: &str, c: &LinkClass) -> R {
 fn check_link(model: &Model, i: usize, link: &GrossLink) -> R {
     let path = format!("links[{i}]");
     check_name(&format!("{path}.name"), &link.name)?;
+    check_file_name(
+        &format!("{path}.name"),
+        &link.name,
+        longest_class_file_name(&link.name, "c"),
+        "its weight files LINK.CLASS.npz and figures LINK.CLASS.initial.png",
+    )?;
     let from = &model.areas[area_ref(model, &format!("{path}.from"), &link.from)?];
     let to = &model.areas[area_ref(model, &format!("{path}.to"), &link.to)?];
     if to.kind == AreaKind::Input {
@@ -380,6 +453,16 @@ fn check_link(model: &Model, i: usize, link: &GrossLink) -> R {
     }
     for (k, c) in link.classes.iter().enumerate() {
         check_class(&format!("{path}.classes[{k}]"), c)?;
+        check_file_name(
+            &format!("{path}.classes[{k}].name"),
+            &c.name,
+            longest_class_file_name(&link.name, &c.name),
+            &format!(
+                "with link \"{}\" ({} bytes), its figure LINK.CLASS.initial.png",
+                shown(&link.name),
+                link.name.len()
+            ),
+        )?;
         if link.classes[..k].iter().any(|o| o.name == c.name) {
             return err(
                 format!("{path}.classes[{k}].name"),
@@ -496,6 +579,8 @@ fn check_world(model: &Model) -> R {
             }
             check_range(&format!("world.arm.angles[{i}]"), arm.angles[i], *lo, *hi)?;
         }
+        // The part of the velocity kept from one move to the next.
+        check_range("world.arm.decay", arm.decay, 0.0, 1.0)?;
         if arm.v_floor > arm.v_ceiling {
             return err(
                 "world.arm.v_floor",
@@ -585,6 +670,12 @@ pub(super) fn validate(model: &Model) -> R {
     for (i, a) in model.areas.iter().enumerate() {
         let path = format!("areas[{i}]");
         check_name(&format!("{path}.name"), &a.name)?;
+        check_file_name(
+            &format!("{path}.name"),
+            &a.name,
+            longest_area_file_name(&a.name),
+            "its recording AREA.refractory.npy",
+        )?;
         if model.areas[..i].iter().any(|o| o.name == a.name) {
             return err(
                 format!("{path}.name"),

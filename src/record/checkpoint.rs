@@ -105,9 +105,12 @@ pub struct Checkpoint {
     pub structure: Vec<(Vec<u32>, Vec<u32>)>,
 }
 
-/// The directory name of the checkpoint taken before cycle `cycle`.
-pub fn dir_name(cycle: u64) -> String {
-    format!("cycle_{cycle:06}")
+/// The directory name of the checkpoint taken before cycle `cycle` in a
+/// run that ends at `run_end`: zero-padded to the width of `run_end` (at
+/// least six digits), so a run's checkpoints sort in cycle order.
+pub fn dir_name(cycle: u64, run_end: u64) -> String {
+    let width = super::cycle_digits(run_end);
+    format!("cycle_{cycle:0width$}")
 }
 
 const FLOAT_STAGES: [Stage; 6] = [
@@ -121,21 +124,62 @@ const FLOAT_STAGES: [Stage; 6] = [
 
 /// Writes a checkpoint of `state` (taken before cycle `cycle`) to
 /// `parent/cycle_NNNNNN/`, whole or not at all.
+///
+/// A state holding a NaN or infinity is refused: no checkpoint is ever
+/// written that could not be resumed. On any write error the partial
+/// directory is removed.
 pub fn write(
     parent: &Path,
+    model: &Model,
+    net: &Network,
+    (cycle, run_end): (u64, u64),
+    state: &State,
+    world: &WorldState,
+) -> Result<PathBuf, CheckpointError> {
+    let name = dir_name(cycle, run_end);
+    if let Some(bad) = crate::engine::NonFinite::find(state) {
+        return Err(invalid(
+            &parent.join(&name),
+            format!(
+                "not written: the state holds {}",
+                bad.describe(net, cycle.saturating_sub(1))
+            ),
+        ));
+    }
+    let final_dir = parent.join(&name);
+    let tmp = parent.join(format!(".{name}.tmp"));
+    if tmp.exists() {
+        std::fs::remove_dir_all(&tmp).map_err(io(&tmp))?;
+    }
+    let written = write_files(&tmp, model, net, cycle, state, world);
+    if written.is_err() {
+        let _ = std::fs::remove_dir_all(&tmp);
+        return written.map(|_| final_dir);
+    }
+    // Under the run's lock, after `--force` cleared nsp's checkpoints, a
+    // folder of this name holds someone else's files: keep them.
+    if final_dir.exists() {
+        let _ = std::fs::remove_dir_all(&tmp);
+        return Err(invalid(
+            &final_dir,
+            "exists and holds files nsp did not write; the checkpoint was not written",
+        ));
+    }
+    std::fs::rename(&tmp, &final_dir).map_err(io(&final_dir))?;
+    Ok(final_dir)
+}
+
+/// The files of a checkpoint, into `tmp`.
+fn write_files(
+    tmp: &Path,
     model: &Model,
     net: &Network,
     cycle: u64,
     state: &State,
     world: &WorldState,
-) -> Result<PathBuf, CheckpointError> {
-    let final_dir = parent.join(dir_name(cycle));
-    let tmp = parent.join(format!(".{}.tmp", dir_name(cycle)));
-    if tmp.exists() {
-        std::fs::remove_dir_all(&tmp).map_err(io(&tmp))?;
-    }
-    std::fs::create_dir_all(tmp.join("areas")).map_err(io(&tmp))?;
-    std::fs::create_dir_all(tmp.join("links")).map_err(io(&tmp))?;
+) -> Result<(), CheckpointError> {
+    std::fs::create_dir_all(tmp.join("areas")).map_err(io(tmp))?;
+    std::fs::create_dir_all(tmp.join("links")).map_err(io(tmp))?;
     for (a, s) in net.areas.iter().zip(&state.areas) {
         let shape = [a.height, a.width];
         for stage in FLOAT_STAGES {
@@ -165,20 +209,51 @@ pub fn write(
         version: VERSION,
         cycle,
         seed: model.seed,
-        model: serde_json::to_value(model.resolved()).map_err(|e| invalid(&tmp, e.to_string()))?,
+        model: serde_json::to_value(model.resolved()).map_err(|e| invalid(tmp, e.to_string()))?,
         world: world.clone(),
         network: NetworkShape::of(net),
     };
-    let text = serde_json::to_string_pretty(&header).map_err(|e| invalid(&tmp, e.to_string()))?;
-    npy::write_atomic(&tmp.join("checkpoint.json"), text.as_bytes()).map_err(io(&tmp))?;
-    if final_dir.exists() {
-        std::fs::remove_dir_all(&final_dir).map_err(io(&final_dir))?;
-    }
-    std::fs::rename(&tmp, &final_dir).map_err(io(&final_dir))?;
-    Ok(final_dir)
+    let text = serde_json::to_string_pretty(&header).map_err(|e| invalid(tmp, e.to_string()))?;
+    npy::write_atomic(&tmp.join("checkpoint.json"), text.as_bytes()).map_err(io(tmp))
 }
 
-/// Reads a checkpoint directory (or its `checkpoint.json`).
+/// Refuses what is not a regular file (reading a FIFO would wait for a
+/// writer) with the file's path, as bad input.
+fn regular_file(path: &Path) -> Result<(), CheckpointError> {
+    match std::fs::metadata(path) {
+        Ok(m) if m.is_file() => Ok(()),
+        Ok(m) if m.is_dir() => Err(invalid(path, "is a directory, not a file")),
+        Ok(m) => Err(invalid(
+            path,
+            format!("is {}, not a regular file", crate::model::special_kind(&m)),
+        )),
+        Err(e) => Err(invalid(path, e.to_string())),
+    }
+}
+
+/// Reads one `.npy` file of a checkpoint; a missing, truncated or corrupt
+/// file is bad input naming the file.
+fn read_array<T: npy::NpyElement>(path: &Path) -> Result<npy::NpyArray<T>, CheckpointError> {
+    regular_file(path)?;
+    npy::read_npy::<T>(path).map_err(|e| match e {
+        NpyError::Io { source, .. } => invalid(path, source.to_string()),
+        e => invalid(path, e.to_string()),
+    })
+}
+
+/// Whether `name` (an area or `LINK.CLASS`) can be part of a file name in
+/// the checkpoint directory: `[a-z0-9_.]`, not starting with a dot.
+fn is_file_stem(name: &str) -> bool {
+    !name.is_empty()
+        && !name.starts_with('.')
+        && name
+            .chars()
+            .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_' || c == '.')
+}
+
+/// Reads a checkpoint directory (or its `checkpoint.json`). Every fault of
+/// its files (missing, truncated, corrupt, not a regular file) is
+/// [`CheckpointError::Invalid`] naming the file.
 pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
     let dir = if path.is_dir() {
         path.to_path_buf()
@@ -193,7 +268,8 @@ pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
         return Err(invalid(path, "no such checkpoint directory"));
     };
     let hpath = dir.join("checkpoint.json");
-    let text = std::fs::read_to_string(&hpath).map_err(io(&hpath))?;
+    regular_file(&hpath)?;
+    let text = std::fs::read_to_string(&hpath).map_err(|e| invalid(&hpath, e.to_string()))?;
     let raw: serde_json::Value =
         serde_json::from_str(&text).map_err(|e| invalid(&hpath, format!("not valid JSON: {e}")))?;
     if raw.get("format").and_then(|f| f.as_str()) != Some(FORMAT) {
@@ -214,13 +290,24 @@ pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
         }
     }
     let header: Header = serde_json::from_value(raw).map_err(|e| invalid(&hpath, e.to_string()))?;
-    let model = Model::from_value(header.model.clone())?;
+    let model = Model::from_value(header.model.clone()).map_err(|e| {
+        let e = e.under("model");
+        invalid(&hpath, format!("{}: {}", e.path, e.message))
+    })?;
+    // The names become file names below: nothing that leaves the directory.
+    let mut names = header.network.areas.iter().chain(&header.network.classes);
+    if let Some((name, _)) = names.find(|(n, _)| !is_file_stem(n)) {
+        return Err(invalid(
+            &hpath,
+            format!("network: \"{name}\" is not an area or class name"),
+        ));
+    }
     let mut areas = Vec::with_capacity(header.network.areas.len());
     for (name, nodes) in &header.network.areas {
         let mut s = AreaState::new(*nodes, 0.0);
         for stage in FLOAT_STAGES {
             let p = dir.join(format!("areas/{name}.{stage}.npy"));
-            let a = npy::read_npy::<f32>(&p)?;
+            let a = read_array::<f32>(&p)?;
             if a.data.len() != *nodes {
                 return Err(invalid(
                     &p,
@@ -238,7 +325,7 @@ pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
             *slot = a.data;
         }
         let p = dir.join(format!("areas/{name}.refractory.npy"));
-        let r = npy::read_npy::<i64>(&p)?;
+        let r = read_array::<i64>(&p)?;
         if r.data.len() != *nodes || r.data.iter().any(|&x| !(0..=u32::MAX as i64).contains(&x)) {
             return Err(invalid(
                 &p,
@@ -252,7 +339,13 @@ pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
     let mut structure = Vec::with_capacity(header.network.classes.len());
     for (name, nnz) in &header.network.classes {
         let p = dir.join(format!("links/{name}.npz"));
-        let m = npz::read_csr_npz(&p)?;
+        regular_file(&p)?;
+        let m = npz::read_csr_npz(&p).map_err(|e| {
+            // Every NpzError starts with the file's path; say it once.
+            let text = e.to_string();
+            let prefix = format!("{}: ", p.display());
+            invalid(&p, text.strip_prefix(&prefix).unwrap_or(&text))
+        })?;
         if m.nnz() != *nnz {
             return Err(invalid(
                 &p,
@@ -272,20 +365,69 @@ pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
     })
 }
 
-/// Checks that a checkpoint belongs to this (re-grown) network.
+/// The first difference between a checkpoint's network (`ck`) and the grown
+/// one (`net`), in words: which area or class, and the sizes.
+fn shape_difference(ck: &NetworkShape, net: &NetworkShape) -> Option<String> {
+    let list = |v: &[(String, usize)]| {
+        v.iter()
+            .map(|(n, _)| n.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    for (what, whats, unit, a, b) in [
+        ("area", "areas", "nodes", &ck.areas, &net.areas),
+        ("class", "link classes", "links", &ck.classes, &net.classes),
+    ] {
+        for (i, ((na, sa), (nb, sb))) in a.iter().zip(b.iter()).enumerate() {
+            if na != nb {
+                return Some(format!(
+                    "{what} {i} is \"{na}\" in the checkpoint, \"{nb}\" in the grown network"
+                ));
+            }
+            if sa != sb {
+                return Some(format!(
+                    "{what} \"{na}\" has {sa} {unit} in the checkpoint, {sb} in the grown network"
+                ));
+            }
+        }
+        if a.len() != b.len() {
+            return Some(format!(
+                "the checkpoint has {} {whats} ({}), the grown network {} ({})",
+                a.len(),
+                list(a),
+                b.len(),
+                list(b)
+            ));
+        }
+    }
+    None
+}
+
+/// Checks that a checkpoint belongs to this (re-grown) network; the error
+/// says what differs.
 pub fn check_fits(ck: &Checkpoint, net: &Network, path: &Path) -> Result<(), CheckpointError> {
-    let shape = NetworkShape::of(net);
-    if shape != ck.shape {
+    if let Some(d) = shape_difference(&ck.shape, &NetworkShape::of(net)) {
         return Err(invalid(
             path,
-            "the checkpoint belongs to another model: its areas or link classes differ from the grown network",
+            format!("the checkpoint belongs to another model: {d}"),
         ));
     }
     for (c, (indptr, indices)) in net.classes.iter().zip(&ck.structure) {
         if &c.csr.row_ptr != indptr || &c.csr.col_idx != indices {
+            let rows = indptr.len().min(c.csr.row_ptr.len()).saturating_sub(1);
+            let row = (0..rows)
+                .find(|&r| {
+                    let (a, b) = (indptr[r] as usize, indptr[r + 1] as usize);
+                    let (x, y) = (c.csr.row_ptr[r] as usize, c.csr.row_ptr[r + 1] as usize);
+                    indices.get(a..b) != c.csr.col_idx.get(x..y)
+                })
+                .unwrap_or(rows);
             return Err(invalid(
                 path,
-                format!("the links of class {} differ from the grown network: the checkpoint belongs to another model or seed", c.name),
+                format!(
+                    "the links of class {} differ from the grown network (first at sink node {row}): the checkpoint belongs to another model or seed",
+                    c.name
+                ),
             ));
         }
     }

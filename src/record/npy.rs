@@ -32,6 +32,10 @@ pub enum NpyError {
     },
     #[error("not a .npy file: {0}")]
     Format(String),
+    /// A header declaring more data than the file holds, or more than
+    /// memory can address; the text names the file and both sizes.
+    #[error("{0}")]
+    Truncated(String),
     #[error("unsupported .npy data type {0:?}")]
     Dtype(String),
     #[error("shape {shape:?} needs {expected} values, got {got}")]
@@ -194,6 +198,26 @@ pub struct NpyAny {
 /// Number of elements of an array of `shape` (1 for a 0-d array).
 pub fn element_count(shape: &[usize]) -> usize {
     shape.iter().product()
+}
+
+/// [`element_count`], `None` where it overflows (a hostile header).
+pub fn checked_element_count(shape: &[usize]) -> Option<usize> {
+    shape.iter().try_fold(1usize, |n, &d| n.checked_mul(d))
+}
+
+/// A byte count for messages: `274877906944 bytes (256.0 GiB)`.
+pub fn fmt_bytes(n: u64) -> String {
+    const UNITS: [&str; 5] = ["KiB", "MiB", "GiB", "TiB", "PiB"];
+    if n < 1024 {
+        return format!("{n} bytes");
+    }
+    let mut v = n as f64 / 1024.0;
+    let mut u = 0;
+    while v >= 1024.0 && u + 1 < UNITS.len() {
+        v /= 1024.0;
+        u += 1;
+    }
+    format!("{n} bytes ({v:.1} {})", UNITS[u])
 }
 
 /// The shape as a Python tuple: `()`, `(3,)`, `(3, 4)`.
@@ -368,6 +392,11 @@ fn parse_header(bytes: &[u8]) -> Result<(String, bool, Vec<usize>, usize), NpyEr
         .map(|s| s.trim_end_matches('L').parse::<usize>())
         .collect::<Result<Vec<_>, _>>()
         .map_err(|_| bad("bad shape"))?;
+    if checked_element_count(&shape).is_none() {
+        return Err(NpyError::Format(format!(
+            "shape {shape:?} has more elements than memory can address"
+        )));
+    }
     Ok((descr, fortran, shape, end))
 }
 
@@ -414,20 +443,50 @@ fn fortran_to_c<T: Copy>(shape: &[usize], data: Vec<T>) -> Vec<T> {
 /// Decodes a whole `.npy` file of any supported type.
 pub fn decode_any(bytes: &[u8]) -> Result<NpyAny, NpyError> {
     let (descr, fortran, shape, offset) = parse_header(bytes)?;
-    let n = element_count(&shape);
-    let body = &bytes[offset..];
+    let data = decode_data(&descr, fortran, &shape, &bytes[offset..])?;
+    Ok(NpyAny { descr, shape, data })
+}
+
+/// Bytes per element of a type descriptor (`<f4`: 4, `<U3`: 12); `None`
+/// for a type this reader does not know or a width that overflows.
+pub fn item_size(descr: &str) -> Option<usize> {
+    if descr.starts_with('>') {
+        return None;
+    }
+    match descr.trim_start_matches(['<', '|', '=']) {
+        "f4" | "i4" => Some(4),
+        "f8" | "i8" => Some(8),
+        "u1" | "b1" => Some(1),
+        k if k.starts_with('U') => k[1..].parse::<usize>().ok()?.checked_mul(4),
+        k if k.starts_with('S') => k[1..].parse::<usize>().ok(),
+        _ => None,
+    }
+}
+
+/// The data of an array of `shape` stored as `descr` at the start of
+/// `body` (C order, or Fortran order when `fortran`). Allocates only after
+/// checking that `body` holds every byte the shape declares.
+fn decode_data(
+    descr: &str,
+    fortran: bool,
+    shape: &[usize],
+    body: &[u8],
+) -> Result<NpyData, NpyError> {
+    let n = checked_element_count(shape)
+        .ok_or_else(|| NpyError::Format(format!("shape {shape:?} is too large")))?;
     let kind = descr.trim_start_matches(['<', '|', '=']);
     if descr.starts_with('>') {
-        return Err(NpyError::Dtype(descr));
+        return Err(NpyError::Dtype(descr.to_string()));
     }
     let need = |size: usize| -> Result<&[u8], NpyError> {
         let len = n
             .checked_mul(size)
-            .ok_or_else(|| NpyError::Format("array too large".into()))?;
+            .ok_or_else(|| NpyError::Format(format!("shape {shape:?} of {descr} is too large")))?;
         body.get(..len).ok_or_else(|| {
             NpyError::Format(format!(
-                "data truncated: {} bytes for shape {shape:?}",
-                body.len()
+                "data truncated: shape {shape:?} of {descr} needs {}, the file holds {}",
+                fmt_bytes(len as u64),
+                fmt_bytes(body.len() as u64)
             ))
         })
     };
@@ -439,7 +498,7 @@ pub fn decode_any(bytes: &[u8]) -> Result<NpyAny, NpyError> {
                 .chunks_exact(S)
                 .map(|c| <$t>::from_le_bytes(c.try_into().unwrap()))
                 .collect();
-            NpyData::$variant(if fortran { fortran_to_c(&shape, v) } else { v })
+            NpyData::$variant(if fortran { fortran_to_c(shape, v) } else { v })
         }};
     }
     let data = match kind {
@@ -453,8 +512,13 @@ pub fn decode_any(bytes: &[u8]) -> Result<NpyAny, NpyError> {
             NpyData::Bool(raw.iter().map(|&b| b != 0).collect())
         }
         k if k.starts_with('U') => {
-            let w: usize = k[1..].parse().map_err(|_| NpyError::Dtype(descr.clone()))?;
-            let raw = need(4 * w)?;
+            let w: usize = k[1..]
+                .parse()
+                .map_err(|_| NpyError::Dtype(descr.to_string()))?;
+            let raw = need(
+                w.checked_mul(4)
+                    .ok_or_else(|| NpyError::Dtype(descr.to_string()))?,
+            )?;
             let strings = raw
                 .chunks_exact(4 * w.max(1))
                 .take(n)
@@ -469,7 +533,9 @@ pub fn decode_any(bytes: &[u8]) -> Result<NpyAny, NpyError> {
             NpyData::Unicode(strings)
         }
         k if k.starts_with('S') => {
-            let w: usize = k[1..].parse().map_err(|_| NpyError::Dtype(descr.clone()))?;
+            let w: usize = k[1..]
+                .parse()
+                .map_err(|_| NpyError::Dtype(descr.to_string()))?;
             let raw = need(w)?;
             let strings = raw
                 .chunks_exact(w.max(1))
@@ -481,9 +547,9 @@ pub fn decode_any(bytes: &[u8]) -> Result<NpyAny, NpyError> {
                 .collect();
             NpyData::Bytes(strings)
         }
-        _ => return Err(NpyError::Dtype(descr)),
+        _ => return Err(NpyError::Dtype(descr.to_string())),
     };
-    Ok(NpyAny { descr, shape, data })
+    Ok(data)
 }
 
 /// Decodes a whole `.npy` file, converting its values to `T`.
@@ -590,21 +656,78 @@ impl<T: NpyElement> NpyAppender<T> {
         Ok(())
     }
 
+    /// Frames the header on disk counts.
+    pub fn committed(&self) -> u64 {
+        self.flushed
+    }
+
     /// Writes every appended frame to the file, then rewrites the header's
     /// frame count, so the file on disk is a consistent array.
     pub fn flush(&mut self) -> Result<(), NpyError> {
+        self.write_frames()?;
+        self.commit()
+    }
+
+    /// Puts the appended frames' bytes into the file; the header still
+    /// counts the frames of the last [`commit`](Self::commit).
+    pub fn write_frames(&mut self) -> Result<(), NpyError> {
         let path = self.path.clone();
-        let io = |e| NpyError::io(&path, e);
-        self.out.flush().map_err(io)?;
+        self.out.flush().map_err(|e| NpyError::io(&path, e))
+    }
+
+    /// Rewrites the header to count every frame written. Call after
+    /// [`write_frames`](Self::write_frames) succeeded.
+    pub fn commit(&mut self) -> Result<(), NpyError> {
         if self.flushed == self.frames {
             return Ok(());
         }
-        let h = appender_header(T::DESCR, &self.frame_shape, self.frames);
+        self.write_header(self.frames)?;
+        self.flushed = self.frames;
+        Ok(())
+    }
+
+    /// Whole frames the file holds now, after trying to write out what is
+    /// buffered (which may fail half-way on a full disk).
+    pub fn frames_on_disk(&mut self) -> u64 {
+        let _ = self.out.flush();
+        let header = appender_header(T::DESCR, &self.frame_shape, 0).len() as u64;
+        let frame_bytes = (self.frame_len * std::mem::size_of::<T>()).max(1) as u64;
+        let len = self.out.get_ref().metadata().map_or(0, |m| m.len());
+        (len.saturating_sub(header) / frame_bytes).min(self.frames)
+    }
+
+    /// Goes back to `frames` whole frames (at most those the file holds,
+    /// see [`frames_on_disk`](Self::frames_on_disk)): drops what is
+    /// buffered, rewrites the header and cuts the file after the last of
+    /// them. After a write error this leaves a file that agrees with its
+    /// siblings; neither step needs free space.
+    pub fn roll_back(&mut self, frames: u64) -> Result<(), NpyError> {
+        let path = self.path.clone();
+        let io = |e| NpyError::io(&path, e);
+        let frames = frames.min(self.frames);
+        // Discard the buffer without writing it (into_parts does not flush).
+        let file = self.out.get_ref().try_clone().map_err(io)?;
+        let old = std::mem::replace(&mut self.out, BufWriter::with_capacity(1 << 16, file));
+        drop(old.into_parts());
+        self.write_header(frames)?;
+        let header = appender_header(T::DESCR, &self.frame_shape, frames).len() as u64;
+        let bytes = header + frames * (self.frame_len * std::mem::size_of::<T>()) as u64;
+        let file = self.out.get_mut();
+        file.set_len(bytes).map_err(io)?;
+        file.seek(SeekFrom::End(0)).map_err(io)?;
+        self.frames = frames;
+        self.flushed = frames;
+        Ok(())
+    }
+
+    fn write_header(&mut self, frames: u64) -> Result<(), NpyError> {
+        let path = self.path.clone();
+        let io = |e| NpyError::io(&path, e);
+        let h = appender_header(T::DESCR, &self.frame_shape, frames);
         let file = self.out.get_mut();
         file.seek(SeekFrom::Start(0)).map_err(io)?;
         file.write_all(&h).map_err(io)?;
         file.seek(SeekFrom::End(0)).map_err(io)?;
-        self.flushed = self.frames;
         Ok(())
     }
 
@@ -618,25 +741,171 @@ impl<T: NpyElement> NpyAppender<T> {
     }
 }
 
-impl<T: NpyElement> Drop for NpyAppender<T> {
-    fn drop(&mut self) {
-        let _ = self.flush();
-    }
-}
+// No `Drop` flush: an appender on its own would commit its frames even when
+// a sibling file failed, and the files of a recording would disagree. The
+// owner (the `Recorder`) flushes all of them together or rolls all back.
 
 /// Reads the frame count a header on disk states, without reading the data
 /// (to check an appender's file while it grows).
 pub fn read_shape(path: &Path) -> Result<Vec<usize>, NpyError> {
-    let mut f = File::open(path).map_err(|e| NpyError::io(path, e))?;
-    let mut head = vec![0u8; 12];
-    f.read_exact(&mut head).map_err(|e| NpyError::io(path, e))?;
-    let len = match head[6] {
-        1 => u16::from_le_bytes([head[8], head[9]]) as usize + 10,
-        _ => u32::from_le_bytes([head[8], head[9], head[10], head[11]]) as usize + 12,
+    Ok(read_header(path)?.shape)
+}
+
+/// The longest header [`read_header`] reads (numpy writes a few hundred
+/// bytes; nsp's appender 128).
+pub const MAX_HEADER_BYTES: usize = 1 << 20;
+
+/// What a `.npy` file's header says, read without its data.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct NpyHeader {
+    /// The type descriptor, e.g. `<f4`.
+    pub descr: String,
+    pub fortran_order: bool,
+    pub shape: Vec<usize>,
+    /// Where the data starts.
+    pub data_offset: u64,
+    /// The length of the whole file.
+    pub file_len: u64,
+}
+
+impl NpyHeader {
+    /// Bytes of data the header declares; `None` for an unknown type or a
+    /// size that overflows.
+    pub fn data_len(&self) -> Option<u64> {
+        let n = checked_element_count(&self.shape)? as u64;
+        n.checked_mul(item_size(&self.descr)? as u64)
+    }
+
+    /// Bytes after the header.
+    pub fn held(&self) -> u64 {
+        self.file_len.saturating_sub(self.data_offset)
+    }
+
+    /// Checks that the type is known and the file holds every byte of data
+    /// the header declares (a file an appender is still growing holds
+    /// more, never less).
+    pub fn check_complete(&self, path: &Path) -> Result<(), NpyError> {
+        let item = item_size(&self.descr).ok_or_else(|| NpyError::Dtype(self.descr.clone()))?;
+        let need = self.data_len().ok_or_else(|| {
+            NpyError::Truncated(format!(
+                "{}: shape {:?} of {} is too large",
+                path.display(),
+                self.shape,
+                self.descr
+            ))
+        })?;
+        if need > self.held() {
+            return Err(NpyError::Truncated(format!(
+                "{}: data truncated: the header declares shape {:?} of {} ({item} bytes each), \
+                 which needs {}, but the file holds {} after its {}-byte header",
+                path.display(),
+                self.shape,
+                self.descr,
+                fmt_bytes(need),
+                fmt_bytes(self.held()),
+                self.data_offset
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Reads and parses the header of a `.npy` file, reading no data: the
+/// header's declared length is checked against the file's length and
+/// [`MAX_HEADER_BYTES`] before anything is allocated.
+pub fn read_header(path: &Path) -> Result<NpyHeader, NpyError> {
+    let io = |e| NpyError::io(path, e);
+    let mut f = File::open(path).map_err(io)?;
+    let file_len = f.metadata().map_err(io)?.len();
+    let mut head = Vec::with_capacity(12);
+    (&mut f).take(12).read_to_end(&mut head).map_err(io)?;
+    if head.len() < 10 || &head[..6] != MAGIC {
+        return Err(NpyError::Format("missing magic string".into()));
+    }
+    let (len, start) = match head[6] {
+        1 => (u16::from_le_bytes([head[8], head[9]]) as u64, 10u64),
+        2 | 3 if head.len() == 12 => (
+            u32::from_le_bytes([head[8], head[9], head[10], head[11]]) as u64,
+            12,
+        ),
+        2 | 3 => return Err(NpyError::Format("truncated header".into())),
+        v => return Err(NpyError::Format(format!("unknown version {v}"))),
     };
-    let mut all = head;
-    all.resize(len, 0);
-    f.read_exact(&mut all[12..])
-        .map_err(|e| NpyError::io(path, e))?;
-    Ok(parse_header(&all)?.2)
+    let total = start + len;
+    if total > file_len {
+        return Err(NpyError::Format(format!(
+            "truncated header: it declares {} bytes, the file has {file_len}",
+            total
+        )));
+    }
+    if total > MAX_HEADER_BYTES as u64 {
+        return Err(NpyError::Format(format!(
+            "a header of {} is longer than any .npy header ({} at most)",
+            fmt_bytes(total),
+            fmt_bytes(MAX_HEADER_BYTES as u64)
+        )));
+    }
+    let mut all = Vec::with_capacity(total as usize);
+    f.seek(SeekFrom::Start(0)).map_err(io)?;
+    (&mut f).take(total).read_to_end(&mut all).map_err(io)?;
+    if (all.len() as u64) < total {
+        return Err(NpyError::Format("truncated header".into()));
+    }
+    let (descr, fortran_order, shape, end) = parse_header(&all)?;
+    Ok(NpyHeader {
+        descr,
+        fortran_order,
+        shape,
+        data_offset: end as u64,
+        file_len,
+    })
+}
+
+/// Reads frame `index` (along the first dimension) of a `.npy` file whose
+/// header is `header`, converting its values to `T`: only that frame's
+/// bytes are read, after checking that the file holds all the data its
+/// header declares.
+pub fn read_frame<T: NpyElement>(
+    path: &Path,
+    header: &NpyHeader,
+    index: usize,
+) -> Result<Vec<T>, NpyError> {
+    header.check_complete(path)?;
+    let Some((&frames, frame_shape)) = header.shape.split_first() else {
+        return Err(NpyError::Format(format!(
+            "{}: a 0-d array has no frames",
+            path.display()
+        )));
+    };
+    if index >= frames {
+        return Err(NpyError::Format(format!(
+            "{}: frame {index} of {frames}",
+            path.display()
+        )));
+    }
+    let values = if header.fortran_order && !frame_shape.is_empty() {
+        // A frame is not contiguous: read the whole array (at most the
+        // file's length), which comes back in C order.
+        let a = read_npy::<T>(path)?;
+        let n = element_count(frame_shape);
+        a.data
+            .get(index * n..(index + 1) * n)
+            .map(<[T]>::to_vec)
+            .unwrap_or_default()
+    } else {
+        // check_complete bounded every product here by the file's length.
+        let item = item_size(&header.descr).unwrap_or(1) as u64;
+        let n = element_count(frame_shape);
+        let bytes = n as u64 * item;
+        let mut f = File::open(path).map_err(|e| NpyError::io(path, e))?;
+        f.seek(SeekFrom::Start(header.data_offset + index as u64 * bytes))
+            .map_err(|e| NpyError::io(path, e))?;
+        let mut raw = Vec::with_capacity(bytes as usize);
+        f.take(bytes)
+            .read_to_end(&mut raw)
+            .map_err(|e| NpyError::io(path, e))?;
+        let data = decode_data(&header.descr, false, &[n], &raw)?;
+        T::from_data(data).ok_or_else(|| NpyError::Dtype(header.descr.clone()))?
+    };
+    Ok(values)
 }

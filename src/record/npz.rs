@@ -250,51 +250,153 @@ pub fn write_csr_npz_with(
     })
 }
 
-/// Reads a CSR `.npz` written by [`write_csr_npz`] or `scipy.sparse.save_npz`.
-pub fn read_csr_npz(path: &Path) -> Result<CsrFile, NpzError> {
-    let file = File::open(path).map_err(|e| NpzError::Io {
-        path: path.to_path_buf(),
-        source: e,
-    })?;
-    let mut zip = ZipArchive::new(file).map_err(|e| NpzError::Zip {
-        path: path.to_path_buf(),
-        source: e,
-    })?;
-    let mut member = |name: &str| -> Result<NpyAny, NpzError> {
-        let mut f = zip
-            .by_name(&format!("{name}.npy"))
-            .map_err(|_| invalid(path, format!("no {name} member")))?;
-        let mut bytes = Vec::with_capacity(f.size() as usize);
-        f.read_to_end(&mut bytes).map_err(|e| NpzError::Io {
+/// Deflate expands a stream at most about 1032-fold; a member declaring
+/// more than this many bytes per compressed byte lies about its size.
+const MAX_DEFLATE_RATIO: u64 = 1032;
+
+/// An open `.npz` whose members are read with their declared sizes checked
+/// before anything is allocated.
+struct NpzReader<'p> {
+    path: &'p Path,
+    zip: ZipArchive<File>,
+    file_len: u64,
+    max_member_bytes: u64,
+}
+
+impl<'p> NpzReader<'p> {
+    fn open(path: &'p Path, max_member_bytes: u64) -> Result<Self, NpzError> {
+        let io = |e| NpzError::Io {
+            path: path.to_path_buf(),
+            source: e,
+        };
+        let file = File::open(path).map_err(io)?;
+        let file_len = file.metadata().map_err(io)?.len();
+        let zip = ZipArchive::new(file).map_err(|e| NpzError::Zip {
             path: path.to_path_buf(),
             source: e,
         })?;
+        Ok(NpzReader {
+            path,
+            zip,
+            file_len,
+            max_member_bytes,
+        })
+    }
+
+    /// Member `NAME.npy`, decoded. Its declared size must agree with its
+    /// compressed size, the file's length and the reader's limit.
+    fn member(&mut self, name: &str) -> Result<NpyAny, NpzError> {
+        let path = self.path;
+        let mut f = self
+            .zip
+            .by_name(&format!("{name}.npy"))
+            .map_err(|_| invalid(path, format!("no {name} member")))?;
+        let (declared, compressed) = (f.size(), f.compressed_size());
+        if compressed > self.file_len {
+            return Err(invalid(
+                path,
+                format!(
+                    "member {name} claims {compressed} compressed bytes in a file of {}",
+                    self.file_len
+                ),
+            ));
+        }
+        let bound = match f.compression() {
+            CompressionMethod::Stored => compressed,
+            _ => compressed
+                .saturating_mul(MAX_DEFLATE_RATIO)
+                .saturating_add(1024),
+        };
+        if declared > bound {
+            return Err(invalid(
+                path,
+                format!(
+                    "member {name} declares {} from {compressed} compressed bytes, \
+                     more than they can hold",
+                    npy::fmt_bytes(declared)
+                ),
+            ));
+        }
+        if declared > self.max_member_bytes {
+            return Err(invalid(
+                path,
+                format!(
+                    "member {name} needs {}, more than the {} allowed here",
+                    npy::fmt_bytes(declared),
+                    npy::fmt_bytes(self.max_member_bytes)
+                ),
+            ));
+        }
+        let mut bytes = Vec::with_capacity(declared as usize);
+        (&mut f)
+            .take(declared.saturating_add(1))
+            .read_to_end(&mut bytes)
+            .map_err(|e| NpzError::Io {
+                path: path.to_path_buf(),
+                source: e,
+            })?;
+        if bytes.len() as u64 > declared {
+            return Err(invalid(
+                path,
+                format!("member {name} holds more than the {declared} bytes it declares"),
+            ));
+        }
         npy::decode_any(&bytes).map_err(|e| NpzError::Npy {
             path: path.to_path_buf(),
             member: name.into(),
             source: e,
         })
-    };
-    let format = member("format")?;
-    let fmt = match &format.data {
-        NpyData::Unicode(v) => v.first().cloned(),
-        NpyData::Bytes(v) => v.first().map(|b| String::from_utf8_lossy(b).into_owned()),
-        _ => None,
     }
-    .ok_or_else(|| invalid(path, "format is not a string"))?;
-    if fmt != "csr" {
-        return Err(invalid(path, format!("format is {fmt:?}, not \"csr\"")));
+
+    /// The matrix shape `(rows, cols)`, after checking the `format` member.
+    fn shape(&mut self) -> Result<(usize, usize), NpzError> {
+        let path = self.path;
+        let format = self.member("format")?;
+        let fmt = match &format.data {
+            NpyData::Unicode(v) => v.first().cloned(),
+            NpyData::Bytes(v) => v.first().map(|b| String::from_utf8_lossy(b).into_owned()),
+            _ => None,
+        }
+        .ok_or_else(|| invalid(path, "format is not a string"))?;
+        if fmt != "csr" {
+            return Err(invalid(path, format!("format is {fmt:?}, not \"csr\"")));
+        }
+        let shape = self.member("shape")?;
+        let shape: Vec<i64> = match shape.data {
+            NpyData::I64(v) => v,
+            NpyData::I32(v) => v.into_iter().map(i64::from).collect(),
+            _ => return Err(invalid(path, "shape is not an integer array")),
+        };
+        if shape.len() != 2 || shape.iter().any(|&d| d < 0) {
+            return Err(invalid(path, format!("shape {shape:?} is not 2-d")));
+        }
+        let dim = |d: i64| {
+            usize::try_from(d).map_err(|_| invalid(path, format!("shape {shape:?} is too large")))
+        };
+        Ok((dim(shape[0])?, dim(shape[1])?))
     }
-    let shape = member("shape")?;
-    let shape: Vec<i64> = match shape.data {
-        NpyData::I64(v) => v,
-        NpyData::I32(v) => v.into_iter().map(i64::from).collect(),
-        _ => return Err(invalid(path, "shape is not an integer array")),
-    };
-    if shape.len() != 2 || shape.iter().any(|&d| d < 0) {
-        return Err(invalid(path, format!("shape {shape:?} is not 2-d")));
-    }
-    let (rows, cols) = (shape[0] as usize, shape[1] as usize);
+}
+
+/// Reads a CSR `.npz` written by [`write_csr_npz`] or `scipy.sparse.save_npz`.
+/// Every member's declared size is checked against its compressed size and
+/// the file's length before it is read, so a small hostile file cannot ask
+/// for a huge allocation.
+pub fn read_csr_npz(path: &Path) -> Result<CsrFile, NpzError> {
+    read_csr_npz_limited(path, u64::MAX)
+}
+
+/// The `(rows, cols)` shape of a CSR `.npz`, reading only its `format` and
+/// `shape` members (to size what a caller will allocate before reading the
+/// rest).
+pub fn read_csr_shape(path: &Path) -> Result<(usize, usize), NpzError> {
+    NpzReader::open(path, u64::MAX)?.shape()
+}
+
+/// [`read_csr_npz`], refusing any member whose data would take more than
+/// `max_member_bytes`.
+pub fn read_csr_npz_limited(path: &Path, max_member_bytes: u64) -> Result<CsrFile, NpzError> {
+    let mut zip = NpzReader::open(path, max_member_bytes)?;
+    let (rows, cols) = zip.shape()?;
     let to_u32 = |a: NpyAny, name: &str| -> Result<Vec<u32>, NpzError> {
         let bad = || invalid(path, format!("{name} is not a non-negative int32 array"));
         match a.data {
@@ -309,9 +411,9 @@ pub fn read_csr_npz(path: &Path) -> Result<CsrFile, NpzError> {
             _ => Err(bad()),
         }
     };
-    let indptr = to_u32(member("indptr")?, "indptr")?;
-    let indices = to_u32(member("indices")?, "indices")?;
-    let data = match member("data")?.data {
+    let indptr = to_u32(zip.member("indptr")?, "indptr")?;
+    let indices = to_u32(zip.member("indices")?, "indices")?;
+    let data = match zip.member("data")?.data {
         NpyData::F32(v) => v,
         NpyData::F64(v) => v.into_iter().map(|x| x as f32).collect(),
         _ => return Err(invalid(path, "data is not a float array")),

@@ -1,5 +1,7 @@
-//! The output directory: refuse to clobber a user's results, clear stale nsp
-//! output under `--force`, and write every file whole (temp file + rename).
+//! The output directory: refuse to clobber a user's results, remove under
+//! `--force` only the files nsp itself writes, hold one writer per
+//! directory (see [`super::lock`]), and write every file whole (temp file +
+//! rename). The guarantees are listed in docs/reliability.md.
 
 use std::io;
 use std::path::{Path, PathBuf};
@@ -9,22 +11,32 @@ use thiserror::Error;
 pub enum OutDirError {
     #[error("output directory {0} is not empty (use --force to replace its nsp output, or choose another --out)")]
     NotEmpty(PathBuf),
-    #[error("{path}: {source}")]
+    #[error("output directory {} exists and is not a directory", .0.display())]
+    NotADirectory(PathBuf),
+    /// `--force` at a directory nsp must never clear.
+    #[error("refusing to clear {}: {reason}", path.display())]
+    Unsafe { path: PathBuf, reason: String },
+    /// `--force` at a non-empty directory with no nsp manifest in it.
+    #[error("{} does not look like nsp output (no manifest.json) and is not empty; --force replaces only nsp output: choose another --out", .0.display())]
+    NotNspOutput(PathBuf),
+    /// Another process holds the directory's lock.
+    #[error("output directory {} is in use by {holder}; wait for it to finish or choose another --out", path.display())]
+    Busy { path: PathBuf, holder: String },
+    #[error("{}: {source}", path.display())]
     Io { path: PathBuf, source: io::Error },
 }
 
-/// What `nsp run` writes into an output directory; `--force` removes these
-/// and nothing else.
-pub const NSP_ENTRIES: &[&str] = &[
-    "manifest.json",
-    "record",
-    "links",
-    "frames",
-    "figures",
-    "checkpoints",
-    "animation.gif",
-    "report.json",
-];
+impl OutDirError {
+    /// Whether the fault is in what the user asked for (exit code 2).
+    pub fn is_input(&self) -> bool {
+        !matches!(self, OutDirError::Io { .. })
+    }
+}
+
+/// The file that marks a directory as nsp output: `nsp run` writes it when
+/// the run starts and rewrites it when the run ends; an experiment writes
+/// one beside its `report.json`.
+pub const MANIFEST: &str = "manifest.json";
 
 fn io_err(path: &Path) -> impl FnOnce(io::Error) -> OutDirError + '_ {
     move |source| OutDirError::Io {
@@ -33,42 +45,280 @@ fn io_err(path: &Path) -> impl FnOnce(io::Error) -> OutDirError + '_ {
     }
 }
 
-/// Whether `dir` exists and holds anything.
+/// Whether `dir` holds anything but nsp's own lock file.
 pub fn is_non_empty(dir: &Path) -> bool {
     std::fs::read_dir(dir)
-        .map(|mut d| d.next().is_some())
+        .map(|d| {
+            d.filter_map(Result::ok)
+                .any(|e| e.file_name() != super::lock::LOCK_FILE)
+        })
         .unwrap_or(false)
 }
 
-/// Checks that `dir` may be written: it must be absent or empty unless
-/// `replace` is set. Creates nothing (so a later input error leaves no trace).
+/// Checks that `dir` may be written: absent or empty, or, when `replace`
+/// is set, an earlier nsp output that is not a system or home directory.
+/// Creates nothing (so a later input error leaves no trace).
 pub fn check(dir: &Path, replace: bool) -> Result<(), OutDirError> {
     if dir.exists() && !dir.is_dir() {
-        return Err(OutDirError::Io {
+        return Err(OutDirError::NotADirectory(dir.to_path_buf()));
+    }
+    super::lock::check_free(dir)?;
+    check_held(dir, replace)
+}
+
+/// [`check`] for the process that holds `dir`'s lock.
+pub fn check_held(dir: &Path, replace: bool) -> Result<(), OutDirError> {
+    if !is_non_empty(dir) {
+        return Ok(());
+    }
+    if !replace {
+        return Err(OutDirError::NotEmpty(dir.to_path_buf()));
+    }
+    refuse_protected(dir)?;
+    if !dir.join(MANIFEST).is_file() && !dir.join("report.json").is_file() {
+        return Err(OutDirError::NotNspOutput(dir.to_path_buf()));
+    }
+    // A checkpoint folder with a user's file in it would stay, and a new
+    // checkpoint of that cycle could not take its place.
+    if let Some(file) = foreign_checkpoint_file(&dir.join("checkpoints")) {
+        return Err(OutDirError::Unsafe {
             path: dir.to_path_buf(),
-            source: io::Error::new(
-                io::ErrorKind::AlreadyExists,
-                "exists and is not a directory",
+            reason: format!(
+                "{} is not nsp's; move it out of the checkpoint folder first",
+                file.display()
             ),
         });
-    }
-    if !replace && is_non_empty(dir) {
-        return Err(OutDirError::NotEmpty(dir.to_path_buf()));
     }
     Ok(())
 }
 
-/// Creates `dir`, removing earlier nsp output in it first.
-pub fn prepare(dir: &Path) -> Result<(), OutDirError> {
-    for entry in NSP_ENTRIES {
-        let p = dir.join(entry);
-        if p.is_dir() {
-            std::fs::remove_dir_all(&p).map_err(io_err(&p))?;
-        } else if p.exists() {
+/// The first file in an nsp checkpoint folder that nsp did not write.
+fn foreign_checkpoint_file(checkpoints: &Path) -> Option<PathBuf> {
+    let entries = std::fs::read_dir(checkpoints).ok()?;
+    for e in entries.filter_map(Result::ok) {
+        let name = e.file_name();
+        let name = name.to_string_lossy();
+        if !(numbered(&name, "cycle_", "") && e.path().is_dir()) {
+            continue;
+        }
+        let ck = e.path();
+        let known: [(&str, fn(&str) -> bool); 3] = [
+            ("", |n| {
+                n == "checkpoint.json" || n == "areas" || n == "links"
+            }),
+            ("areas", |n| n.ends_with(".npy")),
+            ("links", |n| n.ends_with(".npz")),
+        ];
+        for (sub, owns) in known {
+            for f in std::fs::read_dir(ck.join(sub))
+                .into_iter()
+                .flatten()
+                .filter_map(Result::ok)
+            {
+                let n = f.file_name();
+                if !owns(&n.to_string_lossy()) {
+                    return Some(f.path());
+                }
+            }
+        }
+    }
+    None
+}
+
+/// `/`, the home directory and the directories above the current one are
+/// never cleared, whatever they hold.
+fn refuse_protected(dir: &Path) -> Result<(), OutDirError> {
+    let unsafe_because = |reason: &str| OutDirError::Unsafe {
+        path: dir.to_path_buf(),
+        reason: reason.into(),
+    };
+    let real = dir.canonicalize().map_err(io_err(dir))?;
+    if real.parent().is_none() {
+        return Err(unsafe_because("it is the root directory"));
+    }
+    if let Some(home) = std::env::var_os("HOME").map(PathBuf::from) {
+        if home.canonicalize().is_ok_and(|h| h == real) {
+            return Err(unsafe_because("it is the home directory"));
+        }
+    }
+    if let Ok(cwd) = std::env::current_dir().and_then(|c| c.canonicalize()) {
+        if cwd != real && cwd.starts_with(&real) {
+            return Err(unsafe_because("it holds the current directory"));
+        }
+    }
+    Ok(())
+}
+
+/// What nsp writes in one folder of an output directory.
+struct Folder {
+    /// Path below the output directory ("" for the top).
+    path: &'static str,
+    /// Whether a file name there is one nsp writes.
+    owns: fn(&str) -> bool,
+}
+
+/// The folders of an output directory and the files nsp writes in each.
+/// `checkpoints/` is handled by [`clear_checkpoints`].
+const FOLDERS: &[Folder] = &[
+    Folder {
+        path: "",
+        owns: top_level_file,
+    },
+    Folder {
+        path: "record",
+        owns: |n| n.ends_with(".npy"),
+    },
+    Folder {
+        path: "links/initial",
+        owns: |n| n.ends_with(".npz"),
+    },
+    Folder {
+        path: "links/final",
+        owns: |n| n.ends_with(".npz"),
+    },
+    Folder {
+        path: "links",
+        owns: |_| false,
+    },
+    Folder {
+        path: "frames",
+        owns: |n| numbered(n, "frame_", ".png"),
+    },
+    Folder {
+        path: "figures",
+        owns: |n| n.ends_with(".initial.png") || n.ends_with(".final.png"),
+    },
+];
+
+/// Files an experiment writes at its top level, besides those named after
+/// the experiment (`node_ramp.png`, `bubbles_drift.gif`, ...).
+const EXPERIMENT_FILES: &[&str] = &[
+    "data.npy",
+    "data_raw.npy",
+    "som_weights.npy",
+    "minisom_compare.py",
+];
+
+fn top_level_file(n: &str) -> bool {
+    const RUN_FILES: &[&str] = &[MANIFEST, "report.json", "animation.gif"];
+    let named_after_experiment = crate::experiments::NAMES
+        .iter()
+        .any(|e| n.starts_with(e) && (n.ends_with(".png") || n.ends_with(".gif")));
+    RUN_FILES.contains(&n) || EXPERIMENT_FILES.contains(&n) || named_after_experiment
+}
+
+/// `PREFIX<digits>SUFFIX`.
+fn numbered(n: &str, prefix: &str, suffix: &str) -> bool {
+    n.strip_prefix(prefix)
+        .and_then(|r| r.strip_suffix(suffix))
+        .is_some_and(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit()))
+}
+
+/// A temporary file nsp writes beside a target (`.NAME.tmpPID`).
+pub fn is_temp_file(n: &str) -> bool {
+    n.starts_with('.')
+        && n.rsplit_once(".tmp")
+            .is_some_and(|(_, pid)| pid.bytes().all(|b| b.is_ascii_digit()))
+}
+
+/// Removes earlier nsp output from `dir` (creating it if absent): the
+/// files nsp writes, by name, in the folders nsp writes, and those folders
+/// when they are left empty. Anything else stays where it is.
+pub fn clear(dir: &Path) -> Result<(), OutDirError> {
+    std::fs::create_dir_all(dir).map_err(io_err(dir))?;
+    clear_checkpoints(&dir.join("checkpoints"))?;
+    for folder in FOLDERS {
+        let d = dir.join(folder.path);
+        remove_owned_files(&d, folder.owns)?;
+        if !folder.path.is_empty() {
+            remove_if_empty(&d)?;
+        }
+    }
+    Ok(())
+}
+
+/// Removes the files in `dir` that `owns` names (and nsp's temporary
+/// files); leaves sub-folders and everything else.
+fn remove_owned_files(dir: &Path, owns: fn(&str) -> bool) -> Result<(), OutDirError> {
+    let entries = match std::fs::read_dir(dir) {
+        Ok(e) => e,
+        Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(io_err(dir)(e)),
+    };
+    for entry in entries {
+        let entry = entry.map_err(io_err(dir))?;
+        let name = entry.file_name();
+        let Some(name) = name.to_str() else { continue };
+        let is_file = entry.file_type().is_ok_and(|t| t.is_file());
+        if is_file && (owns(name) || is_temp_file(name)) {
+            let p = entry.path();
             std::fs::remove_file(&p).map_err(io_err(&p))?;
         }
     }
-    std::fs::create_dir_all(dir).map_err(io_err(dir))
+    Ok(())
+}
+
+/// Removes `dir` if it exists and is empty.
+fn remove_if_empty(dir: &Path) -> Result<(), OutDirError> {
+    if dir.is_dir() && !is_non_empty(dir) && std::fs::read_dir(dir).is_ok() {
+        match std::fs::remove_dir(dir) {
+            Ok(()) => {}
+            // Something appeared or stayed (a lock file): keep the folder.
+            Err(e) if e.kind() == io::ErrorKind::DirectoryNotEmpty => {}
+            Err(e) => return Err(io_err(dir)(e)),
+        }
+    }
+    Ok(())
+}
+
+/// Removes the checkpoints nsp wrote (`cycle_N/` and the `.cycle_N.tmp/`
+/// of a killed run): their known files, then the folders if empty.
+fn clear_checkpoints(dir: &Path) -> Result<(), OutDirError> {
+    let entries = match std::fs::read_dir(dir) {
+        Ok(e) => e,
+        Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(io_err(dir)(e)),
+    };
+    for entry in entries {
+        let entry = entry.map_err(io_err(dir))?;
+        let name = entry.file_name();
+        let Some(name) = name.to_str() else { continue };
+        let is_dir = entry.file_type().is_ok_and(|t| t.is_dir());
+        let ours = numbered(name, "cycle_", "") || numbered(name, ".cycle_", ".tmp");
+        if is_dir && ours {
+            let ck = entry.path();
+            remove_owned_files(&ck.join("areas"), |n| n.ends_with(".npy"))?;
+            remove_owned_files(&ck.join("links"), |n| n.ends_with(".npz"))?;
+            remove_owned_files(&ck, |n| n == "checkpoint.json")?;
+            remove_if_empty(&ck.join("areas"))?;
+            remove_if_empty(&ck.join("links"))?;
+            remove_if_empty(&ck)?;
+        }
+    }
+    remove_if_empty(dir)
+}
+
+/// Removes the temporary files this process left in `dir`'s nsp folders
+/// (a write that failed half-way); best effort, for error paths.
+pub fn remove_temp_files(dir: &Path) {
+    let mine = format!(".tmp{}", std::process::id());
+    let folders = FOLDERS.iter().map(|f| dir.join(f.path));
+    for d in folders.chain([dir.join("checkpoints")]) {
+        let Ok(entries) = std::fs::read_dir(&d) else {
+            continue;
+        };
+        for e in entries.filter_map(Result::ok) {
+            let name = e.file_name();
+            let name = name.to_string_lossy();
+            if is_temp_file(&name) && name.ends_with(&mine) {
+                let _ = std::fs::remove_file(e.path());
+            }
+            // A checkpoint being written (`.cycle_N.tmp/`).
+            if numbered(&name, ".cycle_", ".tmp") {
+                let _ = std::fs::remove_dir_all(e.path());
+            }
+        }
+    }
 }
 
 /// Writes `bytes` to `path` whole: a temporary file beside it, then rename.
@@ -77,4 +327,26 @@ pub fn write_whole(path: &Path, bytes: &[u8]) -> Result<(), OutDirError> {
         std::fs::create_dir_all(parent).map_err(io_err(parent))?;
     }
     super::npy::write_atomic(path, bytes).map_err(io_err(path))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_nsp_writes_and_names_it_does_not() {
+        assert!(numbered("frame_000012.png", "frame_", ".png"));
+        assert!(numbered("frame_1000000.png", "frame_", ".png"));
+        assert!(!numbered("frame_.png", "frame_", ".png"));
+        assert!(!numbered("frame_12a.png", "frame_", ".png"));
+        assert!(numbered("cycle_000050", "cycle_", ""));
+        assert!(!numbered("cycle_000050_mine", "cycle_", ""));
+        assert!(is_temp_file(".visual.output.npy.tmp1234"));
+        assert!(!is_temp_file("visual.output.npy.tmp1234"));
+        assert!(!is_temp_file(".notes.tmpfile"));
+        assert!(top_level_file("manifest.json"));
+        assert!(top_level_file("bubbles_drift.gif"));
+        assert!(!top_level_file("notes.txt"));
+        assert!(!top_level_file("bubbles_notes.txt"));
+    }
 }

@@ -14,7 +14,9 @@ use thiserror::Error;
 
 #[derive(Debug, Error)]
 pub enum RecordError {
-    #[error("recording {path}: {source}")]
+    /// A recording file could not be written; names the file and the
+    /// OS error once.
+    #[error("recording {}: {}", path.display(), npy_reason(source))]
     Npy { path: PathBuf, source: NpyError },
     #[error("{path}: {source}")]
     Io {
@@ -23,6 +25,14 @@ pub enum RecordError {
     },
     #[error(transparent)]
     Engine(#[from] EngineError),
+}
+
+/// What went wrong with a file, without repeating its path.
+fn npy_reason(e: &NpyError) -> String {
+    match e {
+        NpyError::Io { source, .. } => source.to_string(),
+        other => other.to_string(),
+    }
 }
 
 /// Flush the headers at least this often, so a killed run loses little.
@@ -89,7 +99,8 @@ impl Recorder {
         self.schedule.fires(t)
     }
 
-    /// Records the state after cycle `t` if the schedule fires.
+    /// Records the state after cycle `t` if the schedule fires. On a write
+    /// error every file is rolled back to the frames all of them hold.
     pub fn record(
         &mut self,
         t: u64,
@@ -99,6 +110,19 @@ impl Recorder {
         if !self.fires(t) {
             return Ok(());
         }
+        let result = self.append(t, engine, world);
+        if result.is_err() {
+            self.roll_back();
+        }
+        result
+    }
+
+    fn append(
+        &mut self,
+        t: u64,
+        engine: &mut dyn Engine,
+        world: &World,
+    ) -> Result<(), RecordError> {
         for (item, app) in &mut self.items {
             let values = engine.read_stage(item.area, item.stage)?;
             app.append(&values).map_err(npy_err(app.path()))?;
@@ -117,21 +141,100 @@ impl Recorder {
         Ok(())
     }
 
-    /// Writes every file's header with the frames appended so far.
+    /// Makes every file a consistent array of the frames recorded so far:
+    /// first all frames onto disk, then all headers. If any step fails, every
+    /// file goes back to the frames all of them hold whole, so the
+    /// recordings agree with each other and with `cycles.npy` whatever the
+    /// fault (a full disk, a file size limit).
     pub fn flush(&mut self) -> Result<(), RecordError> {
-        for (_, app) in &mut self.items {
-            app.flush().map_err(npy_err(app.path()))?;
+        let result = self.try_flush();
+        if result.is_err() {
+            self.roll_back();
         }
-        if let Some(app) = &mut self.angles {
-            app.flush().map_err(npy_err(app.path()))?;
-        }
-        self.cycles.flush().map_err(npy_err(self.cycles.path()))?;
         self.last_flush = Instant::now();
-        Ok(())
+        result
+    }
+
+    fn try_flush(&mut self) -> Result<(), RecordError> {
+        for_each_file(self, |f| f.write_frames())?;
+        for_each_file(self, |f| f.commit())
+    }
+
+    /// After a failed append or flush: every file to the frames all of
+    /// them hold whole on disk. Best effort; a file whose roll-back fails
+    /// still loads with the frames its header counts.
+    pub fn roll_back(&mut self) {
+        let mut common = u64::MAX;
+        let _ = for_each_file(self, |f| {
+            common = common.min(f.frames_on_disk());
+            Ok(())
+        });
+        let _ = for_each_file(self, |f| {
+            let _ = f.roll_back(common);
+            Ok(())
+        });
     }
 
     /// Frames recorded so far.
     pub fn frames(&self) -> u64 {
         self.cycles.frames()
     }
+}
+
+impl Drop for Recorder {
+    /// A recorder dropped on any path (an error, a panic's unwinding)
+    /// leaves consistent files.
+    fn drop(&mut self) {
+        let _ = self.flush();
+    }
+}
+
+/// A file of the recording, whatever its element type.
+trait RecordingFile {
+    fn write_frames(&mut self) -> Result<(), NpyError>;
+    fn commit(&mut self) -> Result<(), NpyError>;
+    fn frames_on_disk(&mut self) -> u64;
+    fn roll_back(&mut self, frames: u64) -> Result<(), NpyError>;
+    fn path(&self) -> &Path;
+}
+
+impl<T: super::npy::NpyElement> RecordingFile for NpyAppender<T> {
+    fn write_frames(&mut self) -> Result<(), NpyError> {
+        NpyAppender::write_frames(self)
+    }
+    fn commit(&mut self) -> Result<(), NpyError> {
+        NpyAppender::commit(self)
+    }
+    fn frames_on_disk(&mut self) -> u64 {
+        NpyAppender::frames_on_disk(self)
+    }
+    fn roll_back(&mut self, frames: u64) -> Result<(), NpyError> {
+        NpyAppender::roll_back(self, frames)
+    }
+    fn path(&self) -> &Path {
+        NpyAppender::path(self)
+    }
+}
+
+/// Calls `f` on every file, `cycles.npy` last (a reader that trusts it sees
+/// only frames whose stages were all written); stops at the first error.
+fn for_each_file(
+    r: &mut Recorder,
+    mut f: impl FnMut(&mut dyn RecordingFile) -> Result<(), NpyError>,
+) -> Result<(), RecordError> {
+    let mut files: Vec<&mut dyn RecordingFile> = Vec::new();
+    for (_, app) in &mut r.items {
+        files.push(app);
+    }
+    if let Some(app) = &mut r.angles {
+        files.push(app);
+    }
+    files.push(&mut r.cycles);
+    for file in files {
+        f(&mut *file).map_err(|source| RecordError::Npy {
+            path: file.path().to_path_buf(),
+            source,
+        })?;
+    }
+    Ok(())
 }

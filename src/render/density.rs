@@ -101,7 +101,7 @@ impl DensityLayout {
 
 /// Pixels per node so the longer side is about [`TARGET_GRID_PX`] (1 to 20).
 pub fn auto_cell(width: usize, height: usize) -> u32 {
-    let n = width.max(height).max(1) as u32;
+    let n = width.max(height).clamp(1, u32::MAX as usize) as u32;
     (TARGET_GRID_PX / n).clamp(1, 20)
 }
 
@@ -223,6 +223,24 @@ pub fn density_layout(width: usize, height: usize, style: &DensityStyle) -> Dens
         grid_y: label_h,
         label_h,
     }
+}
+
+/// The `(width, height)` in pixels [`density_layout`] gives a `width x
+/// height` sheet, computed without overflow for any sheet (to check a
+/// picture's size before drawing it).
+pub fn density_picture_size(width: usize, height: usize, style: &DensityStyle) -> (u64, u64) {
+    let cell = style
+        .cell
+        .unwrap_or_else(|| auto_cell(width, height))
+        .max(1) as u64;
+    let grid_w = (width as u64).saturating_mul(cell);
+    let grid_h = (height as u64).saturating_mul(cell);
+    let label_w = text_width(&widest_legend(style.label.as_deref()), LABEL_PX) as u64;
+    let label_h = (PAD + line_height(LABEL_PX) + 2 + RAMP_H + 4) as u64;
+    (
+        grid_w.max(label_w).saturating_add(2 * PAD as u64),
+        grid_h.saturating_add(label_h + PAD as u64),
+    )
 }
 
 /// Per-pixel coverage of a circle filling a `cell x cell` square.

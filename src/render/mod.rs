@@ -64,6 +64,96 @@ impl RenderError {
     }
 }
 
+/// The longest side, in pixels, of a picture rendered from a file (`nsp
+/// render`): a larger one is refused before anything is drawn, so a file
+/// declaring a huge sheet or matrix cannot ask for gigabytes of memory.
+/// A picture of the limit takes 1 GiB as RGBA.
+pub const MAX_PICTURE_SIDE: u64 = 16384;
+
+/// The most `(sink, source)` node pairs a weight map is drawn for (it holds
+/// a value and a flag per pair): as many as the pixels of the largest
+/// picture.
+pub const MAX_WEIGHT_PAIRS: u64 = MAX_PICTURE_SIDE * MAX_PICTURE_SIDE;
+
+/// Refuses a `width x height` picture larger than [`MAX_PICTURE_SIDE`] on a
+/// side, saying what it would need; `what` names it (`the density plot of
+/// a 20000 x 1 sheet`).
+pub fn check_picture_size(what: &str, width: u64, height: u64) -> Result<(), RenderError> {
+    if width <= MAX_PICTURE_SIDE && height <= MAX_PICTURE_SIDE {
+        return Ok(());
+    }
+    let bytes = (width as u128 * height as u128 * 4).min(u64::MAX as u128) as u64;
+    Err(RenderError::Invalid(format!(
+        "{what} would be {width} x {height} pixels and need {} of memory; \
+         nsp draws pictures of at most {MAX_PICTURE_SIDE} x {MAX_PICTURE_SIDE} pixels",
+        crate::record::npy::fmt_bytes(bytes)
+    )))
+}
+
+/// Whether `a` and `b` name the same existing file: the same canonical
+/// path, or (on Unix) the same device and inode, as a hard link does.
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    if let (Ok(x), Ok(y)) = (a.canonicalize(), b.canonicalize()) {
+        if x == y {
+            return true;
+        }
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        if let (Ok(x), Ok(y)) = (std::fs::metadata(a), std::fs::metadata(b)) {
+            return x.dev() == y.dev() && x.ino() == y.ino();
+        }
+    }
+    false
+}
+
+/// The first bytes of every PNG file.
+const PNG_SIGNATURE: &[u8; 8] = b"\x89PNG\r\n\x1a\n";
+
+/// Refuses an output path whose writing would destroy something: the input
+/// file itself (by any path to it), a directory, or an existing non-empty
+/// file that is not a PNG picture (a recording, a weight file, notes). An
+/// earlier picture at `out` is replaced, as a re-render should.
+pub fn check_output(input: &Path, out: &Path) -> Result<(), RenderError> {
+    if same_file(input, out) {
+        return Err(RenderError::Invalid(format!(
+            "--out {} is the input file {}; refusing to overwrite it (choose another --out)",
+            out.display(),
+            input.display()
+        )));
+    }
+    let Ok(meta) = std::fs::metadata(out) else {
+        return Ok(());
+    };
+    if meta.is_dir() {
+        return Err(RenderError::Invalid(format!(
+            "--out {} is a directory; give a file name ending in .png",
+            out.display()
+        )));
+    }
+    if meta.is_file() && meta.len() > 0 {
+        let mut head = [0u8; 8];
+        let is_png = std::fs::File::open(out)
+            .and_then(|mut f| io::Read::read_exact(&mut f, &mut head))
+            .is_ok()
+            && &head == PNG_SIGNATURE;
+        if !is_png {
+            return Err(RenderError::Invalid(format!(
+                "--out {} exists and is not a PNG picture; refusing to replace it \
+                 (remove it or choose another --out)",
+                out.display()
+            )));
+        }
+    } else if !meta.is_file() {
+        return Err(RenderError::Invalid(format!(
+            "--out {} is not a regular file",
+            out.display()
+        )));
+    }
+    Ok(())
+}
+
 /// How hard PNG writing compresses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum PngSpeed {

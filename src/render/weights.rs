@@ -292,6 +292,17 @@ impl MeshLayout {
     }
 }
 
+/// Room for a typical mesh-of-meshes legend.
+fn mesh_legend_w(style: &WeightStyle) -> u32 {
+    text_width(
+        &format!(
+            "{}: sink 000x000 of source 000x000, 0000000 links, exc [0.00, 0.00], inh [0.00, 0.00]",
+            style.title.as_deref().unwrap_or("")
+        ),
+        LABEL_PX,
+    )
+}
+
 /// The layout of a mesh-of-meshes of a `src_w x src_h` source sheet into a
 /// `sink_w x sink_h` sink sheet.
 pub fn mesh_layout(
@@ -307,15 +318,7 @@ pub fn mesh_layout(
     let gap = if cell >= 4 { 2 } else { 1 };
     let grid_w = sink_w as u32 * (src_w as u32 * cell + gap) - gap;
     let grid_h = sink_h as u32 * (src_h as u32 * cell + gap) - gap;
-    // Room for a typical legend.
-    let legend_w = text_width(
-        &format!(
-            "{}: sink 000x000 of source 000x000, 0000000 links, exc [0.00, 0.00], inh [0.00, 0.00]",
-            style.title.as_deref().unwrap_or("")
-        ),
-        LABEL_PX,
-    );
-    let inner = grid_w.max(legend_w);
+    let inner = grid_w.max(mesh_legend_w(style));
     MeshLayout {
         width: inner + 2 * PAD,
         height: legend_h() + grid_h + PAD,
@@ -574,47 +577,110 @@ fn manifest_info(npz: &Path) -> Option<(Sheet, Sheet, Sign)> {
     Some((src, sink, sign))
 }
 
+/// The `(width, height)` in pixels [`mesh_layout`] gives, computed without
+/// overflow for any sheet sizes (to check a picture's size before drawing).
+pub fn mesh_picture_size(
+    src_w: usize,
+    src_h: usize,
+    sink_w: usize,
+    sink_h: usize,
+    style: &WeightStyle,
+) -> (u64, u64) {
+    let [src_w, src_h, sink_w, sink_h] = [src_w, src_h, sink_w, sink_h].map(|v| v.max(1) as u128);
+    let across = (sink_w * src_w).max(sink_h * src_h);
+    let cell = (style.max_px as u128 / across).clamp(1, 12);
+    let gap = if cell >= 4 { 2 } else { 1 };
+    let grid_w = sink_w * (src_w * cell + gap) - gap;
+    let grid_h = sink_h * (src_h * cell + gap) - gap;
+    let inner = grid_w.max(mesh_legend_w(style) as u128);
+    let clamp = |v: u128| v.min(u64::MAX as u128) as u64;
+    (
+        clamp(inner + 2 * PAD as u128),
+        clamp(legend_h() as u128 + grid_h + PAD as u128),
+    )
+}
+
 /// Renders a saved weight file (`LINK.CLASS.npz`) as a PNG: the
 /// mesh-of-meshes when the source and sink sheet shapes are known (given,
 /// read from the run's `manifest.json` next to `links/`, or guessed as
 /// square sheets from the matrix shape), else the connectivity matrix.
 /// The class' sign comes from the manifest when there is one; without it
 /// the stored values are drawn as they are (negative ones as inhibitory).
+///
+/// Nothing is destroyed and nothing huge is allocated: `out` is checked
+/// with [`super::check_output`]; the matrix shape is read first, and a
+/// matrix of more than [`super::MAX_WEIGHT_PAIRS`] node pairs or a picture
+/// larger than [`super::MAX_PICTURE_SIDE`] on a side is refused before the
+/// links are read.
 pub fn render_weights_file(
     npz: &Path,
     out: &Path,
     src_shape: Option<(usize, usize)>,
     sink_shape: Option<(usize, usize)>,
 ) -> Result<(), RenderError> {
-    let m = crate::record::npz::read_csr_npz(npz)?.into_csr();
+    super::check_output(npz, out)?;
+    let (rows, cols) = crate::record::npz::read_csr_shape(npz)?;
     let info = manifest_info(npz);
-    let fits = |s: (usize, usize), n: usize| s.0 * s.1 == n;
+    let fits = |s: (usize, usize), n: usize| s.0.checked_mul(s.1) == Some(n);
     let pick = |given: Option<(usize, usize)>, from_manifest: Option<(usize, usize)>, n: usize| {
         given
             .or(from_manifest.filter(|&s| fits(s, n)))
             .or_else(|| square_sheet(n))
             .filter(|&s| fits(s, n))
     };
-    if let Some(s) = src_shape.filter(|&s| !fits(s, m.cols)) {
+    if let Some(s) = src_shape.filter(|&s| !fits(s, cols)) {
         return Err(RenderError::Invalid(format!(
-            "source shape {}x{} does not match the file's {} columns",
-            s.0, s.1, m.cols
+            "source shape {}x{} does not match the file's {cols} columns",
+            s.0, s.1
         )));
     }
-    if let Some(s) = sink_shape.filter(|&s| !fits(s, m.rows)) {
+    if let Some(s) = sink_shape.filter(|&s| !fits(s, rows)) {
         return Err(RenderError::Invalid(format!(
-            "sink shape {}x{} does not match the file's {} rows",
-            s.0, s.1, m.rows
+            "sink shape {}x{} does not match the file's {rows} rows",
+            s.0, s.1
         )));
     }
-    let src = pick(src_shape, info.map(|i| i.0), m.cols);
-    let sink = pick(sink_shape, info.map(|i| i.1), m.rows);
+    // What drawing needs, before reading the links: a value and a flag per
+    // node pair, and the picture.
+    let pairs = rows.max(1) as u128 * cols.max(1) as u128;
+    if pairs > super::MAX_WEIGHT_PAIRS as u128 {
+        let bytes = (pairs * 5).min(u64::MAX as u128) as u64;
+        return Err(RenderError::Invalid(format!(
+            "{}: a {rows} x {cols} weight matrix would need {} of memory to draw; \
+             nsp draws weight maps of at most {} node pairs",
+            npz.display(),
+            crate::record::npy::fmt_bytes(bytes),
+            super::MAX_WEIGHT_PAIRS
+        )));
+    }
+    let src = pick(src_shape, info.map(|i| i.0), cols);
+    let sink = pick(sink_shape, info.map(|i| i.1), rows);
     let sign = info.map_or(Sign::Excitatory, |i| i.2);
     let title = npz
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
     let style = WeightStyle::titled(title);
+    if let (Some(s), Some(k)) = (src, sink) {
+        let (w, h) = mesh_picture_size(s.0, s.1, k.0, k.1, &style);
+        super::check_picture_size(
+            &format!(
+                "{}: the mesh-of-meshes of a {}x{} source onto a {}x{} sink",
+                npz.display(),
+                s.0,
+                s.1,
+                k.0,
+                k.1
+            ),
+            w,
+            h,
+        )?;
+    }
+    // Up to 8 links per node pair (mirrored borders grow several), stored
+    // as 8-byte values at most.
+    let member_limit = 64 * pairs.max(rows as u128 + 1) + (1 << 20);
+    let member_limit = member_limit.min(u64::MAX as u128) as u64;
+    let m = crate::record::npz::read_csr_npz_limited(npz, member_limit)?.into_csr();
     let img = match (src, sink) {
         (Some(s), Some(k)) => mesh_of_meshes_styled(&[(&m, sign)], s.0, s.1, k.0, k.1, &style),
         _ => connectivity_matrix_styled(&[(&m, sign)], &style),

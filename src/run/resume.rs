@@ -1,0 +1,67 @@
+//! Where a resumed run writes: never over the run it continues.
+//!
+//! `nsp resume RUN/checkpoints/cycle_N` without `--out` writes a new
+//! directory beside `RUN`, `RUN-resumed-N` (`-2`, `-3`, ... when that one is
+//! taken), and leaves `RUN` (its checkpoints, recordings and frames) as it
+//! is. An `--out` that holds the checkpoint (`RUN` itself, `RUN/checkpoints`
+//! or the checkpoint) is refused, with or without `--force`.
+
+use crate::model::ModelError;
+use std::path::{Path, PathBuf};
+
+/// The checkpoint directory a path names (`CKPT` or `CKPT/checkpoint.json`).
+fn checkpoint_dir(ckpt: &Path) -> PathBuf {
+    if ckpt.file_name() == Some("checkpoint.json".as_ref()) {
+        ckpt.parent().map(Path::to_path_buf).unwrap_or_default()
+    } else {
+        ckpt.to_path_buf()
+    }
+}
+
+/// The run a checkpoint belongs to: `RUN` for `RUN/checkpoints/cycle_N`.
+pub fn run_dir_of(ckpt: &Path) -> Option<PathBuf> {
+    let dir = checkpoint_dir(ckpt).canonicalize().ok()?;
+    let parent = dir.parent()?;
+    (parent.file_name()? == "checkpoints").then(|| parent.parent().map(Path::to_path_buf))?
+}
+
+/// The default output of a resumed run: a directory beside the run (or
+/// beside the checkpoint, when it is not inside a run) that is absent or
+/// empty.
+pub fn default_out(ckpt: &Path, cycle: u64) -> PathBuf {
+    let dir = checkpoint_dir(ckpt);
+    let base = run_dir_of(ckpt).unwrap_or_else(|| dir.canonicalize().unwrap_or(dir));
+    let name = base
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "nsp-out".into());
+    let beside = base.parent().map(Path::to_path_buf).unwrap_or_default();
+    let stem = format!("{name}-resumed-{cycle:06}");
+    let free = |p: &PathBuf| !crate::record::outdir::is_non_empty(p) && !p.is_file();
+    std::iter::once(beside.join(&stem))
+        .chain((2u32..).map(|k| beside.join(format!("{stem}-{k}"))))
+        .find(free)
+        .unwrap_or_else(|| beside.join(stem))
+}
+
+/// Refuses an output directory that holds the checkpoint being resumed:
+/// clearing it would destroy what the run continues from.
+pub fn refuse_out_holding(out: &Path, ckpt: &Path) -> Result<(), ModelError> {
+    let (Ok(out_real), Ok(ck_real)) = (out.canonicalize(), checkpoint_dir(ckpt).canonicalize())
+    else {
+        // An --out that does not exist yet holds nothing.
+        return Ok(());
+    };
+    if ck_real.starts_with(&out_real) {
+        return Err(ModelError::new(
+            "--out",
+            format!(
+                "{} holds the checkpoint being resumed ({}); a resumed run writes a new directory \
+                 (leave out --out for one beside the run, or name another)",
+                out.display(),
+                ckpt.display()
+            ),
+        ));
+    }
+    Ok(())
+}

@@ -1,0 +1,731 @@
+//! Nothing lost (docs/reliability.md): `resume` never removes its source,
+//! `--force` removes only nsp's own files and refuses system, home and
+//! non-nsp directories, one writer per output directory, SIGINT/SIGTERM end
+//! a run cleanly, a write error leaves consistent recordings, and the
+//! numeric guard names the first bad cycle and never checkpoints a NaN.
+
+use nsp::record::npy::read_npy;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+
+const NSP: &str = env!("CARGO_BIN_EXE_nsp");
+
+fn nsp_in(dir: &Path, args: &[&str]) -> (i32, String) {
+    let out = Command::new(NSP)
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("run nsp");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn spawn_in(dir: &Path, args: &[&str]) -> Child {
+    Command::new(NSP)
+        .args(args)
+        .current_dir(dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn nsp")
+}
+
+fn scratch(tag: &str) -> PathBuf {
+    static N: AtomicUsize = AtomicUsize::new(0);
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!(
+        "safety-{tag}-{}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    ));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Every file under `dir` with its bytes: to show a tree untouched.
+fn contents(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p.clone());
+                out.insert(p, Vec::new());
+            } else {
+                out.insert(p.clone(), std::fs::read(&p).unwrap());
+            }
+        }
+    }
+    out
+}
+
+fn manifest(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).unwrap()).unwrap()
+}
+
+/// Frame counts of every recording; all must equal `cycles.npy`'s.
+fn frame_counts(record: &Path) -> BTreeMap<String, usize> {
+    let mut counts = BTreeMap::new();
+    for e in std::fs::read_dir(record).unwrap() {
+        let p = e.unwrap().path();
+        let name = p.file_name().unwrap().to_string_lossy().into_owned();
+        if !name.ends_with(".npy") {
+            continue; // a user's file, or a temporary one (see temp_files)
+        }
+        let frames = if name == "cycles.npy" {
+            read_npy::<i64>(&p).unwrap().shape[0]
+        } else {
+            let a = read_npy::<f32>(&p).unwrap();
+            assert_eq!(a.data.len(), a.shape.iter().product::<usize>(), "{name}");
+            a.shape[0]
+        };
+        counts.insert(name, frames);
+    }
+    counts
+}
+
+fn assert_consistent(record: &Path) -> usize {
+    let counts = frame_counts(record);
+    let cycles = counts["cycles.npy"];
+    for (name, n) in &counts {
+        assert_eq!(
+            *n, cycles,
+            "{name} has {n} frames, cycles.npy {cycles}: {counts:?}"
+        );
+    }
+    cycles
+}
+
+fn temp_files(dir: &Path) -> Vec<PathBuf> {
+    contents(dir)
+        .into_keys()
+        .filter(|p| {
+            let n = p.file_name().unwrap().to_string_lossy();
+            n.contains(".tmp")
+        })
+        .collect()
+}
+
+/// Waits (bounded) until `cond` holds.
+fn wait_for(what: &str, mut cond: impl FnMut() -> bool) {
+    let t = Instant::now();
+    while !cond() {
+        assert!(
+            t.elapsed() < Duration::from_secs(60),
+            "timed out waiting for {what}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn signal(child: &Child, sig: &str) {
+    let ok = Command::new("kill")
+        .args([sig, &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success();
+    assert!(ok, "kill {sig}");
+}
+
+/// Waits for a child with a bound; its exit code and stderr.
+fn finish(mut child: Child) -> (i32, String) {
+    let t = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            let mut err = String::new();
+            use std::io::Read;
+            child
+                .stderr
+                .take()
+                .unwrap()
+                .read_to_string(&mut err)
+                .unwrap();
+            return (status.code().unwrap_or(-1), err);
+        }
+        if t.elapsed() > Duration::from_secs(60) {
+            let _ = child.kill();
+            panic!("nsp did not end within 60 s");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn run_with_checkpoints(dir: &Path, out: &str) {
+    let (code, err) = nsp_in(
+        dir,
+        &[
+            "run",
+            "--cycles",
+            "100",
+            "--checkpoint-every",
+            "50",
+            "--record",
+            "visual",
+            "--no-frames",
+            "--backend",
+            "cpu",
+            "-q",
+            "--out",
+            out,
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+}
+
+#[test]
+fn resume_without_out_writes_beside_the_run_and_keeps_it() {
+    let dir = scratch("resume");
+    run_with_checkpoints(&dir, "nsp-out");
+    let before = contents(&dir.join("nsp-out"));
+    let (code, err) = nsp_in(
+        &dir,
+        &[
+            "resume",
+            "nsp-out/checkpoints/cycle_000050",
+            "--backend",
+            "cpu",
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("resuming"),
+        "the resume says what it does: {err}"
+    );
+    assert_eq!(
+        contents(&dir.join("nsp-out")),
+        before,
+        "the resumed run was changed"
+    );
+    let new = dir.join("nsp-out-resumed-000050");
+    let m = manifest(&new);
+    assert_eq!(m["status"], "completed");
+    assert_eq!(m["start_cycle"], 50);
+    assert_eq!(m["cycles"], 50);
+    let from = PathBuf::from(m["resumed_from"].as_str().unwrap());
+    assert!(
+        from.join("checkpoint.json").is_file(),
+        "resumed_from {from:?} must exist"
+    );
+    assert_eq!(assert_consistent(&new.join("record")), 50);
+    // A second resume of the same checkpoint takes the next free name.
+    let (code, err) = nsp_in(
+        &dir,
+        &[
+            "resume",
+            "nsp-out/checkpoints/cycle_000050",
+            "-q",
+            "--no-frames",
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert!(dir.join("nsp-out-resumed-000050-2/manifest.json").is_file());
+    assert_eq!(contents(&dir.join("nsp-out")), before);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn resume_into_the_run_that_holds_the_checkpoint_is_refused() {
+    let dir = scratch("resume-into");
+    run_with_checkpoints(&dir, "run");
+    let before = contents(&dir);
+    for out in [
+        "run",
+        "run/checkpoints",
+        "run/checkpoints/cycle_000050",
+        "./run/../run",
+    ] {
+        for force in [false, true] {
+            let mut args = vec!["resume", "run/checkpoints/cycle_000050", "-q", "--out", out];
+            if force {
+                args.push("--force");
+            }
+            let (code, err) = nsp_in(&dir, &args);
+            assert_eq!(code, 2, "--out {out} force {force}: {err}");
+            assert!(err.contains("holds the checkpoint"), "{err}");
+            assert_eq!(
+                contents(&dir),
+                before,
+                "--out {out} force {force} changed files"
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn resuming_the_last_checkpoint_without_cycles_says_what_to_do() {
+    let dir = scratch("resume-end");
+    run_with_checkpoints(&dir, "run");
+    let before = contents(&dir);
+    let (code, err) = nsp_in(&dir, &["resume", "run/checkpoints/cycle_000100", "-q"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("--cycles") && err.contains("nothing is left"),
+        "{err}"
+    );
+    assert_eq!(contents(&dir), before);
+    // With --cycles it continues, and its own end is where the next resume
+    // of its checkpoints finishes.
+    let (code, err) = nsp_in(
+        &dir,
+        &[
+            "resume",
+            "run/checkpoints/cycle_000100",
+            "--cycles",
+            "20",
+            "-q",
+            "--no-frames",
+            "--checkpoint-every",
+            "10",
+            "--out",
+            "more",
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(manifest(&dir.join("more"))["model"]["cycles"], 120);
+    let (code, err) = nsp_in(
+        &dir,
+        &[
+            "resume",
+            "more/checkpoints/cycle_000110",
+            "-q",
+            "--no-frames",
+            "--out",
+            "rest",
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(manifest(&dir.join("rest"))["cycles"], 10);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn force_removes_only_what_nsp_wrote() {
+    let dir = scratch("force");
+    let args = [
+        "run",
+        "--cycles",
+        "40",
+        "--checkpoint-every",
+        "20",
+        "--record",
+        "visual",
+        "--backend",
+        "cpu",
+        "-q",
+        "--out",
+        "out",
+    ];
+    let (code, err) = nsp_in(&dir, &args);
+    assert_eq!(code, 0, "{err}");
+    let out = dir.join("out");
+    let mine = [
+        "notes.txt",
+        "record/analysis.csv",
+        "record/visual.output.npy.bak",
+        "frames/holiday.jpg",
+        "figures/my_plot.png",
+        "links/final/README",
+        "checkpoints/keep/checkpoint.json",
+        "subdir/manifest.json",
+    ];
+    for (k, f) in mine.iter().enumerate() {
+        let p = out.join(f);
+        std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+        std::fs::write(&p, format!("user data {k}")).unwrap();
+    }
+    let mut force = args.to_vec();
+    force.push("--force");
+    force[2] = "30";
+    let (code, err) = nsp_in(&dir, &force);
+    assert_eq!(code, 0, "{err}");
+    for (k, f) in mine.iter().enumerate() {
+        assert_eq!(
+            std::fs::read_to_string(out.join(f)).unwrap_or_default(),
+            format!("user data {k}"),
+            "{f} was removed or changed"
+        );
+    }
+    // nsp's own files of the first run are gone: the 40-cycle checkpoint.
+    assert!(!out.join("checkpoints/cycle_000040").exists());
+    assert_eq!(manifest(&out)["cycles"], 30);
+    assert_eq!(assert_consistent(&out.join("record")), 30);
+    // A user's file inside a checkpoint folder: refused before anything
+    // is removed (a new checkpoint could not take that folder's place).
+    std::fs::write(out.join("checkpoints/cycle_000020/my_note.txt"), "mine").unwrap();
+    let before = contents(&dir);
+    let (code, err) = nsp_in(&dir, &force);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("my_note.txt"), "{err}");
+    assert_eq!(contents(&dir), before);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn force_refuses_root_home_parents_and_directories_that_are_not_nsp_output() {
+    let dir = scratch("force-refuse");
+    let work = dir.join("a/b");
+    std::fs::create_dir_all(&work).unwrap();
+    // A "home" that looks like nsp output is still never cleared.
+    let home = dir.join("home");
+    std::fs::create_dir_all(&home).unwrap();
+    std::fs::write(home.join("manifest.json"), "{}").unwrap();
+    std::fs::write(home.join("animation.gif"), "mine").unwrap();
+    std::fs::write(dir.join("a/manifest.json"), "{}").unwrap();
+    let user = dir.join("user");
+    std::fs::create_dir_all(&user).unwrap();
+    std::fs::write(user.join("animation.gif"), "mine").unwrap();
+    let before = contents(&dir);
+    let cases: [(&str, &str); 5] = [
+        ("/", "root"),
+        (home.to_str().unwrap(), "home"),
+        ("..", "current directory"),
+        ("../..", "current directory"),
+        (user.to_str().unwrap(), "does not look like nsp output"),
+    ];
+    for (out, why) in cases {
+        let out_cmd = Command::new(NSP)
+            .args([
+                "run",
+                "--cycles",
+                "2",
+                "-q",
+                "--no-frames",
+                "--force",
+                "--out",
+                out,
+            ])
+            .current_dir(&work)
+            .env("HOME", &home)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out_cmd.stderr);
+        assert_eq!(out_cmd.status.code(), Some(2), "--out {out}: {err}");
+        assert!(err.contains(why), "--out {out}: {err}");
+        assert_eq!(contents(&dir), before, "--out {out} changed files");
+    }
+    // An empty directory without a manifest is fine.
+    let empty = dir.join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let (code, err) = nsp_in(
+        &work,
+        &[
+            "run",
+            "--cycles",
+            "2",
+            "-q",
+            "--no-frames",
+            "--force",
+            "--out",
+            empty.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+const LONG: &[&str] = &[
+    "run",
+    "--cycles",
+    "10000000",
+    "--backend",
+    "cpu",
+    "--no-frames",
+    "-q",
+    "--record",
+    "all",
+];
+
+fn long_run(dir: &Path, out: &str) -> Child {
+    let mut args = LONG.to_vec();
+    args.extend(["--out", out]);
+    let child = spawn_in(dir, &args);
+    let lock = dir.join(out).join(".nsp.lock");
+    let cycles = dir.join(out).join("record/cycles.npy");
+    wait_for("the run to start recording", || {
+        lock.exists() && read_npy::<i64>(&cycles).is_ok_and(|c| c.shape[0] > 10)
+    });
+    child
+}
+
+#[test]
+fn a_second_writer_into_a_directory_in_use_fails_at_once() {
+    let dir = scratch("lock");
+    let first = long_run(&dir, "out");
+    for force in [false, true] {
+        let mut args = vec!["run", "--cycles", "5", "-q", "--no-frames", "--out", "out"];
+        if force {
+            args.push("--force");
+        }
+        let t = Instant::now();
+        let (code, err) = nsp_in(&dir, &args);
+        assert_eq!(code, 2, "{err}");
+        assert!(
+            err.contains("in use") && err.contains(&format!("pid {}", first.id())),
+            "{err}"
+        );
+        assert!(t.elapsed() < Duration::from_secs(20), "it waited");
+    }
+    signal(&first, "-TERM");
+    let (code, err) = finish(first);
+    assert_eq!(code, 143, "SIGTERM gives 143: {err}");
+    let out = dir.join("out");
+    assert!(
+        !out.join(".nsp.lock").exists(),
+        "the lock file is removed at the end"
+    );
+    assert_eq!(manifest(&out)["status"], "interrupted");
+    // A lock file left by a dead process does not stop the next run.
+    std::fs::write(out.join(".nsp.lock"), "pid 999999999 (`nsp run`)\n").unwrap();
+    let (code, err) = nsp_in(
+        &dir,
+        &[
+            "run",
+            "--cycles",
+            "5",
+            "-q",
+            "--no-frames",
+            "--force",
+            "--out",
+            "out",
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(manifest(&out)["status"], "completed");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn sigint_stops_after_the_current_cycle_and_leaves_a_whole_run() {
+    let dir = scratch("sigint");
+    let child = long_run(&dir, "out");
+    signal(&child, "-INT");
+    let (code, err) = finish(child);
+    assert_eq!(code, 130, "{err}");
+    assert!(err.contains("nsp resume"), "says how to continue: {err}");
+    let out = dir.join("out");
+    let m = manifest(&out);
+    assert_eq!(m["status"], "interrupted", "{m}");
+    assert_eq!(m["interrupted"], true);
+    assert_eq!(m["signal"], 2);
+    let last = m["last_cycle"].as_u64().unwrap();
+    let frames = assert_consistent(&out.join("record"));
+    let cycles = read_npy::<i64>(&out.join("record/cycles.npy"))
+        .unwrap()
+        .data;
+    assert_eq!(
+        frames as u64,
+        last + 1,
+        "every cycle up to the stop is recorded"
+    );
+    assert_eq!(*cycles.last().unwrap() as u64, last);
+    assert_eq!(m["cycles"].as_u64().unwrap(), last + 1);
+    assert!(temp_files(&out).is_empty(), "{:?}", temp_files(&out));
+    assert!(out.join("links/final").is_dir());
+    // The checkpoint written at the stop continues the run.
+    let ck = m["resume_from"].as_str().unwrap().to_string();
+    let (code, err) = nsp_in(
+        &dir,
+        &[
+            "resume",
+            &ck,
+            "--cycles",
+            "3",
+            "-q",
+            "--no-frames",
+            "--out",
+            "next",
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(
+        manifest(&dir.join("next"))["start_cycle"].as_u64(),
+        Some(last + 1)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A model whose recording grows fast: a 64x64 area fed one to one.
+const WIDE: &str = r#"{
+  "name": "wide",
+  "areas": [
+    {"name": "input", "size": [64, 64], "kind": "input"},
+    {"name": "sheet", "size": [64, 64]}
+  ],
+  "links": [{"name": "is", "from": "input", "to": "sheet", "connectivity": {"type": "one_to_one"},
+             "classes": [{"name": "exc"}]}],
+  "world": {"oscillators": [{"area": "input", "period": 10}]}
+}"#;
+
+#[test]
+fn a_write_error_leaves_recordings_that_agree() {
+    let dir = scratch("efbig");
+    std::fs::write(dir.join("wide.json"), WIDE).unwrap();
+    // A file size limit (SIGXFSZ ignored: writes fail with EFBIG), the
+    // fault a full disk gives the big files first.
+    let out = Command::new("bash")
+        .arg("-c")
+        .arg(format!(
+            "trap '' XFSZ; ulimit -f 1024; exec {NSP} run wide.json --cycles 500 --record all --no-frames -q --backend cpu --out out"
+        ))
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    let line = err
+        .lines()
+        .find(|l| l.starts_with("error: "))
+        .unwrap_or_default();
+    assert!(line.contains("File too large"), "{err}");
+    let file = line
+        .split_whitespace()
+        .find(|w| w.contains(".npy"))
+        .expect("names the file");
+    assert_eq!(
+        line.matches(file.trim_end_matches(':')).count(),
+        1,
+        "names it once: {line}"
+    );
+    assert_eq!(
+        line.matches("File too large").count(),
+        1,
+        "says it once: {line}"
+    );
+    let frames = assert_consistent(&dir.join("out/record"));
+    assert!(frames > 0 && frames < 500, "{frames} frames");
+    assert!(
+        temp_files(&dir.join("out")).is_empty(),
+        "{:?}",
+        temp_files(&dir.join("out"))
+    );
+    let m = manifest(&dir.join("out"));
+    assert_eq!(m["status"], "failed", "{m}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A sheet that keeps all its activation (decay 1) and integrates a large
+/// input each cycle until it overflows to infinity: later for a smaller
+/// gain.
+const OVERFLOW: &str = r#"{
+  "name": "overflow",
+  "neuron": {"decay": 1.0},
+  "areas": [
+    {"name": "input", "size": [3, 3], "kind": "input"},
+    {"name": "hot", "size": [3, 3], "calibration": {"mode": "manual"}}
+  ],
+  "links": [{"name": "ih", "from": "input", "to": "hot", "connectivity": {"type": "full"},
+             "classes": [{"name": "exc", "gain": GAIN}]}],
+  "world": {"oscillators": [{"area": "input", "period": PERIOD}]}
+}"#;
+
+/// The first cycle after which the state holds a non-finite value, found
+/// by stepping one cycle at a time and scanning after each.
+fn first_bad_cycle_by_stepping(model: &nsp::model::Model) -> u64 {
+    let net = nsp::growth::grow(model).unwrap();
+    let (engine, _) = nsp::engine::select(nsp::engine::Backend::Cpu, net).unwrap();
+    let mut sim = nsp::simulation::Simulation::new(model, engine);
+    for _ in 0..1000 {
+        sim.step().unwrap();
+        if sim.engine.find_non_finite().unwrap().is_some() {
+            return sim.cycle - 1;
+        }
+    }
+    panic!("the model never went non-finite");
+}
+
+#[test]
+fn the_guard_names_the_first_bad_cycle_and_never_checkpoints_it() {
+    let dir = scratch("guard");
+    let mut off_boundary = 0;
+    for (gain, period) in [("1e37", 20), ("5e36", 20), ("2e36", 13), ("1e36", 31)] {
+        let text = OVERFLOW
+            .replace("GAIN", gain)
+            .replace("PERIOD", &period.to_string());
+        let model = nsp::model::Model::from_json(&text).unwrap();
+        let truth = first_bad_cycle_by_stepping(&model);
+        if (truth + 1) % 16 != 0 {
+            off_boundary += 1;
+        }
+        let path = dir.join(format!("m{gain}-{period}.json"));
+        std::fs::write(&path, &text).unwrap();
+        let out = format!("out{gain}-{period}");
+        let (code, err) = nsp_in(
+            &dir,
+            &[
+                "run",
+                path.to_str().unwrap(),
+                "--cycles",
+                "200",
+                "--checkpoint-every",
+                "5",
+                "--record",
+                "hot",
+                "--backend",
+                "cpu",
+                "-q",
+                "--no-frames",
+                "--out",
+                &out,
+            ],
+        );
+        assert_eq!(code, 1, "{err}");
+        assert!(
+            err.contains(&format!("after cycle {truth}")),
+            "truth {truth}: {err}"
+        );
+        assert!(err.contains("area hot"), "{err}");
+        // Every checkpoint left loads and holds only finite values; none is
+        // from after the bad cycle.
+        let cks = dir.join(&out).join("checkpoints");
+        for e in std::fs::read_dir(&cks).into_iter().flatten() {
+            let p = e.unwrap().path();
+            let ck = nsp::record::checkpoint::read(&p).unwrap();
+            assert!(
+                ck.cycle <= truth,
+                "checkpoint {} after the bad cycle {truth}",
+                ck.cycle
+            );
+            assert!(
+                nsp::engine::NonFinite::find(&ck.state).is_none(),
+                "{}",
+                p.display()
+            );
+        }
+        assert_eq!(manifest(&dir.join(&out))["status"], "failed");
+    }
+    // The marks above could fail: most true cycles are not scan cycles.
+    assert!(
+        off_boundary >= 2,
+        "only {off_boundary} cases off the guard's 16-cycle scans"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_checkpoint_of_a_non_finite_state_is_refused() {
+    let model = nsp::model::Model::load(None).unwrap();
+    let net = nsp::growth::grow(&model).unwrap();
+    let (mut engine, _) = nsp::engine::select(nsp::engine::Backend::Cpu, net.clone()).unwrap();
+    let mut state = engine.state().unwrap();
+    state.areas[1].activation[3] = f32::NAN;
+    let dir = scratch("nan-ck");
+    let world = nsp::world::World::new(&model).state();
+    let e =
+        nsp::record::checkpoint::write(&dir, &model, &net, (7, 10), &state, &world).unwrap_err();
+    assert!(e.to_string().contains("NaN"), "{e}");
+    assert!(
+        std::fs::read_dir(&dir).unwrap().next().is_none(),
+        "nothing written"
+    );
+    // The same state, finite, is written.
+    state.areas[1].activation[3] = 0.0;
+    nsp::record::checkpoint::write(&dir, &model, &net, (7, 10), &state, &world).unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+}
