@@ -25,14 +25,35 @@ fn nsp_in(dir: &Path, args: &[&str]) -> (i32, String) {
     )
 }
 
-fn spawn_in(dir: &Path, args: &[&str]) -> Child {
-    Command::new(NSP)
-        .args(args)
-        .current_dir(dir)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn nsp")
+/// A child process killed when dropped, so a failing test leaves no run
+/// behind filling the disk.
+struct Running(Option<Child>);
+
+impl Running {
+    fn id(&self) -> u32 {
+        self.0.as_ref().map_or(0, Child::id)
+    }
+}
+
+impl Drop for Running {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.0.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+fn spawn_in(dir: &Path, args: &[&str]) -> Running {
+    Running(Some(
+        Command::new(NSP)
+            .args(args)
+            .current_dir(dir)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("spawn nsp"),
+    ))
 }
 
 fn scratch(tag: &str) -> PathBuf {
@@ -124,7 +145,7 @@ fn wait_for(what: &str, mut cond: impl FnMut() -> bool) {
     }
 }
 
-fn signal(child: &Child, sig: &str) {
+fn signal(child: &Running, sig: &str) {
     let ok = Command::new("kill")
         .args([sig, &child.id().to_string()])
         .status()
@@ -134,7 +155,8 @@ fn signal(child: &Child, sig: &str) {
 }
 
 /// Waits for a child with a bound; its exit code and stderr.
-fn finish(mut child: Child) -> (i32, String) {
+fn finish(mut running: Running) -> (i32, String) {
+    let mut child = running.0.take().expect("a running child");
     let t = Instant::now();
     loop {
         if let Some(status) = child.try_wait().unwrap() {
@@ -430,19 +452,23 @@ fn force_refuses_root_home_parents_and_directories_that_are_not_nsp_output() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Long enough never to end by itself within a test (about 20 minutes),
+/// recording every stage of every area every 4th cycle (a few MB a second).
 const LONG: &[&str] = &[
     "run",
     "--cycles",
-    "10000000",
+    "2000000",
     "--backend",
     "cpu",
     "--no-frames",
     "-q",
     "--record",
     "all",
+    "--record-every",
+    "4",
 ];
 
-fn long_run(dir: &Path, out: &str) -> Child {
+fn long_run(dir: &Path, out: &str) -> Running {
     let mut args = LONG.to_vec();
     args.extend(["--out", out]);
     let child = spawn_in(dir, &args);
@@ -521,10 +547,10 @@ fn sigint_stops_after_the_current_cycle_and_leaves_a_whole_run() {
         .data;
     assert_eq!(
         frames as u64,
-        last + 1,
-        "every cycle up to the stop is recorded"
+        last / 4 + 1,
+        "every recorded cycle up to the stop is kept"
     );
-    assert_eq!(*cycles.last().unwrap() as u64, last);
+    assert_eq!(*cycles.last().unwrap() as u64, last - last % 4);
     assert_eq!(m["cycles"].as_u64().unwrap(), last + 1);
     assert!(temp_files(&out).is_empty(), "{:?}", temp_files(&out));
     assert!(out.join("links/final").is_dir());
