@@ -8,6 +8,7 @@ use crate::network::Network;
 use crate::render::frame::{environment_frame_styled, FrameStyle, PanelImage};
 use crate::render::gif::LazyGif;
 use crate::render::{save_png, RenderError};
+use image::RgbaImage;
 use crate::schedule::Schedule;
 use crate::state::Stage;
 use crate::world::World;
@@ -38,27 +39,20 @@ const GIF_DELAY_MS: u32 = 80;
 /// the digits of `last_cycle` (at least 6), so that the names of one run
 /// sort in cycle order (`frame_0999990.png` before `frame_1000000.png`).
 pub fn frame_file_name(cycle: u64, last_cycle: u64) -> String {
-    let width = last_cycle.max(1).ilog10() as usize + 1;
-    format!("frame_{cycle:0w$}.png", w = width.max(6))
+    let width = crate::record::cycle_digits(last_cycle);
+    format!("frame_{cycle:0width$}.png")
 }
 
-/// Draws `DIR/frames/frame_NNNNNN.png` (see [`frame_file_name`]) on every
-/// draw-cycle and streams the same frames into `DIR/animation.gif`.
-pub struct FrameDrawer {
-    dir: PathBuf,
-    /// The run's last cycle, which sets the width of frame numbers.
-    last_cycle: u64,
-    schedule: Schedule,
+/// What an environment frame shows: the world and a density plot per
+/// panel (the model's `draw` panels, or every area's output).
+pub struct FrameLayout {
     panels: Vec<PanelSpec>,
     style: FrameStyle,
-    gif: LazyGif,
-    frames: usize,
 }
 
-impl FrameDrawer {
-    /// A drawer for a validated model: its `draw` panels, or every area's
-    /// output when it names none. `out` is the run's output directory.
-    pub fn new(model: &Model, net: &Network, out: &Path) -> Self {
+impl FrameLayout {
+    /// The layout of a validated model's frames.
+    pub fn new(model: &Model, net: &Network) -> Self {
         let panels = if model.draw.panels.is_empty() {
             (0..net.areas.len())
                 .map(|area| PanelSpec {
@@ -81,12 +75,57 @@ impl FrameDrawer {
                 })
                 .collect()
         };
+        FrameLayout {
+            panels,
+            style: FrameStyle::from_draw(&model.draw).with_title(model.name.clone()),
+        }
+    }
+
+    /// The frame of the state after cycle `t` (all panels read at once).
+    pub fn render(
+        &self,
+        t: u64,
+        engine: &mut dyn Engine,
+        world: &World,
+        net: &Network,
+    ) -> Result<RgbaImage, DrawError> {
+        let items: Vec<_> = self.panels.iter().map(|p| (p.area, p.stage)).collect();
+        let values = engine.read_stages(&items)?;
+        let panels: Vec<_> = self
+            .panels
+            .iter()
+            .zip(values)
+            .map(|(p, values)| {
+                let a = &net.areas[p.area];
+                PanelImage::new(a.name.clone(), p.stage, a.width, a.height, values)
+                    .with_range(p.range)
+            })
+            .collect();
+        Ok(environment_frame_styled(&world.scene(), &panels, t, &self.style))
+    }
+}
+
+/// Draws `DIR/frames/frame_NNNNNN.png` (see [`frame_file_name`]) on every
+/// draw-cycle and streams the same frames into `DIR/animation.gif`.
+pub struct FrameDrawer {
+    dir: PathBuf,
+    /// The run's last cycle, which sets the width of frame numbers.
+    last_cycle: u64,
+    schedule: Schedule,
+    layout: FrameLayout,
+    gif: LazyGif,
+    frames: usize,
+}
+
+impl FrameDrawer {
+    /// A drawer for a validated model: its `draw` panels, or every area's
+    /// output when it names none. `out` is the run's output directory.
+    pub fn new(model: &Model, net: &Network, out: &Path) -> Self {
         FrameDrawer {
             dir: out.join("frames"),
             last_cycle: model.cycles.saturating_sub(1),
             schedule: model.draw.schedule,
-            panels,
-            style: FrameStyle::from_draw(&model.draw).with_title(model.name.clone()),
+            layout: FrameLayout::new(model, net),
             gif: LazyGif::new(&out.join("animation.gif"), GIF_DELAY_MS),
             frames: 0,
         }
@@ -116,16 +155,7 @@ impl FrameDrawer {
         if !self.schedule.fires(t) {
             return Ok(());
         }
-        let mut panels = Vec::with_capacity(self.panels.len());
-        for p in &self.panels {
-            let a = &net.areas[p.area];
-            let values = engine.read_stage(p.area, p.stage)?;
-            panels.push(
-                PanelImage::new(a.name.clone(), p.stage, a.width, a.height, values)
-                    .with_range(p.range),
-            );
-        }
-        let img = environment_frame_styled(&world.scene(), &panels, t, &self.style);
+        let img = self.layout.render(t, engine, world, net)?;
         if self.frames == 0 {
             std::fs::create_dir_all(&self.dir).map_err(|e| RenderError::io(&self.dir, e))?;
         }

@@ -5,7 +5,9 @@
 use crate::engine::{Engine, EngineError};
 use crate::model::Model;
 use crate::state::Stage;
+use crate::network::Network;
 use crate::world::{MoveOutcome, World};
+use thiserror::Error;
 
 /// What happened in the world during one cycle, for reports and tests.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -14,12 +16,56 @@ pub struct CycleEvents {
     pub arm: Option<MoveOutcome>,
 }
 
+/// Node outputs held at a value (thesis 3.2: "clamping the nodes to a
+/// specific output"). A clamp overrides the nodes' output after the world
+/// input and after every cycle's update, so the next cycle's links, the
+/// arm and the recorded `output` stage all see the clamped value; the
+/// other stages keep what the update computed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Clamp {
+    pub area: usize,
+    /// Node indices (`y * width + x`) in the area.
+    pub nodes: Vec<usize>,
+    pub value: f32,
+}
+
+/// A clamp that does not fit the network.
+#[derive(Debug, Error)]
+#[error("{0}")]
+pub struct ClampError(pub String);
+
+impl Clamp {
+    /// A clamp of `nodes` of area `area` (by name) checked against `net`.
+    pub fn new(net: &Network, area: &str, nodes: Vec<usize>, value: f32) -> Result<Clamp, ClampError> {
+        let Some(a) = net.area_index(area) else {
+            let names: Vec<_> = net.areas.iter().map(|a| a.name.as_str()).collect();
+            return Err(ClampError(format!(
+                "no area named \"{area}\" (areas: {})",
+                names.join(", ")
+            )));
+        };
+        let n = net.areas[a].nodes();
+        if let Some(bad) = nodes.iter().find(|&&i| i >= n) {
+            return Err(ClampError(format!(
+                "node {bad} is outside area {area}, which has {n} nodes"
+            )));
+        }
+        if !value.is_finite() {
+            return Err(ClampError(format!("a clamp value must be finite (got {value})")));
+        }
+        Ok(Clamp { area: a, nodes, value })
+    }
+}
+
 /// An engine coupled to its world.
 pub struct Simulation {
     pub engine: Box<dyn Engine>,
     pub world: World,
     /// The next cycle to run.
     pub cycle: u64,
+    /// Outputs held at a value, applied in order (a later clamp of the
+    /// same node wins).
+    pub clamps: Vec<Clamp>,
 }
 
 impl Simulation {
@@ -30,7 +76,27 @@ impl Simulation {
             engine,
             world: World::new(model),
             cycle: 0,
+            clamps: Vec::new(),
         }
+    }
+
+    /// Writes the clamped outputs into the engine.
+    fn apply_clamps(&mut self) -> Result<(), EngineError> {
+        let mut areas: Vec<usize> = self.clamps.iter().map(|c| c.area).collect();
+        areas.sort_unstable();
+        areas.dedup();
+        for area in areas {
+            let mut out = self.engine.read_stage(area, Stage::Output)?;
+            for c in self.clamps.iter().filter(|c| c.area == area) {
+                for &i in &c.nodes {
+                    if let Some(o) = out.get_mut(i) {
+                        *o = c.value;
+                    }
+                }
+            }
+            self.engine.set_output(area, &out)?;
+        }
+        Ok(())
     }
 
     /// Phases 1-4 of the next cycle: world input, neural, learning, output
@@ -62,9 +128,15 @@ impl Simulation {
         for (area, values) in self.world.input_phase(t0) {
             self.engine.set_output(area, &values)?;
         }
-        // The cycles after it whose input phase only moves the objects.
+        let clamped = !self.clamps.is_empty();
+        if clamped {
+            self.apply_clamps()?;
+        }
+        // The cycles after it whose input phase only moves the objects
+        // (clamps are applied between every two cycles).
         let mut last = t0;
         while last + 1 < end
+            && !clamped
             && !observed(last)
             && !self.world.arm_fires(last)
             && !self.world.input_fires(last + 1)
@@ -75,6 +147,9 @@ impl Simulation {
         }
         // 2-3. Neural and learning phases on the engine.
         self.engine.run(t0, last + 1)?;
+        if clamped {
+            self.apply_clamps()?;
+        }
         // 4. Output effect of the last cycle (no earlier one moved the arm).
         let mut events = CycleEvents::default();
         if self.world.arm_fires(last) {

@@ -32,7 +32,7 @@ pub enum Backend {
 
 /// The contract every engine implements. Area and class indices are those
 /// of the [`crate::network::Network`] the engine was built from.
-pub trait Engine {
+pub trait Engine: Send {
     /// `"cpu"` or `"gpu"`.
     fn kind(&self) -> &'static str;
     /// A description of the device (the adapter's name on the GPU).
@@ -52,6 +52,15 @@ pub trait Engine {
     fn read_stage(&mut self, area: usize, stage: Stage) -> Result<Vec<f32>, EngineError>;
     /// One class' weights in CSR order.
     fn read_weights(&mut self, class: usize) -> Result<Vec<f32>, EngineError>;
+    /// Several stages at once, in the order asked (what an observer reads
+    /// after a cycle). Engines with a device override it with one round
+    /// trip.
+    fn read_stages(&mut self, items: &[(usize, Stage)]) -> Result<Vec<Vec<f32>>, EngineError> {
+        items
+            .iter()
+            .map(|&(area, stage)| self.read_stage(area, stage))
+            .collect()
+    }
     /// The full state.
     fn state(&mut self) -> Result<State, EngineError>;
     /// Replace the full state (shapes must match the network).

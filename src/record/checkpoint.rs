@@ -123,11 +123,7 @@ const FLOAT_STAGES: [Stage; 6] = [
 ];
 
 /// Writes a checkpoint of `state` (taken before cycle `cycle`) to
-/// `parent/cycle_NNNNNN/`, whole or not at all.
-///
-/// A state holding a NaN or infinity is refused: no checkpoint is ever
-/// written that could not be resumed. On any write error the partial
-/// directory is removed.
+/// `parent/cycle_NNNNNN/` (see [`dir_name`]), whole or not at all.
 pub fn write(
     parent: &Path,
     model: &Model,
@@ -136,37 +132,56 @@ pub fn write(
     state: &State,
     world: &WorldState,
 ) -> Result<PathBuf, CheckpointError> {
-    let name = dir_name(cycle, run_end);
+    let dir = parent.join(dir_name(cycle, run_end));
+    write_at(&dir, model, net, cycle, state, world)?;
+    Ok(dir)
+}
+
+/// Writes a checkpoint into the new directory `dir` (its parent is
+/// created), whole or not at all: the files go into a temporary directory
+/// beside it, renamed when complete.
+///
+/// A state holding a NaN or infinity is refused: no checkpoint is ever
+/// written that could not be resumed. An existing `dir` is never replaced
+/// (it may hold someone's files). On any write error the partial directory
+/// is removed.
+pub fn write_at(
+    dir: &Path,
+    model: &Model,
+    net: &Network,
+    cycle: u64,
+    state: &State,
+    world: &WorldState,
+) -> Result<(), CheckpointError> {
     if let Some(bad) = crate::engine::NonFinite::find(state) {
         return Err(invalid(
-            &parent.join(&name),
+            dir,
             format!(
                 "not written: the state holds {}",
                 bad.describe(net, cycle.saturating_sub(1))
             ),
         ));
     }
-    let final_dir = parent.join(&name);
-    let tmp = parent.join(format!(".{name}.tmp"));
+    if dir.exists() {
+        return Err(invalid(
+            dir,
+            "exists; a checkpoint is written into a new directory and replaces nothing",
+        ));
+    }
+    let name = dir
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .ok_or_else(|| invalid(dir, "not a directory name"))?;
+    let tmp = dir.with_file_name(format!(".{name}.tmp"));
     if tmp.exists() {
         std::fs::remove_dir_all(&tmp).map_err(io(&tmp))?;
     }
-    let written = write_files(&tmp, model, net, cycle, state, world);
+    let written = write_files(&tmp, model, net, cycle, state, world)
+        .and_then(|_| std::fs::rename(&tmp, dir).map_err(io(dir)));
     if written.is_err() {
         let _ = std::fs::remove_dir_all(&tmp);
-        return written.map(|_| final_dir);
     }
-    // Under the run's lock, after `--force` cleared nsp's checkpoints, a
-    // folder of this name holds someone else's files: keep them.
-    if final_dir.exists() {
-        let _ = std::fs::remove_dir_all(&tmp);
-        return Err(invalid(
-            &final_dir,
-            "exists and holds files nsp did not write; the checkpoint was not written",
-        ));
-    }
-    std::fs::rename(&tmp, &final_dir).map_err(io(&final_dir))?;
-    Ok(final_dir)
+    written
 }
 
 /// The files of a checkpoint, into `tmp`.

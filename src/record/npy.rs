@@ -741,9 +741,14 @@ impl<T: NpyElement> NpyAppender<T> {
     }
 }
 
-// No `Drop` flush: an appender on its own would commit its frames even when
-// a sibling file failed, and the files of a recording would disagree. The
-// owner (the `Recorder`) flushes all of them together or rolls all back.
+/// An appender dropped on its own commits what it holds. Files that must
+/// agree with each other (a recording) are flushed or rolled back together
+/// by their owner before they drop, which leaves this nothing to do.
+impl<T: NpyElement> Drop for NpyAppender<T> {
+    fn drop(&mut self) {
+        let _ = self.flush();
+    }
+}
 
 /// Reads the frame count a header on disk states, without reading the data
 /// (to check an appender's file while it grows).

@@ -123,8 +123,9 @@ impl Recorder {
         engine: &mut dyn Engine,
         world: &World,
     ) -> Result<(), RecordError> {
-        for (item, app) in &mut self.items {
-            let values = engine.read_stage(item.area, item.stage)?;
+        let asked: Vec<_> = self.items.iter().map(|(i, _)| (i.area, i.stage)).collect();
+        let values = engine.read_stages(&asked)?;
+        for ((_, app), values) in self.items.iter_mut().zip(values) {
             app.append(&values).map_err(npy_err(app.path()))?;
         }
         if let (Some(app), Some(arm)) = (&mut self.angles, world.arm()) {

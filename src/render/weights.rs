@@ -531,6 +531,10 @@ pub fn square_sheet(n: usize) -> Option<(usize, usize)> {
 /// A sheet's `(width, height)` in nodes.
 type Sheet = (usize, usize);
 
+/// The largest `manifest.json` [`render_weights_file`] reads for sheet
+/// shapes.
+const MAX_MANIFEST_BYTES: u64 = 64 << 20;
+
 /// What a run's `manifest.json` says about a weight file `LINK.CLASS.npz`:
 /// source and sink sheet sizes and the class' sign.
 fn manifest_info(npz: &Path) -> Option<(Sheet, Sheet, Sign)> {
@@ -542,6 +546,10 @@ fn manifest_info(npz: &Path) -> Option<(Sheet, Sheet, Sign)> {
         .take(4)
         .map(|d| d.join("manifest.json"))
         .find(|p| p.is_file())?;
+    // A manifest is a few KB; something huge in its place is not one.
+    if std::fs::metadata(&manifest).ok()?.len() > MAX_MANIFEST_BYTES {
+        return None;
+    }
     let v: serde_json::Value = serde_json::from_slice(&std::fs::read(manifest).ok()?).ok()?;
     let model = if v.get("areas").is_some() {
         &v

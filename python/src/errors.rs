@@ -1,0 +1,71 @@
+//! Rust errors and panics as the Python exceptions `nsp.errors` defines.
+
+use pyo3::prelude::*;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+/// An exception of `nsp.errors` by class name, built with `args`.
+fn raise<'py, A: pyo3::call::PyCallArgs<'py>>(py: Python<'py>, class: &str, args: A) -> PyErr {
+    let made = py
+        .import("nsp.errors")
+        .and_then(|m| m.getattr(class))
+        .and_then(|c| c.call1(args));
+    match made {
+        Ok(value) => PyErr::from_value(value),
+        Err(e) => e,
+    }
+}
+
+/// `nsp.ModelError(message, path)`.
+pub fn model_error(py: Python<'_>, e: &nsp::ModelError) -> PyErr {
+    raise(py, "ModelError", (e.to_string(), e.path.clone()))
+}
+
+/// `nsp.ModelError` for a fault found outside the model's own validation.
+pub fn bad_input(py: Python<'_>, path: &str, message: impl Into<String>) -> PyErr {
+    model_error(py, &nsp::ModelError::new(path, message))
+}
+
+/// `nsp.SimulationError(message)`: an engine, growth or file fault.
+pub fn simulation_error(py: Python<'_>, e: impl std::fmt::Display) -> PyErr {
+    raise(py, "SimulationError", (e.to_string(),))
+}
+
+/// `nsp.CheckpointError(message)`.
+pub fn checkpoint_error(py: Python<'_>, e: impl std::fmt::Display) -> PyErr {
+    raise(py, "CheckpointError", (e.to_string(),))
+}
+
+/// The text of a panic's payload.
+fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "a Rust panic".into())
+}
+
+/// Runs `f`, turning a panic into `nsp.InternalError` (a bug of nsp's, with
+/// its message) instead of the interpreter's crash or pyo3's PanicException.
+pub fn guarded<T>(py: Python<'_>, f: impl FnOnce() -> PyResult<T>) -> PyResult<T> {
+    match catch_unwind(AssertUnwindSafe(f)) {
+        Ok(r) => r,
+        Err(payload) => Err(raise(
+            py,
+            "InternalError",
+            (format!("nsp internal error (please report): {}", panic_text(&*payload)),),
+        )),
+    }
+}
+
+/// Runs `f` with the GIL released (other Python threads run meanwhile),
+/// catching a panic inside it.
+pub fn detached<T: Send, F: FnOnce() -> T + Send>(py: Python<'_>, f: F) -> PyResult<T> {
+    let r = py.detach(move || catch_unwind(AssertUnwindSafe(f)).map_err(|p| panic_text(&*p)));
+    r.map_err(|text| {
+        raise(
+            py,
+            "InternalError",
+            (format!("nsp internal error (please report): {text}"),),
+        )
+    })
+}
