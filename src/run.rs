@@ -525,6 +525,14 @@ fn simulate_observed(job: &Job, sim: &mut Simulation) -> Result<Ending, RunError
     })
 }
 
+/// A value as JSON with its f32 numbers in their shortest form (through
+/// text: `json!` would widen 0.1f32 to 0.10000000149011612).
+fn short_floats(value: &impl serde::Serialize) -> serde_json::Value {
+    serde_json::to_string(value)
+        .and_then(|t| serde_json::from_str(&t))
+        .unwrap_or(serde_json::Value::Null)
+}
+
 /// Writes `DIR/manifest.json` for a run in the state `ending` says.
 fn write_manifest(job: &Job, ending: &Ending) -> Result<(), RunError> {
     let net = job.net;
@@ -543,7 +551,7 @@ fn write_manifest(job: &Job, ending: &Ending) -> Result<(), RunError> {
         "nsp_version": env!("CARGO_PKG_VERSION"),
         "status": status,
         "interrupted": matches!(ending, Ending::Interrupted(..)),
-        "model": job.model.resolved(),
+        "model": short_floats(&job.model.resolved()),
         "seed": job.model.seed,
         "backend": job.opts.backend,
         "engine": job.engine,

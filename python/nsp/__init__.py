@@ -33,6 +33,7 @@ __all__ = [
     "Model",
     "Simulation",
     "load_run",
+    "to_xarray",
     "NspError",
     "ModelError",
     "SimulationError",

@@ -104,8 +104,11 @@ fn slot<'v>(root: &'v mut Value, path: &str, create: bool) -> Result<&'v mut Val
 }
 
 impl PyModel {
+    /// The model as JSON values, its f32 numbers in their shortest form
+    /// (through text: `to_value` would widen 0.1f32 to 0.10000000149...).
     fn value(&self) -> PyResult<Value> {
-        serde_json::to_value(&self.inner).map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))
+        let err = |e: serde_json::Error| pyo3::exceptions::PyValueError::new_err(e.to_string());
+        serde_json::from_str(&serde_json::to_string(&self.inner).map_err(err)?).map_err(err)
     }
 }
 
