@@ -17,7 +17,6 @@ use crate::record::recorder::{RecordError, Recorder};
 use crate::schedule::Schedule;
 use crate::simulation::{Observer, Simulation};
 use observers::{Checkpointer, Drawing, Guard, Snapshot};
-use serde_json::json;
 use std::cell::RefCell;
 use std::path::{Path, PathBuf};
 use std::rc::Rc;
@@ -525,73 +524,78 @@ fn simulate_observed(job: &Job, sim: &mut Simulation) -> Result<Ending, RunError
     })
 }
 
-/// A value as JSON with its f32 numbers in their shortest form (through
-/// text: `json!` would widen 0.1f32 to 0.10000000149011612).
-fn short_floats(value: &impl serde::Serialize) -> serde_json::Value {
-    serde_json::to_string(value)
-        .and_then(|t| serde_json::from_str(&t))
-        .unwrap_or(serde_json::Value::Null)
-}
-
 /// Writes `DIR/manifest.json` for a run in the state `ending` says.
 fn write_manifest(job: &Job, ending: &Ending) -> Result<(), RunError> {
+    use crate::record::manifest::*;
     let net = job.net;
     let status = match ending {
-        Ending::Running => "running",
-        Ending::Completed(_) => "completed",
-        Ending::Interrupted(..) => "interrupted",
-        Ending::Failed(_) => "failed",
+        Ending::Running => Status::Running,
+        Ending::Completed(_) => Status::Completed,
+        Ending::Interrupted(..) => Status::Interrupted,
+        Ending::Failed(_) => Status::Failed,
     };
     let finished = match ending {
         Ending::Completed(f) | Ending::Interrupted(f, _) => Some(f),
         _ => None,
     };
+    let stopped = match ending {
+        Ending::Interrupted(_, i) => Some(i),
+        _ => None,
+    };
     let cycles_run = finished.map_or(0, |f| f.cycles_run);
-    let mut manifest = json!({
-        "nsp_version": env!("CARGO_PKG_VERSION"),
-        "status": status,
-        "interrupted": matches!(ending, Ending::Interrupted(..)),
-        "model": short_floats(&job.model.resolved()),
-        "seed": job.model.seed,
-        "backend": job.opts.backend,
-        "engine": job.engine,
-        "adapter": job.device,
-        "start_cycle": job.start,
-        "cycles": cycles_run,
-        "cycles_planned": job.cycles,
-        "resumed_from": job.resumed_from.as_ref().map(|p| p.display().to_string()),
-        "timing": {
-            "growth_s": job.growth_s,
-            "simulate_s": finished.map_or(0.0, |f| f.simulate_s),
-            "cycles": cycles_run,
+    let manifest = Manifest {
+        nsp_version: env!("CARGO_PKG_VERSION").into(),
+        status,
+        interrupted: stopped.is_some(),
+        model: job.model.resolved(),
+        seed: job.model.seed,
+        backend: job.opts.backend,
+        engine: job.engine.clone(),
+        adapter: job.device.clone(),
+        start_cycle: job.start,
+        cycles: cycles_run,
+        cycles_planned: job.cycles,
+        resumed_from: job.resumed_from.as_ref().map(|p| p.display().to_string()),
+        timing: Timing {
+            growth_s: job.growth_s,
+            simulate_s: finished.map_or(0.0, |f| f.simulate_s),
+            cycles: cycles_run,
         },
-        "wall_s": job.t0.elapsed().as_secs_f64(),
-        "network": {
-            "nodes": net.nodes(),
-            "synapses": net.synapses(),
-            "learning_synapses": net.learning_synapses(),
-            "memory_estimate_bytes": net.memory_estimate(),
-            "classes": net.classes.iter().map(|c| json!({
-                "name": c.name, "synapses": c.csr.nnz(), "scale": c.scale
-            })).collect::<Vec<_>>(),
+        wall_s: job.t0.elapsed().as_secs_f64(),
+        network: NetworkSummary {
+            nodes: net.nodes(),
+            synapses: net.synapses(),
+            learning_synapses: net.learning_synapses(),
+            memory_estimate_bytes: net.memory_estimate(),
+            classes: net
+                .classes
+                .iter()
+                .map(|c| ClassSummary {
+                    name: c.name.clone(),
+                    synapses: c.csr.nnz(),
+                    scale: c.scale,
+                })
+                .collect(),
         },
-        "frames": finished.map_or(0, |f| f.frames),
-        "recorded": {
-            "frames": finished.map_or(0, |f| f.recorded),
-            "schedule": job.record_schedule,
-            "items": job.record.iter().map(|i| format!("{}.{}", net.areas[i.area].name, i.stage)).collect::<Vec<_>>(),
+        frames: finished.map_or(0, |f| f.frames),
+        recorded: Recorded {
+            frames: finished.map_or(0, |f| f.recorded),
+            schedule: job.record_schedule,
+            items: job
+                .record
+                .iter()
+                .map(|i| format!("{}.{}", net.areas[i.area].name, i.stage))
+                .collect(),
         },
-    });
-    if let Ending::Interrupted(_, i) = ending {
-        manifest["signal"] = json!(i.signal);
-        manifest["last_cycle"] = json!(i.last_cycle);
-        manifest["resume_from"] = json!(i.checkpoint.as_ref().map(|p| p.display().to_string()));
-    }
-    if let Ending::Failed(message) = ending {
-        manifest["error"] = json!(message);
-    }
-    let text =
-        serde_json::to_string_pretty(&manifest).map_err(|e| RunError::Output(e.to_string()))?;
+        signal: stopped.and_then(|i| i.signal),
+        last_cycle: stopped.and_then(|i| i.last_cycle),
+        resume_from: stopped.and_then(|i| i.checkpoint.as_ref().map(|p| p.display().to_string())),
+        error: match ending {
+            Ending::Failed(message) => Some(message.clone()),
+            _ => None,
+        },
+    };
+    let text = manifest.to_json().map_err(|e| RunError::Output(e.to_string()))?;
     outdir::write_whole(&job.out.join(outdir::MANIFEST), text.as_bytes())?;
     Ok(())
 }

@@ -3,6 +3,7 @@
 
 pub mod checkpoint;
 pub mod lock;
+pub mod manifest;
 pub mod memory;
 pub mod npy;
 pub mod npz;

@@ -315,6 +315,9 @@ pub struct GpuEngine {
     max_groups: u32,
     /// The newest submission not yet waited for.
     in_flight: Option<wgpu::SubmissionIndex>,
+    /// The readback buffer, kept for the next read of at most its size
+    /// (an observer reads the same stages after every observed cycle).
+    staging: Option<wgpu::Buffer>,
     scan_regions: Vec<ScanRegion>,
     /// Group 1 of the scan (region parameters).
     bind_scan_params: wgpu::BindGroup,
@@ -914,6 +917,7 @@ impl GpuEngine {
             stride,
             max_groups: limits.max_compute_workgroups_per_dimension.max(1),
             in_flight: None,
+            staging: None,
             scan_regions,
             bind_scan_params,
             found,
@@ -1283,12 +1287,15 @@ impl GpuEngine {
     ) -> Result<Vec<Vec<u8>>, EngineError> {
         self.check()?;
         let total: u64 = regions.iter().map(|r| r.2).sum();
-        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size: total.max(4),
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        let staging = match self.staging.take() {
+            Some(b) if b.size() >= total.max(4) => b,
+            _ => self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("readback"),
+                size: total.max(4),
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
+        };
         let mut enc = self
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {
@@ -1304,7 +1311,7 @@ impl GpuEngine {
         let idx = self.queue.submit(Some(enc.finish()));
         self.check()?;
         let (tx, rx) = mpsc::channel();
-        staging.slice(..).map_async(wgpu::MapMode::Read, move |r| {
+        staging.slice(..total.max(4)).map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
         });
         self.in_flight = None;
@@ -1332,7 +1339,7 @@ impl GpuEngine {
         mapped.map_err(|e| self.poison_with(format!("readback mapping failed: {e}")))?;
         let out = {
             let view = staging
-                .slice(..)
+                .slice(..total.max(4))
                 .get_mapped_range()
                 .map_err(|e| self.poison_with(format!("readback mapping failed: {e:?}")))?;
             let mut out = Vec::with_capacity(regions.len());
@@ -1345,6 +1352,7 @@ impl GpuEngine {
         };
         staging.unmap();
         self.check()?;
+        self.staging = Some(staging);
         Ok(out)
     }
 
@@ -1427,6 +1435,34 @@ impl Engine for GpuEngine {
                 .collect(),
             _ => floats(&bytes),
         })
+    }
+
+    /// Every stage asked for in one copy and one map (one round trip).
+    fn read_stages(&mut self, items: &[(usize, Stage)]) -> Result<Vec<Vec<f32>>, EngineError> {
+        for &(area, _) in items {
+            self.area_check(area)?;
+        }
+        let owned: Vec<(wgpu::Buffer, u64, u64)> = items
+            .iter()
+            .map(|&(area, stage)| {
+                let (b, off, n) = self.stage_region(area, stage);
+                (b.clone(), off, n)
+            })
+            .collect();
+        let regions: Vec<(&wgpu::Buffer, u64, u64)> =
+            owned.iter().map(|(b, o, n)| (b, *o, *n)).collect();
+        let bytes = self.read_regions(&regions)?;
+        Ok(items
+            .iter()
+            .zip(bytes)
+            .map(|(&(_, stage), bytes)| match stage {
+                Stage::Refractory => bytemuck::pod_collect_to_vec::<u8, u32>(&bytes)
+                    .into_iter()
+                    .map(|r| r as f32)
+                    .collect(),
+                _ => floats(&bytes),
+            })
+            .collect())
     }
 
     fn read_weights(&mut self, class: usize) -> Result<Vec<f32>, EngineError> {
