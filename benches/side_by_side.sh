@@ -1,26 +1,115 @@
 #!/bin/sh
-# nsp (multi-core CPU engine) and the NumPy/SciPy reference on the same
-# grown networks, one model after the other, ROUNDS times, so both see the
-# same machine conditions. Prints JSON lines: nsp bench rows and numpy rows.
+# nsp (multi-core CPU engine), Brian2 cpp_standalone (OpenMP, every core)
+# and the NumPy/SciPy reference on the same grown networks, interleaved:
+# each round times every model on `nsp bench`, `nsp run` (nothing recorded,
+# no frames), Brian2 and NumPy one after the other, so all see the same
+# machine conditions. Prints the JSON rows as they come, then per model the
+# median seconds per cycle of each and the ratios.
 #
-#   cargo build --release && pip install numpy scipy
-#   sh benches/side_by_side.sh            # ROUNDS=3 by default
+#   cargo build --release
+#   python3 -m venv /work/venv-brian2
+#   /work/venv-brian2/bin/pip install 'numpy<2' brian2 scipy
+#   sh benches/side_by_side.sh               # ROUNDS=3, MODELS="darwin3 edelman"
+#   MODELS="darwin3 edelman sheet1024" ROUNDS=5 sh benches/side_by_side.sh
+#
+# Brian2's project is generated and compiled once per model before the
+# rounds (the compile time is printed with its first row, not timed); each
+# round runs the compiled program again (`brian2_reference.py --rerun`) and
+# takes Brian2's own run time of the timed cycles. BRIAN2_FP (default
+# "brian2 strict") says which builds: `brian2`, Brian2's default flags
+# (-ffast-math); `strict`, the float32 operations of nsp, the build whose
+# `--check` is bit-identical (row "brian2 strict"). `nsp run` times come from
+# its manifest (`timing.simulate_s`, the run loop with its guard, no growth
+# or files); its inputs stay 0 (no world in the scale models), where `nsp
+# bench` puts a fixed pattern on them; the work per cycle is the same.
 set -e
 NSP=${NSP:-target/release/nsp}
+PY=${PY:-/work/venv-brian2/bin/python}  # numpy, scipy, brian2
 ROUNDS=${ROUNDS:-3}
+MODELS=${MODELS:-"darwin3 edelman"}
+BRIAN2_FP=${BRIAN2_FP:-"brian2 strict"}
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
-# model, nsp cycles, numpy cycles
-set -- darwin3 1000 100 edelman 200 20 sheet1024 40 5
-while [ $# -gt 0 ]; do
-    m=$1 nc=$2 pc=$3
-    shift 3
+rows=$tmp/rows.jsonl
+: >"$rows"
+
+# Cycles per model: nsp (bench and run), Brian2, NumPy.
+cycles() {
+    case $1 in
+    darwin3) echo 2000 300 60 ;;
+    edelman) echo 300 60 15 ;;
+    sheet1024) echo 40 10 4 ;;
+    *) echo 200 50 10 ;;
+    esac
+}
+
+emit() { tee -a "$rows"; }
+
+echo "# $(lscpu | sed -n 's/^Model name: *//p'), $(nproc) cores; $(uptime)" >&2
+for m in $MODELS; do
+    set -- $(cycles "$m")
     "$NSP" run "assets/bench/$m.json" --cycles 0 --no-frames --quiet --out "$tmp/$m"
-    r=0
-    while [ $r -lt "$ROUNDS" ]; do
-        "$NSP" bench "assets/bench/$m.json" --cycles "$nc" --warmup 10 --json
-        python3 benches/numpy_reference.py "$tmp/$m" --cycles "$pc" --warmup 2
-        r=$((r + 1))
+    for fp in $BRIAN2_FP; do
+        "$PY" benches/brian2_reference.py "$tmp/$m" --cycles "$2" --warmup 10 --fp "$fp" \
+            --build-dir "$tmp/brian2-$m-$fp" | sed 's/^{/{"round": 0, /' | emit
     done
-    rm -rf "${tmp:?}/$m"
 done
+r=1
+while [ $r -le "$ROUNDS" ]; do
+    echo "# round $r: load $(cut -d' ' -f1-3 /proc/loadavg)" >&2
+    for m in $MODELS; do
+        set -- $(cycles "$m")
+        "$NSP" bench "assets/bench/$m.json" --cycles "$1" --warmup 20 --json |
+            sed "s/^{/{\"round\": $r, /" | emit
+        "$NSP" run "assets/bench/$m.json" --cycles "$1" --no-frames --quiet --force \
+            --out "$tmp/run-$m" >/dev/null
+        "$PY" -c '
+import json, sys
+m = json.load(open(sys.argv[1]))
+t = m["timing"]
+print(json.dumps({"round": int(sys.argv[2]), "model": m["model"]["name"], "engine": "nsp run",
+                  "cycles": t["cycles"], "simulate_s": t["simulate_s"],
+                  "s_per_cycle": t["simulate_s"] / t["cycles"]}))' "$tmp/run-$m/manifest.json" "$r" | emit
+        for fp in $BRIAN2_FP; do
+            "$PY" benches/brian2_reference.py --rerun "$tmp/brian2-$m-$fp" |
+                sed "s/^{/{\"round\": $r, /" | emit
+        done
+        "$PY" benches/numpy_reference.py "$tmp/$m" --cycles "$3" --warmup 2 |
+            sed "s/^{/{\"round\": $r, /" | emit
+    done
+    r=$((r + 1))
+done
+"$PY" - "$rows" <<'EOF'
+import json, statistics, sys
+rows = [json.loads(l) for l in open(sys.argv[1]) if l.strip()]
+timed = [r for r in rows if r["round"] > 0]
+models = list(dict.fromkeys(r["model"] for r in timed))
+def name(r):
+    if r["engine"] == "brian2":
+        return "brian2" if r.get("fp") == "brian2" else "brian2 strict"
+    return {"cpu": "nsp bench"}.get(r["engine"], r["engine"])
+print()
+print(f"{'model':<10} {'engine':<13} {'s/cycle (median)':>17} {'range':>23} {'vs nsp bench':>13}")
+for m in models:
+    per = {}
+    for r in timed:
+        if r["model"] == m:
+            per.setdefault(name(r), []).append(r["s_per_cycle"])
+    base = statistics.median(per["nsp bench"])
+    for e in ["nsp bench", "nsp run", "brian2", "brian2 strict", "numpy"]:
+        if e not in per:
+            continue
+        v = per[e]
+        med = statistics.median(v)
+        print(f"{m:<10} {e:<13} {med:>17.3e} {min(v):>11.3e}-{max(v):<11.3e} {med / base:>12.2f}x")
+    # Ratios round by round (each round's engines ran back to back).
+    for e in ["brian2", "brian2 strict", "numpy", "nsp run"]:
+        rs = []
+        for k in sorted(set(r["round"] for r in timed)):
+            b = [r["s_per_cycle"] for r in timed if r["model"] == m and r["round"] == k and r["engine"] == "cpu"]
+            x = [r["s_per_cycle"] for r in timed if r["model"] == m and r["round"] == k and name(r) == e]
+            if b and x:
+                rs.append(x[0] / b[0])
+        if rs:
+            print(f"{m:<10} {e + ' / nsp bench, per round':<36} " + " ".join(f"{x:.2f}" for x in rs))
+EOF

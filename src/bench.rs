@@ -13,9 +13,14 @@
 //! the CPU engines and a software adapter (a 256 MiB buffer, or
 //! `NSP_BENCH_PROBE_MIB`), [`GpuEngine::copy_probe`] (a copy kernel over as
 //! much, up to the binding limit) for a hardware GPU. `probe` says which.
+//!
+//! With `profile`, a row of the multi-core engine also gets a [`Profile`]:
+//! the same cycles run again on a fresh engine with its time counters on
+//! (so the row's own timing is of the engine without them), split into
+//! the pass' parts per area and class, and the time threads wait.
 
 use crate::engine::gpu::{GpuEngine, GpuOptions};
-use crate::engine::parallel::{ParallelEngine, ParallelOptions};
+use crate::engine::parallel::{ParallelEngine, ParallelOptions, Profile};
 use crate::engine::{Backend, Engine, EngineError};
 use crate::equations;
 use crate::growth;
@@ -35,6 +40,8 @@ pub struct BenchOptions {
     pub engines: Vec<Backend>,
     pub cycles: u64,
     pub warmup: u64,
+    /// Profile the multi-core engine's rows too (see the module notes).
+    pub profile: bool,
 }
 
 /// Why `nsp bench` stopped.
@@ -72,6 +79,10 @@ pub struct BenchRow {
     pub probe_gb_per_s: f64,
     /// Which memory `probe_gb_per_s` measured: `host` or `device`.
     pub probe: String,
+    /// With `--profile`, the multi-core engine's breakdown of the same
+    /// cycles (run again with the counters on).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub profile: Option<Profile>,
 }
 
 /// Bytes and link updates of one cycle.
@@ -249,6 +260,25 @@ pub fn time_cycles(engine: &mut dyn Engine, warmup: u64, cycles: u64) -> Result<
     Ok(t0.elapsed().as_secs_f64() / cycles.max(1) as f64)
 }
 
+/// The multi-core engine's [`Profile`] of `cycles` cycles after `warmup`,
+/// on a fresh engine fed `inputs`, with its counters on for the timed
+/// cycles only.
+pub fn profile_cpu(
+    net: &Network,
+    inputs: &[(usize, Vec<f32>)],
+    warmup: u64,
+    cycles: u64,
+) -> Result<Profile, EngineError> {
+    let mut engine = ParallelEngine::try_new(net.clone(), ParallelOptions::default())?;
+    for (a, v) in inputs {
+        engine.set_output(*a, v)?;
+    }
+    engine.run(0, warmup)?;
+    engine.set_profiling(true);
+    engine.run(warmup, warmup + cycles)?;
+    Ok(engine.profile().expect("profiling is on"))
+}
+
 /// Runs the benchmark. An engine that cannot be built (no GPU adapter) is
 /// left out with a note on stderr; a model that cannot be read or grown is
 /// an error ([`BenchError::Input`]).
@@ -295,10 +325,26 @@ pub fn run(opts: &BenchOptions) -> Result<Vec<BenchRow>, BenchError> {
                 engine.set_output(*a, v).map_err(fault)?;
             }
             let s = time_cycles(engine.as_mut(), opts.warmup, opts.cycles).map_err(fault)?;
+            let adapter = engine.device_name();
+            let kind = engine.kind().to_string();
+            let profile = if opts.profile && backend == Backend::Cpu {
+                // One engine at a time: the row's goes first.
+                drop(engine);
+                Some(profile_cpu(&net, &inputs, opts.warmup, opts.cycles).map_err(fault)?)
+            } else {
+                if opts.profile {
+                    eprintln!(
+                        "nsp bench: {} on {}: --profile profiles the cpu engine only",
+                        model.name,
+                        backend_name(backend)
+                    );
+                }
+                None
+            };
             rows.push(BenchRow {
                 model: model.name.clone(),
-                engine: engine.kind().to_string(),
-                adapter: engine.device_name(),
+                engine: kind,
+                adapter,
                 nodes: net.nodes(),
                 synapses: net.synapses(),
                 learning_synapses: net.learning_synapses(),
@@ -309,6 +355,7 @@ pub fn run(opts: &BenchOptions) -> Result<Vec<BenchRow>, BenchError> {
                 gb_per_s: bytes / s / 1e9,
                 probe_gb_per_s,
                 probe: probe_kind.to_string(),
+                profile,
             });
         }
     }
@@ -341,6 +388,86 @@ pub fn table(rows: &[BenchRow]) -> String {
             r.synapse_updates_per_s,
             r.gb_per_s,
             100.0 * r.gb_per_s / r.probe_gb_per_s.max(1e-9)
+        );
+    }
+    s
+}
+
+/// A [`Profile`] as text: the cycle's parts per cycle, then per area and
+/// per class, in microseconds a cycle (thread time for the pass' parts).
+pub fn profile_table(model: &str, p: &Profile) -> String {
+    let n = p.cycles.max(1) as f64;
+    let us = |x: f64| x / n * 1e6;
+    let pct = |x: f64| 100.0 * x / p.step_s.max(1e-12);
+    let mut s = format!(
+        "{model}: {} cycles on {} threads ({} on one), µs a cycle\n",
+        p.cycles, p.threads, p.sequential_cycles
+    );
+    s += &format!(
+        "  step {:.1} = prepare {:.1} ({:.0}%) + pass {:.1} ({:.0}%) + finish {:.1}\n",
+        us(p.step_s),
+        us(p.prepare_s),
+        pct(p.prepare_s),
+        us(p.pass_s),
+        pct(p.pass_s),
+        us(p.finish_s)
+    );
+    let input: f64 = p.areas.iter().map(|a| a.input_s).sum();
+    let update: f64 = p.areas.iter().map(|a| a.update_s).sum();
+    let learn: f64 = p.areas.iter().map(|a| a.learn_s).sum();
+    let thread_pass = p.busy_s + p.idle_s;
+    let tp = |x: f64| 100.0 * x / thread_pass.max(1e-12);
+    s += &format!(
+        "  pass x threads {:.1} = input {:.1} ({:.0}%) + node update {:.1} ({:.0}%) + learning {:.1} ({:.0}%) + other {:.1} + idle {:.1} ({:.0}%)\n",
+        us(thread_pass),
+        us(input),
+        tp(input),
+        us(update),
+        tp(update),
+        us(learn),
+        tp(learn),
+        us((p.busy_s - input - update - learn).max(0.0)),
+        us(p.idle_s),
+        tp(p.idle_s)
+    );
+    s += &format!(
+        "  {:<14} {:>9} {:>10} {:>10} {:>10}\n",
+        "area", "nodes", "input", "update", "learn"
+    );
+    for a in &p.areas {
+        if a.input_s + a.update_s + a.learn_s == 0.0 {
+            continue;
+        }
+        s += &format!(
+            "  {:<14} {:>9} {:>10.1} {:>10.1} {:>10.1}\n",
+            a.name,
+            a.nodes,
+            us(a.input_s),
+            us(a.update_s),
+            us(a.learn_s)
+        );
+    }
+    s += &format!(
+        "  {:<22} {:>10} {:>10} {:>10} {:>10} {:>9}\n",
+        "class", "links", "kernel", "input", "learn", "ns/link"
+    );
+    for c in &p.classes {
+        if c.input_s + c.learn_s == 0.0 {
+            continue;
+        }
+        let per_link = if c.links > 0 {
+            (c.input_s + c.learn_s) / n / c.links as f64 * 1e9
+        } else {
+            0.0
+        };
+        s += &format!(
+            "  {:<22} {:>10} {:>10} {:>10.1} {:>10.1} {:>9.2}\n",
+            c.name,
+            c.links,
+            c.kernel,
+            us(c.input_s),
+            us(c.learn_s),
+            per_link
         );
     }
     s

@@ -92,7 +92,7 @@ enum Command {
     },
     /// Run a thesis experiment and write DIR/report.json and its figures.
     Experiment {
-        /// node, bubbles, tracing, self_org, neurobot1 or neurobot2.
+        /// node, bubbles, tracing, self_org, neurobot1, neurobot2 or thesis_calibration.
         name: String,
         /// Output directory (default nsp-out/experiments/NAME).
         #[arg(long)]
@@ -103,6 +103,12 @@ enum Command {
         /// A shorter run for a quick look.
         #[arg(long)]
         quick: bool,
+        /// The first seed (default: the experiment model's seed, 1991).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// How many seeds, S, S+1, ... (default 5; --quick may use fewer and says so).
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1000))]
+        seeds: Option<u64>,
         /// Replace earlier output in a non-empty --out directory.
         #[arg(long)]
         force: bool,
@@ -126,6 +132,11 @@ enum Command {
         /// Print one JSON object per row instead of a table.
         #[arg(long)]
         json: bool,
+        /// Also profile the cpu engine (the same cycles again with its time
+        /// counters on): input, node update and learning per area and class,
+        /// and the time threads wait.
+        #[arg(long)]
+        profile: bool,
     },
     /// Render pictures from saved files.
     #[command(subcommand)]
@@ -260,6 +271,7 @@ fn experiment_cmd(
     out: Option<PathBuf>,
     backend: BackendArg,
     quick: bool,
+    seeds: (Option<u64>, Option<u64>),
     force: bool,
     quiet: bool,
 ) -> anyhow::Result<()> {
@@ -295,6 +307,8 @@ fn experiment_cmd(
         backend: backend.into(),
         quick,
         quiet,
+        seed: seeds.0,
+        seeds: seeds.1.map(|n| n as usize),
     };
     let report = match nsp::experiments::run(&name, &opts) {
         Ok(r) => r,
@@ -322,6 +336,7 @@ fn bench_cmd(
     cycles: u64,
     warmup: u64,
     json: bool,
+    profile: bool,
 ) -> anyhow::Result<()> {
     if cycles == 0 {
         return Err(InputError("--cycles: must be at least 1 (got 0)".into()).into());
@@ -331,6 +346,7 @@ fn bench_cmd(
         engines: engines.into_iter().map(Into::into).collect(),
         cycles,
         warmup,
+        profile,
     };
     let rows = nsp::bench::run(&opts).map_err(|e| -> anyhow::Error {
         if e.is_input() {
@@ -345,6 +361,11 @@ fn bench_cmd(
         }
     } else {
         print!("{}", nsp::bench::table(&rows));
+        for r in &rows {
+            if let Some(p) = &r.profile {
+                print!("{}", nsp::bench::profile_table(&r.model, p));
+            }
+        }
     }
     Ok(())
 }
@@ -501,16 +522,19 @@ fn main() -> ExitCode {
             out,
             backend,
             quick,
+            seed,
+            seeds,
             force,
             quiet,
-        }) => experiment_cmd(name, out, backend, quick, force, quiet),
+        }) => experiment_cmd(name, out, backend, quick, (seed, seeds), force, quiet),
         Some(Command::Bench {
             models,
             engines,
             cycles,
             warmup,
             json,
-        }) => bench_cmd(models, engines, cycles, warmup, json),
+            profile,
+        }) => bench_cmd(models, engines, cycles, warmup, json, profile),
         Some(Command::Render(RenderCommand::Weights {
             file,
             out,

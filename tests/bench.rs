@@ -125,6 +125,7 @@ fn run_fills_every_field_of_a_row() {
         engines: vec![Backend::Cpu],
         cycles: 20,
         warmup: 3,
+        profile: false,
     };
     let rows = bench::run(&opts).unwrap();
     assert_eq!(rows.len(), 1);
@@ -159,12 +160,151 @@ fn run_fills_every_field_of_a_row() {
 }
 
 #[test]
+fn profile_splits_the_cycles_and_changes_no_result() {
+    // Neurobot II's areas update every other cycle, so a cycle without
+    // work (only some learning) is among the profiled ones.
+    let model = Model::load(None).unwrap();
+    let net = nsp::growth::grow(&model).unwrap();
+    let inputs = bench::bench_inputs(&model, &net);
+    for opts in [
+        ParallelOptions::default(),
+        // Tiny chunks and no sequential cycles: every cycle a parallel pass.
+        ParallelOptions {
+            chunk_links: 64,
+            chunk_rows: 16,
+            sequential_below: 0,
+            ..ParallelOptions::default()
+        },
+    ] {
+        let mut plain = ParallelEngine::try_new(net.clone(), opts).unwrap();
+        let mut profiled = ParallelEngine::try_new(net.clone(), opts).unwrap();
+        assert!(profiled.profile().is_none());
+        for (a, v) in &inputs {
+            plain.set_output(*a, v).unwrap();
+            profiled.set_output(*a, v).unwrap();
+        }
+        plain.run(0, 5).unwrap();
+        profiled.run(0, 5).unwrap();
+        profiled.set_profiling(true);
+        plain.run(5, 45).unwrap();
+        profiled.run(5, 45).unwrap();
+        let a = plain.state().unwrap();
+        let b = profiled.state().unwrap();
+        for (x, y) in a.areas.iter().zip(&b.areas) {
+            for stage in nsp::state::Stage::ALL {
+                if stage == nsp::state::Stage::Refractory {
+                    assert_eq!(x.refractory, y.refractory);
+                    continue;
+                }
+                let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(x.float_stage(stage)), bits(y.float_stage(stage)));
+            }
+        }
+        for (x, y) in a.weights.iter().zip(&b.weights) {
+            assert!(x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits()));
+        }
+        let p = profiled.profile().unwrap();
+        assert_eq!(p.cycles, 40);
+        assert_eq!(p.threads, rayon::current_num_threads());
+        if opts.sequential_below == 0 {
+            assert_eq!(p.sequential_cycles, 0);
+        }
+        assert!(p.step_s > 0.0 && p.pass_s > 0.0 && p.busy_s > 0.0, "{p:?}");
+        assert!(p.prepare_s + p.pass_s <= p.step_s * (1.0 + 1e-9), "{p:?}");
+        assert!(p.step_s >= p.prepare_s + p.pass_s - 1e-12, "{p:?}");
+        assert!(
+            (p.finish_s - (p.step_s - p.prepare_s - p.pass_s)).abs() < 1e-6,
+            "{p:?}"
+        );
+        assert_eq!(p.areas.len(), net.areas.len());
+        assert_eq!(p.classes.len(), net.classes.len());
+        // Every neural area updated, and every class summed or learned.
+        for (area, ap) in net.areas.iter().zip(&p.areas) {
+            assert_eq!(ap.name, area.name);
+            assert_eq!(ap.update_s > 0.0, area.is_neural(), "{ap:?}");
+            assert!(ap.input_s >= 0.0 && ap.learn_s >= 0.0);
+        }
+        for (c, cp) in net.classes.iter().zip(&p.classes) {
+            assert_eq!((cp.name.as_str(), cp.links), (c.name.as_str(), c.csr.nnz()));
+            assert_eq!(cp.learn_s > 0.0, c.learn.is_some(), "{cp:?}");
+            assert!(cp.input_s > 0.0, "{cp:?}");
+        }
+        let parts: f64 = p
+            .areas
+            .iter()
+            .map(|a| a.input_s + a.update_s + a.learn_s)
+            .sum();
+        assert!(parts <= p.busy_s * (1.0 + 1e-9), "{parts} > {}", p.busy_s);
+        let text = bench::profile_table("neurobot2", &p);
+        assert!(
+            text.contains("node update") && text.contains("visual"),
+            "{text}"
+        );
+        // Off again: no counters.
+        profiled.set_profiling(false);
+        assert!(profiled.profile().is_none());
+    }
+}
+
+#[test]
+fn bench_profile_rows_carry_a_profile_in_json() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_nsp"))
+        .args([
+            "bench",
+            "--cycles",
+            "6",
+            "--warmup",
+            "2",
+            "--json",
+            "--profile",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    let v: serde_json::Value = serde_json::from_str(text.lines().next().unwrap()).unwrap();
+    let p = &v["profile"];
+    assert_eq!(p["cycles"], 6, "{v}");
+    assert!(p["areas"].as_array().is_some_and(|a| !a.is_empty()), "{v}");
+    assert!(p["idle_s"].as_f64().is_some(), "{v}");
+    // Without --profile, no profile key.
+    let plain = std::process::Command::new(env!("CARGO_BIN_EXE_nsp"))
+        .args(["bench", "--cycles", "2", "--warmup", "0", "--json"])
+        .output()
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_str(
+        String::from_utf8(plain.stdout)
+            .unwrap()
+            .lines()
+            .next()
+            .unwrap(),
+    )
+    .unwrap();
+    assert!(v.get("profile").is_none(), "{v}");
+    // And the table form prints the breakdown.
+    let table = std::process::Command::new(env!("CARGO_BIN_EXE_nsp"))
+        .args(["bench", "--cycles", "4", "--warmup", "1", "--profile"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8(table.stdout).unwrap();
+    assert!(
+        text.contains("node update") && text.contains("idle"),
+        "{text}"
+    );
+}
+
+#[test]
 fn a_model_that_cannot_be_read_is_an_error() {
     let opts = BenchOptions {
         models: vec!["/no/such/model.json".into()],
         engines: vec![Backend::Cpu],
         cycles: 1,
         warmup: 0,
+        profile: false,
     };
     let e = bench::run(&opts).unwrap_err();
     assert!(e.to_string().contains("/no/such/model.json"), "{e}");
@@ -285,4 +425,94 @@ fn profile_parts() {
     time_parts("no learning", n.clone(), cycles, opts);
     n.classes.clear();
     time_parts("nodes only", n, cycles, opts);
+}
+
+/// What `nsp run` adds to the engine's cycles on a model with nothing
+/// recorded: its loop (`Simulation::run_until` with the guard's scan every
+/// 16 cycles, stretches of 16 cycles on the engine) against one
+/// `Engine::run` of as many cycles, and the guard's scan alone.
+/// NSP_PROFILE_MODEL (default assets/bench/darwin3.json),
+/// NSP_PROFILE_CYCLES (1000).
+#[test]
+#[ignore]
+fn profile_run_overheads() {
+    use nsp::simulation::{Observer, Simulation};
+    let path = std::env::var("NSP_PROFILE_MODEL").unwrap_or_else(|_| {
+        concat!(env!("CARGO_MANIFEST_DIR"), "/assets/bench/darwin3.json").into()
+    });
+    let cycles: u64 = std::env::var("NSP_PROFILE_CYCLES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1000);
+    let model = Model::load(Some(std::path::Path::new(&path))).unwrap();
+    let net = nsp::growth::grow(&model).unwrap();
+    let new_engine = || -> Box<dyn Engine> { Box::new(ParallelEngine::new(net.clone())) };
+    // The scan every 16 cycles, as the guard does it.
+    struct Scan(u64);
+    impl Observer for Scan {
+        type Error = nsp::engine::EngineError;
+        fn fires(&self, t: u64) -> bool {
+            (t + 1) % 16 == 0
+        }
+        fn observe(&mut self, _t: u64, sim: &mut Simulation) -> Result<(), Self::Error> {
+            assert!(sim.engine.find_non_finite()?.is_none());
+            self.0 += 1;
+            Ok(())
+        }
+    }
+    // Stretches of 16 cycles without the scan.
+    struct Every16;
+    impl Observer for Every16 {
+        type Error = nsp::engine::EngineError;
+        fn fires(&self, t: u64) -> bool {
+            (t + 1) % 16 == 0
+        }
+        fn observe(&mut self, _t: u64, _sim: &mut Simulation) -> Result<(), Self::Error> {
+            Ok(())
+        }
+    }
+    for round in 0..3 {
+        let mut e = new_engine();
+        e.run(0, 20).unwrap();
+        let t0 = std::time::Instant::now();
+        e.run(20, 20 + cycles).unwrap();
+        let engine_run = t0.elapsed().as_secs_f64() / cycles as f64;
+
+        let mut sim = Simulation::new(&model, new_engine());
+        sim.engine.run(0, 20).unwrap();
+        sim.cycle = 20;
+        let t0 = std::time::Instant::now();
+        let mut obs = Every16;
+        let mut observers: Vec<&mut dyn Observer<Error = nsp::engine::EngineError>> =
+            vec![&mut obs];
+        sim.run_until(20 + cycles, &mut observers, |_| true)
+            .unwrap();
+        let stretches = t0.elapsed().as_secs_f64() / cycles as f64;
+
+        let mut sim = Simulation::new(&model, new_engine());
+        sim.engine.run(0, 20).unwrap();
+        sim.cycle = 20;
+        let t0 = std::time::Instant::now();
+        let mut scan = Scan(0);
+        let mut observers: Vec<&mut dyn Observer<Error = nsp::engine::EngineError>> =
+            vec![&mut scan];
+        sim.run_until(20 + cycles, &mut observers, |_| true)
+            .unwrap();
+        let guarded = t0.elapsed().as_secs_f64() / cycles as f64;
+
+        let t0 = std::time::Instant::now();
+        for _ in 0..50 {
+            assert!(sim.engine.find_non_finite().unwrap().is_none());
+        }
+        let scan_once = t0.elapsed().as_secs_f64() / 50.0;
+        println!(
+            "round {round}: engine.run {:.1} µs/cycle, run_until in 16-cycle stretches {:.1} (+{:.1}%), with the scan every 16 {:.1} (+{:.1}%); one scan {:.1} µs",
+            engine_run * 1e6,
+            stretches * 1e6,
+            100.0 * (stretches / engine_run - 1.0),
+            guarded * 1e6,
+            100.0 * (guarded / engine_run - 1.0),
+            scan_once * 1e6
+        );
+    }
 }

@@ -27,10 +27,9 @@ impl Drop for TempOut {
 
 fn opts(out: &TempOut, backend: Backend) -> ExperimentOptions {
     ExperimentOptions {
-        out: out.0.clone(),
-        backend,
         quick: true,
         quiet: true,
+        ..ExperimentOptions::new(out.0.clone(), backend)
     }
 }
 
@@ -231,18 +230,212 @@ fn the_kernel_transform_peaks_where_the_analytic_one_does() {
 // ---- tracing -------------------------------------------------------------
 
 #[test]
-fn tracing_leaves_a_fading_trace() {
+fn tracing_separates_feedback_from_decay() {
     let out = TempOut::new("tracing");
     let r = tracing::run(&opts(&out, Backend::Cpu)).unwrap();
-    let h = num(&r, "trace_half_life");
-    assert!(h.is_finite() && h > 0.0, "half-life {h}");
-    // The recurrent term makes the trace: without it the activity falls
-    // to half much sooner.
-    let control = num(&r["control_no_feedback"], "trace_half_life");
-    assert!(control < h, "control {control} vs {h}");
+    for k in ["feedback_share", "decay_share", "feedback_share_with_decay"] {
+        let v = num(&r, k);
+        assert!((0.0..=1.0).contains(&v), "{k} {v}");
+    }
+    // Every condition is reported, with its own trace and probes.
+    for c in [
+        "feedback",
+        "decay_only",
+        "neither",
+        "both",
+        "feedback_at_drive_1",
+    ] {
+        let m = &r["conditions"][c];
+        assert!(m["probes"].as_u64().unwrap() > 50, "{c}: {m}");
+        assert!(m["trace_length"].as_f64().unwrap() >= 1.0, "{c}: {m}");
+    }
+    assert_eq!(r["conditions"]["feedback"]["visual_decay"], 0.0);
+    assert_eq!(r["conditions"]["neither"]["feedback_gain"], 0.0);
+    // The share is what the report's trace lengths say it is.
+    let (fb, nei) = (num(&r, "trace_length"), num(&r, "neither_trace_length"));
+    assert!((num(&r, "feedback_share") - tracing::share(fb, nei)).abs() < 1e-3);
+    // Decay alone holds a longer trace than nothing at all.
+    assert!(num(&r, "decay_only_trace_length") > nei);
+    assert!(num(&r, "decay_only_half_life") > num(&r, "neither_half_life"));
+    let sweep = r["feedback_gain_sweep"].as_array().unwrap();
+    assert_eq!(sweep.len(), tracing::SWEEP.len());
     assert_eq!(r["arm"]["direction"], "counter-clockwise");
-    assert!(r["trace_half_life_stats"]["probes"].as_u64().unwrap() > 50);
     figures_exist(&r, &out);
+}
+
+#[test]
+fn trace_lengths_and_shares_reject_wrong_traces() {
+    let cycles = 5 + tracing::HOLD + 5;
+    let retina: Vec<Vec<f32>> = (0..cycles)
+        .map(|t| vec![if (2..5).contains(&t) { 1.0 } else { 0.0 }])
+        .collect();
+    let trace = |f: &dyn Fn(usize) -> f32| -> Vec<Vec<f32>> {
+        (0..cycles)
+            .map(|t| vec![if t < 5 { 1.0 } else { f(t - 5) }])
+            .collect()
+    };
+    // A geometric fade by 0.9: sum_{d=0}^{40} 0.9^d.
+    let p = tracing::probe_traces(&retina, &trace(&|d| 0.9f32.powi(d as i32)));
+    assert_eq!(p.len(), 1);
+    let want = (1.0 - 0.9f64.powi(tracing::HOLD as i32 + 1)) / 0.1;
+    assert!(
+        (p[0].length - want).abs() < 1e-3,
+        "{} vs {want}",
+        p[0].length
+    );
+    assert_eq!(p[0].half_life, Some(7));
+    // Activity that vanishes at once is a trace of one cycle; activity that
+    // never fades fills the window and has no half-life.
+    let gone = tracing::probe_traces(&retina, &trace(&|d| if d == 0 { 1.0 } else { 0.0 }));
+    assert!((gone[0].length - 1.0).abs() < 1e-9);
+    let held = tracing::probe_traces(&retina, &trace(&|_| 1.0));
+    assert!((held[0].length - (tracing::HOLD as f64 + 1.0)).abs() < 1e-9);
+    assert_eq!(held[0].half_life, None);
+    // A node the arm never covered is not a probe.
+    let never: Vec<Vec<f32>> = (0..cycles).map(|_| vec![0.0]).collect();
+    assert!(tracing::probe_traces(&never, &trace(&|_| 1.0)).is_empty());
+    // Shares: a condition no longer than the control explains nothing, and
+    // a wrong (non-positive or non-finite) length is not a share.
+    assert_eq!(tracing::share(2.0, 2.0), 0.0);
+    assert_eq!(tracing::share(1.5, 2.0), 0.0);
+    assert!((tracing::share(10.0, 2.0) - 0.8).abs() < 1e-12);
+    assert_eq!(tracing::share(0.0, 2.0), 0.0);
+    assert_eq!(tracing::share(f64::NAN, 2.0), 0.0);
+}
+
+#[test]
+fn the_feedback_condition_adds_the_link_the_others_lack() {
+    let base: serde_json::Value = serde_json::from_str(tracing::MODEL_JSON).unwrap();
+    let c = |decay, feedback, drive| tracing::Condition {
+        decay,
+        feedback,
+        drive,
+    };
+    let fb = tracing::condition_model(&base, c(0.0, 0.72, 10.0)).unwrap();
+    let none = tracing::condition_model(&base, c(0.0, 0.0, 10.0)).unwrap();
+    assert!(fb.links.iter().any(|l| l.name == "vc2vc"));
+    assert!(!none.links.iter().any(|l| l.name == "vc2vc"));
+    // The retinal drive is the same with and without the feedback link:
+    // the fan-in calibration shares the raised calibration by priority.
+    let scale = |m: &nsp::model::Model, name: &str| {
+        let net = nsp::growth::grow(m).unwrap();
+        net.classes.iter().find(|k| k.name == name).unwrap().scale
+    };
+    let (a, b) = (scale(&fb, "r2vc.exc"), scale(&none, "r2vc.exc"));
+    assert!((a / b - 1.0).abs() < 1e-5, "{a} vs {b}");
+    let f = scale(&fb, "vc2vc.exc");
+    assert!((f / a - 0.072).abs() < 1e-4, "feedback {f} vs drive {a}");
+    // The gain rule: the open gate halves the loop, 0.9 * 4 * 0.1 / 0.5.
+    let m = nsp::model::Model::from_json(tracing::MODEL_JSON).unwrap();
+    let vi = m.area_index("visual").unwrap();
+    let p = m.areas[vi].neuron.apply(&m.neuron);
+    assert!((tracing::feedback_gain(&p) - 0.72).abs() < 1e-6);
+}
+
+// ---- seeds ---------------------------------------------------------------
+
+#[test]
+fn every_experiment_reports_its_marks_over_seeds() {
+    let out = TempOut::new("seeds");
+    let o = ExperimentOptions {
+        seed: Some(7),
+        seeds: Some(3),
+        ..opts(&out, Backend::Cpu)
+    };
+    let r = nsp::experiments::run("thesis_calibration", &o).unwrap();
+    assert_eq!(r["seeds"], serde_json::json!([7, 8, 9]));
+    let per = r["per_seed"].as_array().unwrap();
+    assert_eq!(per.len(), 3);
+    let marks: Vec<String> = r["marks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m.as_str().unwrap().to_string())
+        .collect();
+    assert!(marks.contains(&"scale_factor".to_string()));
+    for m in &marks {
+        let vals: Vec<f64> = per.iter().map(|p| p[m].as_f64().unwrap()).collect();
+        let mean = vals.iter().sum::<f64>() / 3.0;
+        assert!((num(&r, m) - mean).abs() < 1e-12, "{m}");
+        let sd = (vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / 2.0).sqrt();
+        assert!((num(&r, &format!("{m}_sd")) - sd).abs() < 1e-12, "{m}_sd");
+    }
+    // Each seed grows its own network: the values differ.
+    assert!(num(&r, "scale_factor_sd") > 0.0);
+    assert_eq!(per[1]["seed"], 8);
+    assert!(r["seeds_note"].as_str().unwrap().contains("3 seeds"));
+    // Zero seeds is refused.
+    let zero = ExperimentOptions {
+        seeds: Some(0),
+        ..opts(&out, Backend::Cpu)
+    };
+    assert!(nsp::experiments::run("node", &zero).is_err());
+}
+
+#[test]
+fn the_cli_takes_seed_and_seeds() {
+    let out = TempOut::new("cli-seeds");
+    let dir = out.0.join("run");
+    let st = std::process::Command::new(env!("CARGO_BIN_EXE_nsp"))
+        .args([
+            "experiment",
+            "thesis_calibration",
+            "-q",
+            "--seed",
+            "11",
+            "--seeds",
+            "2",
+            "--out",
+        ])
+        .arg(&dir)
+        .stdout(std::process::Stdio::null())
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let text = std::fs::read_to_string(dir.join("report.json")).unwrap();
+    let r: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(r["seeds"], serde_json::json!([11, 12]));
+    assert_eq!(r["per_seed"].as_array().unwrap().len(), 2);
+    let bad = std::process::Command::new(env!("CARGO_BIN_EXE_nsp"))
+        .args(["experiment", "node", "-q", "--seeds", "0", "--out"])
+        .arg(out.0.join("bad"))
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+}
+
+// ---- thesis_calibration --------------------------------------------------
+
+#[test]
+fn the_thesis_scale_factor_needs_the_inverse_formula() {
+    use nsp::experiments::thesis_calibration as tc;
+    let out = TempOut::new("calibration");
+    let r = nsp::experiments::run("thesis_calibration", &opts(&out, Backend::Cpu)).unwrap();
+    let s = num(&r, "scale_factor");
+    assert_eq!(r["scale_factor_formula"], "inverse");
+    for printed in [tc::FIGURE_26, tc::APPENDIX_C] {
+        assert!(
+            tc::relative_error(s, printed) <= tc::TOLERANCE,
+            "{s} vs {printed}"
+        );
+    }
+    // nsp's own fan_in mode is about 100x below the printed values, and is
+    // rejected by the same tolerance.
+    let f = num(&r, "fan_in_scale_factor");
+    assert!(f < 0.02 * tc::APPENDIX_C, "{f}");
+    assert!(!r["reproducing_candidates"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|c| c == "fan_in"));
+    // A wrong set-up (no motor->visual link) is rejected too.
+    let without = &r["assumption_sensitivity"]["without_motor_link"];
+    assert!(without["relative_error_figure_26"].as_f64().unwrap() > tc::TOLERANCE);
+    assert_eq!(r["reconstructed"], false);
+    assert!(r["verdict"]
+        .as_str()
+        .unwrap()
+        .contains("not a reconstruction"));
 }
 
 #[test]

@@ -24,10 +24,9 @@ fn out_dir(name: &str) -> PathBuf {
 fn quick(name: &str) -> (serde_json::Value, PathBuf) {
     let out = out_dir(name);
     let opts = ExperimentOptions {
-        out: out.clone(),
-        backend: Backend::Cpu,
         quick: true,
         quiet: true,
+        ..ExperimentOptions::new(out.clone(), Backend::Cpu)
     };
     let r = run(name, &opts).unwrap_or_else(|e| panic!("{name}: {e}"));
     for f in r["figures"].as_array().expect("figures") {
@@ -62,7 +61,121 @@ fn self_org_discriminates_the_sixteen_images() {
     assert!(bubbles >= 1.0, "bubbles_per_response {bubbles}");
     // The untrained control is reported next to it.
     assert!(r["untrained"]["nn_accuracy"].as_u64().is_some());
+    // The marks, every one a count out of 16, mean over the seeds
+    // and per seed. The trained network and its lateral part discriminate
+    // on every seed (docs/experiments.md: chosen before these seeds were
+    // run; the shipped default seeds are 1991-1995).
+    let per = r["per_seed"].as_array().unwrap();
+    assert_eq!(per.len(), 5);
+    for p in per {
+        assert!(p["nn_accuracy"].as_f64().unwrap() >= 14.0, "{p}");
+        assert!(
+            p["feedforward_removed_accuracy"].as_f64().unwrap() >= 12.0,
+            "{p}"
+        );
+    }
+    assert!(num(&r, "feedforward_removed_accuracy") >= 12.0);
+    for k in ["shuffled_accuracy", "peak_over_half"] {
+        let v = num(&r, k);
+        assert!((0.0..=16.0).contains(&v), "{k} {v}");
+        assert!(r[&format!("{k}_sd")].as_f64().is_some(), "{k}_sd");
+        let f = num(&r, &format!("{k}_fraction"));
+        assert!((f - v / 16.0).abs() < 1e-12, "{k}_fraction {f}");
+    }
+    assert!((0.0..=16.0).contains(&num(&r, "untrained_accuracy")));
+    // The per-seed verdicts agree with the per-seed numbers.
+    let crit = &r["criteria"];
+    assert_eq!(
+        crit["shuffled_accuracy_at_most_8"].as_bool().unwrap(),
+        per[0]["shuffled_accuracy"].as_f64().unwrap() <= 8.0
+    );
+    assert_eq!(
+        crit["peak_over_half_at_least_14"].as_bool().unwrap(),
+        per[0]["peak_over_half"].as_f64().unwrap() >= 14.0
+    );
     let _ = std::fs::remove_dir_all(out);
+}
+
+#[test]
+fn without_lateral_links_nothing_is_left_when_the_feedforward_part_is_removed() {
+    use nsp::experiments::self_org::{simulate, Config};
+    let mut cfg = Config::builtin();
+    cfg.protocol.epoch_sets = 2;
+    cfg.protocol.compare = [1, 2];
+    let mut m = cfg.model.clone();
+    m["links"]
+        .as_array_mut()
+        .unwrap()
+        .retain(|l| l["name"] != "vc2vc");
+    cfg.model = m;
+    let o = simulate(&cfg, Backend::Cpu).unwrap();
+    for r in o.responses.iter().flatten() {
+        let scale = r
+            .net_input
+            .iter()
+            .fold(0.0f32, |a, &v| a.max(v.abs()))
+            .max(1e-6);
+        for (a, f) in r.net_input.iter().zip(&r.feedforward) {
+            assert!((a - f).abs() <= 1e-5 * scale, "net {a} vs feed-forward {f}");
+        }
+        assert!(r
+            .without_feedforward()
+            .iter()
+            .all(|x| x.abs() <= 1e-5 * scale));
+    }
+    // The feed-forward part alone discriminates (a fixed projection).
+    assert!(o.feedforward_only.nn_accuracy >= 14);
+}
+
+#[test]
+fn shuffling_keeps_each_rows_weights_and_moves_them() {
+    use nsp::experiments::self_org::{permute_rows, row_permutations};
+    let mut cfg = nsp::experiments::self_org::Config::builtin();
+    cfg.model["links"].as_array_mut().unwrap().truncate(1);
+    let model = nsp::model::Model::from_value(cfg.model.clone()).unwrap();
+    let net = nsp::growth::grow(&model).unwrap();
+    let csr = &net.classes[0].csr;
+    let w = &csr.weights;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let perm = row_permutations(csr, &mut rng);
+    let s = permute_rows(csr, w, &perm);
+    let mut moved = 0;
+    for i in 0..csr.row_ptr.len() - 1 {
+        let r = csr.row(i);
+        let (mut a, mut b) = (w[r.clone()].to_vec(), s[r.clone()].to_vec());
+        moved += a.iter().zip(&b).filter(|(x, y)| x != y).count();
+        a.sort_by(f32::total_cmp);
+        b.sort_by(f32::total_cmp);
+        assert_eq!(a, b, "row {i} keeps its weights");
+    }
+    assert!(moved > w.len() / 2, "{moved} of {} moved", w.len());
+    // Rows of equal weights: shuffling cannot change anything, the control
+    // would equal the trained network.
+    let flat = vec![0.5f32; w.len()];
+    assert_eq!(permute_rows(csr, &flat, &perm), flat);
+}
+
+#[test]
+fn peak_and_accuracy_scores_reject_wrong_responses() {
+    use nsp::experiments::self_org::{peak_over_half_of, Response};
+    let resp = |peak: f32| Response {
+        net_input: vec![0.0; 4],
+        output: vec![0.1, peak, 0.2, 0.0],
+        feedforward: vec![0.0; 4],
+    };
+    let rs: Vec<Response> = [0.4, 0.5, 0.51, 0.9, f32::NAN]
+        .iter()
+        .map(|&p| resp(p))
+        .collect();
+    // Strictly above 0.5; NaN never counts.
+    assert_eq!(peak_over_half_of(&rs), 2);
+    // Responses matched to the wrong images: accuracy collapses.
+    let set: Vec<Vec<f32>> = (0..16)
+        .map(|k| (0..64).map(|i| ((i * (k + 2)) % 19) as f32).collect())
+        .collect();
+    let mut wrong = set.clone();
+    wrong.rotate_left(1);
+    assert_eq!(compare_responses(&set, &wrong).nn_accuracy, 0);
 }
 
 #[test]

@@ -57,10 +57,11 @@ fn a_non_finite_state_stops_the_run_and_says_where() {
     );
     let a = nsp::record::npy::read_npy::<f32>(&out.join("record/hot.activation.npy")).unwrap();
     assert_eq!(a.shape, vec![c.data.len(), 3, 3]);
-    assert!(
-        !out.join("manifest.json").exists(),
-        "a failed run writes no manifest"
-    );
+    // The manifest says the run failed, and why.
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["status"], "failed", "{m}");
+    assert!(m["error"].as_str().unwrap().contains("area hot"), "{m}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

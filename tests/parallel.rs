@@ -663,3 +663,86 @@ fn memory_estimate_is_within_ten_percent_of_what_the_engines_hold() {
         );
     }
 }
+
+#[test]
+fn the_guard_scan_finds_what_the_reference_finds_in_large_states() {
+    // Two areas of 40,000 nodes: 480,000 float stage values, so the
+    // engine's one-pass scan runs in parallel pieces. A NaN or infinity in
+    // any stage, area or position is found, and reported as the reference
+    // reports it (the first in its order), also with two of them.
+    let area = |name: &str, kind| AreaNet {
+        name: String::from(name),
+        width: 200,
+        height: 200,
+        kind,
+        schedule: Schedule::every_cycle(),
+        neuron: NeuronParams::default(),
+    };
+    let net = Network {
+        seed: 5,
+        areas: vec![area("in", AreaKind::Input), area("x", AreaKind::Cortical)],
+        classes: vec![ClassNet {
+            name: String::from("in2x"),
+            link: 0,
+            class: 0,
+            from: 0,
+            to: 1,
+            sign: Sign::Excitatory,
+            threshold: 0.0,
+            priority: 1.0,
+            scale: 1.0,
+            learn: None,
+            csr: Csr::from_rows(
+                40_000,
+                &(0..40_000u32).map(|i| vec![(i, 0.5)]).collect::<Vec<_>>(),
+            ),
+        }],
+    };
+    let mut reference = CpuEngine::new(net.clone());
+    let mut p = ParallelEngine::new(net);
+    for e in [&mut reference as &mut dyn Engine, &mut p] {
+        e.set_output(0, &input_pattern(40_000, 0, 0)).unwrap();
+        e.run(0, 3).unwrap();
+    }
+    assert_eq!(p.find_non_finite().unwrap(), None);
+    assert_eq!(reference.find_non_finite().unwrap(), None);
+    let clean = reference.state().unwrap();
+    let places: [&[(usize, Stage, usize, f32)]; 6] = [
+        &[(1, Stage::Average, 39_999, f32::NAN)],
+        &[(0, Stage::NetInput, 0, f32::INFINITY)],
+        &[(1, Stage::Output, 20_000, f32::NEG_INFINITY)],
+        &[(1, Stage::Depression, 25_536, f32::NAN)],
+        &[
+            (1, Stage::Activation, 7, f32::INFINITY),
+            (1, Stage::Inhibition, 30_000, f32::NAN),
+        ],
+        &[
+            (1, Stage::Average, 3, f32::NAN),
+            (0, Stage::Output, 39_000, f32::INFINITY),
+        ],
+    ];
+    for place in places {
+        let mut s = clean.clone();
+        for &(a, stage, node, value) in place {
+            let st = &mut s.areas[a];
+            let v = match stage {
+                Stage::NetInput => &mut st.net_input,
+                Stage::Inhibition => &mut st.inhibition,
+                Stage::Activation => &mut st.activation,
+                Stage::Output => &mut st.output,
+                Stage::Depression => &mut st.depression,
+                Stage::Average => &mut st.average,
+                Stage::Refractory => unreachable!(),
+            };
+            v[node] = value;
+        }
+        reference.set_state(&s).unwrap();
+        p.set_state(&s).unwrap();
+        let (a, b) = (
+            reference.find_non_finite().unwrap(),
+            p.find_non_finite().unwrap(),
+        );
+        assert!(a.is_some(), "{place:?}");
+        assert_eq!(format!("{a:?}"), format!("{b:?}"), "{place:?}");
+    }
+}

@@ -6,11 +6,12 @@ use nsp::engine::{Engine, EngineError};
 use nsp::model::Model;
 use nsp::simulation::Simulation;
 use nsp::state::{Stage, State};
-use std::cell::RefCell;
-use std::rc::Rc;
+use std::sync::{Arc, Mutex};
 
 /// The engine calls made, as (from, to) cycle ranges.
-type Calls = Rc<RefCell<Vec<(u64, u64)>>>;
+// Engines are Send (a simulation may run on another thread), so the log
+// is shared through a mutex.
+type Calls = Arc<Mutex<Vec<(u64, u64)>>>;
 
 /// The reference engine, logging every `run` and `step` as (from, to).
 struct Logged {
@@ -29,11 +30,11 @@ impl Engine for Logged {
         self.inner.set_output(area, values)
     }
     fn step(&mut self, t: u64) -> Result<(), EngineError> {
-        self.log.borrow_mut().push((t, t + 1));
+        self.log.lock().unwrap().push((t, t + 1));
         self.inner.step(t)
     }
     fn run(&mut self, from: u64, to: u64) -> Result<(), EngineError> {
-        self.log.borrow_mut().push((from, to));
+        self.log.lock().unwrap().push((from, to));
         self.inner.run(from, to)
     }
     fn read_stage(&mut self, area: usize, stage: Stage) -> Result<Vec<f32>, EngineError> {
@@ -52,7 +53,7 @@ impl Engine for Logged {
 
 fn simulation(model: &Model) -> (Simulation, Calls) {
     let net = nsp::growth::grow(model).unwrap();
-    let log = Rc::new(RefCell::new(Vec::new()));
+    let log = Arc::new(Mutex::new(Vec::new()));
     let engine = Logged {
         inner: CpuEngine::new(net),
         log: log.clone(),
@@ -91,7 +92,7 @@ fn compare(model: &Model, cycles: u64, observe: u64) -> Vec<(u64, u64)> {
     assert_eq!(a.engine.state().unwrap(), b.engine.state().unwrap());
     assert_eq!(a.world.state(), b.world.state());
     assert_eq!(moves_a, moves_b);
-    let calls = log.borrow().clone();
+    let calls = log.lock().unwrap().clone();
     // The calls cover 0..cycles, in order, without gaps.
     let mut at = 0;
     for &(from, to) in &calls {

@@ -47,7 +47,8 @@ use crate::model::Sign;
 use crate::network::Network;
 use crate::state::{AreaState, Stage, State};
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::Instant;
 
 /// Tuning of the work split. None of it changes a result.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -227,6 +228,135 @@ pub struct ParallelEngine {
     snap_needed: Vec<bool>,
     area_ptrs: Vec<AreaPtrs>,
     weight_ptrs: Vec<WeightPtr>,
+    /// Time counters while profiling ([`ParallelEngine::set_profiling`]);
+    /// `None` (the default) costs one branch per chunk part.
+    counters: Option<Box<Counters>>,
+}
+
+/// Where the time of the profiled cycles went
+/// ([`ParallelEngine::set_profiling`], `nsp bench --profile`). Times are
+/// seconds summed over the profiled cycles; the parts of the pass
+/// (`busy_s` and the per-area and per-class times) are thread time, summed
+/// over the threads.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Profile {
+    /// Cycles profiled.
+    pub cycles: u64,
+    /// rayon's threads.
+    pub threads: usize,
+    /// Wall time of `step`, in all.
+    pub step_s: f64,
+    /// Of it, before the pass over the chunks: what fires, the presynaptic
+    /// buffers `t_j`, the snapshots, the pointer tables.
+    pub prepare_s: f64,
+    /// Of it, the pass over the chunks (wall time).
+    pub pass_s: f64,
+    /// Of it, the rest: the NaN flags after the pass.
+    pub finish_s: f64,
+    /// Cycles whose pass ran on the calling thread (less work than
+    /// `sequential_below`).
+    pub sequential_cycles: u64,
+    /// Thread time inside the chunks (input, node update, learning and the
+    /// little around them).
+    pub busy_s: f64,
+    /// Threads x pass wall time - busy: threads waiting for the last chunk
+    /// of a pass (imbalance, the barrier at its end) and rayon's handing out
+    /// of chunks.
+    pub idle_s: f64,
+    pub areas: Vec<AreaProfile>,
+    pub classes: Vec<ClassProfile>,
+}
+
+/// One area's part of a [`Profile`] (thread time).
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct AreaProfile {
+    pub name: String,
+    pub nodes: usize,
+    /// Input sums of every class into the area.
+    pub input_s: f64,
+    /// Node updates (steps 2-6).
+    pub update_s: f64,
+    /// Learning of every class into the area.
+    pub learn_s: f64,
+}
+
+/// One class' part of a [`Profile`] (thread time).
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct ClassProfile {
+    pub name: String,
+    pub links: usize,
+    /// The input kernel the class takes: `transposed`, `avx512`, `avx2`,
+    /// `scalar`, or `exact` (non-finite weights: the reference's branch).
+    pub kernel: &'static str,
+    pub input_s: f64,
+    pub learn_s: f64,
+}
+
+/// The engine's time counters, in nanoseconds.
+struct Counters {
+    class_input: Vec<AtomicU64>,
+    class_learn: Vec<AtomicU64>,
+    area_update: Vec<AtomicU64>,
+    busy: AtomicU64,
+    cycles: u64,
+    sequential: u64,
+    step: u64,
+    prepare: u64,
+    pass: u64,
+    /// Sum over cycles of threads used x pass wall time.
+    thread_pass: u64,
+}
+
+impl Counters {
+    fn new(classes: usize, areas: usize) -> Counters {
+        let z = |n: usize| (0..n).map(|_| AtomicU64::new(0)).collect();
+        Counters {
+            class_input: z(classes),
+            class_learn: z(classes),
+            area_update: z(areas),
+            busy: AtomicU64::new(0),
+            cycles: 0,
+            sequential: 0,
+            step: 0,
+            prepare: 0,
+            pass: 0,
+            thread_pass: 0,
+        }
+    }
+}
+
+/// A stopwatch for [`Counters`]: nothing at all when profiling is off.
+struct Lap<'a> {
+    counters: Option<&'a Counters>,
+    last: Option<Instant>,
+}
+
+impl<'a> Lap<'a> {
+    #[inline(always)]
+    fn start(counters: Option<&'a Counters>) -> Self {
+        Lap {
+            counters,
+            last: counters.map(|_| Instant::now()),
+        }
+    }
+
+    /// Adds the time since the last lap (or the start) to the counter
+    /// `pick` chooses.
+    #[inline(always)]
+    fn lap(&mut self, pick: impl FnOnce(&'a Counters) -> &'a AtomicU64) {
+        if let (Some(c), Some(last)) = (self.counters, self.last.as_mut()) {
+            let now = Instant::now();
+            pick(c).fetch_add((now - *last).as_nanos() as u64, Ordering::Relaxed);
+            *last = now;
+        }
+    }
+}
+
+fn nanos(from: Option<Instant>, to: Option<Instant>) -> u64 {
+    match (from, to) {
+        (Some(a), Some(b)) => (b - a).as_nanos() as u64,
+        _ => 0,
+    }
 }
 
 /// Checks what the kernels rely on instead of bounds checks: every class'
@@ -410,6 +540,7 @@ impl ParallelEngine {
             snap_needed: vec![false; n_areas],
             area_ptrs: vec![AreaPtrs::NULL; n_areas],
             weight_ptrs: vec![WeightPtr(std::ptr::null_mut()); n_classes],
+            counters: None,
             pre_keys,
             net,
         })
@@ -458,6 +589,81 @@ impl ParallelEngine {
     /// Number of chunks (for tests of the work split).
     pub fn chunk_count(&self) -> usize {
         self.chunks.len()
+    }
+
+    /// Switches the time counters of [`ParallelEngine::profile`] on (from
+    /// zero) or off. They change no result; on, they cost two clock reads
+    /// per chunk and class.
+    pub fn set_profiling(&mut self, on: bool) {
+        self.counters =
+            on.then(|| Box::new(Counters::new(self.net.classes.len(), self.net.areas.len())));
+    }
+
+    /// Where the time of the cycles since profiling was switched on went;
+    /// `None` while it is off.
+    pub fn profile(&self) -> Option<Profile> {
+        let c = self.counters.as_deref()?;
+        let s = |n: u64| n as f64 * 1e-9;
+        let get = |a: &AtomicU64| s(a.load(Ordering::Relaxed));
+        let classes: Vec<ClassProfile> = self
+            .net
+            .classes
+            .iter()
+            .enumerate()
+            .map(|(k, class)| ClassProfile {
+                name: class.name.clone(),
+                links: class.csr.nnz(),
+                kernel: self.input_kernel(k),
+                input_s: get(&c.class_input[k]),
+                learn_s: get(&c.class_learn[k]),
+            })
+            .collect();
+        let areas = self
+            .net
+            .areas
+            .iter()
+            .enumerate()
+            .map(|(a, area)| AreaProfile {
+                name: area.name.clone(),
+                nodes: area.nodes(),
+                input_s: self.classes_into[a]
+                    .iter()
+                    .map(|&k| classes[k].input_s)
+                    .sum(),
+                update_s: get(&c.area_update[a]),
+                learn_s: self.learn_into[a].iter().map(|&k| classes[k].learn_s).sum(),
+            })
+            .collect();
+        let busy = c.busy.load(Ordering::Relaxed);
+        Some(Profile {
+            cycles: c.cycles,
+            threads: rayon::current_num_threads(),
+            step_s: s(c.step),
+            prepare_s: s(c.prepare),
+            pass_s: s(c.pass),
+            finish_s: s(c.step.saturating_sub(c.prepare + c.pass)),
+            sequential_cycles: c.sequential,
+            busy_s: s(busy),
+            idle_s: s(c.thread_pass.saturating_sub(busy)),
+            areas,
+            classes,
+        })
+    }
+
+    /// The name of the input kernel class `k` takes now.
+    fn input_kernel(&self, k: usize) -> &'static str {
+        if !self.finite[k] {
+            return "exact";
+        }
+        if !self.gatherable[k] {
+            return "scalar";
+        }
+        match self.kernel {
+            Kernel::Avx512 | Kernel::Avx2 if self.transpose[k] => "transposed",
+            Kernel::Avx512 => "avx512",
+            Kernel::Avx2 => "avx2",
+            _ => "scalar",
+        }
     }
 
     /// Decides what cycle `t` runs and prepares the presynaptic buffers.
@@ -543,6 +749,9 @@ impl ParallelEngine {
         let (r0, r1) = (chunk.rows.start, chunk.rows.end);
         let n = r1 - r0;
         let p = self.area_ptrs[a];
+        let counters = self.counters.as_deref();
+        let start = counters.map(|_| Instant::now());
+        let mut lap = Lap::start(counters);
         if self.area_fires[a] {
             // This chunk's rows of A and I: nobody else touches them.
             let exc = std::slice::from_raw_parts_mut(p.net_input.add(r0), n);
@@ -590,9 +799,11 @@ impl ParallelEngine {
                 } else {
                     row_sums::<true>(&csr.row_ptr, cols, w, tj, done, r1, emit);
                 }
+                lap.lap(|c| &c.class_input[k]);
             }
             // 2-6. Node update.
             update_nodes(&self.net, a, &p, r0, r1, t, self.kernel);
+            lap.lap(|c| &c.area_update[a]);
         }
         // Learning of this chunk's rows: post = s*_i as it stands now.
         for &k in &self.learn_into[a] {
@@ -627,6 +838,10 @@ impl ParallelEngine {
             if nan {
                 self.nan_seen[k].store(true, Ordering::Relaxed);
             }
+            lap.lap(|c| &c.class_learn[k]);
+        }
+        if let Some(c) = counters {
+            c.busy.fetch_add(nanos(start, lap.last), Ordering::Relaxed);
         }
     }
 }
@@ -992,8 +1207,26 @@ impl Engine for ParallelEngine {
         host_set_output(&mut self.areas, &self.net, area, values)
     }
 
+    /// Several cycles run on one of rayon's threads, the calling thread
+    /// waiting for them all (`rayon::scope`): between two cycles the
+    /// thread that prepares the next one is one of the pool's, already
+    /// running, instead of a thread outside it that hands each cycle's pass
+    /// to the pool and sleeps until it is done. Same cycles, same results;
+    /// measured on this project's 2-core machine, block by block in one
+    /// process: Neurobot II 36 -> 21-25 µs a cycle, darwin3 3% less,
+    /// edelman unchanged (within 2%).
+    fn run(&mut self, from: u64, to: u64) -> Result<(), EngineError> {
+        if to > from + 1 {
+            return rayon::scope(|_| (from..to).try_for_each(|t| self.step(t)));
+        }
+        (from..to).try_for_each(|t| self.step(t))
+    }
+
     fn step(&mut self, t: u64) -> Result<(), EngineError> {
+        let profiling = self.counters.is_some();
+        let t0 = profiling.then(Instant::now);
         let work = self.prepare(t);
+        let t1 = profiling.then(Instant::now);
         let this = &*self;
         let active = |c: &&Chunk| {
             this.area_fires[c.area] || this.learn_into[c.area].iter().any(|&k| this.learn_fires[k])
@@ -1001,7 +1234,8 @@ impl Engine for ParallelEngine {
         // SAFETY: chunks own disjoint rows, and `prepare` just made the
         // pointer tables for this cycle; nothing resizes the vectors behind
         // them until the loop ends.
-        if work >= self.opts.sequential_below {
+        let parallel = work >= self.opts.sequential_below;
+        if parallel {
             self.chunks
                 .par_iter()
                 .with_max_len(1)
@@ -1012,10 +1246,25 @@ impl Engine for ParallelEngine {
                 unsafe { this.run_chunk(c, t) };
             }
         }
+        let t2 = profiling.then(Instant::now);
         for (k, seen) in self.nan_seen.iter().enumerate() {
             if seen.swap(false, Ordering::Relaxed) {
                 self.finite[k] = false;
             }
+        }
+        if let Some(c) = self.counters.as_deref_mut() {
+            let pass = nanos(t1, t2);
+            let threads = if parallel {
+                rayon::current_num_threads() as u64
+            } else {
+                1
+            };
+            c.cycles += 1;
+            c.sequential += u64::from(!parallel);
+            c.step += nanos(t0, profiling.then(Instant::now));
+            c.prepare += nanos(t0, t1);
+            c.pass += pass;
+            c.thread_pass += threads * pass;
         }
         Ok(())
     }
@@ -1043,6 +1292,16 @@ impl Engine for ParallelEngine {
     }
 
     fn find_non_finite(&mut self) -> Result<Option<NonFinite>, EngineError> {
+        // `nsp run`'s guard asks this every 16 cycles, and nearly always
+        // the answer is no: one branch-free pass over every float stage
+        // says so (one parallel pass where the stages are large; a
+        // parallel search per array, 6 per area, cost more than a cycle
+        // of darwin3). Only when it finds something does the ordered
+        // search below run.
+        let weights_known_finite = self.finite.iter().all(|&f| f);
+        if weights_known_finite && !any_non_finite_stage(&self.areas) {
+            return Ok(None);
+        }
         // The reference's search order: areas, float stages, nodes; then
         // classes and links. Each array is scanned in parallel.
         for (a, s) in self.areas.iter().enumerate() {
@@ -1078,6 +1337,34 @@ impl Engine for ParallelEngine {
         }
         Ok(None)
     }
+}
+
+/// Whether `v` holds a NaN or an infinity, without a branch per element
+/// (so that it vectorises).
+fn has_non_finite(v: &[f32]) -> bool {
+    v.chunks(1024)
+        .any(|c| c.iter().fold(false, |bad, x| bad | !x.is_finite()))
+}
+
+/// Whether any float stage of any area holds a NaN or an infinity: one
+/// pass, spread over the threads in pieces of 64k values when there are
+/// more than 256k of them.
+fn any_non_finite_stage(areas: &[AreaState]) -> bool {
+    const PIECE: usize = 1 << 16;
+    let stages = || {
+        areas.iter().flat_map(|s| {
+            Stage::ALL
+                .into_iter()
+                .filter(|&st| st != Stage::Refractory)
+                .map(move |st| s.float_stage(st))
+        })
+    };
+    let total: usize = stages().map(|v| v.len()).sum();
+    if total <= 4 * PIECE {
+        return stages().any(has_non_finite);
+    }
+    let pieces: Vec<&[f32]> = stages().flat_map(|v| v.chunks(PIECE)).collect();
+    pieces.par_iter().any(|v| has_non_finite(v))
 }
 
 /// The gather kernels. Each does what the scalar loops do, lane for lane:

@@ -442,8 +442,22 @@ pub(crate) fn image_grid(rows: &[(Option<String>, Vec<RgbaImage>)], gap: u32) ->
     out
 }
 
+/// The report keys averaged over seeds (see [`super::run`]).
+pub const MARKS: &[&str] = &[
+    "bubbles",
+    "spacing",
+    "spacing_cv",
+    "predicted_spacing",
+    "kohonen_bubbles",
+    "drift.ratio_x",
+    "probabilistic.bubbles",
+    "probabilistic.spacing",
+    "probabilistic.spacing_cv",
+];
+
 pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentError> {
-    let model = Model::from_json(MODEL_JSON).map_err(ExperimentError::failed)?;
+    let mut model = Model::from_json(MODEL_JSON).map_err(ExperimentError::failed)?;
+    model.seed = opts.seed_or(model.seed);
     let cycles: u64 = if opts.quick { 200 } else { model.cycles };
     let gif_every = if opts.quick { 25 } else { 6 };
     let gif_path = opts.out.join("bubbles_drift.gif");

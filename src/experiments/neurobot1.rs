@@ -514,8 +514,19 @@ print("wrote", os.path.join(here, "minisom.json"))
     )
 }
 
+/// The report keys averaged over seeds (see [`super::run`]).
+pub const MARKS: &[&str] = &[
+    "quantization_error",
+    "topographic_error",
+    "topographic_error_4",
+    "config_space_flipped_cells",
+    "image_space_flipped_cells",
+];
+
 pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentError> {
-    run_with(opts, &Config::builtin())
+    let mut cfg = Config::builtin();
+    cfg.seed = opts.seed_or(cfg.seed);
+    run_with(opts, &cfg)
 }
 
 /// Runs the experiment with a given configuration.

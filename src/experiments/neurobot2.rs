@@ -81,9 +81,21 @@ fn short(x: f32) -> f64 {
     format!("{x}").parse().unwrap_or(x as f64)
 }
 
+/// The report keys averaged over seeds (see [`super::run`]).
+pub const MARKS: &[&str] = &[
+    "fraction_saturated",
+    "fraction_dead",
+    "areas.visual.mean",
+    "areas.motor.mean",
+    "areas.sender.mean",
+    "arm.moves",
+    "arm.refused",
+];
+
 pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentError> {
     let cycles = if opts.quick { QUICK_CYCLES } else { CYCLES };
-    let model = Model::load(None).map_err(failed)?;
+    let mut model = Model::load(None).map_err(failed)?;
+    model.seed = opts.seed_or(model.seed);
     let net = crate::growth::grow(&model).map_err(failed)?;
     let areas: Vec<(String, bool, usize, usize)> = net
         .areas

@@ -239,8 +239,12 @@ fn bisect_onset(osc: impl Fn(f32) -> bool, mut lo: f32, mut hi: f32, tol: f32) -
     hi
 }
 
+/// The report keys averaged over seeds (see [`super::run`]).
+pub const MARKS: &[&str] = &["max_abs_diff", "oscillation_onset"];
+
 pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentError> {
-    let model = Model::from_json(MODEL_JSON).map_err(ExperimentError::failed)?;
+    let mut model = Model::from_json(MODEL_JSON).map_err(ExperimentError::failed)?;
+    model.seed = opts.seed_or(model.seed);
     let model_text: serde_json::Value =
         serde_json::from_str(MODEL_JSON).map_err(ExperimentError::failed)?;
     let net = crate::growth::grow(&model).map_err(ExperimentError::failed)?;

@@ -245,6 +245,80 @@ pub use super::metrics::count_bubbles;
 pub struct Response {
     pub net_input: Vec<f32>,
     pub output: Vec<f32>,
+    /// The retina->cortex part of `net_input` (see [`feedforward_input`]).
+    pub feedforward: Vec<f32>,
+}
+
+impl Response {
+    /// The net input minus its feed-forward part: what the cortex' own
+    /// (lateral) links contribute.
+    pub fn without_feedforward(&self) -> Vec<f32> {
+        self.net_input
+            .iter()
+            .zip(&self.feedforward)
+            .map(|(a, f)| a - f)
+            .collect()
+    }
+
+    /// The largest output of the test.
+    pub fn peak_output(&self) -> f32 {
+        super::metrics::finite_max(&self.output).unwrap_or(0.0)
+    }
+}
+
+/// The net input one excitatory class gives its sink area: `w_k sum_j
+/// c_ij (o_j - theta_E) [o_j > theta_E]` for every sink row `i` of `class`,
+/// with `weights` in CSR order and `pre` the source area's output.
+pub fn feedforward_input(
+    class: &crate::network::ClassNet,
+    weights: &[f32],
+    pre: &[f32],
+) -> Vec<f32> {
+    let csr = &class.csr;
+    let rows = csr.row_ptr.len().saturating_sub(1);
+    (0..rows)
+        .map(|i| {
+            let s: f64 = csr
+                .row(i)
+                .map(|l| {
+                    let o = pre[csr.col_idx[l] as usize];
+                    if o > class.threshold {
+                        weights[l] as f64 * (o - class.threshold) as f64
+                    } else {
+                        0.0
+                    }
+                })
+                .sum();
+            (class.scale as f64 * s) as f32
+        })
+        .collect()
+}
+
+/// The weights of a class with every sink row's entries permuted by
+/// `perm[i]` (a permutation of `0..row length`): entry `k` of row `i`
+/// gets the weight of entry `perm[i][k]`.
+pub fn permute_rows(csr: &crate::csr::Csr, weights: &[f32], perm: &[Vec<usize>]) -> Vec<f32> {
+    let mut out = weights.to_vec();
+    for (i, p) in perm.iter().enumerate() {
+        let r = csr.row(i);
+        for (k, &src) in p.iter().enumerate() {
+            out[r.start + k] = weights[r.start + src];
+        }
+    }
+    out
+}
+
+/// One random permutation per sink row of `csr`.
+pub fn row_permutations(csr: &crate::csr::Csr, rng: &mut ChaCha8Rng) -> Vec<Vec<usize>> {
+    use rand::seq::SliceRandom;
+    let rows = csr.row_ptr.len().saturating_sub(1);
+    (0..rows)
+        .map(|i| {
+            let mut p: Vec<usize> = (0..csr.row(i).len()).collect();
+            p.shuffle(rng);
+            p
+        })
+        .collect()
 }
 
 /// Everything one run measured.
@@ -253,9 +327,18 @@ pub struct Outcome {
     pub images: Vec<Vec<f32>>,
     /// Responses after `compare[0]` and `compare[1]`.
     pub responses: [Vec<Response>; 2],
+    /// The same tests with the trained retina->cortex weights permuted
+    /// within each sink row (one permutation, the same at both epoch-sets).
+    pub shuffled: [Vec<Response>; 2],
     /// Learned retina->cortex weights after growth, `compare[0]`, `compare[1]`.
     pub weights: [Vec<f32>; 3],
     pub comparison: Comparison,
+    /// The comparison of the shuffled-weight responses.
+    pub shuffled_comparison: Comparison,
+    /// The comparison of the net inputs minus their feed-forward parts.
+    pub feedforward_removed: Comparison,
+    /// The comparison of the feed-forward parts alone.
+    pub feedforward_only: Comparison,
     /// The same comparison for the grown, untrained network: two test sets
     /// before any training, from different random starts (a control).
     pub untrained: Comparison,
@@ -323,8 +406,52 @@ fn set_area(engine: &mut dyn Engine, area: usize, s: AreaState) -> Result<(), Ex
     engine.set_state(&state).map_err(failed)
 }
 
-/// Passes every image through the network from the engine's current
-/// state (see the module documentation) and restores that state.
+/// Passes every image through the network from state `start` (see the
+/// module documentation) and puts the engine back into the state it was
+/// in. The feed-forward part of each response is computed from the
+/// weights of the test's last neural update.
+#[allow(clippy::too_many_arguments)]
+fn test_from(
+    engine: &mut dyn Engine,
+    net: &Network,
+    ix: &Parts,
+    p: &Protocol,
+    images: &[Vec<f32>],
+    rng: &mut ChaCha8Rng,
+    t: u64,
+    start: &State,
+) -> Result<Vec<Response>, ExperimentError> {
+    let saved = engine.state().map_err(failed)?;
+    let mut out = Vec::with_capacity(images.len());
+    for img in images {
+        let mut s = start.clone();
+        if let Some(a) = start_state(net, ix.visual, p.test_start, rng) {
+            s.areas[ix.visual] = a;
+        }
+        engine.set_state(&s).map_err(failed)?;
+        engine.set_output(ix.retina, img).map_err(failed)?;
+        let last = t + p.test_cycles.max(1) - 1;
+        engine.run(t, last).map_err(failed)?;
+        let w = engine.read_weights(ix.r2vc).map_err(failed)?;
+        let pre = engine
+            .read_stage(ix.retina, Stage::Output)
+            .map_err(failed)?;
+        engine.run(last, last + 1).map_err(failed)?;
+        out.push(Response {
+            net_input: engine
+                .read_stage(ix.visual, Stage::NetInput)
+                .map_err(failed)?,
+            output: engine
+                .read_stage(ix.visual, Stage::Output)
+                .map_err(failed)?,
+            feedforward: feedforward_input(&net.classes[ix.r2vc], &w, &pre),
+        });
+    }
+    engine.set_state(&saved).map_err(failed)?;
+    Ok(out)
+}
+
+/// [`test_from`] the engine's current state.
 fn test_all(
     engine: &mut dyn Engine,
     net: &Network,
@@ -334,27 +461,8 @@ fn test_all(
     rng: &mut ChaCha8Rng,
     t: u64,
 ) -> Result<Vec<Response>, ExperimentError> {
-    let saved = engine.state().map_err(failed)?;
-    let mut out = Vec::with_capacity(images.len());
-    for img in images {
-        let mut s = saved.clone();
-        if let Some(a) = start_state(net, ix.visual, p.test_start, rng) {
-            s.areas[ix.visual] = a;
-        }
-        engine.set_state(&s).map_err(failed)?;
-        engine.set_output(ix.retina, img).map_err(failed)?;
-        engine.run(t, t + p.test_cycles).map_err(failed)?;
-        out.push(Response {
-            net_input: engine
-                .read_stage(ix.visual, Stage::NetInput)
-                .map_err(failed)?,
-            output: engine
-                .read_stage(ix.visual, Stage::Output)
-                .map_err(failed)?,
-        });
-    }
-    engine.set_state(&saved).map_err(failed)?;
-    Ok(out)
+    let start = engine.state().map_err(failed)?;
+    test_from(engine, net, ix, p, images, rng, t, &start)
 }
 
 /// Trains and tests (no figures). `backend` picks the engine.
@@ -375,8 +483,12 @@ pub fn simulate(cfg: &Config, backend: engine::Backend) -> Result<Outcome, Exper
     let grown = net.classes[ix.r2vc].csr.weights.clone();
     let (mut engine, note) = engine::select(backend, net.clone()).map_err(failed)?;
     let mut rng = ChaCha8Rng::seed_from_u64(model.seed ^ 0x05e1_f0e6);
+    // The shuffled control's permutations and its own random starts.
+    let mut shuffle_rng = ChaCha8Rng::seed_from_u64(model.seed ^ 0x5bff_1ed0);
+    let perm = row_permutations(&net.classes[ix.r2vc].csr, &mut shuffle_rng);
     let mut t = 0u64;
     let mut responses: [Vec<Response>; 2] = [Vec::new(), Vec::new()];
+    let mut shuffled: [Vec<Response>; 2] = [Vec::new(), Vec::new()];
     let mut weights = [grown.clone(), Vec::new(), Vec::new()];
     let mut weight_trace = Vec::new();
     let mut untrained = [Vec::new(), Vec::new()];
@@ -400,13 +512,32 @@ pub fn simulate(cfg: &Config, backend: engine::Backend) -> Result<Outcome, Exper
             w.iter().filter(|&&x| x > 0.95).count() as f64 / n,
         ]);
         if let Some(k) = p.compare.iter().position(|&e| e == epoch) {
-            weights[k + 1] = w;
             responses[k] = test_all(engine.as_mut(), &net, &ix, p, &images, &mut rng, t)?;
+            let mut start = engine.state().map_err(failed)?;
+            start.weights[ix.r2vc] = permute_rows(&net.classes[ix.r2vc].csr, &w, &perm);
+            shuffled[k] = test_from(
+                engine.as_mut(),
+                &net,
+                &ix,
+                p,
+                &images,
+                &mut shuffle_rng,
+                t,
+                &start,
+            )?;
+            weights[k + 1] = w;
         }
     }
     let net_of =
         |r: &[Response]| -> Vec<Vec<f32>> { r.iter().map(|r| r.net_input.clone()).collect() };
     let comparison = compare_responses(&net_of(&responses[0]), &net_of(&responses[1]));
+    let shuffled_comparison = compare_responses(&net_of(&shuffled[0]), &net_of(&shuffled[1]));
+    let lat =
+        |r: &[Response]| -> Vec<Vec<f32>> { r.iter().map(Response::without_feedforward).collect() };
+    let feedforward_removed = compare_responses(&lat(&responses[0]), &lat(&responses[1]));
+    let ff =
+        |r: &[Response]| -> Vec<Vec<f32>> { r.iter().map(|r| r.feedforward.clone()).collect() };
+    let feedforward_only = compare_responses(&ff(&responses[0]), &ff(&responses[1]));
     let untrained = compare_responses(&net_of(&untrained[0]), &net_of(&untrained[1]));
     let all: Vec<&Response> = responses.iter().flatten().collect();
     let bubbles_per_response = all
@@ -417,8 +548,12 @@ pub fn simulate(cfg: &Config, backend: engine::Backend) -> Result<Outcome, Exper
     Ok(Outcome {
         images,
         responses,
+        shuffled,
         weights,
         comparison,
+        shuffled_comparison,
+        feedforward_removed,
+        feedforward_only,
         untrained,
         bubbles_per_response,
         weight_trace,
@@ -658,8 +793,49 @@ fn write_figures(out: &Path, cfg: &Config, o: &Outcome) -> Result<Vec<String>, E
     Ok(files)
 }
 
+/// The report keys averaged over seeds (see [`super::run`]).
+pub const MARKS: &[&str] = &[
+    "nn_accuracy",
+    "shuffled_accuracy",
+    "feedforward_removed_accuracy",
+    "peak_over_half",
+    "untrained_accuracy",
+    "feedforward_only_accuracy",
+    "nn_accuracy_fraction",
+    "shuffled_accuracy_fraction",
+    "feedforward_removed_accuracy_fraction",
+    "peak_over_half_fraction",
+    "same_image_corr",
+    "cross_image_corr",
+    "bubbles_per_response",
+    "mean_peak_output",
+    "nn_margin_min",
+    "final_weights.mean",
+];
+
+/// How many of the responses have a peak output above 0.5.
+pub fn peak_over_half_of(responses: &[Response]) -> usize {
+    responses.iter().filter(|r| r.peak_output() > 0.5).count()
+}
+
+fn peak_over_half(responses: &[Response]) -> usize {
+    peak_over_half_of(responses)
+}
+
+/// Mean over the responses of the peak output.
+pub fn mean_peak(responses: &[Response]) -> f64 {
+    responses
+        .iter()
+        .map(|r| r.peak_output() as f64)
+        .sum::<f64>()
+        / responses.len().max(1) as f64
+}
+
 pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentError> {
-    let cfg = Config::builtin();
+    let mut cfg = Config::builtin();
+    if let Some(s) = opts.seed {
+        cfg.model["seed"] = json!(s);
+    }
     run_with(opts, &cfg)
 }
 
@@ -698,6 +874,9 @@ pub fn run_with(
         .flatten()
         .filter(|r| r.output.iter().any(|&v| v > 0.5))
         .count();
+    let peak_over_half = peak_over_half(&o.responses[1]);
+    let images = o.images.len();
+    let frac = |n: usize| n as f64 / images.max(1) as f64;
     Ok(json!({
         "experiment": "self_org",
         "thesis": "Section 5.3.2, Figures 42-45",
@@ -709,6 +888,39 @@ pub fn run_with(
         "cross_image_corr": c.cross_image_corr,
         "corr_gap": c.same_image_corr - c.cross_image_corr,
         "nn_accuracy": c.nn_accuracy,
+        "shuffled_accuracy": o.shuffled_comparison.nn_accuracy,
+        "feedforward_removed_accuracy": o.feedforward_removed.nn_accuracy,
+        "peak_over_half": peak_over_half,
+        "untrained_accuracy": o.untrained.nn_accuracy,
+        "feedforward_only_accuracy": o.feedforward_only.nn_accuracy,
+        "nn_accuracy_fraction": frac(c.nn_accuracy),
+        "shuffled_accuracy_fraction": frac(o.shuffled_comparison.nn_accuracy),
+        "feedforward_removed_accuracy_fraction": frac(o.feedforward_removed.nn_accuracy),
+        "peak_over_half_fraction": frac(peak_over_half),
+        "peak_over_half_first": peak_over_half_of(&o.responses[0]),
+        "mean_peak_output": mean_peak(&o.responses[1]),
+        "controls": {
+            "shuffled": {
+                "what": "the trained retina->cortex weights of both compared epoch-sets permuted within each cortex node's row (one permutation per row, the same at both epoch-sets), then the same tests",
+                "nn_accuracy": o.shuffled_comparison.nn_accuracy,
+                "same_image_corr": o.shuffled_comparison.same_image_corr,
+                "cross_image_corr": o.shuffled_comparison.cross_image_corr,
+                "peak_over_half": peak_over_half_of(&o.shuffled[1]),
+            },
+            "feedforward_removed": {
+                "what": "the comparison on each response's net input minus its retina->cortex part (computed from the clamped image and the weights of the test's last update): what the lateral links bring",
+                "nn_accuracy": o.feedforward_removed.nn_accuracy,
+                "same_image_corr": o.feedforward_removed.same_image_corr,
+                "cross_image_corr": o.feedforward_removed.cross_image_corr,
+            },
+            "feedforward_only": {
+                "what": "the comparison on the retina->cortex part alone (a fixed projection of the image: it discriminates whatever the cortex does)",
+                "nn_accuracy": o.feedforward_only.nn_accuracy,
+                "same_image_corr": o.feedforward_only.same_image_corr,
+                "cross_image_corr": o.feedforward_only.cross_image_corr,
+            },
+        },
+        "peak_over_half_definition": format!("tests at epoch-set {} (one per image) in which some cortex node's output exceeds 0.5", p.compare[1]),
         "images": o.images.len(),
         "nearest": c.nearest,
         "nn_margins": margins,
@@ -725,6 +937,9 @@ pub fn run_with(
         "criteria": {
             "nn_accuracy_at_least_14": c.nn_accuracy >= 14,
             "corr_gap_at_least_0.2": c.same_image_corr - c.cross_image_corr >= 0.2,
+            "shuffled_accuracy_at_most_8": o.shuffled_comparison.nn_accuracy <= 8,
+            "feedforward_removed_accuracy_at_least_12": o.feedforward_removed.nn_accuracy >= 12,
+            "peak_over_half_at_least_14": peak_over_half >= 14,
         },
         "figures": files,
     }))

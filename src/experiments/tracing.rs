@@ -1,56 +1,219 @@
 //! The `tracing` experiment (thesis Section 5.2.1, Figure 41): the arm
 //! turns counter-clockwise in front of the eye and leaves a fading
-//! impression on the visual cortex ("temporal tracing").
+//! impression on the visual cortex ("temporal tracing", "induced by
+//! feedback").
 //!
 //! Joint 0 is driven by a constant agonist signal: a 6x1 input area,
 //! clamped once to `[1, 0, 0, 0, 0, 0]` with [`crate::engine::Engine::set_output`],
 //! feeds the sender area one-to-one, so joint 0's agonist is near 1 and
 //! every other node rests (joints 1 and 2 get equal agonist and antagonist
 //! and stay put). The retina (32x32) projects with a narrow Gaussian onto
-//! the visual cortex (32x32), whose activation keeps `decay = 0.9` of its
-//! previous value each cycle: the recurrent term of the activation
-//! equation is the feedback that holds the impression.
+//! the visual cortex (32x32).
 //!
-//! `trace_half_life` (cycles; see [`probe_half_lives`]): for every visual
-//! node whose retinal cell the arm covered (coverage >= 0.5) and then left
-//! (coverage back to 0, staying 0 for at least [`HOLD`] cycles), the cycles
-//! from the first uncovered cycle `t0` until its activation is at most
-//! half its activation at `t0` (baseline 0: with no input the activation
-//! decays to 0); the report gives the median over those nodes. The same
-//! run without the recurrent term (`decay = 0`) is the control.
+//! Two things can hold an impression after the arm has left a node: the
+//! node's own *decay* term (the activation keeps `omega_S` of its previous
+//! value, equations.md section 3, step 4) and *feedback*: links that carry
+//! the cortex' output back into it. The experiment runs the same arm under
+//! four conditions ([`Condition`]):
+//!
+//! * `feedback` (the main run): decay 0 plus a visual->visual excitatory
+//!   gross-link (`vc2vc`, the same Gaussian as the retinal projection,
+//!   self links allowed, threshold at the resting output so only
+//!   activity above rest is fed back), fan-in calibrated together with the
+//!   retinal projection so that the retinal drive is the same as in every
+//!   other condition and a fully active neighbourhood feeds back
+//!   [`feedback_gain`] per unit;
+//! * `decay_only`: decay 0.9, no feedback link (the old model);
+//! * `neither`: decay 0, no feedback link: only the spatial fall-off of the
+//!   Gaussian projection is left;
+//! * `both`: decay 0.9 and the feedback link.
+//!
+//! The feedback gain is set by a rule fixed before any run (not tuned on the
+//! result): the loop's slope at the output threshold, `phi sigma'(theta_O)
+//! = phi / (4 eps_O)`, equals the retained fraction of the decay run, 0.9;
+//! with the thesis' theta_O = 0.3, eps_O = 0.1 that is `phi = 0.36`. A sweep
+//! of the gain shows where the loop stops fading and latches.
+//!
+//! Probes (see [`probe_traces`]): every visual node whose retinal cell the
+//! arm covered (coverage >= 0.5) and then left (coverage back to 0, staying
+//! 0 for at least [`HOLD`] cycles), from the first uncovered cycle `t0`:
+//! its half-life (the smallest `d >= 1` with `a(t0 + d) <= a(t0) / 2`,
+//! baseline 0) and its *trace length* `L = sum_{d=0}^{HOLD} a(t0 + d) /
+//! a(t0)` in cycles (1 for activity that vanishes at once, `1 / (1 - r)`
+//! for a geometric fade by `r` a cycle, `HOLD + 1` for activity that never
+//! fades). Conditions are compared by the median trace length over their
+//! probes.
+//!
+//! `feedback_share = (L_feedback - L_neither) / L_feedback`: the share of
+//! the feedback run's trace that is not there without feedback (the rest
+//! is the projection's spatial fall-off, which the `neither` run has too);
+//! `decay_share = (L_decay_only - L_neither) / L_decay_only` likewise for
+//! the decay run, and `feedback_share_with_decay = (L_both - L_decay_only) /
+//! (L_both - L_neither)`: of what decay and feedback together add, the
+//! share that feedback adds on top of decay. Shares are clamped to [0, 1]
+//! (the raw trace lengths are in the report).
 
 use super::bubbles::image_grid;
 use super::metrics;
 use super::node::round_to;
 use super::{ExperimentError, ExperimentOptions};
+use crate::equations::sigmoid;
 use crate::model::{Model, NodeShape};
 use crate::render::{self, frame::environment_frame_styled, FrameStyle, LazyGif, PanelImage};
-use crate::simulation::Simulation;
+use crate::simulation::{Observer, Simulation};
 use crate::state::Stage;
-use serde_json::json;
+use serde_json::{json, Value};
 
 /// The model: drive -> sender (one-to-one, gain 8), arm (3 joints, joint 0
 /// unlimited, v_ceiling 0.05 rad per cycle), eye -> retina 32x32 ->
 /// visual 32x32 (Gaussian range 3, sigma 1.2, weighted growth), visual
-/// decay 0.9.
+/// decay 0.9 (the `decay_only` condition; the others are made from it).
 pub const MODEL_JSON: &str = include_str!("../../assets/experiments/tracing.json");
 
 /// Cycles a probe's cell must stay uncovered after the arm left it.
 pub const HOLD: usize = 40;
 
-/// The half-lives (cycles) of the probes of a run: `retina[t][i]` the
-/// retinal coverage and `act[t][i]` the visual activation of node `i` after
-/// cycle `t`. A probe is a node whose coverage reached 0.5 and then fell to
-/// exactly 0 at some cycle `t0` (the arm left), staying 0 for [`HOLD`]
-/// cycles; its half-life is the smallest `d >= 1` with
-/// `act[t0 + d] <= act[t0] / 2`. Each node counts once per pass. Probes
-/// whose activation at `t0` is not positive or that do not halve within
-/// [`HOLD`] cycles are counted in the second value.
-pub fn probe_half_lives(retina: &[Vec<f32>], act: &[Vec<f32>]) -> (Vec<usize>, usize) {
+/// The decay of the `decay_only` and `both` conditions.
+pub const DECAY: f32 = 0.9;
+
+/// Feedback gains of the sweep.
+pub const SWEEP: &[f32] = &[0.2, 0.4, 0.72, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0];
+
+/// The report keys averaged over seeds (see [`super::run`]).
+pub const MARKS: &[&str] = &[
+    "feedback_share",
+    "decay_share",
+    "feedback_share_with_decay",
+    "feedback_share_at_drive_1",
+    "trace_length",
+    "trace_half_life",
+    "decay_only_trace_length",
+    "decay_only_half_life",
+    "neither_trace_length",
+    "neither_half_life",
+    "both_trace_length",
+    "both_half_life",
+];
+
+/// The feedback gain `phi` of the main run: the loop's slope at the output
+/// threshold, `g(0) phi sigma'(theta_O)`, equals [`DECAY`]; `g(0) =
+/// sigma(0; theta_I, eps_I)` is the shunting gate without inhibition and
+/// `sigma'(theta_O) = 1 / (4 eps_O)`.
+pub fn feedback_gain(p: &crate::model::NeuronParams) -> f32 {
+    let gate = sigmoid(0.0, p.theta_inhibition, p.eps_inhibition);
+    DECAY * 4.0 * p.eps_output / gate
+}
+
+/// The retinal drive of the decay-free runs: `1 / (1 - DECAY)`, so that a
+/// node under a steady input reaches the activation it reaches with decay
+/// [`DECAY`] and drive 1 (`s* = g A / (1 - omega_S)`).
+pub fn matched_drive() -> f32 {
+    1.0 / (1.0 - DECAY)
+}
+
+/// One of the runs (see the module documentation).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Condition {
+    pub decay: f32,
+    /// Feedback gain `phi`; 0 = no feedback link.
+    pub feedback: f32,
+    /// Retinal drive per unit of coverage (the model's is 1).
+    pub drive: f32,
+}
+
+impl Condition {
+    pub fn name(&self) -> &'static str {
+        match (self.decay > 0.0, self.feedback > 0.0) {
+            (false, true) => "feedback",
+            (true, false) => "decay_only",
+            (false, false) => "neither",
+            (true, true) => "both",
+        }
+    }
+}
+
+/// The tracing model under a condition: the visual decay set, and with a
+/// feedback gain the `vc2vc` link added and the calibration raised by it.
+/// The key of a condition in the report.
+pub fn condition_key(c: &Condition) -> String {
+    let mut k = c.name().to_string();
+    if c.decay == 0.0 && c.drive == 1.0 {
+        k.push_str("_at_drive_1");
+    }
+    k
+}
+
+pub fn condition_model(base: &Value, c: Condition) -> Result<Model, ExperimentError> {
+    let mut m = base.clone();
+    let areas = m["areas"]
+        .as_array_mut()
+        .ok_or_else(|| ExperimentError::Failed("tracing model: no areas".into()))?;
+    let visual = areas
+        .iter_mut()
+        .find(|a| a["name"] == "visual")
+        .ok_or_else(|| ExperimentError::Failed("tracing model: no area visual".into()))?;
+    visual["neuron"]["decay"] = json!(c.decay);
+    // Fan-in calibration shares `calibration` among the classes by
+    // priority: r2vc gets priority `drive`, vc2vc `phi` (the same
+    // Gaussian, so the same fan-in per unit priority), the calibration
+    // `drive + phi` times the model's.
+    let exc = visual["calibration"]["excitatory"].as_f64().unwrap_or(1.0);
+    visual["calibration"]["excitatory"] = json!(exc * (c.drive + c.feedback) as f64);
+    for l in m["links"].as_array_mut().into_iter().flatten() {
+        if l["name"] == "r2vc" {
+            for k in l["classes"].as_array_mut().into_iter().flatten() {
+                k["priority"] = json!(c.drive);
+            }
+        }
+    }
+    if c.feedback > 0.0 {
+        // The resting output: only activity above rest is fed back.
+        let model = Model::from_value(base.clone()).map_err(ExperimentError::failed)?;
+        let vi = model.area_index("visual").unwrap_or(0);
+        let p = model.areas[vi].neuron.apply(&model.neuron);
+        let rest = sigmoid(0.0, p.theta_output, p.eps_output);
+        let r2vc = m["links"]
+            .as_array()
+            .and_then(|l| l.iter().find(|l| l["name"] == "r2vc"))
+            .cloned()
+            .ok_or_else(|| ExperimentError::Failed("tracing model: no link r2vc".into()))?;
+        let link = json!({
+            "name": "vc2vc",
+            "from": "visual",
+            "to": "visual",
+            "border": r2vc["border"],
+            "growth": r2vc["growth"],
+            "self_links": true,
+            "connectivity": r2vc["connectivity"],
+            "classes": [{"name": "exc", "sign": "excitatory", "priority": c.feedback,
+                         "threshold": rest, "weight": {"constant": 1.0}}]
+        });
+        m["links"].as_array_mut().unwrap().push(link);
+    }
+    Model::from_value(m).map_err(ExperimentError::failed)
+}
+
+/// One probe: a node the arm covered and left (see [`probe_traces`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Probe {
+    pub node: usize,
+    pub t0: usize,
+    /// `None` when the activation at `t0` is not positive or does not halve
+    /// within [`HOLD`] cycles.
+    pub half_life: Option<usize>,
+    /// `sum_{d=0}^{HOLD} a(t0 + d) / a(t0)` (0 when `a(t0)` is not positive).
+    pub length: f64,
+}
+
+/// The probes of a run: `retina[t][i]` the retinal coverage and `act[t][i]`
+/// the visual activation of node `i` after cycle `t`. A probe is a node
+/// whose coverage reached 0.5 and then fell to exactly 0 at some cycle `t0`
+/// (the arm left), staying 0 for [`HOLD`] cycles. Each node counts once per
+/// pass.
+pub fn probe_traces(retina: &[Vec<f32>], act: &[Vec<f32>]) -> Vec<Probe> {
     let cycles = retina.len().min(act.len());
     let nodes = retina.first().map_or(0, |r| r.len());
     let mut out = Vec::new();
-    let mut failed = 0;
     for i in 0..nodes {
         let mut covered = false;
         let mut t = 0;
@@ -66,20 +229,62 @@ pub fn probe_half_lives(retina: &[Vec<f32>], act: &[Vec<f32>]) -> (Vec<usize>, u
                 }
                 if (t0..=t0 + HOLD).all(|s| retina[s][i] == 0.0) {
                     let trace: Vec<f64> = (t0..=t0 + HOLD).map(|s| act[s][i] as f64).collect();
-                    match metrics::half_life(&trace, 0, 0.0) {
-                        Some(h) => out.push(h),
-                        None => failed += 1,
-                    }
+                    let a0 = trace[0];
+                    let length = if a0 > 0.0 {
+                        trace.iter().map(|a| a / a0).sum()
+                    } else {
+                        0.0
+                    };
+                    out.push(Probe {
+                        node: i,
+                        t0,
+                        half_life: metrics::half_life(&trace, 0, 0.0),
+                        length,
+                    });
                 }
             }
             t += 1;
         }
     }
-    (out, failed)
+    out
+}
+
+/// The half-lives of the probes of a run and how many did not halve (see
+/// [`probe_traces`]).
+pub fn probe_half_lives(retina: &[Vec<f32>], act: &[Vec<f32>]) -> (Vec<usize>, usize) {
+    let probes = probe_traces(retina, act);
+    let lives: Vec<usize> = probes.iter().filter_map(|p| p.half_life).collect();
+    let failed = probes.len() - lives.len();
+    (lives, failed)
+}
+
+/// `(x - base) / x` clamped to [0, 1]; 0 when `x` is not positive.
+pub fn share(x: f64, base: f64) -> f64 {
+    if x > 0.0 && x.is_finite() && base.is_finite() {
+        ((x - base) / x).clamp(0.0, 1.0)
+    } else {
+        0.0
+    }
+}
+
+/// Median of a sample (the mean of the two middle values for an even
+/// count); `None` when empty.
+pub fn median(v: &[f64]) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let n = s.len();
+    Some(if n % 2 == 1 {
+        s[n / 2]
+    } else {
+        0.5 * (s[n / 2 - 1] + s[n / 2])
+    })
 }
 
 /// Median, quartiles and mean of a sample of half-lives.
-fn stats(h: &[usize]) -> serde_json::Value {
+fn stats(h: &[usize]) -> Value {
     if h.is_empty() {
         return json!(null);
     }
@@ -102,6 +307,61 @@ struct Recorded {
     act: Vec<Vec<f32>>,
     angles: Vec<f32>,
     engine: String,
+}
+
+/// The observer of a run: records retina output and visual activation
+/// after every cycle, draws frames at the given cycles and the flip-book.
+struct Recorder<'a> {
+    retina: usize,
+    visual: usize,
+    sizes: [(usize, usize); 2],
+    frames: &'a [u64],
+    gif_every: Option<u64>,
+    act_range: f32,
+    style: FrameStyle,
+    rec: Recorded,
+    images: Vec<image::RgbaImage>,
+    writer: Option<LazyGif>,
+}
+
+impl Observer for Recorder<'_> {
+    type Error = ExperimentError;
+
+    fn fires(&self, _t: u64) -> bool {
+        true
+    }
+
+    fn observe(&mut self, t: u64, sim: &mut Simulation) -> Result<(), ExperimentError> {
+        let r = sim.engine.read_stage(self.retina, Stage::Output)?;
+        let a = sim.engine.read_stage(self.visual, Stage::Activation)?;
+        let want_frame = self.frames.contains(&t);
+        // The flip-book covers one revolution (2 pi / 0.05 rad per cycle).
+        let want_gif = self
+            .gif_every
+            .is_some_and(|every| t.is_multiple_of(every) && t < 130);
+        if want_frame || want_gif {
+            let [(rw, rh), (vw, vh)] = self.sizes;
+            let panels = [
+                PanelImage::new("retina", Stage::Output, rw, rh, r.clone())
+                    .with_range(Some([0.0, 1.0])),
+                PanelImage::new("visual", Stage::Activation, vw, vh, a.clone())
+                    .with_range(Some([0.0, self.act_range])),
+            ];
+            let img = environment_frame_styled(&sim.world.scene(), &panels, t, &self.style);
+            if let (true, Some(w)) = (want_gif, &mut self.writer) {
+                w.push(&img).map_err(ExperimentError::failed)?;
+            }
+            if want_frame {
+                self.images.push(img);
+            }
+        }
+        self.rec.retina.push(r);
+        self.rec.act.push(a);
+        self.rec
+            .angles
+            .push(sim.world.arm().map_or(0.0, |arm| arm.angles()[0]));
+        Ok(())
+    }
 }
 
 /// Runs the model for `cycles`, recording retina output and visual
@@ -130,70 +390,112 @@ fn simulate(
     // The constant agonist signal for joint 0.
     let mut signal = vec![0.0f32; model.areas[drive].nodes()];
     signal[0] = 1.0;
-    sim.engine
-        .set_output(drive, &signal)
-        .map_err(ExperimentError::failed)?;
-    let style = FrameStyle {
-        shape: NodeShape::Square,
-        ..FrameStyle::from_draw(&model.draw)
-    }
-    .with_title("tracing");
-    let mut rec = Recorded {
-        retina: Vec::new(),
-        act: Vec::new(),
-        angles: Vec::new(),
-        engine: note,
-    };
-    let mut images = Vec::new();
-    let mut writer = gif.map(|(path, _)| LazyGif::new(path, 80));
-    for _ in 0..cycles {
-        sim.step().map_err(ExperimentError::failed)?;
-        let t = sim.cycle - 1;
-        let r = sim
-            .engine
-            .read_stage(retina, Stage::Output)
-            .map_err(ExperimentError::failed)?;
-        let a = sim
-            .engine
-            .read_stage(visual, Stage::Activation)
-            .map_err(ExperimentError::failed)?;
-        let want_frame = frames.contains(&t);
-        // The flip-book covers one revolution (2 pi / 0.05 rad per cycle).
-        let want_gif = gif.is_some_and(|(_, every)| t.is_multiple_of(every) && t < 130);
-        if want_frame || want_gif {
-            let panels = [
-                PanelImage::new("retina", Stage::Output, rw, rh, r.clone())
-                    .with_range(Some([0.0, 1.0])),
-                PanelImage::new("visual", Stage::Activation, vw, vh, a.clone())
-                    .with_range(Some([0.0, act_range])),
-            ];
-            let img = environment_frame_styled(&sim.world.scene(), &panels, t, &style);
-            if let (true, Some(w)) = (want_gif, &mut writer) {
-                w.push(&img).map_err(ExperimentError::failed)?;
-            }
-            if want_frame {
-                images.push(img);
-            }
+    sim.engine.set_output(drive, &signal)?;
+    let mut rec = Recorder {
+        retina,
+        visual,
+        sizes: [(rw, rh), (vw, vh)],
+        frames,
+        gif_every: gif.map(|(_, every)| every),
+        act_range,
+        style: FrameStyle {
+            shape: NodeShape::Square,
+            ..FrameStyle::from_draw(&model.draw)
         }
-        rec.retina.push(r);
-        rec.act.push(a);
-        rec.angles
-            .push(sim.world.arm().map_or(0.0, |arm| arm.angles()[0]));
-    }
-    if let Some(w) = writer {
+        .with_title("tracing"),
+        rec: Recorded {
+            retina: Vec::new(),
+            act: Vec::new(),
+            angles: Vec::new(),
+            engine: note,
+        },
+        images: Vec::new(),
+        writer: gif.map(|(path, _)| LazyGif::new(path, 80)),
+    };
+    sim.run_until(cycles, &mut [&mut rec], |_| true)?;
+    if let Some(w) = rec.writer.take() {
         w.finish().map_err(ExperimentError::failed)?;
     }
-    Ok((rec, images))
+    Ok((rec.rec, rec.images))
 }
 
-pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentError> {
-    let model = Model::from_json(MODEL_JSON).map_err(ExperimentError::failed)?;
+/// What one condition measured.
+struct Measured {
+    condition: Condition,
+    probes: Vec<Probe>,
+    rec: Recorded,
+}
+
+impl Measured {
+    fn lengths(&self) -> Vec<f64> {
+        self.probes.iter().map(|p| p.length).collect()
+    }
+    fn trace_length(&self) -> Option<f64> {
+        median(&self.lengths())
+    }
+    fn lives(&self) -> Vec<usize> {
+        self.probes.iter().filter_map(|p| p.half_life).collect()
+    }
+    fn half_life(&self) -> Option<u64> {
+        stats(&self.lives())["median"].as_u64()
+    }
+    fn not_halving(&self) -> usize {
+        self.probes.len() - self.lives().len()
+    }
+    fn summary(&self) -> Value {
+        let peak = self
+            .rec
+            .act
+            .iter()
+            .filter_map(|a| metrics::finite_max(a))
+            .fold(0.0f32, f32::max);
+        json!({
+            "visual_decay": self.condition.decay,
+            "feedback_gain": self.condition.feedback,
+            "trace_length": self.trace_length().map(|x| round_to(x, 4)),
+            "trace_half_life": self.half_life(),
+            "trace_half_life_stats": stats(&self.lives()),
+            "probes": self.probes.len(),
+            "probes_not_halving": self.not_halving(),
+            "peak_activation": round_to(peak as f64, 4),
+        })
+    }
+}
+
+fn measure(
+    base: &Value,
+    c: Condition,
+    opts: &ExperimentOptions,
+    cycles: u64,
+) -> Result<Measured, ExperimentError> {
+    let model = condition_model(base, c)?;
+    let (rec, _) = simulate(&model, opts, cycles, &[], None, 1.0)?;
+    Ok(Measured {
+        condition: c,
+        probes: probe_traces(&rec.retina, &rec.act),
+        rec,
+    })
+}
+
+pub fn run(opts: &ExperimentOptions) -> Result<Value, ExperimentError> {
+    let mut base: Value = serde_json::from_str(MODEL_JSON).map_err(ExperimentError::failed)?;
+    let seed = opts.seed_or(base["seed"].as_u64().unwrap_or(1991));
+    base["seed"] = json!(seed);
+    let model = Model::from_value(base.clone()).map_err(ExperimentError::failed)?;
     let cycles: u64 = if opts.quick { 160 } else { model.cycles };
     let visual = model
         .area_index("visual")
         .ok_or_else(|| ExperimentError::Failed("the tracing model has no area visual".into()))?;
-    let decay = model.areas[visual].neuron.apply(&model.neuron).decay;
+    let p = model.areas[visual].neuron.apply(&model.neuron);
+    let phi = feedback_gain(&p);
+    let drive = matched_drive();
+    let cond = |decay: f32, feedback: f32, drive: f32| Condition {
+        decay,
+        feedback,
+        drive,
+    };
 
+    let main_c = cond(0.0, phi, drive);
     // Four sequential frames as in Figure 41, after the arm is up to speed.
     let first = if opts.quick { 60 } else { 90 };
     let frame_cycles: Vec<u64> = (0..4).map(|k| first + 6 * k).collect();
@@ -201,98 +503,181 @@ pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentErro
     let gif_path = opts.out.join("tracing.gif");
     let act_range = 1.0;
     let (rec, frames) = simulate(
-        &model,
+        &condition_model(&base, main_c)?,
         opts,
         cycles,
         &frame_cycles,
         Some((&gif_path, gif_every)),
         act_range,
     )?;
-    let (lives, failed) = probe_half_lives(&rec.retina, &rec.act);
-    let median = stats(&lives)["median"].as_u64();
-
-    // Control: the same run without the recurrent term.
-    let mut control = model.clone();
-    control.areas[visual].neuron.decay = Some(0.0);
-    let (ctl, _) = simulate(&control, opts, cycles, &[], None, act_range)?;
-    let (ctl_lives, ctl_failed) = probe_half_lives(&ctl.retina, &ctl.act);
-
-    // Angular speed of joint 0 over the second half of the run.
-    let n = rec.angles.len();
-    let speed = if n >= 4 {
-        (rec.angles[n - 1] - rec.angles[n / 2]) as f64 / (n - 1 - n / 2) as f64
+    let main = Measured {
+        condition: main_c,
+        probes: probe_traces(&rec.retina, &rec.act),
+        rec,
+    };
+    let decay_c = cond(DECAY, 0.0, 1.0);
+    let (rec, decay_frames) = simulate(
+        &condition_model(&base, decay_c)?,
+        opts,
+        cycles,
+        &frame_cycles,
+        None,
+        act_range,
+    )?;
+    let decay_only = Measured {
+        condition: decay_c,
+        probes: probe_traces(&rec.retina, &rec.act),
+        rec,
+    };
+    let neither = measure(&base, cond(0.0, 0.0, drive), opts, cycles)?;
+    let both = measure(&base, cond(DECAY, phi, 1.0), opts, cycles)?;
+    // The decay-free runs at the model's own drive (1): the cortex then
+    // stays below the output threshold.
+    let feedback_1 = measure(&base, cond(0.0, phi, 1.0), opts, cycles)?;
+    let neither_1 = measure(&base, cond(0.0, 0.0, 1.0), opts, cycles)?;
+    let len = |m: &Measured| m.trace_length().unwrap_or(f64::NAN);
+    let (l_fb, l_dec, l_nei, l_both) = (len(&main), len(&decay_only), len(&neither), len(&both));
+    let feedback_share = share(l_fb, l_nei);
+    let decay_share = share(l_dec, l_nei);
+    let l_nei_1 = len(&neither_1);
+    let with_decay = if l_both - l_nei_1 > 0.0 {
+        ((l_both - l_dec) / (l_both - l_nei_1)).clamp(0.0, 1.0)
     } else {
         0.0
     };
-    let peak_act = rec
-        .act
-        .iter()
-        .filter_map(|a| metrics::finite_max(a))
-        .fold(0.0f32, f32::max);
+    // The gain sweep (decay 0, matched drive).
+    let mut sweep = Vec::new();
+    for &g in SWEEP {
+        let m = measure(&base, cond(0.0, g, drive), opts, cycles)?;
+        let l = len(&m);
+        sweep.push(json!({
+            "feedback_gain": g,
+            "trace_length": round_to(l, 4),
+            "trace_half_life": m.half_life(),
+            "probes": m.probes.len(),
+            "probes_not_halving": m.not_halving(),
+            "feedback_share": round_to(share(l, l_nei), 4),
+        }));
+    }
+
+    // Angular speed of joint 0 over the second half of the run.
+    let angles = &main.rec.angles;
+    let n = angles.len();
+    let speed = if n >= 4 {
+        (angles[n - 1] - angles[n / 2]) as f64 / (n - 1 - n / 2) as f64
+    } else {
+        0.0
+    };
 
     let mut figures = Vec::new();
-    if !frames.is_empty() {
+    let joined = frame_cycles
+        .iter()
+        .map(|c| c.to_string())
+        .collect::<Vec<_>>()
+        .join(", ");
+    for (imgs, file, what) in [
+        (
+            &frames,
+            "tracing_frames.png",
+            format!(
+                "feedback: decay 0, retinal drive {}, feedback gain {}",
+                round_to(drive as f64, 3),
+                round_to(phi as f64, 3)
+            ),
+        ),
+        (
+            &decay_frames,
+            "tracing_frames_decay_only.png",
+            format!("decay only: decay {DECAY}, retinal drive 1, no feedback link"),
+        ),
+    ] {
+        if imgs.len() < 4 {
+            continue;
+        }
         let grid = image_grid(
-            &[(
-                Some(format!(
-                    "Four sequential frames (cycles {}): the arm turns counter-clockwise; the visual activation fades behind it",
-                    frame_cycles
-                        .iter()
-                        .map(|c| c.to_string())
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                )),
-                frames[..2].to_vec(),
-            ), (None, frames[2..].to_vec())],
+            &[
+                (
+                    Some(format!(
+                        "Four sequential frames (cycles {joined}), {what}: the arm turns counter-clockwise"
+                    )),
+                    imgs[..2].to_vec(),
+                ),
+                (None, imgs[2..].to_vec()),
+            ],
             6,
         );
-        render::save_png(&grid, &opts.out.join("tracing_frames.png"))
-            .map_err(ExperimentError::failed)?;
-        figures.push("tracing_frames.png".to_string());
-        for (k, f) in frames.iter().enumerate() {
-            let name = format!("tracing_frame_{}.png", frame_cycles[k]);
-            render::save_png(f, &opts.out.join(&name)).map_err(ExperimentError::failed)?;
-            figures.push(name);
-        }
+        render::save_png(&grid, &opts.out.join(file)).map_err(ExperimentError::failed)?;
+        figures.push(file.to_string());
+    }
+    for (k, f) in frames.iter().enumerate() {
+        let name = format!("tracing_frame_{}.png", frame_cycles[k]);
+        render::save_png(f, &opts.out.join(&name)).map_err(ExperimentError::failed)?;
+        figures.push(name);
     }
     figures.push("tracing.gif".into());
 
-    // One probe's trace for the plot: the node whose half-life is the median.
-    let pure_decay = if decay > 0.0 && decay < 1.0 {
-        Some(round_to((0.5f64).ln() / (decay as f64).ln(), 3))
-    } else {
-        None
+    let pure_decay = round_to((0.5f64).ln() / (DECAY as f64).ln(), 3);
+    let opt = |x: f64| {
+        if x.is_finite() {
+            json!(round_to(x, 4))
+        } else {
+            json!(null)
+        }
     };
     Ok(json!({
         "experiment": "tracing",
         "thesis": "Section 5.2.1, Figure 41",
+        "seed": seed,
         "cycles": cycles,
-        "engine": rec.engine,
-        "trace_half_life": median,
-        "trace_half_life_stats": stats(&lives),
-        "probes_not_halving": failed,
+        "engine": main.rec.engine,
+        "main_condition": "feedback: visual decay 0, retinal drive 10, plus the vc2vc feedback link",
+        "feedback_gain": round_to(phi as f64, 6),
+        "feedback_gain_rule": "g(0) * phi * sigma'(theta_O) = 0.9 (the decay run's retained fraction), g(0) = sigma(0; theta_I, eps_I) = 0.5 the open shunting gate, sigma'(theta_O) = 1 / (4 eps_O)",
+        "matched_drive": round_to(drive as f64, 6),
+        "matched_drive_rule": "the decay-free runs get retinal drive 1 / (1 - 0.9) = 10, so a covered node reaches the activation the decay run reaches with drive 1",
+        "feedback_share": round_to(feedback_share, 4),
+        "decay_share": round_to(decay_share, 4),
+        "feedback_share_at_drive_1": round_to(share(len(&feedback_1), l_nei_1), 4),
+        "feedback_share_with_decay": round_to(with_decay, 4),
+        "share_definitions": {
+            "feedback_share": "(L_feedback - L_neither) / L_feedback, clamped to [0, 1]",
+            "decay_share": "(L_decay_only - L_neither) / L_decay_only, clamped to [0, 1]",
+            "feedback_share_with_decay": "(L_both - L_decay_only) / (L_both - L_neither_at_drive_1), clamped to [0, 1] (both and decay_only run at drive 1)",
+            "L": "median over probes of the trace length sum_{d=0}^{40} a(t0 + d) / a(t0), cycles",
+        },
+        "trace_length": opt(l_fb),
+        "trace_half_life": main.half_life(),
+        "trace_half_life_stats": stats(&main.lives()),
+        "probes_not_halving": main.not_halving(),
+        "decay_only_trace_length": opt(l_dec),
+        "decay_only_half_life": decay_only.half_life(),
+        "neither_trace_length": opt(l_nei),
+        "neither_half_life": neither.half_life(),
+        "both_trace_length": opt(l_both),
+        "both_half_life": both.half_life(),
+        "conditions": {
+            "feedback": main.summary(),
+            "decay_only": decay_only.summary(),
+            "neither": neither.summary(),
+            "both": both.summary(),
+            "feedback_at_drive_1": feedback_1.summary(),
+            "neither_at_drive_1": neither_1.summary(),
+        },
+        "feedback_gain_sweep": sweep,
         "trace_half_life_definition": format!(
             "median over visual nodes whose retinal cell the arm covered (>= 0.5) and then left (coverage 0 for \
              at least {HOLD} cycles from the first uncovered cycle t0) of the smallest d >= 1 with \
              activation(t0 + d) <= activation(t0) / 2"
         ),
-        "visual_decay": decay,
         "pure_decay_half_life": pure_decay,
-        "control_no_feedback": {
-            "visual_decay": 0.0,
-            "trace_half_life": stats(&ctl_lives)["median"].as_u64(),
-            "trace_half_life_stats": stats(&ctl_lives),
-            "probes_not_halving": ctl_failed,
-        },
         "arm": {
             "joint0_speed_rad_per_cycle": round_to(speed, 5),
             "revolutions": round_to(
-                (rec.angles.last().copied().unwrap_or(0.0) as f64) / (2.0 * std::f64::consts::PI),
+                (angles.last().copied().unwrap_or(0.0) as f64) / (2.0 * std::f64::consts::PI),
                 3
             ),
             "direction": if speed > 0.0 { "counter-clockwise" } else { "clockwise or still" },
         },
-        "peak_activation": round_to(peak_act as f64, 4),
         "frame_cycles": frame_cycles,
         "figures": figures,
     }))

@@ -531,29 +531,60 @@ pub fn square_sheet(n: usize) -> Option<(usize, usize)> {
 /// A sheet's `(width, height)` in nodes.
 type Sheet = (usize, usize);
 
+/// The largest `manifest.json` [`render_weights_file`] reads for sheet
+/// shapes (a manifest is a few KB).
+const MAX_MANIFEST_BYTES: u64 = crate::record::manifest::MAX_BYTES;
+
 /// What a run's `manifest.json` says about a weight file `LINK.CLASS.npz`:
-/// source and sink sheet sizes and the class' sign.
+/// source and sink sheet sizes and the class' sign. Read loosely, as JSON
+/// (not as [`crate::record::manifest::Manifest`]), so that the manifests
+/// of older nsp versions and hand-written ones still give their shapes.
 fn manifest_info(npz: &Path) -> Option<(Sheet, Sheet, Sign)> {
     let stem = npz.file_stem()?.to_str()?;
     let (link, class) = stem.split_once('.')?;
-    let path = npz
+    let manifest = npz
         .ancestors()
         .skip(1)
         .take(4)
         .map(|d| d.join("manifest.json"))
         .find(|p| p.is_file())?;
-    let model = crate::record::manifest::Manifest::read(&path).ok()?.model;
-    let l = model.links.iter().find(|l| l.name == link)?;
-    let size = |area: &str| -> Option<(usize, usize)> {
-        let a = model.areas.iter().find(|a| a.name == area)?;
-        Some((a.size[0] as usize, a.size[1] as usize))
+    // A manifest is a few KB; something huge in its place is not one.
+    if std::fs::metadata(&manifest).ok()?.len() > MAX_MANIFEST_BYTES {
+        return None;
+    }
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(manifest).ok()?).ok()?;
+    let model = if v.get("areas").is_some() {
+        &v
+    } else {
+        v.get("model")?
     };
-    let sign = l
-        .classes
+    let l = model
+        .get("links")?
+        .as_array()?
         .iter()
-        .find(|c| c.name == class)
-        .map_or(Sign::Excitatory, |c| c.sign);
-    Some((size(&l.from)?, size(&l.to)?, sign))
+        .find(|l| l.get("name").and_then(|n| n.as_str()) == Some(link))?;
+    let size = |area: &str| -> Option<(usize, usize)> {
+        let a = model
+            .get("areas")?
+            .as_array()?
+            .iter()
+            .find(|a| a.get("name").and_then(|n| n.as_str()) == Some(area))?;
+        let s = a.get("size")?.as_array()?;
+        Some((s.first()?.as_u64()? as usize, s.get(1)?.as_u64()? as usize))
+    };
+    let src = size(l.get("from")?.as_str()?)?;
+    let sink = size(l.get("to")?.as_str()?)?;
+    let sign = l
+        .get("classes")?
+        .as_array()?
+        .iter()
+        .find(|c| c.get("name").and_then(|n| n.as_str()) == Some(class))
+        .and_then(|c| c.get("sign")?.as_str().map(String::from));
+    let sign = match sign.as_deref() {
+        Some("inhibitory") => Sign::Inhibitory,
+        _ => Sign::Excitatory,
+    };
+    Some((src, sink, sign))
 }
 
 /// The `(width, height)` in pixels [`mesh_layout`] gives, computed without

@@ -1,6 +1,17 @@
-//! Temporary search harness for the self_org configuration (not shipped).
-//! stdin: one JSON object per line {"name": ..., "set": {"a/b/c": value, ...}}
-//! args: first seed, seed count.
+//! The search behind docs/data/self_org_search_seeds_1-5.tsv: runs the
+//! `self_org` experiment for configurations changed from the shipped one
+//! and prints, per seed, nn_accuracy/shuffled_accuracy/
+//! feedforward_removed_accuracy/peak_over_half, the untrained control (u)
+//! and the mean peak output (p).
+//!
+//! ```sh
+//! echo '{"name": "exc 12", "set": {"model/areas/1/calibration/excitatory": 12}}' |
+//!     cargo run --release --example self_org_search -- 1 5
+//! ```
+//!
+//! stdin: one JSON object a line, `{"name": ..., "set": {"a/b/0/c": value}}`
+//! (paths into `assets/experiments/self_org.json`); arguments: the first
+//! seed and the number of seeds.
 use nsp::engine::Backend;
 use nsp::experiments::{self_org, ExperimentOptions};
 use std::io::BufRead;
@@ -19,9 +30,9 @@ fn set(v: &mut serde_json::Value, path: &str, x: serde_json::Value) {
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let first: u64 = args[1].parse().unwrap();
-    let n: u64 = args[2].parse().unwrap();
-    let out = std::env::temp_dir().join(format!("so-sweep-{}", std::process::id()));
+    let first: u64 = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(1);
+    let n: u64 = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(5);
+    let out = std::env::temp_dir().join(format!("nsp-self-org-search-{}", std::process::id()));
     for line in std::io::stdin().lock().lines() {
         let line = line.unwrap();
         if line.trim().is_empty() {
@@ -47,14 +58,21 @@ fn main() {
             match self_org::run_with(&opts, &cfg) {
                 Ok(r) => rows.push(format!(
                     "{}/{}/{}/{} u{} p{:.2}",
-                    r["nn_accuracy"], r["shuffled_accuracy"], r["feedforward_removed_accuracy"],
-                    r["peak_over_half"], r["untrained_accuracy"],
+                    r["nn_accuracy"],
+                    r["shuffled_accuracy"],
+                    r["feedforward_removed_accuracy"],
+                    r["peak_over_half"],
+                    r["untrained_accuracy"],
                     r["mean_peak_output"].as_f64().unwrap()
                 )),
                 Err(e) => rows.push(format!("ERR {e}")),
             }
         }
-        println!("{:40} {}", spec["name"].as_str().unwrap_or("?"), rows.join("  "));
+        println!(
+            "{:40} {}",
+            spec["name"].as_str().unwrap_or("?"),
+            rows.join("  ")
+        );
     }
     let _ = std::fs::remove_dir_all(&out);
 }
