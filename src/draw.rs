@@ -8,10 +8,10 @@ use crate::network::Network;
 use crate::render::frame::{environment_frame_styled, FrameStyle, PanelImage};
 use crate::render::gif::LazyGif;
 use crate::render::{save_png, RenderError};
-use image::RgbaImage;
 use crate::schedule::Schedule;
 use crate::state::Stage;
 use crate::world::World;
+use image::RgbaImage;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
@@ -101,7 +101,12 @@ impl FrameLayout {
                     .with_range(p.range)
             })
             .collect();
-        Ok(environment_frame_styled(&world.scene(), &panels, t, &self.style))
+        Ok(environment_frame_styled(
+            &world.scene(),
+            &panels,
+            t,
+            &self.style,
+        ))
     }
 }
 

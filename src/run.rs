@@ -595,7 +595,9 @@ fn write_manifest(job: &Job, ending: &Ending) -> Result<(), RunError> {
             _ => None,
         },
     };
-    let text = manifest.to_json().map_err(|e| RunError::Output(e.to_string()))?;
+    let text = manifest
+        .to_json()
+        .map_err(|e| RunError::Output(e.to_string()))?;
     outdir::write_whole(&job.out.join(outdir::MANIFEST), text.as_bytes())?;
     Ok(())
 }

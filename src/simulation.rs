@@ -4,8 +4,8 @@
 
 use crate::engine::{Engine, EngineError};
 use crate::model::Model;
-use crate::state::Stage;
 use crate::network::Network;
+use crate::state::Stage;
 use crate::world::{MoveOutcome, World};
 use thiserror::Error;
 
@@ -36,7 +36,12 @@ pub struct ClampError(pub String);
 
 impl Clamp {
     /// A clamp of `nodes` of area `area` (by name) checked against `net`.
-    pub fn new(net: &Network, area: &str, nodes: Vec<usize>, value: f32) -> Result<Clamp, ClampError> {
+    pub fn new(
+        net: &Network,
+        area: &str,
+        nodes: Vec<usize>,
+        value: f32,
+    ) -> Result<Clamp, ClampError> {
         let Some(a) = net.area_index(area) else {
             let names: Vec<_> = net.areas.iter().map(|a| a.name.as_str()).collect();
             return Err(ClampError(format!(
@@ -51,9 +56,15 @@ impl Clamp {
             )));
         }
         if !value.is_finite() {
-            return Err(ClampError(format!("a clamp value must be finite (got {value})")));
+            return Err(ClampError(format!(
+                "a clamp value must be finite (got {value})"
+            )));
         }
-        Ok(Clamp { area: a, nodes, value })
+        Ok(Clamp {
+            area: a,
+            nodes,
+            value,
+        })
     }
 }
 
@@ -66,6 +77,10 @@ pub struct Simulation {
     /// Outputs held at a value, applied in order (a later clamp of the
     /// same node wins).
     pub clamps: Vec<Clamp>,
+    /// What happened in the world during the last cycle run (`cycle - 1`):
+    /// what an [`Observer`] reads of the world's events, since every cycle
+    /// whose arm moves ends a stretch of [`Simulation::advance`].
+    pub events: CycleEvents,
 }
 
 impl Simulation {
@@ -77,6 +92,7 @@ impl Simulation {
             world: World::new(model),
             cycle: 0,
             clamps: Vec::new(),
+            events: CycleEvents::default(),
         }
     }
 
@@ -159,6 +175,7 @@ impl Simulation {
             }
         }
         self.cycle = last + 1;
+        self.events = events.clone();
         Ok(events)
     }
 }

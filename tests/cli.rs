@@ -3,9 +3,11 @@
 //! panic, and writes nothing. Plus `--help` / `--version` (exit 0) and the
 //! happy paths of `run`, `inspect` and `resume`.
 
+mod common;
+
+use common::cli::{listing, scratch as scratch_dir};
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 fn nsp_in(dir: &Path, args: &[&str]) -> (i32, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_nsp"))
@@ -19,37 +21,6 @@ fn nsp_in(dir: &Path, args: &[&str]) -> (i32, String, String) {
         String::from_utf8_lossy(&out.stdout).into_owned(),
         String::from_utf8_lossy(&out.stderr).into_owned(),
     )
-}
-
-/// A fresh, empty scratch directory.
-fn scratch(tag: &str) -> PathBuf {
-    static N: AtomicUsize = AtomicUsize::new(0);
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!(
-        "cli-{tag}-{}-{}",
-        std::process::id(),
-        N.fetch_add(1, Ordering::Relaxed)
-    ));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-/// Everything under `dir`, sorted, with file sizes: to show it untouched.
-fn listing(dir: &Path) -> Vec<(PathBuf, u64)> {
-    let mut out = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let e = e.unwrap();
-            let m = e.metadata().unwrap();
-            if m.is_dir() {
-                stack.push(e.path());
-            }
-            out.push((e.path(), if m.is_dir() { 0 } else { m.len() }));
-        }
-    }
-    out.sort();
-    out
 }
 
 const BAD_MODEL: &str = r#"{"areas": [
@@ -558,4 +529,9 @@ fn run_inspect_and_resume_work() {
     );
     assert_eq!(listing(&b), before);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A fresh, empty scratch directory for this binary.
+fn scratch(tag: &str) -> std::path::PathBuf {
+    scratch_dir(&format!("cli-{tag}"))
 }

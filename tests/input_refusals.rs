@@ -6,9 +6,11 @@
 //! nsp writes is accepted back: a run reruns from its own manifest, and
 //! `nsp model dump` round-trips.
 
+mod common;
+
+use common::cli::{listing, scratch as scratch_dir};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 /// Runs nsp in `dir`, bounded: a run that has not ended after `limit` is
@@ -50,37 +52,6 @@ fn nsp_bounded(dir: &Path, args: &[&str], limit: Duration) -> (i32, String, Stri
 
 fn nsp(dir: &Path, args: &[&str]) -> (i32, String, String) {
     nsp_bounded(dir, args, Duration::from_secs(300))
-}
-
-/// A fresh, empty scratch directory.
-fn scratch(tag: &str) -> PathBuf {
-    static N: AtomicUsize = AtomicUsize::new(0);
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!(
-        "refusals-{tag}-{}-{}",
-        std::process::id(),
-        N.fetch_add(1, Ordering::Relaxed)
-    ));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-/// Everything under `dir`, sorted, with sizes: to show nothing was written.
-fn listing(dir: &Path) -> Vec<(PathBuf, u64)> {
-    let mut out = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let e = e.unwrap();
-            let m = std::fs::symlink_metadata(e.path()).unwrap();
-            if m.is_dir() {
-                stack.push(e.path());
-            }
-            out.push((e.path(), if m.is_file() { m.len() } else { 0 }));
-        }
-    }
-    out.sort();
-    out
 }
 
 /// Every file under `dir` with its bytes, by path relative to `dir`.
@@ -743,4 +714,9 @@ fn model_dump_round_trips() {
         )],
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A fresh, empty scratch directory for this binary.
+fn scratch(tag: &str) -> std::path::PathBuf {
+    scratch_dir(&format!("refusals-{tag}"))
 }

@@ -47,7 +47,11 @@ fn the_memory_recorder_equals_the_files_of_nsp_run() {
     for (item, frames) in &rec.items {
         let name = format!("{}.{}.npy", net.areas[item.area].name, item.stage);
         let disk = read_npy::<f32>(&out.join("record").join(&name)).unwrap();
-        let same = disk.data.iter().zip(frames).all(|(a, b)| a.to_bits() == b.to_bits());
+        let same = disk
+            .data
+            .iter()
+            .zip(frames)
+            .all(|(a, b)| a.to_bits() == b.to_bits());
         assert!(same && disk.data.len() == frames.len(), "{name}");
     }
     let angles = read_npy::<f32>(&out.join("record/arm.angles.npy")).unwrap();
@@ -74,9 +78,16 @@ fn run_until_stops_when_told_and_goes_on_from_there() {
             c < 40
         })
         .unwrap();
-    assert!(!reached && a.cycle >= 40 && a.cycle < 100, "stopped at {}", a.cycle);
-    assert!(a.run_until::<nsp::EngineError>(100, &mut [], |_| true).unwrap());
-    b.run_until::<nsp::EngineError>(100, &mut [], |_| true).unwrap();
+    assert!(
+        !reached && a.cycle >= 40 && a.cycle < 100,
+        "stopped at {}",
+        a.cycle
+    );
+    assert!(a
+        .run_until::<nsp::EngineError>(100, &mut [], |_| true)
+        .unwrap());
+    b.run_until::<nsp::EngineError>(100, &mut [], |_| true)
+        .unwrap();
     assert_eq!(a.engine.state().unwrap(), b.engine.state().unwrap());
 }
 
@@ -87,9 +98,13 @@ fn a_clamp_holds_outputs_and_feeds_the_links() {
     let (_, mut held) = sim_of(&model);
     let visual = net.area_index("visual").unwrap();
     let w = net.areas[visual].width;
-    let nodes: Vec<usize> = (0..3).flat_map(|y| (0..3).map(move |x| y * w + x)).collect();
-    held.clamps.push(Clamp::new(&net, "visual", nodes.clone(), 0.875).unwrap());
-    let items = nsp::model::parse_record_spec(&model, "visual.output,motor.net_input", "t").unwrap();
+    let nodes: Vec<usize> = (0..3)
+        .flat_map(|y| (0..3).map(move |x| y * w + x))
+        .collect();
+    held.clamps
+        .push(Clamp::new(&net, "visual", nodes.clone(), 0.875).unwrap());
+    let items =
+        nsp::model::parse_record_spec(&model, "visual.output,motor.net_input", "t").unwrap();
     let mut rf = MemoryRecorder::new(&items, Schedule::new(0, 1, None), &free.world);
     let mut rh = MemoryRecorder::new(&items, Schedule::new(0, 1, None), &held.world);
     free.run_until(30, &mut [&mut rf], |_| true).unwrap();
@@ -115,20 +130,30 @@ fn batched_stage_reads_equal_single_reads_on_every_engine() {
     let items: Vec<(usize, Stage)> = (0..net.areas.len())
         .flat_map(|a| Stage::ALL.iter().map(move |&s| (a, s)))
         .collect();
-    let mut engines: Vec<Box<dyn nsp::Engine>> = vec![engine::select(Backend::Cpu, net.clone()).unwrap().0];
+    let mut engines: Vec<Box<dyn nsp::Engine>> =
+        vec![engine::select(Backend::Cpu, net.clone()).unwrap().0];
     if let Some(g) = common::gpu_or_skip(net.clone(), Default::default()) {
         engines.push(Box::new(g));
     }
     for e in engines {
         let mut sim = Simulation::new(&model, e);
-        sim.run_until::<nsp::EngineError>(25, &mut [], |_| true).unwrap();
+        sim.run_until::<nsp::EngineError>(25, &mut [], |_| true)
+            .unwrap();
         let batch = sim.engine.read_stages(&items).unwrap();
         for (&(a, s), got) in items.iter().zip(&batch) {
-            assert_eq!(got, &sim.engine.read_stage(a, s).unwrap(), "{} area {a} {s}", sim.engine.kind());
+            assert_eq!(
+                got,
+                &sim.engine.read_stage(a, s).unwrap(),
+                "{} area {a} {s}",
+                sim.engine.kind()
+            );
         }
         // Twice, through the reused staging buffer, and a smaller read after.
         assert_eq!(sim.engine.read_stages(&items).unwrap(), batch);
-        assert_eq!(sim.engine.read_stages(&items[..2]).unwrap(), batch[..2].to_vec());
+        assert_eq!(
+            sim.engine.read_stages(&items[..2]).unwrap(),
+            batch[..2].to_vec()
+        );
     }
 }
 
@@ -153,7 +178,10 @@ fn the_manifest_reads_back_typed() {
     assert!(!m.interrupted && m.error.is_none());
     // Short floats: 0.1f32 is written as 0.1.
     let text = std::fs::read_to_string(out.join("manifest.json")).unwrap();
-    assert!(!text.contains("0.10000000149"), "widened f32 in the manifest");
+    assert!(
+        !text.contains("0.10000000149"),
+        "widened f32 in the manifest"
+    );
     // Not a manifest: refused with the file's name.
     std::fs::write(out.join("bad.json"), "{\"status\": 3}").unwrap();
     let e = Manifest::read(&out.join("bad.json")).unwrap_err();

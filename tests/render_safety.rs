@@ -16,9 +16,11 @@
 //!
 //! Every refusal must be exit code 2 with one `error: ` line on stderr.
 
+mod common;
+
+use common::cli::scratch as scratch_dir;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Duration;
 
 /// Runs nsp in `dir`: (exit code, stdout, stderr).
@@ -54,19 +56,6 @@ fn run(c: &mut Command, dir: &Path) -> (i32, String, String) {
         String::from_utf8_lossy(&out.stdout).into_owned(),
         String::from_utf8_lossy(&out.stderr).into_owned(),
     )
-}
-
-/// A fresh, empty scratch directory.
-fn scratch(tag: &str) -> PathBuf {
-    static N: AtomicUsize = AtomicUsize::new(0);
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!(
-        "render-safety-{tag}-{}-{}",
-        std::process::id(),
-        N.fetch_add(1, Ordering::Relaxed)
-    ));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
 }
 
 /// What is wrong with a result that should be a refusal (exit code 2, one
@@ -681,4 +670,9 @@ fn help_describes_every_flag() {
             "{cmd} --cycles: {cycles:?}"
         );
     }
+}
+
+/// A fresh, empty scratch directory for this binary.
+fn scratch(tag: &str) -> std::path::PathBuf {
+    scratch_dir(&format!("render-safety-{tag}"))
 }

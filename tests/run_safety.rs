@@ -4,11 +4,13 @@
 //! a run cleanly, a write error leaves consistent recordings, and the
 //! numeric guard names the first bad cycle and never checkpoints a NaN.
 
+mod common;
+
+use common::cli::scratch as scratch_dir;
 use nsp::record::npy::read_npy;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 const NSP: &str = env!("CARGO_BIN_EXE_nsp");
@@ -54,18 +56,6 @@ fn spawn_in(dir: &Path, args: &[&str]) -> Running {
             .spawn()
             .expect("spawn nsp"),
     ))
-}
-
-fn scratch(tag: &str) -> PathBuf {
-    static N: AtomicUsize = AtomicUsize::new(0);
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!(
-        "safety-{tag}-{}-{}",
-        std::process::id(),
-        N.fetch_add(1, Ordering::Relaxed)
-    ));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
 }
 
 /// Every file under `dir` with its bytes: to show a tree untouched.
@@ -676,7 +666,7 @@ fn the_guard_names_the_first_bad_cycle_and_never_checkpoints_it() {
             .replace("PERIOD", &period.to_string());
         let model = nsp::model::Model::from_json(&text).unwrap();
         let truth = first_bad_cycle_by_stepping(&model);
-        if (truth + 1) % 16 != 0 {
+        if !(truth + 1).is_multiple_of(16) {
             off_boundary += 1;
         }
         let path = dir.join(format!("m{gain}-{period}.json"));
@@ -754,4 +744,9 @@ fn a_checkpoint_of_a_non_finite_state_is_refused() {
     state.areas[1].activation[3] = 0.0;
     nsp::record::checkpoint::write(&dir, &model, &net, (7, 10), &state, &world).unwrap();
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A fresh, empty scratch directory for this binary.
+fn scratch(tag: &str) -> std::path::PathBuf {
+    scratch_dir(&format!("safety-{tag}"))
 }

@@ -52,7 +52,10 @@ pub fn guarded<T>(py: Python<'_>, f: impl FnOnce() -> PyResult<T>) -> PyResult<T
         Err(payload) => Err(raise(
             py,
             "InternalError",
-            (format!("nsp internal error (please report): {}", panic_text(&*payload)),),
+            (format!(
+                "nsp internal error (please report): {}",
+                panic_text(&*payload)
+            ),),
         )),
     }
 }

@@ -22,7 +22,10 @@ fn to_json_value(py: Python<'_>, value: &Bound<'_, PyAny>) -> PyResult<Value> {
         .map_err(|_| {
             pyo3::exceptions::PyTypeError::new_err(format!(
                 "a model value must be a number, string, bool, None, list or dict (got {})",
-                value.get_type().name().map_or("?".into(), |n| n.to_string())
+                value
+                    .get_type()
+                    .name()
+                    .map_or("?".into(), |n| n.to_string())
             ))
         })?
         .extract()?;
@@ -50,7 +53,11 @@ fn segments(path: &str) -> Vec<String> {
 
 /// Walks `root` along `path`; a list segment is an index or the `name` of
 /// an element. Returns the slot, creating a missing last key of an object.
-fn slot<'v>(root: &'v mut Value, path: &str, create: bool) -> Result<&'v mut Value, (String, String)> {
+fn slot<'v>(
+    root: &'v mut Value,
+    path: &str,
+    create: bool,
+) -> Result<&'v mut Value, (String, String)> {
     let segs = segments(path);
     if segs.is_empty() {
         return Err((path.into(), "an empty path".into()));
@@ -87,17 +94,29 @@ fn slot<'v>(root: &'v mut Value, path: &str, create: bool) -> Result<&'v mut Val
                 }
             }
             Value::Object(map) => {
-                walked = if walked.is_empty() { seg.clone() } else { format!("{walked}.{seg}") };
+                walked = if walked.is_empty() {
+                    seg.clone()
+                } else {
+                    format!("{walked}.{seg}")
+                };
                 if !map.contains_key(seg) {
                     if !(create && last) {
                         let keys: Vec<_> = map.keys().map(String::as_str).collect();
-                        return Err((walked, format!("no key \"{seg}\" (keys: {})", keys.join(", "))));
+                        return Err((
+                            walked,
+                            format!("no key \"{seg}\" (keys: {})", keys.join(", ")),
+                        ));
                     }
                     map.insert(seg.clone(), Value::Null);
                 }
                 map.get_mut(seg).expect("inserted above")
             }
-            _ => return Err((walked, format!("is a value, not an object or list, so it has no \"{seg}\""))),
+            _ => {
+                return Err((
+                    walked,
+                    format!("is a value, not an object or list, so it has no \"{seg}\""),
+                ))
+            }
         };
     }
     Ok(here)
@@ -148,8 +167,13 @@ impl PyModel {
     #[pyo3(signature = (resolved = false))]
     fn to_json(&self, py: Python<'_>, resolved: bool) -> PyResult<String> {
         guarded(py, || {
-            let m = if resolved { self.inner.resolved() } else { self.inner.clone() };
-            serde_json::to_string_pretty(&m).map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))
+            let m = if resolved {
+                self.inner.resolved()
+            } else {
+                self.inner.clone()
+            };
+            serde_json::to_string_pretty(&m)
+                .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))
         })
     }
 
@@ -208,7 +232,11 @@ impl PyModel {
         self.inner
             .links
             .iter()
-            .flat_map(|l| l.classes.iter().map(move |c| format!("{}.{}", l.name, c.name)))
+            .flat_map(|l| {
+                l.classes
+                    .iter()
+                    .map(move |c| format!("{}.{}", l.name, c.name))
+            })
             .collect()
     }
 

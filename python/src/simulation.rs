@@ -1,11 +1,13 @@
 //! `nsp._nsp.Simulation`: a grown network on an engine, coupled to its
 //! world; the Python layer drives it in chunks of cycles.
 
-use crate::errors::{bad_input, checkpoint_error, detached, guarded, model_error, simulation_error};
+use crate::errors::{
+    bad_input, checkpoint_error, detached, guarded, model_error, simulation_error,
+};
 use crate::model::PyModel;
-use numpy::{IntoPyArray, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use nsp::record::checkpoint;
 use nsp::{Backend, Clamp, MemoryRecorder, Model, Network, Schedule, Simulation, Stage};
+use numpy::{IntoPyArray, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::path::PathBuf;
@@ -37,12 +39,17 @@ fn backend(py: Python<'_>, name: &str) -> PyResult<Backend> {
 }
 
 /// Grows `model` and builds its engine, with the GIL released.
-fn build(py: Python<'_>, model: &Model, backend: Backend) -> PyResult<(Network, Simulation, String)> {
+fn build(
+    py: Python<'_>,
+    model: &Model,
+    backend: Backend,
+) -> PyResult<(Network, Simulation, String)> {
     nsp::resources::check_fits(model, None).map_err(|e| model_error(py, &e))?;
     let m = model.clone();
     let built = detached(py, move || -> Result<_, String> {
         let net = nsp::growth::grow(&m).map_err(|e| e.to_string())?;
-        let (engine, note) = nsp::engine::select(backend, net.clone()).map_err(|e| e.to_string())?;
+        let (engine, note) =
+            nsp::engine::select(backend, net.clone()).map_err(|e| e.to_string())?;
         Ok((net, Simulation::new(&m, engine), note))
     })?;
     built.map_err(|e| simulation_error(py, e))
@@ -52,7 +59,11 @@ impl PySimulation {
     fn area(&self, py: Python<'_>, name: &str) -> PyResult<usize> {
         self.net.area_index(name).ok_or_else(|| {
             let names: Vec<_> = self.net.areas.iter().map(|a| a.name.as_str()).collect();
-            bad_input(py, "area", format!("no area named \"{name}\" (areas: {})", names.join(", ")))
+            bad_input(
+                py,
+                "area",
+                format!("no area named \"{name}\" (areas: {})", names.join(", ")),
+            )
         })
     }
 
@@ -69,7 +80,10 @@ impl PySimulation {
         nodes: Option<Vec<(i64, i64)>>,
         rect: Option<(i64, i64, i64, i64)>,
     ) -> PyResult<Vec<usize>> {
-        let (w, h) = (self.net.areas[a].width as i64, self.net.areas[a].height as i64);
+        let (w, h) = (
+            self.net.areas[a].width as i64,
+            self.net.areas[a].height as i64,
+        );
         let inside = |x: i64, y: i64| (0..w).contains(&x) && (0..h).contains(&y);
         let index = |x: i64, y: i64| (y * w + x) as usize;
         match (nodes, rect) {
@@ -81,7 +95,11 @@ impl PySimulation {
                     if inside(x, y) {
                         Ok(index(x, y))
                     } else {
-                        Err(bad_input(py, "clamp.nodes", format!("node ({x}, {y}) is outside the {w}x{h} area")))
+                        Err(bad_input(
+                            py,
+                            "clamp.nodes",
+                            format!("node ({x}, {y}) is outside the {w}x{h} area"),
+                        ))
                     }
                 })
                 .collect(),
@@ -93,7 +111,9 @@ impl PySimulation {
                         format!("rect ({x0}, {y0}, {x1}, {y1}) is not inside the {w}x{h} area with x0 <= x1, y0 <= y1"),
                     ));
                 }
-                Ok((y0..=y1).flat_map(|y| (x0..=x1).map(move |x| index(x, y))).collect())
+                Ok((y0..=y1)
+                    .flat_map(|y| (x0..=x1).map(move |x| index(x, y)))
+                    .collect())
             }
         }
     }
@@ -111,7 +131,13 @@ impl PySimulation {
             }
             let b = self::backend(py, backend)?;
             let (net, sim, note) = build(py, &m, b)?;
-            Ok(PySimulation { model: m, net, sim, note, recording: None })
+            Ok(PySimulation {
+                model: m,
+                net,
+                sim,
+                note,
+                recording: None,
+            })
         })
     }
 
@@ -125,10 +151,20 @@ impl PySimulation {
             let ck = checkpoint::read(&path).map_err(|e| checkpoint_error(py, e))?;
             let (net, mut sim, note) = build(py, &ck.model, b)?;
             checkpoint::check_fits(&ck, &net, &path).map_err(|e| checkpoint_error(py, e))?;
-            sim.engine.set_state(&ck.state).map_err(|e| simulation_error(py, e))?;
-            sim.world.try_set_state(&ck.world).map_err(|e| checkpoint_error(py, e))?;
+            sim.engine
+                .set_state(&ck.state)
+                .map_err(|e| simulation_error(py, e))?;
+            sim.world
+                .try_set_state(&ck.world)
+                .map_err(|e| checkpoint_error(py, e))?;
             sim.cycle = ck.cycle;
-            Ok(PySimulation { model: ck.model, net, sim, note, recording: None })
+            Ok(PySimulation {
+                model: ck.model,
+                net,
+                sim,
+                note,
+                recording: None,
+            })
         })
     }
 
@@ -151,27 +187,42 @@ impl PySimulation {
 
     #[getter]
     fn model(&self) -> PyModel {
-        PyModel { inner: self.model.clone() }
+        PyModel {
+            inner: self.model.clone(),
+        }
     }
 
     /// ``{area: (height, width)}``.
     #[getter]
     fn shapes(&self) -> Vec<(String, (usize, usize))> {
-        self.net.areas.iter().map(|a| (a.name.clone(), (a.height, a.width))).collect()
+        self.net
+            .areas
+            .iter()
+            .map(|a| (a.name.clone(), (a.height, a.width)))
+            .collect()
     }
 
     /// Starts recording ``spec`` (``"all"``, ``"AREA"``, ``"AREA.STAGE"``,
     /// comma-separated) every ``every`` cycles (from cycle 0, as
     /// ``nsp run --record-every``) for the next ``cycles`` cycles.
     #[pyo3(signature = (spec, every, cycles, max_bytes = DEFAULT_MAX_RECORD_BYTES))]
-    fn start_recording(&mut self, py: Python<'_>, spec: &str, every: u64, cycles: u64, max_bytes: u64) -> PyResult<()> {
+    fn start_recording(
+        &mut self,
+        py: Python<'_>,
+        spec: &str,
+        every: u64,
+        cycles: u64,
+        max_bytes: u64,
+    ) -> PyResult<()> {
         guarded(py, || {
             if every == 0 {
                 return Err(bad_input(py, "every", "must be at least 1 (got 0)"));
             }
-            let items = nsp::model::parse_record_spec(&self.model, spec, "record").map_err(|e| model_error(py, &e))?;
+            let items = nsp::model::parse_record_spec(&self.model, spec, "record")
+                .map_err(|e| model_error(py, &e))?;
             let schedule = Schedule::new(0, every, None);
-            let bytes = MemoryRecorder::bytes_for(&items, schedule, &self.net, self.sim.cycle, cycles);
+            let bytes =
+                MemoryRecorder::bytes_for(&items, schedule, &self.net, self.sim.cycle, cycles);
             if bytes > max_bytes as u128 {
                 return Err(bad_input(
                     py,
@@ -193,11 +244,17 @@ impl PySimulation {
     /// :meth:`start_recording` was called).
     fn advance(&mut self, py: Python<'_>, cycles: u64) -> PyResult<()> {
         guarded(py, || {
-            let end = self.sim.cycle.checked_add(cycles).ok_or_else(|| bad_input(py, "cycles", "too many cycles"))?;
+            let end = self
+                .sim
+                .cycle
+                .checked_add(cycles)
+                .ok_or_else(|| bad_input(py, "cycles", "too many cycles"))?;
             let (sim, recording) = (&mut self.sim, &mut self.recording);
             let result = detached(py, move || match recording {
                 Some(r) => sim.run_until(end, &mut [r], |_| true).map(drop),
-                None => sim.run_until::<nsp::EngineError>(end, &mut [], |_| true).map(drop),
+                None => sim
+                    .run_until::<nsp::EngineError>(end, &mut [], |_| true)
+                    .map(drop),
             })?;
             result.map_err(|e| simulation_error(py, e))
         })
@@ -214,12 +271,17 @@ impl PySimulation {
             let frames = rec.frames();
             for (item, values) in rec.items {
                 let a = &self.net.areas[item.area];
-                let arr = values.into_pyarray(py).reshape([frames, a.height, a.width])?;
+                let arr = values
+                    .into_pyarray(py)
+                    .reshape([frames, a.height, a.width])?;
                 out.set_item(format!("{}.{}", a.name, item.stage), arr)?;
             }
             if let Some(angles) = rec.angles {
                 let joints = angles.len().checked_div(frames).unwrap_or(0);
-                out.set_item("arm.angles", angles.into_pyarray(py).reshape([frames, joints])?)?;
+                out.set_item(
+                    "arm.angles",
+                    angles.into_pyarray(py).reshape([frames, joints])?,
+                )?;
             }
             out.set_item("cycles", rec.cycles.into_pyarray(py))?;
             Ok(out)
@@ -227,11 +289,20 @@ impl PySimulation {
     }
 
     /// One stage of an area now: float32 ``[height, width]``.
-    fn stage<'py>(&mut self, py: Python<'py>, area: &str, stage: &str) -> PyResult<Bound<'py, PyAny>> {
+    fn stage<'py>(
+        &mut self,
+        py: Python<'py>,
+        area: &str,
+        stage: &str,
+    ) -> PyResult<Bound<'py, PyAny>> {
         guarded(py, || {
             let a = self.area(py, area)?;
             let s = Self::stage_of(py, stage)?;
-            let v = self.sim.engine.read_stage(a, s).map_err(|e| simulation_error(py, e))?;
+            let v = self
+                .sim
+                .engine
+                .read_stage(a, s)
+                .map_err(|e| simulation_error(py, e))?;
             let (h, w) = (self.net.areas[a].height, self.net.areas[a].width);
             Ok(v.into_pyarray(py).reshape([h, w])?.into_any())
         })
@@ -242,9 +313,17 @@ impl PySimulation {
         guarded(py, || {
             let Some(k) = self.net.classes.iter().position(|c| c.name == class) else {
                 let names: Vec<_> = self.net.classes.iter().map(|c| c.name.as_str()).collect();
-                return Err(bad_input(py, "class", format!("no link class \"{class}\" (classes: {})", names.join(", "))));
+                return Err(bad_input(
+                    py,
+                    "class",
+                    format!("no link class \"{class}\" (classes: {})", names.join(", ")),
+                ));
             };
-            let w = self.sim.engine.read_weights(k).map_err(|e| simulation_error(py, e))?;
+            let w = self
+                .sim
+                .engine
+                .read_weights(k)
+                .map_err(|e| simulation_error(py, e))?;
             let c = &self.net.classes[k].csr;
             let parts = (
                 w.into_pyarray(py),
@@ -257,18 +336,34 @@ impl PySimulation {
     }
 
     /// Sets an area's output (any array of its node count, C order).
-    fn set_output(&mut self, py: Python<'_>, area: &str, values: PyReadonlyArrayDyn<'_, f32>) -> PyResult<()> {
+    fn set_output(
+        &mut self,
+        py: Python<'_>,
+        area: &str,
+        values: PyReadonlyArrayDyn<'_, f32>,
+    ) -> PyResult<()> {
         guarded(py, || {
             let a = self.area(py, area)?;
             let n = self.net.areas[a].nodes();
             if values.len() != n {
-                return Err(bad_input(py, "values", format!("{} values for area {area} of {n} nodes", values.len())));
+                return Err(bad_input(
+                    py,
+                    "values",
+                    format!("{} values for area {area} of {n} nodes", values.len()),
+                ));
             }
             let v: Vec<f32> = values.as_array().iter().copied().collect();
             if let Some(bad) = v.iter().find(|x| !x.is_finite()) {
-                return Err(bad_input(py, "values", format!("outputs must be finite (got {bad})")));
+                return Err(bad_input(
+                    py,
+                    "values",
+                    format!("outputs must be finite (got {bad})"),
+                ));
             }
-            self.sim.engine.set_output(a, &v).map_err(|e| simulation_error(py, e))
+            self.sim
+                .engine
+                .set_output(a, &v)
+                .map_err(|e| simulation_error(py, e))
         })
     }
 
@@ -286,7 +381,8 @@ impl PySimulation {
         guarded(py, || {
             let a = self.area(py, area)?;
             let idx = self.clamp_nodes(py, a, nodes, rect)?;
-            let c = Clamp::new(&self.net, area, idx, value).map_err(|e| bad_input(py, "clamp", e.to_string()))?;
+            let c = Clamp::new(&self.net, area, idx, value)
+                .map_err(|e| bad_input(py, "clamp", e.to_string()))?;
             self.sim.clamps.push(c);
             Ok(())
         })
@@ -310,10 +406,21 @@ impl PySimulation {
     /// Writes a checkpoint directory at ``path`` (which must not exist).
     fn checkpoint(&mut self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
         guarded(py, || {
-            let state = self.sim.engine.state().map_err(|e| simulation_error(py, e))?;
+            let state = self
+                .sim
+                .engine
+                .state()
+                .map_err(|e| simulation_error(py, e))?;
             let world = self.sim.world.state();
-            checkpoint::write_at(&path, &self.model, &self.net, self.sim.cycle, &state, &world)
-                .map_err(|e| checkpoint_error(py, e))
+            checkpoint::write_at(
+                &path,
+                &self.model,
+                &self.net,
+                self.sim.cycle,
+                &state,
+                &world,
+            )
+            .map_err(|e| checkpoint_error(py, e))
         })
     }
 
@@ -340,8 +447,14 @@ impl PySimulation {
                 .render(t, self.sim.engine.as_mut(), &self.sim.world, &self.net)
                 .map_err(|e| simulation_error(py, e))?;
             let (w, h) = img.dimensions();
-            let rgb: Vec<u8> = img.pixels().flat_map(|p| [p.0[0], p.0[1], p.0[2]]).collect();
-            Ok(rgb.into_pyarray(py).reshape([h as usize, w as usize, 3])?.into_any())
+            let rgb: Vec<u8> = img
+                .pixels()
+                .flat_map(|p| [p.0[0], p.0[1], p.0[2]])
+                .collect();
+            Ok(rgb
+                .into_pyarray(py)
+                .reshape([h as usize, w as usize, 3])?
+                .into_any())
         })
     }
 }

@@ -126,7 +126,9 @@ impl Manifest {
         };
         let meta = std::fs::metadata(path).map_err(|e| err(e.to_string()))?;
         if !meta.is_file() || meta.len() > MAX_BYTES {
-            return Err(err("not a manifest (not a regular file of at most 64 MiB)".into()));
+            return Err(err(
+                "not a manifest (not a regular file of at most 64 MiB)".into()
+            ));
         }
         let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
         serde_json::from_str(&text).map_err(|e| err(format!("not an nsp manifest: {e}")))

@@ -62,7 +62,12 @@ impl MemoryRecorder {
         self.cycles.len()
     }
 
-    fn record(&mut self, t: u64, engine: &mut dyn Engine, world: &World) -> Result<(), EngineError> {
+    fn record(
+        &mut self,
+        t: u64,
+        engine: &mut dyn Engine,
+        world: &World,
+    ) -> Result<(), EngineError> {
         let asked: Vec<_> = self.items.iter().map(|(i, _)| (i.area, i.stage)).collect();
         for ((_, frames), values) in self.items.iter_mut().zip(engine.read_stages(&asked)?) {
             frames.extend_from_slice(&values);

@@ -92,6 +92,9 @@ pub fn check_held(dir: &Path, replace: bool) -> Result<(), OutDirError> {
     Ok(())
 }
 
+/// Whether a file name is one nsp writes.
+type NameTest = fn(&str) -> bool;
+
 /// The first file in an nsp checkpoint folder that nsp did not write.
 fn foreign_checkpoint_file(checkpoints: &Path) -> Option<PathBuf> {
     let entries = std::fs::read_dir(checkpoints).ok()?;
@@ -102,7 +105,7 @@ fn foreign_checkpoint_file(checkpoints: &Path) -> Option<PathBuf> {
             continue;
         }
         let ck = e.path();
-        let known: [(&str, fn(&str) -> bool); 3] = [
+        let known: [(&str, NameTest); 3] = [
             ("", |n| {
                 n == "checkpoint.json" || n == "areas" || n == "links"
             }),
@@ -154,7 +157,7 @@ struct Folder {
     /// Path below the output directory ("" for the top).
     path: &'static str,
     /// Whether a file name there is one nsp writes.
-    owns: fn(&str) -> bool,
+    owns: NameTest,
 }
 
 /// The folders of an output directory and the files nsp writes in each.
@@ -239,23 +242,33 @@ pub fn clear(dir: &Path) -> Result<(), OutDirError> {
 
 /// Removes the files in `dir` that `owns` names (and nsp's temporary
 /// files); leaves sub-folders and everything else.
-fn remove_owned_files(dir: &Path, owns: fn(&str) -> bool) -> Result<(), OutDirError> {
-    let entries = match std::fs::read_dir(dir) {
-        Ok(e) => e,
-        Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(()),
-        Err(e) => return Err(io_err(dir)(e)),
-    };
-    for entry in entries {
-        let entry = entry.map_err(io_err(dir))?;
-        let name = entry.file_name();
-        let Some(name) = name.to_str() else { continue };
+fn remove_owned_files(dir: &Path, owns: NameTest) -> Result<(), OutDirError> {
+    for (name, entry) in named_entries(dir)? {
         let is_file = entry.file_type().is_ok_and(|t| t.is_file());
-        if is_file && (owns(name) || is_temp_file(name)) {
+        if is_file && (owns(&name) || is_temp_file(&name)) {
             let p = entry.path();
             std::fs::remove_file(&p).map_err(io_err(&p))?;
         }
     }
     Ok(())
+}
+
+/// The entries of `dir` whose names are UTF-8 (nsp writes no other
+/// names); none when `dir` does not exist.
+fn named_entries(dir: &Path) -> Result<Vec<(String, std::fs::DirEntry)>, OutDirError> {
+    let entries = match std::fs::read_dir(dir) {
+        Ok(e) => e,
+        Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(io_err(dir)(e)),
+    };
+    let mut named = Vec::new();
+    for entry in entries {
+        let entry = entry.map_err(io_err(dir))?;
+        if let Some(name) = entry.file_name().to_str() {
+            named.push((name.to_string(), entry));
+        }
+    }
+    Ok(named)
 }
 
 /// Removes `dir` if it exists and is empty.
@@ -274,17 +287,9 @@ fn remove_if_empty(dir: &Path) -> Result<(), OutDirError> {
 /// Removes the checkpoints nsp wrote (`cycle_N/` and the `.cycle_N.tmp/`
 /// of a killed run): their known files, then the folders if empty.
 fn clear_checkpoints(dir: &Path) -> Result<(), OutDirError> {
-    let entries = match std::fs::read_dir(dir) {
-        Ok(e) => e,
-        Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(()),
-        Err(e) => return Err(io_err(dir)(e)),
-    };
-    for entry in entries {
-        let entry = entry.map_err(io_err(dir))?;
-        let name = entry.file_name();
-        let Some(name) = name.to_str() else { continue };
+    for (name, entry) in named_entries(dir)? {
         let is_dir = entry.file_type().is_ok_and(|t| t.is_dir());
-        let ours = numbered(name, "cycle_", "") || numbered(name, ".cycle_", ".tmp");
+        let ours = numbered(&name, "cycle_", "") || numbered(&name, ".cycle_", ".tmp");
         if is_dir && ours {
             let ck = entry.path();
             remove_owned_files(&ck.join("areas"), |n| n.ends_with(".npy"))?;

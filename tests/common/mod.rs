@@ -1,6 +1,9 @@
-//! Shared by the engine test binaries: a hand-built area, and the GPU
-//! engine or a visible skip. (Each binary uses part of it.)
+//! Shared by the test binaries: a hand-built area, the GPU engine or a
+//! visible skip, and (in `cli`) scratch directories and listings for the
+//! binaries that run `nsp`. (Each binary uses part of it.)
 #![allow(dead_code)]
+
+pub mod cli;
 
 use nsp::engine::gpu::{GpuEngine, GpuOptions};
 use nsp::engine::EngineError;

@@ -1311,9 +1311,11 @@ impl GpuEngine {
         let idx = self.queue.submit(Some(enc.finish()));
         self.check()?;
         let (tx, rx) = mpsc::channel();
-        staging.slice(..total.max(4)).map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
+        staging
+            .slice(..total.max(4))
+            .map_async(wgpu::MapMode::Read, move |r| {
+                let _ = tx.send(r);
+            });
         self.in_flight = None;
         self.wait(idx)?;
         let deadline = Instant::now() + self.opts.timeout;
