@@ -18,7 +18,12 @@
 # takes Brian2's own run time of the timed cycles. BRIAN2_FP (default
 # "brian2 strict") says which builds: `brian2`, Brian2's default flags
 # (-ffast-math); `strict`, the float32 operations of nsp, the build whose
-# `--check` is bit-identical (row "brian2 strict"). `nsp run` times come from
+# `--check` is bit-identical (row "brian2 strict").
+#
+# On a shared machine: WAIT_IDLE=95 waits (up to 2 minutes) before every
+# timed command until the CPUs were at least 95% idle over 2 seconds;
+# WORK=DIR keeps the grown networks and Brian2's compiled projects in DIR
+# (reused by the next run with the same WORK) instead of a temporary one. `nsp run` times come from
 # its manifest (`timing.simulate_s`, the run loop with its guard, no growth
 # or files); its inputs stay 0 (no world in the scale models), where `nsp
 # bench` puts a fixed pattern on them; the work per cycle is the same.
@@ -28,8 +33,13 @@ PY=${PY:-/work/venv-brian2/bin/python}  # numpy, scipy, brian2
 ROUNDS=${ROUNDS:-3}
 MODELS=${MODELS:-"darwin3 edelman"}
 BRIAN2_FP=${BRIAN2_FP:-"brian2 strict"}
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
+if [ -n "$WORK" ]; then
+    tmp=$WORK
+    mkdir -p "$tmp"
+else
+    tmp=$(mktemp -d)
+    trap 'rm -rf "$tmp"' EXIT
+fi
 rows=$tmp/rows.jsonl
 : >"$rows"
 
@@ -45,11 +55,31 @@ cycles() {
 
 emit() { tee -a "$rows"; }
 
+# CPU idle percentage over 2 seconds, from /proc/stat.
+idle_pct() {
+    a=$(awk '/^cpu /{print $2+$3+$4+$5+$6+$7+$8+$9, $5+$6}' /proc/stat)
+    sleep 2
+    b=$(awk '/^cpu /{print $2+$3+$4+$5+$6+$7+$8+$9, $5+$6}' /proc/stat)
+    echo "$a $b" | awk '{printf "%d", 100 * ($4 - $2) / ($3 - $1)}'
+}
+wait_idle() {
+    [ -n "$WAIT_IDLE" ] || return 0
+    n=0
+    while [ "$(idle_pct)" -lt "$WAIT_IDLE" ] && [ $n -lt 60 ]; do n=$((n + 1)); done
+}
+
 echo "# $(lscpu | sed -n 's/^Model name: *//p'), $(nproc) cores; $(uptime)" >&2
 for m in $MODELS; do
     set -- $(cycles "$m")
-    "$NSP" run "assets/bench/$m.json" --cycles 0 --no-frames --quiet --out "$tmp/$m"
+    [ -f "$tmp/$m/manifest.json" ] ||
+        "$NSP" run "assets/bench/$m.json" --cycles 0 --no-frames --quiet --out "$tmp/$m"
     for fp in $BRIAN2_FP; do
+        if [ -f "$tmp/brian2-$m-$fp/nsp_brian2.json" ]; then
+            # Compiled by an earlier run with this WORK: its build row.
+            sed 's/^{/{"round": 0, /' "$tmp/brian2-$m-$fp/nsp_brian2.json" | emit
+            echo | emit
+            continue
+        fi
         "$PY" benches/brian2_reference.py "$tmp/$m" --cycles "$2" --warmup 10 --fp "$fp" \
             --build-dir "$tmp/brian2-$m-$fp" | sed 's/^{/{"round": 0, /' | emit
     done
@@ -59,8 +89,10 @@ while [ $r -le "$ROUNDS" ]; do
     echo "# round $r: load $(cut -d' ' -f1-3 /proc/loadavg)" >&2
     for m in $MODELS; do
         set -- $(cycles "$m")
+        wait_idle
         "$NSP" bench "assets/bench/$m.json" --cycles "$1" --warmup 20 --json |
             sed "s/^{/{\"round\": $r, /" | emit
+        wait_idle
         "$NSP" run "assets/bench/$m.json" --cycles "$1" --no-frames --quiet --force \
             --out "$tmp/run-$m" >/dev/null
         "$PY" -c '
@@ -71,9 +103,11 @@ print(json.dumps({"round": int(sys.argv[2]), "model": m["model"]["name"], "engin
                   "cycles": t["cycles"], "simulate_s": t["simulate_s"],
                   "s_per_cycle": t["simulate_s"] / t["cycles"]}))' "$tmp/run-$m/manifest.json" "$r" | emit
         for fp in $BRIAN2_FP; do
+            wait_idle
             "$PY" benches/brian2_reference.py --rerun "$tmp/brian2-$m-$fp" |
                 sed "s/^{/{\"round\": $r, /" | emit
         done
+        wait_idle
         "$PY" benches/numpy_reference.py "$tmp/$m" --cycles "$3" --warmup 2 |
             sed "s/^{/{\"round\": $r, /" | emit
     done

@@ -412,9 +412,9 @@ pub fn profile_table(model: &str, p: &Profile) -> String {
         pct(p.pass_s),
         us(p.finish_s)
     );
-    let input: f64 = p.areas.iter().map(|a| a.input_s).sum();
-    let update: f64 = p.areas.iter().map(|a| a.update_s).sum();
-    let learn: f64 = p.areas.iter().map(|a| a.learn_s).sum();
+    let input = p.areas.iter().fold(0.0, |x, a| x + a.input_s);
+    let update = p.areas.iter().fold(0.0, |x, a| x + a.update_s);
+    let learn = p.areas.iter().fold(0.0, |x, a| x + a.learn_s);
     let thread_pass = p.busy_s + p.idle_s;
     let tp = |x: f64| 100.0 * x / thread_pass.max(1e-12);
     s += &format!(

@@ -1,15 +1,22 @@
 //! Compressed sparse row matrices: one per link class, rows = sink nodes,
 //! columns = source nodes, values = weights c_ij. 8 bytes per link
 //! (u32 column + f32 weight) plus one u32 row pointer per sink node.
+//!
+//! The topology (row pointers and columns) is shared (`Arc`): a clone of a
+//! network for an engine copies only the weights, and a run holds one copy
+//! of its links' structure however many engines and observers read it.
+
+use std::sync::Arc;
 
 /// A CSR matrix of link weights.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Csr {
     pub rows: usize,
     pub cols: usize,
-    /// `rows + 1` offsets into `col_idx` / `weights`.
-    pub row_ptr: Vec<u32>,
-    pub col_idx: Vec<u32>,
+    /// `rows + 1` offsets into `col_idx` / `weights` (shared).
+    pub row_ptr: Arc<[u32]>,
+    /// Source node of each link (shared).
+    pub col_idx: Arc<[u32]>,
     pub weights: Vec<f32>,
 }
 
@@ -19,8 +26,8 @@ impl Csr {
         Csr {
             rows,
             cols,
-            row_ptr: vec![0; rows + 1],
-            col_idx: Vec::new(),
+            row_ptr: vec![0; rows + 1].into(),
+            col_idx: Arc::from([]),
             weights: Vec::new(),
         }
     }
@@ -40,7 +47,7 @@ impl Csr {
     /// Bytes its vectors have allocated (by capacity, so growth's slack
     /// counts).
     pub fn allocated_bytes(&self) -> usize {
-        4 * (self.row_ptr.capacity() + self.col_idx.capacity() + self.weights.capacity())
+        4 * (self.row_ptr.len() + self.col_idx.len() + self.weights.capacity())
     }
 
     /// Bytes this matrix occupies (row pointers, columns, weights).
@@ -50,18 +57,31 @@ impl Csr {
 
     /// Builds a matrix from per-row lists of `(column, weight)`.
     pub fn from_rows(cols: usize, rows: &[Vec<(u32, f32)>]) -> Self {
-        let mut m = Csr::empty(rows.len(), cols);
         let total: usize = rows.iter().map(|r| r.len()).sum();
-        m.col_idx.reserve(total);
-        m.weights.reserve(total);
-        for (i, r) in rows.iter().enumerate() {
+        let mut row_ptr = Vec::with_capacity(rows.len() + 1);
+        let mut col_idx = Vec::with_capacity(total);
+        let mut weights = Vec::with_capacity(total);
+        row_ptr.push(0);
+        for r in rows {
             for &(c, w) in r {
-                m.col_idx.push(c);
-                m.weights.push(w);
+                col_idx.push(c);
+                weights.push(w);
             }
-            m.row_ptr[i + 1] = m.col_idx.len() as u32;
+            row_ptr.push(col_idx.len() as u32);
         }
-        m
+        Csr {
+            rows: rows.len(),
+            cols,
+            row_ptr: row_ptr.into(),
+            col_idx: col_idx.into(),
+            weights,
+        }
+    }
+
+    /// Whether `other` has the same links (shared or equal topology).
+    pub fn same_topology(&self, other: &Csr) -> bool {
+        (Arc::ptr_eq(&self.row_ptr, &other.row_ptr) || self.row_ptr == other.row_ptr)
+            && (Arc::ptr_eq(&self.col_idx, &other.col_idx) || self.col_idx == other.col_idx)
     }
 
     /// Row ranges `[start, end)` of chunks whose links each take at most

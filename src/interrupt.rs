@@ -47,6 +47,12 @@ impl StopFlag {
         use signal_hook::consts::{SIGINT, SIGTERM};
         use signal_hook::flag;
         let f = StopFlag::new();
+        // A file size limit (SIGXFSZ) then fails the write with EFBIG, which
+        // the run handles like a full disk, instead of killing it half-way.
+        flag::register(
+            signal_hook::consts::SIGXFSZ,
+            Arc::new(AtomicBool::new(false)),
+        )?;
         for sig in [SIGINT, SIGTERM] {
             // Registered first, so it sees the flag as the previous signal
             // left it: the first signal only raises it.

@@ -376,6 +376,7 @@ fn render_weights_cmd(
     source: Option<(usize, usize)>,
     sink: Option<(usize, usize)>,
 ) -> anyhow::Result<()> {
+    regular_input(&file)?;
     let out = out.unwrap_or_else(|| file.with_extension("png"));
     nsp::render::weights::render_weights_file(&file, &out, source, sink)
         .map_err(|e| InputError(e.to_string()))?;
@@ -391,6 +392,7 @@ fn render_density_cmd(
     colormap: ColormapArg,
     range: Option<(f32, f32)>,
 ) -> anyhow::Result<()> {
+    regular_input(&file)?;
     use nsp::render::density::{DensityStyle, ValueRange};
     let range = match range {
         None => ValueRange::PerFrame,
@@ -413,6 +415,18 @@ fn render_density_cmd(
     nsp::draw::density_from_recording(&file, frame, &style, &out).map_err(InputError)?;
     eprintln!("nsp: {}", out.display());
     Ok(())
+}
+
+/// Refuses an input that is not a regular file (a FIFO would block the
+/// read, a device never end).
+fn regular_input(file: &std::path::Path) -> Result<(), InputError> {
+    match std::fs::metadata(file) {
+        Ok(m) if !m.is_file() => Err(InputError(format!(
+            "{}: not a regular file",
+            file.display()
+        ))),
+        _ => Ok(()),
+    }
 }
 
 /// A run stopped by a signal: its exit code (128 + signal), no error line.
@@ -455,8 +469,12 @@ fn run_cmd(
         }) => {
             let signal = i.signal.unwrap_or(2);
             let name = if signal == 15 { "SIGTERM" } else { "SIGINT" };
-            let at = i.last_cycle.map_or("before the first cycle".into(), |c| format!("after cycle {c}"));
-            let resume = i.checkpoint.map_or(String::new(), |c| format!("; continue with: nsp resume {}", c.display()));
+            let at = i.last_cycle.map_or("before the first cycle".into(), |c| {
+                format!("after cycle {c}")
+            });
+            let resume = i.checkpoint.map_or(String::new(), |c| {
+                format!("; continue with: nsp resume {}", c.display())
+            });
             eprintln!(
                 "nsp: stopped by {name} {at}; {} is complete up to there{resume}",
                 out.display()

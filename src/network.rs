@@ -87,8 +87,47 @@ impl Network {
     /// the start-of-phase output snapshot, and each class' CSR arrays.
     pub fn memory_estimate(&self) -> usize {
         let node_bytes = self.nodes() * 4 * 8;
-        let link_bytes: usize = self.classes.iter().map(|c| c.csr.bytes()).sum();
+        // From the link counts, so it holds for a network whose weights
+        // have moved into an engine.
+        let link_bytes: usize = self
+            .classes
+            .iter()
+            .map(|c| 4 * (c.csr.rows + 1) + 8 * c.csr.nnz())
+            .sum();
         node_bytes + link_bytes
+    }
+
+    /// The network without its weights, for a caller whose engine holds
+    /// them: areas and the shared topology only (no array is copied).
+    pub fn without_weights(&self) -> Network {
+        let classes = self
+            .classes
+            .iter()
+            .map(|c| ClassNet {
+                name: c.name.clone(),
+                link: c.link,
+                class: c.class,
+                from: c.from,
+                to: c.to,
+                sign: c.sign,
+                threshold: c.threshold,
+                priority: c.priority,
+                scale: c.scale,
+                learn: c.learn.clone(),
+                csr: crate::csr::Csr {
+                    rows: c.csr.rows,
+                    cols: c.csr.cols,
+                    row_ptr: c.csr.row_ptr.clone(),
+                    col_idx: c.csr.col_idx.clone(),
+                    weights: Vec::new(),
+                },
+            })
+            .collect();
+        Network {
+            seed: self.seed,
+            areas: self.areas.clone(),
+            classes,
+        }
     }
 
     /// The areas of a model, with neuron overrides applied (no links).

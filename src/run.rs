@@ -225,6 +225,13 @@ fn cycles_to_run(
     start: u64,
 ) -> Result<u64, RunError> {
     if let Some(n) = opts.cycles {
+        if n == 0 && resume.is_some() {
+            return Err(ModelError::new(
+                "--cycles",
+                "a resume must run at least 1 cycle (got 0); leave --cycles out to finish the original run",
+            )
+            .into());
+        }
         return Ok(n);
     }
     let Some(path) = resume else {
@@ -280,7 +287,8 @@ pub fn write_weights(dir: &Path, net: &Network, engine: &mut dyn Engine) -> Resu
             &class.csr.col_idx,
             &w,
         )
-        .map_err(|e| RunError::Output(format!("{}: {e}", path.display())))?;
+        // The npz error names the file already.
+        .map_err(|e| RunError::Output(e.to_string()))?;
     }
     Ok(())
 }
@@ -327,7 +335,11 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
     if let Some((path, ck)) = &resume {
         crate::record::checkpoint::check_fits(ck, &net, path)?;
     }
-    let (mut engine, note) = engine::select(opts.backend, net.clone())?;
+    // The engine takes the weights; the run keeps the areas and the shared
+    // topology (no second copy of the links beside the engine).
+    let topology = net.without_weights();
+    let (mut engine, note) = engine::select(opts.backend, net)?;
+    let net = topology;
     if !opts.quiet {
         eprintln!("nsp: {note}");
     }

@@ -435,12 +435,14 @@ fn chunked_classes_match_cpu() {
     // Each area's incoming links, all classes together.
     let merged: Vec<Csr> = (0..net.areas.len())
         .map(|a| {
-            let mut m = Csr::empty(net.areas[a].nodes(), 0);
+            let mut ptr = vec![0u32; net.areas[a].nodes() + 1];
             for c in net.classes.iter().filter(|c| c.to == a) {
-                for (x, r) in m.row_ptr.iter_mut().zip(&c.csr.row_ptr) {
+                for (x, r) in ptr.iter_mut().zip(c.csr.row_ptr.iter()) {
                     *x += r;
                 }
             }
+            let mut m = Csr::empty(net.areas[a].nodes(), 0);
+            m.row_ptr = ptr.into();
             m
         })
         .collect();

@@ -498,7 +498,7 @@ fn full_links_every_pair() {
     );
     // Every column gets about its share.
     let mut per_col = vec![0usize; 900];
-    for &j in &class(&n, "some.exc").col_idx {
+    for &j in class(&n, "some.exc").col_idx.iter() {
         per_col[j as usize] += 1;
     }
     assert!(per_col.iter().all(|&c| c > 50 && c < 150));

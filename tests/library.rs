@@ -188,3 +188,32 @@ fn the_manifest_reads_back_typed() {
     assert!(e.to_string().contains("bad.json"), "{e}");
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn one_network_topology_is_shared_not_copied() {
+    let model = Model::load(None).unwrap();
+    let net = growth::grow(&model).unwrap();
+    let copy = net.clone();
+    let bare = net.without_weights();
+    for ((a, b), c) in net.classes.iter().zip(&copy.classes).zip(&bare.classes) {
+        assert!(
+            std::sync::Arc::ptr_eq(&a.csr.row_ptr, &b.csr.row_ptr),
+            "{}",
+            a.name
+        );
+        assert!(
+            std::sync::Arc::ptr_eq(&a.csr.col_idx, &c.csr.col_idx),
+            "{}",
+            a.name
+        );
+        assert!(c.csr.weights.is_empty() && c.csr.nnz() == a.csr.nnz());
+    }
+    assert_eq!(bare.memory_estimate(), net.memory_estimate());
+    // A weight-less network still writes and names everything a run needs.
+    let (mut engine, _) = engine::select(Backend::Cpu, net).unwrap();
+    let dir = scratch("bare");
+    nsp::run::write_weights(&dir, &bare, engine.as_mut()).unwrap();
+    let w = nsp::record::npz::read_csr_npz(&dir.join("r2vc.exc.npz")).unwrap();
+    assert_eq!(w.nnz(), bare.classes[0].csr.nnz());
+    let _ = std::fs::remove_dir_all(&dir);
+}

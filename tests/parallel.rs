@@ -622,10 +622,10 @@ fn run_equals_steps_and_select_cpu_is_the_parallel_engine() {
 #[test]
 fn inconsistent_networks_are_refused() {
     let mut net = odd_network();
-    net.classes[0].csr.col_idx[0] = 1000;
+    std::sync::Arc::make_mut(&mut net.classes[0].csr.col_idx)[0] = 1000;
     assert!(ParallelEngine::try_new(net, ParallelOptions::default()).is_err());
     let mut net = odd_network();
-    net.classes[1].csr.row_ptr[3] = 0;
+    std::sync::Arc::make_mut(&mut net.classes[1].csr.row_ptr)[3] = 0;
     assert!(ParallelEngine::try_new(net, ParallelOptions::default()).is_err());
     let mut net = odd_network();
     net.classes[2].csr.rows = 3;

@@ -676,3 +676,41 @@ fn help_describes_every_flag() {
 fn scratch(tag: &str) -> std::path::PathBuf {
     scratch_dir(&format!("render-safety-{tag}"))
 }
+
+#[test]
+fn a_fifo_as_render_input_is_refused_at_once() {
+    let dir = scratch("fifo");
+    for name in ["rec.npy", "w.exc.npz"] {
+        let fifo = dir.join(name);
+        assert!(Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap()
+            .success());
+    }
+    for args in [
+        ["render", "density", "rec.npy", "--out", "a.png"],
+        ["render", "weights", "w.exc.npz", "--out", "b.png"],
+    ] {
+        // Bounded: a blocked open would hang; kill after 20 s.
+        let mut child = Command::new(env!("CARGO_BIN_EXE_nsp"))
+            .args(args)
+            .current_dir(&dir)
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let t = std::time::Instant::now();
+        let status = loop {
+            if let Some(s) = child.try_wait().unwrap() {
+                break s;
+            }
+            if t.elapsed() > std::time::Duration::from_secs(20) {
+                let _ = child.kill();
+                panic!("{args:?} blocked on a FIFO");
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        };
+        assert_eq!(status.code(), Some(2), "{args:?}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

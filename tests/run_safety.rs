@@ -750,3 +750,137 @@ fn a_checkpoint_of_a_non_finite_state_is_refused() {
 fn scratch(tag: &str) -> std::path::PathBuf {
     scratch_dir(&format!("safety-{tag}"))
 }
+
+#[test]
+fn force_never_follows_links_or_trusts_a_foreign_manifest() {
+    let dir = scratch("force-links");
+    let elsewhere = dir.join("elsewhere");
+    std::fs::create_dir_all(&elsewhere).unwrap();
+    std::fs::write(elsewhere.join("visual.output.npy"), "not nsp's").unwrap();
+    std::fs::write(elsewhere.join("precious.txt"), "mine").unwrap();
+    run_with_checkpoints(&dir, "out");
+    let out = dir.join("out");
+    // A folder of the output that is a link to somewhere else.
+    std::fs::remove_dir_all(out.join("record")).unwrap();
+    std::os::unix::fs::symlink(&elsewhere, out.join("record")).unwrap();
+    let before = contents(&elsewhere);
+    let args = [
+        "run",
+        "--cycles",
+        "3",
+        "--record",
+        "visual",
+        "-q",
+        "--no-frames",
+        "--force",
+        "--out",
+        "out",
+    ];
+    let (code, err) = nsp_in(&dir, &args);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("symbolic link"), "{err}");
+    assert_eq!(
+        contents(&elsewhere),
+        before,
+        "files behind the link were touched"
+    );
+    std::fs::remove_file(out.join("record")).unwrap();
+    // A lock file that is a link (opening it would overwrite the target)
+    // or a FIFO (opening it would block).
+    std::os::unix::fs::symlink(elsewhere.join("precious.txt"), out.join(".nsp.lock")).unwrap();
+    let (code, err) = nsp_in(&dir, &args);
+    assert_eq!(code, 2, "{err}");
+    assert_eq!(
+        std::fs::read_to_string(elsewhere.join("precious.txt")).unwrap(),
+        "mine"
+    );
+    std::fs::remove_file(out.join(".nsp.lock")).unwrap();
+    assert!(Command::new("mkfifo")
+        .arg(out.join(".nsp.lock"))
+        .status()
+        .unwrap()
+        .success());
+    let t = Instant::now();
+    let (code, err) = nsp_in(&dir, &args);
+    assert_eq!(code, 2, "{err}");
+    assert!(t.elapsed() < Duration::from_secs(20), "blocked on the FIFO");
+    std::fs::remove_file(out.join(".nsp.lock")).unwrap();
+    // A web app's manifest.json does not make a folder nsp output.
+    let web = dir.join("web");
+    std::fs::create_dir_all(web.join("record")).unwrap();
+    std::fs::write(web.join("manifest.json"), r#"{"name": "my pwa"}"#).unwrap();
+    std::fs::write(web.join("record/survey.npy"), "mine").unwrap();
+    let before = contents(&web);
+    let (code, err) = nsp_in(
+        &dir,
+        &[
+            "run",
+            "--cycles",
+            "3",
+            "-q",
+            "--no-frames",
+            "--force",
+            "--out",
+            "web",
+        ],
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("does not look like nsp output"), "{err}");
+    assert_eq!(contents(&web), before);
+    // The real run is still forceable.
+    let (code, err) = nsp_in(&dir, &args);
+    assert_eq!(code, 0, "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_resume_never_writes_inside_the_run_it_continues() {
+    let dir = scratch("resume-inside");
+    run_with_checkpoints(&dir, "run");
+    std::os::unix::fs::symlink(dir.join("run"), dir.join("alias")).unwrap();
+    let before = contents(&dir.join("run"));
+    let ck = "run/checkpoints/cycle_000050";
+    for out in [
+        "run/new",
+        "run/checkpoints/cycle_000200",
+        "alias",
+        "alias/sub",
+    ] {
+        let (code, err) = nsp_in(
+            &dir,
+            &["resume", ck, "-q", "--no-frames", "--force", "--out", out],
+        );
+        assert_eq!(code, 2, "--out {out}: {err}");
+        assert_eq!(
+            contents(&dir.join("run")),
+            before,
+            "--out {out} changed the run"
+        );
+    }
+    let (code, err) = nsp_in(&dir, &["resume", ck, "--cycles", "0", "-q"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--cycles"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_file_size_limit_fails_the_run_cleanly_even_unhandled() {
+    let dir = scratch("xfsz");
+    std::fs::write(dir.join("wide.json"), WIDE).unwrap();
+    // SIGXFSZ left at its default, which kills a process that does not
+    // handle it: nsp does, so the write fails and the run ends whole.
+    let out = Command::new("bash")
+        .arg("-c")
+        .arg(format!(
+            "ulimit -f 1024; exec {NSP} run wide.json --cycles 500 --record all --no-frames -q --backend cpu --out out"
+        ))
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("File too large"), "{err}");
+    assert_consistent(&dir.join("out/record"));
+    assert!(temp_files(&dir.join("out")).is_empty());
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -48,9 +48,10 @@ fn build(
     let m = model.clone();
     let built = detached(py, move || -> Result<_, String> {
         let net = nsp::growth::grow(&m).map_err(|e| e.to_string())?;
-        let (engine, note) =
-            nsp::engine::select(backend, net.clone()).map_err(|e| e.to_string())?;
-        Ok((net, Simulation::new(&m, engine), note))
+        // The engine takes the weights; the binding keeps the shared topology.
+        let topology = net.without_weights();
+        let (engine, note) = nsp::engine::select(backend, net).map_err(|e| e.to_string())?;
+        Ok((topology, Simulation::new(&m, engine), note))
     })?;
     built.map_err(|e| simulation_error(py, e))
 }
@@ -327,8 +328,8 @@ impl PySimulation {
             let c = &self.net.classes[k].csr;
             let parts = (
                 w.into_pyarray(py),
-                c.col_idx.clone().into_pyarray(py),
-                c.row_ptr.clone().into_pyarray(py),
+                c.col_idx.to_vec().into_pyarray(py),
+                c.row_ptr.to_vec().into_pyarray(py),
                 (c.rows, c.cols),
             );
             Ok(parts.into_pyobject(py)?.into_any())

@@ -409,11 +409,10 @@ impl ParallelEngine {
     /// Builds the engine, checking the network's CSR arrays.
     pub fn try_new(mut net: Network, opts: ParallelOptions) -> Result<Self, EngineError> {
         check_network(&net)?;
-        // Growth builds the CSR arrays by appending, which can leave half
-        // as much again unused; the engine holds them for the whole run.
+        // Growth builds the weights by appending, which can leave half as
+        // much again unused; the engine holds them for the whole run. (The
+        // shared topology is exact already.)
         for c in &mut net.classes {
-            c.csr.row_ptr.shrink_to_fit();
-            c.csr.col_idx.shrink_to_fit();
             c.csr.weights.shrink_to_fit();
         }
         let kernel = opts.kernel.resolve();
@@ -628,10 +627,12 @@ impl ParallelEngine {
                 nodes: area.nodes(),
                 input_s: self.classes_into[a]
                     .iter()
-                    .map(|&k| classes[k].input_s)
-                    .sum(),
+                    .fold(0.0, |x, &k| x + classes[k].input_s),
                 update_s: get(&c.area_update[a]),
-                learn_s: self.learn_into[a].iter().map(|&k| classes[k].learn_s).sum(),
+                // (A fold from +0.0: `sum` starts at -0.0.)
+                learn_s: self.learn_into[a]
+                    .iter()
+                    .fold(0.0, |x, &k| x + classes[k].learn_s),
             })
             .collect();
         let busy = c.busy.load(Ordering::Relaxed);

@@ -22,17 +22,20 @@
 
 use super::metrics::{self, MeanKernel, Region};
 use super::node::{round_to, stack_vertically};
+use super::observers::{FrameGrabber, Panel};
 use super::{ExperimentError, ExperimentOptions};
 use crate::model::{Connectivity, GrowthMode, Model, NodeShape, Sign};
 use crate::network::Network;
 use crate::render::{
-    self, density::density_layout, density_plot, frame::environment_frame_styled, plot, raster,
-    text::draw_text, DensityStyle, FrameStyle, LazyGif, PanelImage, ValueRange,
+    self, density::density_layout, density_plot, plot, raster, text::draw_text, DensityStyle,
+    FrameStyle, LazyGif, ValueRange,
 };
-use crate::simulation::Simulation;
+use crate::simulation::{Observer, Simulation};
 use crate::state::Stage;
 use image::RgbaImage;
-use serde_json::json;
+
+mod report;
+pub use report::{Drift, HistoryEntry, KernelReport, ModeSummary, Report, Targets};
 
 /// Retina 48x48 -> visual 48x48 (Gaussian, range 4, sigma 2), visual ->
 /// visual difference of Gaussians (range 8, sigma_e 2.4, sigma_i 4.8),
@@ -187,6 +190,47 @@ fn lateral_range(model: &Model) -> Result<(f64, f64), ExperimentError> {
     }
 }
 
+/// Samples the retina and the visual sheet every [`TRACK_EVERY`] cycles
+/// from [`SETTLE`] on and after the last cycle, with the disc's centre.
+struct Sampler<F> {
+    retina: usize,
+    visual: usize,
+    /// One past the last cycle.
+    end: u64,
+    /// World coordinates to retina node coordinates.
+    to_nodes: F,
+    samples: Vec<Sample>,
+}
+
+impl<F: Fn([f32; 2]) -> [f64; 2]> Observer for Sampler<F> {
+    type Error = ExperimentError;
+
+    fn fires(&self, t: u64) -> bool {
+        (t >= SETTLE && (t - SETTLE).is_multiple_of(TRACK_EVERY)) || t + 1 == self.end
+    }
+
+    fn observe(&mut self, t: u64, sim: &mut Simulation) -> Result<(), ExperimentError> {
+        let mut v = sim
+            .engine
+            .read_stages(&[(self.retina, Stage::Output), (self.visual, Stage::Output)])?;
+        let output = v.pop().unwrap_or_default();
+        let retina = v.pop().unwrap_or_default();
+        let c = sim
+            .world
+            .objects()
+            .first()
+            .map(|o| o.center)
+            .unwrap_or([0.0, 0.0]);
+        self.samples.push(Sample {
+            cycle: t,
+            retina,
+            output,
+            input_centre: (self.to_nodes)(c),
+        });
+        Ok(())
+    }
+}
+
 /// Runs one growth mode for `cycles`, sampling every [`TRACK_EVERY`]
 /// cycles from [`SETTLE`] on (and the last cycle); writes the flip-book
 /// when `gif` is given.
@@ -224,71 +268,40 @@ fn run_mode(
         .clone()
         .ok_or_else(|| ExperimentError::Failed("no eye".into()))?;
     let (rw, rh) = (m.areas[retina].width(), m.areas[retina].height());
-    let to_nodes = |c: [f32; 2]| {
-        [
-            (c[0] - eye.origin[0]) as f64 / eye.size[0] as f64 * rw as f64 - 0.5,
-            (eye.origin[1] + eye.size[1] - c[1]) as f64 / eye.size[1] as f64 * rh as f64 - 0.5,
-        ]
+    let mut sampler = Sampler {
+        retina,
+        visual,
+        end: cycles,
+        to_nodes: |c: [f32; 2]| {
+            [
+                (c[0] - eye.origin[0]) as f64 / eye.size[0] as f64 * rw as f64 - 0.5,
+                (eye.origin[1] + eye.size[1] - c[1]) as f64 / eye.size[1] as f64 * rh as f64 - 0.5,
+            ]
+        },
+        samples: Vec::new(),
     };
     let style = FrameStyle {
         shape: NodeShape::Square,
         ..FrameStyle::from_draw(&m.draw)
     }
     .with_title(format!("bubbles ({})", mode_name(mode)));
-    let mut writer = gif.map(|(path, _)| LazyGif::new(path, 120));
-    let mut samples = Vec::new();
-    for _ in 0..cycles {
-        sim.step().map_err(ExperimentError::failed)?;
-        let t = sim.cycle - 1;
-        let sample_now =
-            (t >= SETTLE && (t - SETTLE).is_multiple_of(TRACK_EVERY)) || t + 1 == cycles;
-        let frame_now = gif.is_some_and(|(_, every)| t >= SETTLE / 2 && t.is_multiple_of(every));
-        if !(sample_now || frame_now) {
-            continue;
-        }
-        let ret = sim
-            .engine
-            .read_stage(retina, Stage::Output)
-            .map_err(ExperimentError::failed)?;
-        let out = sim
-            .engine
-            .read_stage(visual, Stage::Output)
-            .map_err(ExperimentError::failed)?;
-        if frame_now {
-            let panels = [
-                PanelImage::new("retina", Stage::Output, rw, rh, ret.clone())
-                    .with_range(Some([0.0, 1.0])),
-                PanelImage::new("visual", Stage::Output, width, height, out.clone())
-                    .with_range(Some([0.0, 1.0])),
-            ];
-            let img = environment_frame_styled(&sim.world.scene(), &panels, t, &style);
-            if let Some(w) = &mut writer {
-                w.push(&img).map_err(ExperimentError::failed)?;
-            }
-        }
-        if sample_now {
-            let c = sim
-                .world
-                .objects()
-                .first()
-                .map(|o| o.center)
-                .unwrap_or([0.0, 0.0]);
-            samples.push(Sample {
-                cycle: t,
-                retina: ret,
-                output: out,
-                input_centre: to_nodes(c),
-            });
-        }
+    let panels = vec![
+        Panel::new("retina", retina, Stage::Output, (rw, rh), [0.0, 1.0]),
+        Panel::new("visual", visual, Stage::Output, (width, height), [0.0, 1.0]),
+    ];
+    let mut frames = FrameGrabber::new(panels, style, |_| false);
+    if let Some((path, every)) = gif {
+        frames = frames.with_flip_book(LazyGif::new(path, 120), move |t| {
+            t >= SETTLE / 2 && t.is_multiple_of(every)
+        });
     }
-    if let Some(w) = writer {
-        w.finish().map_err(ExperimentError::failed)?;
-    }
+    sim.run_until(cycles, &mut [&mut frames, &mut sampler], |_| true)?;
+    frames.finish()?;
     Ok(ModeRun {
         mode,
         engine: note,
         net,
-        samples,
+        samples: sampler.samples,
         kernel,
         k_star,
         spectrum,
@@ -351,36 +364,39 @@ fn track(run: &ModeRun, max_step: f64) -> ([f64; 2], f64) {
     )
 }
 
-fn summary(run: &ModeRun) -> serde_json::Value {
+fn summary(run: &ModeRun) -> ModeSummary {
     let last = run.last();
     let regions = run.regions(last);
     let sp = metrics::spacing(&centroids(&regions));
-    json!({
-        "bubbles": regions.len(),
-        "spacing": sp.map(|s| round_to(s.mean, 3)),
-        "spacing_cv": sp.map(|s| round_to(s.cv, 4)),
-        "predicted_spacing": round_to(run.predicted_spacing(), 3),
-        "bubble_sizes": regions.iter().map(|r| r.size()).collect::<Vec<_>>(),
-        "centroids": regions.iter().map(|r| [round_to(r.centroid[0], 2), round_to(r.centroid[1], 2)]).collect::<Vec<_>>(),
-        "engine": run.engine,
-        "links": run.net.synapses(),
-    })
+    ModeSummary {
+        bubbles: regions.len(),
+        spacing: sp.map(|s| round_to(s.mean, 3)),
+        spacing_cv: sp.map(|s| round_to(s.cv, 4)),
+        predicted_spacing: round_to(run.predicted_spacing(), 3),
+        bubble_sizes: regions.iter().map(|r| r.size()).collect(),
+        centroids: regions
+            .iter()
+            .map(|r| [round_to(r.centroid[0], 2), round_to(r.centroid[1], 2)])
+            .collect(),
+        engine: run.engine.clone(),
+        links: run.net.synapses(),
+    }
 }
 
 /// Over the tracked samples: bubble count and spacing at each.
-fn history(run: &ModeRun, every: u64) -> Vec<serde_json::Value> {
+fn history(run: &ModeRun, every: u64) -> Vec<HistoryEntry> {
     run.samples
         .iter()
         .filter(|s| (s.cycle - SETTLE).is_multiple_of(every) || s.cycle == run.last().cycle)
         .map(|s| {
             let r = run.regions(s);
             let sp = metrics::spacing(&centroids(&r));
-            json!({
-                "cycle": s.cycle,
-                "bubbles": r.len(),
-                "spacing": sp.map(|s| round_to(s.mean, 3)),
-                "spacing_cv": sp.map(|s| round_to(s.cv, 4)),
-            })
+            HistoryEntry {
+                cycle: s.cycle,
+                bubbles: r.len(),
+                spacing: sp.map(|s| round_to(s.mean, 3)),
+                spacing_cv: sp.map(|s| round_to(s.cv, 4)),
+            }
         })
         .collect()
 }
@@ -456,6 +472,70 @@ pub const MARKS: &[&str] = &[
 ];
 
 pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentError> {
+    super::to_report(report(opts)?)
+}
+
+/// The Kohonen abstraction of a sample of the main run: the same retinal
+/// image through the same feed-forward links.
+struct Kohonen<'a> {
+    main: &'a ModeRun,
+    feed: usize,
+    sigma_e: f64,
+    range: f64,
+}
+
+impl Kohonen<'_> {
+    fn of(&self, s: &Sample) -> Vec<f32> {
+        let (w, h) = (self.main.width, self.main.height);
+        kohonen(
+            &feed_net_input(&self.main.net, self.feed, &s.retina),
+            w,
+            h,
+            self.sigma_e,
+            self.range,
+        )
+    }
+}
+
+/// The samples after settling.
+fn tracked(run: &ModeRun) -> Vec<&Sample> {
+    run.samples.iter().filter(|s| s.cycle >= SETTLE).collect()
+}
+
+/// Drift: the lattice shift against the input shift, in nodes.
+fn drift(main: &ModeRun) -> Drift {
+    let spacing_now = metrics::spacing(&centroids(&main.regions(main.last())));
+    let max_step = spacing_now.map_or(4.0, |s| 0.4 * s.mean);
+    let (shift, matched) = track(main, max_step);
+    let tracked = tracked(main);
+    let input_shift = match (tracked.first(), tracked.last()) {
+        (Some(a), Some(b)) => [
+            b.input_centre[0] - a.input_centre[0],
+            b.input_centre[1] - a.input_centre[1],
+        ],
+        _ => [0.0, 0.0],
+    };
+    let drift_cycles = match (tracked.first(), tracked.last()) {
+        (Some(a), Some(b)) => b.cycle - a.cycle,
+        _ => 0,
+    };
+    Drift {
+        cycles: drift_cycles,
+        input_shift_nodes: [round_to(input_shift[0], 2), round_to(input_shift[1], 2)],
+        lattice_shift_nodes: [round_to(shift[0], 2), round_to(shift[1], 2)],
+        ratio_x: if input_shift[0].abs() > 0.0 {
+            Some(round_to(shift[0] / input_shift[0], 3))
+        } else {
+            None
+        },
+        matched_fraction: round_to(matched, 3),
+        max_step_nodes: round_to(max_step, 2),
+        every_cycles: TRACK_EVERY,
+    }
+}
+
+/// One seed's run, as its typed report.
+pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
     let mut model = Model::from_json(MODEL_JSON).map_err(ExperimentError::failed)?;
     model.seed = opts.seed_or(model.seed);
     let cycles: u64 = if opts.quick { 200 } else { model.cycles };
@@ -471,39 +551,72 @@ pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentErro
     let prob = run_mode(&model, GrowthMode::Probabilistic, opts, cycles, None)?;
     let (w, h) = (main.width, main.height);
     let (range, sigma_e) = lateral_range(&model)?;
-
-    // Kohonen: the same retinal image through the same feed-forward links.
-    let feed = link_index(&model, FEED)?;
-    let koh_of = |s: &Sample| {
-        kohonen(
-            &feed_net_input(&main.net, feed, &s.retina),
-            w,
-            h,
-            sigma_e,
-            range,
-        )
+    let koh = Kohonen {
+        main: &main,
+        feed: link_index(&model, FEED)?,
+        sigma_e,
+        range,
     };
-    let koh = koh_of(main.last());
-    let koh_bubbles = metrics::count_bubbles(&koh, w, h);
+    let koh_last = koh.of(main.last());
+    let koh_bubbles = metrics::count_bubbles(&koh_last, w, h);
+    let drift = drift(&main);
+    let figures = figures(opts, &main, &prob, &koh, &koh_last)?;
 
-    // Drift: lattice shift against input shift, in nodes.
-    let spacing_now = metrics::spacing(&centroids(&main.regions(main.last())));
-    let max_step = spacing_now.map_or(4.0, |s| 0.4 * s.mean);
-    let (shift, matched) = track(&main, max_step);
-    let tracked: Vec<&Sample> = main.samples.iter().filter(|s| s.cycle >= SETTLE).collect();
-    let input_shift = match (tracked.first(), tracked.last()) {
-        (Some(a), Some(b)) => [
-            b.input_centre[0] - a.input_centre[0],
-            b.input_centre[1] - a.input_centre[1],
-        ],
-        _ => [0.0, 0.0],
-    };
-    let drift_cycles = match (tracked.first(), tracked.last()) {
-        (Some(a), Some(b)) => b.cycle - a.cycle,
-        _ => 0,
-    };
+    let last = main.last();
+    let regions = main.regions(last);
+    let sp = metrics::spacing(&centroids(&regions));
+    let predicted = main.predicted_spacing();
+    let n_bubbles = regions.len();
+    let spacing = sp.map(|s| s.mean);
+    let cv = sp.map(|s| s.cv);
+    let within = spacing.map(|s| (s / predicted - 1.0).abs());
+    let r = main.kernel.radius as i64;
+    Ok(Report {
+        experiment: "bubbles",
+        thesis: "Sections 1.1.3, 5.2.2 and 5.3.1, Figures 1 and 2",
+        sheet: [w, h],
+        cycles,
+        measured_at_cycle: last.cycle,
+        growth: mode_name(main.mode),
+        engine: main.engine.clone(),
+        bubbles: n_bubbles,
+        spacing: spacing.map(|s| round_to(s, 3)),
+        spacing_cv: cv.map(|c| round_to(c, 4)),
+        predicted_spacing: round_to(predicted, 3),
+        k_star: round_to(main.k_star, 5),
+        spacing_relative_error: within.map(|e| round_to(e, 4)),
+        kohonen_bubbles: koh_bubbles,
+        weighted: summary(&main),
+        probabilistic: summary(&prob),
+        kernel: KernelReport {
+            radius: main.kernel.radius,
+            sinks_averaged: main.kernel.sinks,
+            sum: round_to(main.kernel.values.iter().sum::<f64>(), 5),
+            centre_row: (-r..=r)
+                .map(|dx| round_to(main.kernel.at(dx, 0), 6))
+                .collect(),
+        },
+        drift,
+        history: history(&main, 50),
+        targets: Targets {
+            bubbles_at_least_3: n_bubbles >= 3,
+            spacing_cv_at_most_0_3: cv.is_some_and(|c| c <= 0.3),
+            spacing_within_25_percent_of_predicted: within.is_some_and(|e| e <= 0.25),
+            kohonen_bubbles_is_1: koh_bubbles == 1,
+        },
+        figures,
+    })
+}
 
-    // ---- Figures. -------------------------------------------------------
+/// Figures 1 and 2, the drift strip and the measured kernel.
+fn figures(
+    opts: &ExperimentOptions,
+    main: &ModeRun,
+    prob: &ModeRun,
+    koh: &Kohonen,
+    koh_last: &[f32],
+) -> Result<Vec<String>, ExperimentError> {
+    let (w, h) = (main.width, main.height);
     let mut figures = vec![];
     let cell = 3;
     let last = main.last();
@@ -515,7 +628,7 @@ pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentErro
             )),
             vec![
                 marked_plot(&last.retina, w, h, "Retina-Out", cell, false),
-                marked_plot(&koh, w, h, "Kohonen-Out", cell, true),
+                marked_plot(koh_last, w, h, "Kohonen-Out", cell, true),
                 marked_plot(&last.output, w, h, "Visual-Out (weighted)", cell, true),
                 marked_plot(&prob.last().output, w, h, "Visual-Out (probabilistic)", cell, true),
             ],
@@ -523,16 +636,32 @@ pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentErro
         6,
     );
     render::save_png(&fig1, &opts.out.join("bubbles.png")).map_err(ExperimentError::failed)?;
-    figures.push("bubbles.png");
+    figures.push("bubbles.png".to_string());
 
-    // Drift strip: five moments after settling.
+    let strip = drift_strip(main, koh, cell);
+    render::save_png(&strip, &opts.out.join("bubbles_drift.png"))
+        .map_err(ExperimentError::failed)?;
+    figures.push("bubbles_drift.png".into());
+    figures.push("bubbles_drift.gif".into());
+
+    let kernel = kernel_figure(main, prob)?;
+    render::save_png(&kernel, &opts.out.join("bubbles_kernel.png"))
+        .map_err(ExperimentError::failed)?;
+    figures.push("bubbles_kernel.png".into());
+    Ok(figures)
+}
+
+/// The drift strip: five moments after settling.
+fn drift_strip(main: &ModeRun, koh: &Kohonen, cell: u32) -> RgbaImage {
+    let (w, h) = (main.width, main.height);
+    let tracked = tracked(main);
     let picks: Vec<&Sample> = {
         let n = tracked.len();
         (0..5)
             .filter_map(|i| tracked.get(i * (n.max(1) - 1) / 4).copied())
             .collect()
     };
-    let strip = image_grid(
+    image_grid(
         &[
             (
                 Some("retina (the disc drifts right)".into()),
@@ -565,7 +694,7 @@ pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentErro
                     .iter()
                     .map(|s| {
                         marked_plot(
-                            &koh_of(s),
+                            &koh.of(s),
                             w,
                             h,
                             &format!("Kohonen c{}", s.cycle),
@@ -577,13 +706,11 @@ pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentErro
             ),
         ],
         6,
-    );
-    render::save_png(&strip, &opts.out.join("bubbles_drift.png"))
-        .map_err(ExperimentError::failed)?;
-    figures.push("bubbles_drift.png");
-    figures.push("bubbles_drift.gif");
+    )
+}
 
-    // The measured kernel and its transform.
+/// The measured kernel and its transform.
+fn kernel_figure(main: &ModeRun, prob: &ModeRun) -> Result<RgbaImage, ExperimentError> {
     let r = main.kernel.radius as i64;
     let profile = |k: &MeanKernel| -> Vec<(f64, f64)> {
         (-r..=r).map(|dx| (dx as f64, k.at(dx, 0))).collect()
@@ -617,60 +744,5 @@ pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentErro
         ],
     )
     .map_err(ExperimentError::failed)?;
-    render::save_png(
-        &stack_vertically(&[k_plot, s_plot]),
-        &opts.out.join("bubbles_kernel.png"),
-    )
-    .map_err(ExperimentError::failed)?;
-    figures.push("bubbles_kernel.png");
-
-    let regions = main.regions(last);
-    let sp = metrics::spacing(&centroids(&regions));
-    let predicted = main.predicted_spacing();
-    let n_bubbles = regions.len();
-    let spacing = sp.map(|s| s.mean);
-    let cv = sp.map(|s| s.cv);
-    let within = spacing.map(|s| (s / predicted - 1.0).abs());
-    let prob_summary = summary(&prob);
-    Ok(json!({
-        "experiment": "bubbles",
-        "thesis": "Sections 1.1.3, 5.2.2 and 5.3.1, Figures 1 and 2",
-        "sheet": [w, h],
-        "cycles": cycles,
-        "measured_at_cycle": last.cycle,
-        "growth": mode_name(main.mode),
-        "engine": main.engine,
-        "bubbles": n_bubbles,
-        "spacing": spacing.map(|s| round_to(s, 3)),
-        "spacing_cv": cv.map(|c| round_to(c, 4)),
-        "predicted_spacing": round_to(predicted, 3),
-        "k_star": round_to(main.k_star, 5),
-        "spacing_relative_error": within.map(|e| round_to(e, 4)),
-        "kohonen_bubbles": koh_bubbles,
-        "weighted": summary(&main),
-        "probabilistic": prob_summary,
-        "kernel": {
-            "radius": main.kernel.radius,
-            "sinks_averaged": main.kernel.sinks,
-            "sum": round_to(main.kernel.values.iter().sum::<f64>(), 5),
-            "centre_row": (-r..=r).map(|dx| round_to(main.kernel.at(dx, 0), 6)).collect::<Vec<_>>(),
-        },
-        "drift": {
-            "cycles": drift_cycles,
-            "input_shift_nodes": [round_to(input_shift[0], 2), round_to(input_shift[1], 2)],
-            "lattice_shift_nodes": [round_to(shift[0], 2), round_to(shift[1], 2)],
-            "ratio_x": if input_shift[0].abs() > 0.0 { Some(round_to(shift[0] / input_shift[0], 3)) } else { None },
-            "matched_fraction": round_to(matched, 3),
-            "max_step_nodes": round_to(max_step, 2),
-            "every_cycles": TRACK_EVERY,
-        },
-        "history": history(&main, 50),
-        "targets": {
-            "bubbles_at_least_3": n_bubbles >= 3,
-            "spacing_cv_at_most_0.3": cv.is_some_and(|c| c <= 0.3),
-            "spacing_within_25_percent_of_predicted": within.is_some_and(|e| e <= 0.25),
-            "kohonen_bubbles_is_1": koh_bubbles == 1,
-        },
-        "figures": figures,
-    }))
+    Ok(stack_vertically(&[k_plot, s_plot]))
 }

@@ -16,8 +16,20 @@
 //! reported at the top level with the dots turned into underscores
 //! (`drift_ratio_x`). A mark that some seed does not give (null) has a
 //! null mean.
+//!
+//! Reports. Each experiment builds its report as a typed struct (its
+//! `Report`, returned by its `report` function) whose fields are the keys
+//! of `report.json`; its `run` gives that report's JSON, which [`run`]
+//! merges over the seeds.
+//!
+//! Runs. Every experiment that simulates does it with
+//! [`crate::simulation::Simulation::run_until`], the one run loop: what it
+//! measures or draws is an observer ([`crate::simulation::Observer`]; the
+//! shared ones are in [`observers`]) firing on the cycles it looks at, so
+//! the cycles between run in one go.
 
 use crate::engine::Backend;
+use serde::Serialize;
 use serde_json::{json, Map, Value};
 use std::path::PathBuf;
 use thiserror::Error;
@@ -27,6 +39,7 @@ pub mod metrics;
 pub mod neurobot1;
 pub mod neurobot2;
 pub mod node;
+pub mod observers;
 pub mod self_org;
 pub mod thesis_calibration;
 pub mod tracing;
@@ -281,6 +294,20 @@ pub fn mean_sample_sd(v: &[f64]) -> (f64, f64) {
     (m, var.sqrt())
 }
 
+/// A typed report as the JSON of `report.json` (what [`Spec::run`]
+/// returns; the marks are then read from it).
+pub fn to_report(report: impl Serialize) -> Result<Value, ExperimentError> {
+    serde_json::to_value(report).map_err(ExperimentError::failed)
+}
+
+/// What `seed_statistics` of a merged report says.
+#[derive(Clone, Debug, Serialize)]
+pub struct SeedStatistics {
+    pub marks: &'static str,
+    pub other_keys: String,
+    pub seed_changes: String,
+}
+
 fn number(x: f64) -> Value {
     serde_json::Number::from_f64(x).map_or(Value::Null, Value::Number)
 }
@@ -332,14 +359,12 @@ pub fn aggregate(
         "marks".into(),
         json!(marks.iter().map(|p| mark_key(p)).collect::<Vec<_>>()),
     );
-    out.insert(
-        "seed_statistics".into(),
-        json!({
-            "marks": "each mark key is the mean over the seeds; KEY_sd is the sample standard deviation (n - 1 in the denominator, 0 for one seed); per_seed holds each seed's values",
-            "other_keys": format!("every key that is not a mark (and the figures) is from the first seed, {}", seeds.first().copied().unwrap_or(0)),
-            "seed_changes": seed_changes,
-        }),
-    );
+    let statistics = SeedStatistics {
+        marks: "each mark key is the mean over the seeds; KEY_sd is the sample standard deviation (n - 1 in the denominator, 0 for one seed); per_seed holds each seed's values",
+        other_keys: format!("every key that is not a mark (and the figures) is from the first seed, {}", seeds.first().copied().unwrap_or(0)),
+        seed_changes: seed_changes.to_string(),
+    };
+    out.insert("seed_statistics".into(), json!(statistics));
     if let Some(n) = note {
         out.insert("seeds_note".into(), json!(n));
     }

@@ -45,8 +45,10 @@ use plotters::prelude::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use serde_json::json;
 use std::path::Path;
+
+mod report;
+pub use report::{Criteria, Files, Report, Spread, TrainingStreams};
 
 /// The experiment's configuration.
 pub const CONFIG_JSON: &str = include_str!("../../assets/experiments/neurobot1.json");
@@ -524,9 +526,14 @@ pub const MARKS: &[&str] = &[
 ];
 
 pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentError> {
+    super::to_report(report(opts)?)
+}
+
+/// One seed's run of the shipped configuration, as its typed report.
+pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
     let mut cfg = Config::builtin();
     cfg.seed = opts.seed_or(cfg.seed);
-    run_with(opts, &cfg)
+    report_with(opts, &cfg)
 }
 
 /// Runs the experiment with a given configuration.
@@ -534,6 +541,22 @@ pub fn run_with(
     opts: &ExperimentOptions,
     cfg: &Config,
 ) -> Result<serde_json::Value, ExperimentError> {
+    super::to_report(report_with(opts, cfg)?)
+}
+
+/// Values with their mean and population standard deviation.
+fn spread(v: &[f64]) -> Spread {
+    let m = v.iter().sum::<f64>() / v.len() as f64;
+    let sd = (v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / v.len() as f64).sqrt();
+    Spread {
+        values: v.to_vec(),
+        mean: m,
+        sd,
+    }
+}
+
+/// [`run_with`], as its typed report.
+pub fn report_with(opts: &ExperimentOptions, cfg: &Config) -> Result<Report, ExperimentError> {
     if cfg.init != "random_samples" {
         return Err(ExperimentError::Failed(format!(
             "neurobot1: unknown init \"{}\" (random_samples)",
@@ -564,11 +587,6 @@ pub fn run_with(
         qes.push(quantization_error(&m, &data.norm));
         tes.push(topographic_error(&m, &data.norm, true));
     }
-    let spread = |v: &[f64]| {
-        let m = v.iter().sum::<f64>() / v.len() as f64;
-        let sd = (v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / v.len() as f64).sqrt();
-        json!({"values": v, "mean": m, "sd": sd})
-    };
     let real: Vec<[f64; DIM]> = som.weights.iter().map(|w| data.denorm(w)).collect();
     let real_som = Som {
         weights: real.clone(),
@@ -576,8 +594,46 @@ pub fn run_with(
     };
     let image_orient = cell_orientations(&real_som, [0, 1]);
     let config_orient = cell_orientations(&real_som, [2, 3]);
-    // The data for MiniSom, and ours.
-    let out = &opts.out;
+    write_files(&opts.out, cfg, iterations, &data, &som)?;
+    let orient = [&image_orient[..], &config_orient[..]];
+    let figures = figures(&opts.out, cfg, &data, &real, orient, &curve)?;
+    Ok(Report {
+        experiment: "neurobot1",
+        thesis: "Section 2.5.1, Figures 13-15",
+        config: cfg.clone(),
+        iterations,
+        quantization_error: qe,
+        topographic_error: te,
+        topographic_error_4: te4,
+        training_streams: TrainingStreams {
+            quantization_error: spread(&qes),
+            topographic_error: spread(&tes),
+        },
+        image_space_flipped_cells: flipped_fraction(&image_orient),
+        config_space_flipped_cells: flipped_fraction(&config_orient),
+        normalisation_ranges: data.ranges,
+        learning_curve: curve,
+        criteria: Criteria {
+            topographic_error_at_most_0_05: te <= 0.05,
+        },
+        files: Files {
+            data: "data.npy",
+            data_raw: "data_raw.npy",
+            weights: "som_weights.npy",
+            minisom_script: "minisom_compare.py",
+        },
+        figures,
+    })
+}
+
+/// The data for MiniSom, and ours.
+fn write_files(
+    out: &Path,
+    cfg: &Config,
+    iterations: usize,
+    data: &Data,
+    som: &Som,
+) -> Result<(), ExperimentError> {
     let flat: Vec<f32> = data.norm.iter().flatten().map(|&v| v as f32).collect();
     npy::write_f32(&out.join("data.npy"), &[data.norm.len(), DIM], &flat).map_err(failed)?;
     let raw: Vec<f32> = data.raw.iter().flatten().map(|&v| v as f32).collect();
@@ -593,8 +649,18 @@ pub fn run_with(
         out.join("minisom_compare.py"),
         minisom_script(cfg, iterations),
     )
-    .map_err(|e| failed(format!("{}: {e}", out.join("minisom_compare.py").display())))?;
-    // Figures.
+    .map_err(|e| failed(format!("{}: {e}", out.join("minisom_compare.py").display())))
+}
+
+/// The map in image and configuration space, and the learning curve.
+fn figures(
+    out: &Path,
+    cfg: &Config,
+    data: &Data,
+    real: &[[f64; DIM]],
+    [image_orient, config_orient]: [&[f64]; 2],
+    curve: &[(f64, f64)],
+) -> Result<Vec<String>, ExperimentError> {
     let pts =
         |d: [usize; 2]| -> Vec<(f64, f64)> { real.iter().map(|w| (w[d[0]], w[d[1]])).collect() };
     let spts = |d: [usize; 2]| -> Vec<(f64, f64)> {
@@ -608,7 +674,7 @@ pub fn run_with(
         &pts([0, 1]),
         w,
         h,
-        &image_orient,
+        image_orient,
         &spts([0, 1]),
     )?;
     mesh_figure(
@@ -618,7 +684,7 @@ pub fn run_with(
         &pts([2, 3]),
         w,
         h,
-        &config_orient,
+        config_orient,
         &spts([2, 3]),
     )?;
     line_plot(
@@ -626,38 +692,12 @@ pub fn run_with(
         "Neurobot I map: quantization error during training",
         "iteration",
         "quantization error",
-        &[("", curve.clone())],
+        &[("", curve.to_vec())],
     )
     .map_err(failed)?;
-    Ok(json!({
-        "experiment": "neurobot1",
-        "thesis": "Section 2.5.1, Figures 13-15",
-        "config": cfg,
-        "iterations": iterations,
-        "quantization_error": qe,
-        "topographic_error": te,
-        "topographic_error_4": te4,
-        "training_streams": {
-            "quantization_error": spread(&qes),
-            "topographic_error": spread(&tes),
-        },
-        "image_space_flipped_cells": flipped_fraction(&image_orient),
-        "config_space_flipped_cells": flipped_fraction(&config_orient),
-        "normalisation_ranges": data.ranges,
-        "learning_curve": curve,
-        "criteria": {
-            "topographic_error_at_most_0.05": te <= 0.05,
-        },
-        "files": {
-            "data": "data.npy",
-            "data_raw": "data_raw.npy",
-            "weights": "som_weights.npy",
-            "minisom_script": "minisom_compare.py",
-        },
-        "figures": [
-            "neurobot1_image_space.png",
-            "neurobot1_config_space.png",
-            "neurobot1_learning.png",
-        ],
-    }))
+    Ok(vec![
+        "neurobot1_image_space.png".into(),
+        "neurobot1_config_space.png".into(),
+        "neurobot1_learning.png".into(),
+    ])
 }

@@ -15,19 +15,26 @@
 //!   for the second half of the run;
 //! * per joint, the range of angles the babbling covered as a fraction of
 //!   the joint's range, and the counts of moves refused (by self-contact or
-//!   an object) and of joint stops at a limit, from the cycle events of
-//!   [`Simulation::step`].
+//!   an object) and of joint stops at a limit, from the cycle events
+//!   ([`Simulation::events`]).
+//!
+//! The run is one [`Simulation::run_until`] with three observers: the area
+//! means, the arm's log and the frame grabber.
 
+use super::observers::{FrameGrabber, Panel};
 use super::{ExperimentError, ExperimentOptions};
 use crate::engine;
 use crate::model::Model;
-use crate::render::frame::{environment_frame_styled, FrameStyle, PanelImage};
+use crate::render::frame::FrameStyle;
 use crate::render::plot::line_plot;
 use crate::render::save_png;
-use crate::simulation::Simulation;
+use crate::simulation::{Observer, Simulation};
 use crate::state::Stage;
 use crate::world::{MoveOutcome, RefuseReason};
-use serde_json::json;
+use std::collections::BTreeMap;
+
+mod report;
+pub use report::{AreaReport, ArmReport, Fractions, JointReport, MeanSd, Report};
 
 /// Cycles of the full run and of `--quick`.
 pub const CYCLES: u64 = 4000;
@@ -92,147 +99,282 @@ pub const MARKS: &[&str] = &[
     "arm.refused",
 ];
 
-pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentError> {
-    let cycles = if opts.quick { QUICK_CYCLES } else { CYCLES };
-    let mut model = Model::load(None).map_err(failed)?;
-    model.seed = opts.seed_or(model.seed);
-    let net = crate::growth::grow(&model).map_err(failed)?;
-    let areas: Vec<(String, bool, usize, usize)> = net
-        .areas
-        .iter()
-        .map(|a| (a.name.clone(), a.is_neural(), a.width, a.height))
-        .collect();
+/// Per cycle, every area's mean output over its nodes and its spatial
+/// spread (max - min).
+struct AreaMeans {
+    areas: Vec<(usize, Stage)>,
+    means: Vec<Vec<f64>>,
+    spreads: Vec<Vec<f64>>,
+}
+
+impl AreaMeans {
+    fn new(areas: usize, cycles: u64) -> Self {
+        AreaMeans {
+            areas: (0..areas).map(|a| (a, Stage::Output)).collect(),
+            means: vec![Vec::with_capacity(cycles as usize); areas],
+            spreads: vec![Vec::with_capacity(cycles as usize); areas],
+        }
+    }
+}
+
+impl Observer for AreaMeans {
+    type Error = ExperimentError;
+
+    fn fires(&self, _t: u64) -> bool {
+        true
+    }
+
+    fn observe(&mut self, _t: u64, sim: &mut Simulation) -> Result<(), ExperimentError> {
+        let outputs = sim.engine.read_stages(&self.areas)?;
+        for (a, o) in outputs.iter().enumerate() {
+            let n = o.len().max(1) as f64;
+            self.means[a].push(o.iter().map(|&v| v as f64).sum::<f64>() / n);
+            let (lo, hi) = o
+                .iter()
+                .fold((f32::INFINITY, f32::NEG_INFINITY), |(l, h), &v| {
+                    (l.min(v), h.max(v))
+                });
+            self.spreads[a].push((hi - lo).max(0.0) as f64);
+        }
+        Ok(())
+    }
+}
+
+/// The arm's moves (from each cycle's [`crate::simulation::CycleEvents`])
+/// and its joint angles after every cycle.
+struct ArmLog {
+    moves: u64,
+    refused_self: u64,
+    refused_object: u64,
+    limit_stops: Vec<u64>,
+    angles: Vec<Vec<f32>>,
+}
+
+impl ArmLog {
+    fn new(joints: usize, cycles: u64) -> Self {
+        ArmLog {
+            moves: 0,
+            refused_self: 0,
+            refused_object: 0,
+            limit_stops: vec![0; joints],
+            angles: vec![Vec::with_capacity(cycles as usize); joints],
+        }
+    }
+}
+
+impl Observer for ArmLog {
+    type Error = ExperimentError;
+
+    fn fires(&self, _t: u64) -> bool {
+        true
+    }
+
+    fn observe(&mut self, _t: u64, sim: &mut Simulation) -> Result<(), ExperimentError> {
+        match &sim.events.arm {
+            Some(MoveOutcome::Moved) => self.moves += 1,
+            Some(MoveOutcome::StoppedAtLimit(js)) => {
+                self.moves += 1;
+                for &j in js {
+                    if let Some(c) = self.limit_stops.get_mut(j) {
+                        *c += 1;
+                    }
+                }
+            }
+            Some(MoveOutcome::Refused(RefuseReason::SelfIntersection { .. })) => {
+                self.refused_self += 1
+            }
+            Some(MoveOutcome::Refused(RefuseReason::Object { .. })) => self.refused_object += 1,
+            None => {}
+        }
+        if let Some(arm) = sim.world.arm() {
+            for (j, a) in arm.angles().iter().enumerate() {
+                self.angles[j].push(*a);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What the closed loop did.
+struct Run {
+    areas: Vec<(String, bool)>,
+    means: AreaMeans,
+    arm: ArmLog,
+    limits: Vec<[f32; 2]>,
+    engine: String,
+    /// The frame files written.
+    frames: Vec<String>,
+}
+
+fn simulate(model: &Model, opts: &ExperimentOptions, cycles: u64) -> Result<Run, ExperimentError> {
+    let net = crate::growth::grow(model).map_err(failed)?;
     let limits = model
         .world
         .arm
         .as_ref()
         .map(|a| a.limits.clone())
         .unwrap_or_default();
+    let panels: Vec<Panel> = net
+        .areas
+        .iter()
+        .enumerate()
+        .map(|(k, a)| {
+            Panel::new(
+                a.name.clone(),
+                k,
+                Stage::Output,
+                (a.width, a.height),
+                [0.0, 1.0],
+            )
+        })
+        .collect();
+    let areas: Vec<(String, bool)> = net
+        .areas
+        .iter()
+        .map(|a| (a.name.clone(), a.is_neural()))
+        .collect();
     let (eng, note) = engine::select(opts.backend, net).map_err(failed)?;
-    let mut sim = Simulation::new(&model, eng);
-    let n_areas = areas.len();
-    let mut means: Vec<Vec<f64>> = vec![Vec::with_capacity(cycles as usize); n_areas];
-    let mut spreads: Vec<Vec<f64>> = vec![Vec::with_capacity(cycles as usize); n_areas];
-    let joints = limits.len();
-    let mut angles: Vec<Vec<f32>> = vec![Vec::with_capacity(cycles as usize); joints];
-    let (mut moves, mut refused_self, mut refused_object) = (0u64, 0u64, 0u64);
-    let mut limit_stops = vec![0u64; joints];
+    let mut sim = Simulation::new(model, eng);
+    let mut means = AreaMeans::new(areas.len(), cycles);
+    let mut arm = ArmLog::new(limits.len(), cycles);
     let frame_at: Vec<u64> = [1, 2, 3, 4].iter().map(|k| k * cycles / 4 - 1).collect();
     let style = FrameStyle::from_draw(&model.draw).with_title(model.name.clone());
+    let mut grabber = FrameGrabber::new(panels, style, |t| frame_at.contains(&t));
+    sim.run_until(cycles, &mut [&mut means, &mut arm, &mut grabber], |_| true)?;
     let mut frames = Vec::new();
-    for t in 0..cycles {
-        let ev = sim.step().map_err(failed)?;
-        match ev.arm {
-            Some(MoveOutcome::Moved) => moves += 1,
-            Some(MoveOutcome::StoppedAtLimit(js)) => {
-                moves += 1;
-                for j in js {
-                    if let Some(c) = limit_stops.get_mut(j) {
-                        *c += 1;
-                    }
-                }
-            }
-            Some(MoveOutcome::Refused(RefuseReason::SelfIntersection { .. })) => refused_self += 1,
-            Some(MoveOutcome::Refused(RefuseReason::Object { .. })) => refused_object += 1,
-            None => {}
-        }
-        let mut panels = Vec::new();
-        for (a, (name, _, w, h)) in areas.iter().enumerate() {
-            let o = sim.engine.read_stage(a, Stage::Output).map_err(failed)?;
-            let n = o.len().max(1) as f64;
-            means[a].push(o.iter().map(|&v| v as f64).sum::<f64>() / n);
-            let (lo, hi) = o
-                .iter()
-                .fold((f32::INFINITY, f32::NEG_INFINITY), |(l, h), &v| {
-                    (l.min(v), h.max(v))
-                });
-            spreads[a].push((hi - lo).max(0.0) as f64);
-            if frame_at.contains(&t) {
-                panels.push(
-                    PanelImage::new(name.clone(), Stage::Output, *w, *h, o)
-                        .with_range(Some([0.0, 1.0])),
-                );
-            }
-        }
-        if let Some(arm) = sim.world.arm() {
-            for (j, a) in arm.angles().iter().enumerate() {
-                angles[j].push(*a);
-            }
-        }
-        if frame_at.contains(&t) {
-            let img = environment_frame_styled(&sim.world.scene(), &panels, t, &style);
-            let name = format!("neurobot2_frame_{t:05}.png");
-            save_png(&img, &opts.out.join(&name)).map_err(failed)?;
-            frames.push(name);
-        }
+    for (t, img) in grabber.finish()? {
+        let name = format!("neurobot2_frame_{t:05}.png");
+        save_png(&img, &opts.out.join(&name)).map_err(failed)?;
+        frames.push(name);
     }
-    // Per-area statistics, whole run and second half.
-    let half = (cycles / 2) as usize;
-    let mut per_area = serde_json::Map::new();
-    for (a, (name, neural, _, _)) in areas.iter().enumerate() {
-        let (m, sd) = mean_sd(&means[a]);
-        let (m2, sd2) = mean_sd(&means[a][half..]);
-        let (lo, hi) = means[a]
+    Ok(Run {
+        areas,
+        means,
+        arm,
+        limits,
+        engine: note,
+        frames,
+    })
+}
+
+pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentError> {
+    super::to_report(report(opts)?)
+}
+
+/// Per-area statistics, whole run and second half.
+fn area_reports(run: &Run, half: usize) -> BTreeMap<String, AreaReport> {
+    let mut per_area = BTreeMap::new();
+    for (a, (name, neural)) in run.areas.iter().enumerate() {
+        let means = &run.means.means[a];
+        let (m, sd) = mean_sd(means);
+        let (m2, sd2) = mean_sd(&means[half..]);
+        let (lo, hi) = means
             .iter()
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| {
                 (l.min(v), h.max(v))
             });
-        let sat = fraction_any(&[&means[a]], |v| v > SATURATED as f64);
-        let dead = fraction_any(&[&means[a]], |v| v < DEAD as f64);
         per_area.insert(
             name.clone(),
-            json!({
-                "neural": neural,
-                "mean": m,
-                "sd_over_time": sd,
-                "min_mean": lo,
-                "max_mean": hi,
-                "mean_spatial_spread": mean_sd(&spreads[a]).0,
-                "second_half": {"mean": m2, "sd_over_time": sd2},
-                "fraction_saturated": sat,
-                "fraction_dead": dead,
-            }),
+            AreaReport {
+                neural: *neural,
+                mean: m,
+                sd_over_time: sd,
+                min_mean: lo,
+                max_mean: hi,
+                mean_spatial_spread: mean_sd(&run.means.spreads[a]).0,
+                second_half: MeanSd {
+                    mean: m2,
+                    sd_over_time: sd2,
+                },
+                fraction_saturated: fraction_any(&[means], |v| v > SATURATED as f64),
+                fraction_dead: fraction_any(&[means], |v| v < DEAD as f64),
+            },
         );
     }
-    let neural: Vec<&Vec<f64>> = (0..n_areas)
-        .filter(|&a| areas[a].1)
+    per_area
+}
+
+/// Per joint: the range the babbling covered and the stops at a limit.
+fn joint_reports(run: &Run) -> Vec<JointReport> {
+    run.limits
+        .iter()
+        .enumerate()
+        .map(|(j, [lo, hi])| {
+            let a = &run.arm.angles[j];
+            let (min, max) = a
+                .iter()
+                .fold((f32::INFINITY, f32::NEG_INFINITY), |(l, h), &v| {
+                    (l.min(v), h.max(v))
+                });
+            JointReport {
+                joint: j,
+                limits: [short(*lo), short(*hi)],
+                min: short(min),
+                max: short(max),
+                coverage: coverage(a, *lo, *hi),
+                limit_stops: run.arm.limit_stops[j],
+            }
+        })
+        .collect()
+}
+
+/// One seed's run, as its typed report.
+pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
+    let cycles = if opts.quick { QUICK_CYCLES } else { CYCLES };
+    let mut model = Model::load(None).map_err(failed)?;
+    model.seed = opts.seed_or(model.seed);
+    let run = simulate(&model, opts, cycles)?;
+    let half = (cycles / 2) as usize;
+    let means = &run.means.means;
+    let neural: Vec<&Vec<f64>> = (0..run.areas.len())
+        .filter(|&a| run.areas[a].1)
         .map(|a| &means[a])
         .collect();
     let neural_half: Vec<Vec<f64>> = neural.iter().map(|s| s[half..].to_vec()).collect();
     let neural_half_ref: Vec<&Vec<f64>> = neural_half.iter().collect();
     let sat = |s: &[&Vec<f64>]| fraction_any(s, |v| v > SATURATED as f64);
     let dead = |s: &[&Vec<f64>]| fraction_any(s, |v| v < DEAD as f64);
-    let mut joint_report = Vec::new();
-    for (j, [lo, hi]) in limits.iter().enumerate() {
-        let a = &angles[j];
-        let (min, max) = a
-            .iter()
-            .fold((f32::INFINITY, f32::NEG_INFINITY), |(l, h), &v| {
-                (l.min(v), h.max(v))
-            });
-        joint_report.push(json!({
-            "joint": j,
-            "limits": [short(*lo), short(*hi)],
-            "min": short(min),
-            "max": short(max),
-            "coverage": coverage(a, *lo, *hi),
-            "limit_stops": limit_stops[j],
-        }));
-    }
-    // Figures.
-    let series: Vec<(String, Vec<(f64, f64)>)> = areas
+    let joints = joint_reports(&run);
+    let mut figures = figures(opts, &run)?;
+    figures.extend(run.frames.iter().cloned());
+    let arm = &run.arm;
+    Ok(Report {
+        experiment: "neurobot2",
+        model: "built-in neurobot2 (assets/neurobot2.json)",
+        engine: run.engine.clone(),
+        cycles,
+        saturated_above: SATURATED,
+        dead_below: DEAD,
+        areas: area_reports(&run, half),
+        fraction_saturated: sat(&neural),
+        fraction_dead: dead(&neural),
+        second_half: Fractions {
+            fraction_saturated: sat(&neural_half_ref),
+            fraction_dead: dead(&neural_half_ref),
+        },
+        coverage: joints.iter().map(|j| j.coverage).collect(),
+        joints,
+        arm: ArmReport {
+            moves: arm.moves,
+            refused: arm.refused_self + arm.refused_object,
+            refused_self_contact: arm.refused_self,
+            refused_object: arm.refused_object,
+            limit_stops: arm.limit_stops.iter().sum(),
+        },
+        figures,
+    })
+}
+
+/// The area means and the joint angles over time.
+fn figures(opts: &ExperimentOptions, run: &Run) -> Result<Vec<String>, ExperimentError> {
+    let over_time = |v: &[f64]| -> Vec<(f64, f64)> {
+        v.iter().enumerate().map(|(t, &v)| (t as f64, v)).collect()
+    };
+    let series: Vec<(String, Vec<(f64, f64)>)> = run
+        .areas
         .iter()
-        .enumerate()
-        .map(|(a, (name, _, _, _))| {
-            (
-                name.clone(),
-                means[a]
-                    .iter()
-                    .enumerate()
-                    .map(|(t, &v)| (t as f64, v))
-                    .collect(),
-            )
-        })
+        .zip(&run.means.means)
+        .map(|((name, _), m)| (name.clone(), over_time(m)))
         .collect();
     line_plot(
         &opts.out.join("neurobot2_area_means.png"),
@@ -242,7 +384,9 @@ pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentErro
         &series,
     )
     .map_err(failed)?;
-    let angle_series: Vec<(String, Vec<(f64, f64)>)> = angles
+    let angle_series: Vec<(String, Vec<(f64, f64)>)> = run
+        .arm
+        .angles
         .iter()
         .enumerate()
         .map(|(j, a)| {
@@ -263,34 +407,8 @@ pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentErro
         &angle_series,
     )
     .map_err(failed)?;
-    let mut figures = vec![
+    Ok(vec![
         "neurobot2_area_means.png".to_string(),
         "neurobot2_angles.png".to_string(),
-    ];
-    figures.extend(frames);
-    Ok(json!({
-        "experiment": "neurobot2",
-        "model": "built-in neurobot2 (assets/neurobot2.json)",
-        "engine": note,
-        "cycles": cycles,
-        "saturated_above": SATURATED,
-        "dead_below": DEAD,
-        "areas": per_area,
-        "fraction_saturated": sat(&neural),
-        "fraction_dead": dead(&neural),
-        "second_half": {
-            "fraction_saturated": sat(&neural_half_ref),
-            "fraction_dead": dead(&neural_half_ref),
-        },
-        "joints": joint_report,
-        "coverage": joint_report.iter().map(|j| j["coverage"].clone()).collect::<Vec<_>>(),
-        "arm": {
-            "moves": moves,
-            "refused": refused_self + refused_object,
-            "refused_self_contact": refused_self,
-            "refused_object": refused_object,
-            "limit_stops": limit_stops.iter().sum::<u64>(),
-        },
-        "figures": figures,
-    }))
+    ])
 }

@@ -5,9 +5,12 @@
 //!    here from equations.md section 3 (it does not call
 //!    [`crate::equations`]), and by the engines, where the node is a 1x1
 //!    cortical area fed through a `one_to_one` link by a 1x1 input area
-//!    whose output is clamped with [`Engine::set_output`]. The report gives
-//!    the largest absolute difference per engine over every cycle and the
-//!    net-input, activation, output and depression stages.
+//!    whose output is clamped with [`crate::engine::Engine::set_output`]
+//!    (each engine in a [`Simulation`] run by [`Simulation::run_until`]:
+//!    an observer reads the node after each cycle and sets the next
+//!    input). The report gives the largest absolute difference per engine
+//!    over every cycle and the net-input, activation, output and
+//!    depression stages.
 //! 2. Figure 23: a row of nodes, each with its own constant input (a
 //!    linearly varied input signal, as in the thesis), simulated on the
 //!    engine; a heat map of activation over input and time and a plot of
@@ -16,11 +19,15 @@
 //!    (see [`oscillates`] for the definition).
 
 use super::{ExperimentError, ExperimentOptions};
-use crate::engine::{self, cpu::CpuEngine, gpu, Backend, Engine};
+use crate::engine::{self, cpu::CpuEngine, gpu, Backend};
 use crate::model::{Model, NeuronParams};
 use crate::render::{self, plot, HeatMap};
+use crate::simulation::{Observer, Simulation};
 use crate::state::Stage;
-use serde_json::json;
+use std::collections::BTreeMap;
+
+mod report;
+pub use report::{AboveOnset, CharacterisationReport, EngineCheck, Link, Ramp, Report, StageDiffs};
 
 /// The model: a 1x1 input area, a 1x1 cortical node, one link of weight 1
 /// and gain 1, and the Neurobot II neuron parameters (with refractoriness).
@@ -179,40 +186,74 @@ fn link_of(net: &crate::network::Network) -> (f32, f32, f32) {
     (c.csr.weights[0], c.scale, c.threshold)
 }
 
-/// Runs `inputs` through an engine of the node network, one clamped input
-/// per cycle, and reads the node's stages after each cycle.
-fn engine_trace(e: &mut dyn Engine, inputs: &[f32]) -> Result<Vec<Sample>, ExperimentError> {
-    let mut out = Vec::with_capacity(inputs.len());
-    for (t, &u) in inputs.iter().enumerate() {
-        e.set_output(0, &[u]).map_err(ExperimentError::failed)?;
-        e.step(t as u64).map_err(ExperimentError::failed)?;
-        let read = |e: &mut dyn Engine, s: Stage| -> Result<f32, ExperimentError> {
-            Ok(e.read_stage(1, s).map_err(ExperimentError::failed)?[0])
-        };
-        out.push(Sample {
-            net_input: read(e, Stage::NetInput)?,
-            activation: read(e, Stage::Activation)?,
-            output: read(e, Stage::Output)?,
-            depression: read(e, Stage::Depression)?,
-        });
-    }
-    Ok(out)
+/// The input area and the node's area of the node model.
+const INPUT: usize = 0;
+const NODE: usize = 1;
+
+/// Feeds the node one input a cycle and reads its four stages after each
+/// cycle: after reading cycle `t` it sets the input of cycle `t + 1`.
+struct RampProbe<'a> {
+    inputs: &'a [f32],
+    samples: Vec<Sample>,
 }
 
-/// Largest differences, overall and per stage.
-fn diffs(a: &[Sample], b: &[Sample]) -> serde_json::Value {
+impl Observer for RampProbe<'_> {
+    type Error = ExperimentError;
+
+    fn fires(&self, _t: u64) -> bool {
+        true
+    }
+
+    fn observe(&mut self, t: u64, sim: &mut Simulation) -> Result<(), ExperimentError> {
+        let stages = [
+            Stage::NetInput,
+            Stage::Activation,
+            Stage::Output,
+            Stage::Depression,
+        ];
+        let asked: Vec<_> = stages.iter().map(|&s| (NODE, s)).collect();
+        let v = sim.engine.read_stages(&asked)?;
+        self.samples.push(Sample {
+            net_input: v[0][0],
+            activation: v[1][0],
+            output: v[2][0],
+            depression: v[3][0],
+        });
+        if let Some(&u) = self.inputs.get(t as usize + 1) {
+            sim.engine.set_output(INPUT, &[u])?;
+        }
+        Ok(())
+    }
+}
+
+/// Runs `inputs` through a simulation of the node network, one clamped
+/// input per cycle, and reads the node's stages after each cycle.
+fn engine_trace(sim: &mut Simulation, inputs: &[f32]) -> Result<Vec<Sample>, ExperimentError> {
+    if let Some(&u) = inputs.first() {
+        sim.engine.set_output(INPUT, &[u])?;
+    }
+    let mut probe = RampProbe {
+        inputs,
+        samples: Vec::with_capacity(inputs.len()),
+    };
+    sim.run_until(inputs.len() as u64, &mut [&mut probe], |_| true)?;
+    Ok(probe.samples)
+}
+
+/// Largest differences, per stage.
+fn diffs(a: &[Sample], b: &[Sample]) -> StageDiffs {
     let m = |f: fn(&Sample) -> f32| {
         a.iter()
             .zip(b)
             .map(|(x, y)| (f(x) - f(y)).abs() as f64)
             .fold(0.0, f64::max)
     };
-    json!({
-        "net_input": m(|s| s.net_input),
-        "activation": m(|s| s.activation),
-        "output": m(|s| s.output),
-        "depression": m(|s| s.depression),
-    })
+    StageDiffs {
+        net_input: m(|s| s.net_input),
+        activation: m(|s| s.activation),
+        output: m(|s| s.output),
+        depression: m(|s| s.depression),
+    }
 }
 
 fn max_diff(a: &[Sample], b: &[Sample]) -> f64 {
@@ -242,89 +283,110 @@ fn bisect_onset(osc: impl Fn(f32) -> bool, mut lo: f32, mut hi: f32, tol: f32) -
 /// The report keys averaged over seeds (see [`super::run`]).
 pub const MARKS: &[&str] = &["max_abs_diff", "oscillation_onset"];
 
-pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentError> {
-    let mut model = Model::from_json(MODEL_JSON).map_err(ExperimentError::failed)?;
-    model.seed = opts.seed_or(model.seed);
-    let model_text: serde_json::Value =
-        serde_json::from_str(MODEL_JSON).map_err(ExperimentError::failed)?;
-    let net = crate::growth::grow(&model).map_err(ExperimentError::failed)?;
-    let p = net.areas[1].neuron.clone();
-    let (c, w, theta_e) = link_of(&net);
+/// The node's neuron and link, as grown.
+struct Node {
+    p: NeuronParams,
+    c: f32,
+    w: f32,
+    theta_e: f32,
+}
 
-    // ---- Figure 40: the ramp, stand-alone against each engine. ----------
-    let ramp_cycles = if opts.quick { 240 } else { 600 };
-    let u_max = 1.2f32;
-    let inputs: Vec<f32> = (0..ramp_cycles)
-        .map(|t| u_max * t as f32 / (ramp_cycles - 1) as f32)
-        .collect();
-    let alone = StandaloneNode::trace(&p, c, w, theta_e, &inputs);
-
-    let mut engines = serde_json::Map::new();
-    let mut traces: Vec<(&'static str, Vec<Sample>)> = Vec::new();
-    let mut worst = 0.0f64;
-    {
-        let mut cpu = CpuEngine::new(net.clone());
-        let tr = engine_trace(&mut cpu, &inputs)?;
-        let d = max_diff(&alone, &tr);
-        worst = worst.max(d);
-        engines.insert(
-            "cpu".into(),
-            json!({"ran": true, "device": cpu.device_name(), "max_abs_diff": d, "by_stage": diffs(&alone, &tr)}),
-        );
-        traces.push(("cpu", tr));
+impl Node {
+    fn standalone(&self) -> StandaloneNode {
+        StandaloneNode::new(&self.p, self.c, self.w, self.theta_e)
     }
-    if opts.backend == Backend::Cpu {
-        engines.insert("gpu".into(), json!({"ran": false, "why": "--backend cpu"}));
+
+    /// The activation of the stand-alone node held at input `u` over the
+    /// settling and judging cycles.
+    fn held(&self, u: f32) -> Vec<f32> {
+        let mut n = self.standalone();
+        (0..SETTLE_CYCLES + WINDOW_CYCLES)
+            .map(|_| n.step(u).activation)
+            .collect()
+    }
+}
+
+/// Figure 40's ramp on every engine that runs, against the stand-alone
+/// node.
+struct EngineComparison {
+    engines: BTreeMap<String, EngineCheck>,
+    traces: Vec<(&'static str, Vec<Sample>)>,
+    worst: f64,
+}
+
+impl EngineComparison {
+    fn add(
+        &mut self,
+        key: &'static str,
+        device: String,
+        note: Option<String>,
+        alone: &[Sample],
+        tr: Vec<Sample>,
+    ) {
+        let d = max_diff(alone, &tr);
+        self.worst = self.worst.max(d);
+        self.engines.insert(
+            key.into(),
+            EngineCheck::ran(device, note, d, diffs(alone, &tr)),
+        );
+        self.traces.push((key, tr));
+    }
+}
+
+fn compare_engines(
+    model: &Model,
+    net: &crate::network::Network,
+    backend: Backend,
+    inputs: &[f32],
+    alone: &[Sample],
+) -> Result<EngineComparison, ExperimentError> {
+    let mut cmp = EngineComparison {
+        engines: BTreeMap::new(),
+        traces: Vec::new(),
+        worst: 0.0,
+    };
+    {
+        let mut sim = Simulation::new(model, Box::new(CpuEngine::new(net.clone())));
+        let tr = engine_trace(&mut sim, inputs)?;
+        cmp.add("cpu", sim.engine.device_name(), None, alone, tr);
+    }
+    if backend == Backend::Cpu {
+        cmp.engines
+            .insert("gpu".into(), EngineCheck::skipped("--backend cpu".into()));
     } else {
         match gpu::GpuEngine::new(net.clone(), gpu::GpuOptions::default()) {
-            Ok(mut g) => {
-                let tr = engine_trace(&mut g, &inputs)?;
-                let d = max_diff(&alone, &tr);
-                worst = worst.max(d);
-                engines.insert(
-                    "gpu".into(),
-                    json!({"ran": true, "device": g.device_name(), "max_abs_diff": d, "by_stage": diffs(&alone, &tr)}),
-                );
-                traces.push(("gpu", tr));
+            Ok(g) => {
+                let mut sim = Simulation::new(model, Box::new(g));
+                let tr = engine_trace(&mut sim, inputs)?;
+                cmp.add("gpu", sim.engine.device_name(), None, alone, tr);
             }
             Err(e) => {
-                engines.insert("gpu".into(), json!({"ran": false, "why": e.to_string()}));
+                cmp.engines
+                    .insert("gpu".into(), EngineCheck::skipped(e.to_string()));
             }
         }
     }
     // The engine `--backend` selects (e.g. a multi-core CPU engine), when
     // it is not one of the two above.
-    {
-        let (mut e, note) =
-            engine::select(opts.backend, net.clone()).map_err(ExperimentError::failed)?;
-        let dev = e.device_name();
-        let known =
-            dev == "cpu reference" || traces.iter().any(|(k, _)| *k == "gpu") && e.kind() == "gpu";
-        if !known {
-            let tr = engine_trace(e.as_mut(), &inputs)?;
-            let d = max_diff(&alone, &tr);
-            worst = worst.max(d);
-            engines.insert(
-                "selected".into(),
-                json!({"ran": true, "device": dev, "note": note, "max_abs_diff": d, "by_stage": diffs(&alone, &tr)}),
-            );
-            traces.push(("selected", tr));
-        }
+    let (e, note) = engine::select(backend, net.clone()).map_err(ExperimentError::failed)?;
+    let dev = e.device_name();
+    let known =
+        dev == "cpu reference" || cmp.traces.iter().any(|(k, _)| *k == "gpu") && e.kind() == "gpu";
+    if !known {
+        let mut sim = Simulation::new(model, e);
+        let tr = engine_trace(&mut sim, inputs)?;
+        cmp.add("selected", dev, Some(note), alone, tr);
     }
-    let ran: Vec<&str> = traces.iter().map(|t| t.0).collect();
+    Ok(cmp)
+}
 
-    // ---- Oscillation onset, by bisection on the stand-alone node. -------
-    let held = |u: f32| -> Vec<f32> {
-        let mut n = StandaloneNode::new(&p, c, w, theta_e);
-        (0..SETTLE_CYCLES + WINDOW_CYCLES)
-            .map(|_| n.step(u).activation)
-            .collect()
-    };
+/// The oscillation onset, by a sweep and bisection on the stand-alone node.
+fn oscillation(node: &Node) -> Oscillation {
     let sweep_levels = 241usize;
     let sweep_max = 1.5f32;
     let level = |k: usize| sweep_max * k as f32 / (sweep_levels - 1) as f32;
     let sweep: Vec<bool> = (0..sweep_levels)
-        .map(|k| oscillates(&held(level(k))))
+        .map(|k| oscillates(&node.held(level(k))))
         .collect();
     let first = sweep.iter().position(|&o| o);
     let monotone = first.is_some_and(|k| sweep[k..].iter().all(|&o| o));
@@ -332,58 +394,200 @@ pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentErro
         if k == 0 {
             0.0
         } else {
-            bisect_onset(|u| oscillates(&held(u)), level(k - 1), level(k), 1e-5)
+            bisect_onset(|u| oscillates(&node.held(u)), level(k - 1), level(k), 1e-5)
         }
     });
     // Where the fixed point's depression reaches theta_D: D* = v_D s* /
     // (1 - omega_D), s* = w c u g0 / (1 - omega_S), g0 the resting gate.
+    let p = &node.p;
     let g0 = 1.0 / (1.0 + ((p.theta_inhibition - 0.0) / p.eps_inhibition).exp()) as f64;
     let predicted =
         p.depression_threshold as f64 * (1.0 - p.depression_decay as f64) * (1.0 - p.decay as f64)
-            / (p.depression_growth as f64 * g0 * (w * c) as f64)
-            + theta_e as f64;
-    let above = onset.map(|o| held((o + 0.05).min(sweep_max)));
-    let osc_period = above.as_ref().and_then(|t| period(t));
-    let osc_amplitude = above.as_ref().map(|t| peak_to_peak(t));
+            / (p.depression_growth as f64 * g0 * (node.w * node.c) as f64)
+            + node.theta_e as f64;
+    let above = onset.map(|o| node.held((o + 0.05).min(sweep_max)));
+    Oscillation {
+        onset: onset.map(|o| round_to(o as f64, 5)),
+        predicted: round_to(predicted, 6),
+        definition: format!(
+            "smallest constant input (the clamped sender output; net input = scale * weight * input) at which \
+             the activation's peak-to-peak range over cycles {SETTLE_CYCLES}..{} exceeds {OSCILLATION_EPS}; \
+             bisection to 1e-5 on the stand-alone node after a sweep of {sweep_levels} levels in [0, {sweep_max}]",
+            SETTLE_CYCLES + WINDOW_CYCLES
+        ),
+        monotone,
+        above: AboveOnset {
+            input: onset.map(|o| round_to((o + 0.05).min(sweep_max) as f64, 5)),
+            period: above.as_ref().and_then(|t| period(t)),
+            peak_to_peak: above.as_ref().map(|t| peak_to_peak(t)),
+        },
+    }
+}
 
-    // ---- Figure 23: a row of nodes with linearly varied constant inputs,
-    // on the selected engine. ------------------------------------------
-    let char_levels = if opts.quick { 31 } else { 61 };
-    let char_cycles = if opts.quick { 80 } else { 120 };
-    let char_max = 1.5f32;
-    let char_inputs: Vec<f32> = (0..char_levels)
-        .map(|k| char_max * k as f32 / (char_levels - 1) as f32)
+/// The oscillation measures of the report.
+struct Oscillation {
+    onset: Option<f64>,
+    predicted: f64,
+    definition: String,
+    monotone: bool,
+    above: AboveOnset,
+}
+
+/// Reads one area's activation after every cycle into a heat map:
+/// `values[node * cycles + t]`.
+struct ActivationGrid {
+    area: usize,
+    cycles: usize,
+    values: Vec<f32>,
+}
+
+impl Observer for ActivationGrid {
+    type Error = ExperimentError;
+
+    fn fires(&self, _t: u64) -> bool {
+        true
+    }
+
+    fn observe(&mut self, t: u64, sim: &mut Simulation) -> Result<(), ExperimentError> {
+        let a = sim.engine.read_stage(self.area, Stage::Activation)?;
+        for (k, &v) in a.iter().enumerate() {
+            self.values[k * self.cycles + t as usize] = v;
+        }
+        Ok(())
+    }
+}
+
+/// Figure 23: a row of nodes, each at its own constant input.
+struct Characterisation {
+    levels: usize,
+    cycles: usize,
+    max: f32,
+    /// `act[level * cycles + t]`.
+    act: Vec<f32>,
+    kind: &'static str,
+    note: String,
+    diff: f64,
+}
+
+/// Figure 23: a row of nodes with linearly varied constant inputs, on the
+/// selected engine, against the stand-alone node.
+fn characterise(
+    model: &Model,
+    node: &Node,
+    opts: &ExperimentOptions,
+) -> Result<Characterisation, ExperimentError> {
+    let levels = if opts.quick { 31 } else { 61 };
+    let cycles = if opts.quick { 80 } else { 120 };
+    let max = 1.5f32;
+    let inputs: Vec<f32> = (0..levels)
+        .map(|k| max * k as f32 / (levels - 1) as f32)
         .collect();
     let mut row_model = model.clone();
     for a in &mut row_model.areas {
-        a.size = [char_levels as u32, 1];
+        a.size = [levels as u32, 1];
     }
     let row_net = crate::growth::grow(&row_model).map_err(ExperimentError::failed)?;
-    let (mut eng, note) = engine::select(opts.backend, row_net).map_err(ExperimentError::failed)?;
-    eng.set_output(0, &char_inputs)
-        .map_err(ExperimentError::failed)?;
-    // values[r * cols + c]: row r = input level, column c = cycle.
-    let mut act = vec![0.0f32; char_levels * char_cycles];
-    for t in 0..char_cycles {
-        eng.step(t as u64).map_err(ExperimentError::failed)?;
-        let a = eng
-            .read_stage(1, Stage::Activation)
-            .map_err(ExperimentError::failed)?;
-        for (k, &v) in a.iter().enumerate() {
-            act[k * char_cycles + t] = v;
-        }
-    }
-    let mut char_diff = 0.0f64;
-    for (k, &u) in char_inputs.iter().enumerate() {
-        let mut n = StandaloneNode::new(&p, c, w, theta_e);
-        for t in 0..char_cycles {
+    let (eng, note) = engine::select(opts.backend, row_net).map_err(ExperimentError::failed)?;
+    let mut sim = Simulation::new(&row_model, eng);
+    sim.engine.set_output(INPUT, &inputs)?;
+    let mut grid = ActivationGrid {
+        area: NODE,
+        cycles,
+        values: vec![0.0f32; levels * cycles],
+    };
+    sim.run_until(cycles as u64, &mut [&mut grid], |_| true)?;
+    let act = grid.values;
+    let mut diff = 0.0f64;
+    for (k, &u) in inputs.iter().enumerate() {
+        let mut n = node.standalone();
+        for t in 0..cycles {
             let s = n.step(u);
-            char_diff = char_diff.max((s.activation - act[k * char_cycles + t]).abs() as f64);
+            diff = diff.max((s.activation - act[k * cycles + t]).abs() as f64);
         }
     }
+    Ok(Characterisation {
+        levels,
+        cycles,
+        max,
+        act,
+        kind: sim.engine.kind(),
+        note,
+        diff,
+    })
+}
 
-    // ---- Figures. -------------------------------------------------------
-    let mut figures = Vec::new();
+pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentError> {
+    super::to_report(report(opts)?)
+}
+
+/// One seed's run, as its typed report.
+pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
+    let mut model = Model::from_json(MODEL_JSON).map_err(ExperimentError::failed)?;
+    model.seed = opts.seed_or(model.seed);
+    let model_text: serde_json::Value =
+        serde_json::from_str(MODEL_JSON).map_err(ExperimentError::failed)?;
+    let net = crate::growth::grow(&model).map_err(ExperimentError::failed)?;
+    let (c, w, theta_e) = link_of(&net);
+    let node = Node {
+        p: net.areas[NODE].neuron.clone(),
+        c,
+        w,
+        theta_e,
+    };
+
+    // ---- Figure 40: the ramp, stand-alone against each engine. ----------
+    let ramp_cycles = if opts.quick { 240 } else { 600 };
+    let u_max = 1.2f32;
+    let inputs: Vec<f32> = (0..ramp_cycles)
+        .map(|t| u_max * t as f32 / (ramp_cycles - 1) as f32)
+        .collect();
+    let alone = StandaloneNode::trace(&node.p, c, w, theta_e, &inputs);
+    let cmp = compare_engines(&model, &net, opts.backend, &inputs, &alone)?;
+    let osc = oscillation(&node);
+    let ch = characterise(&model, &node, opts)?;
+
+    let mut figures = vec![ramp_figure(opts, u_max, &alone, &cmp.traces)?];
+    figures.extend(characterisation_figures(opts, &node, &ch)?);
+
+    Ok(Report {
+        experiment: "node",
+        thesis: "Section 5.1.1, Figures 23 and 40",
+        ramp: Ramp {
+            cycles: ramp_cycles,
+            input: [0.0, u_max],
+        },
+        link: Link {
+            weight: c,
+            scale: w,
+            threshold: theta_e,
+        },
+        neuron: model_text["neuron"].clone(),
+        engines_ran: cmp.traces.iter().map(|t| t.0.to_string()).collect(),
+        engines: cmp.engines,
+        max_abs_diff: cmp.worst,
+        oscillation_onset: osc.onset,
+        oscillation_onset_predicted: osc.predicted,
+        oscillation_definition: osc.definition,
+        oscillation_sweep_monotone: osc.monotone,
+        oscillation_above_onset: osc.above,
+        characterisation: CharacterisationReport {
+            levels: ch.levels,
+            cycles: ch.cycles,
+            input: [0.0, ch.max],
+            engine: ch.note,
+            max_abs_diff_vs_standalone: ch.diff,
+        },
+        figures,
+    })
+}
+
+/// Figure 40: the ramp on the stand-alone node and on every engine.
+fn ramp_figure(
+    opts: &ExperimentOptions,
+    u_max: f32,
+    alone: &[Sample],
+    traces: &[(&'static str, Vec<Sample>)],
+) -> Result<String, ExperimentError> {
     let series = |name: &str, tr: &[Sample], g: fn(&Sample) -> f32| {
         (
             name.to_string(),
@@ -412,16 +616,16 @@ pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentErro
         &format!("Stand-alone single neuron, input ramp 0 to {u_max}"),
         "cycle",
         "value",
-        &ramp_series(&alone),
+        &ramp_series(alone),
     )
     .map_err(ExperimentError::failed)?;
     let mut panels = vec![top];
-    for (name, tr) in &traces {
+    for (name, tr) in traces {
         panels.push(
             plot::line_plot_image(
                 &format!(
                     "The same node in the NSP, {name} engine (max |diff| {:.1e})",
-                    max_diff(&alone, tr)
+                    max_diff(alone, tr)
                 ),
                 "cycle",
                 "value",
@@ -431,13 +635,20 @@ pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentErro
         );
     }
     let fig40 = stack_vertically(&panels);
-    let path = opts.out.join("node_ramp.png");
-    render::save_png(&fig40, &path).map_err(ExperimentError::failed)?;
-    figures.push("node_ramp.png");
+    render::save_png(&fig40, &opts.out.join("node_ramp.png")).map_err(ExperimentError::failed)?;
+    Ok("node_ramp.png".into())
+}
 
+/// Figure 23: the heat map of the row of nodes and slices of the
+/// stand-alone node at some constant inputs.
+fn characterisation_figures(
+    opts: &ExperimentOptions,
+    node: &Node,
+    ch: &Characterisation,
+) -> Result<Vec<String>, ExperimentError> {
     let title = format!(
-        "Activation of {char_levels} nodes, each at a constant input ({})",
-        eng.kind()
+        "Activation of {} nodes, each at a constant input ({})",
+        ch.levels, ch.kind
     );
     plot::heat_map(
         &opts.out.join("node_characterisation.png"),
@@ -446,26 +657,25 @@ pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentErro
             x_label: "cycle",
             y_label: "constant input",
             value_label: "activation",
-            values: &act,
-            cols: char_cycles,
-            rows: char_levels,
-            x_range: (0.0, char_cycles as f64),
-            y_range: (0.0, char_max as f64),
+            values: &ch.act,
+            cols: ch.cycles,
+            rows: ch.levels,
+            x_range: (0.0, ch.cycles as f64),
+            y_range: (0.0, ch.max as f64),
             colormap: crate::model::Colormap::Viridis,
             range: None,
         },
     )
     .map_err(ExperimentError::failed)?;
-    figures.push("node_characterisation.png");
 
     let slice_inputs = [0.3f32, 0.6, 0.85, 0.95, 1.2, 1.5];
     let mut slices: Vec<(String, Vec<(f64, f64)>)> = slice_inputs
         .iter()
         .map(|&u| {
-            let mut n = StandaloneNode::new(&p, c, w, theta_e);
+            let mut n = node.standalone();
             (
                 format!("input {u:.2}"),
-                (0..char_cycles)
+                (0..ch.cycles)
                     .map(|t| (t as f64, n.step(u).activation as f64))
                     .collect(),
             )
@@ -484,40 +694,10 @@ pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentErro
         &slices,
     )
     .map_err(ExperimentError::failed)?;
-    figures.push("node_slices.png");
-
-    Ok(json!({
-        "experiment": "node",
-        "thesis": "Section 5.1.1, Figures 23 and 40",
-        "ramp": {"cycles": ramp_cycles, "input": [0.0, u_max]},
-        "link": {"weight": c, "scale": w, "threshold": theta_e},
-        "neuron": model_text["neuron"].clone(),
-        "engines": engines,
-        "engines_ran": ran,
-        "max_abs_diff": worst,
-        "oscillation_onset": onset.map(|o| round_to(o as f64, 5)),
-        "oscillation_onset_predicted": round_to(predicted, 6),
-        "oscillation_definition": format!(
-            "smallest constant input (the clamped sender output; net input = scale * weight * input) at which \
-             the activation's peak-to-peak range over cycles {SETTLE_CYCLES}..{} exceeds {OSCILLATION_EPS}; \
-             bisection to 1e-5 on the stand-alone node after a sweep of {sweep_levels} levels in [0, {sweep_max}]",
-            SETTLE_CYCLES + WINDOW_CYCLES
-        ),
-        "oscillation_sweep_monotone": monotone,
-        "oscillation_above_onset": {
-            "input": onset.map(|o| round_to((o + 0.05).min(sweep_max) as f64, 5)),
-            "period": osc_period,
-            "peak_to_peak": osc_amplitude,
-        },
-        "characterisation": {
-            "levels": char_levels,
-            "cycles": char_cycles,
-            "input": [0.0, char_max],
-            "engine": note,
-            "max_abs_diff_vs_standalone": char_diff,
-        },
-        "figures": figures,
-    }))
+    Ok(vec![
+        "node_characterisation.png".into(),
+        "node_slices.png".into(),
+    ])
 }
 
 /// `x` rounded to `decimals` decimal places (reports show what was

@@ -37,23 +37,18 @@
 //!   output above half its maximum, over all test responses.
 
 use super::{ExperimentError, ExperimentOptions};
-use crate::engine::{self, Engine};
-use crate::equations::sigmoid;
-use crate::model::{self, Model};
-use crate::network::Network;
-use crate::render::density::{density_plot, DensityStyle, ValueRange, PANEL_BG, TEXT_COLOUR};
-use crate::render::raster::{blit, canvas};
-use crate::render::text::{draw_text, line_height, text_width};
-use crate::render::weights::class_figure;
-use crate::render::{heat_map, save_png, Colormap, HeatMap};
-use crate::state::{AreaState, Stage, State};
+use crate::model;
 use crate::world::{ArmState, Eye, Shape};
-use image::RgbaImage;
-use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
-use std::path::Path;
+
+mod figures;
+mod report;
+mod train;
+use figures::write_figures;
+pub use report::{Control, Controls, Correlations, Criteria, FinalWeights, Report};
+pub use train::simulate;
 
 /// The experiment's model and protocol.
 pub const CONFIG_JSON: &str = include_str!("../../assets/experiments/self_org.json");
@@ -350,449 +345,6 @@ pub struct Outcome {
     pub cycles: u64,
 }
 
-/// Indices the experiment needs from the grown network.
-struct Parts {
-    retina: usize,
-    visual: usize,
-    r2vc: usize,
-}
-
-fn parts(net: &Network) -> Result<Parts, ExperimentError> {
-    let missing = |w: &str| ExperimentError::Failed(format!("self_org model has no {w}"));
-    let retina = net.area_index("retina").ok_or_else(|| missing("retina"))?;
-    let visual = net.area_index("visual").ok_or_else(|| missing("visual"))?;
-    let r2vc = net
-        .classes
-        .iter()
-        .position(|c| c.from == retina && c.to == visual && c.learn.is_some())
-        .ok_or_else(|| missing("learning retina->visual class"))?;
-    Ok(Parts {
-        retina,
-        visual,
-        r2vc,
-    })
-}
-
-/// The cortex area state a presentation starts from.
-fn start_state(net: &Network, area: usize, how: Reset, rng: &mut ChaCha8Rng) -> Option<AreaState> {
-    let a = &net.areas[area];
-    let p = &a.neuron;
-    match how {
-        Reset::None => None,
-        Reset::Rest => Some(AreaState::new(
-            a.nodes(),
-            sigmoid(0.0, p.theta_output, p.eps_output),
-        )),
-        Reset::Random => {
-            let mut s = AreaState::new(a.nodes(), 0.0);
-            for i in 0..a.nodes() {
-                let act: f32 = rng.random();
-                s.activation[i] = act;
-                s.output[i] = sigmoid(act, p.theta_output, p.eps_output);
-            }
-            Some(s)
-        }
-    }
-}
-
-fn failed(e: impl std::fmt::Display) -> ExperimentError {
-    ExperimentError::failed(e)
-}
-
-/// Replaces one area's state in the engine.
-fn set_area(engine: &mut dyn Engine, area: usize, s: AreaState) -> Result<(), ExperimentError> {
-    let mut state: State = engine.state().map_err(failed)?;
-    state.areas[area] = s;
-    engine.set_state(&state).map_err(failed)
-}
-
-/// Passes every image through the network from state `start` (see the
-/// module documentation) and puts the engine back into the state it was
-/// in. The feed-forward part of each response is computed from the
-/// weights of the test's last neural update.
-#[allow(clippy::too_many_arguments)]
-fn test_from(
-    engine: &mut dyn Engine,
-    net: &Network,
-    ix: &Parts,
-    p: &Protocol,
-    images: &[Vec<f32>],
-    rng: &mut ChaCha8Rng,
-    t: u64,
-    start: &State,
-) -> Result<Vec<Response>, ExperimentError> {
-    let saved = engine.state().map_err(failed)?;
-    let mut out = Vec::with_capacity(images.len());
-    for img in images {
-        let mut s = start.clone();
-        if let Some(a) = start_state(net, ix.visual, p.test_start, rng) {
-            s.areas[ix.visual] = a;
-        }
-        engine.set_state(&s).map_err(failed)?;
-        engine.set_output(ix.retina, img).map_err(failed)?;
-        let last = t + p.test_cycles.max(1) - 1;
-        engine.run(t, last).map_err(failed)?;
-        let w = engine.read_weights(ix.r2vc).map_err(failed)?;
-        let pre = engine
-            .read_stage(ix.retina, Stage::Output)
-            .map_err(failed)?;
-        engine.run(last, last + 1).map_err(failed)?;
-        out.push(Response {
-            net_input: engine
-                .read_stage(ix.visual, Stage::NetInput)
-                .map_err(failed)?,
-            output: engine
-                .read_stage(ix.visual, Stage::Output)
-                .map_err(failed)?,
-            feedforward: feedforward_input(&net.classes[ix.r2vc], &w, &pre),
-        });
-    }
-    engine.set_state(&saved).map_err(failed)?;
-    Ok(out)
-}
-
-/// [`test_from`] the engine's current state.
-fn test_all(
-    engine: &mut dyn Engine,
-    net: &Network,
-    ix: &Parts,
-    p: &Protocol,
-    images: &[Vec<f32>],
-    rng: &mut ChaCha8Rng,
-    t: u64,
-) -> Result<Vec<Response>, ExperimentError> {
-    let start = engine.state().map_err(failed)?;
-    test_from(engine, net, ix, p, images, rng, t, &start)
-}
-
-/// Trains and tests (no figures). `backend` picks the engine.
-pub fn simulate(cfg: &Config, backend: engine::Backend) -> Result<Outcome, ExperimentError> {
-    let p = &cfg.protocol;
-    if p.compare[0] == 0 || p.compare[0] >= p.compare[1] || p.compare[1] > p.epoch_sets {
-        return Err(ExperimentError::Failed(format!(
-            "compare {:?} must be two increasing epoch-sets within 1..={}",
-            p.compare, p.epoch_sets
-        )));
-    }
-    let model = Model::from_value(cfg.model.clone()).map_err(failed)?;
-    let net = crate::growth::grow(&model).map_err(failed)?;
-    let ix = parts(&net)?;
-    let (rw, rh) = (net.areas[ix.retina].width, net.areas[ix.retina].height);
-    let (vw, vh) = (net.areas[ix.visual].width, net.areas[ix.visual].height);
-    let images = arm_images(p, rw, rh);
-    let grown = net.classes[ix.r2vc].csr.weights.clone();
-    let (mut engine, note) = engine::select(backend, net.clone()).map_err(failed)?;
-    let mut rng = ChaCha8Rng::seed_from_u64(model.seed ^ 0x05e1_f0e6);
-    // The shuffled control's permutations and its own random starts.
-    let mut shuffle_rng = ChaCha8Rng::seed_from_u64(model.seed ^ 0x5bff_1ed0);
-    let perm = row_permutations(&net.classes[ix.r2vc].csr, &mut shuffle_rng);
-    let mut t = 0u64;
-    let mut responses: [Vec<Response>; 2] = [Vec::new(), Vec::new()];
-    let mut shuffled: [Vec<Response>; 2] = [Vec::new(), Vec::new()];
-    let mut weights = [grown.clone(), Vec::new(), Vec::new()];
-    let mut weight_trace = Vec::new();
-    let mut untrained = [Vec::new(), Vec::new()];
-    for set in untrained.iter_mut() {
-        *set = test_all(engine.as_mut(), &net, &ix, p, &images, &mut rng, t)?;
-    }
-    for epoch in 1..=p.epoch_sets {
-        for img in &images {
-            if let Some(s) = start_state(&net, ix.visual, p.reset, &mut rng) {
-                set_area(engine.as_mut(), ix.visual, s)?;
-            }
-            engine.set_output(ix.retina, img).map_err(failed)?;
-            engine.run(t, t + p.present_cycles).map_err(failed)?;
-            t += p.present_cycles;
-        }
-        let w = engine.read_weights(ix.r2vc).map_err(failed)?;
-        let n = w.len().max(1) as f64;
-        weight_trace.push([
-            w.iter().map(|&x| x as f64).sum::<f64>() / n,
-            w.iter().filter(|&&x| x < 0.05).count() as f64 / n,
-            w.iter().filter(|&&x| x > 0.95).count() as f64 / n,
-        ]);
-        if let Some(k) = p.compare.iter().position(|&e| e == epoch) {
-            responses[k] = test_all(engine.as_mut(), &net, &ix, p, &images, &mut rng, t)?;
-            let mut start = engine.state().map_err(failed)?;
-            start.weights[ix.r2vc] = permute_rows(&net.classes[ix.r2vc].csr, &w, &perm);
-            shuffled[k] = test_from(
-                engine.as_mut(),
-                &net,
-                &ix,
-                p,
-                &images,
-                &mut shuffle_rng,
-                t,
-                &start,
-            )?;
-            weights[k + 1] = w;
-        }
-    }
-    let net_of =
-        |r: &[Response]| -> Vec<Vec<f32>> { r.iter().map(|r| r.net_input.clone()).collect() };
-    let comparison = compare_responses(&net_of(&responses[0]), &net_of(&responses[1]));
-    let shuffled_comparison = compare_responses(&net_of(&shuffled[0]), &net_of(&shuffled[1]));
-    let lat =
-        |r: &[Response]| -> Vec<Vec<f32>> { r.iter().map(Response::without_feedforward).collect() };
-    let feedforward_removed = compare_responses(&lat(&responses[0]), &lat(&responses[1]));
-    let ff =
-        |r: &[Response]| -> Vec<Vec<f32>> { r.iter().map(|r| r.feedforward.clone()).collect() };
-    let feedforward_only = compare_responses(&ff(&responses[0]), &ff(&responses[1]));
-    let untrained = compare_responses(&net_of(&untrained[0]), &net_of(&untrained[1]));
-    let all: Vec<&Response> = responses.iter().flatten().collect();
-    let bubbles_per_response = all
-        .iter()
-        .map(|r| count_bubbles(&r.output, vw, vh) as f64)
-        .sum::<f64>()
-        / all.len().max(1) as f64;
-    Ok(Outcome {
-        images,
-        responses,
-        shuffled,
-        weights,
-        comparison,
-        shuffled_comparison,
-        feedforward_removed,
-        feedforward_only,
-        untrained,
-        bubbles_per_response,
-        weight_trace,
-        engine: note,
-        cycles: t,
-    })
-}
-
-/// Labelled density plots in a grid: `cells[r][c] = (label, values)`.
-pub(crate) fn panel_grid(
-    title: &str,
-    cells: &[Vec<(String, Vec<f32>)>],
-    width: usize,
-    height: usize,
-    range: Option<(f32, f32)>,
-    cell_px: u32,
-) -> RgbaImage {
-    let style = |label: &str| DensityStyle {
-        shape: model::NodeShape::Square,
-        colormap: Colormap::Grey,
-        range: match range {
-            Some((lo, hi)) => ValueRange::Fixed(lo, hi),
-            None => ValueRange::PerFrame,
-        },
-        label: Some(label.to_string()),
-        cell: Some(cell_px),
-    };
-    let plots: Vec<Vec<RgbaImage>> = cells
-        .iter()
-        .map(|row| {
-            row.iter()
-                .map(|(l, v)| density_plot(v, width, height, &style(l)))
-                .collect()
-        })
-        .collect();
-    let pw = plots.iter().flatten().map(|p| p.width()).max().unwrap_or(1);
-    let ph = plots
-        .iter()
-        .flatten()
-        .map(|p| p.height())
-        .max()
-        .unwrap_or(1);
-    let cols = cells.iter().map(|r| r.len()).max().unwrap_or(1) as u32;
-    let gap = 4;
-    let head = line_height(14.0) + 8;
-    let w = (cols * (pw + gap) + gap).max(text_width(title, 14.0) + 2 * gap);
-    let h = head + cells.len() as u32 * (ph + gap) + gap;
-    let mut img = canvas(w, h, [200, 202, 208]);
-    draw_text(&mut img, gap as i32, 4, 14.0, TEXT_COLOUR, title);
-    for (r, row) in plots.iter().enumerate() {
-        for (c, p) in row.iter().enumerate() {
-            blit(
-                &mut img,
-                p,
-                gap + c as u32 * (pw + gap),
-                head + r as u32 * (ph + gap),
-            );
-        }
-    }
-    let _ = PANEL_BG;
-    img
-}
-
-fn write_figures(out: &Path, cfg: &Config, o: &Outcome) -> Result<Vec<String>, ExperimentError> {
-    let model = Model::from_value(cfg.model.clone()).map_err(failed)?;
-    let net = crate::growth::grow(&model).map_err(failed)?;
-    let ix = parts(&net)?;
-    let (rw, rh) = (net.areas[ix.retina].width, net.areas[ix.retina].height);
-    let (vw, vh) = (net.areas[ix.visual].width, net.areas[ix.visual].height);
-    let p = &cfg.protocol;
-    let mut files = Vec::new();
-    let mut save = |img: &RgbaImage, name: &str| -> Result<(), ExperimentError> {
-        save_png(img, &out.join(name)).map_err(failed)?;
-        files.push(name.to_string());
-        Ok(())
-    };
-    // Figure 42: the sixteen retinal images.
-    let cols = 8usize;
-    let cells: Vec<Vec<(String, Vec<f32>)>> = o
-        .images
-        .chunks(cols)
-        .enumerate()
-        .map(|(r, ch)| {
-            ch.iter()
-                .enumerate()
-                .map(|(c, v)| (format!("image {}", r * cols + c), v.clone()))
-                .collect()
-        })
-        .collect();
-    save(
-        &panel_grid(
-            "self_org: the retinal images of the arm postures (Figure 42)",
-            &cells,
-            rw,
-            rh,
-            Some((0.0, 1.0)),
-            10,
-        ),
-        "self_org_retina.png",
-    )?;
-    // Figure 44: link maps.
-    let tags = [
-        ("initial", "grown".to_string()),
-        ("e1", format!("epoch-set {}", p.compare[0])),
-        ("e2", format!("epoch-set {}", p.compare[1])),
-    ];
-    for (k, (tag, what)) in tags.iter().enumerate() {
-        let img = class_figure(
-            &net,
-            ix.r2vc,
-            Some(&o.weights[k]),
-            &format!("r2vc.exc {what}"),
-        );
-        let name = match *tag {
-            "initial" => "self_org_links_initial.png".to_string(),
-            "e1" => format!("self_org_links_e{}.png", p.compare[0]),
-            _ => format!("self_org_links_e{}.png", p.compare[1]),
-        };
-        save(&img, &name)?;
-    }
-    // The learned map of the last epoch-set restricted to the retina cells
-    // some image covers (the others keep their random initial weights and
-    // hide the learned structure).
-    let theta_pre = net.classes[ix.r2vc]
-        .learn
-        .as_ref()
-        .map_or(0.0, |l| l.theta_pre);
-    let used: Vec<bool> = (0..rw * rh)
-        .map(|j| o.images.iter().any(|im| im[j] > theta_pre))
-        .collect();
-    let csr = &net.classes[ix.r2vc].csr;
-    let masked: Vec<f32> = o.weights[2]
-        .iter()
-        .zip(&csr.col_idx)
-        .map(|(&w, &c)| if used[c as usize] { w } else { 0.0 })
-        .collect();
-    let img = class_figure(
-        &net,
-        ix.r2vc,
-        Some(&masked),
-        &format!(
-            "r2vc.exc epoch-set {}, cells no image drives above theta_pre blanked",
-            p.compare[1]
-        ),
-    );
-    save(
-        &img,
-        &format!("self_org_links_e{}_covered.png", p.compare[1]),
-    )?;
-    // Figure 45: net-input responses of every image at both epoch-sets.
-    let all = o
-        .responses
-        .iter()
-        .flatten()
-        .flat_map(|r| r.net_input.iter());
-    let (lo, hi) = all.fold((f32::INFINITY, f32::NEG_INFINITY), |(l, h), &v| {
-        (l.min(v), h.max(v))
-    });
-    let mut cells = Vec::new();
-    for block in 0..o.images.len().div_ceil(cols) {
-        for (k, e) in p.compare.iter().enumerate() {
-            cells.push(
-                (block * cols..((block + 1) * cols).min(o.images.len()))
-                    .map(|i| (format!("img {i} e{e}"), o.responses[k][i].net_input.clone()))
-                    .collect(),
-            );
-        }
-    }
-    save(
-        &panel_grid(
-            &format!(
-                "self_org: net-input responses at epoch-sets {} and {} (Figure 45)",
-                p.compare[0], p.compare[1]
-            ),
-            &cells,
-            vw,
-            vh,
-            Some((lo, hi)),
-            6,
-        ),
-        "self_org_responses.png",
-    )?;
-    // Outputs of the same tests (the bubbles that were counted).
-    let mut cells = Vec::new();
-    for block in 0..o.images.len().div_ceil(cols) {
-        for (k, e) in p.compare.iter().enumerate() {
-            cells.push(
-                (block * cols..((block + 1) * cols).min(o.images.len()))
-                    .map(|i| (format!("img {i} e{e}"), o.responses[k][i].output.clone()))
-                    .collect(),
-            );
-        }
-    }
-    save(
-        &panel_grid(
-            "self_org: cortex output at the end of each test",
-            &cells,
-            vw,
-            vh,
-            Some((0.0, 1.0)),
-            6,
-        ),
-        "self_org_outputs.png",
-    )?;
-    // The correlation matrix behind nn_accuracy.
-    let n = o.comparison.matrix.len();
-    let values: Vec<f32> = o
-        .comparison
-        .matrix
-        .iter()
-        .flatten()
-        .map(|&r| r as f32)
-        .collect();
-    let title = format!(
-        "corr(epoch-set {} response i, epoch-set {} response j)",
-        p.compare[1], p.compare[0]
-    );
-    let path = out.join("self_org_correlation.png");
-    heat_map(
-        &path,
-        &HeatMap {
-            title: &title,
-            x_label: "j (earlier epoch-set)",
-            y_label: "i (later epoch-set)",
-            value_label: "r",
-            values: &values,
-            cols: n,
-            rows: n,
-            x_range: (-0.5, n as f64 - 0.5),
-            y_range: (-0.5, n as f64 - 0.5),
-            colormap: Colormap::Viridis,
-            range: Some((-1.0, 1.0)),
-        },
-    )
-    .map_err(failed)?;
-    files.push("self_org_correlation.png".into());
-    Ok(files)
-}
-
 /// The report keys averaged over seeds (see [`super::run`]).
 pub const MARKS: &[&str] = &[
     "nn_accuracy",
@@ -818,10 +370,6 @@ pub fn peak_over_half_of(responses: &[Response]) -> usize {
     responses.iter().filter(|r| r.peak_output() > 0.5).count()
 }
 
-fn peak_over_half(responses: &[Response]) -> usize {
-    peak_over_half_of(responses)
-}
-
 /// Mean over the responses of the peak output.
 pub fn mean_peak(responses: &[Response]) -> f64 {
     responses
@@ -832,11 +380,16 @@ pub fn mean_peak(responses: &[Response]) -> f64 {
 }
 
 pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentError> {
+    super::to_report(report(opts)?)
+}
+
+/// One seed's run of the shipped configuration, as its typed report.
+pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
     let mut cfg = Config::builtin();
     if let Some(s) = opts.seed {
         cfg.model["seed"] = json!(s);
     }
-    run_with(opts, &cfg)
+    report_with(opts, &cfg)
 }
 
 /// Runs the experiment with a given configuration (the shipped one is
@@ -846,14 +399,19 @@ pub fn run_with(
     opts: &ExperimentOptions,
     cfg: &Config,
 ) -> Result<serde_json::Value, ExperimentError> {
+    super::to_report(report_with(opts, cfg)?)
+}
+
+/// [`run_with`], as its typed report.
+pub fn report_with(opts: &ExperimentOptions, cfg: &Config) -> Result<Report, ExperimentError> {
     let o = simulate(cfg, opts.backend)?;
     let files = write_figures(&opts.out, cfg, &o)?;
-    let c = &o.comparison;
-    let p = &cfg.protocol;
-    let last = o.weight_trace.last().copied().unwrap_or_default();
-    // How far each image's own response stands above its nearest rival.
-    let margins: Vec<f64> = c
-        .matrix
+    Ok(report_of(cfg, &o, files))
+}
+
+/// How far each image's own response stands above its nearest rival.
+fn nn_margins(c: &Comparison) -> Vec<f64> {
+    c.matrix
         .iter()
         .enumerate()
         .map(|(i, row)| {
@@ -865,7 +423,15 @@ pub fn run_with(
                 .fold(f64::NEG_INFINITY, f64::max);
             row[i] - rival
         })
-        .collect();
+        .collect()
+}
+
+/// The report of an outcome whose figures are `figures`.
+fn report_of(cfg: &Config, o: &Outcome, figures: Vec<String>) -> Report {
+    let c = &o.comparison;
+    let p = &cfg.protocol;
+    let last = o.weight_trace.last().copied().unwrap_or_default();
+    let margins = nn_margins(c);
     let min_margin = margins.iter().copied().fold(f64::INFINITY, f64::min);
     // Tests in which some cortex node's output passed 0.5.
     let active = o
@@ -874,73 +440,73 @@ pub fn run_with(
         .flatten()
         .filter(|r| r.output.iter().any(|&v| v > 0.5))
         .count();
-    let peak_over_half = peak_over_half(&o.responses[1]);
+    let peak_over_half = peak_over_half_of(&o.responses[1]);
     let images = o.images.len();
     let frac = |n: usize| n as f64 / images.max(1) as f64;
-    Ok(json!({
-        "experiment": "self_org",
-        "thesis": "Section 5.3.2, Figures 42-45",
-        "engine": o.engine,
-        "protocol": p,
-        "cycles": o.cycles,
-        "compare_epoch_sets": p.compare,
-        "same_image_corr": c.same_image_corr,
-        "cross_image_corr": c.cross_image_corr,
-        "corr_gap": c.same_image_corr - c.cross_image_corr,
-        "nn_accuracy": c.nn_accuracy,
-        "shuffled_accuracy": o.shuffled_comparison.nn_accuracy,
-        "feedforward_removed_accuracy": o.feedforward_removed.nn_accuracy,
-        "peak_over_half": peak_over_half,
-        "untrained_accuracy": o.untrained.nn_accuracy,
-        "feedforward_only_accuracy": o.feedforward_only.nn_accuracy,
-        "nn_accuracy_fraction": frac(c.nn_accuracy),
-        "shuffled_accuracy_fraction": frac(o.shuffled_comparison.nn_accuracy),
-        "feedforward_removed_accuracy_fraction": frac(o.feedforward_removed.nn_accuracy),
-        "peak_over_half_fraction": frac(peak_over_half),
-        "peak_over_half_first": peak_over_half_of(&o.responses[0]),
-        "mean_peak_output": mean_peak(&o.responses[1]),
-        "controls": {
-            "shuffled": {
-                "what": "the trained retina->cortex weights of both compared epoch-sets permuted within each cortex node's row (one permutation per row, the same at both epoch-sets), then the same tests",
-                "nn_accuracy": o.shuffled_comparison.nn_accuracy,
-                "same_image_corr": o.shuffled_comparison.same_image_corr,
-                "cross_image_corr": o.shuffled_comparison.cross_image_corr,
-                "peak_over_half": peak_over_half_of(&o.shuffled[1]),
+    Report {
+        experiment: "self_org",
+        thesis: "Section 5.3.2, Figures 42-45",
+        engine: o.engine.clone(),
+        protocol: p.clone(),
+        cycles: o.cycles,
+        compare_epoch_sets: p.compare,
+        same_image_corr: c.same_image_corr,
+        cross_image_corr: c.cross_image_corr,
+        corr_gap: c.same_image_corr - c.cross_image_corr,
+        nn_accuracy: c.nn_accuracy,
+        shuffled_accuracy: o.shuffled_comparison.nn_accuracy,
+        feedforward_removed_accuracy: o.feedforward_removed.nn_accuracy,
+        peak_over_half,
+        untrained_accuracy: o.untrained.nn_accuracy,
+        feedforward_only_accuracy: o.feedforward_only.nn_accuracy,
+        nn_accuracy_fraction: frac(c.nn_accuracy),
+        shuffled_accuracy_fraction: frac(o.shuffled_comparison.nn_accuracy),
+        feedforward_removed_accuracy_fraction: frac(o.feedforward_removed.nn_accuracy),
+        peak_over_half_fraction: frac(peak_over_half),
+        peak_over_half_first: peak_over_half_of(&o.responses[0]),
+        mean_peak_output: mean_peak(&o.responses[1]),
+        controls: Controls {
+            shuffled: Control {
+                peak_over_half: Some(peak_over_half_of(&o.shuffled[1])),
+                ..Control::new(
+                    "the trained retina->cortex weights of both compared epoch-sets permuted within each cortex node's row (one permutation per row, the same at both epoch-sets), then the same tests",
+                    &o.shuffled_comparison,
+                )
             },
-            "feedforward_removed": {
-                "what": "the comparison on each response's net input minus its retina->cortex part (computed from the clamped image and the weights of the test's last update): what the lateral links bring",
-                "nn_accuracy": o.feedforward_removed.nn_accuracy,
-                "same_image_corr": o.feedforward_removed.same_image_corr,
-                "cross_image_corr": o.feedforward_removed.cross_image_corr,
-            },
-            "feedforward_only": {
-                "what": "the comparison on the retina->cortex part alone (a fixed projection of the image: it discriminates whatever the cortex does)",
-                "nn_accuracy": o.feedforward_only.nn_accuracy,
-                "same_image_corr": o.feedforward_only.same_image_corr,
-                "cross_image_corr": o.feedforward_only.cross_image_corr,
-            },
+            feedforward_removed: Control::new(
+                "the comparison on each response's net input minus its retina->cortex part (computed from the clamped image and the weights of the test's last update): what the lateral links bring",
+                &o.feedforward_removed,
+            ),
+            feedforward_only: Control::new(
+                "the comparison on the retina->cortex part alone (a fixed projection of the image: it discriminates whatever the cortex does)",
+                &o.feedforward_only,
+            ),
         },
-        "peak_over_half_definition": format!("tests at epoch-set {} (one per image) in which some cortex node's output exceeds 0.5", p.compare[1]),
-        "images": o.images.len(),
-        "nearest": c.nearest,
-        "nn_margins": margins,
-        "nn_margin_min": min_margin,
-        "bubbles_per_response": o.bubbles_per_response,
-        "responses_with_active_node": active,
-        "responses": o.responses.iter().map(Vec::len).sum::<usize>(),
-        "untrained": {
-            "same_image_corr": o.untrained.same_image_corr,
-            "cross_image_corr": o.untrained.cross_image_corr,
-            "nn_accuracy": o.untrained.nn_accuracy,
+        peak_over_half_definition: format!("tests at epoch-set {} (one per image) in which some cortex node's output exceeds 0.5", p.compare[1]),
+        images,
+        nearest: c.nearest.clone(),
+        nn_margins: margins,
+        nn_margin_min: min_margin,
+        bubbles_per_response: o.bubbles_per_response,
+        responses_with_active_node: active,
+        responses: o.responses.iter().map(Vec::len).sum::<usize>(),
+        untrained: Correlations {
+            same_image_corr: o.untrained.same_image_corr,
+            cross_image_corr: o.untrained.cross_image_corr,
+            nn_accuracy: o.untrained.nn_accuracy,
         },
-        "final_weights": {"mean": last[0], "below_0.05": last[1], "above_0.95": last[2]},
-        "criteria": {
-            "nn_accuracy_at_least_14": c.nn_accuracy >= 14,
-            "corr_gap_at_least_0.2": c.same_image_corr - c.cross_image_corr >= 0.2,
-            "shuffled_accuracy_at_most_8": o.shuffled_comparison.nn_accuracy <= 8,
-            "feedforward_removed_accuracy_at_least_12": o.feedforward_removed.nn_accuracy >= 12,
-            "peak_over_half_at_least_14": peak_over_half >= 14,
+        final_weights: FinalWeights {
+            mean: last[0],
+            below_0_05: last[1],
+            above_0_95: last[2],
         },
-        "figures": files,
-    }))
+        criteria: Criteria {
+            nn_accuracy_at_least_14: c.nn_accuracy >= 14,
+            corr_gap_at_least_0_2: c.same_image_corr - c.cross_image_corr >= 0.2,
+            shuffled_accuracy_at_most_8: o.shuffled_comparison.nn_accuracy <= 8,
+            feedforward_removed_accuracy_at_least_12: o.feedforward_removed.nn_accuracy >= 12,
+            peak_over_half_at_least_14: peak_over_half >= 14,
+        },
+        figures,
+    }
 }

@@ -49,6 +49,10 @@ use super::{ExperimentError, ExperimentOptions};
 use crate::model::{Model, Sign};
 use crate::network::Network;
 use serde_json::{json, Value};
+use std::collections::BTreeMap;
+
+mod report;
+pub use report::{Candidate, FirstSeedVerdict, OnMean, Printed, Report, Sensitivity, ThesisVc44};
 
 /// The set-up.
 pub const MODEL_JSON: &str = include_str!("../../assets/experiments/thesis_calibration.json");
@@ -213,6 +217,84 @@ fn variant(base: &Value, link: &str, change: Option<Value>) -> Value {
 }
 
 pub fn run(opts: &ExperimentOptions) -> Result<Value, ExperimentError> {
+    super::to_report(report(opts)?)
+}
+
+/// Every candidate held against the printed values and the thesis'
+/// retinal sum at Vc-4x4.
+fn candidate_table(
+    cands: &[(&'static str, &'static str, f64)],
+    a: f64,
+    vc44_sum: f64,
+) -> BTreeMap<String, Candidate> {
+    let mut table = BTreeMap::new();
+    for (name, formula, value) in cands {
+        let e26 = relative_error(*value, FIGURE_26);
+        let ec = relative_error(*value, APPENDIX_C);
+        let implied: Vec<Option<f64>> = [FIGURE_26, APPENDIX_C]
+            .iter()
+            .map(|&w| implied_fan_in(name, w, a))
+            .collect();
+        table.insert(
+            name.to_string(),
+            Candidate {
+                formula,
+                value: *value,
+                relative_error_figure_26: e26,
+                relative_error_appendix_c: ec,
+                within_5_percent_of_both: e26 <= TOLERANCE && ec <= TOLERANCE,
+                implied_fan_in_figure_26: implied[0],
+                implied_fan_in_appendix_c: implied[1],
+                consistent_with_vc44_retinal_sum: implied[1].map(|x| x >= vc44_sum),
+            },
+        );
+    }
+    table
+}
+
+/// The best formula under other choices of what the thesis does not print.
+fn sensitivity(
+    base: &Value,
+    seed: u64,
+    a: f64,
+) -> Result<BTreeMap<String, Sensitivity>, ExperimentError> {
+    let mut sensitivity = BTreeMap::new();
+    let variants = [
+        ("as_grown", base.clone()),
+        ("without_motor_link", variant(base, "mc2vc", None)),
+        (
+            "motor_link_priority_0.5",
+            variant(base, "mc2vc", Some(json!({"priority": 0.5}))),
+        ),
+        (
+            "motor_link_weight_1",
+            variant(base, "mc2vc", Some(json!({"weight": {"constant": 1.0}}))),
+        ),
+        (
+            "retinal_link_priority_0.5",
+            variant(base, "r2vc", Some(json!({"priority": 0.5}))),
+        ),
+    ];
+    for (name, m) in variants {
+        let (n, v) = grow(&m, seed)?;
+        let fi = FanIn::measure(&n, v);
+        let c = candidates(&fi, a);
+        let x = c.iter().find(|c| c.0 == BEST).map_or(0.0, |c| c.2);
+        sensitivity.insert(
+            name.into(),
+            Sensitivity {
+                value: x,
+                mean_fan_in: mean(&fi.weighted),
+                relative_error_figure_26: relative_error(x, FIGURE_26),
+                relative_error_appendix_c: relative_error(x, APPENDIX_C),
+            },
+        );
+    }
+    Ok(sensitivity)
+}
+
+/// One seed's run, as its typed report.
+pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
     let base: Value = serde_json::from_str(MODEL_JSON).map_err(ExperimentError::failed)?;
     let seed = opts.seed_or(base["seed"].as_u64().unwrap_or(1991));
     let a = ESTIMATED_CALIBRATION;
@@ -220,33 +302,12 @@ pub fn run(opts: &ExperimentOptions) -> Result<Value, ExperimentError> {
     let f = FanIn::measure(&net, visual);
     let cands = candidates(&f, a);
     let vc44_sum: f64 = VC44_RETINAL_WEIGHTS.iter().sum();
-    let mut table = serde_json::Map::new();
-    let mut reproducing = Vec::new();
-    for (name, formula, value) in &cands {
-        let e26 = relative_error(*value, FIGURE_26);
-        let ec = relative_error(*value, APPENDIX_C);
-        let implied: Vec<Option<f64>> = [FIGURE_26, APPENDIX_C]
-            .iter()
-            .map(|&w| implied_fan_in(name, w, a))
-            .collect();
-        let consistent = implied[1].map(|x| x >= vc44_sum);
-        if e26 <= TOLERANCE && ec <= TOLERANCE {
-            reproducing.push(*name);
-        }
-        table.insert(
-            name.to_string(),
-            json!({
-                "formula": formula,
-                "value": value,
-                "relative_error_figure_26": e26,
-                "relative_error_appendix_c": ec,
-                "within_5_percent_of_both": e26 <= TOLERANCE && ec <= TOLERANCE,
-                "implied_fan_in_figure_26": implied[0],
-                "implied_fan_in_appendix_c": implied[1],
-                "consistent_with_vc44_retinal_sum": consistent,
-            }),
-        );
-    }
+    let table = candidate_table(&cands, a, vc44_sum);
+    let reproducing: Vec<&'static str> = cands
+        .iter()
+        .filter(|c| table[c.0].within_5_percent_of_both)
+        .map(|c| c.0)
+        .collect();
     let closest = cands
         .iter()
         .min_by(|x, y| {
@@ -257,36 +318,6 @@ pub fn run(opts: &ExperimentOptions) -> Result<Value, ExperimentError> {
         .unwrap_or("");
     let best = cands.iter().find(|c| c.0 == BEST).map_or(0.0, |c| c.2);
     let fan_in = cands.iter().find(|c| c.0 == "fan_in").map_or(0.0, |c| c.2);
-    // The best formula under other choices of what the thesis does not print.
-    let mut sensitivity = serde_json::Map::new();
-    let variants = [
-        ("as_grown", base.clone()),
-        ("without_motor_link", variant(&base, "mc2vc", None)),
-        (
-            "motor_link_priority_0.5",
-            variant(&base, "mc2vc", Some(json!({"priority": 0.5}))),
-        ),
-        (
-            "motor_link_weight_1",
-            variant(&base, "mc2vc", Some(json!({"weight": {"constant": 1.0}}))),
-        ),
-        (
-            "retinal_link_priority_0.5",
-            variant(&base, "r2vc", Some(json!({"priority": 0.5}))),
-        ),
-    ];
-    for (name, m) in variants {
-        let (n, v) = grow(&m, seed)?;
-        let fi = FanIn::measure(&n, v);
-        let c = candidates(&fi, a);
-        let x = c.iter().find(|c| c.0 == BEST).map_or(0.0, |c| c.2);
-        sensitivity.insert(
-            name.into(),
-            json!({"value": x, "mean_fan_in": mean(&fi.weighted),
-                   "relative_error_figure_26": relative_error(x, FIGURE_26),
-                   "relative_error_appendix_c": relative_error(x, APPENDIX_C)}),
-        );
-    }
     let r2vc = net
         .classes
         .iter()
@@ -294,33 +325,36 @@ pub fn run(opts: &ExperimentOptions) -> Result<Value, ExperimentError> {
         .ok_or_else(|| ExperimentError::Failed("the set-up has no r2vc.exc".into()))?;
     let links = r2vc.csr.weights.len() as f64 / net.areas[visual].nodes() as f64;
     let centre_links = r2vc.csr.row(4 * f.width + 4).len();
-    Ok(json!({
-        "experiment": "thesis_calibration",
-        "thesis": "Section 3.5, Figure 26 and Appendix C (EXCITATORY-SCALE-FACTOR at ESTIMATED-CALIBRATION 0.1)",
-        "seed": seed,
-        "estimated_calibration": a,
-        "printed": {"figure_26": FIGURE_26, "appendix_c": APPENDIX_C},
-        "scale_factor": best,
-        "scale_factor_formula": BEST,
-        "fan_in_scale_factor": fan_in,
-        "relative_error_figure_26": relative_error(best, FIGURE_26),
-        "relative_error_appendix_c": relative_error(best, APPENDIX_C),
-        "closest_candidate": closest,
-        "reproducing_candidates": reproducing,
-        "reproduced_on_assumed_setup": !reproducing.is_empty(),
-        "tolerance": TOLERANCE,
-        "mean_fan_in": mean(&f.weighted),
-        "candidates": table,
-        "assumption_sensitivity": sensitivity,
-        "mean_retinal_links": links,
-        "retinal_links_at_vc44": centre_links,
-        "thesis_vc44": {
-            "retinal_links": VC44_RETINAL_WEIGHTS.len(),
-            "retinal_weight_sum": vc44_sum,
-            "note": "Appendix C prints 26 RETINA>VC-LINK weights for Vc-4x4; the printed connectivity (2d-gaussian, range 2.4) has at most 21 candidate sources within 2.4 of a node, so the thesis' growth differs from nsp's there and the grown fan-ins are not the thesis' own",
+    Ok(Report {
+        experiment: "thesis_calibration",
+        thesis: "Section 3.5, Figure 26 and Appendix C (EXCITATORY-SCALE-FACTOR at ESTIMATED-CALIBRATION 0.1)",
+        seed,
+        estimated_calibration: a,
+        printed: Printed {
+            figure_26: FIGURE_26,
+            appendix_c: APPENDIX_C,
         },
-        "figures": [],
-    }))
+        scale_factor: best,
+        scale_factor_formula: BEST,
+        fan_in_scale_factor: fan_in,
+        relative_error_figure_26: relative_error(best, FIGURE_26),
+        relative_error_appendix_c: relative_error(best, APPENDIX_C),
+        closest_candidate: closest,
+        reproduced_on_assumed_setup: !reproducing.is_empty(),
+        reproducing_candidates: reproducing,
+        tolerance: TOLERANCE,
+        mean_fan_in: mean(&f.weighted),
+        candidates: table,
+        assumption_sensitivity: sensitivity(&base, seed, a)?,
+        mean_retinal_links: links,
+        retinal_links_at_vc44: centre_links,
+        thesis_vc44: ThesisVc44 {
+            retinal_links: VC44_RETINAL_WEIGHTS.len(),
+            retinal_weight_sum: vc44_sum,
+            note: "Appendix C prints 26 RETINA>VC-LINK weights for Vc-4x4; the printed connectivity (2d-gaussian, range 2.4) has at most 21 candidate sources within 2.4 of a node, so the thesis' growth differs from nsp's there and the grown fan-ins are not the thesis' own",
+        },
+        figures: Vec::new(),
+    })
 }
 
 /// After the seeds are merged: which candidates reproduce the printed
@@ -328,16 +362,16 @@ pub fn run(opts: &ExperimentOptions) -> Result<Value, ExperimentError> {
 /// `reproduced` then refer to the means; the first seed's verdict stays
 /// under `first_seed_verdict`).
 pub fn finish(report: &mut serde_json::Map<String, Value>) {
-    let first = json!({
-        "reproducing_candidates": report.get("reproducing_candidates").cloned(),
-        "closest_candidate": report.get("closest_candidate").cloned(),
-    });
+    let first = FirstSeedVerdict {
+        reproducing_candidates: report.get("reproducing_candidates").cloned(),
+        closest_candidate: report.get("closest_candidate").cloned(),
+    };
     let names: Vec<String> = report
         .get("candidates")
         .and_then(Value::as_object)
         .map(|c| c.keys().cloned().collect())
         .unwrap_or_default();
-    let mut on_mean = serde_json::Map::new();
+    let mut on_mean = BTreeMap::new();
     let mut reproducing = Vec::new();
     let mut closest: Option<(String, f64)> = None;
     for n in names {
@@ -356,11 +390,15 @@ pub fn finish(report: &mut serde_json::Map<String, Value>) {
         }
         on_mean.insert(
             n,
-            json!({"mean": v, "relative_error_figure_26": e26, "relative_error_appendix_c": ec}),
+            OnMean {
+                mean: v,
+                relative_error_figure_26: e26,
+                relative_error_appendix_c: ec,
+            },
         );
     }
-    report.insert("first_seed_verdict".into(), first);
-    report.insert("candidates_on_mean".into(), Value::Object(on_mean));
+    report.insert("first_seed_verdict".into(), json!(first));
+    report.insert("candidates_on_mean".into(), json!(on_mean));
     report.insert(
         "reproduced_on_assumed_setup".into(),
         json!(!reproducing.is_empty()),

@@ -56,13 +56,19 @@
 use super::bubbles::image_grid;
 use super::metrics;
 use super::node::round_to;
+use super::observers::{FrameGrabber, Panel};
 use super::{ExperimentError, ExperimentOptions};
 use crate::equations::sigmoid;
 use crate::model::{Model, NodeShape};
-use crate::render::{self, frame::environment_frame_styled, FrameStyle, LazyGif, PanelImage};
+use crate::render::{self, FrameStyle, LazyGif};
 use crate::simulation::{Observer, Simulation};
 use crate::state::Stage;
 use serde_json::{json, Value};
+
+mod report;
+pub use report::{
+    ArmSummary, ConditionSummary, Conditions, HalfLifeStats, Report, ShareDefinitions, SweepEntry,
+};
 
 /// The model: drive -> sender (one-to-one, gain 8), arm (3 joints, joint 0
 /// unlimited, v_ceiling 0.05 rad per cycle), eye -> retina 32x32 ->
@@ -283,21 +289,22 @@ pub fn median(v: &[f64]) -> Option<f64> {
     })
 }
 
-/// Median, quartiles and mean of a sample of half-lives.
-fn stats(h: &[usize]) -> Value {
+/// Median, quartiles and mean of a sample of half-lives; `None` when
+/// empty.
+fn stats(h: &[usize]) -> Option<HalfLifeStats> {
     if h.is_empty() {
-        return json!(null);
+        return None;
     }
     let mut s = h.to_vec();
     s.sort_unstable();
     let q = |f: f64| s[((s.len() - 1) as f64 * f).round() as usize];
-    json!({
-        "median": q(0.5),
-        "quartiles": [q(0.25), q(0.75)],
-        "min": s[0],
-        "max": s[s.len() - 1],
-        "mean": round_to(s.iter().sum::<usize>() as f64 / s.len() as f64, 3),
-        "probes": s.len(),
+    Some(HalfLifeStats {
+        median: q(0.5),
+        quartiles: [q(0.25), q(0.75)],
+        min: s[0],
+        max: s[s.len() - 1],
+        mean: round_to(s.iter().sum::<usize>() as f64 / s.len() as f64, 3),
+        probes: s.len(),
     })
 }
 
@@ -309,52 +316,28 @@ struct Recorded {
     engine: String,
 }
 
-/// The observer of a run: records retina output and visual activation
-/// after every cycle, draws frames at the given cycles and the flip-book.
-struct Recorder<'a> {
+/// Records the retina's output, the visual activation and joint 0's angle
+/// after every cycle.
+struct Trace {
     retina: usize,
     visual: usize,
-    sizes: [(usize, usize); 2],
-    frames: &'a [u64],
-    gif_every: Option<u64>,
-    act_range: f32,
-    style: FrameStyle,
     rec: Recorded,
-    images: Vec<image::RgbaImage>,
-    writer: Option<LazyGif>,
 }
 
-impl Observer for Recorder<'_> {
+impl Observer for Trace {
     type Error = ExperimentError;
 
     fn fires(&self, _t: u64) -> bool {
         true
     }
 
-    fn observe(&mut self, t: u64, sim: &mut Simulation) -> Result<(), ExperimentError> {
-        let r = sim.engine.read_stage(self.retina, Stage::Output)?;
-        let a = sim.engine.read_stage(self.visual, Stage::Activation)?;
-        let want_frame = self.frames.contains(&t);
-        // The flip-book covers one revolution (2 pi / 0.05 rad per cycle).
-        let want_gif = self
-            .gif_every
-            .is_some_and(|every| t.is_multiple_of(every) && t < 130);
-        if want_frame || want_gif {
-            let [(rw, rh), (vw, vh)] = self.sizes;
-            let panels = [
-                PanelImage::new("retina", Stage::Output, rw, rh, r.clone())
-                    .with_range(Some([0.0, 1.0])),
-                PanelImage::new("visual", Stage::Activation, vw, vh, a.clone())
-                    .with_range(Some([0.0, self.act_range])),
-            ];
-            let img = environment_frame_styled(&sim.world.scene(), &panels, t, &self.style);
-            if let (true, Some(w)) = (want_gif, &mut self.writer) {
-                w.push(&img).map_err(ExperimentError::failed)?;
-            }
-            if want_frame {
-                self.images.push(img);
-            }
-        }
+    fn observe(&mut self, _t: u64, sim: &mut Simulation) -> Result<(), ExperimentError> {
+        let mut v = sim.engine.read_stages(&[
+            (self.retina, Stage::Output),
+            (self.visual, Stage::Activation),
+        ])?;
+        let a = v.pop().unwrap_or_default();
+        let r = v.pop().unwrap_or_default();
         self.rec.retina.push(r);
         self.rec.act.push(a);
         self.rec
@@ -391,32 +374,41 @@ fn simulate(
     let mut signal = vec![0.0f32; model.areas[drive].nodes()];
     signal[0] = 1.0;
     sim.engine.set_output(drive, &signal)?;
-    let mut rec = Recorder {
+    let mut trace = Trace {
         retina,
         visual,
-        sizes: [(rw, rh), (vw, vh)],
-        frames,
-        gif_every: gif.map(|(_, every)| every),
-        act_range,
-        style: FrameStyle {
-            shape: NodeShape::Square,
-            ..FrameStyle::from_draw(&model.draw)
-        }
-        .with_title("tracing"),
         rec: Recorded {
             retina: Vec::new(),
             act: Vec::new(),
             angles: Vec::new(),
             engine: note,
         },
-        images: Vec::new(),
-        writer: gif.map(|(path, _)| LazyGif::new(path, 80)),
     };
-    sim.run_until(cycles, &mut [&mut rec], |_| true)?;
-    if let Some(w) = rec.writer.take() {
-        w.finish().map_err(ExperimentError::failed)?;
+    let style = FrameStyle {
+        shape: NodeShape::Square,
+        ..FrameStyle::from_draw(&model.draw)
     }
-    Ok((rec.rec, rec.images))
+    .with_title("tracing");
+    let panels = vec![
+        Panel::new("retina", retina, Stage::Output, (rw, rh), [0.0, 1.0]),
+        Panel::new(
+            "visual",
+            visual,
+            Stage::Activation,
+            (vw, vh),
+            [0.0, act_range],
+        ),
+    ];
+    let mut grabber = FrameGrabber::new(panels, style, |t| frames.contains(&t));
+    if let Some((path, every)) = gif {
+        // The flip-book covers one revolution (2 pi / 0.05 rad per cycle).
+        grabber = grabber.with_flip_book(LazyGif::new(path, 80), move |t| {
+            t.is_multiple_of(every) && t < 130
+        });
+    }
+    sim.run_until(cycles, &mut [&mut trace, &mut grabber], |_| true)?;
+    let images = grabber.finish()?.into_iter().map(|(_, img)| img).collect();
+    Ok((trace.rec, images))
 }
 
 /// What one condition measured.
@@ -427,38 +419,49 @@ struct Measured {
 }
 
 impl Measured {
+    fn new(condition: Condition, rec: Recorded) -> Self {
+        Measured {
+            condition,
+            probes: probe_traces(&rec.retina, &rec.act),
+            rec,
+        }
+    }
     fn lengths(&self) -> Vec<f64> {
         self.probes.iter().map(|p| p.length).collect()
     }
     fn trace_length(&self) -> Option<f64> {
         median(&self.lengths())
     }
+    /// The trace length, NaN without probes.
+    fn length(&self) -> f64 {
+        self.trace_length().unwrap_or(f64::NAN)
+    }
     fn lives(&self) -> Vec<usize> {
         self.probes.iter().filter_map(|p| p.half_life).collect()
     }
     fn half_life(&self) -> Option<u64> {
-        stats(&self.lives())["median"].as_u64()
+        stats(&self.lives()).map(|s| s.median as u64)
     }
     fn not_halving(&self) -> usize {
         self.probes.len() - self.lives().len()
     }
-    fn summary(&self) -> Value {
+    fn summary(&self) -> ConditionSummary {
         let peak = self
             .rec
             .act
             .iter()
             .filter_map(|a| metrics::finite_max(a))
             .fold(0.0f32, f32::max);
-        json!({
-            "visual_decay": self.condition.decay,
-            "feedback_gain": self.condition.feedback,
-            "trace_length": self.trace_length().map(|x| round_to(x, 4)),
-            "trace_half_life": self.half_life(),
-            "trace_half_life_stats": stats(&self.lives()),
-            "probes": self.probes.len(),
-            "probes_not_halving": self.not_halving(),
-            "peak_activation": round_to(peak as f64, 4),
-        })
+        ConditionSummary {
+            visual_decay: self.condition.decay,
+            feedback_gain: self.condition.feedback,
+            trace_length: self.trace_length().map(|x| round_to(x, 4)),
+            trace_half_life: self.half_life(),
+            trace_half_life_stats: stats(&self.lives()),
+            probes: self.probes.len(),
+            probes_not_halving: self.not_halving(),
+            peak_activation: round_to(peak as f64, 4),
+        }
     }
 }
 
@@ -470,14 +473,144 @@ fn measure(
 ) -> Result<Measured, ExperimentError> {
     let model = condition_model(base, c)?;
     let (rec, _) = simulate(&model, opts, cycles, &[], None, 1.0)?;
-    Ok(Measured {
-        condition: c,
-        probes: probe_traces(&rec.retina, &rec.act),
-        rec,
-    })
+    Ok(Measured::new(c, rec))
+}
+
+/// `x` rounded to 4 places, `None` when not finite.
+fn finite4(x: f64) -> Option<f64> {
+    x.is_finite().then(|| round_to(x, 4))
 }
 
 pub fn run(opts: &ExperimentOptions) -> Result<Value, ExperimentError> {
+    super::to_report(report(opts)?)
+}
+
+/// Every condition's run (see the module documentation).
+struct Runs {
+    main: Measured,
+    decay_only: Measured,
+    neither: Measured,
+    both: Measured,
+    feedback_1: Measured,
+    neither_1: Measured,
+    /// The frames of the main and the decay-only run.
+    frames: Vec<image::RgbaImage>,
+    decay_frames: Vec<image::RgbaImage>,
+}
+
+/// The frames drawn of the main and the decay-only run.
+struct FramePlan {
+    cycles: Vec<u64>,
+    gif_every: u64,
+}
+
+fn run_conditions(
+    base: &Value,
+    opts: &ExperimentOptions,
+    cycles: u64,
+    phi: f32,
+    drive: f32,
+    plan: &FramePlan,
+) -> Result<Runs, ExperimentError> {
+    let cond = |decay: f32, feedback: f32, drive: f32| Condition {
+        decay,
+        feedback,
+        drive,
+    };
+    let act_range = 1.0;
+    let main_c = cond(0.0, phi, drive);
+    let gif_path = opts.out.join("tracing.gif");
+    let (rec, frames) = simulate(
+        &condition_model(base, main_c)?,
+        opts,
+        cycles,
+        &plan.cycles,
+        Some((&gif_path, plan.gif_every)),
+        act_range,
+    )?;
+    let main = Measured::new(main_c, rec);
+    let decay_c = cond(DECAY, 0.0, 1.0);
+    let (rec, decay_frames) = simulate(
+        &condition_model(base, decay_c)?,
+        opts,
+        cycles,
+        &plan.cycles,
+        None,
+        act_range,
+    )?;
+    let decay_only = Measured::new(decay_c, rec);
+    let neither = measure(base, cond(0.0, 0.0, drive), opts, cycles)?;
+    let both = measure(base, cond(DECAY, phi, 1.0), opts, cycles)?;
+    // The decay-free runs at the model's own drive (1): the cortex then
+    // stays below the output threshold.
+    let feedback_1 = measure(base, cond(0.0, phi, 1.0), opts, cycles)?;
+    let neither_1 = measure(base, cond(0.0, 0.0, 1.0), opts, cycles)?;
+    Ok(Runs {
+        main,
+        decay_only,
+        neither,
+        both,
+        feedback_1,
+        neither_1,
+        frames,
+        decay_frames,
+    })
+}
+
+/// The gain sweep (decay 0, matched drive).
+fn gain_sweep(
+    base: &Value,
+    opts: &ExperimentOptions,
+    cycles: u64,
+    drive: f32,
+    l_nei: f64,
+) -> Result<Vec<SweepEntry>, ExperimentError> {
+    let mut sweep = Vec::new();
+    for &g in SWEEP {
+        let c = Condition {
+            decay: 0.0,
+            feedback: g,
+            drive,
+        };
+        let m = measure(base, c, opts, cycles)?;
+        let l = m.length();
+        sweep.push(SweepEntry {
+            feedback_gain: g,
+            trace_length: round_to(l, 4),
+            trace_half_life: m.half_life(),
+            probes: m.probes.len(),
+            probes_not_halving: m.not_halving(),
+            feedback_share: round_to(share(l, l_nei), 4),
+        });
+    }
+    Ok(sweep)
+}
+
+/// Joint 0 over the main run.
+fn arm_summary(angles: &[f32]) -> ArmSummary {
+    // Angular speed of joint 0 over the second half of the run.
+    let n = angles.len();
+    let speed = if n >= 4 {
+        (angles[n - 1] - angles[n / 2]) as f64 / (n - 1 - n / 2) as f64
+    } else {
+        0.0
+    };
+    ArmSummary {
+        joint0_speed_rad_per_cycle: round_to(speed, 5),
+        revolutions: round_to(
+            (angles.last().copied().unwrap_or(0.0) as f64) / (2.0 * std::f64::consts::PI),
+            3,
+        ),
+        direction: if speed > 0.0 {
+            "counter-clockwise"
+        } else {
+            "clockwise or still"
+        },
+    }
+}
+
+/// One seed's run, as its typed report.
+pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
     let mut base: Value = serde_json::from_str(MODEL_JSON).map_err(ExperimentError::failed)?;
     let seed = opts.seed_or(base["seed"].as_u64().unwrap_or(1991));
     base["seed"] = json!(seed);
@@ -489,86 +622,90 @@ pub fn run(opts: &ExperimentOptions) -> Result<Value, ExperimentError> {
     let p = model.areas[visual].neuron.apply(&model.neuron);
     let phi = feedback_gain(&p);
     let drive = matched_drive();
-    let cond = |decay: f32, feedback: f32, drive: f32| Condition {
-        decay,
-        feedback,
-        drive,
-    };
-
-    let main_c = cond(0.0, phi, drive);
     // Four sequential frames as in Figure 41, after the arm is up to speed.
     let first = if opts.quick { 60 } else { 90 };
-    let frame_cycles: Vec<u64> = (0..4).map(|k| first + 6 * k).collect();
-    let gif_every = if opts.quick { 8 } else { 2 };
-    let gif_path = opts.out.join("tracing.gif");
-    let act_range = 1.0;
-    let (rec, frames) = simulate(
-        &condition_model(&base, main_c)?,
-        opts,
-        cycles,
-        &frame_cycles,
-        Some((&gif_path, gif_every)),
-        act_range,
-    )?;
-    let main = Measured {
-        condition: main_c,
-        probes: probe_traces(&rec.retina, &rec.act),
-        rec,
+    let plan = FramePlan {
+        cycles: (0..4).map(|k| first + 6 * k).collect(),
+        gif_every: if opts.quick { 8 } else { 2 },
     };
-    let decay_c = cond(DECAY, 0.0, 1.0);
-    let (rec, decay_frames) = simulate(
-        &condition_model(&base, decay_c)?,
-        opts,
-        cycles,
-        &frame_cycles,
-        None,
-        act_range,
-    )?;
-    let decay_only = Measured {
-        condition: decay_c,
-        probes: probe_traces(&rec.retina, &rec.act),
-        rec,
-    };
-    let neither = measure(&base, cond(0.0, 0.0, drive), opts, cycles)?;
-    let both = measure(&base, cond(DECAY, phi, 1.0), opts, cycles)?;
-    // The decay-free runs at the model's own drive (1): the cortex then
-    // stays below the output threshold.
-    let feedback_1 = measure(&base, cond(0.0, phi, 1.0), opts, cycles)?;
-    let neither_1 = measure(&base, cond(0.0, 0.0, 1.0), opts, cycles)?;
-    let len = |m: &Measured| m.trace_length().unwrap_or(f64::NAN);
-    let (l_fb, l_dec, l_nei, l_both) = (len(&main), len(&decay_only), len(&neither), len(&both));
-    let feedback_share = share(l_fb, l_nei);
-    let decay_share = share(l_dec, l_nei);
-    let l_nei_1 = len(&neither_1);
+    let runs = run_conditions(&base, opts, cycles, phi, drive, &plan)?;
+    let (main, decay_only, neither, both) =
+        (&runs.main, &runs.decay_only, &runs.neither, &runs.both);
+    let (l_fb, l_dec, l_nei, l_both) = (
+        main.length(),
+        decay_only.length(),
+        neither.length(),
+        both.length(),
+    );
+    let l_nei_1 = runs.neither_1.length();
     let with_decay = if l_both - l_nei_1 > 0.0 {
         ((l_both - l_dec) / (l_both - l_nei_1)).clamp(0.0, 1.0)
     } else {
         0.0
     };
-    // The gain sweep (decay 0, matched drive).
-    let mut sweep = Vec::new();
-    for &g in SWEEP {
-        let m = measure(&base, cond(0.0, g, drive), opts, cycles)?;
-        let l = len(&m);
-        sweep.push(json!({
-            "feedback_gain": g,
-            "trace_length": round_to(l, 4),
-            "trace_half_life": m.half_life(),
-            "probes": m.probes.len(),
-            "probes_not_halving": m.not_halving(),
-            "feedback_share": round_to(share(l, l_nei), 4),
-        }));
-    }
+    let sweep = gain_sweep(&base, opts, cycles, drive, l_nei)?;
+    let figures = figures(opts, &runs, &plan.cycles, phi, drive)?;
+    Ok(Report {
+        experiment: "tracing",
+        thesis: "Section 5.2.1, Figure 41",
+        seed,
+        cycles,
+        engine: main.rec.engine.clone(),
+        main_condition: "feedback: visual decay 0, retinal drive 10, plus the vc2vc feedback link",
+        feedback_gain: round_to(phi as f64, 6),
+        feedback_gain_rule: "g(0) * phi * sigma'(theta_O) = 0.9 (the decay run's retained fraction), g(0) = sigma(0; theta_I, eps_I) = 0.5 the open shunting gate, sigma'(theta_O) = 1 / (4 eps_O)",
+        matched_drive: round_to(drive as f64, 6),
+        matched_drive_rule: "the decay-free runs get retinal drive 1 / (1 - 0.9) = 10, so a covered node reaches the activation the decay run reaches with drive 1",
+        feedback_share: round_to(share(l_fb, l_nei), 4),
+        decay_share: round_to(share(l_dec, l_nei), 4),
+        feedback_share_at_drive_1: round_to(share(runs.feedback_1.length(), l_nei_1), 4),
+        feedback_share_with_decay: round_to(with_decay, 4),
+        share_definitions: ShareDefinitions {
+            feedback_share: "(L_feedback - L_neither) / L_feedback, clamped to [0, 1]",
+            decay_share: "(L_decay_only - L_neither) / L_decay_only, clamped to [0, 1]",
+            feedback_share_with_decay: "(L_both - L_decay_only) / (L_both - L_neither_at_drive_1), clamped to [0, 1] (both and decay_only run at drive 1)",
+            l: "median over probes of the trace length sum_{d=0}^{40} a(t0 + d) / a(t0), cycles",
+        },
+        trace_length: finite4(l_fb),
+        trace_half_life: main.half_life(),
+        trace_half_life_stats: stats(&main.lives()),
+        probes_not_halving: main.not_halving(),
+        decay_only_trace_length: finite4(l_dec),
+        decay_only_half_life: decay_only.half_life(),
+        neither_trace_length: finite4(l_nei),
+        neither_half_life: neither.half_life(),
+        both_trace_length: finite4(l_both),
+        both_half_life: both.half_life(),
+        conditions: Conditions {
+            feedback: main.summary(),
+            decay_only: decay_only.summary(),
+            neither: neither.summary(),
+            both: both.summary(),
+            feedback_at_drive_1: runs.feedback_1.summary(),
+            neither_at_drive_1: runs.neither_1.summary(),
+        },
+        feedback_gain_sweep: sweep,
+        trace_half_life_definition: format!(
+            "median over visual nodes whose retinal cell the arm covered (>= 0.5) and then left (coverage 0 for \
+             at least {HOLD} cycles from the first uncovered cycle t0) of the smallest d >= 1 with \
+             activation(t0 + d) <= activation(t0) / 2"
+        ),
+        pure_decay_half_life: round_to((0.5f64).ln() / (DECAY as f64).ln(), 3),
+        arm: arm_summary(&main.rec.angles),
+        frame_cycles: plan.cycles,
+        figures,
+    })
+}
 
-    // Angular speed of joint 0 over the second half of the run.
-    let angles = &main.rec.angles;
-    let n = angles.len();
-    let speed = if n >= 4 {
-        (angles[n - 1] - angles[n / 2]) as f64 / (n - 1 - n / 2) as f64
-    } else {
-        0.0
-    };
-
+/// Figure 41 (the main and the decay-only run), the main run's frames and
+/// its flip-book.
+fn figures(
+    opts: &ExperimentOptions,
+    runs: &Runs,
+    frame_cycles: &[u64],
+    phi: f32,
+    drive: f32,
+) -> Result<Vec<String>, ExperimentError> {
     let mut figures = Vec::new();
     let joined = frame_cycles
         .iter()
@@ -577,7 +714,7 @@ pub fn run(opts: &ExperimentOptions) -> Result<Value, ExperimentError> {
         .join(", ");
     for (imgs, file, what) in [
         (
-            &frames,
+            &runs.frames,
             "tracing_frames.png",
             format!(
                 "feedback: decay 0, retinal drive {}, feedback gain {}",
@@ -586,7 +723,7 @@ pub fn run(opts: &ExperimentOptions) -> Result<Value, ExperimentError> {
             ),
         ),
         (
-            &decay_frames,
+            &runs.decay_frames,
             "tracing_frames_decay_only.png",
             format!("decay only: decay {DECAY}, retinal drive 1, no feedback link"),
         ),
@@ -609,76 +746,11 @@ pub fn run(opts: &ExperimentOptions) -> Result<Value, ExperimentError> {
         render::save_png(&grid, &opts.out.join(file)).map_err(ExperimentError::failed)?;
         figures.push(file.to_string());
     }
-    for (k, f) in frames.iter().enumerate() {
+    for (k, f) in runs.frames.iter().enumerate() {
         let name = format!("tracing_frame_{}.png", frame_cycles[k]);
         render::save_png(f, &opts.out.join(&name)).map_err(ExperimentError::failed)?;
         figures.push(name);
     }
     figures.push("tracing.gif".into());
-
-    let pure_decay = round_to((0.5f64).ln() / (DECAY as f64).ln(), 3);
-    let opt = |x: f64| {
-        if x.is_finite() {
-            json!(round_to(x, 4))
-        } else {
-            json!(null)
-        }
-    };
-    Ok(json!({
-        "experiment": "tracing",
-        "thesis": "Section 5.2.1, Figure 41",
-        "seed": seed,
-        "cycles": cycles,
-        "engine": main.rec.engine,
-        "main_condition": "feedback: visual decay 0, retinal drive 10, plus the vc2vc feedback link",
-        "feedback_gain": round_to(phi as f64, 6),
-        "feedback_gain_rule": "g(0) * phi * sigma'(theta_O) = 0.9 (the decay run's retained fraction), g(0) = sigma(0; theta_I, eps_I) = 0.5 the open shunting gate, sigma'(theta_O) = 1 / (4 eps_O)",
-        "matched_drive": round_to(drive as f64, 6),
-        "matched_drive_rule": "the decay-free runs get retinal drive 1 / (1 - 0.9) = 10, so a covered node reaches the activation the decay run reaches with drive 1",
-        "feedback_share": round_to(feedback_share, 4),
-        "decay_share": round_to(decay_share, 4),
-        "feedback_share_at_drive_1": round_to(share(len(&feedback_1), l_nei_1), 4),
-        "feedback_share_with_decay": round_to(with_decay, 4),
-        "share_definitions": {
-            "feedback_share": "(L_feedback - L_neither) / L_feedback, clamped to [0, 1]",
-            "decay_share": "(L_decay_only - L_neither) / L_decay_only, clamped to [0, 1]",
-            "feedback_share_with_decay": "(L_both - L_decay_only) / (L_both - L_neither_at_drive_1), clamped to [0, 1] (both and decay_only run at drive 1)",
-            "L": "median over probes of the trace length sum_{d=0}^{40} a(t0 + d) / a(t0), cycles",
-        },
-        "trace_length": opt(l_fb),
-        "trace_half_life": main.half_life(),
-        "trace_half_life_stats": stats(&main.lives()),
-        "probes_not_halving": main.not_halving(),
-        "decay_only_trace_length": opt(l_dec),
-        "decay_only_half_life": decay_only.half_life(),
-        "neither_trace_length": opt(l_nei),
-        "neither_half_life": neither.half_life(),
-        "both_trace_length": opt(l_both),
-        "both_half_life": both.half_life(),
-        "conditions": {
-            "feedback": main.summary(),
-            "decay_only": decay_only.summary(),
-            "neither": neither.summary(),
-            "both": both.summary(),
-            "feedback_at_drive_1": feedback_1.summary(),
-            "neither_at_drive_1": neither_1.summary(),
-        },
-        "feedback_gain_sweep": sweep,
-        "trace_half_life_definition": format!(
-            "median over visual nodes whose retinal cell the arm covered (>= 0.5) and then left (coverage 0 for \
-             at least {HOLD} cycles from the first uncovered cycle t0) of the smallest d >= 1 with \
-             activation(t0 + d) <= activation(t0) / 2"
-        ),
-        "pure_decay_half_life": pure_decay,
-        "arm": {
-            "joint0_speed_rad_per_cycle": round_to(speed, 5),
-            "revolutions": round_to(
-                (angles.last().copied().unwrap_or(0.0) as f64) / (2.0 * std::f64::consts::PI),
-                3
-            ),
-            "direction": if speed > 0.0 { "counter-clockwise" } else { "clockwise or still" },
-        },
-        "frame_cycles": frame_cycles,
-        "figures": figures,
-    }))
+    Ok(figures)
 }

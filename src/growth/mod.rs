@@ -340,8 +340,8 @@ fn run<P: Pattern>(
         .map(|(b, row_ptr)| Csr {
             rows,
             cols,
-            row_ptr,
-            col_idx: b.cols,
+            row_ptr: row_ptr.into(),
+            col_idx: b.cols.into(),
             weights: b.weights,
         })
         .collect())

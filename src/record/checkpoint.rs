@@ -428,7 +428,7 @@ pub fn check_fits(ck: &Checkpoint, net: &Network, path: &Path) -> Result<(), Che
         ));
     }
     for (c, (indptr, indices)) in net.classes.iter().zip(&ck.structure) {
-        if &c.csr.row_ptr != indptr || &c.csr.col_idx != indices {
+        if c.csr.row_ptr[..] != indptr[..] || c.csr.col_idx[..] != indices[..] {
             let rows = indptr.len().min(c.csr.row_ptr.len()).saturating_sub(1);
             let row = (0..rows)
                 .find(|&r| {

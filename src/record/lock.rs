@@ -35,6 +35,7 @@ impl OutputLock {
     pub fn acquire(dir: &Path) -> Result<OutputLock, OutDirError> {
         std::fs::create_dir_all(dir).map_err(io_err(dir))?;
         let path = dir.join(LOCK_FILE);
+        refuse_odd_lock_file(dir, &path)?;
         // A few tries cover the race with a holder removing its file.
         for _ in 0..8 {
             let mut file = OpenOptions::new()
@@ -91,13 +92,31 @@ impl Drop for OutputLock {
 /// Fails with [`OutDirError::Busy`] if a live process holds `dir`'s lock;
 /// creates nothing (for the checks made before a run writes anything).
 pub fn check_free(dir: &Path) -> Result<(), OutDirError> {
-    let Ok(mut file) = File::open(dir.join(LOCK_FILE)) else {
+    let path = dir.join(LOCK_FILE);
+    refuse_odd_lock_file(dir, &path)?;
+    let Ok(mut file) = File::open(path) else {
         return Ok(());
     };
     match file.try_lock_shared() {
         Err(TryLockError::WouldBlock) => Err(OutDirError::Busy {
             path: dir.to_path_buf(),
             holder: holder(&mut file),
+        }),
+        _ => Ok(()),
+    }
+}
+
+/// A lock file that is not a plain file (a symlink, which opening would
+/// follow and overwrite; a FIFO, which would block; a folder) is refused:
+/// nsp did not make it.
+fn refuse_odd_lock_file(dir: &Path, path: &Path) -> Result<(), OutDirError> {
+    match std::fs::symlink_metadata(path) {
+        Ok(m) if !m.file_type().is_file() => Err(OutDirError::Unsafe {
+            path: dir.to_path_buf(),
+            reason: format!(
+                "{} is not a regular file (nsp's lock file is); remove it if it is not yours",
+                path.display()
+            ),
         }),
         _ => Ok(()),
     }

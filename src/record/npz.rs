@@ -64,8 +64,8 @@ impl CsrFile {
         Csr {
             rows: self.rows,
             cols: self.cols,
-            row_ptr: self.indptr.clone(),
-            col_idx: self.indices.clone(),
+            row_ptr: self.indptr.clone().into(),
+            col_idx: self.indices.clone().into(),
             weights: self.data.clone(),
         }
     }
@@ -75,8 +75,8 @@ impl CsrFile {
         Csr {
             rows: self.rows,
             cols: self.cols,
-            row_ptr: self.indptr,
-            col_idx: self.indices,
+            row_ptr: self.indptr.into(),
+            col_idx: self.indices.into(),
             weights: self.data,
         }
     }
@@ -87,8 +87,8 @@ impl From<&Csr> for CsrFile {
         CsrFile {
             rows: m.rows,
             cols: m.cols,
-            indptr: m.row_ptr.clone(),
-            indices: m.col_idx.clone(),
+            indptr: m.row_ptr.to_vec(),
+            indices: m.col_idx.to_vec(),
             data: m.weights.clone(),
         }
     }

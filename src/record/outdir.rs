@@ -74,8 +74,26 @@ pub fn check_held(dir: &Path, replace: bool) -> Result<(), OutDirError> {
     if !replace {
         return Err(OutDirError::NotEmpty(dir.to_path_buf()));
     }
+    // nsp clears and writes its folders in place; one that is a link to
+    // somewhere else would make it delete and write there.
+    let folders = FOLDERS.iter().map(|f| f.path).chain(["checkpoints"]);
+    for folder in folders.filter(|f| !f.is_empty()) {
+        let mut sub = dir.to_path_buf();
+        for part in folder.split('/') {
+            sub.push(part);
+            if is_symlink(&sub) {
+                return Err(OutDirError::Unsafe {
+                    path: dir.to_path_buf(),
+                    reason: format!(
+                        "{} is a symbolic link; nsp clears and writes only real folders of its output",
+                        sub.display()
+                    ),
+                });
+            }
+        }
+    }
     refuse_protected(dir)?;
-    if !dir.join(MANIFEST).is_file() && !dir.join("report.json").is_file() {
+    if !is_nsp_manifest(dir) {
         return Err(OutDirError::NotNspOutput(dir.to_path_buf()));
     }
     // A checkpoint folder with a user's file in it would stay, and a new
@@ -135,21 +153,55 @@ fn refuse_protected(dir: &Path) -> Result<(), OutDirError> {
         path: dir.to_path_buf(),
         reason: reason.into(),
     };
-    let real = dir.canonicalize().map_err(io_err(dir))?;
-    if real.parent().is_none() {
+    // By device and inode, not by path: a bind mount or a symlink of a
+    // protected directory is the same directory.
+    let me = identity(dir).ok_or_else(|| unsafe_because("it cannot be examined"))?;
+    if identity(Path::new("/")) == Some(me) {
         return Err(unsafe_because("it is the root directory"));
     }
     if let Some(home) = std::env::var_os("HOME").map(PathBuf::from) {
-        if home.canonicalize().is_ok_and(|h| h == real) {
+        if identity(&home) == Some(me) {
             return Err(unsafe_because("it is the home directory"));
         }
     }
-    if let Ok(cwd) = std::env::current_dir().and_then(|c| c.canonicalize()) {
-        if cwd != real && cwd.starts_with(&real) {
+    if let Ok(cwd) = std::env::current_dir() {
+        if cwd.ancestors().skip(1).any(|a| identity(a) == Some(me)) {
             return Err(unsafe_because("it holds the current directory"));
         }
     }
     Ok(())
+}
+
+/// A directory's (device, inode): the same for every path to it, bind
+/// mounts and symlinks included.
+pub fn identity(path: &Path) -> Option<(u64, u64)> {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        std::fs::metadata(path).ok().map(|m| (m.dev(), m.ino()))
+    }
+    #[cfg(not(unix))]
+    {
+        path.canonicalize().ok().map(|p| {
+            use std::hash::{Hash, Hasher};
+            let mut h = std::collections::hash_map::DefaultHasher::new();
+            p.hash(&mut h);
+            (0, h.finish())
+        })
+    }
+}
+
+/// Whether `dir/MANIFEST` is one nsp wrote: a JSON object with an
+/// `nsp_version` (a web app's `manifest.json` is not).
+fn is_nsp_manifest(dir: &Path) -> bool {
+    let path = dir.join(MANIFEST);
+    let small = std::fs::symlink_metadata(&path)
+        .is_ok_and(|m| m.is_file() && m.len() <= super::manifest::MAX_BYTES);
+    small
+        && std::fs::read(&path)
+            .ok()
+            .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+            .is_some_and(|v| v.get("nsp_version").is_some_and(|n| n.is_string()))
 }
 
 /// What nsp writes in one folder of an output directory.
@@ -243,6 +295,9 @@ pub fn clear(dir: &Path) -> Result<(), OutDirError> {
 /// Removes the files in `dir` that `owns` names (and nsp's temporary
 /// files); leaves sub-folders and everything else.
 fn remove_owned_files(dir: &Path, owns: NameTest) -> Result<(), OutDirError> {
+    if is_symlink(dir) {
+        return Ok(()); // a folder elsewhere: not nsp's to clear
+    }
     for (name, entry) in named_entries(dir)? {
         let is_file = entry.file_type().is_ok_and(|t| t.is_file());
         if is_file && (owns(&name) || is_temp_file(&name)) {
@@ -271,9 +326,14 @@ fn named_entries(dir: &Path) -> Result<Vec<(String, std::fs::DirEntry)>, OutDirE
     Ok(named)
 }
 
+/// Whether `path` itself is a symbolic link.
+fn is_symlink(path: &Path) -> bool {
+    std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_symlink())
+}
+
 /// Removes `dir` if it exists and is empty.
 fn remove_if_empty(dir: &Path) -> Result<(), OutDirError> {
-    if dir.is_dir() && !is_non_empty(dir) && std::fs::read_dir(dir).is_ok() {
+    if !is_symlink(dir) && dir.is_dir() && !is_non_empty(dir) && std::fs::read_dir(dir).is_ok() {
         match std::fs::remove_dir(dir) {
             Ok(()) => {}
             // Something appeared or stayed (a lock file): keep the folder.
@@ -287,6 +347,9 @@ fn remove_if_empty(dir: &Path) -> Result<(), OutDirError> {
 /// Removes the checkpoints nsp wrote (`cycle_N/` and the `.cycle_N.tmp/`
 /// of a killed run): their known files, then the folders if empty.
 fn clear_checkpoints(dir: &Path) -> Result<(), OutDirError> {
+    if is_symlink(dir) {
+        return Ok(());
+    }
     for (name, entry) in named_entries(dir)? {
         let is_dir = entry.file_type().is_ok_and(|t| t.is_dir());
         let ours = numbered(&name, "cycle_", "") || numbered(&name, ".cycle_", ".tmp");

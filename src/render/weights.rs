@@ -713,7 +713,8 @@ pub fn class_figure(
     let m = match weights {
         Some(w) if w.len() == c.csr.nnz() => {
             let mut m = c.csr.clone();
-            m.weights.copy_from_slice(w);
+            // (The network may hold no weights of its own: an engine has them.)
+            m.weights = w.to_vec();
             owned = m;
             &owned
         }
@@ -749,7 +750,8 @@ pub fn write_weight_figures(
             .and_then(|w| w.get(k))
             .filter(|w| w.len() == m.nnz())
         {
-            m.weights.copy_from_slice(w);
+            // (The network may hold no weights of its own: an engine has them.)
+            m.weights = w.to_vec();
         }
         mats.push(m);
     }

@@ -44,23 +44,46 @@ pub fn default_out(ckpt: &Path, cycle: u64) -> PathBuf {
         .unwrap_or_else(|| beside.join(stem))
 }
 
-/// Refuses an output directory that holds the checkpoint being resumed:
-/// clearing it would destroy what the run continues from.
+/// Refuses an output directory that holds the checkpoint being resumed
+/// (clearing it would destroy what the run continues from) or lies inside
+/// the run it continues (which stays as it was). Directories are compared
+/// by device and inode, so a symlink or a bind mount of the run is the run.
 pub fn refuse_out_holding(out: &Path, ckpt: &Path) -> Result<(), ModelError> {
-    let (Ok(out_real), Ok(ck_real)) = (out.canonicalize(), checkpoint_dir(ckpt).canonicalize())
-    else {
-        // An --out that does not exist yet holds nothing.
-        return Ok(());
-    };
-    if ck_real.starts_with(&out_real) {
-        return Err(ModelError::new(
+    use crate::record::outdir::identity;
+    let ck = checkpoint_dir(ckpt);
+    let refuse = |why: String| {
+        Err(ModelError::new(
             "--out",
             format!(
-                "{} holds the checkpoint being resumed ({}); a resumed run writes a new directory \
+                "{} {why} ({}); a resumed run writes a new directory \
                  (leave out --out for one beside the run, or name another)",
                 out.display(),
                 ckpt.display()
             ),
+        ))
+    };
+    if let Some(out_id) = identity(out) {
+        let ck_real = ck.canonicalize().unwrap_or_else(|_| ck.clone());
+        if ck_real.ancestors().any(|a| identity(a) == Some(out_id)) {
+            return refuse("holds the checkpoint being resumed".into());
+        }
+    }
+    // Inside the run (or inside the checkpoint): compare each existing
+    // folder above `out` with them.
+    let run = run_dir_of(ckpt).unwrap_or(ck);
+    let guarded: Vec<_> = [identity(&run), identity(&checkpoint_dir(ckpt))]
+        .into_iter()
+        .flatten()
+        .collect();
+    let absolute = std::path::absolute(out).unwrap_or_else(|_| out.to_path_buf());
+    if absolute
+        .ancestors()
+        .skip(1)
+        .any(|a| identity(a).is_some_and(|id| guarded.contains(&id)))
+    {
+        return refuse(format!(
+            "lies inside the run being continued, {}, which a resume leaves as it is",
+            run.display()
         ));
     }
     Ok(())

@@ -642,12 +642,14 @@ impl GpuEngine {
             }
             // Row chunks over the area's links of all its classes together.
             let n = area.nodes();
-            let mut merged = crate::csr::Csr::empty(n, 0);
+            let mut merged_ptr = vec![0u32; n + 1];
             for &k in &slots {
-                for (m, r) in merged.row_ptr.iter_mut().zip(&net.classes[k].csr.row_ptr) {
+                for (m, r) in merged_ptr.iter_mut().zip(net.classes[k].csr.row_ptr.iter()) {
                     *m += r;
                 }
             }
+            let mut merged = crate::csr::Csr::empty(n, 0);
+            merged.row_ptr = merged_ptr.into();
             let any_learn = slots.iter().any(|&k| net.classes[k].learn.is_some());
             let p = &area.neuron;
             let mut chunks = Vec::new();
@@ -891,7 +893,7 @@ impl GpuEngine {
         // pointers (shapes, the sliced layouts) and nothing per link.
         let init = initial_state(&net);
         for c in &mut net.classes {
-            c.csr.col_idx = Vec::new();
+            c.csr.col_idx = Vec::new().into();
             c.csr.weights = Vec::new();
         }
         let mut engine = GpuEngine {

@@ -1,0 +1,74 @@
+//! The `neurobot2` experiment's report (`report.json`), key for key.
+
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// The report of one seed (see the module documentation of [`super`]).
+#[derive(Clone, Debug, Serialize)]
+pub struct Report {
+    pub experiment: &'static str,
+    pub model: &'static str,
+    pub engine: String,
+    pub cycles: u64,
+    pub saturated_above: f32,
+    pub dead_below: f32,
+    /// Per area, by name.
+    pub areas: BTreeMap<String, AreaReport>,
+    pub fraction_saturated: f64,
+    pub fraction_dead: f64,
+    pub second_half: Fractions,
+    pub joints: Vec<JointReport>,
+    /// Each joint's coverage, in joint order.
+    pub coverage: Vec<f64>,
+    pub arm: ArmReport,
+    pub figures: Vec<String>,
+}
+
+/// One area's mean output over time.
+#[derive(Clone, Debug, Serialize)]
+pub struct AreaReport {
+    pub neural: bool,
+    pub mean: f64,
+    pub sd_over_time: f64,
+    pub min_mean: f64,
+    pub max_mean: f64,
+    pub mean_spatial_spread: f64,
+    pub second_half: MeanSd,
+    pub fraction_saturated: f64,
+    pub fraction_dead: f64,
+}
+
+/// Mean and standard deviation over time.
+#[derive(Clone, Debug, Serialize)]
+pub struct MeanSd {
+    pub mean: f64,
+    pub sd_over_time: f64,
+}
+
+/// The fractions of cycles with a saturated or a dead neural area.
+#[derive(Clone, Debug, Serialize)]
+pub struct Fractions {
+    pub fraction_saturated: f64,
+    pub fraction_dead: f64,
+}
+
+/// One joint's babbling.
+#[derive(Clone, Debug, Serialize)]
+pub struct JointReport {
+    pub joint: usize,
+    pub limits: [f64; 2],
+    pub min: f64,
+    pub max: f64,
+    pub coverage: f64,
+    pub limit_stops: u64,
+}
+
+/// The arm's moves over the run.
+#[derive(Clone, Debug, Serialize)]
+pub struct ArmReport {
+    pub moves: u64,
+    pub refused: u64,
+    pub refused_self_contact: u64,
+    pub refused_object: u64,
+    pub limit_stops: u64,
+}
