@@ -579,22 +579,31 @@ const WIDE: &str = r#"{
   "world": {"oscillators": [{"area": "input", "period": 10}]}
 }"#;
 
-#[test]
-fn a_write_error_leaves_recordings_that_agree() {
-    let dir = scratch("efbig");
+/// Runs the WIDE model under a 1 MiB file size limit in `dir/out`, the
+/// fault a full disk gives the big files first; `shell_ignores` also has
+/// the shell ignore SIGXFSZ. Exit code and stderr.
+fn run_wide_under_a_size_limit(dir: &Path, shell_ignores: bool) -> (Option<i32>, String) {
     std::fs::write(dir.join("wide.json"), WIDE).unwrap();
-    // A file size limit (SIGXFSZ ignored: writes fail with EFBIG), the
-    // fault a full disk gives the big files first.
+    let trap = if shell_ignores { "trap '' XFSZ; " } else { "" };
     let out = Command::new("bash")
         .arg("-c")
         .arg(format!(
-            "trap '' XFSZ; ulimit -f 1024; exec {NSP} run wide.json --cycles 500 --record all --no-frames -q --backend cpu --out out"
+            "{trap}ulimit -f 1024; exec {NSP} run wide.json --cycles 500 --record all --no-frames -q --backend cpu --out out"
         ))
-        .current_dir(&dir)
+        .current_dir(dir)
         .output()
         .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "{err}");
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn a_write_error_leaves_recordings_that_agree() {
+    let dir = scratch("efbig");
+    let (code, err) = run_wide_under_a_size_limit(&dir, true);
+    assert_eq!(code, Some(1), "{err}");
     let line = err
         .lines()
         .find(|l| l.starts_with("error: "))
@@ -866,19 +875,10 @@ fn a_resume_never_writes_inside_the_run_it_continues() {
 #[test]
 fn a_file_size_limit_fails_the_run_cleanly_even_unhandled() {
     let dir = scratch("xfsz");
-    std::fs::write(dir.join("wide.json"), WIDE).unwrap();
     // SIGXFSZ left at its default, which kills a process that does not
     // handle it: nsp does, so the write fails and the run ends whole.
-    let out = Command::new("bash")
-        .arg("-c")
-        .arg(format!(
-            "ulimit -f 1024; exec {NSP} run wide.json --cycles 500 --record all --no-frames -q --backend cpu --out out"
-        ))
-        .current_dir(&dir)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "{err}");
+    let (code, err) = run_wide_under_a_size_limit(&dir, false);
+    assert_eq!(code, Some(1), "{err}");
     assert!(err.contains("File too large"), "{err}");
     assert_consistent(&dir.join("out/record"));
     assert!(temp_files(&dir.join("out")).is_empty());
