@@ -33,6 +33,15 @@
 //!
 //! `nsp run` is this loop with the file recorder, the frame drawer, the
 //! numeric guard and the checkpointer as observers ([`run::run`]).
+//!
+//! The modules, by what a user does with them: build and check models
+//! ([`model`], [`growth`], [`resources`], [`inspect`]); run them
+//! ([`engine`], [`simulation`], [`world`], [`run`], [`interrupt`]); keep
+//! and read results ([`record`]: `.npy` recordings, `.npz` weights,
+//! checkpoints, the manifest, the output directory's rules; [`render`] and
+//! [`draw`]: pictures); the thesis' experiments ([`experiments`]) and
+//! benchmarks ([`mod@bench`]). [`equations`] holds each equation of
+//! docs/equations.md once, as the engines' reference.
 
 pub mod bench;
 pub mod csr;
@@ -45,7 +54,7 @@ pub mod inspect;
 pub mod interrupt;
 pub mod model;
 pub mod network;
-pub mod progress;
+mod progress;
 pub mod record;
 pub mod render;
 pub mod resources;

@@ -109,3 +109,41 @@ impl Progress {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn progress_reports_cycles_per_second_of_the_run() {
+        let s = Duration::from_secs_f64;
+        let (rate, eta) = rate_and_eta(500, 2000, s(1.0)).unwrap();
+        assert!((rate - 500.0).abs() < 1e-9, "{rate}");
+        assert_eq!(eta, s(3.0));
+        // The bar appears after a second with the first second's cycles done;
+        // the rate is that of the run, not of the bar's first millisecond.
+        let text = status_text(6000, 10000, s(1.2));
+        assert!(text.contains("5000 cycles/s"), "{text}");
+        assert!(text.contains("eta 1s"), "{text}");
+        let (rate, _) = rate_and_eta(6000, 10000, s(1.2)).unwrap();
+        assert!(rate < 1e4, "{rate}");
+        // Slow runs: a fraction of a cycle per second, hours left.
+        let text = status_text(3, 2000, s(10.0));
+        assert!(text.contains("0.30 cycles/s"), "{text}");
+        assert!(text.contains("eta 1h 50m"), "{text}");
+        let text = status_text(100, 1000, s(10.0));
+        assert!(
+            text.contains("10.0 cycles/s") && text.contains("eta 1m 30s"),
+            "{text}"
+        );
+        // Nothing left: 0s; nothing done yet: no guess.
+        assert!(status_text(2000, 2000, s(4.0)).ends_with("eta 0s"));
+        assert!(rate_and_eta(0, 2000, s(1.0)).is_none());
+        assert!(rate_and_eta(10, 2000, Duration::ZERO).is_none());
+        // The time left shrinks as the run goes on at a steady rate.
+        let etas: Vec<Duration> = (1..=4)
+            .map(|k| rate_and_eta(k * 250, 1000, s(k as f64)).unwrap().1)
+            .collect();
+        assert_eq!(etas, vec![s(3.0), s(2.0), s(1.0), s(0.0)]);
+    }
+}

@@ -452,7 +452,7 @@ fn profile_run_overheads() {
     impl Observer for Scan {
         type Error = nsp::engine::EngineError;
         fn fires(&self, t: u64) -> bool {
-            (t + 1) % 16 == 0
+            (t + 1).is_multiple_of(16)
         }
         fn observe(&mut self, _t: u64, sim: &mut Simulation) -> Result<(), Self::Error> {
             assert!(sim.engine.find_non_finite()?.is_none());
@@ -465,7 +465,7 @@ fn profile_run_overheads() {
     impl Observer for Every16 {
         type Error = nsp::engine::EngineError;
         fn fires(&self, t: u64) -> bool {
-            (t + 1) % 16 == 0
+            (t + 1).is_multiple_of(16)
         }
         fn observe(&mut self, _t: u64, _sim: &mut Simulation) -> Result<(), Self::Error> {
             Ok(())

@@ -548,6 +548,22 @@ fn manifest_info(npz: &Path) -> Option<(Sheet, Sheet, Sign)> {
         .take(4)
         .map(|d| d.join("manifest.json"))
         .find(|p| p.is_file())?;
+    // A manifest nsp wrote, typed.
+    if let Ok(m) = crate::record::manifest::Manifest::read(&manifest) {
+        let model = m.model;
+        let l = model.links.iter().find(|l| l.name == link)?;
+        let size = |area: &str| {
+            let a = model.areas.iter().find(|a| a.name == area)?;
+            Some((a.size[0] as usize, a.size[1] as usize))
+        };
+        let sign = l
+            .classes
+            .iter()
+            .find(|c| c.name == class)
+            .map_or(Sign::Excitatory, |c| c.sign);
+        return Some((size(&l.from)?, size(&l.to)?, sign));
+    }
+    // Otherwise loosely: an older nsp's manifest, or a hand-written one.
     // A manifest is a few KB; something huge in its place is not one.
     if std::fs::metadata(&manifest).ok()?.len() > MAX_MANIFEST_BYTES {
         return None;
