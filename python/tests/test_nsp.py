@@ -258,3 +258,12 @@ def test_ctrl_c_stops_a_run_cleanly():
     assert before < 1_000_000
     sim.step(2)  # the simulation goes on from where it stopped
     assert sim.cycle == before + 2
+
+
+def test_xarray_output_and_a_progress_bar():
+    pytest.importorskip("xarray")
+    sim = nsp.Simulation(nsp.Model.builtin(), backend="cpu")
+    ds = sim.run(20, record="visual.output", every=2, output="xarray", progress=True)
+    assert list(ds["cycle"].values) == list(range(0, 20, 2))
+    assert ds["visual.output"].shape == (10, *sim.shapes["visual"])
+    assert np.array_equal(ds["visual.output"].values, sim.last_recording["visual.output"])
