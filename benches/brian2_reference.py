@@ -40,6 +40,12 @@ Branches are a small C++ function `sel(c, a, b) = c ? a : b`, so NaN and
 infinity behave as in nsp; the rectifier is `x > 0 ? x : 0` and the clamp
 `min(1, max(0, x))`, as in nsp's kernels.
 
+Brian2's summed-variable updater runs on one thread (its template has no
+OpenMP loop); everything else here runs on every core. `--profile` adds
+Brian2's time per code object; `--build-dir DIR` keeps the compiled
+project, and `--rerun DIR` runs it again without generating or compiling
+(benches/side_by_side.sh does that in its rounds).
+
 The input areas hold the same fixed pattern `nsp bench` puts on them (a
 hashed uniform in [0, 1], src/bench.rs `bench_inputs`); the world is not
 simulated (as in `nsp bench`, which times the engine's cycles). Node
@@ -48,11 +54,18 @@ noise is not implemented (a model with `noise.sd > 0` is refused).
 `--check RUN` instead runs as many cycles as the recording of an
 `nsp run MODEL --cycles N --record ... --out RUN` (same model and seed, no
 world input: inputs stay 0) and prints the largest difference from what
-nsp recorded and from its final weights. Brian2 sums each row's links in
-CSR order from 0, as nsp does, but compiles with its default flags
-(`-O3 -ffast-math -march=native`), which let the compiler contract
-multiply-adds and use a vector `expf`, so agreement is to float rounding,
-not bit for bit.
+nsp recorded and from its final weights, whether every value is the same
+bit for bit, and the first value off by more than the tolerance (cycle,
+area, stage, node, and that node's stages then and a cycle before). Brian2
+sums each row's links in CSR order from 0, as nsp does. `--fp` says how
+the project is compiled: `strict` (the default with --check) without
+`-ffast-math`, with `-ffp-contract=off` and without Brian2's loop-invariant
+rewriting (`x/eps` -> `x*(1/eps)`), so that every float32 operation is
+nsp's; `brian2` (the default when timing) with Brian2's default flags
+(`-O3 -ffast-math -fno-finite-math-only -march=native`), which let the
+compiler contract multiply-adds: agreement to float rounding, until a
+threshold decides differently on a one-ulp difference (docs/benchmarks.md
+says where that happens on edelman).
 
 Needs a virtual environment with `numpy<2`, `brian2` and `scipy`, and g++:
 

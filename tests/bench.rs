@@ -428,11 +428,13 @@ fn profile_parts() {
 }
 
 /// What `nsp run` adds to the engine's cycles on a model with nothing
-/// recorded: its loop (`Simulation::run_until` with the guard's scan every
-/// 16 cycles, stretches of 16 cycles on the engine) against one
-/// `Engine::run` of as many cycles, and the guard's scan alone.
-/// NSP_PROFILE_MODEL (default assets/bench/darwin3.json),
-/// NSP_PROFILE_CYCLES (1000).
+/// recorded: its loop (`Simulation::run_until` with a scan for NaN and
+/// infinity every 16 cycles, as the guard does, so stretches of 16 cycles
+/// on the engine) against `Engine::run` of as many cycles, on the same
+/// engine, block by block alternately (so both see the same machine);
+/// and the scan alone. NSP_PROFILE_MODEL (default
+/// assets/bench/darwin3.json), NSP_PROFILE_CYCLES (160 a block),
+/// NSP_PROFILE_BLOCKS (20).
 #[test]
 #[ignore]
 fn profile_run_overheads() {
@@ -440,15 +442,19 @@ fn profile_run_overheads() {
     let path = std::env::var("NSP_PROFILE_MODEL").unwrap_or_else(|_| {
         concat!(env!("CARGO_MANIFEST_DIR"), "/assets/bench/darwin3.json").into()
     });
-    let cycles: u64 = std::env::var("NSP_PROFILE_CYCLES")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(1000);
+    let env = |k: &str, d: u64| -> u64 {
+        std::env::var(k)
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(d)
+    };
+    let (block, blocks) = (
+        env("NSP_PROFILE_CYCLES", 160),
+        env("NSP_PROFILE_BLOCKS", 20),
+    );
     let model = Model::load(Some(std::path::Path::new(&path))).unwrap();
     let net = nsp::growth::grow(&model).unwrap();
-    let new_engine = || -> Box<dyn Engine> { Box::new(ParallelEngine::new(net.clone())) };
-    // The scan every 16 cycles, as the guard does it.
-    struct Scan(u64);
+    struct Scan;
     impl Observer for Scan {
         type Error = nsp::engine::EngineError;
         fn fires(&self, t: u64) -> bool {
@@ -456,63 +462,41 @@ fn profile_run_overheads() {
         }
         fn observe(&mut self, _t: u64, sim: &mut Simulation) -> Result<(), Self::Error> {
             assert!(sim.engine.find_non_finite()?.is_none());
-            self.0 += 1;
             Ok(())
         }
     }
-    // Stretches of 16 cycles without the scan.
-    struct Every16;
-    impl Observer for Every16 {
-        type Error = nsp::engine::EngineError;
-        fn fires(&self, t: u64) -> bool {
-            (t + 1).is_multiple_of(16)
-        }
-        fn observe(&mut self, _t: u64, _sim: &mut Simulation) -> Result<(), Self::Error> {
-            Ok(())
+    let mut sim = Simulation::new(&model, Box::new(ParallelEngine::new(net)));
+    sim.engine.run(0, 32).unwrap();
+    sim.cycle = 32;
+    let (mut plain, mut looped) = (0.0, 0.0);
+    for b in 0..blocks {
+        for k in 0..2 {
+            let t0 = std::time::Instant::now();
+            let end = sim.cycle + block;
+            if (k + b) % 2 == 0 {
+                sim.engine.run(sim.cycle, end).unwrap();
+                sim.cycle = end;
+                plain += t0.elapsed().as_secs_f64();
+            } else {
+                let mut scan = Scan;
+                let mut observers: Vec<&mut dyn Observer<Error = nsp::engine::EngineError>> =
+                    vec![&mut scan];
+                sim.run_until(end, &mut observers, |_| true).unwrap();
+                looped += t0.elapsed().as_secs_f64();
+            }
         }
     }
-    for round in 0..3 {
-        let mut e = new_engine();
-        e.run(0, 20).unwrap();
-        let t0 = std::time::Instant::now();
-        e.run(20, 20 + cycles).unwrap();
-        let engine_run = t0.elapsed().as_secs_f64() / cycles as f64;
-
-        let mut sim = Simulation::new(&model, new_engine());
-        sim.engine.run(0, 20).unwrap();
-        sim.cycle = 20;
-        let t0 = std::time::Instant::now();
-        let mut obs = Every16;
-        let mut observers: Vec<&mut dyn Observer<Error = nsp::engine::EngineError>> =
-            vec![&mut obs];
-        sim.run_until(20 + cycles, &mut observers, |_| true)
-            .unwrap();
-        let stretches = t0.elapsed().as_secs_f64() / cycles as f64;
-
-        let mut sim = Simulation::new(&model, new_engine());
-        sim.engine.run(0, 20).unwrap();
-        sim.cycle = 20;
-        let t0 = std::time::Instant::now();
-        let mut scan = Scan(0);
-        let mut observers: Vec<&mut dyn Observer<Error = nsp::engine::EngineError>> =
-            vec![&mut scan];
-        sim.run_until(20 + cycles, &mut observers, |_| true)
-            .unwrap();
-        let guarded = t0.elapsed().as_secs_f64() / cycles as f64;
-
-        let t0 = std::time::Instant::now();
-        for _ in 0..50 {
-            assert!(sim.engine.find_non_finite().unwrap().is_none());
-        }
-        let scan_once = t0.elapsed().as_secs_f64() / 50.0;
-        println!(
-            "round {round}: engine.run {:.1} µs/cycle, run_until in 16-cycle stretches {:.1} (+{:.1}%), with the scan every 16 {:.1} (+{:.1}%); one scan {:.1} µs",
-            engine_run * 1e6,
-            stretches * 1e6,
-            100.0 * (stretches / engine_run - 1.0),
-            guarded * 1e6,
-            100.0 * (guarded / engine_run - 1.0),
-            scan_once * 1e6
-        );
+    let n = (block * blocks) as f64;
+    let t0 = std::time::Instant::now();
+    for _ in 0..50 {
+        assert!(sim.engine.find_non_finite().unwrap().is_none());
     }
+    let scan = t0.elapsed().as_secs_f64() / 50.0;
+    println!(
+        "Engine::run {:.1} µs/cycle, the run loop with the scan every 16 cycles {:.1} µs/cycle ({:+.1}%); one scan {:.1} µs",
+        plain / n * 1e6,
+        looped / n * 1e6,
+        100.0 * (looped / plain - 1.0),
+        scan * 1e6
+    );
 }

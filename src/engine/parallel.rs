@@ -37,6 +37,13 @@
 //!   rows read the per-cycle buffers, not the outputs (only a neural area
 //!   that feeds a learning class has its outputs copied at the start of a
 //!   cycle in which both fire: learning needs the raw start-of-phase `o_j`).
+//! - the cycles of one [`Engine::run`] run on one of rayon's threads, so
+//!   no thread outside the pool hands each cycle's pass over and sleeps;
+//! - the numeric guard's scan ([`Engine::find_non_finite`]) is one
+//!   branch-free pass over the float stages when there is nothing to find.
+//!
+//! With [`ParallelEngine::set_profiling`] the engine counts where its time
+//! goes ([`Profile`], `nsp bench --profile`).
 
 use super::cpu::{
     check_state_shape, host_set_output, host_stage, host_state, host_weights, initial_state,
