@@ -173,8 +173,13 @@ pub fn write_at(
         .map(|n| n.to_string_lossy().into_owned())
         .ok_or_else(|| invalid(dir, "not a directory name"))?;
     let tmp = dir.with_file_name(format!(".{name}.tmp"));
+    // Never removed: at an arbitrary path (the library, Python) it may be
+    // someone's; in a run, `--force` has already cleared nsp's own.
     if tmp.exists() {
-        std::fs::remove_dir_all(&tmp).map_err(io(&tmp))?;
+        return Err(invalid(
+            &tmp,
+            "exists; move it away (a checkpoint is written through this temporary name)",
+        ));
     }
     let written = write_files(&tmp, model, net, cycle, state, world)
         .and_then(|_| std::fs::rename(&tmp, dir).map_err(io(dir)));
