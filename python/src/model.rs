@@ -1,6 +1,6 @@
 //! `nsp.Model`: load, inspect and change a model with the CLI's validation.
 
-use crate::errors::{bad_input, guarded, model_error};
+use crate::errors::{guarded, model_error};
 use pyo3::prelude::*;
 use serde_json::Value;
 use std::path::PathBuf;
@@ -38,97 +38,6 @@ fn to_python(py: Python<'_>, value: &Value) -> PyResult<Py<PyAny>> {
         .import("json")?
         .call_method1("loads", (value.to_string(),))?
         .unbind())
-}
-
-/// The segments of a path: `areas.visual.calibration.excitatory`, or the
-/// CLI's form `areas[1].calibration.excitatory`.
-fn segments(path: &str) -> Vec<String> {
-    path.replace('[', ".")
-        .replace(']', "")
-        .split('.')
-        .filter(|s| !s.is_empty())
-        .map(str::to_string)
-        .collect()
-}
-
-/// Walks `root` along `path`; a list segment is an index or the `name` of
-/// an element. Returns the slot, creating a missing last key of an object.
-fn slot<'v>(
-    root: &'v mut Value,
-    path: &str,
-    create: bool,
-) -> Result<&'v mut Value, (String, String)> {
-    let segs = segments(path);
-    if segs.is_empty() {
-        return Err((path.into(), "an empty path".into()));
-    }
-    let mut here = root;
-    let mut walked = String::new();
-    for (k, seg) in segs.iter().enumerate() {
-        let last = k + 1 == segs.len();
-        here = match here {
-            Value::Array(items) => {
-                let at = seg.parse::<usize>().ok().or_else(|| {
-                    items
-                        .iter()
-                        .position(|v| v.get("name").and_then(Value::as_str) == Some(seg))
-                });
-                let n = items.len();
-                match at {
-                    Some(i) if i < n => {
-                        walked = format!("{walked}[{i}]");
-                        &mut items[i]
-                    }
-                    _ => {
-                        let names: Vec<_> = items
-                            .iter()
-                            .filter_map(|v| v.get("name").and_then(Value::as_str))
-                            .collect();
-                        let what = if names.is_empty() {
-                            format!("{n} elements")
-                        } else {
-                            format!("names: {}", names.join(", "))
-                        };
-                        return Err((walked, format!("no element \"{seg}\" ({what})")));
-                    }
-                }
-            }
-            Value::Object(map) => {
-                walked = if walked.is_empty() {
-                    seg.clone()
-                } else {
-                    format!("{walked}.{seg}")
-                };
-                if !map.contains_key(seg) {
-                    if !(create && last) {
-                        let keys: Vec<_> = map.keys().map(String::as_str).collect();
-                        return Err((
-                            walked,
-                            format!("no key \"{seg}\" (keys: {})", keys.join(", ")),
-                        ));
-                    }
-                    map.insert(seg.clone(), Value::Null);
-                }
-                map.get_mut(seg).expect("inserted above")
-            }
-            _ => {
-                return Err((
-                    walked,
-                    format!("is a value, not an object or list, so it has no \"{seg}\""),
-                ))
-            }
-        };
-    }
-    Ok(here)
-}
-
-impl PyModel {
-    /// The model as JSON values, its f32 numbers in their shortest form
-    /// (through text: `to_value` would widen 0.1f32 to 0.10000000149...).
-    fn value(&self) -> PyResult<Value> {
-        let err = |e: serde_json::Error| pyo3::exceptions::PyValueError::new_err(e.to_string());
-        serde_json::from_str(&serde_json::to_string(&self.inner).map_err(err)?).map_err(err)
-    }
 }
 
 #[pymethods]
@@ -181,9 +90,8 @@ impl PyModel {
     /// ``"links[0].classes[0].gain"``.
     fn get(&self, py: Python<'_>, path: &str) -> PyResult<Py<PyAny>> {
         guarded(py, || {
-            let mut v = self.value()?;
-            let found = slot(&mut v, path, false).map_err(|(p, m)| bad_input(py, &p, m))?;
-            to_python(py, found)
+            let found = self.inner.get_path(path).map_err(|e| model_error(py, &e))?;
+            to_python(py, &found)
         })
     }
 
@@ -193,9 +101,10 @@ impl PyModel {
     fn set(&mut self, py: Python<'_>, path: &str, value: &Bound<'_, PyAny>) -> PyResult<()> {
         guarded(py, || {
             let new = to_json_value(py, value)?;
-            let mut v = self.value()?;
-            *slot(&mut v, path, true).map_err(|(p, m)| bad_input(py, &p, m))? = new;
-            self.inner = nsp::Model::from_value(v).map_err(|e| model_error(py, &e))?;
+            self.inner = self
+                .inner
+                .with_path(path, new)
+                .map_err(|e| model_error(py, &e))?;
             Ok(())
         })
     }

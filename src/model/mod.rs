@@ -2,6 +2,7 @@
 //! errors, and semantic validation.
 
 mod json;
+mod path;
 mod types;
 mod validate;
 
