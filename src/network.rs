@@ -3,8 +3,92 @@
 //! and handed to every engine, so all engines simulate the same links.
 
 use crate::csr::Csr;
+use crate::engine::EngineError;
 use crate::model::{AreaKind, Learn, Model, NeuronParams, Sign};
 use crate::schedule::Schedule;
+
+/// What may change between cycles without regrowing: per area the schedule,
+/// the neuron parameters and whether it updates; per class threshold,
+/// priority, scale (w_k), the learning rule and whether it learns.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Parameters {
+    pub areas: Vec<AreaParameters>,
+    pub classes: Vec<ClassParameters>,
+}
+
+/// One area's part of [`Parameters`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct AreaParameters {
+    pub schedule: Schedule,
+    pub neuron: NeuronParams,
+    pub updating: bool,
+}
+
+/// One class' part of [`Parameters`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct ClassParameters {
+    pub threshold: f32,
+    pub priority: f32,
+    pub scale: f32,
+    pub learn: Option<Learn>,
+    pub learning: bool,
+}
+
+impl Parameters {
+    /// Checks that the parameters fit `net` (counts) and hold finite
+    /// numbers: what every engine checks before taking them, so a bad
+    /// set changes nothing anywhere.
+    pub fn check(&self, net: &Network) -> Result<(), EngineError> {
+        if self.areas.len() != net.areas.len() || self.classes.len() != net.classes.len() {
+            return Err(EngineError::BadState(format!(
+                "parameters for {} areas and {} classes, network has {} and {}",
+                self.areas.len(),
+                self.classes.len(),
+                net.areas.len(),
+                net.classes.len()
+            )));
+        }
+        for (i, (a, q)) in net.areas.iter().zip(&self.areas).enumerate() {
+            let n = &q.neuron;
+            let floats = [
+                n.theta_inhibition,
+                n.eps_inhibition,
+                n.theta_output,
+                n.eps_output,
+                n.decay,
+                n.depression_growth,
+                n.depression_decay,
+                n.depression_threshold,
+                n.refractory_gain(),
+                n.average_damping,
+                n.noise.mean,
+                n.noise.sd,
+            ];
+            if floats.iter().any(|x| !x.is_finite()) {
+                return Err(EngineError::BadState(format!(
+                    "area {}: neuron parameters must be finite",
+                    a.name
+                )));
+            }
+            n.check(&format!("areas[{i}].neuron"))
+                .map_err(|e| EngineError::BadState(format!("area {}: {e}", a.name)))?;
+        }
+        for (c, q) in net.classes.iter().zip(&self.classes) {
+            let mut floats = vec![q.threshold, q.priority, q.scale];
+            if let Some(l) = &q.learn {
+                floats.extend([l.rate, l.theta_post, l.theta_pre]);
+                floats.extend(l.rule);
+            }
+            if floats.iter().any(|x| !x.is_finite()) {
+                return Err(EngineError::BadState(format!(
+                    "class {}: threshold, priority, scale and the learning rule must be finite",
+                    c.name
+                )));
+            }
+        }
+        Ok(())
+    }
+}
 
 /// An area as the engines see it.
 #[derive(Clone, Debug)]
@@ -16,6 +100,9 @@ pub struct AreaNet {
     pub schedule: Schedule,
     /// The model's neuron parameters with the area's overrides applied.
     pub neuron: NeuronParams,
+    /// Whether the area is recomputed on its schedule (run-time switch,
+    /// equations.md section "Run-time switches"); false holds its stages.
+    pub updating: bool,
 }
 
 impl AreaNet {
@@ -25,6 +112,20 @@ impl AreaNet {
     /// Whether the equations update this area (cortical and sender areas).
     pub fn is_neural(&self) -> bool {
         self.kind != AreaKind::Input
+    }
+
+    /// Whether cycle `t` recomputes the area: neural, scheduled and
+    /// switched on. (Every engine asks this, so they agree.)
+    pub fn updates_at(&self, t: u64) -> bool {
+        self.updating && self.is_neural() && self.schedule.fires(t)
+    }
+}
+
+impl ClassNet {
+    /// Whether cycle `t` runs the class' learning: it has a rule, the rule's
+    /// schedule fires and learning is switched on.
+    pub fn learns_at(&self, t: u64) -> bool {
+        self.learning && self.learn.as_ref().is_some_and(|l| l.schedule.fires(t))
     }
 }
 
@@ -47,6 +148,9 @@ pub struct ClassNet {
     /// w_k = p_k * g_k after calibration.
     pub scale: f32,
     pub learn: Option<Learn>,
+    /// Whether the class' weights change on its learning schedule
+    /// (run-time switch); false holds them.
+    pub learning: bool,
     /// Rows = sink nodes, columns = source nodes.
     pub csr: Csr,
 }
@@ -60,6 +164,53 @@ pub struct Network {
 }
 
 impl Network {
+    /// What may change between cycles, as it stands.
+    pub fn parameters(&self) -> Parameters {
+        Parameters {
+            areas: self
+                .areas
+                .iter()
+                .map(|a| AreaParameters {
+                    schedule: a.schedule,
+                    neuron: a.neuron.clone(),
+                    updating: a.updating,
+                })
+                .collect(),
+            classes: self
+                .classes
+                .iter()
+                .map(|c| ClassParameters {
+                    threshold: c.threshold,
+                    priority: c.priority,
+                    scale: c.scale,
+                    learn: c.learn.clone(),
+                    learning: c.learning,
+                })
+                .collect(),
+        }
+    }
+
+    /// Replaces what may change between cycles. Errors
+    /// ([`EngineError::BadState`], naming the area or class) if the counts
+    /// differ from the network's or a value is not finite; then nothing
+    /// is changed.
+    pub fn set_parameters(&mut self, p: &Parameters) -> Result<(), EngineError> {
+        p.check(self)?;
+        for (a, q) in self.areas.iter_mut().zip(&p.areas) {
+            a.schedule = q.schedule;
+            a.neuron = q.neuron.clone();
+            a.updating = q.updating;
+        }
+        for (c, q) in self.classes.iter_mut().zip(&p.classes) {
+            c.threshold = q.threshold;
+            c.priority = q.priority;
+            c.scale = q.scale;
+            c.learn = q.learn.clone();
+            c.learning = q.learning;
+        }
+        Ok(())
+    }
+
     /// Index of an area by name.
     pub fn area_index(&self, name: &str) -> Option<usize> {
         self.areas.iter().position(|a| a.name == name)
@@ -114,6 +265,7 @@ impl Network {
                 priority: c.priority,
                 scale: c.scale,
                 learn: c.learn.clone(),
+                learning: c.learning,
                 csr: crate::csr::Csr {
                     rows: c.csr.rows,
                     cols: c.csr.cols,
@@ -142,6 +294,7 @@ impl Network {
                 kind: a.kind,
                 schedule: a.schedule,
                 neuron: a.neuron.apply(&model.neuron),
+                updating: true,
             })
             .collect()
     }

@@ -96,6 +96,32 @@ impl Simulation {
         }
     }
 
+    /// Switches the learning of class `class` off or on from the next
+    /// cycle (thesis 3.2, "toggling the learning"); its weights hold while
+    /// it is off.
+    pub fn set_learning(&mut self, class: usize, on: bool) -> Result<(), EngineError> {
+        let mut p = self.engine.parameters();
+        let n = p.classes.len();
+        let c = p.classes.get_mut(class).ok_or_else(|| {
+            EngineError::BadState(format!("no class {class} (the network has {n})"))
+        })?;
+        c.learning = on;
+        self.engine.set_parameters(&p)
+    }
+
+    /// Switches the updating of area `area` off or on from the next cycle
+    /// ("toggling the cycling"); while off its stages hold and its output
+    /// still feeds its links.
+    pub fn set_updating(&mut self, area: usize, on: bool) -> Result<(), EngineError> {
+        let mut p = self.engine.parameters();
+        let n = p.areas.len();
+        let a = p.areas.get_mut(area).ok_or_else(|| {
+            EngineError::BadState(format!("no area {area} (the network has {n})"))
+        })?;
+        a.updating = on;
+        self.engine.set_parameters(&p)
+    }
+
     /// Writes the clamped outputs into the engine.
     fn apply_clamps(&mut self) -> Result<(), EngineError> {
         let mut areas: Vec<usize> = self.clamps.iter().map(|c| c.area).collect();

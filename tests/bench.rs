@@ -20,6 +20,7 @@ fn tiny() -> Network {
         kind,
         schedule,
         neuron: NeuronParams::default(),
+        updating: true,
     };
     let class = |name: &str, from, to, csr: Csr, learn: Option<Learn>| ClassNet {
         name: name.into(),
@@ -33,6 +34,7 @@ fn tiny() -> Network {
         scale: 1.0,
         learn,
         csr,
+        learning: true,
     };
     let in2a = Csr::from_rows(
         4,

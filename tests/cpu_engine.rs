@@ -26,6 +26,7 @@ fn class(name: &str, from: usize, to: usize, sign: Sign, scale: f32, csr: Csr) -
         scale,
         learn: None,
         csr,
+        learning: true,
     }
 }
 

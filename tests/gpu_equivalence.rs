@@ -136,6 +136,7 @@ fn build(seed: u64, areas: Vec<AreaNet>, specs: Vec<ClassSpec>) -> Network {
             scale: if fan > 0.0 { 1.5 / fan } else { 0.0 },
             learn: s.learn,
             csr,
+            learning: true,
         });
     }
     Network {

@@ -348,6 +348,7 @@ fn odd_network() -> Network {
             decay: 0.3,
             ..NeuronParams::default()
         },
+        updating: true,
     };
     let learn = |every| {
         Some(Learn {
@@ -385,6 +386,7 @@ fn odd_network() -> Network {
         scale: 0.37,
         learn,
         csr,
+        learning: true,
     };
     Network {
         seed: 3,
@@ -441,6 +443,7 @@ fn negative_zero_activations_match_the_reference() {
             kind: AreaKind::Cortical,
             schedule: Schedule::every_cycle(),
             neuron,
+            updating: true,
         }],
         classes: vec![],
     };
@@ -677,6 +680,7 @@ fn the_guard_scan_finds_what_the_reference_finds_in_large_states() {
         kind,
         schedule: Schedule::every_cycle(),
         neuron: NeuronParams::default(),
+        updating: true,
     };
     let net = Network {
         seed: 5,
@@ -696,6 +700,7 @@ fn the_guard_scan_finds_what_the_reference_finds_in_large_states() {
                 40_000,
                 &(0..40_000u32).map(|i| vec![(i, 0.5)]).collect::<Vec<_>>(),
             ),
+            learning: true,
         }],
     };
     let mut reference = CpuEngine::new(net.clone());

@@ -49,6 +49,12 @@ impl Engine for Logged {
     fn set_state(&mut self, state: &State) -> Result<(), EngineError> {
         self.inner.set_state(state)
     }
+    fn parameters(&self) -> nsp::network::Parameters {
+        self.inner.parameters()
+    }
+    fn set_parameters(&mut self, p: &nsp::network::Parameters) -> Result<(), EngineError> {
+        self.inner.set_parameters(p)
+    }
 }
 
 fn simulation(model: &Model) -> (Simulation, Calls) {

@@ -249,21 +249,25 @@ impl Engine for CpuEngine {
         }
         for a in 0..self.net.areas.len() {
             let area = &self.net.areas[a];
-            if area.is_neural() && area.schedule.fires(t) {
+            if area.updates_at(t) {
                 self.update_area(a, t);
             }
         }
         // Learning phase.
         for k in 0..self.net.classes.len() {
-            let fires = self.net.classes[k]
-                .learn
-                .as_ref()
-                .is_some_and(|l| l.schedule.fires(t));
-            if fires {
+            if self.net.classes[k].learns_at(t) {
                 self.learn_class(k);
             }
         }
         Ok(())
+    }
+
+    fn parameters(&self) -> crate::network::Parameters {
+        self.net.parameters()
+    }
+
+    fn set_parameters(&mut self, p: &crate::network::Parameters) -> Result<(), EngineError> {
+        self.net.set_parameters(p)
     }
 
     fn read_stage(&mut self, area: usize, stage: Stage) -> Result<Vec<f32>, EngineError> {

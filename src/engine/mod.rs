@@ -6,6 +6,7 @@ pub mod cpu;
 pub mod gpu;
 pub mod parallel;
 
+use crate::network::Parameters;
 use crate::state::{Stage, State};
 use thiserror::Error;
 
@@ -65,6 +66,14 @@ pub trait Engine: Send {
     fn state(&mut self) -> Result<State, EngineError>;
     /// Replace the full state (shapes must match the network).
     fn set_state(&mut self, state: &State) -> Result<(), EngineError>;
+    /// What may change between cycles (schedules, neuron parameters,
+    /// class thresholds, priorities, scales, learning rules and the
+    /// updating / learning switches), as the engine runs them.
+    fn parameters(&self) -> Parameters;
+    /// Replaces them, from the next cycle on; no regrowth and no state
+    /// round trip. Errors (changing nothing) if they do not fit the
+    /// network ([`Parameters::check`]).
+    fn set_parameters(&mut self, p: &Parameters) -> Result<(), EngineError>;
     /// The first NaN or infinity in any stage or weight, if there is one.
     /// Engines override this with something cheaper than a full readback.
     fn find_non_finite(&mut self) -> Result<Option<NonFinite>, EngineError> {

@@ -51,7 +51,7 @@ use super::cpu::{
 use super::{Engine, EngineError, NonFinite};
 use crate::equations::{self, LearnParams, NodePrev};
 use crate::model::Sign;
-use crate::network::Network;
+use crate::network::{Network, Parameters};
 use crate::state::{AreaState, Stage, State};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -400,45 +400,21 @@ fn check_network(net: &Network) -> Result<(), EngineError> {
     Ok(())
 }
 
-fn all_finite(w: &[f32]) -> bool {
-    w.par_chunks(1 << 16)
-        .all(|c| c.iter().all(|x| x.is_finite()))
+/// What the engine derives from the network's parameters (which classes
+/// learn, the class thresholds): rebuilt by
+/// [`Engine::set_parameters`] without touching the state or the links.
+struct Tables {
+    classes_into: Vec<Vec<usize>>,
+    learn_into: Vec<Vec<usize>>,
+    pre_keys: Vec<PreKey>,
+    pre_t: Vec<Vec<f32>>,
+    class_pre: Vec<usize>,
+    snapshot: Vec<Vec<f32>>,
+    chunks: Vec<Chunk>,
 }
 
-impl ParallelEngine {
-    /// Builds the engine with the default work split. Panics on a network
-    /// whose CSR arrays are inconsistent (growth never makes one); see
-    /// [`ParallelEngine::try_new`].
-    pub fn new(net: Network) -> Self {
-        Self::try_new(net, ParallelOptions::default()).expect("a consistent network")
-    }
-
-    /// Builds the engine, checking the network's CSR arrays.
-    pub fn try_new(mut net: Network, opts: ParallelOptions) -> Result<Self, EngineError> {
-        check_network(&net)?;
-        // Growth builds the weights by appending, which can leave half as
-        // much again unused; the engine holds them for the whole run. (The
-        // shared topology is exact already.)
-        for c in &mut net.classes {
-            c.csr.weights.shrink_to_fit();
-        }
-        let kernel = opts.kernel.resolve();
-        if !kernel.available() {
-            return Err(EngineError::BadState(format!(
-                "the {} kernel needs CPU features this machine lacks",
-                kernel.name()
-            )));
-        }
-        let gatherable = net
-            .classes
-            .iter()
-            .map(|c| c.csr.nnz() < i32::MAX as usize && c.csr.cols < i32::MAX as usize)
-            .collect();
-        let transpose = net
-            .classes
-            .iter()
-            .map(|c| c.csr.nnz() >= opts.transpose_min_fan_in.saturating_mul(c.csr.rows))
-            .collect();
+impl Tables {
+    fn of(net: &Network, opts: &ParallelOptions) -> Tables {
         let n_areas = net.areas.len();
         let n_classes = net.classes.len();
         let mut classes_into = vec![Vec::new(); n_areas];
@@ -513,18 +489,83 @@ impl ParallelEngine {
                 start = end;
             }
         }
+        Tables {
+            classes_into,
+            learn_into,
+            pre_keys,
+            pre_t,
+            class_pre,
+            snapshot,
+            chunks,
+        }
+    }
+}
 
+/// Each class' learning rule, flattened.
+fn learn_params_of(net: &Network) -> Vec<Option<LearnParams>> {
+    net.classes
+        .iter()
+        .map(|c| c.learn.as_ref().map(LearnParams::from))
+        .collect()
+}
+
+fn all_finite(w: &[f32]) -> bool {
+    w.par_chunks(1 << 16)
+        .all(|c| c.iter().all(|x| x.is_finite()))
+}
+
+impl ParallelEngine {
+    /// Builds the engine with the default work split. Panics on a network
+    /// whose CSR arrays are inconsistent (growth never makes one); see
+    /// [`ParallelEngine::try_new`].
+    pub fn new(net: Network) -> Self {
+        Self::try_new(net, ParallelOptions::default()).expect("a consistent network")
+    }
+
+    /// Builds the engine, checking the network's CSR arrays.
+    pub fn try_new(mut net: Network, opts: ParallelOptions) -> Result<Self, EngineError> {
+        check_network(&net)?;
+        // Growth builds the weights by appending, which can leave half as
+        // much again unused; the engine holds them for the whole run. (The
+        // shared topology is exact already.)
+        for c in &mut net.classes {
+            c.csr.weights.shrink_to_fit();
+        }
+        let kernel = opts.kernel.resolve();
+        if !kernel.available() {
+            return Err(EngineError::BadState(format!(
+                "the {} kernel needs CPU features this machine lacks",
+                kernel.name()
+            )));
+        }
+        let gatherable = net
+            .classes
+            .iter()
+            .map(|c| c.csr.nnz() < i32::MAX as usize && c.csr.cols < i32::MAX as usize)
+            .collect();
+        let transpose = net
+            .classes
+            .iter()
+            .map(|c| c.csr.nnz() >= opts.transpose_min_fan_in.saturating_mul(c.csr.rows))
+            .collect();
+        let n_areas = net.areas.len();
+        let n_classes = net.classes.len();
+        let Tables {
+            classes_into,
+            learn_into,
+            pre_keys,
+            pre_t,
+            class_pre,
+            snapshot,
+            chunks,
+        } = Tables::of(&net, &opts);
         let state = initial_state(&net);
         let finite = net
             .classes
             .iter()
             .map(|c| all_finite(&c.csr.weights))
             .collect();
-        let learn_params = net
-            .classes
-            .iter()
-            .map(|c| c.learn.as_ref().map(LearnParams::from))
-            .collect();
+        let learn_params = learn_params_of(&net);
         Ok(ParallelEngine {
             opts,
             kernel,
@@ -678,10 +719,10 @@ impl ParallelEngine {
     fn prepare(&mut self, t: u64) -> usize {
         let net = &self.net;
         for (f, a) in self.area_fires.iter_mut().zip(&net.areas) {
-            *f = a.is_neural() && a.schedule.fires(t);
+            *f = a.updates_at(t);
         }
         for (f, c) in self.learn_fires.iter_mut().zip(&net.classes) {
-            *f = c.learn.as_ref().is_some_and(|l| l.schedule.fires(t));
+            *f = c.learns_at(t);
         }
         self.pre_needed.fill(false);
         self.snap_needed.fill(false);
@@ -1274,6 +1315,27 @@ impl Engine for ParallelEngine {
             c.pass += pass;
             c.thread_pass += threads * pass;
         }
+        Ok(())
+    }
+
+    fn parameters(&self) -> Parameters {
+        self.net.parameters()
+    }
+
+    /// Takes the parameters into the network and rebuilds the tables
+    /// derived from them (O(areas x rows), no link is touched).
+    fn set_parameters(&mut self, p: &Parameters) -> Result<(), EngineError> {
+        self.net.set_parameters(p)?;
+        let t = Tables::of(&self.net, &self.opts);
+        self.pre_needed = vec![false; t.pre_keys.len()];
+        self.classes_into = t.classes_into;
+        self.learn_into = t.learn_into;
+        self.pre_keys = t.pre_keys;
+        self.pre_t = t.pre_t;
+        self.class_pre = t.class_pre;
+        self.snapshot = t.snapshot;
+        self.chunks = t.chunks;
+        self.learn_params = learn_params_of(&self.net);
         Ok(())
     }
 

@@ -16,6 +16,9 @@ pub mod border;
 pub mod calibration;
 pub mod connectivity;
 pub mod estimate;
+pub mod parameters;
+
+pub use parameters::parameters_for;
 
 use crate::csr::Csr;
 use crate::model::{Area, Connectivity, GrossLink, GrowthMode, Model, Sign, WeightInit};
@@ -69,6 +72,7 @@ pub fn grow(model: &Model) -> Result<Network, GrowthError> {
                 priority: class.priority,
                 scale: 0.0,
                 learn: class.learn.clone(),
+                learning: true,
                 csr,
             });
         }

@@ -122,6 +122,12 @@ impl NeuronParams {
     pub fn refractory_gain(&self) -> f32 {
         self.refractory_gain.unwrap_or(self.depression_threshold)
     }
+
+    /// The model's checks of a neuron parameter set, errors at `path`
+    /// (also what a run-time parameter change must pass).
+    pub fn check(&self, path: &str) -> Result<(), super::ModelError> {
+        super::validate::check_neuron(path, self)
+    }
 }
 
 /// Gaussian node noise `mean + sd * n` added to the activation.

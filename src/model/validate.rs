@@ -198,7 +198,9 @@ fn area_ref(model: &Model, path: &str, name: &str) -> Result<usize, ModelError> 
     })
 }
 
-fn check_neuron(path: &str, p: &NeuronParams) -> R {
+/// The checks of a neuron parameter set at `path` (also what a run-time
+/// parameter change must pass: [`crate::network::Parameters::check`]).
+pub(crate) fn check_neuron(path: &str, p: &NeuronParams) -> R {
     if p.eps_inhibition == 0.0 {
         return err(format!("{path}.eps_inhibition"), "must not be 0");
     }

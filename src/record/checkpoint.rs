@@ -14,8 +14,9 @@
 
 use super::npy::{self, NpyError};
 use super::npz::{self, NpzError};
+use crate::engine::{Engine, EngineError};
 use crate::model::{Model, ModelError};
-use crate::network::Network;
+use crate::network::{Network, Parameters};
 use crate::state::{AreaState, Stage, State};
 use crate::world::WorldState;
 use serde::{Deserialize, Serialize};
@@ -92,6 +93,65 @@ pub struct Header {
     pub model: serde_json::Value,
     pub world: WorldState,
     pub network: NetworkShape,
+    /// The run-time switches (absent in older checkpoints: all on).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub switches: Option<Switches>,
+}
+
+/// The run-time switches of a network (equations.md section 8), in
+/// network order: per area whether it updates, per class whether it
+/// learns.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Switches {
+    pub updating: Vec<bool>,
+    pub learning: Vec<bool>,
+}
+
+impl Switches {
+    /// The switches of a parameter set.
+    pub fn of(p: &Parameters) -> Switches {
+        Switches {
+            updating: p.areas.iter().map(|a| a.updating).collect(),
+            learning: p.classes.iter().map(|c| c.learning).collect(),
+        }
+    }
+
+    /// The switches as a network holds them.
+    pub fn of_network(net: &Network) -> Switches {
+        Switches {
+            updating: net.areas.iter().map(|a| a.updating).collect(),
+            learning: net.classes.iter().map(|c| c.learning).collect(),
+        }
+    }
+
+    /// Every switch on, for a network of this shape.
+    pub fn all_on(areas: usize, classes: usize) -> Switches {
+        Switches {
+            updating: vec![true; areas],
+            learning: vec![true; classes],
+        }
+    }
+
+    /// Sets the switches of `engine` to these (from its next cycle).
+    pub fn apply(&self, engine: &mut dyn Engine) -> Result<(), EngineError> {
+        let mut p = engine.parameters();
+        if p.areas.len() != self.updating.len() || p.classes.len() != self.learning.len() {
+            return Err(EngineError::BadState(format!(
+                "switches for {} areas and {} classes, network has {} and {}",
+                self.updating.len(),
+                self.learning.len(),
+                p.areas.len(),
+                p.classes.len()
+            )));
+        }
+        for (a, &on) in p.areas.iter_mut().zip(&self.updating) {
+            a.updating = on;
+        }
+        for (c, &on) in p.classes.iter_mut().zip(&self.learning) {
+            c.learning = on;
+        }
+        engine.set_parameters(&p)
+    }
 }
 
 /// A loaded checkpoint.
@@ -103,6 +163,9 @@ pub struct Checkpoint {
     pub shape: NetworkShape,
     /// Each class' `(indptr, indices)`, to check it fits the re-grown network.
     pub structure: Vec<(Vec<u32>, Vec<u32>)>,
+    /// The run-time switches when it was written; resuming applies them
+    /// ([`Switches::apply`]).
+    pub switches: Switches,
 }
 
 /// The directory name of the checkpoint taken before cycle `cycle` in a
@@ -137,6 +200,23 @@ pub fn write(
     Ok(dir)
 }
 
+/// [`write`] with the switches given (a run's engine holds the switches
+/// as they stand: `Switches::of(&sim.engine.parameters())`), where `write`
+/// takes them from `net`.
+pub fn write_switched(
+    parent: &Path,
+    model: &Model,
+    net: &Network,
+    (cycle, run_end): (u64, u64),
+    state: &State,
+    world: &WorldState,
+    switches: &Switches,
+) -> Result<PathBuf, CheckpointError> {
+    let dir = parent.join(dir_name(cycle, run_end));
+    write_at_switched(&dir, model, net, cycle, state, world, switches)?;
+    Ok(dir)
+}
+
 /// Writes a checkpoint into the new directory `dir` (its parent is
 /// created), whole or not at all: the files go into a temporary directory
 /// beside it, renamed when complete.
@@ -152,6 +232,20 @@ pub fn write_at(
     cycle: u64,
     state: &State,
     world: &WorldState,
+) -> Result<(), CheckpointError> {
+    let switches = Switches::of_network(net);
+    write_at_switched(dir, model, net, cycle, state, world, &switches)
+}
+
+/// [`write_at`] with the switches given (see [`write_switched`]).
+pub fn write_at_switched(
+    dir: &Path,
+    model: &Model,
+    net: &Network,
+    cycle: u64,
+    state: &State,
+    world: &WorldState,
+    switches: &Switches,
 ) -> Result<(), CheckpointError> {
     if let Some(bad) = crate::engine::NonFinite::find(state) {
         return Err(invalid(
@@ -181,7 +275,7 @@ pub fn write_at(
             "exists; move it away (a checkpoint is written through this temporary name)",
         ));
     }
-    let written = write_files(&tmp, model, net, cycle, state, world)
+    let written = write_files(&tmp, model, net, cycle, state, world, switches)
         .and_then(|_| std::fs::rename(&tmp, dir).map_err(io(dir)));
     if written.is_err() {
         let _ = std::fs::remove_dir_all(&tmp);
@@ -197,6 +291,7 @@ fn write_files(
     cycle: u64,
     state: &State,
     world: &WorldState,
+    switches: &Switches,
 ) -> Result<(), CheckpointError> {
     std::fs::create_dir_all(tmp.join("areas")).map_err(io(tmp))?;
     std::fs::create_dir_all(tmp.join("links")).map_err(io(tmp))?;
@@ -232,6 +327,14 @@ fn write_files(
         model: serde_json::to_value(model.resolved()).map_err(|e| invalid(tmp, e.to_string()))?,
         world: world.clone(),
         network: NetworkShape::of(net),
+        // Written only when a switch is off: checkpoints of runs that use
+        // none stay as they were.
+        switches: (switches
+            .updating
+            .iter()
+            .chain(&switches.learning)
+            .any(|&on| !on))
+        .then(|| switches.clone()),
     };
     let text = serde_json::to_string_pretty(&header).map_err(|e| invalid(tmp, e.to_string()))?;
     npy::write_atomic(&tmp.join("checkpoint.json"), text.as_bytes()).map_err(io(tmp))
@@ -375,7 +478,23 @@ pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
         weights.push(m.data);
         structure.push((m.indptr, m.indices));
     }
+    let (n_areas, n_classes) = (header.network.areas.len(), header.network.classes.len());
+    let switches = header
+        .switches
+        .clone()
+        .unwrap_or_else(|| Switches::all_on(n_areas, n_classes));
+    if switches.updating.len() != n_areas || switches.learning.len() != n_classes {
+        return Err(invalid(
+            &hpath,
+            format!(
+                "switches: {} areas and {} classes, the network {n_areas} and {n_classes}",
+                switches.updating.len(),
+                switches.learning.len()
+            ),
+        ));
+    }
     Ok(Checkpoint {
+        switches,
         cycle: header.cycle,
         model,
         world: header.world,

@@ -27,6 +27,7 @@ pub fn area(
         kind,
         schedule,
         neuron,
+        updating: true,
     }
 }
 

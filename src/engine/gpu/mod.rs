@@ -18,7 +18,7 @@ pub mod sliced;
 use super::cpu::{check_state_shape, initial_state};
 use super::{Engine, EngineError, NonFinite};
 use crate::model::Sign;
-use crate::network::Network;
+use crate::network::{Network, Parameters};
 use crate::state::{AreaState, Stage, State};
 use params::{AreaParams, ClassEntry, CycleParams, LearnParams, LearnRule, ScanParams};
 use sliced::Sliced;
@@ -211,9 +211,112 @@ pub fn request_adapter() -> Result<(wgpu::Adapter, String), EngineError> {
     Ok((chosen, name))
 }
 
+/// Where a row chunk lies: its area, first row and rows, and its area's
+/// classes in the class table.
+#[derive(Clone, Copy, Debug)]
+struct ChunkPlace {
+    area: usize,
+    start: usize,
+    rows: usize,
+    class_first: u32,
+    class_count: u32,
+}
+
+/// Whether class `k` learns inside its sink area's kernel: it learns on
+/// the area's own schedule, learning is on and the area updates (any other
+/// learning runs in its own kernel, as the reference runs it regardless of
+/// the area's update).
+fn fused_of(net: &Network, k: usize) -> bool {
+    let c = &net.classes[k];
+    let area = &net.areas[c.to];
+    c.learning
+        && area.updating
+        && c.learn
+            .as_ref()
+            .is_some_and(|l| area.is_neural() && l.schedule == area.schedule)
+}
+
+/// The class table entry of class `k`.
+fn class_entry(net: &Network, node_offset: &[u64], k: usize) -> ClassEntry {
+    let c = &net.classes[k];
+    ClassEntry {
+        source_node: node_offset[c.from] as u32,
+        sign: (c.sign == Sign::Inhibitory) as u32,
+        threshold: c.threshold,
+        scale: c.scale,
+        learn: learn_rule(c, fused_of(net, k)),
+    }
+}
+
+/// A class' learning rule as the kernels read it (zero if it has none).
+fn learn_rule(c: &crate::network::ClassNet, fused: bool) -> LearnRule {
+    c.learn
+        .as_ref()
+        .map_or(LearnRule::default(), |l| LearnRule {
+            rule: l.rule,
+            rate: l.rate,
+            theta_post: l.theta_post,
+            theta_pre: l.theta_pre,
+            fused: fused as u32,
+        })
+}
+
+/// The area kernel's record of one row chunk.
+fn area_record(net: &Network, node_offset: &[u64], total: u64, at: &ChunkPlace) -> AreaParams {
+    let a = at.area;
+    let p = &net.areas[a].neuron;
+    AreaParams {
+        node_offset: (node_offset[a] + at.start as u64) as u32,
+        rows: at.rows as u32,
+        first_node: at.start as u32,
+        area_index: a as u32,
+        total_nodes: total as u32,
+        class_first: at.class_first,
+        class_count: at.class_count,
+        seed_lo: net.seed as u32,
+        seed_hi: (net.seed >> 32) as u32,
+        theta_inhibition: p.theta_inhibition,
+        eps_inhibition: p.eps_inhibition,
+        theta_output: p.theta_output,
+        eps_output: p.eps_output,
+        decay: p.decay,
+        depression_growth: p.depression_growth,
+        depression_decay: p.depression_decay,
+        depression_threshold: p.depression_threshold,
+        refractory_cycles: p.refractory_cycles,
+        refractory_gain: p.refractory_gain(),
+        average_damping: p.average_damping,
+        noise_mean: p.noise.mean,
+        noise_sd: p.noise.sd,
+        _pad0: 0,
+        _pad1: 0,
+    }
+}
+
+/// The learning kernel's record of class `k` (slot pointers at
+/// `row_ptr_base`) in one row chunk.
+fn learn_record(
+    net: &Network,
+    node_offset: &[u64],
+    at: &ChunkPlace,
+    k: usize,
+    row_ptr_base: usize,
+) -> LearnParams {
+    let c = &net.classes[k];
+    LearnParams {
+        sink_node: (node_offset[at.area] + at.start as u64) as u32,
+        source_node: node_offset[c.from] as u32,
+        rows: at.rows as u32,
+        row_ptr_base: row_ptr_base as u32,
+        learn: learn_rule(c, false),
+    }
+}
+
 /// One row chunk of one sink area's incoming links on the device, each
 /// class' links in the sliced layout ([`sliced`]).
 struct Chunk {
+    /// What its parameter records are made from.
+    place: ChunkPlace,
     /// The area's first row in the chunk.
     first_row: usize,
     /// Sink rows in the chunk.
@@ -242,6 +345,8 @@ struct AreaGpu {
 struct ClassGpu {
     area: usize,
     slot: usize,
+    /// Its entry in the class table.
+    table_index: u32,
     fused: bool,
     learn_offsets: Vec<u32>,
 }
@@ -306,8 +411,11 @@ pub struct GpuEngine {
     bind_area_params: wgpu::BindGroup,
     /// Group 2 of learning (learning class chunk parameters).
     bind_learn_params: wgpu::BindGroup,
-    /// Keeps the class table alive (bound in `bind_area_state`).
-    _class_table: wgpu::Buffer,
+    /// The class table (bound in `bind_area_state`), rewritten by
+    /// `set_parameters`.
+    class_table: wgpu::Buffer,
+    /// Every dynamic uniform record (area chunks, learning, scan).
+    params: wgpu::Buffer,
     cycles: wgpu::Buffer,
     cycle_slots: u32,
     /// Stride of the dynamic uniform records.
@@ -605,32 +713,12 @@ impl GpuEngine {
                 .collect();
             let class_first = class_table.len() as u32;
             for &k in &slots {
-                let c = &net.classes[k];
-                // Learning on the area's own schedule runs inside the area
-                // kernel; any other learns in its own kernel.
-                let fused = c
-                    .learn
-                    .as_ref()
-                    .is_some_and(|l| area.is_neural() && l.schedule == area.schedule);
-                class_table.push(ClassEntry {
-                    source_node: node_offset[c.from] as u32,
-                    sign: (c.sign == Sign::Inhibitory) as u32,
-                    threshold: c.threshold,
-                    scale: c.scale,
-                    learn: c
-                        .learn
-                        .as_ref()
-                        .map_or(LearnRule::default(), |l| LearnRule {
-                            rule: l.rule,
-                            rate: l.rate,
-                            theta_post: l.theta_post,
-                            theta_pre: l.theta_pre,
-                            fused: fused as u32,
-                        }),
-                });
+                let fused = fused_of(&net, k);
+                class_table.push(class_entry(&net, &node_offset, k));
                 classes[k] = Some(ClassGpu {
                     area: a,
                     slot: 0,
+                    table_index: class_table.len() as u32 - 1,
                     fused,
                     learn_offsets: Vec::new(),
                 });
@@ -650,8 +738,6 @@ impl GpuEngine {
             }
             let mut merged = crate::csr::Csr::empty(n, 0);
             merged.row_ptr = merged_ptr.into();
-            let any_learn = slots.iter().any(|&k| net.classes[k].learn.is_some());
-            let p = &area.neuron;
             let mut chunks = Vec::new();
             for (start, end) in merged.chunks(chunk_limit as usize) {
                 let rows = end - start;
@@ -681,49 +767,21 @@ impl GpuEngine {
                 let ci = upload("col_idx", bytemuck::cast_slice(&cols));
                 // Filled by `set_state` with the initial state below.
                 let wt = mk("weights", 4 * cols.len() as u64);
-                let ap = AreaParams {
-                    node_offset: (node_offset[a] + start as u64) as u32,
-                    rows: rows as u32,
-                    first_node: start as u32,
-                    area_index: a as u32,
-                    total_nodes: total as u32,
+                let place = ChunkPlace {
+                    area: a,
+                    start,
+                    rows,
                     class_first,
                     class_count: slots.len() as u32,
-                    seed_lo: net.seed as u32,
-                    seed_hi: (net.seed >> 32) as u32,
-                    theta_inhibition: p.theta_inhibition,
-                    eps_inhibition: p.eps_inhibition,
-                    theta_output: p.theta_output,
-                    eps_output: p.eps_output,
-                    decay: p.decay,
-                    depression_growth: p.depression_growth,
-                    depression_decay: p.depression_decay,
-                    depression_threshold: p.depression_threshold,
-                    refractory_cycles: p.refractory_cycles,
-                    refractory_gain: p.refractory_gain(),
-                    average_damping: p.average_damping,
-                    noise_mean: p.noise.mean,
-                    noise_sd: p.noise.sd,
-                    _pad0: 0,
-                    _pad1: 0,
                 };
+                let ap = area_record(&net, &node_offset, total, &place);
+                // Every class gets a learning record, so that a rule given
+                // at run time (`set_parameters`) needs no new record.
                 for (j, &k) in slots.iter().enumerate() {
-                    let c = &net.classes[k];
-                    if c.learn.is_some() {
-                        let lp = LearnParams {
-                            sink_node: (node_offset[a] + start as u64) as u32,
-                            source_node: node_offset[c.from] as u32,
-                            rows: rows as u32,
-                            row_ptr_base: (j * words) as u32,
-                            learn: LearnRule {
-                                fused: 0,
-                                ..class_table[class_first as usize + j].learn
-                            },
-                        };
-                        let off = push_record(bytemuck::bytes_of(&lp));
-                        if let Some(cg) = classes[k].as_mut() {
-                            cg.learn_offsets.push(off);
-                        }
+                    let lp = learn_record(&net, &node_offset, &place, k, j * words);
+                    let off = push_record(bytemuck::bytes_of(&lp));
+                    if let Some(cg) = classes[k].as_mut() {
+                        cg.learn_offsets.push(off);
                     }
                 }
                 let bind_read = device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -731,14 +789,15 @@ impl GpuEngine {
                     layout: &l_csr_read,
                     entries: &[whole(&rp, 0), whole(&ci, 1), whole(&wt, 2)],
                 });
-                let bind_learn = any_learn.then(|| {
-                    device.create_bind_group(&wgpu::BindGroupDescriptor {
-                        label: Some("csr learn"),
-                        layout: &l_csr_learn,
-                        entries: &[whole(&rp, 0), whole(&ci, 1), whole(&wt, 2)],
-                    })
-                });
+                // Made for every chunk: learning switched on at run time
+                // needs it.
+                let bind_learn = Some(device.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("csr learn"),
+                    layout: &l_csr_learn,
+                    entries: &[whole(&rp, 0), whole(&ci, 1), whole(&wt, 2)],
+                }));
                 chunks.push(Chunk {
+                    place,
                     first_row: start,
                     rows: rows as u32,
                     weights: wt,
@@ -913,7 +972,8 @@ impl GpuEngine {
             bind_learn_state,
             bind_area_params,
             bind_learn_params,
-            _class_table: class_table_buf,
+            class_table: class_table_buf,
+            params,
             cycles,
             cycle_slots,
             stride,
@@ -1115,6 +1175,37 @@ impl GpuEngine {
             .collect()
     }
 
+    /// Every parameter record `set_parameters` may change, as
+    /// `(buffer offset, bytes)` made from the network as it stands: the
+    /// area chunk records and learning records (in `params`), then the
+    /// class table entries (in `class_table`, `table` true).
+    fn parameter_records(&self) -> Vec<(bool, u64, Vec<u8>)> {
+        let net = &self.net;
+        let mut out = Vec::new();
+        for area in &self.areas {
+            for ch in &area.chunks {
+                let ap = area_record(net, &self.node_offset, self.total_nodes, &ch.place);
+                out.push((
+                    false,
+                    ch.param_offset as u64,
+                    bytemuck::bytes_of(&ap).to_vec(),
+                ));
+            }
+        }
+        for (k, c) in self.classes.iter().enumerate() {
+            let chunks = &self.areas[c.area].chunks;
+            for (ch, &off) in chunks.iter().zip(&c.learn_offsets) {
+                let words = sliced::pointer_words(ch.place.rows);
+                let lp = learn_record(net, &self.node_offset, &ch.place, k, c.slot * words);
+                out.push((false, off as u64, bytemuck::bytes_of(&lp).to_vec()));
+            }
+            let entry = class_entry(net, &self.node_offset, k);
+            let at = c.table_index as u64 * std::mem::size_of::<ClassEntry>() as u64;
+            out.push((true, at, bytemuck::bytes_of(&entry).to_vec()));
+        }
+        out
+    }
+
     /// Err once a callback or a timeout has poisoned the engine.
     fn check(&self) -> Result<(), EngineError> {
         let g = self.poison.lock().unwrap_or_else(|e| e.into_inner());
@@ -1169,16 +1260,8 @@ impl GpuEngine {
     /// record is in slot `slot`. Returns false if nothing fires.
     fn encode_cycle(&self, enc: &mut wgpu::CommandEncoder, t: u64, slot: u32) -> bool {
         let net = &self.net;
-        let fires: Vec<bool> = net
-            .areas
-            .iter()
-            .map(|a| a.is_neural() && a.schedule.fires(t))
-            .collect();
-        let learns: Vec<bool> = net
-            .classes
-            .iter()
-            .map(|c| c.learn.as_ref().is_some_and(|l| l.schedule.fires(t)))
-            .collect();
+        let fires: Vec<bool> = net.areas.iter().map(|a| a.updates_at(t)).collect();
+        let learns: Vec<bool> = net.classes.iter().map(|c| c.learns_at(t)).collect();
         if !fires.iter().any(|&f| f) && !learns.iter().any(|&l| l) {
             return false;
         }
@@ -1425,6 +1508,38 @@ impl Engine for GpuEngine {
 
     fn run(&mut self, from: u64, to: u64) -> Result<(), EngineError> {
         self.run_cycles(from, to)
+    }
+
+    fn parameters(&self) -> Parameters {
+        self.net.parameters()
+    }
+
+    /// Takes the parameters into the host network (schedules, switches)
+    /// and re-uploads only the records whose bytes changed; queued before
+    /// the next cycle's submission, so they hold from the next cycle on.
+    fn set_parameters(&mut self, p: &Parameters) -> Result<(), EngineError> {
+        self.check()?;
+        p.check(&self.net)?;
+        let before = self.parameter_records();
+        self.net.set_parameters(p)?;
+        for (k, c) in self.classes.iter_mut().enumerate() {
+            c.fused = fused_of(&self.net, k);
+        }
+        for (a, area) in self.areas.iter_mut().enumerate() {
+            area.fused = self.classes.iter().any(|c| c.area == a && c.fused);
+        }
+        let after = self.parameter_records();
+        for (old, (table, off, bytes)) in before.iter().zip(&after) {
+            if old.2 != *bytes {
+                let buf = if *table {
+                    &self.class_table
+                } else {
+                    &self.params
+                };
+                self.queue.write_buffer(buf, *off, bytes);
+            }
+        }
+        self.check()
     }
 
     fn read_stage(&mut self, area: usize, stage: Stage) -> Result<Vec<f32>, EngineError> {
@@ -1680,6 +1795,7 @@ mod tests {
                 kind: AreaKind::Cortical,
                 schedule: Schedule::every_cycle(),
                 neuron: NeuronParams::default(),
+                updating: true,
             }],
             classes: vec![],
         }
