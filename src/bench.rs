@@ -1,4 +1,4 @@
-//! `nsp bench`: grow, warm up and time models on engines (issue 6).
+//! `nsp bench`: grow, warm up and time models on engines.
 //!
 //! Per model: grow it (timed), then per engine: build it, put a fixed
 //! pattern on the input areas (the world's first input phase where the
@@ -83,6 +83,10 @@ pub struct BenchRow {
     /// cycles (run again with the counters on).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub profile: Option<Profile>,
+    /// Seconds one cycle of the model's world takes on the CPU alone (the
+    /// input phase, and the arm's move with its path checked when it
+    /// fires; see [`world_s_per_cycle`]); 0 without a world.
+    pub world_s_per_cycle: f64,
 }
 
 /// Bytes and link updates of one cycle.
@@ -192,6 +196,31 @@ pub fn bench_inputs(model: &Model, net: &Network) -> Vec<(usize, Vec<f32>)> {
         out.push((a, v));
     }
     out
+}
+
+/// Seconds a cycle of `model`'s world takes, over `cycles` cycles: the
+/// input phase (objects, oscillators, the eye) and, when the arm fires, its
+/// move with collisions checked along the path. The sender drive swings
+/// every joint back and forth (period 50 cycles, joints out of phase), so
+/// the arm moves, meets its limits and, in a crowded world, its obstacles.
+pub fn world_s_per_cycle(model: &Model, cycles: u64) -> f64 {
+    let mut world = World::new(model);
+    let joints = world.arm().map_or(0, |a| a.joints());
+    let t0 = Instant::now();
+    for t in 0..cycles {
+        std::hint::black_box(world.input_phase(t));
+        if world.arm_fires(t) {
+            let drive: Vec<f32> = (0..joints)
+                .flat_map(|j| {
+                    let phase = std::f32::consts::TAU * (t % 50) as f32 / 50.0 + j as f32;
+                    let ag = 0.5 + 0.5 * phase.sin();
+                    [ag, 1.0 - ag]
+                })
+                .collect();
+            std::hint::black_box(world.output_effect(&drive));
+        }
+    }
+    t0.elapsed().as_secs_f64() / cycles.max(1) as f64
 }
 
 /// Builds the engine a row asks for: `cpu` is the multi-core engine,
@@ -305,6 +334,15 @@ pub fn run(opts: &BenchOptions) -> Result<Vec<BenchRow>, BenchError> {
         let growth_s = t0.elapsed().as_secs_f64();
         let inputs = bench_inputs(&model, &net);
         let (bytes, updates) = mean_traffic(&net, opts.warmup, opts.warmup + opts.cycles);
+        let has_world = model.world.arm.is_some()
+            || model.world.eye.is_some()
+            || !model.world.oscillators.is_empty()
+            || !model.world.objects.is_empty();
+        let world_s = if has_world {
+            world_s_per_cycle(&model, opts.cycles.max(100))
+        } else {
+            0.0
+        };
         for &backend in &opts.engines {
             let (mut engine, probe_gb_per_s, probe_kind) =
                 match engine_and_probe(backend, &net, probe, mib as u64) {
@@ -356,6 +394,7 @@ pub fn run(opts: &BenchOptions) -> Result<Vec<BenchRow>, BenchError> {
                 probe_gb_per_s,
                 probe: probe_kind.to_string(),
                 profile,
+                world_s_per_cycle: world_s,
             });
         }
     }
@@ -389,6 +428,17 @@ pub fn table(rows: &[BenchRow]) -> String {
             r.gb_per_s,
             100.0 * r.gb_per_s / r.probe_gb_per_s.max(1e-9)
         );
+    }
+    // The world runs on the CPU whatever the engine: one line per model.
+    let mut seen = Vec::new();
+    for r in rows.iter().filter(|r| r.world_s_per_cycle > 0.0) {
+        if !seen.contains(&&r.model) {
+            seen.push(&r.model);
+            s += &format!(
+                "{}: world step {:.3e} s/cycle on the CPU (input phase + arm move, path checked)\n",
+                r.model, r.world_s_per_cycle
+            );
+        }
     }
     s
 }

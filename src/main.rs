@@ -77,6 +77,9 @@ struct JobArgs {
     /// Write DIR/checkpoints/cycle_NNNNNN/ every N cycles.
     #[arg(long, allow_negative_numbers = true)]
     checkpoint_every: Option<u64>,
+    /// Save the weights of the classes that learn every N cycles, in DIR/links/cycle_NNNNNN/ (for `nsp render weights DIR --animate`).
+    #[arg(long, allow_negative_numbers = true)]
+    weights_every: Option<u64>,
 }
 
 #[derive(Subcommand)]
@@ -199,12 +202,19 @@ enum RenderCommand {
         #[arg(long, value_name = "LO,HI", allow_hyphen_values = true, value_parser = parse_range)]
         range: Option<(f32, f32)>,
     },
-    /// A weight file (LINK.CLASS.npz) as a mesh-of-meshes PNG.
+    /// A weight file (LINK.CLASS.npz) as a mesh-of-meshes PNG; with --animate, a run directory's weights over time as a GIF flip-book.
     Weights {
+        /// A weight file, or with --animate a run's output directory.
         file: PathBuf,
-        /// Output PNG (default: FILE with .png).
+        /// Output PNG (default: FILE with .png); with --animate, the GIF (default DIR/figures/LINK.CLASS.weights.gif).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// The flip-book of the weights `nsp run --weights-every N` saved, one GIF per class that learns.
+        #[arg(long)]
+        animate: bool,
+        /// With --animate: only this class (LINK.CLASS).
+        #[arg(long, requires = "animate")]
+        class: Option<String>,
         /// Source sheet WxH (default: from the run's manifest, or square).
         #[arg(long, value_parser = parse_shape)]
         source: Option<(usize, usize)>,
@@ -384,6 +394,19 @@ fn render_weights_cmd(
     Ok(())
 }
 
+fn render_weights_animate_cmd(
+    run: PathBuf,
+    out: Option<PathBuf>,
+    class: Option<String>,
+) -> anyhow::Result<()> {
+    let made = nsp::render::weights_anim::animate_weights(&run, class.as_deref(), out.as_deref())
+        .map_err(|e| InputError(e.to_string()))?;
+    for a in made {
+        eprintln!("nsp: {} ({} frames)", a.gif.display(), a.cycles.len());
+    }
+    Ok(())
+}
+
 fn render_density_cmd(
     file: PathBuf,
     frame: i64,
@@ -457,6 +480,7 @@ fn run_cmd(
         force: job.force,
         quiet: job.quiet,
         checkpoint_every: job.checkpoint_every,
+        weights_every: job.weights_every,
         resume,
         // SIGINT and SIGTERM stop the run after its current cycle.
         stop: nsp::interrupt::StopFlag::on_signals().ok(),
@@ -556,8 +580,16 @@ fn main() -> ExitCode {
         Some(Command::Render(RenderCommand::Weights {
             file,
             out,
+            animate: true,
+            class,
+            ..
+        })) => render_weights_animate_cmd(file, out, class),
+        Some(Command::Render(RenderCommand::Weights {
+            file,
+            out,
             source,
             sink,
+            ..
         })) => render_weights_cmd(file, out, source, sink),
         Some(Command::Render(RenderCommand::Density {
             file,

@@ -5,6 +5,7 @@
 
 mod observers;
 pub mod resume;
+pub mod weights_over_time;
 
 use crate::engine::{self, Backend, Engine};
 use crate::growth;
@@ -39,6 +40,9 @@ pub struct RunOptions {
     pub quiet: bool,
     /// Write a checkpoint every N cycles.
     pub checkpoint_every: Option<u64>,
+    /// Save the weights of the classes that learn every N cycles, into
+    /// `DIR/links/cycle_N/` (see [`weights_over_time`]).
+    pub weights_every: Option<u64>,
     /// Continue from this checkpoint instead of starting a model at cycle 0.
     pub resume: Option<PathBuf>,
     /// Raised, the run stops after its current cycle and ends cleanly.
@@ -59,6 +63,7 @@ impl Default for RunOptions {
             force: false,
             quiet: false,
             checkpoint_every: None,
+            weights_every: None,
             resume: None,
             stop: None,
         }
@@ -179,6 +184,9 @@ pub fn prepare(opts: &RunOptions) -> Result<Prepared, RunError> {
     model.cycles = start + cycles;
     if opts.checkpoint_every == Some(0) {
         return Err(ModelError::new("--checkpoint-every", "must be at least 1 (got 0)").into());
+    }
+    if opts.weights_every == Some(0) {
+        return Err(ModelError::new("--weights-every", "must be at least 1 (got 0)").into());
     }
     let (spec, spec_path) = match &opts.record {
         Some(s) => (s.clone(), "--record"),
@@ -308,6 +316,8 @@ struct Job<'a> {
     device: String,
     growth_s: f64,
     t0: Instant,
+    /// The cycles whose weights `--weights-every` saved so far.
+    weights_saved: RefCell<Vec<u64>>,
 }
 
 /// Runs a whole job: grow, simulate, record, draw, write the manifest.
@@ -385,6 +395,7 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
         device: sim.engine.device_name(),
         growth_s,
         t0,
+        weights_saved: RefCell::new(Vec::new()),
     };
     write_manifest(&job, &Ending::Running)?;
     match simulate(&job, &mut sim) {
@@ -479,6 +490,13 @@ fn simulate_observed(job: &Job, sim: &mut Simulation) -> Result<Ending, RunError
         end,
         last: None,
     };
+    let mut weight_saver = opts.weights_every.map(|every| weights_over_time::Saver {
+        links: out.join("links"),
+        net,
+        every,
+        end,
+        saved: &job.weights_saved,
+    });
     let progress = crate::progress::Progress::new(job.cycles, opts.quiet);
     let t1 = Instant::now();
     let stop = opts.stop.clone().unwrap_or_default();
@@ -493,6 +511,9 @@ fn simulate_observed(job: &Job, sim: &mut Simulation) -> Result<Ending, RunError
             observers.push(d);
         }
         observers.push(&mut checkpointer);
+        if let Some(w) = weight_saver.as_mut() {
+            observers.push(w);
+        }
         sim.run_until(end, &mut observers, |cycle| {
             progress.tick(cycle - job.start);
             !stop.is_raised()
@@ -606,6 +627,13 @@ fn write_manifest(job: &Job, ending: &Ending) -> Result<(), RunError> {
             Ending::Failed(message) => Some(message.clone()),
             _ => None,
         },
+        weights_over_time: job.opts.weights_every.map(|every| WeightsOverTime {
+            every,
+            classes: weights_over_time::learning_classes(net)
+                .map(|c| c.name.clone())
+                .collect(),
+            cycles: job.weights_saved.borrow().clone(),
+        }),
     };
     let text = manifest
         .to_json()

@@ -3,7 +3,9 @@
 //! the checkpoint round trip.
 
 use nsp::model::Model;
-use nsp::world::{Eye, MoveOutcome, RefuseReason, Shape, World, WorldState};
+use nsp::world::sweep::{self, Body, Surroundings};
+use nsp::world::{Eye, MoveOutcome, ObjectNow, RefuseReason, Shape, World, WorldState};
+use nsp::model::ObjectShape;
 use serde_json::{json, Value};
 use std::f32::consts::PI;
 
@@ -338,11 +340,215 @@ fn an_arm_already_touching_an_object_can_move_away() {
     // The object sits on segment 0 from the start: moving is still allowed,
     // and reported contacts show the touch.
     let mut w = folding_arm(json!([{"shape": "disc", "center": [0.5, 0.05], "radius": 0.2}]));
-    assert_eq!(w.arm().unwrap().contacts(w.objects()).len(), 1);
+    assert_eq!(w.arm().unwrap().contacts(&w.surroundings()).len(), 1);
     assert_eq!(
         w.output_effect(&[0.5, 0.6, 0.5, 0.5, 0.5, 0.5]),
         Some(MoveOutcome::Moved)
     );
+}
+
+/// A one-joint arm of length 2 at `angle`, thin (width 0.05), whose joint
+/// turns by `10 * (agonist - antagonist)` radians in one move (up to 3).
+fn fast_arm(angle: f32, world: Value) -> World {
+    let mut world = world;
+    world["arm"] = json!({
+        "sender": "sender", "lengths": [2.0], "width": 0.05, "angles": [angle],
+        "limits": [[-3.0, 3.0]], "gain": 10.0, "decay": 0.0, "change": 1.0,
+        "v_floor": -3.0, "v_ceiling": 3.0
+    });
+    World::new(&model(1, [8, 8], world))
+}
+
+/// Whether the arm, with its angles set to `angles`, touches anything.
+fn end_touches(w: &World, angles: &[f32]) -> bool {
+    let mut arm = w.arm().unwrap().clone();
+    arm.set_motion(angles, &vec![0.0; angles.len()]);
+    !arm.contacts(&w.surroundings()).is_empty()
+}
+
+#[test]
+fn a_fast_joint_does_not_pass_through_a_thin_object() {
+    // A rectangle 0.02 thick across the path at x = 1.5; the joint swings
+    // from -0.5 to +0.5 rad in one move. Neither end touches it, so the old
+    // end-only check let the segment pass through.
+    for thin in [
+        json!({"shape": "rect", "center": [1.5, 0.0], "size": [0.02, 0.4]}),
+        json!({"shape": "disc", "center": [1.2, 0.05], "radius": 0.01}),
+    ] {
+        let mut w = fast_arm(-0.5, json!({"objects": [thin]}));
+        assert!(!end_touches(&w, &[-0.5]) && !end_touches(&w, &[0.5]), "{thin}");
+        assert_eq!(
+            w.output_effect(&[0.55, 0.45]),
+            Some(MoveOutcome::Refused(RefuseReason::Object {
+                segment: 0,
+                object: 0
+            })),
+            "{thin}"
+        );
+        assert_eq!(w.arm().unwrap().angles(), &[-0.5]);
+        assert_eq!(w.arm().unwrap().velocities(), &[0.0]);
+        // Control: the same swing away from the object is taken.
+        assert_eq!(w.output_effect(&[0.45, 0.55]), Some(MoveOutcome::Moved));
+        assert!((w.arm().unwrap().angles()[0] + 1.5).abs() < 1e-6);
+    }
+    // Control: with no object the same fast swing is taken whole.
+    let mut w = fast_arm(-0.5, json!({}));
+    assert_eq!(w.output_effect(&[0.55, 0.45]), Some(MoveOutcome::Moved));
+    assert!((w.arm().unwrap().angles()[0] - 0.5).abs() < 1e-6);
+}
+
+#[test]
+fn a_fold_through_itself_is_refused_though_both_ends_are_free() {
+    // Segment 2 swings about joint 2 from pointing left-up (abs 3.0 rad)
+    // round through pointing down, across segment 0, to abs 5.5 rad.
+    let world = |a2: f32| {
+        World::new(&model(
+            3,
+            [8, 8],
+            json!({"arm": {"sender": "sender", "lengths": [1.0, 0.3, 1.0], "width": 0.05,
+                    "angles": [0.0, 2.0, a2], "limits": [[-4.0, 4.0], [-4.0, 4.0], [-4.0, 4.0]],
+                    "gain": 10.0, "decay": 0.0, "change": 1.0, "v_floor": -3.0, "v_ceiling": 3.0}}),
+        ))
+    };
+    let mut w = world(1.0);
+    assert!(!end_touches(&w, &[0.0, 2.0, 1.0]) && !end_touches(&w, &[0.0, 2.0, 3.5]));
+    let turn = [0.5, 0.5, 0.5, 0.5, 0.625, 0.375];
+    assert_eq!(
+        w.output_effect(&turn),
+        Some(MoveOutcome::Refused(RefuseReason::SelfIntersection {
+            segments: [0, 2]
+        }))
+    );
+    assert_eq!(w.arm().unwrap().angles(), &[0.0, 2.0, 1.0]);
+    // Control: a smaller turn (to abs 3.3 rad, short of segment 0) is taken.
+    assert_eq!(
+        w.output_effect(&[0.5, 0.5, 0.5, 0.5, 0.515, 0.485]),
+        Some(MoveOutcome::Moved)
+    );
+}
+
+#[test]
+fn the_arm_stays_inside_the_bounds_along_its_path() {
+    // The tip passes x = 2.0 at angle 0, outside x1 = 1.9; at +-1.2 rad it
+    // is inside. An end-only check would take the swing.
+    let mut w = fast_arm(1.2, json!({"bounds": [-3.0, -3.0, 1.9, 1.95]}));
+    assert!(!end_touches(&w, &[1.2]) && !end_touches(&w, &[-1.2]));
+    assert_eq!(
+        w.output_effect(&[0.38, 0.62]),
+        Some(MoveOutcome::Refused(RefuseReason::Bounds { segment: 0 }))
+    );
+    assert_eq!(w.arm().unwrap().angles(), &[1.2]);
+    // Control: the same swing in a wider world is taken.
+    let mut w = fast_arm(1.2, json!({"bounds": [-3.0, -3.0, 3.0, 3.0]}));
+    assert_eq!(w.output_effect(&[0.38, 0.62]), Some(MoveOutcome::Moved));
+}
+
+/// xorshift64*: a reproducible stream of numbers in [0, 1).
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f32 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        (self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 40) as f32 / (1u64 << 24) as f32
+    }
+    fn range(&mut self, lo: f32, hi: f32) -> f32 {
+        lo + (hi - lo) * self.next()
+    }
+}
+
+/// Every contact of the configurations a `samples`-step sampling of the
+/// path from `from` to `to` meets (without repeats).
+fn contacts_along(
+    body: Body,
+    from: &[f32],
+    to: &[f32],
+    around: &Surroundings,
+    samples: usize,
+) -> Vec<RefuseReason> {
+    let mut out = Vec::new();
+    for i in 0..=samples {
+        let s = i as f32 / samples as f32;
+        let a: Vec<f32> = from.iter().zip(to).map(|(x, y)| x + s * (y - x)).collect();
+        for c in sweep::contacts(&sweep::positions(body.base, body.lengths, &a), body.width, around) {
+            if !out.contains(&c) {
+                out.push(c);
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn the_sweep_agrees_with_a_dense_sampling_of_the_path() {
+    // Random three-joint arms among thin objects, on several seeds. Every
+    // contact the sweep reports is new (not there at the start) and real (a
+    // sampling of the path meets it); every contact deeper than the sweep's
+    // stated resolution that a 10,000-step sampling meets, the sweep finds
+    // too; and an end-only check misses some of them.
+    let (mut deep, mut path_only) = (0, 0);
+    for seed in 1..=4u64 {
+        let mut rng = Rng(0x9e37_79b9_7f4a_7c15 ^ seed);
+        for _ in 0..50 {
+            let lengths: Vec<f32> = (0..3).map(|_| rng.range(0.3, 1.2)).collect();
+            let width = rng.range(0.02, 0.15);
+            let objects: Vec<ObjectNow> = (0..3)
+                .map(|_| {
+                    let disc = rng.next() < 0.5;
+                    ObjectNow {
+                        shape: if disc { ObjectShape::Disc } else { ObjectShape::Rect },
+                        center: [rng.range(-2.5, 2.5), rng.range(-2.5, 2.5)],
+                        radius: rng.range(0.005, 0.1),
+                        size: [rng.range(0.005, 0.05), rng.range(0.2, 1.0)],
+                        velocity: [0.0, 0.0],
+                    }
+                })
+                .collect();
+            let around = Surroundings {
+                objects: &objects,
+                bounds: [-2.8, -2.8, 2.8, 2.8],
+            };
+            let from: Vec<f32> = (0..3).map(|_| rng.range(-2.0, 2.0)).collect();
+            let to: Vec<f32> = from.iter().map(|a| a + rng.range(-1.5, 1.5)).collect();
+            let body = Body {
+                base: [0.0, 0.0],
+                lengths: &lengths,
+                width,
+            };
+            let at = |a: &[f32]| sweep::positions(body.base, &lengths, a);
+            let start = sweep::contacts(&at(&from), width, &around);
+            let (hit, looks) = sweep::first_new_contact(body, &from, &to, &around);
+            assert!(looks <= 4098, "{looks}");
+            if let Some(h) = hit {
+                assert!(!start.contains(&h), "seed {seed}: {h:?} was there at the start");
+                // Slightly wider, so that the sampling cannot step over it.
+                let wide = Body { width: width + 0.01, ..body };
+                assert!(contacts_along(wide, &from, &to, &around, 10_000).contains(&h), "{h:?}");
+            }
+            // A body thinner by twice the deepest penetration the sweep may
+            // step over (and a margin for rounding) touches only where the
+            // real one goes deeper than the resolution.
+            let reach: f32 = lengths.iter().sum();
+            let speed = reach * from.iter().zip(&to).map(|(a, b)| (b - a).abs()).sum::<f32>();
+            let thin = Body {
+                width: width - 2.0 * speed * sweep::MIN_STEP - 1e-4,
+                ..body
+            };
+            let deep_new = contacts_along(thin, &from, &to, &around, 10_000)
+                .into_iter()
+                .any(|c| !start.contains(&c));
+            if deep_new {
+                assert!(hit.is_some(), "seed {seed}: the sweep missed a contact");
+                deep += 1;
+                let end = sweep::contacts(&at(&to), width, &around);
+                if end.iter().all(|c| start.contains(c)) {
+                    path_only += 1;
+                }
+            }
+        }
+    }
+    assert!(deep >= 10, "only {deep} colliding cases: the test is too easy");
+    assert!(path_only >= 2, "only {path_only} contacts along the path alone");
 }
 
 #[test]

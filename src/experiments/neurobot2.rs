@@ -183,7 +183,9 @@ impl Observer for ArmLog {
             Some(MoveOutcome::Refused(RefuseReason::SelfIntersection { .. })) => {
                 self.refused_self += 1
             }
-            Some(MoveOutcome::Refused(RefuseReason::Object { .. })) => self.refused_object += 1,
+            Some(MoveOutcome::Refused(
+                RefuseReason::Object { .. } | RefuseReason::Bounds { .. },
+            )) => self.refused_object += 1,
             None => {}
         }
         if let Some(arm) = sim.world.arm() {

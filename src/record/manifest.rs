@@ -91,6 +91,30 @@ pub struct Manifest {
     /// A failed run's error.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
+    /// With `--weights-every`: the weights saved during the run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub weights_over_time: Option<WeightsOverTime>,
+}
+
+/// The weights `nsp run --weights-every N` saved: `links/cycle_C/LINK.CLASS.npz`
+/// for every listed cycle `C` (the cycles run before it was taken) and
+/// class, beside `links/initial` (cycle `start_cycle`) and `links/final`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WeightsOverTime {
+    pub every: u64,
+    /// `LINK.CLASS` of the classes that learn (only those are saved).
+    pub classes: Vec<String>,
+    /// Ascending; each one's folder was complete when it was listed.
+    pub cycles: Vec<u64>,
+}
+
+impl WeightsOverTime {
+    /// The folder below `DIR/links` of the weights saved before cycle
+    /// `cycle` in a run that ends at `end` (named like checkpoints, so
+    /// they sort).
+    pub fn dir_name(cycle: u64, end: u64) -> String {
+        super::checkpoint::dir_name(cycle, end)
+    }
 }
 
 fn completed() -> Status {

@@ -59,17 +59,6 @@ impl CsrFile {
         self.indices.len()
     }
 
-    /// The matrix as the crate's [`Csr`].
-    pub fn to_csr(&self) -> Csr {
-        Csr {
-            rows: self.rows,
-            cols: self.cols,
-            row_ptr: self.indptr.clone().into(),
-            col_idx: self.indices.clone().into(),
-            weights: self.data.clone(),
-        }
-    }
-
     /// Into the crate's [`Csr`] without copying.
     pub fn into_csr(self) -> Csr {
         Csr {

@@ -241,7 +241,9 @@ const FOLDERS: &[Folder] = &[
     },
     Folder {
         path: "figures",
-        owns: |n| n.ends_with(".initial.png") || n.ends_with(".final.png"),
+        owns: |n| {
+            n.ends_with(".initial.png") || n.ends_with(".final.png") || n.ends_with(".weights.gif")
+        },
     },
 ];
 
@@ -282,6 +284,7 @@ pub fn is_temp_file(n: &str) -> bool {
 pub fn clear(dir: &Path) -> Result<(), OutDirError> {
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     clear_checkpoints(&dir.join("checkpoints"))?;
+    clear_weights_over_time(&dir.join("links"))?;
     for folder in FOLDERS {
         let d = dir.join(folder.path);
         remove_owned_files(&d, folder.owns)?;
@@ -364,6 +367,23 @@ fn clear_checkpoints(dir: &Path) -> Result<(), OutDirError> {
         }
     }
     remove_if_empty(dir)
+}
+
+/// Removes the weights `--weights-every` saved, `links/cycle_N/*.npz` (and
+/// a folder left half-written, `links/.cycle_N.tmp/`), and those folders
+/// when they are left empty.
+fn clear_weights_over_time(links: &Path) -> Result<(), OutDirError> {
+    if is_symlink(links) {
+        return Ok(());
+    }
+    for (name, entry) in named_entries(links)? {
+        let is_dir = entry.file_type().is_ok_and(|t| t.is_dir());
+        if is_dir && (numbered(&name, "cycle_", "") || numbered(&name, ".cycle_", ".tmp")) {
+            remove_owned_files(&entry.path(), |n| n.ends_with(".npz"))?;
+            remove_if_empty(&entry.path())?;
+        }
+    }
+    Ok(())
 }
 
 /// Removes the temporary files this process left in `dir`'s nsp folders

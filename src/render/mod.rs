@@ -11,6 +11,7 @@ pub mod plot;
 pub mod raster;
 pub mod text;
 pub mod weights;
+pub mod weights_anim;
 
 pub use colormap::{Colormap, Lut, Rgb};
 pub use density::{density_plot, stage_label, DensityStyle, ValueRange};

@@ -14,7 +14,7 @@
 //! (inhibitory blue, excitatory red), chosen by default when an excitatory
 //! and an inhibitory class are drawn together as signed weights.
 
-use super::colormap::{diverging, grey, Lut, Rgb};
+use super::colormap::{diverging, grey, Rgb};
 use super::density::{fmt_range, LABEL_PX, PAD, PANEL_BG, RAMP_H, TEXT_COLOUR};
 use super::raster::{canvas, fill_rect};
 use super::text::{draw_text, line_height, text_width};
@@ -816,13 +816,4 @@ pub fn write_weight_figures(
         written.push(p);
     }
     Ok(written)
-}
-
-/// The legend's colour lookup of a scheme (for callers composing their own
-/// pictures).
-pub fn scheme_lut(scheme: Scheme) -> Lut {
-    Lut::from_fn(|t| match scheme {
-        Scheme::GreyExcitatory => scheme.colour(t),
-        _ => scheme.colour(2.0 * t - 1.0),
-    })
 }

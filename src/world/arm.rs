@@ -16,16 +16,20 @@
 //!   `radius + width / 2` to the disc's centre, and with a rectangle when it
 //!   comes closer than `width / 2` to the filled rectangle.
 //!
-//! A move is refused when the proposed configuration has a collision (a
-//! pair of segments, or a segment and an object) that the current one does
-//! not have. So an arm that already touches something (it started that way,
-//! or an object drifted onto it) is not frozen: it may move, but never into
-//! a new contact. Only configurations are checked, not the swept path; the
-//! velocity clamp (`v_ceiling`) keeps steps small.
+//! - a segment collides with the world bounds when its capsule reaches
+//!   outside `bounds`.
+//!
+//! A move is refused when it runs into a collision (a pair of segments, a
+//! segment and an object, or a segment and the bounds) that the current
+//! configuration does not have, anywhere along its path: the swept path of
+//! the move is checked, not only where it ends (see [`super::sweep`]), so a
+//! fast segment cannot pass through a thin object. An arm that already
+//! touches something (it started that way, or an object drifted onto it)
+//! is not frozen: it may move, but never into a new contact.
 
-use super::geometry::{dist_point_segment, dist_segment_rect, dist_segment_segment, Point};
-use super::ObjectNow;
-use crate::model::{self, ObjectShape};
+use super::geometry::Point;
+use super::sweep::{self, positions, Body, Surroundings};
+use crate::model;
 use serde::{Deserialize, Serialize};
 
 /// What one output-effect cycle did.
@@ -49,6 +53,8 @@ pub enum RefuseReason {
     SelfIntersection { segments: [usize; 2] },
     /// A segment and an object (index into the world's objects).
     Object { segment: usize, object: usize },
+    /// A segment reaching outside the world bounds.
+    Bounds { segment: usize },
 }
 
 /// The arm's parameters and its moving state.
@@ -155,8 +161,9 @@ impl ArmState {
     /// An angle that would pass its limit stops at it, with velocity 0. A
     /// joint whose outputs are NaN (or missing), or whose velocity would not
     /// be finite, does not move this cycle: angle kept, velocity 0. Then the
-    /// collision rule of the module documentation may refuse the whole move.
-    pub fn step(&mut self, sender_output: &[f32], objects: &[ObjectNow]) -> MoveOutcome {
+    /// collision rule of the module documentation, along the whole path,
+    /// may refuse the whole move.
+    pub fn step(&mut self, sender_output: &[f32], around: &Surroundings) -> MoveOutcome {
         let n = self.joints();
         let mut angles = self.angles.clone();
         let mut velocities = self.velocities.clone();
@@ -187,13 +194,8 @@ impl ArmState {
                 velocities[j] = v;
             }
         }
-        let now = contacts(&self.joint_positions(), self.width, objects);
-        let next = contacts(
-            &positions(self.base, &self.lengths, &angles),
-            self.width,
-            objects,
-        );
-        if let Some(new) = next.into_iter().find(|c| !now.contains(c)) {
+        let (hit, _) = sweep::first_new_contact(self.body(), &self.angles, &angles, around);
+        if let Some(new) = hit {
             self.velocities.iter_mut().for_each(|v| *v = 0.0);
             return MoveOutcome::Refused(new);
         }
@@ -208,55 +210,17 @@ impl ArmState {
 
     /// The contacts of the current configuration (see the module
     /// documentation), in a fixed order: segment pairs, then segments
-    /// against objects.
-    pub fn contacts(&self, objects: &[ObjectNow]) -> Vec<RefuseReason> {
-        contacts(&self.joint_positions(), self.width, objects)
+    /// against objects, then segments against the bounds.
+    pub fn contacts(&self, around: &Surroundings) -> Vec<RefuseReason> {
+        sweep::contacts(&self.joint_positions(), self.width, around)
     }
-}
 
-fn positions(base: Point, lengths: &[f32], angles: &[f32]) -> Vec<Point> {
-    let mut p = glam::Vec2::from(base);
-    let mut theta = 0.0f32;
-    let mut out = Vec::with_capacity(lengths.len() + 1);
-    out.push(p.to_array());
-    for (&l, &a) in lengths.iter().zip(angles) {
-        theta += a;
-        p += l * glam::Vec2::from_angle(theta);
-        out.push(p.to_array());
-    }
-    out
-}
-
-fn contacts(pos: &[Point], width: f32, objects: &[ObjectNow]) -> Vec<RefuseReason> {
-    let n = pos.len().saturating_sub(1);
-    let mut out = Vec::new();
-    for i in 0..n {
-        for j in i + 2..n {
-            if dist_segment_segment(pos[i], pos[i + 1], pos[j], pos[j + 1]) < width {
-                out.push(RefuseReason::SelfIntersection { segments: [i, j] });
-            }
+    /// The arm's shape without its angles.
+    pub fn body(&self) -> Body<'_> {
+        Body {
+            base: self.base,
+            lengths: &self.lengths,
+            width: self.width,
         }
     }
-    let half = 0.5 * width;
-    for i in 0..n {
-        let (a, b) = (pos[i], pos[i + 1]);
-        for (k, o) in objects.iter().enumerate() {
-            let hit = match o.shape {
-                ObjectShape::Disc => dist_point_segment(o.center, a, b) < o.radius + half,
-                ObjectShape::Rect => {
-                    let h = o.half_extent();
-                    let min = [o.center[0] - h[0], o.center[1] - h[1]];
-                    let max = [o.center[0] + h[0], o.center[1] + h[1]];
-                    dist_segment_rect(a, b, min, max) < half
-                }
-            };
-            if hit {
-                out.push(RefuseReason::Object {
-                    segment: i,
-                    object: k,
-                });
-            }
-        }
-    }
-    out
 }

@@ -12,11 +12,13 @@ pub mod eye;
 pub mod geometry;
 pub mod objects;
 pub mod oscillator;
+pub mod sweep;
 
 pub use arm::{ArmState, MoveOutcome, RefuseReason};
 pub use eye::Eye;
 pub use geometry::Shape;
 pub use oscillator::Oscillator;
+pub use sweep::Surroundings;
 
 use crate::model::{Model, ObjectShape};
 use crate::schedule::Schedule;
@@ -190,12 +192,24 @@ impl World {
     }
 
     /// Phase 4: the arm reads the sender area's outputs and moves (see
-    /// [`ArmState::step`]). `None` when there is no arm.
+    /// [`ArmState::step`]), its path checked against the objects, itself
+    /// and the bounds. `None` when there is no arm.
     pub fn output_effect(&mut self, sender_output: &[f32]) -> Option<MoveOutcome> {
-        let objects = &self.objects;
+        let around = Surroundings {
+            objects: &self.objects,
+            bounds: self.bounds,
+        };
         self.arm
             .as_mut()
-            .map(|a| a.state.step(sender_output, objects))
+            .map(|a| a.state.step(sender_output, &around))
+    }
+
+    /// What the arm may run into: the objects as they stand and the bounds.
+    pub fn surroundings(&self) -> Surroundings<'_> {
+        Surroundings {
+            objects: &self.objects,
+            bounds: self.bounds,
+        }
     }
 
     /// What there is to see now.
