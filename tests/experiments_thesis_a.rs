@@ -107,8 +107,9 @@ fn the_oscillation_test_tells_fixed_points_from_cycles() {
 fn bubbles_form_an_even_lattice_and_kohonen_gives_one() {
     let out = TempOut::new("bubbles");
     let r = bubbles::run(&opts(&out, Backend::Cpu)).unwrap();
+    // The drifting disc (Figures 1 and 2).
     let n = r["bubbles"].as_u64().unwrap();
-    let spacing = num(&r, "spacing");
+    let spacing = num(&r, "disc_spacing");
     let predicted = num(&r, "predicted_spacing");
     let cv = num(&r, "spacing_cv");
     assert!(n >= 3, "{n} bubbles");
@@ -117,7 +118,7 @@ fn bubbles_form_an_even_lattice_and_kohonen_gives_one() {
         (spacing / predicted - 1.0).abs() <= 0.25,
         "spacing {spacing} vs predicted {predicted}"
     );
-    assert_eq!(r["kohonen_bubbles"], 1);
+    assert_eq!(r["kohonen_abstraction_bubbles"], 1);
     // The probabilistic run is reported with the same keys.
     for k in ["bubbles", "spacing", "spacing_cv"] {
         assert!(!r["probabilistic"][k].is_null(), "probabilistic.{k}");
@@ -125,11 +126,39 @@ fn bubbles_form_an_even_lattice_and_kohonen_gives_one() {
     // The lattice moves with the input.
     let ratio = num(&r["drift"], "ratio_x");
     assert!(ratio > 0.3, "drift ratio {ratio}");
-    assert!(r["targets"]
-        .as_object()
-        .unwrap()
-        .values()
-        .all(|v| v == true));
+    let t = &r["targets"];
+    for k in [
+        "bubbles_at_least_3",
+        "spacing_cv_at_most_0.3",
+        "spacing_within_25_percent_of_predicted",
+        "kohonen_bubbles_is_1",
+    ] {
+        assert_eq!(t[k], true, "{k}");
+    }
+
+    // The uniform sheet. Quick mode runs the onset bracket 0.9 and 1.1 times
+    // the prediction: the first must stay uniform, the second pattern.
+    let u = &r["uniform"];
+    let runs = u["measured"]["runs"].as_array().unwrap();
+    let limit = u["protocol"]["pattern_contrast"].as_f64().unwrap();
+    assert_eq!(runs.len(), 2, "{runs:?}");
+    assert!(runs[0][1].as_f64().unwrap() < limit, "patterned below the predicted onset: {runs:?}");
+    assert!(runs[1][1].as_f64().unwrap() > limit, "uniform above the predicted onset: {runs:?}");
+    let onset = num(&r, "onset_measured") / num(&r, "onset_predicted") - 1.0;
+    assert!(onset.abs() <= 0.1, "onset off by {onset}");
+    let hex = num(&r, "spacing") / num(&r, "spacing_hex_predicted") - 1.0;
+    assert!(hex.abs() <= 0.05, "spacing off the hexagonal prediction by {hex}");
+    assert!(num(&r, "psi6") >= 0.8, "psi6 {}", r["psi6"]);
+    assert!(
+        num(&r, "stationary_drift_per_100") <= 0.1,
+        "drift {}",
+        r["stationary_drift_per_100"]
+    );
+    assert!(u["weighted"]["bubbles"].as_u64().unwrap() >= 7);
+    // The probabilistic and Kohonen keys are there (their marks are
+    // measured by the full run, docs/experiments.md).
+    assert!(r["probabilistic_seeds_ok"].as_u64().unwrap() <= 1);
+    assert!(r["kohonen_bubbles"].is_u64());
     figures_exist(&r, &out);
 }
 

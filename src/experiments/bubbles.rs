@@ -35,6 +35,10 @@ use crate::state::Stage;
 use image::RgbaImage;
 
 mod report;
+pub mod stability;
+pub mod uniform;
+mod uniform_report;
+pub use uniform_report::{probabilistic_ok, UniformReport};
 pub use report::{Drift, HistoryEntry, KernelReport, ModeSummary, Report, Targets};
 
 /// Retina 48x48 -> visual 48x48 (Gaussian, range 4, sigma 2), visual ->
@@ -429,6 +433,27 @@ fn marked_plot(
     img
 }
 
+/// A density plot of a torus sheet with the centres of its bubbles
+/// ([`metrics::torus_bubbles`]) marked.
+fn marked_torus_plot(values: &[f32], w: usize, h: usize, label: &str) -> RgbaImage {
+    let cell = 3;
+    let style = DensityStyle {
+        shape: NodeShape::Square,
+        colormap: crate::model::Colormap::Grey,
+        range: ValueRange::Fixed(0.0, 1.0),
+        label: Some(label.to_string()),
+        cell: Some(cell),
+    };
+    let mut img = density_plot(values, w, h, &style);
+    let l = density_layout(w, h, &style);
+    for r in metrics::torus_bubbles(values, w, h) {
+        let px = l.grid_x as f32 + (r.centroid[0] as f32 + 0.5) * cell as f32;
+        let py = l.grid_y as f32 + (r.centroid[1] as f32 + 0.5) * cell as f32;
+        raster::disc(&mut img, [px, py], cell as f32 * 0.6, [220, 40, 40]);
+    }
+    img
+}
+
 /// Images in rows, left-aligned, with a gap, on a light background; an
 /// optional caption line above each row.
 pub(crate) fn image_grid(rows: &[(Option<String>, Vec<RgbaImage>)], gap: u32) -> RgbaImage {
@@ -460,11 +485,22 @@ pub(crate) fn image_grid(rows: &[(Option<String>, Vec<RgbaImage>)], gap: u32) ->
 
 /// The report keys averaged over seeds (see [`super::run`]).
 pub const MARKS: &[&str] = &[
-    "bubbles",
+    "onset_predicted",
+    "onset_measured",
+    "onset_relative_error",
     "spacing",
+    "spacing_hex_predicted",
+    "spacing_hex_relative_error",
+    "psi6",
+    "stationary_drift_per_100",
+    "probabilistic_cv",
+    "probabilistic_seeds_ok",
+    "kohonen_bubbles",
+    "bubbles",
+    "disc_spacing",
     "spacing_cv",
     "predicted_spacing",
-    "kohonen_bubbles",
+    "kohonen_abstraction_bubbles",
     "drift.ratio_x",
     "probabilistic.bubbles",
     "probabilistic.spacing",
@@ -473,6 +509,22 @@ pub const MARKS: &[&str] = &[
 
 pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentError> {
     super::to_report(report(opts)?)
+}
+
+/// After the seeds are merged: `probabilistic_seeds_ok` is a count (how
+/// many seeds reached cv <= 0.3), not the mean of the seeds' 0 / 1.
+pub fn finish(m: &mut serde_json::Map<String, serde_json::Value>) {
+    let n: f64 = m
+        .get("per_seed")
+        .and_then(|v| v.as_array())
+        .map(|a| {
+            a.iter()
+                .filter_map(|s| s.get("probabilistic_seeds_ok").and_then(|v| v.as_f64()))
+                .sum()
+        })
+        .unwrap_or(0.0);
+    m.insert("probabilistic_seeds_ok".into(), serde_json::json!(n as u64));
+    m.remove("probabilistic_seeds_ok_sd");
 }
 
 /// The Kohonen abstraction of a sample of the main run: the same retinal
@@ -560,7 +612,17 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
     let koh_last = koh.of(main.last());
     let koh_bubbles = metrics::count_bubbles(&koh_last, w, h);
     let drift = drift(&main);
-    let figures = figures(opts, &main, &prob, &koh, &koh_last)?;
+    let mut figures = figures(opts, &main, &prob, &koh, &koh_last)?;
+    let uni = uniform_report::run(opts, model.seed)?;
+    figures.push(uni.figure.clone());
+    let rel = |x: Option<f64>, y: Option<f64>| match (x, y) {
+        (Some(x), Some(y)) if y != 0.0 => Some(round_to(x / y - 1.0, 4)),
+        _ => None,
+    };
+    let ul = &uni.report.weighted;
+    let onset_err = rel(uni.onset_measured, uni.onset_predicted);
+    let hex_err = rel(ul.spacing, uni.spacing_hex_predicted);
+    let prob_ok = probabilistic_ok(&uni.report.probabilistic);
 
     let last = main.last();
     let regions = main.regions(last);
@@ -574,18 +636,29 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
     Ok(Report {
         experiment: "bubbles",
         thesis: "Sections 1.1.3, 5.2.2 and 5.3.1, Figures 1 and 2",
+        onset_predicted: uni.onset_predicted.map(|a| round_to(a, 5)),
+        onset_measured: uni.onset_measured.map(|a| round_to(a, 5)),
+        onset_relative_error: onset_err,
+        spacing: ul.spacing.map(|s| round_to(s, 4)),
+        spacing_hex_predicted: uni.spacing_hex_predicted.map(|s| round_to(s, 4)),
+        spacing_hex_relative_error: hex_err,
+        psi6: ul.psi6.map(|p| round_to(p, 4)),
+        stationary_drift_per_100: ul.drift_per_100.map(|d| round_to(d, 5)),
+        probabilistic_cv: uni.report.probabilistic.spacing_cv.map(|c| round_to(c, 4)),
+        probabilistic_seeds_ok: usize::from(prob_ok),
+        kohonen_bubbles: uni.report.kohonen_bubbles,
         sheet: [w, h],
         cycles,
         measured_at_cycle: last.cycle,
         growth: mode_name(main.mode),
         engine: main.engine.clone(),
         bubbles: n_bubbles,
-        spacing: spacing.map(|s| round_to(s, 3)),
+        disc_spacing: spacing.map(|s| round_to(s, 3)),
         spacing_cv: cv.map(|c| round_to(c, 4)),
         predicted_spacing: round_to(predicted, 3),
         k_star: round_to(main.k_star, 5),
         spacing_relative_error: within.map(|e| round_to(e, 4)),
-        kohonen_bubbles: koh_bubbles,
+        kohonen_abstraction_bubbles: koh_bubbles,
         weighted: summary(&main),
         probabilistic: summary(&prob),
         kernel: KernelReport {
@@ -603,7 +676,14 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
             spacing_cv_at_most_0_3: cv.is_some_and(|c| c <= 0.3),
             spacing_within_25_percent_of_predicted: within.is_some_and(|e| e <= 0.25),
             kohonen_bubbles_is_1: koh_bubbles == 1,
+            onset_within_10_percent: onset_err.is_some_and(|e| e.abs() <= 0.1),
+            spacing_within_5_percent_of_hexagonal: hex_err.is_some_and(|e| e.abs() <= 0.05),
+            psi6_at_least_0_8: ul.psi6.is_some_and(|p| p >= 0.8),
+            drift_at_most_0_1_per_100: ul.drift_per_100.is_some_and(|d| d <= 0.1),
+            probabilistic_cv_at_most_0_3: prob_ok,
+            kohonen_network_bubbles_is_1: uni.report.kohonen_bubbles == 1,
         },
+        uniform: uni.report,
         figures,
     })
 }

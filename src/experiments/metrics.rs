@@ -333,6 +333,185 @@ pub fn spectrum_peak(
     (k, fk, ks.into_iter().zip(f).collect())
 }
 
+/// Shortest offset from `a` to `b` on a ring of length `n` (in `(-n/2, n/2]`).
+pub fn ring_offset(a: f64, b: f64, n: f64) -> f64 {
+    let d = (b - a).rem_euclid(n);
+    if d > 0.5 * n {
+        d - n
+    } else {
+        d
+    }
+}
+
+/// Shortest offset `[dx, dy]` from `p` to `q` on a `width x height` torus.
+pub fn torus_offset(p: [f64; 2], q: [f64; 2], width: usize, height: usize) -> [f64; 2] {
+    [
+        ring_offset(p[0], q[0], width as f64),
+        ring_offset(p[1], q[1], height as f64),
+    ]
+}
+
+/// The 4-connected regions of nodes strictly above `threshold` on a
+/// wrap-bordered (torus) sheet: a region may cross the edges, and its
+/// centroid is the value-weighted circular mean along each axis, so a
+/// bubble split by the edge is one bubble with its centre where it is.
+pub fn torus_regions(values: &[f32], width: usize, height: usize, threshold: f32) -> Vec<Region> {
+    let n = width * height;
+    assert!(values.len() >= n, "sheet of {width}x{height} needs {n} values");
+    let above = |i: usize| values[i] > threshold;
+    let mut seen = vec![false; n];
+    let mut regions = Vec::new();
+    let mut stack = Vec::new();
+    let tau = std::f64::consts::TAU;
+    for start in 0..n {
+        if seen[start] || !above(start) {
+            continue;
+        }
+        seen[start] = true;
+        stack.push(start);
+        let mut nodes = Vec::new();
+        while let Some(i) = stack.pop() {
+            nodes.push(i);
+            let (x, y) = (i % width, i / width);
+            let left = y * width + (x + width - 1) % width;
+            let right = y * width + (x + 1) % width;
+            let up = ((y + height - 1) % height) * width + x;
+            let down = ((y + 1) % height) * width + x;
+            for j in [left, right, up, down] {
+                if !seen[j] && above(j) {
+                    seen[j] = true;
+                    stack.push(j);
+                }
+            }
+        }
+        nodes.sort_unstable();
+        let (mut m, mut cx, mut sx, mut cy, mut sy) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
+        let mut peak = f32::NEG_INFINITY;
+        for &i in &nodes {
+            // Weights above the threshold, so every node counts.
+            let v = (values[i] - threshold) as f64;
+            let ax = tau * (i % width) as f64 / width as f64;
+            let ay = tau * (i / width) as f64 / height as f64;
+            m += v;
+            cx += v * ax.cos();
+            sx += v * ax.sin();
+            cy += v * ay.cos();
+            sy += v * ay.sin();
+            peak = peak.max(values[i]);
+        }
+        let at = |s: f64, c: f64, len: usize| (s.atan2(c) / tau * len as f64).rem_euclid(len as f64);
+        regions.push(Region {
+            centroid: [at(sx, cx, width), at(sy, cy, height)],
+            nodes,
+            peak,
+            mass: m,
+        });
+    }
+    regions
+}
+
+/// Activity bubbles of a torus sheet: [`torus_regions`] above half the
+/// sheet's maximum; none when the maximum is not positive.
+pub fn torus_bubbles(values: &[f32], width: usize, height: usize) -> Vec<Region> {
+    match finite_max(&values[..width * height]) {
+        Some(m) if m > 0.0 => torus_regions(values, width, height, 0.5 * m),
+        _ => Vec::new(),
+    }
+}
+
+/// For each point, the other points sorted by torus distance, as
+/// `(distance, offset)`.
+fn torus_neighbours(points: &[[f64; 2]], width: usize, height: usize) -> Vec<Vec<(f64, [f64; 2])>> {
+    points
+        .iter()
+        .enumerate()
+        .map(|(i, &p)| {
+            let mut v: Vec<(f64, [f64; 2])> = points
+                .iter()
+                .enumerate()
+                .filter(|&(j, _)| j != i)
+                .map(|(_, &q)| {
+                    let d = torus_offset(p, q, width, height);
+                    (d[0].hypot(d[1]), d)
+                })
+                .collect();
+            v.sort_by(|a, b| a.0.total_cmp(&b.0));
+            v
+        })
+        .collect()
+}
+
+/// [`Spacing`] of points on a torus: mean and cv of each point's distance
+/// to its nearest other point; `None` for fewer than two points.
+pub fn torus_spacing(points: &[[f64; 2]], width: usize, height: usize) -> Option<Spacing> {
+    if points.len() < 2 {
+        return None;
+    }
+    let d: Vec<f64> = torus_neighbours(points, width, height)
+        .iter()
+        .map(|v| v[0].0)
+        .collect();
+    mean_cv(&d).map(|(mean, cv)| Spacing { mean, cv })
+}
+
+/// Hexagonal bond-orientational order of points on a torus: the mean over
+/// points `j` of `|psi6_j|`, `psi6_j = (1/6) sum exp(6 i theta_jk)` over
+/// the six nearest neighbours `k` of `j`. 1 for a perfect triangular
+/// lattice; a square lattice gives about 0.3 (four bonds at 90 degrees
+/// plus two diagonals); `None` for fewer than seven points.
+pub fn psi6(points: &[[f64; 2]], width: usize, height: usize) -> Option<f64> {
+    if points.len() < 7 {
+        return None;
+    }
+    let nb = torus_neighbours(points, width, height);
+    let sum: f64 = nb
+        .iter()
+        .map(|v| {
+            let (mut re, mut im) = (0.0, 0.0);
+            for &(_, d) in &v[..6] {
+                let t = 6.0 * d[1].atan2(d[0]);
+                re += t.cos();
+                im += t.sin();
+            }
+            (re / 6.0).hypot(im / 6.0)
+        })
+        .sum();
+    Some(sum / points.len() as f64)
+}
+
+/// Mean displacement of a point set between two times on a torus: each
+/// point of `before` is matched to its nearest point of `after`; matches
+/// farther than `max_step` are left out. Returns `(mean distance, matched
+/// fraction)`; `None` when nothing matched.
+pub fn torus_displacement(
+    before: &[[f64; 2]],
+    after: &[[f64; 2]],
+    width: usize,
+    height: usize,
+    max_step: f64,
+) -> Option<(f64, f64)> {
+    let d: Vec<f64> = before
+        .iter()
+        .filter_map(|&p| {
+            after
+                .iter()
+                .map(|&q| {
+                    let o = torus_offset(p, q, width, height);
+                    o[0].hypot(o[1])
+                })
+                .min_by(f64::total_cmp)
+                .filter(|&d| d <= max_step)
+        })
+        .collect();
+    if d.is_empty() {
+        return None;
+    }
+    Some((
+        d.iter().sum::<f64>() / d.len() as f64,
+        d.len() as f64 / before.len().max(1) as f64,
+    ))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -358,5 +537,59 @@ mod tests {
         // 0.8^3 = 0.512 > 0.5, 0.8^4 = 0.41.
         assert_eq!(half_life(&t, 0, 0.0), Some(4));
         assert_eq!(half_life(&t, 0, 1.0), None);
+    }
+    #[test]
+    fn torus_regions_join_across_the_edge() {
+        // A bubble split by the left/right edge is one region centred on it.
+        let (w, h) = (10, 4);
+        let mut v = vec![0.0f32; w * h];
+        for y in 1..3 {
+            v[y * w] = 1.0;
+            v[y * w + w - 1] = 1.0;
+        }
+        assert_eq!(regions_above(&v, w, h, 0.5).len(), 2);
+        let r = torus_regions(&v, w, h, 0.5);
+        assert_eq!(r.len(), 1);
+        let cx = r[0].centroid[0];
+        assert!((ring_offset(cx, 9.5, 10.0)).abs() < 1e-9, "{cx}");
+    }
+
+    /// A lattice of `n x m` points that tiles a `w x h` torus: rows
+    /// `h / m` apart, every other row shifted by half a spacing when `hex`.
+    fn lattice(n: usize, m: usize, w: usize, h: usize, hex: bool) -> Vec<[f64; 2]> {
+        let (a, dy) = (w as f64 / n as f64, h as f64 / m as f64);
+        let mut p = Vec::new();
+        for j in 0..m {
+            for i in 0..n {
+                let shift = if hex && j % 2 == 1 { 0.5 * a } else { 0.0 };
+                p.push([i as f64 * a + shift, j as f64 * dy]);
+            }
+        }
+        p
+    }
+
+    #[test]
+    fn psi6_tells_a_triangular_lattice_from_a_square_one() {
+        // Spacing 10, rows 69 / 8 = 8.625 apart (ideal 8.66).
+        let hex = psi6(&lattice(6, 8, 60, 69, true), 60, 69).unwrap();
+        assert!(hex > 0.95, "{hex}");
+        let sq = lattice(6, 6, 60, 60, false);
+        let s = psi6(&sq, 60, 60).unwrap();
+        assert!(s < 0.5, "a square lattice passes as hexagonal: {s}");
+        let sp = torus_spacing(&sq, 60, 60).unwrap();
+        assert!((sp.mean - 10.0).abs() < 1e-9 && sp.cv < 1e-9);
+        assert_eq!(psi6(&sq[..6], 60, 60), None);
+    }
+
+    #[test]
+    fn displacement_on_a_torus_wraps() {
+        let a = [[0.5, 3.0], [5.0, 5.0]];
+        let b = [[9.7, 3.0], [5.0, 5.4]];
+        let (d, f) = torus_displacement(&a, &b, 10, 10, 2.0).unwrap();
+        assert!((d - 0.6).abs() < 1e-9 && f == 1.0, "{d} {f}");
+        // A step past max_step is not a match.
+        let (d, f) = torus_displacement(&a, &b, 10, 10, 0.5).unwrap();
+        assert!((d - 0.4).abs() < 1e-9 && f == 0.5, "{d} {f}");
+        assert_eq!(torus_displacement(&a, &b, 10, 10, 0.1), None);
     }
 }

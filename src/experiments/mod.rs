@@ -149,9 +149,9 @@ pub fn spec(name: &str) -> Result<Spec, ExperimentError> {
             default_seed: 1991,
             quick_seeds: 3,
             marks: bubbles::MARKS,
-            seed_changes: "the model seed: the growth of every gross-link (the weighted run grows constant weights without random draws and gives the same numbers on every seed; only its probabilistic twin changes)",
+            seed_changes: "the model seed: the growth of every gross-link and the uniform sheet's node noise (the disc's weighted run grows constant weights without random draws and gives the same numbers on every seed; the uniform sheets differ by their noise, the probabilistic twins by their links)",
             run: bubbles::run,
-            finish: None,
+            finish: Some(bubbles::finish),
         },
         "tracing" => Spec {
             default_seed: 1991,

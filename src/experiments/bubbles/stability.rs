@@ -1,0 +1,291 @@
+//! Linear stability of the uniform state of a wrap-bordered sheet under a
+//! uniform input (docs/experiments.md, `## bubbles`, "prediction").
+//!
+//! In the uniform state every node has the same activation `s`, output
+//! `o = sigma(s; theta_O, eps_O)`, excitatory net input
+//! `A = A_ff + K_e (o - theta_e)+` and inhibition `I = K_i (o - theta_i)+`
+//! (`K_e`, `K_i` the sums of the mean lateral kernels, scale factors
+//! included), and `s = max(A g(I) + omega s, 0)`, `g = sigma(I; theta_I,
+//! eps_I)`. A small perturbation `delta s_j = e exp(i k . x_j)` of it grows
+//! by the factor per cycle
+//!
+//! `lambda(k) = omega + o' [g K_e(k) + A g'(I) K_i(k)]`,
+//!
+//! with `o' = o (1 - o) / eps_O`, `g' = g (1 - g) / eps_I` (negative: the
+//! gate closes with inhibition) and `K(k) = sum_d K(d) cos(k . d)` the real
+//! Fourier transforms of the mean kernels. The sheet patterns where
+//! `lambda(k) > 1` for some `k != 0` of the sheet's modes
+//! `2 pi (m / W, n / H)`. The fan-in calibration makes every excitatory
+//! scale factor, feed-forward and lateral, proportional to the area's
+//! excitatory calibration `a_E` (equations.md, scale factors), so the
+//! uniform state and `lambda` at any `a_E` follow from one grown network.
+
+use super::super::metrics::{spectrum_peak, MeanKernel};
+use crate::equations::sigmoid;
+use crate::model::Sign;
+use crate::network::Network;
+
+/// The mean kernels and drives of one grown network, at the calibration it
+/// was grown with.
+#[derive(Clone, Debug)]
+pub struct Stability {
+    /// `a_E` the network was grown with.
+    pub a_ref: f64,
+    /// Uniform feed-forward drive `A_ff` at `a_ref`.
+    pub feed: f64,
+    /// Mean excitatory and inhibitory lateral kernels at `a_ref` (both
+    /// positive).
+    pub exc: MeanKernel,
+    pub inh: MeanKernel,
+    pub theta_exc: f64,
+    pub theta_inh: f64,
+    pub omega: f64,
+    pub theta_o: f64,
+    pub eps_o: f64,
+    pub theta_i: f64,
+    pub eps_i: f64,
+    /// The sheet.
+    pub width: usize,
+    pub height: usize,
+    /// `K_e(k)`, `K_i(k)` at the sheet's modes, row-major `[n][m]`.
+    ke_modes: Vec<f64>,
+    ki_modes: Vec<f64>,
+}
+
+/// The uniform state at one calibration and its most unstable mode.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Uniform {
+    pub a: f64,
+    pub activation: f64,
+    pub output: f64,
+    pub net_input: f64,
+    pub inhibition: f64,
+    /// Whether the uniform map settled (to 1e-7 within 20000 cycles).
+    pub settled: bool,
+    /// The largest `lambda(k)` over the sheet's modes `k != 0`, and `|k|`.
+    pub lambda_max: f64,
+    pub k_max: f64,
+    /// `lambda(0)` and the smallest `lambda(k)` (below -1: flip instability).
+    pub lambda_0: f64,
+    pub lambda_min: f64,
+}
+
+/// The prediction: the critical calibration and the wave number there.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Onset {
+    /// `a_E` at which `lambda_max` reaches 1.
+    pub a: f64,
+    /// The peak of the direction-averaged transform of the effective kernel
+    /// `g K_e(d) + A g' K_i(d)` at the onset (continuous `k`).
+    pub k_star: f64,
+    /// `|k|` of the sheet's most unstable mode at the onset.
+    pub k_sheet: f64,
+    pub uniform: Uniform,
+}
+
+impl Stability {
+    /// Reads the kernels of `lateral` (self-link classes of `visual`) and
+    /// the feed-forward drive of `feed` classes under the uniform source
+    /// output `input`, for the network grown at calibration `a_ref`.
+    pub fn of(
+        net: &Network,
+        visual: usize,
+        feed: &[usize],
+        lateral: &[usize],
+        input: f32,
+        radius: usize,
+        a_ref: f64,
+    ) -> Stability {
+        let area = &net.areas[visual];
+        let (width, height) = (area.width, area.height);
+        let of_sign = |s: Sign| -> Vec<usize> {
+            lateral
+                .iter()
+                .copied()
+                .filter(|&k| net.classes[k].sign == s)
+                .collect()
+        };
+        let (exc_k, inh_k) = (of_sign(Sign::Excitatory), of_sign(Sign::Inhibitory));
+        // Sinks at least `radius` from the edges: their offsets need no
+        // unwrapping, and on a torus every sink has the same kernel.
+        let exc = MeanKernel::measure(net, &exc_k, radius, radius);
+        let mut inh = MeanKernel::measure(net, &inh_k, radius, radius);
+        inh.values.iter_mut().for_each(|v| *v = -*v);
+        let threshold = |ks: &[usize]| ks.first().map_or(0.0, |&k| net.classes[k].threshold as f64);
+        let mut feed_sum = 0.0;
+        for &k in feed {
+            let c = &net.classes[k];
+            let sign = if c.sign == Sign::Excitatory { 1.0 } else { 0.0 };
+            let drive = (input - c.threshold).max(0.0) as f64;
+            let rows = c.csr.rows.max(1) as f64;
+            let sum: f64 = c.csr.weights.iter().map(|&w| w as f64).sum();
+            feed_sum += sign * c.scale as f64 * drive * sum / rows;
+        }
+        let p = &area.neuron;
+        let modes = |k: &MeanKernel| -> Vec<f64> {
+            let mut v = Vec::with_capacity(width * height);
+            for n in 0..height {
+                for m in 0..width {
+                    let (kx, ky) = mode_vector(m, n, width, height);
+                    v.push(k.ft(kx, ky));
+                }
+            }
+            v
+        };
+        Stability {
+            a_ref,
+            feed: feed_sum,
+            ke_modes: modes(&exc),
+            ki_modes: modes(&inh),
+            theta_exc: threshold(&exc_k),
+            theta_inh: threshold(&inh_k),
+            exc,
+            inh,
+            omega: p.decay as f64,
+            theta_o: p.theta_output as f64,
+            eps_o: p.eps_output as f64,
+            theta_i: p.theta_inhibition as f64,
+            eps_i: p.eps_inhibition as f64,
+            width,
+            height,
+        }
+    }
+
+    fn sum(k: &MeanKernel) -> f64 {
+        k.values.iter().sum()
+    }
+
+    /// The uniform state at calibration `a` (iterating the uniform map from
+    /// the rest state, as the sheet itself does) and its stability.
+    pub fn uniform(&self, a: f64) -> Uniform {
+        let f = a / self.a_ref;
+        let (ke, ki) = (f * Self::sum(&self.exc), Self::sum(&self.inh));
+        let out = |s: f64| sigmoid(s as f32, self.theta_o as f32, self.eps_o as f32) as f64;
+        let drives = |o: f64| {
+            let aa = f * self.feed + ke * (o - self.theta_exc).max(0.0);
+            let ii = ki * (o - self.theta_inh).max(0.0);
+            (aa, ii)
+        };
+        let gate = |i: f64| 1.0 / (1.0 + ((self.theta_i - i) / self.eps_i).exp());
+        let mut s = 0.0f64;
+        let mut settled = false;
+        for _ in 0..20_000 {
+            let (aa, ii) = drives(out(s));
+            let next = (aa * gate(ii) + self.omega * s).max(0.0);
+            let done = (next - s).abs() < 1e-7;
+            s = next;
+            if done {
+                settled = true;
+                break;
+            }
+        }
+        let o = out(s);
+        let (aa, ii) = drives(o);
+        let g = gate(ii);
+        let d_o = o * (1.0 - o) / self.eps_o;
+        let d_g = g * (1.0 - g) / self.eps_i;
+        let on_e = if o > self.theta_exc { f } else { 0.0 };
+        let on_i = if o > self.theta_inh { 1.0 } else { 0.0 };
+        let (mut best, mut k_max, mut lmin) = (f64::NEG_INFINITY, 0.0, f64::INFINITY);
+        let mut l0 = 0.0;
+        for n in 0..self.height {
+            for m in 0..self.width {
+                let i = n * self.width + m;
+                let l = self.omega
+                    + d_o * (g * on_e * self.ke_modes[i] + aa * d_g * on_i * self.ki_modes[i]);
+                lmin = lmin.min(l);
+                if i == 0 {
+                    l0 = l;
+                } else if l > best {
+                    best = l;
+                    let (kx, ky) = mode_vector(m, n, self.width, self.height);
+                    k_max = kx.hypot(ky);
+                }
+            }
+        }
+        Uniform {
+            a,
+            activation: s,
+            output: o,
+            net_input: aa,
+            inhibition: ii,
+            settled,
+            lambda_max: best,
+            k_max,
+            lambda_0: l0,
+            lambda_min: lmin,
+        }
+    }
+
+    /// The effective kernel `g f K_e(d) + A g' K_i(d)` of a uniform state:
+    /// what a perturbation of the outputs adds to `A g`.
+    pub fn effective_kernel(&self, u: &Uniform) -> MeanKernel {
+        let f = u.a / self.a_ref;
+        let g = 1.0 / (1.0 + ((self.theta_i - u.inhibition) / self.eps_i).exp());
+        let d_g = g * (1.0 - g) / self.eps_i;
+        let mut k = self.exc.clone();
+        for (v, i) in k.values.iter_mut().zip(&self.inh.values) {
+            *v = g * f * *v + u.net_input * d_g * i;
+        }
+        k
+    }
+
+    /// The critical calibration in `[lo, hi]`: the first `a` of a scan of
+    /// `steps` equal steps where `lambda_max > 1`, refined by bisection to
+    /// `1e-6` relative. `None` when the sheet is stable (or already
+    /// unstable) over the whole range.
+    pub fn onset(&self, lo: f64, hi: f64, steps: usize) -> Option<Onset> {
+        let unstable = |a: f64| self.uniform(a).lambda_max > 1.0;
+        if unstable(lo) {
+            return None;
+        }
+        let steps = steps.max(1);
+        let mut prev = lo;
+        let mut found = None;
+        for i in 1..=steps {
+            let a = lo + (hi - lo) * i as f64 / steps as f64;
+            if unstable(a) {
+                found = Some((prev, a));
+                break;
+            }
+            prev = a;
+        }
+        let (mut a0, mut a1) = found?;
+        while (a1 - a0) > 1e-6 * a1.abs() {
+            let mid = 0.5 * (a0 + a1);
+            if unstable(mid) {
+                a1 = mid;
+            } else {
+                a0 = mid;
+            }
+        }
+        let u = self.uniform(a1);
+        let (k_star, _, _) = spectrum_peak(&self.effective_kernel(&u), 720, 24);
+        Some(Onset {
+            a: a1,
+            k_star,
+            k_sheet: u.k_max,
+            uniform: u,
+        })
+    }
+}
+
+/// The wave vector of the sheet's mode `(m, n)`, each component folded to
+/// `(-pi, pi]`.
+fn mode_vector(m: usize, n: usize, width: usize, height: usize) -> (f64, f64) {
+    let fold = |i: usize, len: usize| {
+        let k = std::f64::consts::TAU * i as f64 / len as f64;
+        if k > std::f64::consts::PI {
+            k - std::f64::consts::TAU
+        } else {
+            k
+        }
+    };
+    (fold(m, width), fold(n, height))
+}
+
+/// The nearest-neighbour distance of a triangular (hexagonal) lattice of
+/// spots made of three plane waves of wave number `k`: `4 pi / (sqrt 3 k)`.
+pub fn hexagonal_spacing(k: f64) -> f64 {
+    4.0 * std::f64::consts::PI / (3f64.sqrt() * k)
+}

@@ -1,0 +1,355 @@
+//! The uniform-input sheet of the `bubbles` experiment: a wrap-bordered
+//! visual sheet under a constant, uniform retina, its predicted and
+//! measured onset of patterning, the lattice above the onset (spacing,
+//! hexagonal order, drift under the stationary input), its probabilistic
+//! twin, and a Kohonen-style winner-take-all network on the same input
+//! (docs/experiments.md, `## bubbles`). The model and the protocol are
+//! `assets/experiments/bubbles_uniform.json`.
+
+use super::stability::{hexagonal_spacing, Onset, Stability};
+use crate::engine::Backend;
+use crate::experiments::metrics::{self, Region};
+use crate::experiments::ExperimentError;
+use crate::model::{GrowthMode, Model};
+use crate::network::Network;
+use crate::simulation::{Observer, Simulation};
+use crate::state::Stage;
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+
+/// The experiment's model and protocol.
+pub const CONFIG_JSON: &str = include_str!("../../../assets/experiments/bubbles_uniform.json");
+
+fn failed(e: impl std::fmt::Display) -> ExperimentError {
+    ExperimentError::failed(e)
+}
+
+/// `assets/experiments/bubbles_uniform.json`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    pub protocol: Protocol,
+    /// The sheet: `retina` (input) one-to-one into `visual`, whose lateral
+    /// gross-link `vc2vc` makes the pattern.
+    pub model: Value,
+    /// The Kohonen-style network: the same areas and input, local
+    /// excitation and global inhibition.
+    pub kohonen: Value,
+}
+
+/// The protocol (see the module documentation).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Protocol {
+    /// The retina's constant output.
+    pub input: f32,
+    /// The excitatory calibration range searched for the onset, and the
+    /// scan's steps (then bisection).
+    pub search: [f64; 2],
+    pub scan_steps: usize,
+    pub bisect_steps: usize,
+    /// Cycles of each onset run.
+    pub onset_cycles: u64,
+    /// A run has patterned when max - min of the visual output exceeds it.
+    pub pattern_contrast: f32,
+    /// The lattice runs at this multiple of the measured onset.
+    pub lattice_factor: f64,
+    pub lattice_cycles: u64,
+    /// Further cycles of the stationary-input drift control.
+    pub drift_cycles: u64,
+}
+
+impl Config {
+    pub fn builtin() -> Config {
+        serde_json::from_str(CONFIG_JSON).expect("assets/experiments/bubbles_uniform.json parses")
+    }
+
+    /// The sheet's model with seed `seed`, excitatory calibration `a` and
+    /// the lateral link grown in `mode`.
+    pub fn sheet(&self, seed: u64, a: f64, mode: GrowthMode) -> Result<Model, ExperimentError> {
+        let mut m = Model::from_value(self.model.clone()).map_err(failed)?;
+        m.seed = seed;
+        let v = visual_of(&m)?;
+        m.areas[v].calibration.excitatory = a as f32;
+        for l in m.links.iter_mut().filter(|l| l.from == "visual" && l.to == "visual") {
+            l.growth = mode;
+        }
+        Ok(m)
+    }
+}
+
+fn visual_of(m: &Model) -> Result<usize, ExperimentError> {
+    m.area_index("visual")
+        .ok_or_else(|| ExperimentError::Failed("the uniform bubbles model has no visual area".into()))
+}
+
+/// One run of a sheet: its grown network and the visual output at the
+/// sampled cycles.
+pub struct SheetRun {
+    pub net: Network,
+    pub width: usize,
+    pub height: usize,
+    /// `(cycle, visual output)` after each sampled cycle.
+    pub samples: Vec<(u64, Vec<f32>)>,
+    pub engine: String,
+}
+
+/// Reads the visual output after the given cycles.
+struct Snapshots {
+    visual: usize,
+    at: Vec<u64>,
+    out: Vec<(u64, Vec<f32>)>,
+}
+
+impl Observer for Snapshots {
+    type Error = ExperimentError;
+    fn fires(&self, t: u64) -> bool {
+        self.at.contains(&t)
+    }
+    fn observe(&mut self, t: u64, sim: &mut Simulation) -> Result<(), ExperimentError> {
+        self.out
+            .push((t, sim.engine.read_stage(self.visual, Stage::Output)?));
+        Ok(())
+    }
+}
+
+/// Grows `model`, clamps the retina to `input` and runs it until the last
+/// of `at`, reading the visual output after each cycle of `at`.
+pub fn run_sheet(
+    model: &Model,
+    input: f32,
+    backend: Backend,
+    at: &[u64],
+) -> Result<SheetRun, ExperimentError> {
+    let net = crate::growth::grow(model).map_err(failed)?;
+    let visual = visual_of(model)?;
+    let retina = model
+        .area_index("retina")
+        .ok_or_else(|| ExperimentError::Failed("the uniform bubbles model has no retina".into()))?;
+    let (width, height) = (net.areas[visual].width, net.areas[visual].height);
+    let (engine, note) = crate::engine::select(backend, net.clone()).map_err(failed)?;
+    let mut sim = Simulation::new(model, engine);
+    sim.engine
+        .set_output(retina, &vec![input; net.areas[retina].nodes()])?;
+    let mut snaps = Snapshots {
+        visual,
+        at: at.to_vec(),
+        out: Vec::new(),
+    };
+    let end = at.iter().max().map_or(0, |t| t + 1);
+    sim.run_until(end, &mut [&mut snaps], |_| true)?;
+    Ok(SheetRun {
+        net,
+        width,
+        height,
+        samples: snaps.out,
+        engine: note,
+    })
+}
+
+/// Max minus min of a sheet.
+pub fn contrast(v: &[f32]) -> f32 {
+    let max = v.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    let min = v.iter().copied().fold(f32::INFINITY, f32::min);
+    max - min
+}
+
+/// The bubbles of a sheet ([`metrics::torus_bubbles`]); none when the
+/// sheet's contrast is at most `limit` (a flat sheet is one region above
+/// half its maximum, not a bubble).
+pub fn bubbles_of(v: &[f32], width: usize, height: usize, limit: f32) -> Vec<Region> {
+    if contrast(v) <= limit {
+        return Vec::new();
+    }
+    metrics::torus_bubbles(v, width, height)
+}
+
+/// The linear-stability prediction for the weighted sheet of seed `seed`.
+pub fn predict(cfg: &Config, seed: u64) -> Result<(Stability, Option<Onset>), ExperimentError> {
+    let p = &cfg.protocol;
+    let a_ref = p.search[1];
+    let m = cfg.sheet(seed, a_ref, GrowthMode::Weighted)?;
+    let net = crate::growth::grow(&m).map_err(failed)?;
+    let visual = visual_of(&m)?;
+    let classes_of = |name: &str| -> Vec<usize> {
+        let l = m.links.iter().position(|l| l.name == name);
+        (0..net.classes.len())
+            .filter(|&k| Some(net.classes[k].link) == l)
+            .collect()
+    };
+    // The lateral classes: every class of a self gross-link of the sheet.
+    let lateral: Vec<usize> = (0..net.classes.len())
+        .filter(|&k| net.classes[k].from == visual && net.classes[k].to == visual)
+        .collect();
+    let radius = m
+        .links
+        .iter()
+        .filter(|l| l.from == "visual" && l.to == "visual")
+        .filter_map(|l| lateral_range(&l.connectivity))
+        .fold(0.0f32, f32::max);
+    if lateral.is_empty() || radius <= 0.0 {
+        return Err(ExperimentError::Failed(
+            "the uniform sheet needs lateral (visual -> visual) gross-links with a range".into(),
+        ));
+    }
+    let st = Stability::of(
+        &net,
+        visual,
+        &classes_of("r2vc"),
+        &lateral,
+        p.input,
+        radius.ceil() as usize,
+        a_ref,
+    );
+    let onset = st.onset(p.search[0], p.search[1], 400);
+    Ok((st, onset))
+}
+
+/// The range of a local connectivity.
+fn lateral_range(c: &crate::model::Connectivity) -> Option<f32> {
+    use crate::model::Connectivity as C;
+    match *c {
+        C::Gaussian { range, .. }
+        | C::InhibitoryGaussian { range, .. }
+        | C::LateralInhibition { range, .. }
+        | C::LateralInhibitionRings { range, .. } => Some(range),
+        _ => None,
+    }
+}
+
+/// The measured onset: the calibrations run and whether each patterned.
+#[derive(Clone, Debug, Serialize)]
+pub struct MeasuredOnset {
+    /// Midpoint of the last bracket; `None` when nothing in the range
+    /// patterned (or everything did).
+    pub onset: Option<f64>,
+    pub bracket: Option<[f64; 2]>,
+    /// `[a, contrast]` of every run, in the order run.
+    pub runs: Vec<[f64; 2]>,
+}
+
+/// Scans the protocol's calibration range (weighted growth, seed `seed`)
+/// for the first run that patterns, then bisects the bracket.
+pub fn measure_onset(
+    cfg: &Config,
+    seed: u64,
+    backend: Backend,
+) -> Result<MeasuredOnset, ExperimentError> {
+    let p = &cfg.protocol;
+    let mut runs = Vec::new();
+    let mut patterns = |a: f64| -> Result<bool, ExperimentError> {
+        let m = cfg.sheet(seed, a, GrowthMode::Weighted)?;
+        let r = run_sheet(&m, p.input, backend, &[p.onset_cycles - 1])?;
+        let c = r.samples.last().map_or(0.0, |s| contrast(&s.1));
+        runs.push([a, c as f64]);
+        Ok(c > p.pattern_contrast)
+    };
+    let (lo, hi) = (p.search[0], p.search[1]);
+    let steps = p.scan_steps.max(1);
+    let mut bracket = None;
+    if !patterns(lo)? {
+        let mut prev = lo;
+        for i in 1..=steps {
+            let a = lo + (hi - lo) * i as f64 / steps as f64;
+            if patterns(a)? {
+                bracket = Some([prev, a]);
+                break;
+            }
+            prev = a;
+        }
+    }
+    if let Some([mut a0, mut a1]) = bracket {
+        for _ in 0..p.bisect_steps {
+            let mid = 0.5 * (a0 + a1);
+            if patterns(mid)? {
+                a1 = mid;
+            } else {
+                a0 = mid;
+            }
+        }
+        bracket = Some([a0, a1]);
+    }
+    Ok(MeasuredOnset {
+        onset: bracket.map(|[a, b]| 0.5 * (a + b)),
+        bracket,
+        runs,
+    })
+}
+
+/// The lattice of one run: bubbles at the end of formation and after the
+/// drift control.
+#[derive(Clone, Debug, Serialize)]
+pub struct Lattice {
+    pub calibration: f64,
+    pub bubbles: usize,
+    pub spacing: Option<f64>,
+    pub spacing_cv: Option<f64>,
+    pub psi6: Option<f64>,
+    /// Mean bubble displacement per 100 cycles under the stationary input.
+    pub drift_per_100: Option<f64>,
+    pub drift_matched_fraction: Option<f64>,
+    pub centroids: Vec<[f64; 2]>,
+    pub engine: String,
+    pub links: usize,
+}
+
+/// Runs the sheet at calibration `a` in `mode` for the lattice and drift
+/// cycles; returns the lattice and the final output.
+pub fn lattice(
+    cfg: &Config,
+    seed: u64,
+    a: f64,
+    mode: GrowthMode,
+    backend: Backend,
+) -> Result<(Lattice, SheetRun), ExperimentError> {
+    let p = &cfg.protocol;
+    let m = cfg.sheet(seed, a, mode)?;
+    let t1 = p.lattice_cycles - 1;
+    let t2 = t1 + p.drift_cycles;
+    let r = run_sheet(&m, p.input, backend, &[t1, t2])?;
+    let (w, h) = (r.width, r.height);
+    let cents = |v: &[f32]| -> Vec<[f64; 2]> {
+        bubbles_of(v, w, h, p.pattern_contrast)
+            .iter()
+            .map(|r: &Region| r.centroid)
+            .collect()
+    };
+    let first = cents(&r.samples[0].1);
+    let last = cents(&r.samples[1].1);
+    let sp = metrics::torus_spacing(&first, w, h);
+    // A bubble that moved more than half the spacing is a different bubble.
+    let max_step = sp.map_or(2.0, |s| 0.5 * s.mean);
+    let disp = metrics::torus_displacement(&first, &last, w, h, max_step);
+    let lat = Lattice {
+        calibration: a,
+        bubbles: first.len(),
+        spacing: sp.map(|s| s.mean),
+        spacing_cv: sp.map(|s| s.cv),
+        psi6: metrics::psi6(&first, w, h),
+        drift_per_100: disp.map(|d| 100.0 * d.0 / p.drift_cycles.max(1) as f64),
+        drift_matched_fraction: disp.map(|d| d.1),
+        centroids: first,
+        engine: r.engine.clone(),
+        links: r.net.synapses(),
+    };
+    Ok((lat, r))
+}
+
+/// The Kohonen-style network on the same input: its bubbles at the end of
+/// the lattice cycles, and its output.
+pub fn kohonen(
+    cfg: &Config,
+    seed: u64,
+    backend: Backend,
+) -> Result<(usize, SheetRun), ExperimentError> {
+    let mut m = Model::from_value(cfg.kohonen.clone()).map_err(failed)?;
+    m.seed = seed;
+    let r = run_sheet(&m, cfg.protocol.input, backend, &[cfg.protocol.lattice_cycles - 1])?;
+    let n = bubbles_of(&r.samples[0].1, r.width, r.height, cfg.protocol.pattern_contrast).len();
+    Ok((n, r))
+}
+
+/// The hexagonal spacing of a prediction.
+pub fn hex_spacing(o: &Onset) -> f64 {
+    hexagonal_spacing(o.k_star)
+}

@@ -1,0 +1,167 @@
+//! The uniform-input part of the `bubbles` report: prediction, measured
+//! onset, lattice, drift, probabilistic twin and the Kohonen-style network
+//! (see [`super::uniform`]), with its figure.
+
+use super::marked_torus_plot;
+use super::uniform::{self, Config, Lattice, MeasuredOnset};
+use crate::experiments::node::round_to;
+use crate::experiments::{ExperimentError, ExperimentOptions};
+use crate::model::GrowthMode;
+use crate::render::{self, plot};
+use serde::Serialize;
+
+/// The uniform state at the predicted onset.
+#[derive(Clone, Debug, Serialize)]
+pub struct OnsetState {
+    pub output: f64,
+    pub net_input: f64,
+    pub inhibition: f64,
+    pub lambda_0: f64,
+    pub k_star: f64,
+    pub k_sheet: f64,
+}
+
+/// `uniform` in report.json.
+#[derive(Clone, Debug, Serialize)]
+pub struct UniformReport {
+    pub protocol: uniform::Protocol,
+    pub sheet: [usize; 2],
+    pub onset_state: Option<OnsetState>,
+    pub measured: MeasuredOnset,
+    pub weighted: Lattice,
+    pub probabilistic: Lattice,
+    pub kohonen_bubbles: usize,
+    pub kohonen_engine: String,
+    /// `[a, lambda_max]` of the prediction over the search range.
+    pub lambda_curve: Vec<[f64; 2]>,
+}
+
+/// The keys of the uniform part, and the part itself.
+pub struct UniformOutcome {
+    pub onset_predicted: Option<f64>,
+    pub onset_measured: Option<f64>,
+    pub spacing_hex_predicted: Option<f64>,
+    pub report: UniformReport,
+    pub figure: String,
+}
+
+/// The protocol of a `--quick` run: the onset bracketed at 0.9 and 1.1
+/// times the prediction, shorter runs (tests use it).
+fn quick(cfg: &mut Config, predicted: Option<f64>) {
+    let p = &mut cfg.protocol;
+    if let Some(a) = predicted {
+        p.search = [0.9 * a, 1.1 * a];
+    }
+    p.scan_steps = 1;
+    p.bisect_steps = 0;
+    p.onset_cycles = p.onset_cycles.min(800);
+    p.lattice_cycles = p.lattice_cycles.min(800);
+    p.drift_cycles = p.drift_cycles.min(400);
+}
+
+/// Runs the uniform part for the seed of `opts` (see the module
+/// documentation of [`super::uniform`]).
+pub fn run(opts: &ExperimentOptions, default_seed: u64) -> Result<UniformOutcome, ExperimentError> {
+    let mut cfg = Config::builtin();
+    let seed = opts.seed_or(default_seed);
+    let (st, onset) = uniform::predict(&cfg, seed)?;
+    let predicted = onset.map(|o| o.a);
+    if opts.quick {
+        quick(&mut cfg, predicted);
+    }
+    let measured = uniform::measure_onset(&cfg, seed, opts.backend)?;
+    // The lattice sits above the measured onset (the prediction when none
+    // was measured, so that the figures still show something).
+    let base = measured.onset.or(predicted).unwrap_or(cfg.protocol.search[1]);
+    let a = cfg.protocol.lattice_factor * base;
+    let (weighted, w_run) = uniform::lattice(&cfg, seed, a, GrowthMode::Weighted, opts.backend)?;
+    let (probabilistic, p_run) =
+        uniform::lattice(&cfg, seed, a, GrowthMode::Probabilistic, opts.backend)?;
+    let (kohonen_bubbles, k_run) = uniform::kohonen(&cfg, seed, opts.backend)?;
+    let p = &cfg.protocol;
+    let lambda_curve: Vec<[f64; 2]> = (0..=60)
+        .map(|i| {
+            let a = p.search[0] + (p.search[1] - p.search[0]) * i as f64 / 60.0;
+            [a, st.uniform(a).lambda_max]
+        })
+        .collect();
+    let (w, h) = (w_run.width, w_run.height);
+    let last = |r: &uniform::SheetRun| r.samples.first().map(|s| s.1.clone()).unwrap_or_default();
+    let panels = vec![
+        marked_torus_plot(&last(&w_run), w, h, "weighted growth"),
+        marked_torus_plot(&last(&p_run), w, h, "probabilistic growth"),
+        marked_torus_plot(&last(&k_run), w, h, "Kohonen-style network"),
+    ];
+    let curve = plot::line_plot_image(
+        &format!(
+            "onset: predicted {} (lambda_max = 1), measured {}",
+            predicted.map_or("none".into(), |a| format!("{a:.3}")),
+            measured.onset.map_or("none".into(), |a| format!("{a:.3}"))
+        ),
+        "excitatory calibration a_E",
+        "lambda_max (line) / output contrast (points)",
+        &[
+            (
+                "lambda_max of the uniform state".to_string(),
+                lambda_curve.iter().map(|v| (v[0], v[1])).collect(),
+            ),
+            (
+                "measured contrast (max - min output)".to_string(),
+                {
+                    let mut r: Vec<(f64, f64)> =
+                        measured.runs.iter().map(|v| (v[0], v[1])).collect();
+                    r.sort_by(|a, b| a.0.total_cmp(&b.0));
+                    r
+                },
+            ),
+        ],
+    )
+    .map_err(ExperimentError::failed)?;
+    let fig = super::image_grid(
+        &[
+            (
+                Some(format!(
+                    "uniform input {} on a wrap-bordered {w}x{h} sheet, a_E = {a:.3} (red: bubble centres)",
+                    p.input
+                )),
+                panels,
+            ),
+            (None, vec![curve]),
+        ],
+        6,
+    );
+    let figure = "bubbles_uniform.png".to_string();
+    render::save_png(&fig, &opts.out.join(&figure)).map_err(ExperimentError::failed)?;
+    let report = UniformReport {
+        protocol: cfg.protocol.clone(),
+        sheet: [w, h],
+        onset_state: onset.map(|o| OnsetState {
+            output: round_to(o.uniform.output, 5),
+            net_input: round_to(o.uniform.net_input, 5),
+            inhibition: round_to(o.uniform.inhibition, 5),
+            lambda_0: round_to(o.uniform.lambda_0, 5),
+            k_star: round_to(o.k_star, 5),
+            k_sheet: round_to(o.k_sheet, 5),
+        }),
+        measured,
+        weighted,
+        probabilistic,
+        kohonen_bubbles,
+        kohonen_engine: k_run.engine.clone(),
+        lambda_curve,
+    };
+    Ok(UniformOutcome {
+        onset_predicted: predicted,
+        onset_measured: report.measured.onset,
+        spacing_hex_predicted: onset.as_ref().map(uniform::hex_spacing),
+        report,
+        figure,
+    })
+}
+
+/// Whether a probabilistic lattice passes (cv <= 0.3 of at least seven
+/// bubbles, so that a few scattered fragments do not count as a lattice).
+pub fn probabilistic_ok(l: &Lattice) -> bool {
+    l.bubbles >= 7 && l.spacing_cv.is_some_and(|c| c <= 0.3)
+}
+
