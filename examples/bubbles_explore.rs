@@ -39,7 +39,7 @@ fn main() {
     if what == "lattice" {
         let a: f64 = args[3].parse().unwrap();
         for mode in [GrowthMode::Weighted, GrowthMode::Probabilistic] {
-            let (l, _) = uniform::lattice(&cfg, seed, a, mode, Backend::Cpu).unwrap();
+            let m = cfg.sheet(seed, a, mode).unwrap(); let (l, _) = uniform::lattice(&cfg, &m, Backend::Cpu).unwrap();
             println!("{mode:?} bubbles {} spacing {:?} cv {:?} psi6 {:?} drift {:?} {:?}", l.bubbles, l.spacing, l.spacing_cv, l.psi6, l.drift_per_100, l.drift_matched_fraction);
         }
     }

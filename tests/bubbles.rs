@@ -7,6 +7,9 @@
 use nsp::engine::Backend;
 use nsp::experiments::bubbles::stability::hexagonal_spacing;
 use nsp::experiments::bubbles::uniform::{self, Config};
+use nsp::experiments::metrics::{
+    psi6, regions_above, ring_offset, torus_displacement, torus_regions, torus_spacing,
+};
 use nsp::model::GrowthMode;
 
 /// The builtin sheet without node noise, so that it stays uniform.
@@ -62,4 +65,61 @@ fn the_onset_separates_uniform_from_patterned_runs() {
     // k)) from a square one of the same wave number (2 pi / k): 15 % apart.
     let (hex, square) = (hexagonal_spacing(o.k_star), 2.0 * std::f64::consts::PI / o.k_star);
     assert!((square / hex - 1.0).abs() > 0.05);
+}
+
+// ---- the lattice measures on inputs with known answers -------------------
+
+#[test]
+fn torus_regions_join_across_the_edge() {
+    // A bubble split by the left/right edge is one region centred on it.
+    let (w, h) = (10, 4);
+    let mut v = vec![0.0f32; w * h];
+    for y in 1..3 {
+        v[y * w] = 1.0;
+        v[y * w + w - 1] = 1.0;
+    }
+    assert_eq!(regions_above(&v, w, h, 0.5).len(), 2);
+    let r = torus_regions(&v, w, h, 0.5);
+    assert_eq!(r.len(), 1);
+    let cx = r[0].centroid[0];
+    assert!((ring_offset(cx, 9.5, 10.0)).abs() < 1e-9, "{cx}");
+}
+
+/// A lattice of `n x m` points that tiles a `w x h` torus: rows
+/// `h / m` apart, every other row shifted by half a spacing when `hex`.
+fn lattice(n: usize, m: usize, w: usize, h: usize, hex: bool) -> Vec<[f64; 2]> {
+    let (a, dy) = (w as f64 / n as f64, h as f64 / m as f64);
+    let mut p = Vec::new();
+    for j in 0..m {
+        for i in 0..n {
+            let shift = if hex && j % 2 == 1 { 0.5 * a } else { 0.0 };
+            p.push([i as f64 * a + shift, j as f64 * dy]);
+        }
+    }
+    p
+}
+
+#[test]
+fn psi6_tells_a_triangular_lattice_from_a_square_one() {
+    // Spacing 10, rows 69 / 8 = 8.625 apart (ideal 8.66).
+    let hex = psi6(&lattice(6, 8, 60, 69, true), 60, 69).unwrap();
+    assert!(hex > 0.95, "{hex}");
+    let sq = lattice(6, 6, 60, 60, false);
+    let s = psi6(&sq, 60, 60).unwrap();
+    assert!(s < 0.5, "a square lattice passes as hexagonal: {s}");
+    let sp = torus_spacing(&sq, 60, 60).unwrap();
+    assert!((sp.mean - 10.0).abs() < 1e-9 && sp.cv < 1e-9);
+    assert_eq!(psi6(&sq[..6], 60, 60), None);
+}
+
+#[test]
+fn displacement_on_a_torus_wraps() {
+    let a = [[0.5, 3.0], [5.0, 5.0]];
+    let b = [[9.7, 3.0], [5.0, 5.4]];
+    let (d, f) = torus_displacement(&a, &b, 10, 10, 2.0).unwrap();
+    assert!((d - 0.6).abs() < 1e-9 && f == 1.0, "{d} {f}");
+    // A step past max_step is not a match.
+    let (d, f) = torus_displacement(&a, &b, 10, 10, 0.5).unwrap();
+    assert!((d - 0.4).abs() < 1e-9 && f == 0.5, "{d} {f}");
+    assert_eq!(torus_displacement(&a, &b, 10, 10, 0.1), None);
 }

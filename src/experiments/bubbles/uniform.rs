@@ -35,6 +35,9 @@ pub struct Config {
     /// The Kohonen-style network: the same areas and input, local
     /// excitation and global inhibition.
     pub kohonen: Value,
+    /// The probabilistic twin's lateral gross-links (replacing the sheet's
+    /// visual -> visual links; grown `probabilistic`).
+    pub probabilistic_links: Value,
 }
 
 /// The protocol (see the module documentation).
@@ -67,7 +70,31 @@ impl Config {
     /// The sheet's model with seed `seed`, excitatory calibration `a` and
     /// the lateral link grown in `mode`.
     pub fn sheet(&self, seed: u64, a: f64, mode: GrowthMode) -> Result<Model, ExperimentError> {
-        let mut m = Model::from_value(self.model.clone()).map_err(failed)?;
+        self.sheet_of(self.model.clone(), seed, a, mode)
+    }
+
+    /// The probabilistic twin: the sheet with the lateral gross-links of
+    /// `probabilistic_links`, grown `probabilistic`.
+    pub fn twin(&self, seed: u64, a: f64) -> Result<Model, ExperimentError> {
+        let mut v = self.model.clone();
+        let links = v["links"].as_array().cloned().unwrap_or_default();
+        let mut kept: Vec<Value> = links
+            .into_iter()
+            .filter(|l| !(l["from"] == "visual" && l["to"] == "visual"))
+            .collect();
+        kept.extend(self.probabilistic_links.as_array().cloned().unwrap_or_default());
+        v["links"] = Value::Array(kept);
+        self.sheet_of(v, seed, a, GrowthMode::Probabilistic)
+    }
+
+    fn sheet_of(
+        &self,
+        model: Value,
+        seed: u64,
+        a: f64,
+        mode: GrowthMode,
+    ) -> Result<Model, ExperimentError> {
+        let mut m = Model::from_value(model).map_err(failed)?;
         m.seed = seed;
         let v = visual_of(&m)?;
         m.areas[v].calibration.excitatory = a as f32;
@@ -166,11 +193,23 @@ pub fn bubbles_of(v: &[f32], width: usize, height: usize, limit: f32) -> Vec<Reg
 
 /// The linear-stability prediction for the weighted sheet of seed `seed`.
 pub fn predict(cfg: &Config, seed: u64) -> Result<(Stability, Option<Onset>), ExperimentError> {
+    let m = cfg.sheet(seed, cfg.protocol.search[1], GrowthMode::Weighted)?;
+    predict_model(cfg, &m)
+}
+
+/// The prediction for the probabilistic twin of seed `seed` (from its own
+/// grown links' mean kernel).
+pub fn predict_twin(cfg: &Config, seed: u64) -> Result<(Stability, Option<Onset>), ExperimentError> {
+    let m = cfg.twin(seed, cfg.protocol.search[1])?;
+    predict_model(cfg, &m)
+}
+
+/// The prediction for a sheet model grown at the top of the search range.
+fn predict_model(cfg: &Config, m: &Model) -> Result<(Stability, Option<Onset>), ExperimentError> {
     let p = &cfg.protocol;
     let a_ref = p.search[1];
-    let m = cfg.sheet(seed, a_ref, GrowthMode::Weighted)?;
-    let net = crate::growth::grow(&m).map_err(failed)?;
-    let visual = visual_of(&m)?;
+    let net = crate::growth::grow(m).map_err(failed)?;
+    let visual = visual_of(m)?;
     let classes_of = |name: &str| -> Vec<usize> {
         let l = m.links.iter().position(|l| l.name == name);
         (0..net.classes.len())
@@ -293,20 +332,18 @@ pub struct Lattice {
     pub links: usize,
 }
 
-/// Runs the sheet at calibration `a` in `mode` for the lattice and drift
-/// cycles; returns the lattice and the final output.
+/// Runs a sheet model for the lattice and drift cycles; returns the
+/// lattice and the outputs.
 pub fn lattice(
     cfg: &Config,
-    seed: u64,
-    a: f64,
-    mode: GrowthMode,
+    m: &Model,
     backend: Backend,
 ) -> Result<(Lattice, SheetRun), ExperimentError> {
     let p = &cfg.protocol;
-    let m = cfg.sheet(seed, a, mode)?;
+    let a = m.areas[visual_of(m)?].calibration.excitatory as f64;
     let t1 = p.lattice_cycles - 1;
     let t2 = t1 + p.drift_cycles;
-    let r = run_sheet(&m, p.input, backend, &[t1, t2])?;
+    let r = run_sheet(m, p.input, backend, &[t1, t2])?;
     let (w, h) = (r.width, r.height);
     let cents = |v: &[f32]| -> Vec<[f64; 2]> {
         bubbles_of(v, w, h, p.pattern_contrast)

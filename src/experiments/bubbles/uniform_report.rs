@@ -30,6 +30,8 @@ pub struct UniformReport {
     pub measured: MeasuredOnset,
     pub weighted: Lattice,
     pub probabilistic: Lattice,
+    /// The twin's onset predicted from its own grown links.
+    pub probabilistic_onset_predicted: Option<f64>,
     pub kohonen_bubbles: usize,
     pub kohonen_engine: String,
     /// `[a, lambda_max]` of the prediction over the search range.
@@ -74,9 +76,13 @@ pub fn run(opts: &ExperimentOptions, default_seed: u64) -> Result<UniformOutcome
     // was measured, so that the figures still show something).
     let base = measured.onset.or(predicted).unwrap_or(cfg.protocol.search[1]);
     let a = cfg.protocol.lattice_factor * base;
-    let (weighted, w_run) = uniform::lattice(&cfg, seed, a, GrowthMode::Weighted, opts.backend)?;
+    let m = cfg.sheet(seed, a, GrowthMode::Weighted)?;
+    let (weighted, w_run) = uniform::lattice(&cfg, &m, opts.backend)?;
+    // The twin sits as far above its own predicted onset.
+    let (_, twin_onset) = uniform::predict_twin(&cfg, seed)?;
+    let twin_a = cfg.protocol.lattice_factor * twin_onset.map_or(base, |o| o.a);
     let (probabilistic, p_run) =
-        uniform::lattice(&cfg, seed, a, GrowthMode::Probabilistic, opts.backend)?;
+        uniform::lattice(&cfg, &cfg.twin(seed, twin_a)?, opts.backend)?;
     let (kohonen_bubbles, k_run) = uniform::kohonen(&cfg, seed, opts.backend)?;
     let p = &cfg.protocol;
     let lambda_curve: Vec<[f64; 2]> = (0..=60)
@@ -146,6 +152,7 @@ pub fn run(opts: &ExperimentOptions, default_seed: u64) -> Result<UniformOutcome
         measured,
         weighted,
         probabilistic,
+        probabilistic_onset_predicted: twin_onset.map(|o| round_to(o.a, 5)),
         kohonen_bubbles,
         kohonen_engine: k_run.engine.clone(),
         lambda_curve,
