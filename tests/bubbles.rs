@@ -35,11 +35,22 @@ fn the_predicted_uniform_state_is_the_one_the_sheet_reaches() {
         let sim = mean(out);
         let u = st.uniform(a);
         assert!(u.settled && u.lambda_max < 1.0, "{u:?}");
-        assert!(uniform::contrast(out) < 1e-4, "a uniform sheet patterned at {a}");
-        assert!((sim - u.output).abs() < 1e-4, "a {a}: sheet {sim}, predicted {}", u.output);
+        assert!(
+            uniform::contrast(out) < 1e-4,
+            "a uniform sheet patterned at {a}"
+        );
+        assert!(
+            (sim - u.output).abs() < 1e-4,
+            "a {a}: sheet {sim}, predicted {}",
+            u.output
+        );
         // A wrong calibration predicts a different state.
         let wrong = st.uniform(1.2 * a).output;
-        assert!((sim - wrong).abs() > 1e-3, "the check cannot tell {a} from {}", 1.2 * a);
+        assert!(
+            (sim - wrong).abs() > 1e-3,
+            "the check cannot tell {a} from {}",
+            1.2 * a
+        );
     }
 }
 
@@ -63,7 +74,10 @@ fn the_onset_separates_uniform_from_patterned_runs() {
     assert!(contrast_at(1.1 * o.a) > limit);
     // The hexagonal spacing mark tells a hexagonal lattice (4 pi / (sqrt 3
     // k)) from a square one of the same wave number (2 pi / k): 15 % apart.
-    let (hex, square) = (hexagonal_spacing(o.k_star), 2.0 * std::f64::consts::PI / o.k_star);
+    let (hex, square) = (
+        hexagonal_spacing(o.k_star),
+        2.0 * std::f64::consts::PI / o.k_star,
+    );
     assert!((square / hex - 1.0).abs() > 0.05);
 }
 

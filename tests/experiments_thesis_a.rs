@@ -142,12 +142,21 @@ fn bubbles_form_an_even_lattice_and_kohonen_gives_one() {
     let runs = u["measured"]["runs"].as_array().unwrap();
     let limit = u["protocol"]["pattern_contrast"].as_f64().unwrap();
     assert_eq!(runs.len(), 2, "{runs:?}");
-    assert!(runs[0][1].as_f64().unwrap() < limit, "patterned below the predicted onset: {runs:?}");
-    assert!(runs[1][1].as_f64().unwrap() > limit, "uniform above the predicted onset: {runs:?}");
+    assert!(
+        runs[0][1].as_f64().unwrap() < limit,
+        "patterned below the predicted onset: {runs:?}"
+    );
+    assert!(
+        runs[1][1].as_f64().unwrap() > limit,
+        "uniform above the predicted onset: {runs:?}"
+    );
     let onset = num(&r, "onset_measured") / num(&r, "onset_predicted") - 1.0;
     assert!(onset.abs() <= 0.1, "onset off by {onset}");
     let hex = num(&r, "spacing") / num(&r, "spacing_hex_predicted") - 1.0;
-    assert!(hex.abs() <= 0.05, "spacing off the hexagonal prediction by {hex}");
+    assert!(
+        hex.abs() <= 0.05,
+        "spacing off the hexagonal prediction by {hex}"
+    );
     assert!(num(&r, "psi6") >= 0.8, "psi6 {}", r["psi6"]);
     assert!(
         num(&r, "stationary_drift_per_100") <= 0.1,

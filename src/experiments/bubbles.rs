@@ -38,8 +38,8 @@ mod report;
 pub mod stability;
 pub mod uniform;
 mod uniform_report;
-pub use uniform_report::{probabilistic_ok, UniformReport};
 pub use report::{Drift, HistoryEntry, KernelReport, ModeSummary, Report, Targets};
+pub use uniform_report::{probabilistic_ok, UniformReport};
 
 /// Retina 48x48 -> visual 48x48 (Gaussian, range 4, sigma 2), visual ->
 /// visual difference of Gaussians (range 8, sigma_e 2.4, sigma_i 4.8),

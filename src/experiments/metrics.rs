@@ -357,7 +357,10 @@ pub fn torus_offset(p: [f64; 2], q: [f64; 2], width: usize, height: usize) -> [f
 /// bubble split by the edge is one bubble with its centre where it is.
 pub fn torus_regions(values: &[f32], width: usize, height: usize, threshold: f32) -> Vec<Region> {
     let n = width * height;
-    assert!(values.len() >= n, "sheet of {width}x{height} needs {n} values");
+    assert!(
+        values.len() >= n,
+        "sheet of {width}x{height} needs {n} values"
+    );
     let above = |i: usize| values[i] > threshold;
     let mut seen = vec![false; n];
     let mut regions = Vec::new();
@@ -399,7 +402,8 @@ pub fn torus_regions(values: &[f32], width: usize, height: usize, threshold: f32
             sy += v * ay.sin();
             peak = peak.max(values[i]);
         }
-        let at = |s: f64, c: f64, len: usize| (s.atan2(c) / tau * len as f64).rem_euclid(len as f64);
+        let at =
+            |s: f64, c: f64, len: usize| (s.atan2(c) / tau * len as f64).rem_euclid(len as f64);
         regions.push(Region {
             centroid: [at(sx, cx, width), at(sy, cy, height)],
             nodes,

@@ -82,7 +82,12 @@ impl Config {
             .into_iter()
             .filter(|l| !(l["from"] == "visual" && l["to"] == "visual"))
             .collect();
-        kept.extend(self.probabilistic_links.as_array().cloned().unwrap_or_default());
+        kept.extend(
+            self.probabilistic_links
+                .as_array()
+                .cloned()
+                .unwrap_or_default(),
+        );
         v["links"] = Value::Array(kept);
         self.sheet_of(v, seed, a, GrowthMode::Probabilistic)
     }
@@ -98,7 +103,11 @@ impl Config {
         m.seed = seed;
         let v = visual_of(&m)?;
         m.areas[v].calibration.excitatory = a as f32;
-        for l in m.links.iter_mut().filter(|l| l.from == "visual" && l.to == "visual") {
+        for l in m
+            .links
+            .iter_mut()
+            .filter(|l| l.from == "visual" && l.to == "visual")
+        {
             l.growth = mode;
         }
         Ok(m)
@@ -106,8 +115,9 @@ impl Config {
 }
 
 fn visual_of(m: &Model) -> Result<usize, ExperimentError> {
-    m.area_index("visual")
-        .ok_or_else(|| ExperimentError::Failed("the uniform bubbles model has no visual area".into()))
+    m.area_index("visual").ok_or_else(|| {
+        ExperimentError::Failed("the uniform bubbles model has no visual area".into())
+    })
 }
 
 /// One run of a sheet: its grown network and the visual output at the
@@ -199,7 +209,10 @@ pub fn predict(cfg: &Config, seed: u64) -> Result<(Stability, Option<Onset>), Ex
 
 /// The prediction for the probabilistic twin of seed `seed` (from its own
 /// grown links' mean kernel).
-pub fn predict_twin(cfg: &Config, seed: u64) -> Result<(Stability, Option<Onset>), ExperimentError> {
+pub fn predict_twin(
+    cfg: &Config,
+    seed: u64,
+) -> Result<(Stability, Option<Onset>), ExperimentError> {
     let m = cfg.twin(seed, cfg.protocol.search[1])?;
     predict_model(cfg, &m)
 }
@@ -381,8 +394,19 @@ pub fn kohonen(
 ) -> Result<(usize, SheetRun), ExperimentError> {
     let mut m = Model::from_value(cfg.kohonen.clone()).map_err(failed)?;
     m.seed = seed;
-    let r = run_sheet(&m, cfg.protocol.input, backend, &[cfg.protocol.lattice_cycles - 1])?;
-    let n = bubbles_of(&r.samples[0].1, r.width, r.height, cfg.protocol.pattern_contrast).len();
+    let r = run_sheet(
+        &m,
+        cfg.protocol.input,
+        backend,
+        &[cfg.protocol.lattice_cycles - 1],
+    )?;
+    let n = bubbles_of(
+        &r.samples[0].1,
+        r.width,
+        r.height,
+        cfg.protocol.pattern_contrast,
+    )
+    .len();
     Ok((n, r))
 }
 

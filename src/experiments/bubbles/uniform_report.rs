@@ -74,15 +74,17 @@ pub fn run(opts: &ExperimentOptions, default_seed: u64) -> Result<UniformOutcome
     let measured = uniform::measure_onset(&cfg, seed, opts.backend)?;
     // The lattice sits above the measured onset (the prediction when none
     // was measured, so that the figures still show something).
-    let base = measured.onset.or(predicted).unwrap_or(cfg.protocol.search[1]);
+    let base = measured
+        .onset
+        .or(predicted)
+        .unwrap_or(cfg.protocol.search[1]);
     let a = cfg.protocol.lattice_factor * base;
     let m = cfg.sheet(seed, a, GrowthMode::Weighted)?;
     let (weighted, w_run) = uniform::lattice(&cfg, &m, opts.backend)?;
     // The twin sits as far above its own predicted onset.
     let (_, twin_onset) = uniform::predict_twin(&cfg, seed)?;
     let twin_a = cfg.protocol.lattice_factor * twin_onset.map_or(base, |o| o.a);
-    let (probabilistic, p_run) =
-        uniform::lattice(&cfg, &cfg.twin(seed, twin_a)?, opts.backend)?;
+    let (probabilistic, p_run) = uniform::lattice(&cfg, &cfg.twin(seed, twin_a)?, opts.backend)?;
     let (kohonen_bubbles, k_run) = uniform::kohonen(&cfg, seed, opts.backend)?;
     let p = &cfg.protocol;
     let lambda_curve: Vec<[f64; 2]> = (0..=60)
@@ -111,15 +113,11 @@ pub fn run(opts: &ExperimentOptions, default_seed: u64) -> Result<UniformOutcome
                 "lambda_max of the uniform state".to_string(),
                 lambda_curve.iter().map(|v| (v[0], v[1])).collect(),
             ),
-            (
-                "measured contrast (max - min output)".to_string(),
-                {
-                    let mut r: Vec<(f64, f64)> =
-                        measured.runs.iter().map(|v| (v[0], v[1])).collect();
-                    r.sort_by(|a, b| a.0.total_cmp(&b.0));
-                    r
-                },
-            ),
+            ("measured contrast (max - min output)".to_string(), {
+                let mut r: Vec<(f64, f64)> = measured.runs.iter().map(|v| (v[0], v[1])).collect();
+                r.sort_by(|a, b| a.0.total_cmp(&b.0));
+                r
+            }),
         ],
     )
     .map_err(ExperimentError::failed)?;
@@ -171,4 +169,3 @@ pub fn run(opts: &ExperimentOptions, default_seed: u64) -> Result<UniformOutcome
 pub fn probabilistic_ok(l: &Lattice) -> bool {
     l.bubbles >= 7 && l.spacing_cv.is_some_and(|c| c <= 0.3)
 }
-
