@@ -83,6 +83,10 @@ pub struct BenchRow {
     /// cycles (run again with the counters on).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub profile: Option<Profile>,
+    /// With `--batch B`, the instances run side by side ([`run_batch`]);
+    /// `s_per_cycle` is then wall time per instance-cycle.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub batch: Option<usize>,
 }
 
 /// Bytes and link updates of one cycle.
@@ -356,6 +360,7 @@ pub fn run(opts: &BenchOptions) -> Result<Vec<BenchRow>, BenchError> {
                 probe_gb_per_s,
                 probe: probe_kind.to_string(),
                 profile,
+                batch: None,
             });
         }
     }
@@ -471,4 +476,63 @@ pub fn profile_table(model: &str, p: &Profile) -> String {
         );
     }
     s
+}
+
+/// `nsp bench --batch B`: B instances of each model grown once (as
+/// `nsp sweep` runs a topology), each on its own multi-core CPU engine fed
+/// the bench inputs, run side by side over rayon's threads. One row per
+/// model: `s_per_cycle` is wall time per instance-cycle (so `cycles/s` is
+/// instance-cycles per second over the batch).
+pub fn run_batch(opts: &BenchOptions, b: usize) -> Result<Vec<BenchRow>, BenchError> {
+    let paths: Vec<Option<&std::path::Path>> = if opts.models.is_empty() {
+        vec![None]
+    } else {
+        opts.models.iter().map(|p| Some(p.as_path())).collect()
+    };
+    let probe = copy_probe(64, 3);
+    let mut rows = Vec::new();
+    for path in paths {
+        let shown = path.map_or("built-in neurobot2".into(), |p| p.display().to_string());
+        let input = |e: &dyn std::fmt::Display| BenchError::Input(format!("{shown}: {e}"));
+        let model = Model::load(path).map_err(|e| input(&e))?;
+        crate::resources::check_fits(&model, None).map_err(|e| input(&e))?;
+        let t0 = Instant::now();
+        let net = growth::grow(&model).map_err(|e| input(&e))?;
+        let growth_s = t0.elapsed().as_secs_f64();
+        let inputs = bench_inputs(&model, &net);
+        let (bytes, updates) = mean_traffic(&net, opts.warmup, opts.warmup + opts.cycles);
+        let fault = |e: EngineError| BenchError::Engine(format!("{} batch {b}: {e}", model.name));
+        let mut engines = Vec::with_capacity(b);
+        for _ in 0..b {
+            let inst = crate::sweep::batch::instance(&net, &model);
+            let mut e = build_engine(Backend::Cpu, inst).map_err(fault)?;
+            for (a, v) in &inputs {
+                e.set_output(*a, v).map_err(fault)?;
+            }
+            engines.push(e);
+        }
+        let (w, c) = (opts.warmup, opts.cycles);
+        engines.par_iter_mut().with_max_len(1).try_for_each(|e| e.run(0, w)).map_err(fault)?;
+        let t1 = Instant::now();
+        engines.par_iter_mut().with_max_len(1).try_for_each(|e| e.run(w, w + c)).map_err(fault)?;
+        let s = t1.elapsed().as_secs_f64() / (c.max(1) as f64 * b as f64);
+        rows.push(BenchRow {
+            model: format!("{} x{b}", model.name),
+            engine: "cpu".into(),
+            adapter: engines[0].device_name(),
+            nodes: net.nodes(),
+            synapses: net.synapses(),
+            learning_synapses: net.learning_synapses(),
+            bytes: bytes.round() as usize,
+            growth_s,
+            s_per_cycle: s,
+            synapse_updates_per_s: updates / s,
+            gb_per_s: bytes / s / 1e9,
+            probe_gb_per_s: probe,
+            probe: "host".into(),
+            profile: None,
+            batch: Some(b),
+        });
+    }
+    Ok(rows)
 }

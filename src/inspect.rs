@@ -76,3 +76,20 @@ pub fn describe(model: &Model, net: &Network) -> String {
     );
     s
 }
+
+/// Memory of `b` instances of `net` run as one batch (`nsp inspect
+/// --batch B`, `nsp sweep`): the topology (`row_ptr`, `col_idx`) once,
+/// node stages and weights per instance ([`crate::sweep::batch`]).
+pub fn describe_batch(net: &Network, b: usize) -> String {
+    let per = crate::sweep::batch::instance_bytes(net);
+    let shared = net.memory_estimate().saturating_sub(per);
+    let total = shared + per * b;
+    format!(
+        "batch of {b}: {} per instance (node stages and weights), {} shared topology, {} in all ({} bytes; {} as {b} separate runs)\n",
+        human_bytes(per),
+        human_bytes(shared),
+        human_bytes(total),
+        total,
+        human_bytes(net.memory_estimate() * b)
+    )
+}

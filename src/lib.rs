@@ -62,6 +62,7 @@ pub mod run;
 pub mod schedule;
 pub mod simulation;
 pub mod state;
+pub mod sweep;
 pub mod world;
 
 pub use engine::{Backend, Engine, EngineError};

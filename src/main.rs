@@ -137,6 +137,10 @@ enum Command {
         /// and the time threads wait.
         #[arg(long)]
         profile: bool,
+        /// Time B instances of each model side by side on the CPU, as a
+        /// sweep batch runs them (one row per model, instance-cycles/s).
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=100_000))]
+        batch: Option<u64>,
     },
     /// Render pictures from saved files.
     #[command(subcommand)]
@@ -148,10 +152,61 @@ enum Command {
         /// Seed of growth (default: the model's `seed`).
         #[arg(long, allow_negative_numbers = true)]
         seed: Option<u64>,
+        /// Also print the memory of B instances run as one sweep batch.
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
+        batch: Option<u64>,
     },
     /// Work with model files.
     #[command(subcommand)]
     Model(ModelCommand),
+    /// Run a parameter sweep (SPEC.json, docs/sweeps.md) into DIR/results.csv and results.parquet; `nsp sweep merge` joins shards.
+    Sweep(SweepArgs),
+}
+
+#[derive(clap::Args)]
+#[command(args_conflicts_with_subcommands = true)]
+struct SweepArgs {
+    #[command(subcommand)]
+    command: Option<SweepCommand>,
+    /// The sweep spec (JSON).
+    spec: Option<PathBuf>,
+    /// Output directory (default nsp-out/sweep); a rerun into it resumes.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Engine, as for `nsp run`.
+    #[arg(long, value_enum, default_value = "auto")]
+    backend: BackendArg,
+    /// Run only shard I of N (I from 0 to N-1); default: from SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT, else all.
+    #[arg(long, value_name = "I/N")]
+    shard: Option<String>,
+    /// Write DIR/sweep.sbatch, a Slurm array script of --tasks shards, instead of running.
+    #[arg(long)]
+    slurm: bool,
+    /// Array tasks (shards) of the --slurm script.
+    #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u64).range(1..=100000))]
+    tasks: u64,
+    /// Replace an earlier sweep's output in --out instead of resuming it.
+    #[arg(long)]
+    force: bool,
+    /// No notes on stderr.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+#[derive(Subcommand)]
+enum SweepCommand {
+    /// Merge shard folders into one table, checking no run is missing or duplicated.
+    Merge {
+        /// Shard output folders.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// The merged folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Replace an earlier sweep's output in --out.
+        #[arg(long)]
+        force: bool,
+    },
 }
 
 #[derive(Subcommand)]
@@ -337,6 +392,7 @@ fn bench_cmd(
     warmup: u64,
     json: bool,
     profile: bool,
+    batch: Option<u64>,
 ) -> anyhow::Result<()> {
     if cycles == 0 {
         return Err(InputError("--cycles: must be at least 1 (got 0)".into()).into());
@@ -348,7 +404,11 @@ fn bench_cmd(
         warmup,
         profile,
     };
-    let rows = nsp::bench::run(&opts).map_err(|e| -> anyhow::Error {
+    let rows = match batch {
+        Some(b) => nsp::bench::run_batch(&opts, b as usize),
+        None => nsp::bench::run(&opts),
+    };
+    let rows = rows.map_err(|e| -> anyhow::Error {
         if e.is_input() {
             InputError(e.to_string()).into()
         } else {
@@ -507,7 +567,7 @@ fn model_dump_cmd(model: Option<PathBuf>) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn inspect_cmd(model: Option<PathBuf>, seed: Option<u64>) -> anyhow::Result<()> {
+fn inspect_cmd(model: Option<PathBuf>, seed: Option<u64>, batch: Option<u64>) -> anyhow::Result<()> {
     let mut m = nsp::model::Model::load(model.as_deref()).map_err(|e| InputError(e.to_string()))?;
     if let Some(s) = seed {
         m.seed = s;
@@ -517,6 +577,71 @@ fn inspect_cmd(model: Option<PathBuf>, seed: Option<u64>) -> anyhow::Result<()> 
     nsp::resources::check_fits(&m, None).map_err(|e| InputError(e.to_string()))?;
     let net = nsp::growth::grow(&m).map_err(|e| InputError(e.to_string()))?;
     print!("{}", nsp::inspect::describe(&m, &net));
+    if let Some(b) = batch {
+        print!("{}", nsp::inspect::describe_batch(&net, b as usize));
+    }
+    Ok(())
+}
+
+/// A sweep error as the CLI reports it: input faults exit 2.
+fn sweep_err(e: nsp::sweep::SweepError) -> anyhow::Error {
+    if e.is_input() {
+        InputError(e.to_string()).into()
+    } else {
+        e.into()
+    }
+}
+
+fn sweep_cmd(a: SweepArgs) -> anyhow::Result<()> {
+    use nsp::sweep::{Shard, Spec, SweepOptions};
+    if let Some(SweepCommand::Merge { dirs, out, force }) = a.command {
+        let s = nsp::sweep::merge::merge(&dirs, &out, force).map_err(sweep_err)?;
+        eprintln!("nsp: merged {} runs from {} shards -> {}", s.runs, s.shards, s.out.display());
+        return Ok(());
+    }
+    let Some(spec_path) = a.spec else {
+        return Err(InputError("nsp sweep: give a SPEC.json (or `nsp sweep merge DIR... --out DIR`)".into()).into());
+    };
+    regular_input(&spec_path)?;
+    let spec = Spec::read(&spec_path).map_err(sweep_err)?;
+    let out = a.out.unwrap_or_else(|| PathBuf::from("nsp-out/sweep"));
+    if a.slurm {
+        let runs = nsp::sweep::points::points(&spec.clone().check().map_err(sweep_err)?).len();
+        let tasks = (a.tasks as usize).min(runs.max(1));
+        let exe = std::env::current_exe()?;
+        let spec_abs = std::fs::canonicalize(&spec_path)?;
+        std::fs::create_dir_all(&out)?;
+        let out_abs = std::fs::canonicalize(&out)?;
+        let backend = match a.backend { BackendArg::Auto => "auto", BackendArg::Gpu => "gpu", BackendArg::Cpu => "cpu" };
+        let text = nsp::sweep::slurm::script(&exe, &spec_abs, &out_abs, tasks, backend);
+        let file = out.join("sweep.sbatch");
+        nsp::record::outdir::write_whole(&file, text.as_bytes())?;
+        eprintln!("nsp: {runs} runs in {tasks} array tasks: sbatch {}", file.display());
+        return Ok(());
+    }
+    let shard = match a.shard {
+        Some(s) => Shard::parse(&s).map_err(sweep_err)?,
+        None => Shard::from_slurm().map_err(sweep_err)?.unwrap_or(Shard::WHOLE),
+    };
+    let opts = SweepOptions {
+        out,
+        backend: a.backend.into(),
+        shard,
+        force: a.force,
+        quiet: a.quiet,
+        stop: nsp::interrupt::StopFlag::on_signals().ok(),
+    };
+    let s = nsp::sweep::run(spec, &opts).map_err(sweep_err)?;
+    if !a.quiet {
+        eprintln!(
+            "nsp: sweep shard {}/{}: {} runs ({} from an earlier run), {} growths, {:.2} s on {} -> {}",
+            shard.index, shard.count, s.runs, s.resumed, s.growths, s.seconds, s.engine, s.out.display()
+        );
+    }
+    if !s.complete {
+        eprintln!("nsp: sweep stopped before all runs finished; rerun the same command to finish it");
+        return Err(Stopped(130).into());
+    }
     Ok(())
 }
 
@@ -533,8 +658,9 @@ fn main() -> ExitCode {
         None => run_cmd(None, None, None, JobArgs::default()),
         Some(Command::Run(a)) => run_cmd(a.model, a.seed, None, a.job),
         Some(Command::Resume { checkpoint, job }) => run_cmd(None, None, Some(checkpoint), job),
-        Some(Command::Inspect { model, seed }) => inspect_cmd(model, seed),
+        Some(Command::Inspect { model, seed, batch }) => inspect_cmd(model, seed, batch),
         Some(Command::Model(ModelCommand::Dump { model })) => model_dump_cmd(model),
+        Some(Command::Sweep(a)) => sweep_cmd(a),
         Some(Command::Experiment {
             name,
             out,
@@ -552,7 +678,8 @@ fn main() -> ExitCode {
             warmup,
             json,
             profile,
-        }) => bench_cmd(models, engines, cycles, warmup, json, profile),
+            batch,
+        }) => bench_cmd(models, engines, cycles, warmup, json, profile, batch),
         Some(Command::Render(RenderCommand::Weights {
             file,
             out,

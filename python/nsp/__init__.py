@@ -25,6 +25,8 @@ import time as _time
 from . import _nsp
 from .errors import CheckpointError, InternalError, ModelError, NspError, SimulationError
 
+from .sweep import sweep
+
 __version__ = _nsp.__version__
 STAGES = tuple(_nsp.STAGES)
 Model = _nsp.Model
@@ -32,6 +34,7 @@ Model = _nsp.Model
 __all__ = [
     "Model",
     "Simulation",
+    "sweep",
     "load_run",
     "to_xarray",
     "NspError",

@@ -9,6 +9,7 @@
 mod errors;
 mod model;
 mod simulation;
+mod sweep;
 
 use pyo3::prelude::*;
 
@@ -16,6 +17,8 @@ use pyo3::prelude::*;
 fn _nsp(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<model::PyModel>()?;
     m.add_class::<simulation::PySimulation>()?;
+    m.add_function(wrap_pyfunction!(sweep::sweep_shard, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::sweep_merge, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("STAGES", nsp::state::Stage::names())?;
     Ok(())

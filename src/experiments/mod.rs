@@ -35,6 +35,7 @@ use std::path::PathBuf;
 use thiserror::Error;
 
 pub mod bubbles;
+pub mod calibration;
 pub mod metrics;
 pub mod neurobot1;
 pub mod neurobot2;
@@ -114,6 +115,7 @@ pub const NAMES: &[&str] = &[
     "neurobot1",
     "neurobot2",
     "thesis_calibration",
+    "calibration",
 ];
 
 /// How an experiment runs over seeds.
@@ -192,6 +194,14 @@ pub fn spec(name: &str) -> Result<Spec, ExperimentError> {
             seed_changes: "the model seed: the probabilistic growth of the 8x8 set-up and its initial weights",
             run: thesis_calibration::run,
             finish: Some(thesis_calibration::finish),
+        },
+        "calibration" => Spec {
+            default_seed: 1991,
+            quick_seeds: 2,
+            marks: calibration::MARKS,
+            seed_changes: "the model seed: the growth of every gross-link and the noise",
+            run: calibration::run,
+            finish: None,
         },
         other => return Err(ExperimentError::Unknown(other.to_string())),
     })

@@ -1,0 +1,112 @@
+//! Batched instances on the CPU: runs whose models grow the same links
+//! (same seed, areas and gross-links up to the class fields growth does not
+//! read) grow once; each instance gets the shared topology (the CSR
+//! `row_ptr`/`col_idx` are `Arc`s, not copied), its own copy of the grown
+//! weights, its own neuron parameters and class fields, and its own
+//! calibration, exactly what [`growth::grow`] of its model would give.
+
+use crate::growth::{self, calibration};
+use crate::model::Model;
+use crate::network::{ClassNet, Network};
+use serde_json::Value;
+
+/// The part of a model growth reads, as text: the seed, the areas' names
+/// and sizes, and every gross-link with its classes' `threshold`,
+/// `priority`, `gain` and `learn` left out (growth reads only their
+/// `name`, `sign` and `weight`). Models with equal keys grow equal links.
+pub fn topology_key(model: &Model) -> String {
+    let v = model.to_value();
+    let areas: Vec<Value> = model
+        .areas
+        .iter()
+        .map(|a| serde_json::json!([a.name, a.width(), a.height()]))
+        .collect();
+    let mut links = v.get("links").cloned().unwrap_or(Value::Null);
+    if let Some(links) = links.as_array_mut() {
+        for l in links {
+            if let Some(classes) = l.get_mut("classes").and_then(Value::as_array_mut) {
+                for c in classes.iter_mut().filter_map(Value::as_object_mut) {
+                    for k in ["threshold", "priority", "gain", "learn"] {
+                        c.remove(k);
+                    }
+                }
+            }
+        }
+    }
+    serde_json::json!({"seed": model.seed, "areas": areas, "links": links}).to_string()
+}
+
+/// The network of `model`, from `grown`, the network of a model with the
+/// same [`topology_key`]: topology shared, weights copied, areas, class
+/// fields and scales from `model`.
+pub fn instance(grown: &Network, model: &Model) -> Network {
+    let mut classes: Vec<ClassNet> = grown
+        .classes
+        .iter()
+        .map(|c| {
+            let class = &model.links[c.link].classes[c.class];
+            ClassNet {
+                threshold: class.threshold,
+                priority: class.priority,
+                learn: class.learn.clone(),
+                scale: 0.0,
+                ..c.clone()
+            }
+        })
+        .collect();
+    calibration::calibrate(model, &mut classes);
+    Network { seed: model.seed, areas: Network::areas_of(model), classes }
+}
+
+/// Grows `model` (the first instance of a topology).
+pub fn grow(model: &Model) -> Result<Network, growth::GrowthError> {
+    growth::grow(model)
+}
+
+/// Bytes one more instance of `net` adds in a batch: its node stages and
+/// its weights (the topology is shared).
+pub fn instance_bytes(net: &Network) -> usize {
+    let links: usize = net.classes.iter().map(|c| c.csr.nnz()).sum();
+    net.nodes() * 4 * 8 + links * 4
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn same(a: &Network, b: &Network) -> bool {
+        a.seed == b.seed
+            && a.classes.len() == b.classes.len()
+            && a.classes.iter().zip(&b.classes).all(|(x, y)| {
+                x.csr.row_ptr == y.csr.row_ptr
+                    && x.csr.col_idx == y.csr.col_idx
+                    && x.csr.weights == y.csr.weights
+                    && x.scale.to_bits() == y.scale.to_bits()
+                    && x.threshold.to_bits() == y.threshold.to_bits()
+            })
+            && a.areas.iter().zip(&b.areas).all(|(x, y)| format!("{:?}", x) == format!("{:?}", y))
+    }
+
+    #[test]
+    fn an_instance_is_what_growth_gives() {
+        let base = Model::load(None).unwrap();
+        let grown = grow(&base).unwrap();
+        let exc = base.get_path("areas.visual.calibration.excitatory").unwrap().as_f64().unwrap();
+        let m = base
+            .with_path("areas.visual.calibration.excitatory", Value::from(exc * 1.7 + 0.1))
+            .unwrap()
+            .with_path("neuron.decay", Value::from(0.37))
+            .unwrap();
+        assert_eq!(topology_key(&m), topology_key(&base));
+        let inst = instance(&grown, &m);
+        assert!(same(&inst, &growth::grow(&m).unwrap()));
+        // The topology is shared, not copied.
+        assert!(std::sync::Arc::ptr_eq(&inst.classes[0].csr.col_idx, &grown.classes[0].csr.col_idx));
+        // The comparison catches a wrong instance: the base's own network.
+        assert!(!same(&grown, &growth::grow(&m).unwrap()));
+        // Another seed is another topology.
+        let mut s = base.clone();
+        s.seed += 1;
+        assert_ne!(topology_key(&s), topology_key(&base));
+    }
+}

@@ -1,0 +1,317 @@
+//! Running a sweep's shard: the output directory (fresh, resumed or
+//! replaced), the runs grouped by topology and spread over the cores, one
+//! row and one manifest per finished run, the table rewritten whole after
+//! each so a killed shard resumes from its finished rows.
+
+use super::batch;
+use super::measures::{Measures, Target};
+use super::points::{self, Point};
+use super::spec::Checked;
+use super::table::{self, Columns, Row};
+use super::{Shard, SweepError, SweepOptions, SweepSummary};
+use crate::engine::{self, Backend};
+use crate::model::Model;
+use crate::network::Network;
+use crate::record::lock::OutputLock;
+use crate::record::outdir;
+use crate::record::recorder::Recorder;
+use crate::run::RunError;
+use crate::simulation::{Observer, Simulation};
+use rayon::prelude::*;
+use serde_json::{json, Value};
+use std::collections::{BTreeMap, HashMap};
+use std::path::Path;
+use std::sync::Mutex;
+use std::time::Instant;
+
+/// The file that says which sweep and shard a directory holds.
+pub const SWEEP_FILE: &str = "sweep.json";
+pub const RESULTS_CSV: &str = "results.csv";
+pub const RESULTS_PARQUET: &str = "results.parquet";
+pub const RUNS: &str = "runs";
+
+/// The columns of a checked spec's table.
+pub fn columns(c: &Checked) -> Columns {
+    Columns {
+        params: c.params.iter().map(|(p, _)| p.clone()).collect(),
+        measures: c.measures.iter().map(|(m, _, _)| m.name.clone()).collect(),
+    }
+}
+
+/// The model of one run: the base with the point's values, its seed and
+/// the sweep's cycles. A `seed` parameter wins over the seed list.
+pub fn model_of(c: &Checked, p: &Point) -> Result<Model, SweepError> {
+    let mut m = c.base.clone();
+    m.seed = p.seed;
+    for ((path, _), v) in c.params.iter().zip(&p.values) {
+        m = m.with_path(path, v.clone()).map_err(|e| SweepError::Spec {
+            path: format!("parameters.{path}"),
+            message: format!("value {v}: {}: {}", e.path, e.message),
+        })?;
+    }
+    m.cycles = c.cycles;
+    Ok(m)
+}
+
+/// What `sweep.json` holds: the spec as checked and the shard.
+fn identity(c: &Checked, shard: Shard) -> Value {
+    json!({"nsp_version": env!("CARGO_PKG_VERSION"), "spec": c.spec, "shard": shard, "runs": points::points(c).len()})
+}
+
+/// Makes `out` ready: a fresh directory, the same sweep's earlier output
+/// (resumed), or, with `force`, an earlier sweep's output cleared. Returns
+/// the rows already done.
+fn prepare_out(c: &Checked, opts: &SweepOptions, cols: &Columns) -> Result<Vec<table::ReadRow>, SweepError> {
+    let out = &opts.out;
+    let id = identity(c, opts.shard);
+    let sweep_file = out.join(SWEEP_FILE);
+    let earlier: Option<Value> = std::fs::read_to_string(&sweep_file).ok().and_then(|t| serde_json::from_str(&t).ok());
+    let same = |e: &Value| e.get("spec") == id.get("spec") && e.get("shard") == id.get("shard");
+    match earlier {
+        Some(e) if same(&e) && !opts.force => {
+            let csv = out.join(RESULTS_CSV);
+            return if csv.exists() { table::read_csv(&csv, cols) } else { Ok(Vec::new()) };
+        }
+        Some(_) if opts.force => clear(out)?,
+        Some(_) => {
+            return Err(SweepError::Input(format!(
+                "{} holds another sweep or shard (its {SWEEP_FILE} differs); use --force to replace it, or choose another --out",
+                out.display()
+            )))
+        }
+        None if outdir::is_non_empty(out) => return Err(outdir::OutDirError::NotEmpty(out.clone()).into()),
+        None => {}
+    }
+    let text = serde_json::to_string_pretty(&id).expect("json");
+    outdir::write_whole(&sweep_file, text.as_bytes())?;
+    Ok(Vec::new())
+}
+
+/// Removes what `nsp sweep` wrote in `dir`, and nothing else: its tables,
+/// figures and manifests, and `runs/NNNNNN/` folders that hold only a
+/// manifest and recordings. Refuses when a run folder holds anything else.
+pub(super) fn clear(dir: &Path) -> Result<(), SweepError> {
+    let runs = dir.join(RUNS);
+    if let Ok(entries) = std::fs::read_dir(&runs) {
+        for e in entries.filter_map(Result::ok) {
+            let p = e.path();
+            let name = e.file_name().to_string_lossy().to_string();
+            let ours = name.len() == 6 && name.bytes().all(|b| b.is_ascii_digit()) && only_ours(&p);
+            if !ours {
+                return Err(SweepError::Input(format!(
+                    "refusing to clear {}: {} is not nsp's; move it out first",
+                    dir.display(),
+                    p.display()
+                )));
+            }
+        }
+        std::fs::remove_dir_all(&runs).map_err(|e| SweepError::io(&runs, e))?;
+    }
+    for f in [SWEEP_FILE, RESULTS_CSV, RESULTS_PARQUET, outdir::MANIFEST] {
+        let p = dir.join(f);
+        if p.is_file() {
+            std::fs::remove_file(&p).map_err(|e| SweepError::io(&p, e))?;
+        }
+    }
+    if let Ok(entries) = std::fs::read_dir(dir) {
+        for e in entries.filter_map(Result::ok) {
+            let n = e.file_name().to_string_lossy().to_string();
+            if n.starts_with("figure_") && n.ends_with(".png") {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Whether a run folder holds only `manifest.json` and `record/*.npy`.
+fn only_ours(run: &Path) -> bool {
+    let Ok(entries) = std::fs::read_dir(run) else { return false };
+    entries.filter_map(Result::ok).all(|e| {
+        let n = e.file_name();
+        if n == outdir::MANIFEST && e.path().is_file() {
+            return true;
+        }
+        n == "record"
+            && !e.path().is_symlink()
+            && std::fs::read_dir(e.path()).is_ok_and(|d| {
+                d.filter_map(Result::ok).all(|f| f.path().is_file() && f.file_name().to_string_lossy().ends_with(".npy"))
+            })
+    })
+}
+
+/// Runs `opts.shard` of the sweep into `opts.out`.
+pub fn run(c: Checked, opts: &SweepOptions) -> Result<SweepSummary, SweepError> {
+    let t0 = Instant::now();
+    let cols = columns(&c);
+    outdir::check(&opts.out, true).or_else(|e| match e {
+        // A sweep's folder is not `nsp run` output; prepare_out decides.
+        outdir::OutDirError::NotNspOutput(_) | outdir::OutDirError::NotEmpty(_) => Ok(()),
+        e => Err(e),
+    })?;
+    let _lock = OutputLock::acquire(&opts.out)?;
+    let done = prepare_out(&c, opts, &cols)?;
+    let mine = points::shard(points::points(&c), opts.shard.index, opts.shard.count);
+    let by_key: HashMap<String, &Point> = mine.iter().map(|p| (table::run_key(&p.values, p.seed), p)).collect();
+    let mut rows: BTreeMap<usize, Row> = BTreeMap::new();
+    for r in done {
+        if let Some(p) = by_key.get(&r.key) {
+            rows.insert(p.index, Row { index: p.index, values: p.values.clone(), seed: p.seed, measures: r.measures, status: r.status, seconds: r.seconds });
+        }
+    }
+    let resumed = rows.len();
+    write_manifest(&opts.out, &c, opts.shard, "running")?;
+    let todo: Vec<&Point> = mine.iter().filter(|p| !rows.contains_key(&p.index)).collect();
+    let table = Mutex::new(rows);
+    let (growths, engine) = run_points(&c, &todo, opts, &cols, &table)?;
+    let rows: Vec<Row> = table.into_inner().expect("no panic holds the table").into_values().collect();
+    let complete = rows.len() == mine.len();
+    table::write_parquet(&opts.out.join(RESULTS_PARQUET), &cols, &rows)?;
+    outdir::write_whole(&opts.out.join(RESULTS_CSV), table::to_csv(&cols, &rows).as_bytes())?;
+    if complete {
+        super::figure::draw(&opts.out, &c, &cols, &rows)?;
+    }
+    write_manifest(&opts.out, &c, opts.shard, if complete { "completed" } else { "interrupted" })?;
+    Ok(SweepSummary { out: opts.out.clone(), runs: mine.len(), resumed, growths, seconds: t0.elapsed().as_secs_f64(), engine, complete })
+}
+
+pub(super) fn write_manifest(out: &Path, c: &Checked, shard: Shard, status: &str) -> Result<(), SweepError> {
+    let m = json!({"nsp_version": env!("CARGO_PKG_VERSION"), "sweep": c.spec, "shard": shard, "status": status});
+    Ok(outdir::write_whole(&out.join(outdir::MANIFEST), m.to_string().as_bytes())?)
+}
+
+/// Grows each topology once and runs its instances: on the CPU spread over
+/// rayon's threads, one whole run per task; on a GPU one after another.
+/// Returns the growths done and the first engine note.
+fn run_points(
+    c: &Checked,
+    todo: &[&Point],
+    opts: &SweepOptions,
+    cols: &Columns,
+    table: &Mutex<BTreeMap<usize, Row>>,
+) -> Result<(usize, String), SweepError> {
+    let mut models = Vec::with_capacity(todo.len());
+    for p in todo {
+        models.push(model_of(c, p)?);
+    }
+    let mut groups: BTreeMap<String, Vec<usize>> = BTreeMap::new();
+    for (k, m) in models.iter().enumerate() {
+        groups.entry(batch::topology_key(m)).or_default().push(k);
+    }
+    let on_cpu = match opts.backend {
+        Backend::Cpu => true,
+        Backend::Gpu => false,
+        // What `nsp run` would pick.
+        Backend::Auto => engine::gpu::request_adapter().map_or(true, |(a, _)| {
+            a.get_info().device_type == wgpu::DeviceType::Cpu && std::env::var_os("NSP_AUTO_SOFTWARE").is_none()
+        }),
+    };
+    let backend = if on_cpu { Backend::Cpu } else { opts.backend };
+    let grown: Vec<(Network, &Vec<usize>)> = groups
+        .values()
+        .map(|ks| {
+            crate::resources::check_fits(&models[ks[0]], None).map_err(|e| SweepError::Input(e.to_string()))?;
+            Ok((batch::grow(&models[ks[0]])?, ks))
+        })
+        .collect::<Result<_, SweepError>>()?;
+    let jobs: Vec<(&Network, usize)> = grown.iter().flat_map(|(n, ks)| ks.iter().map(move |&k| (n, k))).collect();
+    let note = Mutex::new(String::new());
+    let one = |&(net, k): &(&Network, usize)| -> Result<(), SweepError> {
+        if opts.stop.as_ref().is_some_and(|s| s.is_raised()) {
+            return Ok(());
+        }
+        let stop = opts.stop.as_ref();
+        let Some((row, engine_note)) = run_one(c, todo[k], &models[k], batch::instance(net, &models[k]), backend, &opts.out, stop)? else {
+            return Ok(());
+        };
+        let mut n = note.lock().expect("note");
+        if n.is_empty() {
+            *n = engine_note;
+        }
+        drop(n);
+        finish_row(opts, cols, table, row)
+    };
+    if on_cpu {
+        jobs.par_iter().with_max_len(1).try_for_each(one)?;
+    } else {
+        jobs.iter().try_for_each(one)?;
+    }
+    Ok((grown.len(), note.into_inner().expect("note")))
+}
+
+/// Adds a finished row and rewrites the table whole (temp + rename), so a
+/// kill at any moment leaves the rows finished so far.
+fn finish_row(opts: &SweepOptions, cols: &Columns, table: &Mutex<BTreeMap<usize, Row>>, row: Row) -> Result<(), SweepError> {
+    let mut t = table.lock().expect("no panic holds the table");
+    t.insert(row.index, row);
+    let rows: Vec<Row> = t.values().cloned().collect();
+    outdir::write_whole(&opts.out.join(RESULTS_CSV), table::to_csv(cols, &rows).as_bytes())?;
+    Ok(())
+}
+
+/// One run on the one run loop: the measures (and the recorder, when the
+/// spec records) as observers. A run whose state turns NaN or infinite is
+/// a row with status `non_finite` (its measures as they came out).
+fn run_one(
+    c: &Checked,
+    p: &Point,
+    model: &Model,
+    net: Network,
+    backend: Backend,
+    out: &Path,
+    stop: Option<&crate::interrupt::StopFlag>,
+) -> Result<Option<(Row, String)>, SweepError> {
+    let t0 = Instant::now();
+    let targets = c
+        .measures
+        .iter()
+        .map(|(m, area, stage)| Target { area: *area, stage: *stage, from: m.from, stat: m.stat })
+        .collect();
+    let mut measures = Measures::new(targets);
+    let run_dir = out.join(RUNS).join(format!("{:06}", p.index));
+    let shape = c.spec.record.as_ref().map(|_| net.without_weights());
+    let (engine, note) = engine::select(backend, net)?;
+    let mut sim = Simulation::new(model, engine);
+    let mut recorder = match &c.spec.record {
+        Some(r) => {
+            let items = crate::model::parse_record_spec(model, r, "record").map_err(|e| SweepError::Spec { path: e.path, message: e.message })?;
+            let net = shape.as_ref().expect("made when recording");
+            Some(Recorder::create(&run_dir.join("record"), net, &sim.world, &items, crate::schedule::Schedule::new(0, 1, None)).map_err(|e| SweepError::Io(e.to_string()))?)
+        }
+        None => None,
+    };
+    let result = {
+        let mut obs: Vec<&mut dyn Observer<Error = RunError>> = vec![&mut measures];
+        if let Some(r) = recorder.as_mut() {
+            obs.push(r);
+        }
+        sim.run_until(c.cycles, &mut obs, |_| !stop.is_some_and(|s| s.is_raised()))
+    };
+    if let Some(r) = recorder.as_mut() {
+        r.flush().map_err(|e| SweepError::Io(e.to_string()))?;
+    }
+    if matches!(result, Ok(false)) {
+        // Stopped part-way: no row, so a rerun runs it again.
+        return Ok(None);
+    }
+    let status = match (&result, measures.non_finite) {
+        (Err(RunError::Engine(engine::EngineError::NonFinite(_))), _) | (Ok(_), Some(_)) => "non_finite".to_string(),
+        (Ok(_), None) => "ok".to_string(),
+        (Err(e), _) => return Err(SweepError::Io(format!("run {}: {e}", p.index))),
+    };
+    let row = Row { index: p.index, values: p.values.clone(), seed: model.seed, measures: measures.values(), status, seconds: t0.elapsed().as_secs_f64() };
+    let manifest = json!({
+        "nsp_version": env!("CARGO_PKG_VERSION"),
+        "sweep_run": p.index,
+        "parameters": c.params.iter().map(|(k, _)| k.clone()).zip(p.values.iter().cloned()).collect::<serde_json::Map<_, _>>(),
+        "seed": model.seed,
+        "cycles": c.cycles,
+        "engine": note,
+        "status": row.status,
+        "measures": c.measures.iter().map(|(m, _, _)| m.name.clone()).zip(row.measures.iter().map(|v| json!(v))).collect::<serde_json::Map<_, _>>(),
+        "seconds": row.seconds,
+        "model": model.resolved(),
+    });
+    outdir::write_whole(&run_dir.join(outdir::MANIFEST), serde_json::to_string_pretty(&manifest).expect("json").as_bytes())?;
+    Ok(Some((row, note)))
+}

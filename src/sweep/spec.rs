@@ -1,0 +1,230 @@
+//! The sweep spec (docs/sweeps.md): a base model, parameters by JSON path,
+//! seeds, cycles and measures. Its keys are fixed by issue 15 so that specs
+//! can be written against it.
+
+use super::SweepError;
+use crate::model::Model;
+use crate::state::Stage;
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+
+/// `grid`: every combination of the parameters' values; `random`:
+/// `samples` independent draws.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    Grid,
+    Random,
+}
+
+/// The values a parameter takes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Values {
+    /// Exactly these values (numbers or any JSON the path accepts).
+    List(Vec<Value>),
+    /// `steps` evenly spaced numbers from `from` to `to`, both included.
+    Range { from: f64, to: f64, steps: usize },
+    /// A uniform draw from `[lo, hi)` (random mode only).
+    Uniform { uniform: [f64; 2] },
+}
+
+/// Statistic of a measure over all nodes and all cycles in its window.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Stat {
+    Mean,
+    /// Population standard deviation (NumPy's default, ddof = 0).
+    Std,
+    Max,
+    Min,
+}
+
+/// One measure: `stat` of `area`'s `stage` over all nodes and all cycles
+/// from `from` to the end of the run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Measure {
+    pub name: String,
+    pub area: String,
+    #[serde(default = "default_stage")]
+    pub stage: String,
+    pub stat: Stat,
+    #[serde(default)]
+    pub from: u64,
+}
+
+fn default_stage() -> String {
+    "output".into()
+}
+
+/// A sweep spec as written.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Spec {
+    /// A model file or run manifest; `null`: the built-in Neurobot II.
+    #[serde(default)]
+    pub model: Option<PathBuf>,
+    #[serde(default = "default_mode")]
+    pub mode: Mode,
+    /// Draws in random mode.
+    #[serde(default)]
+    pub samples: Option<usize>,
+    /// Parameter path -> values (serde_json keeps them sorted by path: the
+    /// columns and the grid follow that order).
+    pub parameters: serde_json::Map<String, Value>,
+    /// Model seeds (growth and noise); default: the model's own.
+    #[serde(default)]
+    pub seeds: Option<Vec<u64>>,
+    /// Cycles per run; default: the model's `cycles`.
+    #[serde(default)]
+    pub cycles: Option<u64>,
+    #[serde(default)]
+    pub measures: Vec<Measure>,
+    /// A record spec (`AREA.STAGE,...` as `nsp run --record`): each run's
+    /// recordings under `runs/NNNNNN/record/`. `null`: none.
+    #[serde(default)]
+    pub record: Option<String>,
+}
+
+fn default_mode() -> Mode {
+    Mode::Grid
+}
+
+/// A spec checked against its base model.
+#[derive(Clone, Debug)]
+pub struct Checked {
+    pub spec: Spec,
+    pub base: Model,
+    /// Parameter paths and their values, sorted by path.
+    pub params: Vec<(String, Values)>,
+    pub seeds: Vec<u64>,
+    pub cycles: u64,
+    /// Measures resolved to area index and stage.
+    pub measures: Vec<(Measure, usize, Stage)>,
+}
+
+fn bad(path: impl Into<String>, message: impl Into<String>) -> SweepError {
+    SweepError::Spec {
+        path: path.into(),
+        message: message.into(),
+    }
+}
+
+impl Spec {
+    /// Parses spec JSON; a fault names its JSON path.
+    pub fn from_json(text: &str) -> Result<Spec, SweepError> {
+        let de = &mut serde_json::Deserializer::from_str(text);
+        serde_path_to_error::deserialize(de).map_err(|e| {
+            let p = e.path().to_string();
+            bad(if p.is_empty() { ".".into() } else { p }, e.inner().to_string())
+        })
+    }
+
+    /// Reads a spec file; a relative `model` path is taken from the spec's
+    /// folder when it names a file there, else from the working directory.
+    pub fn read(path: &Path) -> Result<Spec, SweepError> {
+        let meta = std::fs::metadata(path).map_err(|e| bad(path.display().to_string(), e.to_string()))?;
+        if !meta.is_file() {
+            return Err(bad(path.display().to_string(), "not a regular file"));
+        }
+        let text =
+            std::fs::read_to_string(path).map_err(|e| bad(path.display().to_string(), e.to_string()))?;
+        let mut spec = Spec::from_json(&text)?;
+        if let (Some(m), Some(dir)) = (&spec.model, path.parent()) {
+            let beside = dir.join(m);
+            if m.is_relative() && beside.is_file() {
+                spec.model = Some(beside);
+            }
+        }
+        Ok(spec)
+    }
+
+    /// Checks every key against the base model: paths exist, values fit,
+    /// measures name areas and stages.
+    pub fn check(self) -> Result<Checked, SweepError> {
+        let base = Model::load(self.model.as_deref()).map_err(|e| bad(format!("model: {}", e.path), e.message))?;
+        let mut params = Vec::new();
+        for (path, v) in &self.parameters {
+            let at = format!("parameters.{path}");
+            let values: Values = serde_json::from_value(v.clone()).map_err(|_| {
+                bad(&at, "expected a list of values, {\"from\", \"to\", \"steps\"} or {\"uniform\": [lo, hi]}")
+            })?;
+            check_values(&at, &values, self.mode)?;
+            base.get_path(path).map_err(|e| bad(&at, format!("{}: {}", e.path, e.message)))?;
+            params.push((path.clone(), values));
+        }
+        match (self.mode, self.samples) {
+            (Mode::Random, None | Some(0)) => return Err(bad("samples", "random mode needs samples >= 1")),
+            (Mode::Grid, Some(_)) => return Err(bad("samples", "samples is for random mode")),
+            _ => {}
+        }
+        let seeds = self.seeds.clone().unwrap_or_else(|| vec![base.seed]);
+        if seeds.is_empty() {
+            return Err(bad("seeds", "an empty list (leave it out for the model's seed)"));
+        }
+        let mut sorted = seeds.clone();
+        sorted.sort_unstable();
+        if sorted.windows(2).any(|w| w[0] == w[1]) {
+            return Err(bad("seeds", "a seed is listed twice"));
+        }
+        let cycles = self.cycles.unwrap_or(base.cycles);
+        if cycles == 0 {
+            return Err(bad("cycles", "must be at least 1"));
+        }
+        let mut measures = Vec::new();
+        for (k, m) in self.measures.iter().enumerate() {
+            let at = format!("measures[{k}]");
+            if m.name.is_empty() || self.parameters.contains_key(&m.name) || ["seed", "status", "seconds"].contains(&m.name.as_str()) {
+                return Err(bad(format!("{at}.name"), "a measure needs its own column name (not a parameter, seed, status or seconds)"));
+            }
+            if self.measures[..k].iter().any(|o| o.name == m.name) {
+                return Err(bad(format!("{at}.name"), format!("\"{}\" is used twice", m.name)));
+            }
+            let area = base.area_index(&m.area).ok_or_else(|| {
+                let names: Vec<_> = base.areas.iter().map(|a| a.name.as_str()).collect();
+                bad(format!("{at}.area"), format!("no area named \"{}\" (areas: {})", m.area, names.join(", ")))
+            })?;
+            let stage: Stage = m.stage.parse().map_err(|e: String| bad(format!("{at}.stage"), e))?;
+            if m.from >= cycles {
+                return Err(bad(format!("{at}.from"), format!("cycle {} is not before the end ({cycles})", m.from)));
+            }
+            measures.push((m.clone(), area, stage));
+        }
+        if let Some(r) = &self.record {
+            crate::model::parse_record_spec(&base, r, "record").map_err(|e| bad(e.path, e.message))?;
+        }
+        Ok(Checked { params, seeds, cycles, measures, base, spec: self })
+    }
+}
+
+fn check_values(at: &str, v: &Values, mode: Mode) -> Result<(), SweepError> {
+    match v {
+        Values::List(items) if items.is_empty() => Err(bad(at, "an empty list")),
+        Values::List(items) => {
+            for (i, a) in items.iter().enumerate() {
+                if items[..i].contains(a) {
+                    return Err(bad(at, format!("{a} is listed twice")));
+                }
+            }
+            Ok(())
+        }
+        Values::Range { from, to, steps } => {
+            if *steps == 0 || !from.is_finite() || !to.is_finite() || (*steps == 1 && from != to) || (*steps > 1 && from == to) {
+                Err(bad(at, "a range needs finite from and to and steps >= 1 (steps 1 only when from == to)"))
+            } else {
+                Ok(())
+            }
+        }
+        Values::Uniform { uniform: [lo, hi] } => {
+            if mode != Mode::Random {
+                Err(bad(at, "uniform draws are for random mode"))
+            } else if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                Err(bad(at, "uniform needs finite lo < hi"))
+            } else {
+                Ok(())
+            }
+        }
+    }
+}
