@@ -212,16 +212,17 @@ fn bad_specs_exit_2_with_their_path() {
     let mine = dir.join("mine");
     std::fs::create_dir_all(&mine).unwrap();
     std::fs::write(mine.join("notes.txt"), "keep").unwrap();
-    let good = spec(&dir, 5, &[1]);
+    let good = spec(&dir, 20, &[1]);
     let (code, err) = nsp(&["sweep", good.to_str().unwrap(), "--out", mine.to_str().unwrap(), "--backend", "cpu", "--force"], &[]);
     assert_eq!(code, 2, "{err}");
+    assert!(err.contains("not empty"), "{err}");
     assert_eq!(std::fs::read_to_string(mine.join("notes.txt")).unwrap(), "keep");
 }
 
 #[test]
 fn slurm_script_runs_shards_from_the_array_variables() {
     let dir = scratch("sweep-slurm");
-    let spec = spec(&dir, 5, &[1]);
+    let spec = spec(&dir, 20, &[1]);
     let out = dir.join("out");
     let (code, err) = nsp(&["sweep", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--slurm", "--tasks", "3", "--backend", "cpu"], &[]);
     assert_eq!(code, 0, "{err}");
