@@ -76,3 +76,99 @@ pub fn describe(model: &Model, net: &Network) -> String {
     );
     s
 }
+
+/// The `calibration` block of `nsp inspect --json`: per area the mode, the
+/// measured fan-ins and the factor `g` per sign (`scale_factor` is the
+/// excitatory one, the thesis' EXCITATORY-SCALE-FACTOR), per class its
+/// scale `w_k`; the top-level `scale_factor` is the visual cortex' (the
+/// area Figure 26 displays), null when the model has no area `visual` or
+/// it is in manual mode. The factors come from
+/// [`crate::growth::calibration::area_factors`], the function growth set
+/// the scales with.
+pub fn calibration_json(model: &Model, net: &Network) -> serde_json::Value {
+    use crate::growth::calibration::{area_factors, SignFactor};
+    use serde_json::json;
+    let factors = area_factors(model, &net.classes);
+    let sign = |s: &SignFactor| {
+        json!({
+            // The model's f32, as the decimal that reads back to it.
+            "calibration": format!("{}", s.calibration as f32).parse::<f64>().unwrap_or(s.calibration),
+            "fan_in": s.fan_in,
+            "weight_in": s.weight_in,
+            "scale_factor": s.factor,
+        })
+    };
+    let mut areas = serde_json::Map::new();
+    for (a, f) in net.areas.iter().zip(&factors) {
+        areas.insert(
+            a.name.clone(),
+            json!({
+                "mode": f.mode,
+                "scale_factor": f.excitatory.factor,
+                "inhibitory_scale_factor": f.inhibitory.factor,
+                "excitatory": sign(&f.excitatory),
+                "inhibitory": sign(&f.inhibitory),
+            }),
+        );
+    }
+    let mut classes = serde_json::Map::new();
+    for c in &net.classes {
+        classes.insert(
+            c.name.clone(),
+            json!({
+                "area": net.areas[c.to].name,
+                "sign": c.sign,
+                "priority": c.priority,
+                "scale": c.scale,
+            }),
+        );
+    }
+    let visual = net
+        .area_index("visual")
+        .and_then(|v| factors[v].excitatory.factor);
+    json!({"scale_factor": visual, "areas": areas, "classes": classes})
+}
+
+/// `nsp inspect --json`: what [`describe`] prints, as JSON, with the
+/// [`calibration_json`] block.
+pub fn describe_json(model: &Model, net: &Network) -> serde_json::Value {
+    use serde_json::json;
+    let areas: Vec<_> = net
+        .areas
+        .iter()
+        .map(|a| {
+            json!({
+                "name": a.name,
+                "size": [a.width, a.height],
+                "kind": format!("{:?}", a.kind).to_lowercase(),
+                "nodes": a.nodes(),
+            })
+        })
+        .collect();
+    let classes: Vec<_> = net
+        .classes
+        .iter()
+        .map(|c| {
+            json!({
+                "name": c.name,
+                "from": net.areas[c.from].name,
+                "to": net.areas[c.to].name,
+                "sign": c.sign,
+                "synapses": c.csr.nnz(),
+                "scale": c.scale,
+                "learns": c.learn.is_some(),
+            })
+        })
+        .collect();
+    json!({
+        "model": model.name,
+        "seed": model.seed,
+        "cycles": model.cycles,
+        "areas": areas,
+        "classes": classes,
+        "nodes": net.nodes(),
+        "synapses": net.synapses(),
+        "memory_estimate_bytes": net.memory_estimate(),
+        "calibration": calibration_json(model, net),
+    })
+}

@@ -148,6 +148,9 @@ enum Command {
         /// Seed of growth (default: the model's `seed`).
         #[arg(long, allow_negative_numbers = true)]
         seed: Option<u64>,
+        /// Print JSON (with the `calibration` block) instead of text.
+        #[arg(long)]
+        json: bool,
     },
     /// Work with model files.
     #[command(subcommand)]
@@ -507,7 +510,7 @@ fn model_dump_cmd(model: Option<PathBuf>) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn inspect_cmd(model: Option<PathBuf>, seed: Option<u64>) -> anyhow::Result<()> {
+fn inspect_cmd(model: Option<PathBuf>, seed: Option<u64>, json: bool) -> anyhow::Result<()> {
     let mut m = nsp::model::Model::load(model.as_deref()).map_err(|e| InputError(e.to_string()))?;
     if let Some(s) = seed {
         m.seed = s;
@@ -516,7 +519,12 @@ fn inspect_cmd(model: Option<PathBuf>, seed: Option<u64>) -> anyhow::Result<()> 
     // is the model's fault, with its JSON path.
     nsp::resources::check_fits(&m, None).map_err(|e| InputError(e.to_string()))?;
     let net = nsp::growth::grow(&m).map_err(|e| InputError(e.to_string()))?;
-    print!("{}", nsp::inspect::describe(&m, &net));
+    if json {
+        let v = nsp::inspect::describe_json(&m, &net);
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        print!("{}", nsp::inspect::describe(&m, &net));
+    }
     Ok(())
 }
 
@@ -533,7 +541,7 @@ fn main() -> ExitCode {
         None => run_cmd(None, None, None, JobArgs::default()),
         Some(Command::Run(a)) => run_cmd(a.model, a.seed, None, a.job),
         Some(Command::Resume { checkpoint, job }) => run_cmd(None, None, Some(checkpoint), job),
-        Some(Command::Inspect { model, seed }) => inspect_cmd(model, seed),
+        Some(Command::Inspect { model, seed, json }) => inspect_cmd(model, seed, json),
         Some(Command::Model(ModelCommand::Dump { model })) => model_dump_cmd(model),
         Some(Command::Experiment {
             name,

@@ -412,7 +412,7 @@ fn the_thesis_scale_factor_needs_the_inverse_formula() {
     let out = TempOut::new("calibration");
     let r = nsp::experiments::run("thesis_calibration", &opts(&out, Backend::Cpu)).unwrap();
     let s = num(&r, "scale_factor");
-    assert_eq!(r["scale_factor_formula"], "inverse");
+    assert_eq!(r["scale_factor_formula"], tc::BEST);
     for printed in [tc::FIGURE_26, tc::APPENDIX_C] {
         assert!(
             tc::relative_error(s, printed) <= tc::TOLERANCE,

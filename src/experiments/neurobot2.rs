@@ -33,6 +33,8 @@ use crate::state::Stage;
 use crate::world::{MoveOutcome, RefuseReason};
 use std::collections::BTreeMap;
 
+pub mod controls;
+pub mod readout;
 mod report;
 pub use report::{AreaReport, ArmReport, Fractions, JointReport, MeanSd, Report};
 
@@ -97,6 +99,17 @@ pub const MARKS: &[&str] = &[
     "areas.sender.mean",
     "arm.moves",
     "arm.refused",
+    "oscillator_off_unexplained",
+    "oscillator_on_unexplained",
+    "readout_r2",
+    "readout_r2_shuffled",
+    "weights_above_095_at_20k",
+    "negative_change_fraction",
+    "no_learning.oscillator_off_unexplained",
+    "no_learning.readout_r2",
+    "no_learning.readout_r2_shuffled",
+    "no_learning.weights_above_095_at_20k",
+    "no_learning.negative_change_fraction",
 ];
 
 /// Per cycle, every area's mean output over its nodes and its spatial
@@ -338,6 +351,8 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
     let mut figures = figures(opts, &run)?;
     figures.extend(run.frames.iter().cloned());
     let arm = &run.arm;
+    let learning = controls::run_controls(opts, model.seed, true)?;
+    let no_learning = controls::run_controls(opts, model.seed, false)?;
     Ok(Report {
         experiment: "neurobot2",
         model: "built-in neurobot2 (assets/neurobot2.json)",
@@ -361,6 +376,8 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
             refused_object: arm.refused_object,
             limit_stops: arm.limit_stops.iter().sum(),
         },
+        controls: learning,
+        no_learning,
         figures,
     })
 }

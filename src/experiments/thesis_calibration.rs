@@ -30,7 +30,8 @@
 //!   strength of activation that all incoming links will have" at an
 //!   estimated mean presynaptic activity `a`, and the scale normalises it
 //!   to 1;
-//! * `inverse_unprioritised`: `1 / (a mean_i U_i)`;
+//! * `inverse_unprioritised`: `1 / (a mean_i U_i)`: calibration mode
+//!   `thesis` and the reported `scale_factor` (the closest candidate);
 //! * `inverse_link_count`: `1 / (a mean_i N_i)`;
 //! * `inverse_centre_node`: `1 / (a F_c)`, `c` = node (4, 4), the node
 //!   Appendix C's SCALING-FACTOR slot names;
@@ -72,9 +73,11 @@ pub const VC44_RETINAL_WEIGHTS: [f64; 26] = [
 /// Relative error within which a candidate reproduces both printed values.
 pub const TOLERANCE: f64 = 0.05;
 
-/// The candidate that `scale_factor` reports (the closest of them; see the
-/// module documentation).
-pub const BEST: &str = "inverse";
+/// The candidate that `scale_factor` reports and calibration mode `thesis`
+/// computes (the closest of them by the larger of its two errors on the
+/// seed mean of seeds 1991-1995: 1.4 %, against 3.0 % for `inverse`; see
+/// docs/experiments.md).
+pub const BEST: &str = "inverse_unprioritised";
 
 /// The report keys averaged over seeds (see [`super::run`]).
 pub const MARKS: &[&str] = &[
@@ -176,7 +179,9 @@ pub fn candidates(f: &FanIn, a: f64) -> Vec<(&'static str, &'static str, f64)> {
 pub fn implied_fan_in(name: &str, w: f64, a: f64) -> Option<f64> {
     match name {
         "fan_in" => Some(a / w),
-        "inverse" | "inverse_centre_node" | "inverse_max_node" => Some(1.0 / (a * w)),
+        "inverse" | "inverse_unprioritised" | "inverse_centre_node" | "inverse_max_node" => {
+            Some(1.0 / (a * w))
+        }
         "fan_in_sqrt" => Some((a / w).powi(2)),
         _ => None,
     }
@@ -293,6 +298,19 @@ fn sensitivity(
     Ok(sensitivity)
 }
 
+/// The excitatory factor `g` that calibration mode `thesis` set for the
+/// visual cortex (the set-up must use that mode).
+fn thesis_mode_factor(base: &Value, net: &Network, visual: usize) -> Result<f64, ExperimentError> {
+    let model = Model::from_value(base.clone()).map_err(ExperimentError::failed)?;
+    if model.areas[visual].calibration.mode != crate::model::CalibrationMode::Thesis {
+        return Err(ExperimentError::Failed(
+            "the set-up's visual cortex is not in calibration mode thesis".into(),
+        ));
+    }
+    let areas = crate::growth::calibration::area_factors(&model, &net.classes);
+    Ok(areas[visual].excitatory.factor.unwrap_or(0.0))
+}
+
 /// One seed's run, as its typed report.
 pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
     let base: Value = serde_json::from_str(MODEL_JSON).map_err(ExperimentError::failed)?;
@@ -316,7 +334,17 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
         })
         .map(|c| c.0)
         .unwrap_or("");
-    let best = cands.iter().find(|c| c.0 == BEST).map_or(0.0, |c| c.2);
+    // `scale_factor` is what growth set in calibration mode `thesis` (the
+    // set-up's mode), the number `nsp inspect --json` reports; the
+    // candidate table recomputes it per node as a check.
+    let best = thesis_mode_factor(&base, &net, visual)?;
+    let candidate = cands.iter().find(|c| c.0 == BEST).map_or(0.0, |c| c.2);
+    // Within f32 rounding: growth holds the calibration as f32.
+    if relative_error(best, candidate) > 1e-6 {
+        return Err(ExperimentError::Failed(format!(
+            "calibration mode thesis gives {best}, the {BEST} candidate {candidate}"
+        )));
+    }
     let fan_in = cands.iter().find(|c| c.0 == "fan_in").map_or(0.0, |c| c.2);
     let r2vc = net
         .classes
@@ -425,7 +453,7 @@ pub fn finish(report: &mut serde_json::Map<String, Value>) {
     report.insert(
         "verdict".into(),
         json!(format!(
-            "on this grown set-up {} within {:.0} % of both printed values by the seed mean; not a reconstruction: the agreement rests on the motor->visual link's priority and weights, which the thesis does not print (assumption_sensitivity moves the inverse formula by {:.0}-{:.0} %), and the thesis' own retinal link has 26 links at Vc-4x4 where the printed connectivity grows at most 21 here",
+            "on this grown set-up {} within {:.0} % of both printed values by the seed mean; not a reconstruction: the agreement rests on the motor->visual link's priority and weights, which the thesis does not print (assumption_sensitivity moves the scale_factor formula by {:.0}-{:.0} %), and the thesis' own retinal link has 26 links at Vc-4x4 where the printed connectivity grows at most 21 here",
             if reproducing.is_empty() { "no candidate comes".to_string() } else { format!("{} come", reproducing.join(", ")) },
             TOLERANCE * 100.0,
             lo * 100.0,

@@ -257,6 +257,10 @@ pub enum CalibrationMode {
     FanIn,
     /// `g_k` = the class' own `gain`.
     Manual,
+    /// `g_k = 1 / (calibration * U_a,sign)`, `U` the mean total initial
+    /// weight of that sign into a node: the reconstruction of the thesis'
+    /// EXCITATORY-SCALE-FACTOR (equations.md "Calibration mode thesis").
+    Thesis,
 }
 
 /// How the scale factors w_k of the classes into this area are set.

@@ -705,6 +705,21 @@ pub(super) fn validate(model: &Model) -> R {
                 "calibration values must be >= 0",
             );
         }
+        // The thesis' factor is 1 / (a U): a calibration of 0 would be an
+        // infinite scale.
+        if a.calibration.mode == crate::model::CalibrationMode::Thesis {
+            for (key, v) in [
+                ("excitatory", a.calibration.excitatory),
+                ("inhibitory", a.calibration.inhibitory),
+            ] {
+                if v <= 0.0 {
+                    return err(
+                        format!("{path}.calibration.{key}"),
+                        "calibration mode thesis divides by the calibration: it must be > 0",
+                    );
+                }
+            }
+        }
     }
     for (i, l) in model.links.iter().enumerate() {
         if model.links[..i].iter().any(|o| o.name == l.name) {

@@ -21,6 +21,12 @@ pub struct Report {
     /// Each joint's coverage, in joint order.
     pub coverage: Vec<f64>,
     pub arm: ArmReport,
+    /// The issue 12 controls of the learning run, as top-level keys
+    /// (see [`super::controls`]).
+    #[serde(flatten)]
+    pub controls: super::controls::Controls,
+    /// The same controls without any learning.
+    pub no_learning: super::controls::Controls,
     pub figures: Vec<String>,
 }
 
