@@ -158,6 +158,9 @@ enum Command {
         /// Also print the memory of B instances run as one sweep batch.
         #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
         batch: Option<u64>,
+        /// Print JSON (with the `calibration` block) instead of text.
+        #[arg(long)]
+        json: bool,
     },
     /// Work with model files.
     #[command(subcommand)]
@@ -591,7 +594,12 @@ fn model_dump_cmd(model: Option<PathBuf>) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn inspect_cmd(model: Option<PathBuf>, seed: Option<u64>, batch: Option<u64>) -> anyhow::Result<()> {
+fn inspect_cmd(
+    model: Option<PathBuf>,
+    seed: Option<u64>,
+    batch: Option<u64>,
+    json: bool,
+) -> anyhow::Result<()> {
     let mut m = nsp::model::Model::load(model.as_deref()).map_err(|e| InputError(e.to_string()))?;
     if let Some(s) = seed {
         m.seed = s;
@@ -600,9 +608,20 @@ fn inspect_cmd(model: Option<PathBuf>, seed: Option<u64>, batch: Option<u64>) ->
     // is the model's fault, with its JSON path.
     nsp::resources::check_fits(&m, None).map_err(|e| InputError(e.to_string()))?;
     let net = nsp::growth::grow(&m).map_err(|e| InputError(e.to_string()))?;
-    print!("{}", nsp::inspect::describe(&m, &net));
-    if let Some(b) = batch {
-        print!("{}", nsp::inspect::describe_batch(&net, b as usize));
+    if json {
+        let mut v = nsp::inspect::describe_json(&m, &net);
+        if let Some(b) = batch {
+            v["batch"] = serde_json::json!({
+                "instances": b,
+                "bytes_per_instance": nsp::sweep::batch::instance_bytes(&net),
+            });
+        }
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        print!("{}", nsp::inspect::describe(&m, &net));
+        if let Some(b) = batch {
+            print!("{}", nsp::inspect::describe_batch(&net, b as usize));
+        }
     }
     Ok(())
 }
@@ -682,7 +701,12 @@ fn main() -> ExitCode {
         None => run_cmd(None, None, None, JobArgs::default()),
         Some(Command::Run(a)) => run_cmd(a.model, a.seed, None, a.job),
         Some(Command::Resume { checkpoint, job }) => run_cmd(None, None, Some(checkpoint), job),
-        Some(Command::Inspect { model, seed, batch }) => inspect_cmd(model, seed, batch),
+        Some(Command::Inspect {
+            model,
+            seed,
+            batch,
+            json,
+        }) => inspect_cmd(model, seed, batch, json),
         Some(Command::Model(ModelCommand::Dump { model })) => model_dump_cmd(model),
         Some(Command::Sweep(a)) => sweep_cmd(a),
         Some(Command::Experiment {
