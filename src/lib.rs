@@ -52,6 +52,7 @@ pub mod experiments;
 pub mod growth;
 pub mod inspect;
 pub mod interrupt;
+pub mod live;
 pub mod model;
 pub mod network;
 mod progress;

@@ -152,6 +152,37 @@ enum Command {
     /// Work with model files.
     #[command(subcommand)]
     Model(ModelCommand),
+    /// Run a model with a live view and controls in the browser (docs/live.md).
+    Live(LiveArgs),
+    /// Write DIR/view.html: one self-contained page to scrub through a finished run.
+    View {
+        /// A run's output directory (with manifest.json and record/).
+        dir: PathBuf,
+    },
+}
+
+#[derive(clap::Args)]
+struct LiveArgs {
+    /// Model file (JSON); the built-in Neurobot II when absent.
+    model: Option<PathBuf>,
+    /// Seed of growth and noise (default: the model's `seed`).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Port to serve on (0: any free port).
+    #[arg(long, default_value_t = 8765)]
+    port: u16,
+    /// Engine: auto (GPU if any, else CPU), gpu, or cpu.
+    #[arg(long, value_enum, default_value = "auto")]
+    backend: BackendArg,
+    /// Address to listen on (default 127.0.0.1); any other needs the token printed at start.
+    #[arg(long, value_name = "ADDR")]
+    listen: Option<std::net::IpAddr>,
+    /// Where checkpoints go (default nsp-live/).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Start paused at cycle 0.
+    #[arg(long)]
+    paused: bool,
 }
 
 #[derive(Subcommand)]
@@ -501,6 +532,45 @@ fn run_cmd(
     }
 }
 
+fn live_cmd(a: LiveArgs) -> anyhow::Result<()> {
+    let opts = nsp::live::LiveOptions {
+        model: a.model,
+        seed: a.seed,
+        backend: a.backend.into(),
+        listen: a.listen.unwrap_or(std::net::Ipv4Addr::LOCALHOST.into()),
+        port: a.port,
+        out: a.out.unwrap_or_else(|| PathBuf::from("nsp-live")),
+        paused: a.paused,
+    };
+    let live = nsp::live::start(&opts).map_err(|e| {
+        if e.is_input() {
+            anyhow::Error::from(InputError(e.to_string()))
+        } else {
+            anyhow::Error::from(e)
+        }
+    })?;
+    // The first line is the URL (scripts and tests read it).
+    println!("{}", live.url);
+    if let Some(t) = &live.token {
+        println!("token: {t}");
+    }
+    use std::io::Write;
+    std::io::stdout().flush()?;
+    live.serve();
+    Ok(())
+}
+
+fn view_cmd(dir: PathBuf) -> anyhow::Result<()> {
+    match nsp::live::view::write(&dir) {
+        Ok(path) => {
+            println!("{}", path.display());
+            Ok(())
+        }
+        Err(e) if e.is_input() => Err(InputError(e.to_string()).into()),
+        Err(e) => Err(e.into()),
+    }
+}
+
 fn model_dump_cmd(model: Option<PathBuf>) -> anyhow::Result<()> {
     let m = nsp::model::Model::load(model.as_deref()).map_err(|e| InputError(e.to_string()))?;
     println!("{}", serde_json::to_string_pretty(&m.resolved())?);
@@ -535,6 +605,8 @@ fn main() -> ExitCode {
         Some(Command::Resume { checkpoint, job }) => run_cmd(None, None, Some(checkpoint), job),
         Some(Command::Inspect { model, seed }) => inspect_cmd(model, seed),
         Some(Command::Model(ModelCommand::Dump { model })) => model_dump_cmd(model),
+        Some(Command::Live(a)) => live_cmd(a),
+        Some(Command::View { dir }) => view_cmd(dir),
         Some(Command::Experiment {
             name,
             out,
