@@ -83,7 +83,7 @@ struct Samples {
 impl Observer for Samples {
     type Error = ExperimentError;
     fn fires(&self, t: u64) -> bool {
-        t % 2 == 0
+        t.is_multiple_of(2)
     }
     fn observe(&mut self, t: u64, sim: &mut Simulation) -> Result<(), ExperimentError> {
         let o = sim
@@ -110,7 +110,7 @@ struct WeightChanges {
 impl Observer for WeightChanges {
     type Error = ExperimentError;
     fn fires(&self, t: u64) -> bool {
-        t % 2 == 0 && t < self.until
+        t.is_multiple_of(2) && t < self.until
     }
     fn observe(&mut self, _t: u64, sim: &mut Simulation) -> Result<(), ExperimentError> {
         let w = sim.engine.read_weights(self.class)?;

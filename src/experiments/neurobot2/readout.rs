@@ -8,6 +8,8 @@ pub const FOLDS: usize = 5;
 /// Ridge penalty per training sample on standardised features, fixed
 /// before any run.
 pub const RIDGE: f64 = 1e-2;
+/// Features whose training sd is below it (output units) are left out.
+pub const MIN_SD: f64 = 1e-3;
 
 /// Solves `a x = b` for a symmetric positive definite `a` (`n x n`, row
 /// major) by Cholesky; `None` when `a` is not positive definite.
@@ -57,9 +59,12 @@ fn fit(x: &[Vec<f64>], y: &[f64], train: &[usize]) -> impl Fn(&[f64]) -> f64 {
             *s += (v - m) * (v - m) / n;
         }
     }
+    // A feature that barely moves in the training folds (sd below
+    // MIN_SD) is dropped: standardising it would blow up whatever it does
+    // in the held-out fold.
     let sd: Vec<f64> = sd
         .iter()
-        .map(|s| if *s > 1e-12 { s.sqrt() } else { 0.0 })
+        .map(|s| if s.sqrt() >= MIN_SD { s.sqrt() } else { 0.0 })
         .collect();
     let z = move |r: &[f64]| -> Vec<f64> {
         r.iter()
@@ -190,7 +195,7 @@ mod tests {
             .iter()
             .map(|&t| 0.5 + 0.3 * (2.0 * std::f64::consts::PI * t as f64 / 200.0 + 1.0).sin())
             .collect();
-        assert!(unexplained_by_period(&[sine.clone()], &t, 200.0) < 1e-9);
+        assert!(unexplained_by_period(std::slice::from_ref(&sine), &t, 200.0) < 1e-9);
         // The wrong period does not explain it.
         assert!(unexplained_by_period(&[sine], &t, 77.0) > 0.5);
         let ramp: Vec<f64> = t.iter().map(|&t| t as f64).collect();
