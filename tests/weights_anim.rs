@@ -12,10 +12,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn scratch(tag: &str) -> PathBuf {
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!(
-        "weights-anim-{tag}-{}",
-        std::process::id()
-    ));
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("weights-anim-{tag}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
@@ -165,7 +163,9 @@ fn the_flip_book_has_a_frame_per_saved_cycle() {
     assert_eq!(frames.len(), 4);
     // One size; learning changes the picture; the legend names the cycle,
     // so even equal weights would give different frames.
-    assert!(frames.iter().all(|f| f.dimensions() == frames[0].dimensions()));
+    assert!(frames
+        .iter()
+        .all(|f| f.dimensions() == frames[0].dimensions()));
     assert_ne!(frames[0], frames[3]);
     // Kept for a look (CARGO_TARGET_TMPDIR/weights-anim-flip-*/).
     frames[0].save(dir.join("frame0.png")).unwrap();
@@ -199,17 +199,43 @@ fn the_cli_saves_and_animates() {
     let m = model.to_str().unwrap();
     let o = out.to_str().unwrap();
     let r = nsp(&[
-        "run", m, "--cycles", "12", "--backend", "cpu", "--out", o, "--no-frames", "-q",
-        "--weights-every", "4",
+        "run",
+        m,
+        "--cycles",
+        "12",
+        "--backend",
+        "cpu",
+        "--out",
+        o,
+        "--no-frames",
+        "-q",
+        "--weights-every",
+        "4",
     ]);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     assert!(out.join("links/cycle_000012/r2v.exc.npz").is_file());
     let gif = dir.join("flip.gif");
-    let r = nsp(&["render", "weights", o, "--animate", "--out", gif.to_str().unwrap()]);
+    let r = nsp(&[
+        "render",
+        "weights",
+        o,
+        "--animate",
+        "--out",
+        gif.to_str().unwrap(),
+    ]);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     assert_eq!(gif_frames(&gif).len(), 4);
     // Bad input is exit 2.
-    let r = nsp(&["run", m, "--out", o, "--force", "--weights-every", "0", "-q"]);
+    let r = nsp(&[
+        "run",
+        m,
+        "--out",
+        o,
+        "--force",
+        "--weights-every",
+        "0",
+        "-q",
+    ]);
     assert_eq!(r.status.code(), Some(2));
     let r = nsp(&["render", "weights", m, "--animate"]);
     assert_eq!(r.status.code(), Some(2));

@@ -3,9 +3,9 @@
 //! the checkpoint round trip.
 
 use nsp::model::Model;
+use nsp::model::ObjectShape;
 use nsp::world::sweep::{self, Body, Surroundings};
 use nsp::world::{Eye, MoveOutcome, ObjectNow, RefuseReason, Shape, World, WorldState};
-use nsp::model::ObjectShape;
 use serde_json::{json, Value};
 use std::f32::consts::PI;
 
@@ -376,7 +376,10 @@ fn a_fast_joint_does_not_pass_through_a_thin_object() {
         json!({"shape": "disc", "center": [1.2, 0.05], "radius": 0.01}),
     ] {
         let mut w = fast_arm(-0.5, json!({"objects": [thin]}));
-        assert!(!end_touches(&w, &[-0.5]) && !end_touches(&w, &[0.5]), "{thin}");
+        assert!(
+            !end_touches(&w, &[-0.5]) && !end_touches(&w, &[0.5]),
+            "{thin}"
+        );
         assert_eq!(
             w.output_effect(&[0.55, 0.45]),
             Some(MoveOutcome::Refused(RefuseReason::Object {
@@ -470,7 +473,11 @@ fn contacts_along(
     for i in 0..=samples {
         let s = i as f32 / samples as f32;
         let a: Vec<f32> = from.iter().zip(to).map(|(x, y)| x + s * (y - x)).collect();
-        for c in sweep::contacts(&sweep::positions(body.base, body.lengths, &a), body.width, around) {
+        for c in sweep::contacts(
+            &sweep::positions(body.base, body.lengths, &a),
+            body.width,
+            around,
+        ) {
             if !out.contains(&c) {
                 out.push(c);
             }
@@ -496,7 +503,11 @@ fn the_sweep_agrees_with_a_dense_sampling_of_the_path() {
                 .map(|_| {
                     let disc = rng.next() < 0.5;
                     ObjectNow {
-                        shape: if disc { ObjectShape::Disc } else { ObjectShape::Rect },
+                        shape: if disc {
+                            ObjectShape::Disc
+                        } else {
+                            ObjectShape::Rect
+                        },
                         center: [rng.range(-2.5, 2.5), rng.range(-2.5, 2.5)],
                         radius: rng.range(0.005, 0.1),
                         size: [rng.range(0.005, 0.05), rng.range(0.2, 1.0)],
@@ -520,16 +531,30 @@ fn the_sweep_agrees_with_a_dense_sampling_of_the_path() {
             let (hit, looks) = sweep::first_new_contact(body, &from, &to, &around);
             assert!(looks <= 4098, "{looks}");
             if let Some(h) = hit {
-                assert!(!start.contains(&h), "seed {seed}: {h:?} was there at the start");
+                assert!(
+                    !start.contains(&h),
+                    "seed {seed}: {h:?} was there at the start"
+                );
                 // Slightly wider, so that the sampling cannot step over it.
-                let wide = Body { width: width + 0.01, ..body };
-                assert!(contacts_along(wide, &from, &to, &around, 10_000).contains(&h), "{h:?}");
+                let wide = Body {
+                    width: width + 0.01,
+                    ..body
+                };
+                assert!(
+                    contacts_along(wide, &from, &to, &around, 10_000).contains(&h),
+                    "{h:?}"
+                );
             }
             // A body thinner by twice the deepest penetration the sweep may
             // step over (and a margin for rounding) touches only where the
             // real one goes deeper than the resolution.
             let reach: f32 = lengths.iter().sum();
-            let speed = reach * from.iter().zip(&to).map(|(a, b)| (b - a).abs()).sum::<f32>();
+            let speed = reach
+                * from
+                    .iter()
+                    .zip(&to)
+                    .map(|(a, b)| (b - a).abs())
+                    .sum::<f32>();
             let thin = Body {
                 width: width - 2.0 * speed * sweep::MIN_STEP - 1e-4,
                 ..body
@@ -547,8 +572,14 @@ fn the_sweep_agrees_with_a_dense_sampling_of_the_path() {
             }
         }
     }
-    assert!(deep >= 10, "only {deep} colliding cases: the test is too easy");
-    assert!(path_only >= 2, "only {path_only} contacts along the path alone");
+    assert!(
+        deep >= 10,
+        "only {deep} colliding cases: the test is too easy"
+    );
+    assert!(
+        path_only >= 2,
+        "only {path_only} contacts along the path alone"
+    );
 }
 
 #[test]

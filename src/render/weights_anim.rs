@@ -81,9 +81,12 @@ fn check_gif_output(out: &Path) -> Result<(), RenderError> {
     Ok(())
 }
 
+/// A sheet's `(width, height)` in nodes.
+type Sheet = (usize, usize);
+
 /// The source sheet, sink sheet and sign of `class` (`LINK.CLASS`) in the
 /// run's model.
-fn class_sheets(m: &Manifest, class: &str) -> Option<((usize, usize), (usize, usize), Sign)> {
+fn class_sheets(m: &Manifest, class: &str) -> Option<(Sheet, Sheet, Sign)> {
     let (link, name) = class.split_once('.')?;
     let l = m.model.links.iter().find(|l| l.name == link)?;
     let size = |area: &str| {
@@ -145,8 +148,14 @@ fn animate_class(
                 sink.0 * sink.1
             )));
         }
-        let img =
-            mesh_of_meshes_styled(&[(&csr, sign)], src.0, src.1, sink.0, sink.1, &style(*cycle));
+        let img = mesh_of_meshes_styled(
+            &[(&csr, sign)],
+            src.0,
+            src.1,
+            sink.0,
+            sink.1,
+            &style(*cycle),
+        );
         let (fw, fh) = *size.get_or_insert(img.dimensions());
         gif.push(&fit(img, fw, fh))?;
     }

@@ -22,7 +22,6 @@ pub fn learning_classes(net: &Network) -> impl Iterator<Item = &ClassNet> {
     net.classes.iter().filter(|c| c.learn.is_some())
 }
 
-
 /// The observer that saves them.
 pub struct Saver<'a> {
     /// `DIR/links`.

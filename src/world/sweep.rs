@@ -7,8 +7,8 @@
 //! what the pair may come to, and touches when its clearance is below 0.
 //!
 //! A move turns the joints from their current angles to the proposed ones.
-//! Its path is taken as the straight line in angle space, `angle(s) = from
-//! + s (to - from)` for `s` in `[0, 1]`. Along it, no point of segment `j`
+//! Its path is taken as the straight line in angle space,
+//! `angle(s) = from + s (to - from)` for `s` in `[0, 1]`. Along it, no point of segment `j`
 //! moves faster (per unit of `s`) than `sum_k |to_k - from_k| * reach(k, j)`
 //! over the joints `k` that carry it, `reach(k, j)` being the arm's length
 //! from joint `k` to the end of segment `j`. So a pair whose clearance is
@@ -201,7 +201,11 @@ pub fn first_new_contact(
             return (None, looks);
         }
         // NaN (an unreachable speed) ends the sweep at `to` as well.
-        s = if step.is_nan() { 1.0 } else { s + step.max(MIN_STEP) };
+        s = if step.is_nan() {
+            1.0
+        } else {
+            s + step.max(MIN_STEP)
+        };
         let angles: Vec<f32> = if s >= 1.0 {
             s = 1.0;
             to.to_vec()
