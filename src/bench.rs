@@ -505,7 +505,7 @@ pub fn run_batch(opts: &BenchOptions, b: usize) -> Result<Vec<BenchRow>, BenchEr
         let mut engines = Vec::with_capacity(b);
         for _ in 0..b {
             let inst = crate::sweep::batch::instance(&net, &model);
-            let mut e = build_engine(Backend::Cpu, inst).map_err(fault)?;
+            let mut e = crate::sweep::batch::cpu_engine(inst).map_err(fault)?;
             for (a, v) in &inputs {
                 e.set_output(*a, v).map_err(fault)?;
             }

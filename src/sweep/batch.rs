@@ -58,6 +58,16 @@ pub fn instance(grown: &Network, model: &Model) -> Network {
     Network { seed: model.seed, areas: Network::areas_of(model), classes }
 }
 
+/// The CPU engine of one batch instance: the multi-core engine `nsp run
+/// --backend cpu` uses (bit for bit the reference on any thread count),
+/// with every cycle on its calling thread: the batch already keeps the
+/// cores busy one instance each, and splitting a small model's cycle
+/// across them as well costs more than it saves.
+pub fn cpu_engine(net: Network) -> Result<Box<dyn crate::engine::Engine>, crate::engine::EngineError> {
+    let opts = crate::engine::parallel::ParallelOptions { sequential_below: usize::MAX, ..Default::default() };
+    Ok(Box::new(crate::engine::parallel::ParallelEngine::try_new(net, opts)?))
+}
+
 /// Grows `model` (the first instance of a topology).
 pub fn grow(model: &Model) -> Result<Network, growth::GrowthError> {
     growth::grow(model)

@@ -270,7 +270,13 @@ fn run_one(
     let mut measures = Measures::new(targets);
     let run_dir = out.join(RUNS).join(format!("{:06}", p.index));
     let shape = c.spec.record.as_ref().map(|_| net.without_weights());
-    let (engine, note) = engine::select(backend, net)?;
+    let (engine, note) = if backend == Backend::Cpu {
+        let e = batch::cpu_engine(net)?;
+        let note = format!("engine: cpu ({}, one instance per thread)", e.device_name());
+        (e, note)
+    } else {
+        engine::select(backend, net)?
+    };
     let mut sim = Simulation::new(model, engine);
     let mut recorder = match &c.spec.record {
         Some(r) => {
