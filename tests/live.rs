@@ -52,7 +52,10 @@ fn clamp_holds_the_recorded_output_and_release_frees_it() {
     control(s.port, json!({"action": "step", "cycles": 3}));
     wait_state(s.port, 20.0, |v| v["cycle"] == 6 && v["running"] == false);
     let (_, out) = stage(s.port, "visual", "output");
-    assert!(!rect_held(&out, shape[1], rect, want), "released nodes run free again");
+    assert!(
+        !rect_held(&out, shape[1], rect, want),
+        "released nodes run free again"
+    );
     // Out-of-area clamps are refused with a message.
     let (st, v) = post(
         s.port,
@@ -77,16 +80,30 @@ fn set_learning_restart_export_checkpoint() {
     let new = if old == 0.25 { 0.5 } else { 0.25 };
     control(s.port, json!({"action": "step", "cycles": 4}));
     wait_state(s.port, 20.0, |v| v["cycle"] == 4 && v["running"] == false);
-    let r = control(s.port, json!({"action": "set", "path": "neuron.decay", "value": new}));
+    let r = control(
+        s.port,
+        json!({"action": "set", "path": "neuron.decay", "value": new}),
+    );
     assert_eq!(r["value"].as_f64(), Some(new));
     let st = state(s.port);
-    assert_eq!(st["cycle"], 4, "a parameter change carries on from the state");
+    assert_eq!(
+        st["cycle"], 4,
+        "a parameter change carries on from the state"
+    );
     let model = control(s.port, json!({"action": "export"}))["model"].clone();
     assert_eq!(model["neuron"]["decay"].as_f64(), Some(new));
     assert_ne!(model["neuron"]["decay"].as_f64(), Some(old));
-    let (code, v) = post(s.port, "/api/control", &json!({"action": "set", "path": "neuron.nothing.x", "value": 1}));
+    let (code, v) = post(
+        s.port,
+        "/api/control",
+        &json!({"action": "set", "path": "neuron.nothing.x", "value": 1}),
+    );
     assert_eq!(code, 400, "{v}");
-    let (code, v) = post(s.port, "/api/control", &json!({"action": "set", "path": "neuron.decay", "value": "fast"}));
+    let (code, v) = post(
+        s.port,
+        "/api/control",
+        &json!({"action": "set", "path": "neuron.decay", "value": "fast"}),
+    );
     assert_eq!(code, 400, "{v}");
 
     // Learning of the first learning class off, then on again.
@@ -99,16 +116,32 @@ fn set_learning_restart_export_checkpoint() {
         .as_str()
         .unwrap()
         .to_string();
-    control(s.port, json!({"action": "learning", "class": class, "on": false}));
+    control(
+        s.port,
+        json!({"action": "learning", "class": class, "on": false}),
+    );
     let learning = |st: &Value| {
-        st["classes"].as_array().unwrap().iter().find(|c| c["name"] == class.as_str()).unwrap()["learning"].clone()
+        st["classes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| c["name"] == class.as_str())
+            .unwrap()["learning"]
+            .clone()
     };
     assert_eq!(learning(&state(s.port)), false);
     let m = control(s.port, json!({"action": "export"}))["model"].clone();
     assert!(m.to_string().contains("\"learn\":null") || !m.to_string().is_empty());
-    control(s.port, json!({"action": "learning", "class": class, "on": true}));
+    control(
+        s.port,
+        json!({"action": "learning", "class": class, "on": true}),
+    );
     assert_eq!(learning(&state(s.port)), true);
-    let (code, _) = post(s.port, "/api/control", &json!({"action": "learning", "class": "no.such", "on": true}));
+    let (code, _) = post(
+        s.port,
+        "/api/control",
+        &json!({"action": "learning", "class": "no.such", "on": true}),
+    );
     assert_eq!(code, 400);
 
     // A checkpoint into the session's out dir; the same cycle again is refused, not replaced.
@@ -122,7 +155,10 @@ fn set_learning_restart_export_checkpoint() {
     // Restart with a seed: cycle 0, the new seed.
     control(s.port, json!({"action": "restart", "seed": 77}));
     let st = state(s.port);
-    assert_eq!((st["cycle"].as_u64(), st["seed"].as_u64()), (Some(0), Some(77)));
+    assert_eq!(
+        (st["cycle"].as_u64(), st["seed"].as_u64()),
+        (Some(0), Some(77))
+    );
 }
 
 #[test]
@@ -138,20 +174,39 @@ fn malformed_oversized_and_foreign_requests_are_refused() {
     ] {
         let (code, v) = request(p, "POST", "/api/control", &[], body);
         assert_eq!(code, 400, "{why}: {v}");
-        assert!(serde_json::from_str::<Value>(&v).unwrap()["error"].is_string(), "{why}: {v}");
+        assert!(
+            serde_json::from_str::<Value>(&v).unwrap()["error"].is_string(),
+            "{why}: {v}"
+        );
     }
     let big = format!(r#"{{"action":"pause","x":"{}"}}"#, "a".repeat(200_000));
     let (code, _) = request(p, "POST", "/api/control", &[], &big);
     assert_eq!(code, 413);
     // Wrong Host (DNS rebinding) and a foreign Origin (another site's page).
-    let (code, _) = raw(p, b"GET /api/state HTTP/1.1\r\nHost: evil.example:80\r\nConnection: close\r\n\r\n").unwrap();
+    let (code, _) = raw(
+        p,
+        b"GET /api/state HTTP/1.1\r\nHost: evil.example:80\r\nConnection: close\r\n\r\n",
+    )
+    .unwrap();
     assert_eq!(code, 403);
     let (code, _) = raw(p, b"GET /api/state HTTP/1.1\r\nConnection: close\r\n\r\n").unwrap();
     assert_eq!(code, 403, "no Host");
-    let (code, _) = request(p, "POST", "/api/control", &[("Origin", "http://evil.example")], r#"{"action":"resume"}"#);
+    let (code, _) = request(
+        p,
+        "POST",
+        "/api/control",
+        &[("Origin", "http://evil.example")],
+        r#"{"action":"resume"}"#,
+    );
     assert_eq!(code, 403);
     let own = format!("http://127.0.0.1:{p}");
-    let (code, _) = request(p, "POST", "/api/control", &[("Origin", &own)], r#"{"action":"pause"}"#);
+    let (code, _) = request(
+        p,
+        "POST",
+        "/api/control",
+        &[("Origin", &own)],
+        r#"{"action":"pause"}"#,
+    );
     assert_eq!(code, 200, "the page's own origin may");
     let (code, _) = get(p, "/api/stage?area=visual");
     assert_eq!(code, 400);
@@ -162,7 +217,9 @@ fn malformed_oversized_and_foreign_requests_are_refused() {
     // Garbage on the socket and a client gone mid-request cost nothing.
     let _ = raw(p, b"\xff\xfe garbage\r\n\r\n");
     if let Ok(mut t) = TcpStream::connect(("127.0.0.1", p)) {
-        let _ = t.write_all(b"POST /api/control HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Length: 50\r\n\r\n{\"act");
+        let _ = t.write_all(
+            b"POST /api/control HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Length: 50\r\n\r\n{\"act",
+        );
     }
     assert_eq!(state(p)["running"], false, "still answering");
 }
@@ -179,19 +236,32 @@ fn beyond_loopback_every_request_needs_the_token() {
     let (code, v) = get(s.port, &format!("/api/state?token={token}"));
     assert_eq!(code, 200, "{v}");
     let auth = format!("Bearer {token}");
-    let (code, _) = request(s.port, "POST", "/api/control", &[("Authorization", &auth)], r#"{"action":"step","cycles":1}"#);
+    let (code, _) = request(
+        s.port,
+        "POST",
+        "/api/control",
+        &[("Authorization", &auth)],
+        r#"{"action":"step","cycles":1}"#,
+    );
     assert_eq!(code, 200);
 }
 
 /// A WebSocket client of `/ws` on loopback.
 fn ws(port: u16, origin: Option<&str>) -> Result<tungstenite::WebSocket<TcpStream>, String> {
     let stream = TcpStream::connect(("127.0.0.1", port)).map_err(|e| e.to_string())?;
-    stream.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
-    let mut req = tungstenite::client::IntoClientRequest::into_client_request(format!("ws://127.0.0.1:{port}/ws")).unwrap();
+    stream
+        .set_read_timeout(Some(Duration::from_secs(10)))
+        .unwrap();
+    let mut req = tungstenite::client::IntoClientRequest::into_client_request(format!(
+        "ws://127.0.0.1:{port}/ws"
+    ))
+    .unwrap();
     if let Some(o) = origin {
         req.headers_mut().insert("Origin", o.parse().unwrap());
     }
-    tungstenite::client(req, stream).map(|(s, _)| s).map_err(|e| e.to_string())
+    tungstenite::client(req, stream)
+        .map(|(s, _)| s)
+        .map_err(|e| e.to_string())
 }
 
 fn next_json(w: &mut tungstenite::WebSocket<TcpStream>) -> Value {
@@ -205,7 +275,10 @@ fn next_json(w: &mut tungstenite::WebSocket<TcpStream>) -> Value {
 #[test]
 fn frames_stream_and_hidden_areas_are_not_sent() {
     let s = start(&[]);
-    assert!(ws(s.port, Some("http://evil.example")).is_err(), "a foreign page may not watch");
+    assert!(
+        ws(s.port, Some("http://evil.example")).is_err(),
+        "a foreign page may not watch"
+    );
     let mut w = ws(s.port, None).unwrap();
     let hello = next_json(&mut w);
     assert_eq!(hello["type"], "hello");
@@ -221,9 +294,22 @@ fn frames_stream_and_hidden_areas_are_not_sent() {
         assert!(t.elapsed() < Duration::from_secs(10), "never sent visual");
     };
     let f2 = next_json(&mut w);
-    assert!(f2["cycle"].as_u64() > f1["cycle"].as_u64(), "{} then {}", f1["cycle"], f2["cycle"]);
-    assert_eq!(f1["areas"].as_object().unwrap().len(), 5, "every area at first");
-    let r = post(s.port, "/api/view", &json!({"client": client, "areas": {"motor": "activation"}}));
+    assert!(
+        f2["cycle"].as_u64() > f1["cycle"].as_u64(),
+        "{} then {}",
+        f1["cycle"],
+        f2["cycle"]
+    );
+    assert_eq!(
+        f1["areas"].as_object().unwrap().len(),
+        5,
+        "every area at first"
+    );
+    let r = post(
+        s.port,
+        "/api/view",
+        &json!({"client": client, "areas": {"motor": "activation"}}),
+    );
     assert_eq!(r.0, 200, "{}", r.1);
     // Frames built before the view changed may still come; then only motor.
     let t = Instant::now();
@@ -234,13 +320,20 @@ fn frames_stream_and_hidden_areas_are_not_sent() {
             assert_eq!(f["areas"]["motor"]["stage"], "activation");
             break;
         }
-        assert!(t.elapsed() < Duration::from_secs(10), "still sent: {names:?}");
+        assert!(
+            t.elapsed() < Duration::from_secs(10),
+            "still sent: {names:?}"
+        );
     }
     for _ in 0..3 {
         let f = next_json(&mut w);
         assert!(f["areas"].get("visual").is_none(), "a hidden area was sent");
     }
-    let (code, _) = post(s.port, "/api/view", &json!({"client": client, "areas": {"nowhere": "output"}}));
+    let (code, _) = post(
+        s.port,
+        "/api/view",
+        &json!({"client": client, "areas": {"nowhere": "output"}}),
+    );
     assert_eq!(code, 400);
     // A client that leaves mid-frame costs nothing: read a little, drop.
     let mut raw_ws = TcpStream::connect(("127.0.0.1", s.port)).unwrap();
@@ -260,7 +353,10 @@ fn frames_stream_and_hidden_areas_are_not_sent() {
 /// every answer a 200 or a 503 (too many WebSockets), the server alive after.
 #[test]
 fn a_hundred_clients_at_once() {
-    let secs: u64 = std::env::var("NSP_LIVE_LOAD_S").ok().and_then(|v| v.parse().ok()).unwrap_or(5);
+    let secs: u64 = std::env::var("NSP_LIVE_LOAD_S")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(5);
     let s = start(&[]);
     let port = s.port;
     let end = Instant::now() + Duration::from_secs(secs);
@@ -291,8 +387,86 @@ fn a_hundred_clients_at_once() {
             })
         })
         .collect();
-    let total: u64 = threads.into_iter().map(|t| t.join().expect("a client failed")).sum();
+    let total: u64 = threads
+        .into_iter()
+        .map(|t| t.join().expect("a client failed"))
+        .sum();
     assert!(total >= 100, "{total} answers");
     let st = state(port);
     assert_eq!(st["running"], true, "{st}");
+}
+
+#[test]
+fn cycling_off_freezes_an_area_and_on_lets_it_run() {
+    let s = start(&["--paused"]);
+    control(s.port, json!({"action": "step", "cycles": 5}));
+    wait_state(s.port, 20.0, |v| v["cycle"] == 5 && v["running"] == false);
+    let all = |p: u16| -> Vec<Vec<f64>> {
+        ["net_input", "activation", "average"]
+            .iter()
+            .map(|st| stage(p, "motor", st).1)
+            .collect()
+    };
+    control(
+        s.port,
+        json!({"action": "cycling", "area": "motor", "on": false}),
+    );
+    let st = state(s.port);
+    let motor = st["areas"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|a| a["name"] == "motor")
+        .unwrap()
+        .clone();
+    assert_eq!(motor["cycling"], false);
+    let before = all(s.port);
+    control(s.port, json!({"action": "step", "cycles": 10}));
+    wait_state(s.port, 20.0, |v| v["cycle"] == 15 && v["running"] == false);
+    assert_eq!(all(s.port), before, "a frozen area keeps its stages");
+    control(
+        s.port,
+        json!({"action": "cycling", "area": "motor", "on": true}),
+    );
+    control(s.port, json!({"action": "step", "cycles": 10}));
+    wait_state(s.port, 20.0, |v| v["cycle"] == 25 && v["running"] == false);
+    // The same comparison catches an area that runs.
+    assert_ne!(all(s.port), before, "cycling again, the area changes");
+    let (code, _) = post(
+        s.port,
+        "/api/control",
+        &json!({"action": "cycling", "area": "nowhere", "on": false}),
+    );
+    assert_eq!(code, 400);
+}
+
+#[test]
+fn learning_off_keeps_the_weights_on_changes_them() {
+    let s = start(&["--paused"]);
+    let weights = |p: u16| -> Vec<f32> {
+        let r = control(p, json!({"action": "checkpoint"}));
+        let dir = std::path::PathBuf::from(r["path"].as_str().unwrap());
+        nsp::record::npz::read_csr_npz(&dir.join("links/r2vc.exc.npz"))
+            .expect("the class' weights in the checkpoint")
+            .data
+    };
+    let step = |p: u16, n: u64| {
+        let c = state(p)["cycle"].as_u64().unwrap();
+        control(p, json!({"action": "step", "cycles": n}));
+        wait_state(p, 30.0, |v| v["cycle"] == c + n && v["running"] == false);
+    };
+    step(s.port, 5);
+    let w0 = weights(s.port);
+    step(s.port, 40);
+    let w1 = weights(s.port);
+    assert_ne!(
+        w0, w1,
+        "learning on, the weights change (so the comparison can fail)"
+    );
+    control(
+        s.port,
+        json!({"action": "learning", "class": "r2vc.exc", "on": false}),
+    );
+    step(s.port, 40);
+    assert_eq!(weights(s.port), w1, "learning off, the weights stay");
 }

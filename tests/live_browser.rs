@@ -77,8 +77,18 @@ impl Browser {
                 }
             }
         });
-        let browser_ws = rx.recv_timeout(Duration::from_secs(30)).expect("chromium's DevTools URL");
-        let port: u16 = browser_ws.split(':').nth(2).unwrap().split('/').next().unwrap().parse().unwrap();
+        let browser_ws = rx
+            .recv_timeout(Duration::from_secs(30))
+            .expect("chromium's DevTools URL");
+        let port: u16 = browser_ws
+            .split(':')
+            .nth(2)
+            .unwrap()
+            .split('/')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap();
         // The page target's own socket.
         let t = Instant::now();
         let page_ws = loop {
@@ -92,7 +102,10 @@ impl Browser {
             {
                 break u.to_string();
             }
-            assert!(t.elapsed() < Duration::from_secs(20), "no page target: {body}");
+            assert!(
+                t.elapsed() < Duration::from_secs(20),
+                "no page target: {body}"
+            );
             std::thread::sleep(Duration::from_millis(100));
         };
         let (ws, _) = tungstenite::connect(page_ws).expect("CDP connects");
@@ -113,7 +126,9 @@ impl Browser {
         let id = self.next_id;
         self.next_id += 1;
         let msg = json!({"id": id, "method": method, "params": params});
-        self.ws.send(tungstenite::Message::text(msg.to_string())).unwrap();
+        self.ws
+            .send(tungstenite::Message::text(msg.to_string()))
+            .unwrap();
         loop {
             let m = self.ws.read().expect("CDP answers");
             if let tungstenite::Message::Text(t) = m {
@@ -140,7 +155,10 @@ impl Browser {
     fn wait(&mut self, expr: &str, secs: u64) {
         let t = Instant::now();
         while self.eval(expr) != Value::Bool(true) {
-            assert!(t.elapsed() < Duration::from_secs(secs), "never true: {expr}");
+            assert!(
+                t.elapsed() < Duration::from_secs(secs),
+                "never true: {expr}"
+            );
             std::thread::sleep(Duration::from_millis(100));
         }
     }
@@ -170,9 +188,11 @@ fn plain(
 ) -> tungstenite::WebSocket<TcpStream> {
     let config = *ws.get_config();
     match ws.into_inner() {
-        tungstenite::stream::MaybeTlsStream::Plain(s) => {
-            tungstenite::WebSocket::from_raw_socket(s, tungstenite::protocol::Role::Client, Some(config))
-        }
+        tungstenite::stream::MaybeTlsStream::Plain(s) => tungstenite::WebSocket::from_raw_socket(
+            s,
+            tungstenite::protocol::Role::Client,
+            Some(config),
+        ),
         _ => panic!("not plain TCP"),
     }
 }
@@ -188,7 +208,10 @@ fn decode_b64(s: &str) -> Vec<u8> {
     let b: Vec<u8> = s.bytes().filter(|&c| c != b'=').collect();
     let mut out = Vec::new();
     for ch in b.chunks(4) {
-        let n = ch.iter().enumerate().fold(0u32, |n, (i, &c)| n | (val(c) as u32) << (18 - 6 * i));
+        let n = ch
+            .iter()
+            .enumerate()
+            .fold(0u32, |n, (i, &c)| n | (val(c) as u32) << (18 - 6 * i));
         for k in 0..ch.len().saturating_sub(1) {
             out.push((n >> (16 - 8 * k)) as u8);
         }
@@ -205,17 +228,26 @@ fn live_page_runs_hides_clamps_and_pauses() {
     let c1 = b.eval("nsp.last.cycle").as_u64().unwrap();
     b.wait(&format!("nsp.last.cycle > {c1}"), 20);
     let shown = b.eval("document.getElementById('cycle').textContent");
-    assert!(shown.as_str().unwrap().parse::<u64>().unwrap() > 0, "{shown}");
+    assert!(
+        shown.as_str().unwrap().parse::<u64>().unwrap() > 0,
+        "{shown}"
+    );
 
     // Hide the visual area: the frames that come stop carrying it.
     b.eval("document.querySelector('.panel[data-area=visual] button.hide').click()");
     let f = b.eval("nsp.frames").as_u64().unwrap();
-    b.wait(&format!("nsp.frames > {f} + 3 && !('visual' in nsp.last.areas)"), 20);
+    b.wait(
+        &format!("nsp.frames > {f} + 3 && !('visual' in nsp.last.areas)"),
+        20,
+    );
     let n = b.eval("nsp.frames").as_u64().unwrap();
     b.wait(&format!("nsp.frames > {n} + 2"), 20);
     assert_eq!(b.eval("'visual' in nsp.last.areas"), Value::Bool(false));
-    assert_eq!(b.eval("'motor' in nsp.last.areas"), Value::Bool(true), "the others still come");
-    b.screenshot("live.png");
+    assert_eq!(
+        b.eval("'motor' in nsp.last.areas"),
+        Value::Bool(true),
+        "the others still come"
+    );
 
     // Clamp a rectangle of motor by dragging with the clamp tool.
     b.eval("document.getElementById('clamp-tool').checked = true; document.getElementById('clamp-value').value = '0.625'; true");
@@ -224,24 +256,53 @@ fn live_page_runs_hides_clamps_and_pauses() {
          const r = c.getBoundingClientRect(); const s = c.width / nsp.state.areas.find(a => a.name === 'motor').shape[1]; \
          return [r.left, r.top, s]; })()",
     );
-    let (left, top, cell) = (r[0].as_f64().unwrap(), r[1].as_f64().unwrap(), r[2].as_f64().unwrap());
+    let (left, top, cell) = (
+        r[0].as_f64().unwrap(),
+        r[1].as_f64().unwrap(),
+        r[2].as_f64().unwrap(),
+    );
     let at = |x: f64, y: f64| (left + (x + 0.5) * cell, top + (y + 0.5) * cell);
     let (x0, y0) = at(1.0, 1.0);
     let (x1, y1) = at(2.0, 3.0);
     b.mouse("mousePressed", x0, y0);
     b.mouse("mouseMoved", x1, y1);
     b.mouse("mouseReleased", x1, y1);
-    b.wait("document.getElementById('message').textContent.startsWith('clamped 6')", 10);
+    b.wait(
+        "document.getElementById('message').textContent.startsWith('clamped 6')",
+        10,
+    );
     let (shape, out) = stage(s.port, "motor", "output");
     assert!(rect_held(&out, shape[1], [1, 1, 2, 3], 0.625), "{out:?}");
-    assert!(!rect_held(&out, shape[1], [1, 1, 2, 2], 0.625), "the comparator sees a wrong rect");
+    assert!(
+        !rect_held(&out, shape[1], [1, 1, 2, 2], 0.625),
+        "the comparator sees a wrong rect"
+    );
+
+    // A click (clamp tool off) plots a node's history.
+    b.eval("document.getElementById('clamp-tool').checked = false; true");
+    let (hx, hy) = at(4.0, 4.0);
+    b.mouse("mousePressed", hx, hy);
+    b.mouse("mouseReleased", hx, hy);
+    b.wait(
+        "nsp.history && nsp.history.x === 4 && nsp.history.cycles.length > 20",
+        20,
+    );
+    b.mouse("mouseMoved", hx, hy);
+    b.wait(
+        "document.getElementById('tip').textContent.startsWith('motor (4, 4)')",
+        10,
+    );
+    b.screenshot("live.png");
 
     // Pause through the page: the count stops.
     b.eval("document.getElementById('pause').click()");
     let st = wait_state(s.port, 10.0, |v| v["running"] == false);
     std::thread::sleep(Duration::from_millis(500));
     assert_eq!(state(s.port)["cycle"], st["cycle"]);
-    b.wait("document.getElementById('running').textContent === 'paused'", 10);
+    b.wait(
+        "document.getElementById('running').textContent === 'paused'",
+        10,
+    );
 }
 
 #[test]
@@ -250,7 +311,19 @@ fn view_page_scrubs_a_finished_run() {
     let dir = temp_dir("view-run");
     let out = dir.join("run");
     let st = Command::new(NSP)
-        .args(["run", "--cycles", "60", "--backend", "cpu", "--record", "all", "--record-every", "3", "-q", "--out"])
+        .args([
+            "run",
+            "--cycles",
+            "60",
+            "--backend",
+            "cpu",
+            "--record",
+            "all",
+            "--record-every",
+            "3",
+            "-q",
+            "--out",
+        ])
         .arg(&out)
         .status()
         .unwrap();
@@ -259,16 +332,28 @@ fn view_page_scrubs_a_finished_run() {
     assert!(v.status.success(), "{}", String::from_utf8_lossy(&v.stderr));
     let page = out.join("view.html");
     let html = std::fs::read_to_string(&page).unwrap();
-    assert!(!html.contains("src=\"http"), "nothing loaded from the network");
+    assert!(
+        !html.contains("src=\"http"),
+        "nothing loaded from the network"
+    );
     let mut b = Browser::open(&exe, &format!("file://{}", page.display()));
     b.wait("window.nspView !== undefined", 20);
-    assert_eq!(b.eval("document.querySelectorAll('.area').length").as_u64(), Some(5));
-    b.eval("const s = document.getElementById('scrub'); s.value = s.max; s.oninput(); true");
-    assert_eq!(b.eval("document.getElementById('cycle').textContent"), json!("57"));
+    assert_eq!(
+        b.eval("document.querySelectorAll('.area').length").as_u64(),
+        Some(5)
+    );
+    b.eval("{ const s = document.getElementById('scrub'); s.value = s.max; s.oninput(); true }");
+    assert_eq!(
+        b.eval("document.getElementById('cycle').textContent"),
+        json!("57")
+    );
     // Click a node: its series is plotted.
     b.eval("document.querySelector('.area[data-area=visual] canvas').dispatchEvent(new MouseEvent('click', {clientX: document.querySelector('.area[data-area=visual] canvas').getBoundingClientRect().left + 3, clientY: document.querySelector('.area[data-area=visual] canvas').getBoundingClientRect().top + 3})); true");
     assert_eq!(b.eval("nspView.node && nspView.node.i"), json!(0));
-    assert!(b.eval("document.getElementById('frame-img').src.startsWith('data:image/png')") == Value::Bool(true));
-    b.eval("const s = document.getElementById('scrub'); s.value = 7; s.oninput(); true");
+    assert!(
+        b.eval("document.getElementById('frame-img').src.startsWith('data:image/png')")
+            == Value::Bool(true)
+    );
+    b.eval("{ const s = document.getElementById('scrub'); s.value = 7; s.oninput(); true }");
     b.screenshot("live_view.png");
 }

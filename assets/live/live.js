@@ -66,7 +66,15 @@ function makePanel(area, stages) {
   hide.className = "hide";
   const big = button("enlarge", () => { v.big = !v.big; big.textContent = v.big ? "shrink" : "enlarge"; resize(area); });
   const release = button("release", () => control({ action: "release", area: area.name }));
-  title.append(name, sel, hide, big, release);
+  const cyc = document.createElement("label");
+  cyc.title = "cycling: the area's node updates";
+  const cb = document.createElement("input");
+  cb.type = "checkbox";
+  cb.className = "cycling";
+  cb.checked = area.cycling !== false;
+  cb.onchange = () => control({ action: "cycling", area: area.name, on: cb.checked });
+  cyc.append(cb, "cycling");
+  title.append(name, sel, hide, big, release, cyc);
   const canvas = document.createElement("canvas");
   const range = document.createElement("div");
   range.className = "range";

@@ -75,7 +75,8 @@ fn new_token() -> String {
 
 /// Loads and grows the model, starts the simulation and the server.
 pub fn start(opts: &LiveOptions) -> Result<Live, ApiError> {
-    let mut model = Model::load(opts.model.as_deref()).map_err(|e| ApiError::new(400, e.to_string()))?;
+    let mut model =
+        Model::load(opts.model.as_deref()).map_err(|e| ApiError::new(400, e.to_string()))?;
     if let Some(s) = opts.seed {
         model.seed = s;
     }
@@ -87,8 +88,12 @@ pub fn start(opts: &LiveOptions) -> Result<Live, ApiError> {
         },
         opts.paused,
     )?;
-    let http = tiny_http::Server::http(SocketAddr::new(opts.listen, opts.port))
-        .map_err(|e| ApiError::new(400, format!("cannot listen on {}:{}: {e}", opts.listen, opts.port)))?;
+    let http = tiny_http::Server::http(SocketAddr::new(opts.listen, opts.port)).map_err(|e| {
+        ApiError::new(
+            400,
+            format!("cannot listen on {}:{}: {e}", opts.listen, opts.port),
+        )
+    })?;
     let addr = http
         .server_addr()
         .to_ip()

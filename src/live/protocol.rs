@@ -16,7 +16,9 @@ pub enum Control {
     Pause,
     Resume,
     /// Run `cycles` cycles, then pause.
-    Step { cycles: u64 },
+    Step {
+        cycles: u64,
+    },
     /// Hold the nodes of `rect` (`[x0, y0, x1, y1]`, inclusive, clipped to
     /// the area) at output `value`.
     Clamp {
@@ -100,7 +102,10 @@ mod tests {
         let ok = [
             (r#"{"action":"pause"}"#, Control::Pause),
             (r#"{"action":"resume"}"#, Control::Resume),
-            (r#"{"action":"step","cycles":5}"#, Control::Step { cycles: 5 }),
+            (
+                r#"{"action":"step","cycles":5}"#,
+                Control::Step { cycles: 5 },
+            ),
             (
                 r#"{"action":"clamp","area":"a","rect":[0,1,2,3],"value":0.5}"#,
                 Control::Clamp {

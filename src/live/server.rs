@@ -243,10 +243,16 @@ impl Server {
     fn stage(&self, url: &str) -> Resp {
         let q = query(url);
         let (Some(area), Some(stage)) = (q.get("area"), q.get("stage")) else {
-            return error_resp(&ApiError::new(400, "/api/stage needs ?area=NAME&stage=STAGE"));
+            return error_resp(&ApiError::new(
+                400,
+                "/api/stage needs ?area=NAME&stage=STAGE",
+            ));
         };
         let (area, stage) = (area.clone(), stage.clone());
-        self.answer(self.session.ask(|reply| Request::Stage { area, stage, reply }))
+        self.answer(
+            self.session
+                .ask(|reply| Request::Stage { area, stage, reply }),
+        )
     }
 
     fn history(&self, url: &str) -> Resp {
@@ -255,7 +261,10 @@ impl Server {
         let (Some(area), Some(x), Some(y)) = (q.get("area").cloned(), num("x"), num("y")) else {
             return error_resp(&ApiError::new(400, "/api/history needs ?area=NAME&x=X&y=Y"));
         };
-        self.answer(self.session.ask(|reply| Request::History { area, x, y, reply }))
+        self.answer(
+            self.session
+                .ask(|reply| Request::History { area, x, y, reply }),
+        )
     }
 
     fn control(&self, body: &[u8]) -> Resp {
@@ -274,12 +283,19 @@ impl Server {
         let state = self.session.shared.state.lock().unwrap().clone();
         let names: Vec<String> = state["areas"]
             .as_array()
-            .map(|a| a.iter().filter_map(|x| x["name"].as_str().map(String::from)).collect())
+            .map(|a| {
+                a.iter()
+                    .filter_map(|x| x["name"].as_str().map(String::from))
+                    .collect()
+            })
             .unwrap_or_default();
         let mut shown = BTreeMap::new();
         for (area, stage) in &v.areas {
             let Some(i) = names.iter().position(|n| n == area) else {
-                return error_resp(&ApiError::new(400, format!("view: no area named \"{area}\"")));
+                return error_resp(&ApiError::new(
+                    400,
+                    format!("view: no area named \"{area}\""),
+                ));
             };
             match stage.parse::<Stage>() {
                 Ok(s) => shown.insert(i, s),
@@ -288,7 +304,13 @@ impl Server {
         }
         let mut views = self.session.shared.views.lock().unwrap();
         match views.get_mut(&v.client) {
-            Some(slot) => *slot = shown,
+            Some(slot) => {
+                *slot = shown;
+                self.session
+                    .shared
+                    .views_changed
+                    .store(true, Ordering::SeqCst);
+            }
             None => return error_resp(&ApiError::new(404, format!("no client {}", v.client))),
         }
         json_resp(&json!({"ok": true}), 200)
@@ -332,6 +354,7 @@ impl Server {
             .map_or(0, |a| a.len());
         let first: BTreeMap<usize, Stage> = (0..all).map(|a| (a, Stage::Output)).collect();
         shared.views.lock().unwrap().insert(id, first);
+        shared.views_changed.store(true, Ordering::SeqCst);
         let hello = json!({"type": "hello", "client": id});
         if ws.send(Message::text(hello.to_string())).is_err() {
             return;
@@ -353,7 +376,13 @@ impl Server {
                 slot.clone().unwrap()
             };
             last = frame.seq;
-            let shown = shared.views.lock().unwrap().get(&id).cloned().unwrap_or_default();
+            let shown = shared
+                .views
+                .lock()
+                .unwrap()
+                .get(&id)
+                .cloned()
+                .unwrap_or_default();
             let text = frame_json(&frame, &shown, shared);
             if ws.send(Message::text(text)).is_err() {
                 return; // gone: nothing more to do for it
@@ -364,7 +393,11 @@ impl Server {
 }
 
 /// One client's frame: only the areas it shows, at the stage it chose.
-fn frame_json(f: &Frame, shown: &BTreeMap<usize, Stage>, shared: &super::session::Shared) -> String {
+fn frame_json(
+    f: &Frame,
+    shown: &BTreeMap<usize, Stage>,
+    shared: &super::session::Shared,
+) -> String {
     let state = shared.state.lock().unwrap();
     let names: Vec<&str> = state["areas"]
         .as_array()
@@ -373,8 +406,10 @@ fn frame_json(f: &Frame, shown: &BTreeMap<usize, Stage>, shared: &super::session
     let mut areas = serde_json::Map::new();
     for (&a, &s) in shown {
         let Some(name) = names.get(a) else { continue };
-        if let Some((_, shape, _, values)) =
-            f.areas.iter().find(|(n, _, st, _)| n.as_str() == *name && *st == s)
+        if let Some((_, shape, _, values)) = f
+            .areas
+            .iter()
+            .find(|(n, _, st, _)| n.as_str() == *name && *st == s)
         {
             areas.insert(
                 name.to_string(),
@@ -390,7 +425,10 @@ fn frame_json(f: &Frame, shown: &BTreeMap<usize, Stage>, shared: &super::session
 /// A request's body, refused past [`MAX_BODY`] bytes.
 fn body(req: &mut tiny_http::Request) -> Result<Vec<u8>, ApiError> {
     if req.body_length().is_some_and(|n| n > MAX_BODY) {
-        return Err(ApiError::new(413, format!("a body may be at most {MAX_BODY} bytes")));
+        return Err(ApiError::new(
+            413,
+            format!("a body may be at most {MAX_BODY} bytes"),
+        ));
     }
     let mut b = Vec::new();
     req.as_reader()
@@ -398,7 +436,10 @@ fn body(req: &mut tiny_http::Request) -> Result<Vec<u8>, ApiError> {
         .read_to_end(&mut b)
         .map_err(|e| ApiError::new(400, format!("cannot read the body: {e}")))?;
     if b.len() > MAX_BODY {
-        return Err(ApiError::new(413, format!("a body may be at most {MAX_BODY} bytes")));
+        return Err(ApiError::new(
+            413,
+            format!("a body may be at most {MAX_BODY} bytes"),
+        ));
     }
     Ok(b)
 }

@@ -11,6 +11,7 @@ use crate::growth;
 use crate::model::Model;
 use crate::network::Network;
 use crate::record::checkpoint;
+use crate::schedule::Schedule;
 use crate::simulation::{Clamp, Observer, Simulation};
 use crate::state::Stage;
 use crate::world::World;
@@ -27,6 +28,9 @@ use std::time::{Duration, Instant};
 pub const HISTORY: usize = 300;
 /// Nodes watched at once; a new watch beyond it drops the oldest.
 pub const MAX_WATCHES: usize = 4;
+/// The start of the schedule of an area whose cycling is off: never
+/// reached (2^52 cycles), and exact as a JSON number in any reader.
+pub const NEVER: u64 = 1 << 52;
 /// The longest stretch of cycles between two looks at the requests: short
 /// enough that a pause or a clamp acts within a frame.
 const STRETCH: Duration = Duration::from_millis(25);
@@ -73,6 +77,9 @@ pub struct Shared {
     /// The answer to `GET /api/state`, refreshed after every stretch.
     pub state: Mutex<Value>,
     pub stop: AtomicBool,
+    /// Set when a client joins or changes its view: a paused session then
+    /// publishes a frame for it too.
+    pub views_changed: AtomicBool,
 }
 
 impl Shared {
@@ -83,6 +90,7 @@ impl Shared {
             views: Mutex::new(BTreeMap::new()),
             state: Mutex::new(json!({"cycle": 0, "running": false, "cycles_per_second": 0.0})),
             stop: AtomicBool::new(false),
+            views_changed: AtomicBool::new(false),
         }
     }
 
@@ -182,6 +190,8 @@ impl SessionHandle {
 pub fn spawn(cfg: SessionConfig, paused: bool) -> Result<SessionHandle, ApiError> {
     let session = Session::new(cfg, !paused)?;
     let shared = Arc::new(Shared::new());
+    // The state (with the areas' names) is there before the first client.
+    *shared.state.lock().unwrap() = session.state_value();
     let (tx, rx) = mpsc::channel();
     let sh = shared.clone();
     let thread = std::thread::Builder::new()
@@ -209,6 +219,8 @@ struct Session {
     watcher: Watcher,
     /// Classes whose learning is off, with the rule they had.
     learning_off: BTreeMap<String, crate::model::Learn>,
+    /// Areas whose cycling is off, with the schedule they had.
+    cycling_off: BTreeMap<String, Schedule>,
     /// The last fault of the engine (the run pauses on it).
     error: Option<String>,
     /// Cycles per second, measured over the last half second of running.
@@ -239,15 +251,12 @@ fn build(model: &Model, backend: Backend) -> Result<(Network, Simulation, String
 /// runs on the other).
 fn same_structure(a: &Network, b: &Network) -> bool {
     a.areas.len() == b.areas.len()
-        && a.areas
-            .iter()
-            .zip(&b.areas)
-            .all(|(x, y)| (x.name.as_str(), x.width, x.height) == (y.name.as_str(), y.width, y.height))
+        && a.areas.iter().zip(&b.areas).all(|(x, y)| {
+            (x.name.as_str(), x.width, x.height) == (y.name.as_str(), y.width, y.height)
+        })
         && a.classes.len() == b.classes.len()
         && a.classes.iter().zip(&b.classes).all(|(x, y)| {
-            x.name == y.name
-                && x.csr.row_ptr == y.csr.row_ptr
-                && x.csr.col_idx == y.csr.col_idx
+            x.name == y.name && x.csr.row_ptr == y.csr.row_ptr && x.csr.col_idx == y.csr.col_idx
         })
 }
 
@@ -265,6 +274,7 @@ impl Session {
             steps_left: 0,
             watcher: Watcher::default(),
             learning_off: BTreeMap::new(),
+            cycling_off: BTreeMap::new(),
             error: None,
             cps: 0.0,
             cps_mark: (Instant::now(), 0),
@@ -297,6 +307,9 @@ impl Session {
                 dirty = true;
             }
             self.measure();
+            if shared.views_changed.swap(false, Ordering::SeqCst) {
+                dirty = true;
+            }
             if dirty && last_frame.elapsed() >= FRAME_EVERY {
                 self.publish(&shared);
                 last_frame = Instant::now();
@@ -363,7 +376,8 @@ impl Session {
             .enumerate()
             .map(|(i, a)| {
                 json!({"name": a.name, "shape": [a.height, a.width],
-                       "kind": format!("{:?}", a.kind).to_lowercase(), "clamped": clamped(i)})
+                       "kind": format!("{:?}", a.kind).to_lowercase(), "clamped": clamped(i),
+                       "cycling": !self.cycling_off.contains_key(&a.name)})
             })
             .collect();
         let classes: Vec<Value> = self
@@ -454,7 +468,10 @@ impl Session {
     fn area(&self, name: &str) -> Result<usize, ApiError> {
         self.net.area_index(name).ok_or_else(|| {
             let names: Vec<_> = self.net.areas.iter().map(|a| a.name.as_str()).collect();
-            bad(format!("no area named \"{name}\" (areas: {})", names.join(", ")))
+            bad(format!(
+                "no area named \"{name}\" (areas: {})",
+                names.join(", ")
+            ))
         })
     }
 
@@ -463,8 +480,10 @@ impl Session {
         let s: Stage = stage.parse().map_err(bad)?;
         let values = self.sim.engine.read_stage(a, s).map_err(engine_fault)?;
         let an = &self.net.areas[a];
-        Ok(json!({"area": area, "stage": s.name(), "cycle": self.sim.cycle,
-                  "shape": [an.height, an.width], "values": values}))
+        Ok(
+            json!({"area": area, "stage": s.name(), "cycle": self.sim.cycle,
+                  "shape": [an.height, an.width], "values": values}),
+        )
     }
 
     /// A node's history; the first ask starts watching it.
@@ -544,17 +563,12 @@ impl Session {
                 }
             }
             Control::Learning { class, on } => self.learning(&class, on)?,
-            Control::Cycling { area, on } => {
-                self.area(&area)?;
-                let _ = on;
-                return Err(ApiError::new(
-                    400,
-                    "cycling: turning an area's updates off needs the engine's \
-                     set_updating, which this build does not have yet",
-                ));
-            }
+            Control::Cycling { area, on } => self.cycling(&area, on)?,
             Control::Set { path, value } => {
-                let model = self.model.with_path(&path, value).map_err(|e| bad(e.to_string()))?;
+                let model = self
+                    .model
+                    .with_path(&path, value)
+                    .map_err(|e| bad(e.to_string()))?;
                 self.rebuild(model)?;
                 let now = self.model.get_path(&path).map_err(|e| bad(e.to_string()))?;
                 return Ok(json!({"ok": true, "path": path, "value": now}));
@@ -568,7 +582,9 @@ impl Session {
                 self.net = net;
                 self.sim = sim;
                 self.engine_name = name;
+                // The model keeps every change (and the toggles) made.
                 self.watcher.watches.clear();
+                self.sim.clamps.clear();
                 self.steps_left = 0;
                 self.error = None;
             }
@@ -593,7 +609,11 @@ impl Session {
             match self.learning_off.get(class) {
                 Some(rule) => *slot = Some(rule.clone()),
                 None if slot.is_some() => return Ok(()),
-                None => return Err(bad(format!("class {class} has no learning rule to turn on"))),
+                None => {
+                    return Err(bad(format!(
+                        "class {class} has no learning rule to turn on"
+                    )))
+                }
             }
         } else {
             match slot.take() {
@@ -607,6 +627,28 @@ impl Session {
         }
         self.rebuild(model)?;
         self.learning_off.remove(class);
+        Ok(())
+    }
+
+    /// Cycling (the sa-cycle's node updates) of an area off or back on.
+    /// Off, the area's schedule starts at [`NEVER`] (its own rule is kept
+    /// aside): its nodes keep their stages until it is turned on again.
+    fn cycling(&mut self, area: &str, on: bool) -> Result<(), ApiError> {
+        let a = self.area(area)?;
+        let mut model = self.model.clone();
+        let slot = &mut model.areas[a].schedule;
+        match (on, self.cycling_off.get(area)) {
+            (true, Some(own)) => *slot = *own,
+            (false, None) => {
+                let own = std::mem::replace(slot, Schedule::new(NEVER, 1, None));
+                self.rebuild(model)?;
+                self.cycling_off.insert(area.to_string(), own);
+                return Ok(());
+            }
+            _ => return Ok(()), // already so
+        }
+        self.rebuild(model)?;
+        self.cycling_off.remove(area);
         Ok(())
     }
 
@@ -625,9 +667,12 @@ impl Session {
         let (mut engine, _) = engine::select(self.backend, net.clone()).map_err(engine_fault)?;
         engine.set_state(&state).map_err(engine_fault)?;
         let mut world = World::new(&model);
-        world
-            .try_set_state(&self.sim.world.state())
-            .map_err(|e| bad(format!("this change does not fit the world's state: {}", e.0)))?;
+        world.try_set_state(&self.sim.world.state()).map_err(|e| {
+            bad(format!(
+                "this change does not fit the world's state: {}",
+                e.0
+            ))
+        })?;
         self.engine_name = format!("{} ({})", engine.kind(), engine.device_name());
         self.sim.engine = engine;
         self.sim.world = world;

@@ -40,8 +40,12 @@ impl ViewError {
 /// Writes `dir/view.html` (whole or not at all) and returns its path.
 pub fn write(dir: &Path) -> Result<PathBuf, ViewError> {
     let manifest_path = dir.join("manifest.json");
-    let m = Manifest::read(&manifest_path)
-        .map_err(|e| ViewError::Input(format!("{}: not a run's output directory: {e}", dir.display())))?;
+    let m = Manifest::read(&manifest_path).map_err(|e| {
+        ViewError::Input(format!(
+            "{}: not a run's output directory: {e}",
+            dir.display()
+        ))
+    })?;
     let data = collect(dir, &m)?;
     // "</" inside the JSON would end the script element early.
     let text = data.to_string().replace("</", "<\\/");
@@ -66,7 +70,9 @@ pub fn collect(dir: &Path, m: &Manifest) -> Result<Value, ViewError> {
         .filter_map(|it| item_size(m, it))
         .sum::<usize>()
         .max(1);
-    let every = (cycles.len() * per_frame).div_ceil(MAX_RECORD_VALUES).max(1);
+    let every = (cycles.len() * per_frame)
+        .div_ceil(MAX_RECORD_VALUES)
+        .max(1);
     let picked: Vec<usize> = (0..cycles.len()).step_by(every).collect();
     let mut areas = Map::new();
     let mut other = Map::new();
@@ -80,7 +86,12 @@ pub fn collect(dir: &Path, m: &Manifest) -> Result<Value, ViewError> {
         let rows: Vec<Value> = picked
             .iter()
             .filter(|&&f| (f + 1) * frame <= a.data.len())
-            .map(|&f| json!(a.data[f * frame..(f + 1) * frame].iter().map(|&v| round(v)).collect::<Vec<_>>()))
+            .map(|&f| {
+                json!(a.data[f * frame..(f + 1) * frame]
+                    .iter()
+                    .map(|&v| round(v))
+                    .collect::<Vec<_>>())
+            })
             .collect();
         let (name, stage) = it.split_once('.').unwrap_or((it, ""));
         if m.model.area_index(name).is_some() {
@@ -180,8 +191,8 @@ fn pngs(dir: &Path) -> Result<Vec<(String, PathBuf)>, ViewError> {
 }
 
 fn data_url(path: &Path) -> Result<String, ViewError> {
-    let bytes = std::fs::read(path)
-        .map_err(|e| ViewError::Input(format!("{}: {e}", path.display())))?;
+    let bytes =
+        std::fs::read(path).map_err(|e| ViewError::Input(format!("{}: {e}", path.display())))?;
     Ok(format!("data:image/png;base64,{}", base64(&bytes)))
 }
 
@@ -190,7 +201,11 @@ pub fn base64(bytes: &[u8]) -> String {
     const T: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
     let mut s = String::with_capacity(bytes.len().div_ceil(3) * 4);
     for chunk in bytes.chunks(3) {
-        let b = [chunk[0], *chunk.get(1).unwrap_or(&0), *chunk.get(2).unwrap_or(&0)];
+        let b = [
+            chunk[0],
+            *chunk.get(1).unwrap_or(&0),
+            *chunk.get(2).unwrap_or(&0),
+        ];
         let n = (b[0] as u32) << 16 | (b[1] as u32) << 8 | b[2] as u32;
         for k in 0..4 {
             if k <= chunk.len() {

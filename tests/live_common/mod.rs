@@ -54,7 +54,10 @@ pub fn start(extra: &[&str]) -> LiveServer {
     let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
     let url = lines.next().expect("a URL line").unwrap();
     let token = if url.contains("token=") {
-        lines.next().and_then(|l| l.ok()).and_then(|l| l.strip_prefix("token: ").map(String::from))
+        lines
+            .next()
+            .and_then(|l| l.ok())
+            .and_then(|l| l.strip_prefix("token: ").map(String::from))
     } else {
         None
     };
@@ -89,12 +92,20 @@ pub fn raw(port: u16, request: &[u8]) -> std::io::Result<(u16, String)> {
         .nth(1)
         .and_then(|c| c.parse().ok())
         .unwrap_or(0);
-    let body = text.split_once("\r\n\r\n").map_or(String::new(), |(_, b)| b.to_string());
+    let body = text
+        .split_once("\r\n\r\n")
+        .map_or(String::new(), |(_, b)| b.to_string());
     Ok((status, body))
 }
 
 /// A request with our Host, `Connection: close`, and `headers` added.
-pub fn request(port: u16, method: &str, path: &str, headers: &[(&str, &str)], body: &str) -> (u16, String) {
+pub fn request(
+    port: u16,
+    method: &str,
+    path: &str,
+    headers: &[(&str, &str)],
+    body: &str,
+) -> (u16, String) {
     let mut r = format!(
         "{method} {path} HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nConnection: close\r\nContent-Length: {}\r\n",
         body.len()
@@ -113,7 +124,13 @@ pub fn get(port: u16, path: &str) -> (u16, Value) {
 }
 
 pub fn post(port: u16, path: &str, body: &Value) -> (u16, Value) {
-    let (s, b) = request(port, "POST", path, &[("Content-Type", "application/json")], &body.to_string());
+    let (s, b) = request(
+        port,
+        "POST",
+        path,
+        &[("Content-Type", "application/json")],
+        &body.to_string(),
+    );
     (s, serde_json::from_str(&b).unwrap_or(Value::Null))
 }
 
@@ -146,8 +163,18 @@ pub fn wait_state(port: u16, secs: f64, ok: impl Fn(&Value) -> bool) -> Value {
 pub fn stage(port: u16, area: &str, stage: &str) -> (Vec<usize>, Vec<f64>) {
     let (s, v) = get(port, &format!("/api/stage?area={area}&stage={stage}"));
     assert_eq!(s, 200, "{v}");
-    let shape = v["shape"].as_array().unwrap().iter().map(|x| x.as_u64().unwrap() as usize).collect();
-    let values = v["values"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect();
+    let shape = v["shape"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_u64().unwrap() as usize)
+        .collect();
+    let values = v["values"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap_or(f64::NAN))
+        .collect();
     (shape, values)
 }
 

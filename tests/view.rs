@@ -1,0 +1,141 @@
+//! `nsp view DIR` without a browser: the page holds the run's data (no
+//! network), and a directory that is not a run is exit 2.
+
+use serde_json::Value;
+use std::path::PathBuf;
+use std::process::Command;
+
+const NSP: &str = env!("CARGO_BIN_EXE_nsp");
+
+fn temp(name: &str) -> PathBuf {
+    let d =
+        PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The JSON embedded in a view page.
+fn embedded(html: &str) -> Value {
+    let start = html
+        .find(r#"<script id="nsp-data" type="application/json">"#)
+        .unwrap();
+    let rest = &html[start..];
+    let body = &rest[rest.find('>').unwrap() + 1..rest.find("</script>").unwrap()];
+    serde_json::from_str(&body.replace("<\\/", "</")).unwrap()
+}
+
+#[test]
+fn view_embeds_the_run() {
+    let out = temp("view").join("run");
+    let st = Command::new(NSP)
+        .args([
+            "run",
+            "--cycles",
+            "40",
+            "--backend",
+            "cpu",
+            "--record",
+            "visual.output,visual.activation,motor",
+            "--record-every",
+            "4",
+            "-q",
+            "--out",
+        ])
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let o = Command::new(NSP).arg("view").arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let html = std::fs::read_to_string(out.join("view.html")).unwrap();
+    for net in ["src=\"http", "href=\"http", "src='http", "@import"] {
+        assert!(!html.contains(net), "the page loads {net}");
+    }
+    let d = embedded(&html);
+    let cycles: Vec<u64> = d["cycles"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c.as_u64().unwrap())
+        .collect();
+    assert_eq!(cycles, (0..40).step_by(4).collect::<Vec<u64>>());
+    let visual = &d["areas"]["visual"];
+    let shape: Vec<u64> = visual["shape"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_u64().unwrap())
+        .collect();
+    let frames = visual["stages"]["output"].as_array().unwrap();
+    assert_eq!(frames.len(), cycles.len());
+    assert_eq!(
+        frames[0].as_array().unwrap().len() as u64,
+        shape[0] * shape[1]
+    );
+    assert!(visual["stages"].get("activation").is_some());
+    assert!(
+        visual["stages"].get("depression").is_none(),
+        "only what was recorded"
+    );
+    assert_eq!(d["areas"]["motor"]["stages"].as_object().unwrap().len(), 7);
+    // The embedded values are the recording's, to four digits.
+    let rec = nsp::record::npy::read_npy::<f32>(&out.join("record/visual.activation.npy")).unwrap();
+    let last = d["areas"]["visual"]["stages"]["activation"]
+        .as_array()
+        .unwrap()
+        .last()
+        .unwrap()
+        .as_array()
+        .unwrap()
+        .clone();
+    let n = last.len();
+    let want = &rec.data[rec.data.len() - n..];
+    let close = |got: &[Value], want: &[f32]| {
+        got.iter().zip(want).all(|(g, &w)| {
+            (g.as_f64().unwrap() - w as f64).abs() <= 1e-3 * (w.abs() as f64).max(1e-3)
+        })
+    };
+    assert!(close(&last, want));
+    let wrong: Vec<f32> = want.iter().map(|w| w + 0.01).collect();
+    assert!(!close(&last, &wrong), "the comparison catches other values");
+    assert!(
+        !d["frames"].as_array().unwrap().is_empty(),
+        "environment frames"
+    );
+    assert!(d["frames"][0]["png"]
+        .as_str()
+        .unwrap()
+        .starts_with("data:image/png;base64,"));
+    assert!(d["weights"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|w| w.get("initial").is_some() && w.get("final").is_some()));
+    // Written whole: no temporary file left beside it.
+    let names: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    assert!(names.iter().all(|n| !n.contains(".tmp")), "{names:?}");
+}
+
+#[test]
+fn view_of_a_directory_that_is_not_a_run_is_exit_2() {
+    let d = temp("view-empty");
+    let o = Command::new(NSP).arg("view").arg(&d).output().unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(String::from_utf8_lossy(&o.stderr).contains("manifest"));
+    assert!(!d.join("view.html").exists());
+    let o = Command::new(NSP)
+        .arg("view")
+        .arg(d.join("missing"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+}
