@@ -5,6 +5,7 @@
 use crate::engine::{Engine, EngineError};
 use crate::model::Model;
 use crate::network::Network;
+use crate::schedule::Schedule;
 use crate::state::Stage;
 use crate::world::{MoveOutcome, World};
 use thiserror::Error;
@@ -17,16 +18,19 @@ pub struct CycleEvents {
 }
 
 /// Node outputs held at a value (thesis 3.2: "clamping the nodes to a
-/// specific output"). A clamp overrides the nodes' output after the world
-/// input and after every cycle's update, so the next cycle's links, the
-/// arm and the recorded `output` stage all see the clamped value; the
-/// other stages keep what the update computed.
+/// specific output"; equations.md section 9). In every cycle its schedule
+/// fires on, a clamp overrides the nodes' output after the world input and
+/// after the cycle's update, so the next cycle's links, the arm and the
+/// recorded `output` stage all see the clamped value; the other stages
+/// keep what the update computed.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Clamp {
     pub area: usize,
     /// Node indices (`y * width + x`) in the area.
     pub nodes: Vec<usize>,
     pub value: f32,
+    /// The cycles it holds (every cycle for [`Clamp::new`]).
+    pub schedule: Schedule,
 }
 
 /// A clamp that does not fit the network.
@@ -64,8 +68,32 @@ impl Clamp {
             area: a,
             nodes,
             value,
+            schedule: Schedule::every_cycle(),
         })
     }
+
+    /// The same clamp, holding only on the cycles `schedule` fires on.
+    pub fn on(self, schedule: Schedule) -> Clamp {
+        Clamp { schedule, ..self }
+    }
+}
+
+/// The clamps of a validated model by the model's own areas (the engine's
+/// network is grown from it, so area indices and widths agree).
+fn model_clamps(model: &Model) -> Vec<Clamp> {
+    model
+        .clamps
+        .iter()
+        .filter_map(|c| {
+            let a = model.area_index(&c.area)?;
+            Some(Clamp {
+                area: a,
+                nodes: c.node_indices(model.areas[a].width()),
+                value: c.value,
+                schedule: c.schedule,
+            })
+        })
+        .collect()
 }
 
 /// An engine coupled to its world.
@@ -86,12 +114,15 @@ pub struct Simulation {
 impl Simulation {
     /// A simulation at cycle 0. The world comes from the (validated) model;
     /// the engine must have been built from the same model's network.
+    /// The model's `clamps` (checked by its validation) become
+    /// [`Simulation::clamps`].
     pub fn new(model: &Model, engine: Box<dyn Engine>) -> Self {
+        let clamps = model_clamps(model);
         Simulation {
             engine,
             world: World::new(model),
             cycle: 0,
-            clamps: Vec::new(),
+            clamps,
             events: CycleEvents::default(),
         }
     }
@@ -122,14 +153,16 @@ impl Simulation {
         self.engine.set_parameters(&p)
     }
 
-    /// Writes the clamped outputs into the engine.
-    fn apply_clamps(&mut self) -> Result<(), EngineError> {
-        let mut areas: Vec<usize> = self.clamps.iter().map(|c| c.area).collect();
+    /// Writes the outputs of the clamps that hold in cycle `t` into the
+    /// engine.
+    fn apply_clamps(&mut self, t: u64) -> Result<(), EngineError> {
+        let active = |c: &&Clamp| c.schedule.fires(t);
+        let mut areas: Vec<usize> = self.clamps.iter().filter(active).map(|c| c.area).collect();
         areas.sort_unstable();
         areas.dedup();
         for area in areas {
             let mut out = self.engine.read_stage(area, Stage::Output)?;
-            for c in self.clamps.iter().filter(|c| c.area == area) {
+            for c in self.clamps.iter().filter(active).filter(|c| c.area == area) {
                 for &i in &c.nodes {
                     if let Some(o) = out.get_mut(i) {
                         *o = c.value;
@@ -172,7 +205,7 @@ impl Simulation {
         }
         let clamped = !self.clamps.is_empty();
         if clamped {
-            self.apply_clamps()?;
+            self.apply_clamps(t0)?;
         }
         // The cycles after it whose input phase only moves the objects
         // (clamps are applied between every two cycles).
@@ -190,7 +223,7 @@ impl Simulation {
         // 2-3. Neural and learning phases on the engine.
         self.engine.run(t0, last + 1)?;
         if clamped {
-            self.apply_clamps()?;
+            self.apply_clamps(last)?;
         }
         // 4. Output effect of the last cycle (no earlier one moved the arm).
         let mut events = CycleEvents::default();

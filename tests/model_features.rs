@@ -357,3 +357,109 @@ fn checkpoints_carry_the_switches() {
     assert!(e.to_string().contains("switches"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+// ---- clamps in the model (equations.md section 9) ----------------------
+
+/// The built-in model with two clamps: a rectangle of `visual` at 0.9
+/// every cycle, and two retina nodes at 1.0 on even cycles from 4 to 30.
+fn clamped_model() -> Model {
+    let mut v = serde_json::to_value(Model::load(None).unwrap()).unwrap();
+    v["clamps"] = serde_json::json!([
+        {"area": "visual", "rect": [2, 3, 5, 4], "value": 0.9},
+        {"area": "retina", "nodes": [[0, 0], [15, 15]], "value": 1.0,
+         "schedule": {"start": 4, "every": 2, "end": 30}}
+    ]);
+    Model::from_value(v).unwrap()
+}
+
+#[test]
+fn model_clamps_hold_the_recorded_output_on_every_engine() {
+    let model = clamped_model();
+    let net = nsp::growth::grow(&model).unwrap();
+    let visual = net.area_index("visual").unwrap();
+    let retina = net.area_index("retina").unwrap();
+    let rect: Vec<usize> = (3..=4)
+        .flat_map(|y| (2..=5).map(move |x| y * 16 + x))
+        .collect();
+    assert_eq!(rect.len(), 8);
+    let reference = scripted(&model, &net, Box::new(CpuEngine::new(net.clone())), 40, false);
+    for (t, s) in reference.iter().enumerate() {
+        let out = &s.areas[visual].output;
+        for i in 0..out.len() {
+            // The rectangle holds 0.9 after every cycle; no other node has
+            // exactly 0.9 (a sigmoid output of an update).
+            assert_eq!(out[i] == 0.9, rect.contains(&i), "cycle {t} node {i}");
+        }
+        // The retina clamp holds on its cycles; between them the retina
+        // keeps the clamped value until the eye next writes it.
+        let r = &s.areas[retina].output;
+        if (4..=30).contains(&t) && t % 2 == 0 {
+            assert!(r[0] == 1.0 && r[255] == 1.0, "cycle {t}");
+        }
+        if t < 4 {
+            assert!(r[0] != 1.0 || r[255] != 1.0, "cycle {t}");
+        }
+    }
+    let last = &reference[39].areas[retina].output;
+    assert!(last[0] != 1.0 || last[255] != 1.0, "the clamp outlived its schedule");
+    // The clamped visual nodes feed their links: with the clamp removed
+    // the motor area's input differs.
+    let mut free = model.clone();
+    free.clamps.clear();
+    let plain = scripted(&free, &net, Box::new(CpuEngine::new(net.clone())), 40, false);
+    let motor = net.area_index("motor").unwrap();
+    assert_ne!(plain[10].areas[motor].net_input, reference[10].areas[motor].net_input);
+    // The multi-core engine, bit for bit; the GPU within the free-run
+    // tolerance.
+    let par = scripted(&model, &net, Box::new(ParallelEngine::new(net.clone())), 40, false);
+    assert!(par == reference);
+    if let Some(g) = common::gpu_or_skip(net.clone(), GpuOptions::default()) {
+        let got = scripted(&model, &net, Box::new(g), 40, false);
+        for (t, (a, b)) in reference.iter().zip(&got).enumerate() {
+            if let Err(m) = compare_states(&net, a, b, Tolerance::FREE_RUN) {
+                panic!("cycle {t}: {m}");
+            }
+        }
+    }
+}
+
+#[test]
+fn bad_model_clamps_are_refused_at_their_path() {
+    let base = serde_json::to_value(Model::load(None).unwrap()).unwrap();
+    let refused = |clamp: serde_json::Value, path: &str| {
+        let mut v = base.clone();
+        v["clamps"] = serde_json::json!([clamp]);
+        let e = Model::from_value(v).err().expect("refused");
+        assert!(e.to_string().contains(path), "{e} (expected {path})");
+    };
+    refused(
+        serde_json::json!({"area": "visul", "rect": [0, 0, 1, 1], "value": 1.0}),
+        "clamps[0].area",
+    );
+    refused(
+        serde_json::json!({"area": "visual", "rect": [0, 0, 16, 1], "value": 1.0}),
+        "clamps[0].rect",
+    );
+    refused(
+        serde_json::json!({"area": "visual", "rect": [3, 0, 2, 1], "value": 1.0}),
+        "clamps[0].rect",
+    );
+    refused(
+        serde_json::json!({"area": "visual", "nodes": [[1, 1], [0, 16]], "value": 1.0}),
+        "clamps[0].nodes[1]",
+    );
+    refused(serde_json::json!({"area": "visual", "value": 1.0}), "clamps[0]");
+    refused(
+        serde_json::json!({"area": "visual", "nodes": [[1, 1]], "rect": [0, 0, 1, 1], "value": 1.0}),
+        "clamps[0]",
+    );
+    refused(
+        serde_json::json!({"area": "visual", "nodes": [[1, 1]], "value": 1.0,
+                           "schedule": {"every": 0}}),
+        "clamps[0].schedule",
+    );
+    // A model without clamps writes no `clamps` key (resolved models and
+    // manifests unchanged).
+    let m = Model::load(None).unwrap();
+    assert!(serde_json::to_value(&m).unwrap().get("clamps").is_none());
+}

@@ -662,6 +662,43 @@ fn check_world(model: &Model) -> R {
     Ok(())
 }
 
+/// The model's clamps: a known area, exactly one of `rect` (inside the
+/// area, `x0 <= x1`, `y0 <= y1`) and `nodes` (each inside it), a schedule.
+fn check_clamps(model: &Model) -> R {
+    for (i, c) in model.clamps.iter().enumerate() {
+        let path = format!("clamps[{i}]");
+        let a = &model.areas[area_ref(model, &format!("{path}.area"), &c.area)?];
+        let (w, h) = (a.size[0], a.size[1]);
+        match (&c.rect, &c.nodes) {
+            (Some(_), Some(_)) | (None, None) => {
+                return err(path, "give exactly one of \"rect\" and \"nodes\"");
+            }
+            (Some([x0, y0, x1, y1]), None) => {
+                if x0 > x1 || y0 > y1 || *x1 >= w || *y1 >= h {
+                    return err(
+                        format!("{path}.rect"),
+                        format!(
+                            "[x0, y0, x1, y1] = [{x0}, {y0}, {x1}, {y1}] must have x0 <= x1 < {w} and y0 <= y1 < {h} (area {} is {w} x {h})",
+                            a.name
+                        ),
+                    );
+                }
+            }
+            (None, Some(nodes)) => {
+                if let Some(j) = nodes.iter().position(|&[x, y]| x >= w || y >= h) {
+                    let [x, y] = nodes[j];
+                    return err(
+                        format!("{path}.nodes[{j}]"),
+                        format!("node ({x}, {y}) is outside area {} ({w} x {h})", a.name),
+                    );
+                }
+            }
+        }
+        check_schedule(&format!("{path}.schedule"), &c.schedule)?;
+    }
+    Ok(())
+}
+
 /// Checks everything serde cannot: references, sizes, ranges, schedules.
 pub(super) fn validate(model: &Model) -> R {
     check_name("name", &model.name.replace('-', "_"))?;
@@ -718,6 +755,7 @@ pub(super) fn validate(model: &Model) -> R {
         check_link(model, i, l)?;
     }
     check_world(model)?;
+    check_clamps(model)?;
     check_schedule("record.schedule", &model.record.schedule)?;
     parse_record_spec(model, &model.record.spec, "record.spec")?;
     check_schedule("draw.schedule", &model.draw.schedule)?;
