@@ -159,7 +159,7 @@ fn the_multi_core_engine_makes_the_same_changes_bit_for_bit() {
             ..ParallelOptions::default()
         };
         let got = pool.install(|| {
-            let e = ParallelEngine::try_new(net.clone(), opts.clone()).unwrap();
+            let e = ParallelEngine::try_new(net.clone(), opts).unwrap();
             scripted(&model, &net, Box::new(e), CYCLES, true)
         });
         for (t, (a, b)) in reference.iter().zip(&got).enumerate() {
@@ -345,7 +345,10 @@ fn checkpoints_carry_the_switches() {
     let text = std::fs::read_to_string(plain.join("checkpoint.json")).unwrap();
     assert!(!text.contains("\"switches\""));
     let ck = checkpoint::read(&plain).unwrap();
-    assert_eq!(ck.switches, Switches::all_on(net.areas.len(), net.classes.len()));
+    assert_eq!(
+        ck.switches,
+        Switches::all_on(net.areas.len(), net.classes.len())
+    );
     // Switches of the wrong length are refused on reading.
     let bad = dir.join("bad");
     let short = Switches {
@@ -382,13 +385,19 @@ fn model_clamps_hold_the_recorded_output_on_every_engine() {
         .flat_map(|y| (2..=5).map(move |x| y * 16 + x))
         .collect();
     assert_eq!(rect.len(), 8);
-    let reference = scripted(&model, &net, Box::new(CpuEngine::new(net.clone())), 40, false);
+    let reference = scripted(
+        &model,
+        &net,
+        Box::new(CpuEngine::new(net.clone())),
+        40,
+        false,
+    );
     for (t, s) in reference.iter().enumerate() {
         let out = &s.areas[visual].output;
-        for i in 0..out.len() {
+        for (i, &o) in out.iter().enumerate() {
             // The rectangle holds 0.9 after every cycle; no other node has
             // exactly 0.9 (a sigmoid output of an update).
-            assert_eq!(out[i] == 0.9, rect.contains(&i), "cycle {t} node {i}");
+            assert_eq!(o == 0.9, rect.contains(&i), "cycle {t} node {i}");
         }
         // The retina clamp holds on its cycles; between them the retina
         // keeps the clamped value until the eye next writes it.
@@ -401,17 +410,35 @@ fn model_clamps_hold_the_recorded_output_on_every_engine() {
         }
     }
     let last = &reference[39].areas[retina].output;
-    assert!(last[0] != 1.0 || last[255] != 1.0, "the clamp outlived its schedule");
+    assert!(
+        last[0] != 1.0 || last[255] != 1.0,
+        "the clamp outlived its schedule"
+    );
     // The clamped visual nodes feed their links: with the clamp removed
     // the motor area's input differs.
     let mut free = model.clone();
     free.clamps.clear();
-    let plain = scripted(&free, &net, Box::new(CpuEngine::new(net.clone())), 40, false);
+    let plain = scripted(
+        &free,
+        &net,
+        Box::new(CpuEngine::new(net.clone())),
+        40,
+        false,
+    );
     let motor = net.area_index("motor").unwrap();
-    assert_ne!(plain[10].areas[motor].net_input, reference[10].areas[motor].net_input);
+    assert_ne!(
+        plain[10].areas[motor].net_input,
+        reference[10].areas[motor].net_input
+    );
     // The multi-core engine, bit for bit; the GPU within the free-run
     // tolerance.
-    let par = scripted(&model, &net, Box::new(ParallelEngine::new(net.clone())), 40, false);
+    let par = scripted(
+        &model,
+        &net,
+        Box::new(ParallelEngine::new(net.clone())),
+        40,
+        false,
+    );
     assert!(par == reference);
     if let Some(g) = common::gpu_or_skip(net.clone(), GpuOptions::default()) {
         let got = scripted(&model, &net, Box::new(g), 40, false);
@@ -429,7 +456,7 @@ fn bad_model_clamps_are_refused_at_their_path() {
     let refused = |clamp: serde_json::Value, path: &str| {
         let mut v = base.clone();
         v["clamps"] = serde_json::json!([clamp]);
-        let e = Model::from_value(v).err().expect("refused");
+        let e = Model::from_value(v).expect_err("refused");
         assert!(e.to_string().contains(path), "{e} (expected {path})");
     };
     refused(
@@ -448,7 +475,10 @@ fn bad_model_clamps_are_refused_at_their_path() {
         serde_json::json!({"area": "visual", "nodes": [[1, 1], [0, 16]], "value": 1.0}),
         "clamps[0].nodes[1]",
     );
-    refused(serde_json::json!({"area": "visual", "value": 1.0}), "clamps[0]");
+    refused(
+        serde_json::json!({"area": "visual", "value": 1.0}),
+        "clamps[0]",
+    );
     refused(
         serde_json::json!({"area": "visual", "nodes": [[1, 1]], "rect": [0, 0, 1, 1], "value": 1.0}),
         "clamps[0]",
