@@ -131,7 +131,23 @@ fn set_learning_restart_export_checkpoint() {
     };
     assert_eq!(learning(&state(s.port)), false);
     let m = control(s.port, json!({"action": "export"}))["model"].clone();
-    assert!(m.to_string().contains("\"learn\":null") || !m.to_string().is_empty());
+    let (link, cname) = class.split_once('.').unwrap();
+    let learn_of = |m: &Value| {
+        let l = m["links"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|l| l["name"] == link)
+            .unwrap();
+        l["classes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| c["name"] == cname)
+            .unwrap()["learn"]
+            .clone()
+    };
+    assert!(learn_of(&m).is_null(), "exported with learning off");
     control(
         s.port,
         json!({"action": "learning", "class": class, "on": true}),

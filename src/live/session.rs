@@ -299,7 +299,7 @@ impl Session {
                 }
             };
             for req in first.into_iter().chain(rx.try_iter()) {
-                self.answer(req);
+                self.answer(req, &shared);
                 dirty = true;
             }
             if self.running || self.steps_left > 0 {
@@ -451,10 +451,13 @@ impl Session {
         shared.fresh.notify_all();
     }
 
-    fn answer(&mut self, req: Request) {
+    fn answer(&mut self, req: Request, shared: &Shared) {
         match req {
             Request::Control(c, reply) => {
-                let _ = reply.send(self.control(c));
+                let r = self.control(c);
+                // A script reading the state after an answer sees its effect.
+                *shared.state.lock().unwrap() = self.state_value();
+                let _ = reply.send(r);
             }
             Request::Stage { area, stage, reply } => {
                 let _ = reply.send(self.stage(&area, &stage));
