@@ -562,9 +562,17 @@ pub fn run_batch(opts: &BenchOptions, b: usize) -> Result<Vec<BenchRow>, BenchEr
             engines.push(e);
         }
         let (w, c) = (opts.warmup, opts.cycles);
-        engines.par_iter_mut().with_max_len(1).try_for_each(|e| e.run(0, w)).map_err(fault)?;
+        engines
+            .par_iter_mut()
+            .with_max_len(1)
+            .try_for_each(|e| e.run(0, w))
+            .map_err(fault)?;
         let t1 = Instant::now();
-        engines.par_iter_mut().with_max_len(1).try_for_each(|e| e.run(w, w + c)).map_err(fault)?;
+        engines
+            .par_iter_mut()
+            .with_max_len(1)
+            .try_for_each(|e| e.run(w, w + c))
+            .map_err(fault)?;
         let s = t1.elapsed().as_secs_f64() / (c.max(1) as f64 * b as f64);
         rows.push(BenchRow {
             model: format!("{} x{b}", model.name),

@@ -167,6 +167,13 @@ enum Command {
     Model(ModelCommand),
     /// Run a parameter sweep (SPEC.json, docs/sweeps.md) into DIR/results.csv and results.parquet; `nsp sweep merge` joins shards.
     Sweep(SweepArgs),
+    /// Run a model with a live view and controls in the browser (docs/live.md).
+    Live(LiveArgs),
+    /// Write DIR/view.html: one self-contained page to scrub through a finished run.
+    View {
+        /// A run's output directory (with manifest.json and record/).
+        dir: PathBuf,
+    },
 }
 
 #[derive(clap::Args)]
@@ -212,13 +219,6 @@ enum SweepCommand {
         /// Replace an earlier sweep's output in --out.
         #[arg(long)]
         force: bool,
-    },
-    /// Run a model with a live view and controls in the browser (docs/live.md).
-    Live(LiveArgs),
-    /// Write DIR/view.html: one self-contained page to scrub through a finished run.
-    View {
-        /// A run's output directory (with manifest.json and record/).
-        dir: PathBuf,
     },
 }
 
@@ -709,11 +709,19 @@ fn sweep_cmd(a: SweepArgs) -> anyhow::Result<()> {
     use nsp::sweep::{Shard, Spec, SweepOptions};
     if let Some(SweepCommand::Merge { dirs, out, force }) = a.command {
         let s = nsp::sweep::merge::merge(&dirs, &out, force).map_err(sweep_err)?;
-        eprintln!("nsp: merged {} runs from {} shards -> {}", s.runs, s.shards, s.out.display());
+        eprintln!(
+            "nsp: merged {} runs from {} shards -> {}",
+            s.runs,
+            s.shards,
+            s.out.display()
+        );
         return Ok(());
     }
     let Some(spec_path) = a.spec else {
-        return Err(InputError("nsp sweep: give a SPEC.json (or `nsp sweep merge DIR... --out DIR`)".into()).into());
+        return Err(InputError(
+            "nsp sweep: give a SPEC.json (or `nsp sweep merge DIR... --out DIR`)".into(),
+        )
+        .into());
     };
     regular_input(&spec_path)?;
     let spec = Spec::read(&spec_path).map_err(sweep_err)?;
@@ -725,16 +733,25 @@ fn sweep_cmd(a: SweepArgs) -> anyhow::Result<()> {
         let spec_abs = std::fs::canonicalize(&spec_path)?;
         std::fs::create_dir_all(&out)?;
         let out_abs = std::fs::canonicalize(&out)?;
-        let backend = match a.backend { BackendArg::Auto => "auto", BackendArg::Gpu => "gpu", BackendArg::Cpu => "cpu" };
+        let backend = match a.backend {
+            BackendArg::Auto => "auto",
+            BackendArg::Gpu => "gpu",
+            BackendArg::Cpu => "cpu",
+        };
         let text = nsp::sweep::slurm::script(&exe, &spec_abs, &out_abs, tasks, backend);
         let file = out.join("sweep.sbatch");
         nsp::record::outdir::write_whole(&file, text.as_bytes())?;
-        eprintln!("nsp: {runs} runs in {tasks} array tasks: sbatch {}", file.display());
+        eprintln!(
+            "nsp: {runs} runs in {tasks} array tasks: sbatch {}",
+            file.display()
+        );
         return Ok(());
     }
     let shard = match a.shard {
         Some(s) => Shard::parse(&s).map_err(sweep_err)?,
-        None => Shard::from_slurm().map_err(sweep_err)?.unwrap_or(Shard::WHOLE),
+        None => Shard::from_slurm()
+            .map_err(sweep_err)?
+            .unwrap_or(Shard::WHOLE),
     };
     let opts = SweepOptions {
         out,
@@ -752,7 +769,9 @@ fn sweep_cmd(a: SweepArgs) -> anyhow::Result<()> {
         );
     }
     if !s.complete {
-        eprintln!("nsp: sweep stopped before all runs finished; rerun the same command to finish it");
+        eprintln!(
+            "nsp: sweep stopped before all runs finished; rerun the same command to finish it"
+        );
         return Err(Stopped(130).into());
     }
     Ok(())

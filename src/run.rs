@@ -355,6 +355,7 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
     }
     if let Some((path, ck)) = &resume {
         engine.set_state(&ck.state)?;
+        ck.switches.apply(&mut *engine)?;
         if !opts.quiet {
             eprintln!(
                 "nsp: resuming {} at cycle {start} for {cycles} cycles into {} (the run it came from is left as it is)",

@@ -155,6 +155,9 @@ impl PySimulation {
             sim.engine
                 .set_state(&ck.state)
                 .map_err(|e| simulation_error(py, e))?;
+            ck.switches
+                .apply(&mut *sim.engine)
+                .map_err(|e| simulation_error(py, e))?;
             sim.world
                 .try_set_state(&ck.world)
                 .map_err(|e| checkpoint_error(py, e))?;
@@ -413,13 +416,15 @@ impl PySimulation {
                 .state()
                 .map_err(|e| simulation_error(py, e))?;
             let world = self.sim.world.state();
-            checkpoint::write_at(
+            let switches = checkpoint::Switches::of(&self.sim.engine.parameters());
+            checkpoint::write_at_switched(
                 &path,
                 &self.model,
                 &self.net,
                 self.sim.cycle,
                 &state,
                 &world,
+                &switches,
             )
             .map_err(|e| checkpoint_error(py, e))
         })

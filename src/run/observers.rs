@@ -170,13 +170,18 @@ impl Checkpointer<'_> {
     /// Writes a checkpoint of the state before cycle `sim.cycle`.
     pub fn write(&mut self, sim: &mut Simulation) -> Result<(), RunError> {
         let snap = Snapshot::take(sim)?;
-        let path = crate::record::checkpoint::write(
+        // The engine's switches, not the run's copy of the network (whose
+        // switches are all on): learning or updating turned off through
+        // the library stays off on resume.
+        let switches = crate::record::checkpoint::Switches::of(&sim.engine.parameters());
+        let path = crate::record::checkpoint::write_switched(
             &self.dir,
             self.model,
             self.net,
             (snap.cycle, self.end),
             &snap.state,
             &snap.world,
+            &switches,
         )?;
         self.last = Some(path);
         *self.snapshot.borrow_mut() = snap;
