@@ -15,12 +15,17 @@ use std::time::{Duration, Instant};
 
 fn nsp(args: &[&str], env: &[(&str, &str)]) -> (i32, String) {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_nsp"));
-    cmd.args(args).env_remove("SLURM_ARRAY_TASK_ID").env_remove("SLURM_ARRAY_TASK_COUNT");
+    cmd.args(args)
+        .env_remove("SLURM_ARRAY_TASK_ID")
+        .env_remove("SLURM_ARRAY_TASK_COUNT");
     for (k, v) in env {
         cmd.env(k, v);
     }
     let out = cmd.output().unwrap();
-    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stderr).into_owned())
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
 }
 
 /// A small sweep over two parameters and two seeds.
@@ -61,7 +66,9 @@ fn table(dir: &Path) -> Vec<Vec<String>> {
 
 /// A measure from a recording: the frames from cycle `from` on.
 fn from_recording(rec: &Path, item: &str, from: i64, stat: Stat) -> f64 {
-    let cycles = nsp::record::npy::read_npy::<i64>(&rec.join("cycles.npy")).unwrap().data;
+    let cycles = nsp::record::npy::read_npy::<i64>(&rec.join("cycles.npy"))
+        .unwrap()
+        .data;
     let a = nsp::record::npy::read_npy::<f32>(&rec.join(format!("{item}.npy"))).unwrap();
     let n: usize = a.shape[1..].iter().product();
     let mut acc = Accum::default();
@@ -78,10 +85,31 @@ fn each_row_equals_its_single_nsp_run() {
     let dir = scratch("sweep-single");
     let spec = spec(&dir, 60, &[3, 8]);
     let out = dir.join("sweep");
-    let (code, err) = nsp(&["sweep", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--backend", "cpu"], &[]);
+    let (code, err) = nsp(
+        &[
+            "sweep",
+            spec.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--backend",
+            "cpu",
+        ],
+        &[],
+    );
     assert_eq!(code, 0, "{err}");
     let rows = table(&out);
-    assert_eq!(rows[0][..7], ["areas.visual.calibration.excitatory", "neuron.decay", "seed", "visual_mean", "motor_std", "visual_max", "motor_min"]);
+    assert_eq!(
+        rows[0][..7],
+        [
+            "areas.visual.calibration.excitatory",
+            "neuron.decay",
+            "seed",
+            "visual_mean",
+            "motor_std",
+            "visual_max",
+            "motor_min"
+        ]
+    );
     assert_eq!(rows.len(), 1 + 8);
     let base = Model::load(None).unwrap();
     let mut distinct = std::collections::HashSet::new();
@@ -90,7 +118,10 @@ fn each_row_equals_its_single_nsp_run() {
         distinct.insert(r[3].clone());
         // The point as a model file, run alone on the CPU engine.
         let m = base
-            .with_path("areas.visual.calibration.excitatory", serde_json::from_str(&r[0]).unwrap())
+            .with_path(
+                "areas.visual.calibration.excitatory",
+                serde_json::from_str(&r[0]).unwrap(),
+            )
             .unwrap()
             .with_path("neuron.decay", serde_json::from_str(&r[1]).unwrap())
             .unwrap();
@@ -98,7 +129,24 @@ fn each_row_equals_its_single_nsp_run() {
         std::fs::write(&mfile, serde_json::to_string(&m).unwrap()).unwrap();
         let run = dir.join(format!("run{k}"));
         let (code, err) = nsp(
-            &["run", mfile.to_str().unwrap(), "--backend", "cpu", "--seed", &r[2], "--cycles", "60", "--record", "visual.output,motor.activation,motor.output", "--record-every", "1", "--no-frames", "-q", "--out", run.to_str().unwrap()],
+            &[
+                "run",
+                mfile.to_str().unwrap(),
+                "--backend",
+                "cpu",
+                "--seed",
+                &r[2],
+                "--cycles",
+                "60",
+                "--record",
+                "visual.output,motor.activation,motor.output",
+                "--record-every",
+                "1",
+                "--no-frames",
+                "-q",
+                "--out",
+                run.to_str().unwrap(),
+            ],
             &[],
         );
         assert_eq!(code, 0, "{err}");
@@ -111,7 +159,11 @@ fn each_row_equals_its_single_nsp_run() {
         ];
         for (j, w) in want.iter().enumerate() {
             let got: f64 = r[3 + j].parse().unwrap();
-            assert_eq!(got.to_bits(), w.to_bits(), "row {k} measure {j}: sweep {got} vs nsp run {w}");
+            assert_eq!(
+                got.to_bits(),
+                w.to_bits(),
+                "row {k} measure {j}: sweep {got} vs nsp run {w}"
+            );
         }
         // The comparison catches a wrong window (one cycle off).
         let wrong = from_recording(&rec, "visual.output", 11, Stat::Mean);
@@ -128,8 +180,22 @@ fn each_row_equals_its_single_nsp_run() {
     use parquet::file::reader::FileReader;
     let reader = parquet::file::reader::SerializedFileReader::new(file).unwrap();
     assert_eq!(reader.metadata().file_metadata().num_rows(), 8);
-    let names: Vec<String> = reader.metadata().file_metadata().schema_descr().columns().iter().map(|c| c.name().to_string()).collect();
-    assert_eq!(names[..3], ["areas.visual.calibration.excitatory", "neuron.decay", "seed"]);
+    let names: Vec<String> = reader
+        .metadata()
+        .file_metadata()
+        .schema_descr()
+        .columns()
+        .iter()
+        .map(|c| c.name().to_string())
+        .collect();
+    assert_eq!(
+        names[..3],
+        [
+            "areas.visual.calibration.excitatory",
+            "neuron.decay",
+            "seed"
+        ]
+    );
     assert!(out.join("figure_visual_mean.png").is_file());
 }
 
@@ -139,26 +205,81 @@ fn shards_merge_to_one_process_and_a_killed_shard_resumes() {
     let spec = spec(&dir, 3000, &[1, 2, 3]);
     let s = spec.to_str().unwrap();
     let one = dir.join("one");
-    assert_eq!(nsp(&["sweep", s, "--out", one.to_str().unwrap(), "--backend", "cpu", "-q"], &[]).0, 0);
+    assert_eq!(
+        nsp(
+            &[
+                "sweep",
+                s,
+                "--out",
+                one.to_str().unwrap(),
+                "--backend",
+                "cpu",
+                "-q"
+            ],
+            &[]
+        )
+        .0,
+        0
+    );
     let want = table(&one);
     assert_eq!(want.len(), 1 + 12);
     let shard = |i: usize| dir.join(format!("shard_{i}"));
     // Shard 0 by flag, shard 1 from Slurm's variables.
-    assert_eq!(nsp(&["sweep", s, "--out", shard(0).to_str().unwrap(), "--backend", "cpu", "--shard", "0/3"], &[]).0, 0);
-    let (code, err) = nsp(&["sweep", s, "--out", shard(1).to_str().unwrap(), "--backend", "cpu"], &[("SLURM_ARRAY_TASK_ID", "1"), ("SLURM_ARRAY_TASK_COUNT", "3")]);
+    assert_eq!(
+        nsp(
+            &[
+                "sweep",
+                s,
+                "--out",
+                shard(0).to_str().unwrap(),
+                "--backend",
+                "cpu",
+                "--shard",
+                "0/3"
+            ],
+            &[]
+        )
+        .0,
+        0
+    );
+    let (code, err) = nsp(
+        &[
+            "sweep",
+            s,
+            "--out",
+            shard(1).to_str().unwrap(),
+            "--backend",
+            "cpu",
+        ],
+        &[
+            ("SLURM_ARRAY_TASK_ID", "1"),
+            ("SLURM_ARRAY_TASK_COUNT", "3"),
+        ],
+    );
     assert_eq!(code, 0, "{err}");
     assert!(err.contains("shard 1/3"), "{err}");
     assert_eq!(table(&shard(1)).len(), 1 + 4);
     // Shard 2 is killed part-way, one run at a time, then rerun.
     let mut child = Command::new(env!("CARGO_BIN_EXE_nsp"))
-        .args(["sweep", s, "--out", shard(2).to_str().unwrap(), "--backend", "cpu", "--shard", "2/3", "-q"])
+        .args([
+            "sweep",
+            s,
+            "--out",
+            shard(2).to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--shard",
+            "2/3",
+            "-q",
+        ])
         .env("RAYON_NUM_THREADS", "1")
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
     let t0 = Instant::now();
     let csv = shard(2).join("results.csv");
-    let rows_now = || std::fs::read_to_string(&csv).map_or(0, |t| t.lines().count().saturating_sub(1));
+    let rows_now =
+        || std::fs::read_to_string(&csv).map_or(0, |t| t.lines().count().saturating_sub(1));
     while rows_now() == 0 && t0.elapsed() < Duration::from_secs(60) {
         std::thread::sleep(Duration::from_millis(5));
     }
@@ -169,18 +290,67 @@ fn shards_merge_to_one_process_and_a_killed_shard_resumes() {
     // Merging now is refused: runs are missing.
     let merged = dir.join("merged");
     let dirs = [shard(0), shard(1), shard(2)].map(|p| p.to_str().unwrap().to_string());
-    let (code, err) = nsp(&["sweep", "merge", &dirs[0], &dirs[1], &dirs[2], "--out", merged.to_str().unwrap()], &[]);
+    let (code, err) = nsp(
+        &[
+            "sweep",
+            "merge",
+            &dirs[0],
+            &dirs[1],
+            &dirs[2],
+            "--out",
+            merged.to_str().unwrap(),
+        ],
+        &[],
+    );
     assert!(partial < 4, "the shard finished before the kill");
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("missing"), "{err}");
-    let (code, err) = nsp(&["sweep", s, "--out", &dirs[2], "--backend", "cpu", "--shard", "2/3"], &[]);
+    let (code, err) = nsp(
+        &[
+            "sweep",
+            s,
+            "--out",
+            &dirs[2],
+            "--backend",
+            "cpu",
+            "--shard",
+            "2/3",
+        ],
+        &[],
+    );
     assert_eq!(code, 0, "{err}");
-    assert!(err.contains(&format!("({partial} from an earlier run)")), "{err}");
-    let (code, err) = nsp(&["sweep", "merge", &dirs[0], &dirs[1], &dirs[2], "--out", merged.to_str().unwrap()], &[]);
+    assert!(
+        err.contains(&format!("({partial} from an earlier run)")),
+        "{err}"
+    );
+    let (code, err) = nsp(
+        &[
+            "sweep",
+            "merge",
+            &dirs[0],
+            &dirs[1],
+            &dirs[2],
+            "--out",
+            merged.to_str().unwrap(),
+        ],
+        &[],
+    );
     assert_eq!(code, 0, "{err}");
     assert_eq!(table(&merged), want);
     // A duplicated shard is refused, and so is a wrong table.
-    let (code, err) = nsp(&["sweep", "merge", &dirs[0], &dirs[0], &dirs[1], &dirs[2], "--out", dir.join("dup").to_str().unwrap()], &[]);
+    let (code, err) = nsp(
+        &[
+            "sweep",
+            "merge",
+            &dirs[0],
+            &dirs[0],
+            &dirs[1],
+            &dirs[2],
+            "--out",
+            dir.join("dup").to_str().unwrap(),
+        ],
+        &[],
+    );
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("in both"), "{err}");
     let mut other = table(&one);
@@ -192,18 +362,43 @@ fn shards_merge_to_one_process_and_a_killed_shard_resumes() {
 fn bad_specs_exit_2_with_their_path() {
     let dir = scratch("sweep-bad");
     let cases = [
-        (r#"{"parameters": {"areas.nowhere.size": [3]}, "cycles": 5}"#, "parameters.areas.nowhere.size"),
+        (
+            r#"{"parameters": {"areas.nowhere.size": [3]}, "cycles": 5}"#,
+            "parameters.areas.nowhere.size",
+        ),
         (r#"{"parameters": {}, "cycles": 5, "colour": 1}"#, "colour"),
-        (r#"{"parameters": {"neuron.decay": [0.1, 0.1]}, "cycles": 5}"#, "parameters.neuron.decay"),
-        (r#"{"parameters": {"neuron.decay": [0.1]}, "cycles": 5, "measures": [{"name": "m", "area": "nowhere", "stat": "mean"}]}"#, "measures[0].area"),
-        (r#"{"parameters": {"neuron.decay": {"uniform": [0, 1]}}, "cycles": 5}"#, "uniform"),
-        (r#"{"parameters": {"neuron.decay": ["fast"]}, "cycles": 5}"#, "parameters.neuron.decay"),
+        (
+            r#"{"parameters": {"neuron.decay": [0.1, 0.1]}, "cycles": 5}"#,
+            "parameters.neuron.decay",
+        ),
+        (
+            r#"{"parameters": {"neuron.decay": [0.1]}, "cycles": 5, "measures": [{"name": "m", "area": "nowhere", "stat": "mean"}]}"#,
+            "measures[0].area",
+        ),
+        (
+            r#"{"parameters": {"neuron.decay": {"uniform": [0, 1]}}, "cycles": 5}"#,
+            "uniform",
+        ),
+        (
+            r#"{"parameters": {"neuron.decay": ["fast"]}, "cycles": 5}"#,
+            "parameters.neuron.decay",
+        ),
     ];
     for (k, (text, path)) in cases.iter().enumerate() {
         let p = dir.join(format!("bad{k}.json"));
         std::fs::write(&p, text).unwrap();
         let out = dir.join(format!("out{k}"));
-        let (code, err) = nsp(&["sweep", p.to_str().unwrap(), "--out", out.to_str().unwrap(), "--backend", "cpu"], &[]);
+        let (code, err) = nsp(
+            &[
+                "sweep",
+                p.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--backend",
+                "cpu",
+            ],
+            &[],
+        );
         assert_eq!(code, 2, "{text}: {err}");
         assert!(err.contains(path), "{text}: {err}");
         assert!(!err.contains("panicked"), "{err}");
@@ -213,10 +408,24 @@ fn bad_specs_exit_2_with_their_path() {
     std::fs::create_dir_all(&mine).unwrap();
     std::fs::write(mine.join("notes.txt"), "keep").unwrap();
     let good = spec(&dir, 20, &[1]);
-    let (code, err) = nsp(&["sweep", good.to_str().unwrap(), "--out", mine.to_str().unwrap(), "--backend", "cpu", "--force"], &[]);
+    let (code, err) = nsp(
+        &[
+            "sweep",
+            good.to_str().unwrap(),
+            "--out",
+            mine.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--force",
+        ],
+        &[],
+    );
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("not empty"), "{err}");
-    assert_eq!(std::fs::read_to_string(mine.join("notes.txt")).unwrap(), "keep");
+    assert_eq!(
+        std::fs::read_to_string(mine.join("notes.txt")).unwrap(),
+        "keep"
+    );
 }
 
 #[test]
@@ -224,7 +433,20 @@ fn slurm_script_runs_shards_from_the_array_variables() {
     let dir = scratch("sweep-slurm");
     let spec = spec(&dir, 20, &[1]);
     let out = dir.join("out");
-    let (code, err) = nsp(&["sweep", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--slurm", "--tasks", "3", "--backend", "cpu"], &[]);
+    let (code, err) = nsp(
+        &[
+            "sweep",
+            spec.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--slurm",
+            "--tasks",
+            "3",
+            "--backend",
+            "cpu",
+        ],
+        &[],
+    );
     assert_eq!(code, 0, "{err}");
     let script = std::fs::read_to_string(out.join("sweep.sbatch")).unwrap();
     assert!(script.contains("#SBATCH --array=0-2"), "{script}");
@@ -239,9 +461,22 @@ fn slurm_script_runs_shards_from_the_array_variables() {
             .unwrap();
         assert!(st.success());
     }
-    let dirs: Vec<String> = (0..3).map(|i| out.join(format!("shard_{i}")).to_str().unwrap().to_string()).collect();
+    let dirs: Vec<String> = (0..3)
+        .map(|i| out.join(format!("shard_{i}")).to_str().unwrap().to_string())
+        .collect();
     let merged = out.join("merged");
-    let (code, err) = nsp(&["sweep", "merge", &dirs[0], &dirs[1], &dirs[2], "--out", merged.to_str().unwrap()], &[]);
+    let (code, err) = nsp(
+        &[
+            "sweep",
+            "merge",
+            &dirs[0],
+            &dirs[1],
+            &dirs[2],
+            "--out",
+            merged.to_str().unwrap(),
+        ],
+        &[],
+    );
     assert_eq!(code, 0, "{err}");
     assert_eq!(table(&merged).len(), 1 + 4);
 }

@@ -24,7 +24,11 @@ fn backend(py: Python<'_>, name: &str) -> PyResult<nsp::Backend> {
         "auto" => Ok(nsp::Backend::Auto),
         "cpu" => Ok(nsp::Backend::Cpu),
         "gpu" => Ok(nsp::Backend::Gpu),
-        other => Err(bad_input(py, "backend", format!("expected auto, cpu or gpu, got {other:?}"))),
+        other => Err(bad_input(
+            py,
+            "backend",
+            format!("expected auto, cpu or gpu, got {other:?}"),
+        )),
     }
 }
 
@@ -32,11 +36,30 @@ fn backend(py: Python<'_>, name: &str) -> PyResult<nsp::Backend> {
 /// (resuming an earlier run of it there). Returns the number of runs.
 #[pyfunction]
 #[pyo3(signature = (spec_json, out, index=0, count=1, backend_name="cpu"))]
-pub fn sweep_shard(py: Python<'_>, spec_json: &str, out: PathBuf, index: usize, count: usize, backend_name: &str) -> PyResult<usize> {
+pub fn sweep_shard(
+    py: Python<'_>,
+    spec_json: &str,
+    out: PathBuf,
+    index: usize,
+    count: usize,
+    backend_name: &str,
+) -> PyResult<usize> {
     let spec = Spec::from_json(spec_json).map_err(|e| to_py(py, e))?;
-    let shard = Shard::new(index, count)
-        .ok_or_else(|| bad_input(py, "shard", format!("shard {index} of {count}: expected 0 <= index < count")))?;
-    let opts = SweepOptions { out, backend: backend(py, backend_name)?, shard, force: false, quiet: true, stop: None };
+    let shard = Shard::new(index, count).ok_or_else(|| {
+        bad_input(
+            py,
+            "shard",
+            format!("shard {index} of {count}: expected 0 <= index < count"),
+        )
+    })?;
+    let opts = SweepOptions {
+        out,
+        backend: backend(py, backend_name)?,
+        shard,
+        force: false,
+        quiet: true,
+        stop: None,
+    };
     let r = detached(py, || nsp::sweep::run(spec, &opts))?;
     Ok(r.map_err(|e| to_py(py, e))?.runs)
 }

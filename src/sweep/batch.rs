@@ -55,7 +55,11 @@ pub fn instance(grown: &Network, model: &Model) -> Network {
         })
         .collect();
     calibration::calibrate(model, &mut classes);
-    Network { seed: model.seed, areas: Network::areas_of(model), classes }
+    Network {
+        seed: model.seed,
+        areas: Network::areas_of(model),
+        classes,
+    }
 }
 
 /// The CPU engine of one batch instance: the multi-core engine `nsp run
@@ -63,9 +67,16 @@ pub fn instance(grown: &Network, model: &Model) -> Network {
 /// with every cycle on its calling thread: the batch already keeps the
 /// cores busy one instance each, and splitting a small model's cycle
 /// across them as well costs more than it saves.
-pub fn cpu_engine(net: Network) -> Result<Box<dyn crate::engine::Engine>, crate::engine::EngineError> {
-    let opts = crate::engine::parallel::ParallelOptions { sequential_below: usize::MAX, ..Default::default() };
-    Ok(Box::new(crate::engine::parallel::ParallelEngine::try_new(net, opts)?))
+pub fn cpu_engine(
+    net: Network,
+) -> Result<Box<dyn crate::engine::Engine>, crate::engine::EngineError> {
+    let opts = crate::engine::parallel::ParallelOptions {
+        sequential_below: usize::MAX,
+        ..Default::default()
+    };
+    Ok(Box::new(crate::engine::parallel::ParallelEngine::try_new(
+        net, opts,
+    )?))
 }
 
 /// Grows `model` (the first instance of a topology).
@@ -94,16 +105,26 @@ mod tests {
                     && x.scale.to_bits() == y.scale.to_bits()
                     && x.threshold.to_bits() == y.threshold.to_bits()
             })
-            && a.areas.iter().zip(&b.areas).all(|(x, y)| format!("{:?}", x) == format!("{:?}", y))
+            && a.areas
+                .iter()
+                .zip(&b.areas)
+                .all(|(x, y)| format!("{:?}", x) == format!("{:?}", y))
     }
 
     #[test]
     fn an_instance_is_what_growth_gives() {
         let base = Model::load(None).unwrap();
         let grown = grow(&base).unwrap();
-        let exc = base.get_path("areas.visual.calibration.excitatory").unwrap().as_f64().unwrap();
+        let exc = base
+            .get_path("areas.visual.calibration.excitatory")
+            .unwrap()
+            .as_f64()
+            .unwrap();
         let m = base
-            .with_path("areas.visual.calibration.excitatory", Value::from(exc * 1.7 + 0.1))
+            .with_path(
+                "areas.visual.calibration.excitatory",
+                Value::from(exc * 1.7 + 0.1),
+            )
             .unwrap()
             .with_path("neuron.decay", Value::from(0.37))
             .unwrap();
@@ -111,7 +132,10 @@ mod tests {
         let inst = instance(&grown, &m);
         assert!(same(&inst, &growth::grow(&m).unwrap()));
         // The topology is shared, not copied.
-        assert!(std::sync::Arc::ptr_eq(&inst.classes[0].csr.col_idx, &grown.classes[0].csr.col_idx));
+        assert!(std::sync::Arc::ptr_eq(
+            &inst.classes[0].csr.col_idx,
+            &grown.classes[0].csr.col_idx
+        ));
         // The comparison catches a wrong instance: the base's own network.
         assert!(!same(&grown, &growth::grow(&m).unwrap()));
         // Another seed is another topology.

@@ -38,7 +38,11 @@ pub fn draw(out: &Path, c: &Checked, cols: &Columns, rows: &[Row]) -> Result<(),
                     .map(|&s| {
                         let pts = xs
                             .iter()
-                            .filter_map(|&x| rows.iter().find(|r| r.seed == s && r.values[0].as_f64() == Some(x)).map(|r| (x, r.measures[m])))
+                            .filter_map(|&x| {
+                                rows.iter()
+                                    .find(|r| r.seed == s && r.values[0].as_f64() == Some(x))
+                                    .map(|r| (x, r.measures[m]))
+                            })
                             .collect();
                         (format!("seed {s}"), pts)
                     })
@@ -46,13 +50,17 @@ pub fn draw(out: &Path, c: &Checked, cols: &Columns, rows: &[Row]) -> Result<(),
                 line_plot(&path, name, &cols.params[0], name, &series)?;
             }
             2 => {
-                let (Some(xs), Some(ys)) = (axis(rows, 0), axis(rows, 1)) else { continue };
+                let (Some(xs), Some(ys)) = (axis(rows, 0), axis(rows, 1)) else {
+                    continue;
+                };
                 let mut values = Vec::with_capacity(xs.len() * ys.len());
                 for &y in &ys {
                     for &x in &xs {
                         let v: Vec<f64> = rows
                             .iter()
-                            .filter(|r| r.values[0].as_f64() == Some(x) && r.values[1].as_f64() == Some(y))
+                            .filter(|r| {
+                                r.values[0].as_f64() == Some(x) && r.values[1].as_f64() == Some(y)
+                            })
                             .map(|r| r.measures[m])
                             .collect();
                         values.push((v.iter().sum::<f64>() / v.len().max(1) as f64) as f32);
@@ -81,5 +89,13 @@ pub fn draw(out: &Path, c: &Checked, cols: &Columns, rows: &[Row]) -> Result<(),
 
 /// A measure name as a file name part.
 fn file_safe(name: &str) -> String {
-    name.chars().map(|ch| if ch.is_ascii_alphanumeric() || ch == '-' || ch == '_' { ch } else { '_' }).collect()
+    name.chars()
+        .map(|ch| {
+            if ch.is_ascii_alphanumeric() || ch == '-' || ch == '_' {
+                ch
+            } else {
+                '_'
+            }
+        })
+        .collect()
 }

@@ -21,7 +21,13 @@ pub struct Accum {
 
 impl Default for Accum {
     fn default() -> Self {
-        Accum { n: 0, sum: 0.0, sum_sq: 0.0, min: f64::INFINITY, max: f64::NEG_INFINITY }
+        Accum {
+            n: 0,
+            sum: 0.0,
+            sum_sq: 0.0,
+            min: f64::INFINITY,
+            max: f64::NEG_INFINITY,
+        }
     }
 }
 
@@ -75,12 +81,20 @@ pub struct Measures {
 impl Measures {
     pub fn new(targets: Vec<Target>) -> Self {
         let accums = vec![Accum::default(); targets.len()];
-        Measures { targets, accums, non_finite: None }
+        Measures {
+            targets,
+            accums,
+            non_finite: None,
+        }
     }
 
     /// Each measure's value, in order.
     pub fn values(&self) -> Vec<f64> {
-        self.targets.iter().zip(&self.accums).map(|(t, a)| a.value(t.stat)).collect()
+        self.targets
+            .iter()
+            .zip(&self.accums)
+            .map(|(t, a)| a.value(t.stat))
+            .collect()
     }
 }
 
@@ -97,7 +111,11 @@ impl Observer for Measures {
             .map(|m| (m.area, m.stage))
             .collect();
         let read = sim.engine.read_stages(&items)?;
-        let live = self.targets.iter().zip(self.accums.iter_mut()).filter(|(m, _)| t >= m.from);
+        let live = self
+            .targets
+            .iter()
+            .zip(self.accums.iter_mut())
+            .filter(|(m, _)| t >= m.from);
         for ((_, acc), values) in live.zip(&read) {
             if self.non_finite.is_none() && values.iter().any(|v| !v.is_finite()) {
                 self.non_finite = Some(t);
@@ -114,7 +132,9 @@ mod tests {
 
     #[test]
     fn stats_match_a_two_pass_computation() {
-        let data: Vec<f32> = (0..97).map(|i| ((i * 37) % 11) as f32 * 0.25 - 1.0).collect();
+        let data: Vec<f32> = (0..97)
+            .map(|i| ((i * 37) % 11) as f32 * 0.25 - 1.0)
+            .collect();
         let mut a = Accum::default();
         a.add(&data[..40]);
         a.add(&data[40..]);

@@ -17,9 +17,14 @@ use std::path::{Path, PathBuf};
 /// The spec a shard folder was run with.
 fn spec_of(dir: &Path) -> Result<Value, SweepError> {
     let p = dir.join(SWEEP_FILE);
-    let text = std::fs::read_to_string(&p).map_err(|e| SweepError::Input(format!("{}: {e} (not an nsp sweep folder?)", p.display())))?;
-    let v: Value = serde_json::from_str(&text).map_err(|e| SweepError::Input(format!("{}: {e}", p.display())))?;
-    v.get("spec").cloned().ok_or_else(|| SweepError::Input(format!("{}: no \"spec\"", p.display())))
+    let text = std::fs::read_to_string(&p).map_err(|e| {
+        SweepError::Input(format!("{}: {e} (not an nsp sweep folder?)", p.display()))
+    })?;
+    let v: Value = serde_json::from_str(&text)
+        .map_err(|e| SweepError::Input(format!("{}: {e}", p.display())))?;
+    v.get("spec")
+        .cloned()
+        .ok_or_else(|| SweepError::Input(format!("{}: no \"spec\"", p.display())))
 }
 
 /// What a merge did.
@@ -33,31 +38,56 @@ pub struct MergeSummary {
 /// Merges the tables of `dirs` into `out`.
 pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<MergeSummary, SweepError> {
     let Some(first) = dirs.first() else {
-        return Err(SweepError::Input("merge needs at least one shard folder".into()));
+        return Err(SweepError::Input(
+            "merge needs at least one shard folder".into(),
+        ));
     };
     let spec_value = spec_of(first)?;
     for d in &dirs[1..] {
         if spec_of(d)? != spec_value {
-            return Err(SweepError::Input(format!("{} and {} hold shards of different sweeps", first.display(), d.display())));
+            return Err(SweepError::Input(format!(
+                "{} and {} hold shards of different sweeps",
+                first.display(),
+                d.display()
+            )));
         }
     }
-    let spec: Spec = serde_json::from_value(spec_value).map_err(|e| SweepError::Input(format!("{}: {e}", first.join(SWEEP_FILE).display())))?;
+    let spec: Spec = serde_json::from_value(spec_value)
+        .map_err(|e| SweepError::Input(format!("{}: {e}", first.join(SWEEP_FILE).display())))?;
     let c = spec.check()?;
     let cols = runner::columns(&c);
     let all = points::points(&c);
-    let by_key: HashMap<String, usize> = all.iter().map(|p| (table::run_key(&p.values, p.seed), p.index)).collect();
+    let by_key: HashMap<String, usize> = all
+        .iter()
+        .map(|p| (table::run_key(&p.values, p.seed), p.index))
+        .collect();
     let mut rows: BTreeMap<usize, (Row, PathBuf)> = BTreeMap::new();
     for d in dirs {
         let csv = d.join(RESULTS_CSV);
         for r in table::read_csv(&csv, &cols)? {
             let Some(&i) = by_key.get(&r.key) else {
-                return Err(SweepError::Input(format!("{}: a row ({}) that is no run of this sweep", csv.display(), r.key.replace('\u{1f}', ", "))));
+                return Err(SweepError::Input(format!(
+                    "{}: a row ({}) that is no run of this sweep",
+                    csv.display(),
+                    r.key.replace('\u{1f}', ", ")
+                )));
             };
             if let Some((_, other)) = rows.get(&i) {
-                return Err(SweepError::Input(format!("run {i} is in both {} and {}", other.display(), csv.display())));
+                return Err(SweepError::Input(format!(
+                    "run {i} is in both {} and {}",
+                    other.display(),
+                    csv.display()
+                )));
             }
             let p = &all[i];
-            let row = Row { index: i, values: p.values.clone(), seed: p.seed, measures: r.measures, status: r.status, seconds: r.seconds };
+            let row = Row {
+                index: i,
+                values: p.values.clone(),
+                seed: p.seed,
+                measures: r.measures,
+                status: r.status,
+                seconds: r.seconds,
+            };
             rows.insert(i, (row, csv.clone()));
         }
     }
@@ -74,10 +104,20 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<MergeSummary, 
     }
     let rows: Vec<Row> = rows.into_values().map(|(r, _)| r).collect();
     write_out(out, force, &c, &cols, &rows)?;
-    Ok(MergeSummary { out: out.to_path_buf(), runs: rows.len(), shards: dirs.len() })
+    Ok(MergeSummary {
+        out: out.to_path_buf(),
+        runs: rows.len(),
+        shards: dirs.len(),
+    })
 }
 
-fn write_out(out: &Path, force: bool, c: &super::Checked, cols: &table::Columns, rows: &[Row]) -> Result<(), SweepError> {
+fn write_out(
+    out: &Path,
+    force: bool,
+    c: &super::Checked,
+    cols: &table::Columns,
+    rows: &[Row],
+) -> Result<(), SweepError> {
     if outdir::is_non_empty(out) {
         if !(force && out.join(SWEEP_FILE).is_file()) {
             return Err(outdir::OutDirError::NotEmpty(out.to_path_buf()).into());
@@ -88,7 +128,10 @@ fn write_out(out: &Path, force: bool, c: &super::Checked, cols: &table::Columns,
         runner::clear(out)?;
     }
     let id = serde_json::json!({"nsp_version": env!("CARGO_PKG_VERSION"), "spec": c.spec, "shard": Shard::WHOLE, "runs": rows.len()});
-    outdir::write_whole(&out.join(SWEEP_FILE), serde_json::to_string_pretty(&id).expect("json").as_bytes())?;
+    outdir::write_whole(
+        &out.join(SWEEP_FILE),
+        serde_json::to_string_pretty(&id).expect("json").as_bytes(),
+    )?;
     table::write_parquet(&out.join(RESULTS_PARQUET), cols, rows)?;
     outdir::write_whole(&out.join(RESULTS_CSV), table::to_csv(cols, rows).as_bytes())?;
     super::figure::draw(out, c, cols, rows)?;

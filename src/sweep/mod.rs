@@ -33,7 +33,11 @@ pub enum SweepError {
     Input(String),
     /// A results table that does not read (exit code 2 for merge input).
     #[error("{}: line {line}: {message}", path.display())]
-    Table { path: PathBuf, line: usize, message: String },
+    Table {
+        path: PathBuf,
+        line: usize,
+        message: String,
+    },
     #[error(transparent)]
     OutDir(#[from] crate::record::outdir::OutDirError),
     #[error(transparent)]
@@ -76,9 +80,16 @@ impl Shard {
 
     /// `I/N` with I from 0 to N-1.
     pub fn parse(s: &str) -> Result<Shard, SweepError> {
-        let bad = || SweepError::Input(format!("--shard: expected I/N with 0 <= I < N, got \"{s}\""));
+        let bad = || {
+            SweepError::Input(format!(
+                "--shard: expected I/N with 0 <= I < N, got \"{s}\""
+            ))
+        };
         let (i, n) = s.split_once('/').ok_or_else(bad)?;
-        let (index, count) = (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+        let (index, count) = (
+            i.trim().parse().map_err(|_| bad())?,
+            n.trim().parse().map_err(|_| bad())?,
+        );
         Shard::new(index, count).ok_or_else(bad)
     }
 
@@ -90,11 +101,21 @@ impl Shard {
     /// `SLURM_ARRAY_TASK_COUNT` (ids from 0, as the script `--slurm`
     /// writes asks for). `None` outside an array.
     pub fn from_slurm() -> Result<Option<Shard>, SweepError> {
-        let (Ok(id), Ok(count)) = (std::env::var("SLURM_ARRAY_TASK_ID"), std::env::var("SLURM_ARRAY_TASK_COUNT")) else {
+        let (Ok(id), Ok(count)) = (
+            std::env::var("SLURM_ARRAY_TASK_ID"),
+            std::env::var("SLURM_ARRAY_TASK_COUNT"),
+        ) else {
             return Ok(None);
         };
-        let bad = || SweepError::Input(format!("SLURM_ARRAY_TASK_ID={id} SLURM_ARRAY_TASK_COUNT={count}: expected 0 <= id < count"));
-        let (i, n) = (id.parse().map_err(|_| bad())?, count.parse().map_err(|_| bad())?);
+        let bad = || {
+            SweepError::Input(format!(
+                "SLURM_ARRAY_TASK_ID={id} SLURM_ARRAY_TASK_COUNT={count}: expected 0 <= id < count"
+            ))
+        };
+        let (i, n) = (
+            id.parse().map_err(|_| bad())?,
+            count.parse().map_err(|_| bad())?,
+        );
         Shard::new(i, n).map(Some).ok_or_else(bad)
     }
 }

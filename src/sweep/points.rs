@@ -24,7 +24,11 @@ fn listed(v: &Values) -> Vec<Value> {
         Values::List(items) => items.clone(),
         Values::Range { from, to, steps } => (0..*steps)
             .map(|i| {
-                let x = if *steps == 1 { *from } else { from + (to - from) * i as f64 / (*steps - 1) as f64 };
+                let x = if *steps == 1 {
+                    *from
+                } else {
+                    from + (to - from) * i as f64 / (*steps - 1) as f64
+                };
                 Value::from(x)
             })
             .collect(),
@@ -59,7 +63,9 @@ pub fn points(c: &Checked) -> Vec<Point> {
                     c.params
                         .iter()
                         .map(|(_, v)| match v {
-                            Values::Uniform { uniform: [lo, hi] } => Value::from(rng.random_range(*lo..*hi)),
+                            Values::Uniform { uniform: [lo, hi] } => {
+                                Value::from(rng.random_range(*lo..*hi))
+                            }
                             other => {
                                 let vals = listed(other);
                                 vals[rng.random_range(0..vals.len())].clone()
@@ -73,7 +79,11 @@ pub fn points(c: &Checked) -> Vec<Point> {
     let mut out = Vec::with_capacity(combos.len() * c.seeds.len());
     for values in combos {
         for &seed in &c.seeds {
-            out.push(Point { index: out.len(), values: values.clone(), seed });
+            out.push(Point {
+                index: out.len(),
+                values: values.clone(),
+                seed,
+            });
         }
     }
     out

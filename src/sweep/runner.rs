@@ -61,11 +61,17 @@ fn identity(c: &Checked, shard: Shard) -> Value {
 /// Makes `out` ready: a fresh directory, the same sweep's earlier output
 /// (resumed), or, with `force`, an earlier sweep's output cleared. Returns
 /// the rows already done.
-fn prepare_out(c: &Checked, opts: &SweepOptions, cols: &Columns) -> Result<Vec<table::ReadRow>, SweepError> {
+fn prepare_out(
+    c: &Checked,
+    opts: &SweepOptions,
+    cols: &Columns,
+) -> Result<Vec<table::ReadRow>, SweepError> {
     let out = &opts.out;
     let id = identity(c, opts.shard);
     let sweep_file = out.join(SWEEP_FILE);
-    let earlier: Option<Value> = std::fs::read_to_string(&sweep_file).ok().and_then(|t| serde_json::from_str(&t).ok());
+    let earlier: Option<Value> = std::fs::read_to_string(&sweep_file)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok());
     let same = |e: &Value| e.get("spec") == id.get("spec") && e.get("shard") == id.get("shard");
     match earlier {
         Some(e) if same(&e) && !opts.force => {
@@ -126,7 +132,9 @@ pub(super) fn clear(dir: &Path) -> Result<(), SweepError> {
 
 /// Whether a run folder holds only `manifest.json` and `record/*.npy`.
 fn only_ours(run: &Path) -> bool {
-    let Ok(entries) = std::fs::read_dir(run) else { return false };
+    let Ok(entries) = std::fs::read_dir(run) else {
+        return false;
+    };
     entries.filter_map(Result::ok).all(|e| {
         let n = e.file_name();
         if n == outdir::MANIFEST && e.path().is_file() {
@@ -135,7 +143,9 @@ fn only_ours(run: &Path) -> bool {
         n == "record"
             && !e.path().is_symlink()
             && std::fs::read_dir(e.path()).is_ok_and(|d| {
-                d.filter_map(Result::ok).all(|f| f.path().is_file() && f.file_name().to_string_lossy().ends_with(".npy"))
+                d.filter_map(Result::ok).all(|f| {
+                    f.path().is_file() && f.file_name().to_string_lossy().ends_with(".npy")
+                })
             })
     })
 }
@@ -152,32 +162,76 @@ pub fn run(c: Checked, opts: &SweepOptions) -> Result<SweepSummary, SweepError> 
     let _lock = OutputLock::acquire(&opts.out)?;
     let done = prepare_out(&c, opts, &cols)?;
     let mine = points::shard(points::points(&c), opts.shard.index, opts.shard.count);
-    let by_key: HashMap<String, &Point> = mine.iter().map(|p| (table::run_key(&p.values, p.seed), p)).collect();
+    let by_key: HashMap<String, &Point> = mine
+        .iter()
+        .map(|p| (table::run_key(&p.values, p.seed), p))
+        .collect();
     let mut rows: BTreeMap<usize, Row> = BTreeMap::new();
     for r in done {
         if let Some(p) = by_key.get(&r.key) {
-            rows.insert(p.index, Row { index: p.index, values: p.values.clone(), seed: p.seed, measures: r.measures, status: r.status, seconds: r.seconds });
+            rows.insert(
+                p.index,
+                Row {
+                    index: p.index,
+                    values: p.values.clone(),
+                    seed: p.seed,
+                    measures: r.measures,
+                    status: r.status,
+                    seconds: r.seconds,
+                },
+            );
         }
     }
     let resumed = rows.len();
     write_manifest(&opts.out, &c, opts.shard, "running")?;
-    let todo: Vec<&Point> = mine.iter().filter(|p| !rows.contains_key(&p.index)).collect();
+    let todo: Vec<&Point> = mine
+        .iter()
+        .filter(|p| !rows.contains_key(&p.index))
+        .collect();
     let table = Mutex::new(rows);
     let (growths, engine) = run_points(&c, &todo, opts, &cols, &table)?;
-    let rows: Vec<Row> = table.into_inner().expect("no panic holds the table").into_values().collect();
+    let rows: Vec<Row> = table
+        .into_inner()
+        .expect("no panic holds the table")
+        .into_values()
+        .collect();
     let complete = rows.len() == mine.len();
     table::write_parquet(&opts.out.join(RESULTS_PARQUET), &cols, &rows)?;
-    outdir::write_whole(&opts.out.join(RESULTS_CSV), table::to_csv(&cols, &rows).as_bytes())?;
+    outdir::write_whole(
+        &opts.out.join(RESULTS_CSV),
+        table::to_csv(&cols, &rows).as_bytes(),
+    )?;
     if complete {
         super::figure::draw(&opts.out, &c, &cols, &rows)?;
     }
-    write_manifest(&opts.out, &c, opts.shard, if complete { "completed" } else { "interrupted" })?;
-    Ok(SweepSummary { out: opts.out.clone(), runs: mine.len(), resumed, growths, seconds: t0.elapsed().as_secs_f64(), engine, complete })
+    write_manifest(
+        &opts.out,
+        &c,
+        opts.shard,
+        if complete { "completed" } else { "interrupted" },
+    )?;
+    Ok(SweepSummary {
+        out: opts.out.clone(),
+        runs: mine.len(),
+        resumed,
+        growths,
+        seconds: t0.elapsed().as_secs_f64(),
+        engine,
+        complete,
+    })
 }
 
-pub(super) fn write_manifest(out: &Path, c: &Checked, shard: Shard, status: &str) -> Result<(), SweepError> {
+pub(super) fn write_manifest(
+    out: &Path,
+    c: &Checked,
+    shard: Shard,
+    status: &str,
+) -> Result<(), SweepError> {
     let m = json!({"nsp_version": env!("CARGO_PKG_VERSION"), "sweep": c.spec, "shard": shard, "status": status});
-    Ok(outdir::write_whole(&out.join(outdir::MANIFEST), m.to_string().as_bytes())?)
+    Ok(outdir::write_whole(
+        &out.join(outdir::MANIFEST),
+        m.to_string().as_bytes(),
+    )?)
 }
 
 /// Grows each topology once and runs its instances: on the CPU spread over
@@ -203,25 +257,39 @@ fn run_points(
         Backend::Gpu => false,
         // What `nsp run` would pick.
         Backend::Auto => engine::gpu::request_adapter().map_or(true, |(a, _)| {
-            a.get_info().device_type == wgpu::DeviceType::Cpu && std::env::var_os("NSP_AUTO_SOFTWARE").is_none()
+            a.get_info().device_type == wgpu::DeviceType::Cpu
+                && std::env::var_os("NSP_AUTO_SOFTWARE").is_none()
         }),
     };
     let backend = if on_cpu { Backend::Cpu } else { opts.backend };
     let grown: Vec<(Network, &Vec<usize>)> = groups
         .values()
         .map(|ks| {
-            crate::resources::check_fits(&models[ks[0]], None).map_err(|e| SweepError::Input(e.to_string()))?;
+            crate::resources::check_fits(&models[ks[0]], None)
+                .map_err(|e| SweepError::Input(e.to_string()))?;
             Ok((batch::grow(&models[ks[0]])?, ks))
         })
         .collect::<Result<_, SweepError>>()?;
-    let jobs: Vec<(&Network, usize)> = grown.iter().flat_map(|(n, ks)| ks.iter().map(move |&k| (n, k))).collect();
+    let jobs: Vec<(&Network, usize)> = grown
+        .iter()
+        .flat_map(|(n, ks)| ks.iter().map(move |&k| (n, k)))
+        .collect();
     let note = Mutex::new(String::new());
     let one = |&(net, k): &(&Network, usize)| -> Result<(), SweepError> {
         if opts.stop.as_ref().is_some_and(|s| s.is_raised()) {
             return Ok(());
         }
         let stop = opts.stop.as_ref();
-        let Some((row, engine_note)) = run_one(c, todo[k], &models[k], batch::instance(net, &models[k]), backend, &opts.out, stop)? else {
+        let Some((row, engine_note)) = run_one(
+            c,
+            todo[k],
+            &models[k],
+            batch::instance(net, &models[k]),
+            backend,
+            &opts.out,
+            stop,
+        )?
+        else {
             return Ok(());
         };
         let mut n = note.lock().expect("note");
@@ -241,11 +309,19 @@ fn run_points(
 
 /// Adds a finished row and rewrites the table whole (temp + rename), so a
 /// kill at any moment leaves the rows finished so far.
-fn finish_row(opts: &SweepOptions, cols: &Columns, table: &Mutex<BTreeMap<usize, Row>>, row: Row) -> Result<(), SweepError> {
+fn finish_row(
+    opts: &SweepOptions,
+    cols: &Columns,
+    table: &Mutex<BTreeMap<usize, Row>>,
+    row: Row,
+) -> Result<(), SweepError> {
     let mut t = table.lock().expect("no panic holds the table");
     t.insert(row.index, row);
     let rows: Vec<Row> = t.values().cloned().collect();
-    outdir::write_whole(&opts.out.join(RESULTS_CSV), table::to_csv(cols, &rows).as_bytes())?;
+    outdir::write_whole(
+        &opts.out.join(RESULTS_CSV),
+        table::to_csv(cols, &rows).as_bytes(),
+    )?;
     Ok(())
 }
 
@@ -265,7 +341,12 @@ fn run_one(
     let targets = c
         .measures
         .iter()
-        .map(|(m, area, stage)| Target { area: *area, stage: *stage, from: m.from, stat: m.stat })
+        .map(|(m, area, stage)| Target {
+            area: *area,
+            stage: *stage,
+            from: m.from,
+            stat: m.stat,
+        })
         .collect();
     let mut measures = Measures::new(targets);
     let run_dir = out.join(RUNS).join(format!("{:06}", p.index));
@@ -280,9 +361,23 @@ fn run_one(
     let mut sim = Simulation::new(model, engine);
     let mut recorder = match &c.spec.record {
         Some(r) => {
-            let items = crate::model::parse_record_spec(model, r, "record").map_err(|e| SweepError::Spec { path: e.path, message: e.message })?;
+            let items = crate::model::parse_record_spec(model, r, "record").map_err(|e| {
+                SweepError::Spec {
+                    path: e.path,
+                    message: e.message,
+                }
+            })?;
             let net = shape.as_ref().expect("made when recording");
-            Some(Recorder::create(&run_dir.join("record"), net, &sim.world, &items, crate::schedule::Schedule::new(0, 1, None)).map_err(|e| SweepError::Io(e.to_string()))?)
+            Some(
+                Recorder::create(
+                    &run_dir.join("record"),
+                    net,
+                    &sim.world,
+                    &items,
+                    crate::schedule::Schedule::new(0, 1, None),
+                )
+                .map_err(|e| SweepError::Io(e.to_string()))?,
+            )
         }
         None => None,
     };
@@ -301,11 +396,20 @@ fn run_one(
         return Ok(None);
     }
     let status = match (&result, measures.non_finite) {
-        (Err(RunError::Engine(engine::EngineError::NonFinite(_))), _) | (Ok(_), Some(_)) => "non_finite".to_string(),
+        (Err(RunError::Engine(engine::EngineError::NonFinite(_))), _) | (Ok(_), Some(_)) => {
+            "non_finite".to_string()
+        }
         (Ok(_), None) => "ok".to_string(),
         (Err(e), _) => return Err(SweepError::Io(format!("run {}: {e}", p.index))),
     };
-    let row = Row { index: p.index, values: p.values.clone(), seed: model.seed, measures: measures.values(), status, seconds: t0.elapsed().as_secs_f64() };
+    let row = Row {
+        index: p.index,
+        values: p.values.clone(),
+        seed: model.seed,
+        measures: measures.values(),
+        status,
+        seconds: t0.elapsed().as_secs_f64(),
+    };
     let manifest = json!({
         "nsp_version": env!("CARGO_PKG_VERSION"),
         "sweep_run": p.index,
@@ -318,6 +422,11 @@ fn run_one(
         "seconds": row.seconds,
         "model": model.resolved(),
     });
-    outdir::write_whole(&run_dir.join(outdir::MANIFEST), serde_json::to_string_pretty(&manifest).expect("json").as_bytes())?;
+    outdir::write_whole(
+        &run_dir.join(outdir::MANIFEST),
+        serde_json::to_string_pretty(&manifest)
+            .expect("json")
+            .as_bytes(),
+    )?;
     Ok(Some((row, note)))
 }

@@ -118,19 +118,23 @@ impl Spec {
         let de = &mut serde_json::Deserializer::from_str(text);
         serde_path_to_error::deserialize(de).map_err(|e| {
             let p = e.path().to_string();
-            bad(if p.is_empty() { ".".into() } else { p }, e.inner().to_string())
+            bad(
+                if p.is_empty() { ".".into() } else { p },
+                e.inner().to_string(),
+            )
         })
     }
 
     /// Reads a spec file; a relative `model` path is taken from the spec's
     /// folder when it names a file there, else from the working directory.
     pub fn read(path: &Path) -> Result<Spec, SweepError> {
-        let meta = std::fs::metadata(path).map_err(|e| bad(path.display().to_string(), e.to_string()))?;
+        let meta =
+            std::fs::metadata(path).map_err(|e| bad(path.display().to_string(), e.to_string()))?;
         if !meta.is_file() {
             return Err(bad(path.display().to_string(), "not a regular file"));
         }
-        let text =
-            std::fs::read_to_string(path).map_err(|e| bad(path.display().to_string(), e.to_string()))?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| bad(path.display().to_string(), e.to_string()))?;
         let mut spec = Spec::from_json(&text)?;
         if let (Some(m), Some(dir)) = (&spec.model, path.parent()) {
             let beside = dir.join(m);
@@ -144,7 +148,8 @@ impl Spec {
     /// Checks every key against the base model: paths exist, values fit,
     /// measures name areas and stages.
     pub fn check(self) -> Result<Checked, SweepError> {
-        let base = Model::load(self.model.as_deref()).map_err(|e| bad(format!("model: {}", e.path), e.message))?;
+        let base = Model::load(self.model.as_deref())
+            .map_err(|e| bad(format!("model: {}", e.path), e.message))?;
         let mut params = Vec::new();
         for (path, v) in &self.parameters {
             let at = format!("parameters.{path}");
@@ -152,17 +157,23 @@ impl Spec {
                 bad(&at, "expected a list of values, {\"from\", \"to\", \"steps\"} or {\"uniform\": [lo, hi]}")
             })?;
             check_values(&at, &values, self.mode)?;
-            base.get_path(path).map_err(|e| bad(&at, format!("{}: {}", e.path, e.message)))?;
+            base.get_path(path)
+                .map_err(|e| bad(&at, format!("{}: {}", e.path, e.message)))?;
             params.push((path.clone(), values));
         }
         match (self.mode, self.samples) {
-            (Mode::Random, None | Some(0)) => return Err(bad("samples", "random mode needs samples >= 1")),
+            (Mode::Random, None | Some(0)) => {
+                return Err(bad("samples", "random mode needs samples >= 1"))
+            }
             (Mode::Grid, Some(_)) => return Err(bad("samples", "samples is for random mode")),
             _ => {}
         }
         let seeds = self.seeds.clone().unwrap_or_else(|| vec![base.seed]);
         if seeds.is_empty() {
-            return Err(bad("seeds", "an empty list (leave it out for the model's seed)"));
+            return Err(bad(
+                "seeds",
+                "an empty list (leave it out for the model's seed)",
+            ));
         }
         let mut sorted = seeds.clone();
         sorted.sort_unstable();
@@ -176,26 +187,49 @@ impl Spec {
         let mut measures = Vec::new();
         for (k, m) in self.measures.iter().enumerate() {
             let at = format!("measures[{k}]");
-            if m.name.is_empty() || self.parameters.contains_key(&m.name) || ["seed", "status", "seconds"].contains(&m.name.as_str()) {
+            if m.name.is_empty()
+                || self.parameters.contains_key(&m.name)
+                || ["seed", "status", "seconds"].contains(&m.name.as_str())
+            {
                 return Err(bad(format!("{at}.name"), "a measure needs its own column name (not a parameter, seed, status or seconds)"));
             }
             if self.measures[..k].iter().any(|o| o.name == m.name) {
-                return Err(bad(format!("{at}.name"), format!("\"{}\" is used twice", m.name)));
+                return Err(bad(
+                    format!("{at}.name"),
+                    format!("\"{}\" is used twice", m.name),
+                ));
             }
             let area = base.area_index(&m.area).ok_or_else(|| {
                 let names: Vec<_> = base.areas.iter().map(|a| a.name.as_str()).collect();
-                bad(format!("{at}.area"), format!("no area named \"{}\" (areas: {})", m.area, names.join(", ")))
+                bad(
+                    format!("{at}.area"),
+                    format!("no area named \"{}\" (areas: {})", m.area, names.join(", ")),
+                )
             })?;
-            let stage: Stage = m.stage.parse().map_err(|e: String| bad(format!("{at}.stage"), e))?;
+            let stage: Stage = m
+                .stage
+                .parse()
+                .map_err(|e: String| bad(format!("{at}.stage"), e))?;
             if m.from >= cycles {
-                return Err(bad(format!("{at}.from"), format!("cycle {} is not before the end ({cycles})", m.from)));
+                return Err(bad(
+                    format!("{at}.from"),
+                    format!("cycle {} is not before the end ({cycles})", m.from),
+                ));
             }
             measures.push((m.clone(), area, stage));
         }
         if let Some(r) = &self.record {
-            crate::model::parse_record_spec(&base, r, "record").map_err(|e| bad(e.path, e.message))?;
+            crate::model::parse_record_spec(&base, r, "record")
+                .map_err(|e| bad(e.path, e.message))?;
         }
-        Ok(Checked { params, seeds, cycles, measures, base, spec: self })
+        Ok(Checked {
+            params,
+            seeds,
+            cycles,
+            measures,
+            base,
+            spec: self,
+        })
     }
 }
 
@@ -211,7 +245,12 @@ fn check_values(at: &str, v: &Values, mode: Mode) -> Result<(), SweepError> {
             Ok(())
         }
         Values::Range { from, to, steps } => {
-            if *steps == 0 || !from.is_finite() || !to.is_finite() || (*steps == 1 && from != to) || (*steps > 1 && from == to) {
+            if *steps == 0
+                || !from.is_finite()
+                || !to.is_finite()
+                || (*steps == 1 && from != to)
+                || (*steps > 1 && from == to)
+            {
                 Err(bad(at, "a range needs finite from and to and steps >= 1 (steps 1 only when from == to)"))
             } else {
                 Ok(())

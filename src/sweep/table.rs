@@ -66,7 +66,12 @@ fn quote(s: &str) -> String {
 /// The table as CSV text, rows as given. Floats in their shortest form
 /// that reads back to the same bits.
 pub fn to_csv(cols: &Columns, rows: &[Row]) -> String {
-    let mut out = cols.header().iter().map(|h| quote(h)).collect::<Vec<_>>().join(",");
+    let mut out = cols
+        .header()
+        .iter()
+        .map(|h| quote(h))
+        .collect::<Vec<_>>()
+        .join(",");
     out.push('\n');
     for r in rows {
         let mut cells: Vec<String> = r.values.iter().map(|v| quote(&cell(v))).collect();
@@ -126,7 +131,11 @@ pub struct ReadRow {
 pub fn read_csv(path: &Path, cols: &Columns) -> Result<Vec<ReadRow>, SweepError> {
     let text = std::fs::read_to_string(path).map_err(|e| SweepError::io(path, e))?;
     let records = parse_csv(&text);
-    let bad = |line: usize, m: String| SweepError::Table { path: path.to_path_buf(), line, message: m };
+    let bad = |line: usize, m: String| SweepError::Table {
+        path: path.to_path_buf(),
+        line,
+        message: m,
+    };
     let header = cols.header();
     if records.first() != Some(&header) {
         return Err(bad(1, format!("expected the columns {}", header.join(","))));
@@ -136,11 +145,22 @@ pub fn read_csv(path: &Path, cols: &Columns) -> Result<Vec<ReadRow>, SweepError>
     let mut rows = Vec::new();
     for (k, r) in records.iter().enumerate().skip(1) {
         if r.len() != header.len() {
-            return Err(bad(k + 1, format!("{} fields, expected {}", r.len(), header.len())));
+            return Err(bad(
+                k + 1,
+                format!("{} fields, expected {}", r.len(), header.len()),
+            ));
         }
-        let seed: u64 = r[np].parse().map_err(|_| bad(k + 1, format!("seed \"{}\" is not a whole number", r[np])))?;
-        let num = |s: &str| s.parse::<f64>().map_err(|_| bad(k + 1, format!("\"{s}\" is not a number")));
-        let measures = r[np + 1..np + 1 + nm].iter().map(|s| num(s)).collect::<Result<Vec<_>, _>>()?;
+        let seed: u64 = r[np]
+            .parse()
+            .map_err(|_| bad(k + 1, format!("seed \"{}\" is not a whole number", r[np])))?;
+        let num = |s: &str| {
+            s.parse::<f64>()
+                .map_err(|_| bad(k + 1, format!("\"{s}\" is not a number")))
+        };
+        let measures = r[np + 1..np + 1 + nm]
+            .iter()
+            .map(|s| num(s))
+            .collect::<Result<Vec<_>, _>>()?;
         let mut key: Vec<String> = r[..np].to_vec();
         key.push(seed.to_string());
         rows.push(ReadRow {
@@ -174,23 +194,42 @@ fn parquet_bytes(cols: &Columns, rows: &[Row]) -> parquet::errors::Result<Vec<u8
         I64(Vec<i64>),
         Text(Vec<ByteArray>),
     }
-    let text = |f: &dyn Fn(&Row) -> String| Col::Text(rows.iter().map(|r| ByteArray::from(f(r).as_str())).collect());
+    let text = |f: &dyn Fn(&Row) -> String| {
+        Col::Text(
+            rows.iter()
+                .map(|r| ByteArray::from(f(r).as_str()))
+                .collect(),
+        )
+    };
     let mut data: Vec<(String, Col)> = Vec::new();
     for (k, name) in cols.params.iter().enumerate() {
         let numeric = rows.iter().all(|r| r.values[k].is_number());
         let col = if numeric {
-            Col::F64(rows.iter().map(|r| r.values[k].as_f64().unwrap_or(f64::NAN)).collect())
+            Col::F64(
+                rows.iter()
+                    .map(|r| r.values[k].as_f64().unwrap_or(f64::NAN))
+                    .collect(),
+            )
         } else {
             text(&|r: &Row| cell(&r.values[k]))
         };
         data.push((name.clone(), col));
     }
-    data.push(("seed".into(), Col::I64(rows.iter().map(|r| r.seed as i64).collect())));
+    data.push((
+        "seed".into(),
+        Col::I64(rows.iter().map(|r| r.seed as i64).collect()),
+    ));
     for (k, name) in cols.measures.iter().enumerate() {
-        data.push((name.clone(), Col::F64(rows.iter().map(|r| r.measures[k]).collect())));
+        data.push((
+            name.clone(),
+            Col::F64(rows.iter().map(|r| r.measures[k]).collect()),
+        ));
     }
     data.push(("status".into(), text(&|r: &Row| r.status.clone())));
-    data.push(("seconds".into(), Col::F64(rows.iter().map(|r| r.seconds).collect())));
+    data.push((
+        "seconds".into(),
+        Col::F64(rows.iter().map(|r| r.seconds).collect()),
+    ));
 
     let fields = data
         .iter()
@@ -198,12 +237,19 @@ fn parquet_bytes(cols: &Columns, rows: &[Row]) -> parquet::errors::Result<Vec<u8
             let b = match col {
                 Col::F64(_) => Type::primitive_type_builder(name, Physical::DOUBLE),
                 Col::I64(_) => Type::primitive_type_builder(name, Physical::INT64),
-                Col::Text(_) => Type::primitive_type_builder(name, Physical::BYTE_ARRAY).with_converted_type(ConvertedType::UTF8),
+                Col::Text(_) => Type::primitive_type_builder(name, Physical::BYTE_ARRAY)
+                    .with_converted_type(ConvertedType::UTF8),
             };
-            b.with_repetition(Repetition::REQUIRED).build().map(Arc::new)
+            b.with_repetition(Repetition::REQUIRED)
+                .build()
+                .map(Arc::new)
         })
         .collect::<Result<Vec<_>, _>>()?;
-    let schema = Arc::new(Type::group_type_builder("results").with_fields(fields).build()?);
+    let schema = Arc::new(
+        Type::group_type_builder("results")
+            .with_fields(fields)
+            .build()?,
+    );
     let props = Arc::new(WriterProperties::builder().build());
     let mut buf = Vec::new();
     let mut writer = SerializedFileWriter::new(&mut buf, schema, props)?;

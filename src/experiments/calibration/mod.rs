@@ -96,11 +96,20 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
         Backend::Gpu => Backend::Gpu,
         _ => Backend::Cpu,
     };
-    let so = SweepOptions { out: sweep_out, backend, shard: Shard::WHOLE, force: true, quiet: opts.quiet, stop: None };
+    let so = SweepOptions {
+        out: sweep_out,
+        backend,
+        shard: Shard::WHOLE,
+        force: true,
+        quiet: opts.quiet,
+        stop: None,
+    };
     let summary = sweep::run(spec, &so).map_err(ExperimentError::failed)?;
-    let text = std::fs::read_to_string(so.out.join(sweep::runner::RESULTS_CSV)).map_err(ExperimentError::failed)?;
+    let text = std::fs::read_to_string(so.out.join(sweep::runner::RESULTS_CSV))
+        .map_err(ExperimentError::failed)?;
     let cols = sweep::runner::columns(&checked);
-    let rows = sweep::table::read_csv(&so.out.join(sweep::runner::RESULTS_CSV), &cols).map_err(ExperimentError::failed)?;
+    let rows = sweep::table::read_csv(&so.out.join(sweep::runner::RESULTS_CSV), &cols)
+        .map_err(ExperimentError::failed)?;
     drop(text);
     let pts = sweep::points::points(&checked);
     // Points run excitatory-major (the first parameter outermost).
@@ -109,7 +118,11 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
     let (mut silent, mut sat) = (0usize, 0usize);
     for (p, r) in pts.iter().zip(&rows) {
         let (e, i) = (p.index / n, p.index % n);
-        let c = if r.status == "ok" { class(r.measures[0], r.measures[1]) } else { "saturated" };
+        let c = if r.status == "ok" {
+            class(r.measures[0], r.measures[1])
+        } else {
+            "saturated"
+        };
         map[i][e] = c;
         codes[i * n + e] = match c {
             "silent" => 0.0,
@@ -121,7 +134,9 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
     }
     let total = (n * n) as f64;
     let values = |v: &sweep::spec::Values| match v {
-        sweep::spec::Values::Range { from, to, steps } => (0..*steps).map(|k| from + (to - from) * k as f64 / (*steps - 1) as f64).collect::<Vec<f64>>(),
+        sweep::spec::Values::Range { from, to, steps } => (0..*steps)
+            .map(|k| from + (to - from) * k as f64 / (*steps - 1) as f64)
+            .collect::<Vec<f64>>(),
         _ => Vec::new(),
     };
     let exc: Vec<f64> = values(&checked.params[0].1);
@@ -148,7 +163,10 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
         inhibitory: inh,
         cycles,
         window_from: from,
-        limits: Limits { silent_below: DEAD, saturated_above: SATURATED },
+        limits: Limits {
+            silent_below: DEAD,
+            saturated_above: SATURATED,
+        },
         map,
         fraction_silent: silent as f64 / total,
         fraction_saturated: sat as f64 / total,
