@@ -156,7 +156,7 @@ fn run_fills_every_field_of_a_row() {
     assert!((r.gb_per_s * r.s_per_cycle * 1e9 / bytes - 1.0).abs() < 1e-9);
     let table = bench::table(&rows);
     assert!(
-        table.lines().count() == 2 && table.contains("neurobot2"),
+        table.lines().count() == 3 && table.contains("neurobot2") && table.contains("world step"),
         "{table}"
     );
 }

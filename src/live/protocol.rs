@@ -66,7 +66,41 @@ pub fn parse_control(body: &[u8]) -> Result<Control, String> {
         return Err("a control message is an object with a string \"action\"".into());
     };
     let action = action.to_string();
+    // serde's `deny_unknown_fields` does not reach the fields of an
+    // internally tagged enum's unit variants (`{"action":"pause","x":1}`
+    // would pass), so the keys are checked here against each action's.
+    if let (Some(fields), Some(obj)) = (fields_of(&action), v.as_object()) {
+        if let Some(extra) = obj
+            .keys()
+            .find(|k| *k != "action" && !fields.contains(&k.as_str()))
+        {
+            return Err(format!(
+                "action \"{action}\" has no field \"{extra}\" (its fields: {})",
+                if fields.is_empty() {
+                    "none".to_string()
+                } else {
+                    fields.join(", ")
+                }
+            ));
+        }
+    }
     serde_json::from_value(v).map_err(|e| format!("action \"{action}\": {e}"))
+}
+
+/// The fields each action takes besides `action` (None: not an action,
+/// left to serde's message).
+fn fields_of(action: &str) -> Option<&'static [&'static str]> {
+    Some(match action {
+        "pause" | "resume" | "checkpoint" | "export" => &[],
+        "step" => &["cycles"],
+        "clamp" => &["area", "rect", "value"],
+        "release" => &["area", "rect"],
+        "learning" => &["class", "on"],
+        "cycling" => &["area", "on"],
+        "set" => &["path", "value"],
+        "restart" => &["seed"],
+        _ => return None,
+    })
 }
 
 /// Which stage each area a client shows (`POST /api/view`): the areas not

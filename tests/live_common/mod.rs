@@ -183,7 +183,9 @@ pub fn rect_held(values: &[f64], width: usize, rect: [usize; 4], want: f64) -> b
     values.iter().enumerate().all(|(i, &v)| {
         let (x, y) = (i % width, i / width);
         let inside = (rect[0]..=rect[2]).contains(&x) && (rect[1]..=rect[3]).contains(&y);
-        inside == ((v - want).abs() < 1e-6)
+        // Exactly the clamp's f32: a computed output near the value (seen:
+        // 0.6250007 beside a clamp at 0.625) is not a clamped one.
+        inside == (v as f32 == want as f32)
     })
 }
 
