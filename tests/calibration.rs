@@ -1,5 +1,5 @@
 //! Calibration mode `thesis`, the `calibration` block of `nsp inspect
-//! --json`, and the neurobot2 controls of issue 12 (short variants).
+//! --json`, and the neurobot2 controls (short variants).
 
 use nsp::engine::Backend;
 use nsp::experiments::thesis_calibration as tc;

@@ -1,4 +1,4 @@
-//! Parameter sweeps (issue 15, docs/sweeps.md): a spec names a base model,
+//! Parameter sweeps (docs/sweeps.md): a spec names a base model,
 //! parameters by JSON path, seeds, cycles and measures; every run is a
 //! row of `DIR/results.csv` and `DIR/results.parquet`. Runs that grow the
 //! same links grow once and run as a batch spread over the cores

@@ -1,5 +1,5 @@
 //! The sweep spec (docs/sweeps.md): a base model, parameters by JSON path,
-//! seeds, cycles and measures. Its keys are fixed by issue 15 so that specs
+//! seeds, cycles and measures. Its keys are fixed (docs/sweeps.md) so that specs
 //! can be written against it.
 
 use super::SweepError;

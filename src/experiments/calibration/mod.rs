@@ -1,4 +1,4 @@
-//! The `calibration` experiment (issue 15; thesis 5.2.3: "it was difficult
+//! The `calibration` experiment (thesis 5.2.3: "it was difficult
 //! ... to determine the correct multiplicative values for gross-links"):
 //! Neurobot II's visual-area excitatory x inhibitory fan-in calibration
 //! swept on a grid (12 x 12, `--quick` 4 x 4) with one `nsp sweep` per

@@ -1,4 +1,4 @@
-//! The neurobot2 controls of issue 12: does the closed loop do more than
+//! The neurobot2 controls: does the closed loop do more than
 //! follow its oscillator, and does learning both strengthen and weaken?
 //!
 //! One model (the built-in Neurobot II, with its visual->motor link
@@ -49,7 +49,7 @@ pub const READOUT_SAMPLES: usize = 4000;
 /// Weights above it count as saturated.
 pub const HIGH_WEIGHT: f32 = 0.95;
 
-/// One run's control measures (report keys of issue 12).
+/// One run's control measures (the report keys docs/experiments.md names).
 #[derive(Clone, Debug, Serialize)]
 pub struct Controls {
     pub oscillator_off_unexplained: f64,

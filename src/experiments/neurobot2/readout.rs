@@ -1,6 +1,6 @@
 //! A cross-validated linear readout (ridge regression) and the share of a
 //! signal's variance that a reference explains: the statistics of the
-//! neurobot2 controls (issue 12), in f64, deterministic.
+//! neurobot2 controls, in f64, deterministic.
 
 /// Folds of the cross-validation; each is one contiguous stretch of time,
 /// so that neighbouring (correlated) samples do not sit on both sides.

@@ -21,7 +21,7 @@ pub struct Report {
     /// Each joint's coverage, in joint order.
     pub coverage: Vec<f64>,
     pub arm: ArmReport,
-    /// The issue 12 controls of the learning run, as top-level keys
+    /// The controls of the learning run, as top-level keys
     /// (see [`super::controls`]).
     #[serde(flatten)]
     pub controls: super::controls::Controls,
