@@ -34,6 +34,19 @@ pub struct ClassParameters {
     pub learning: bool,
 }
 
+impl ClassParameters {
+    /// What of a grown class may change between cycles.
+    pub fn of(c: &ClassNet) -> ClassParameters {
+        ClassParameters {
+            threshold: c.threshold,
+            priority: c.priority,
+            scale: c.scale,
+            learn: c.learn.clone(),
+            learning: c.learning,
+        }
+    }
+}
+
 impl Parameters {
     /// Checks that the parameters fit `net` (counts) and hold finite
     /// numbers: what every engine checks before taking them, so a bad
@@ -176,17 +189,7 @@ impl Network {
                     updating: a.updating,
                 })
                 .collect(),
-            classes: self
-                .classes
-                .iter()
-                .map(|c| ClassParameters {
-                    threshold: c.threshold,
-                    priority: c.priority,
-                    scale: c.scale,
-                    learn: c.learn.clone(),
-                    learning: c.learning,
-                })
-                .collect(),
+            classes: self.classes.iter().map(ClassParameters::of).collect(),
         }
     }
 

@@ -87,16 +87,7 @@ pub fn parameters_for(
                 updating: an.updating,
             })
             .collect(),
-        classes: classes
-            .iter()
-            .map(|c| ClassParameters {
-                threshold: c.threshold,
-                priority: c.priority,
-                scale: c.scale,
-                learn: c.learn.clone(),
-                learning: c.learning,
-            })
-            .collect(),
+        classes: classes.iter().map(ClassParameters::of).collect(),
     })
 }
 
