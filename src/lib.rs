@@ -39,7 +39,8 @@
 //! ([`engine`], [`simulation`], [`world`], [`run`], [`interrupt`]); keep
 //! and read results ([`record`]: `.npy` recordings, `.npz` weights,
 //! checkpoints, the manifest, the output directory's rules; [`render`] and
-//! [`draw`]: pictures); the thesis' experiments ([`experiments`]) and
+//! [`draw`]: pictures; [`metrics`]: measures of sheets and series); the
+//! thesis' experiments ([`experiments`]), parameter sweeps ([`sweep`]) and
 //! benchmarks ([`mod@bench`]). [`equations`] holds each equation of
 //! docs/equations.md once, as the engines' reference.
 
@@ -53,6 +54,7 @@ pub mod growth;
 pub mod inspect;
 pub mod interrupt;
 pub mod live;
+pub mod metrics;
 pub mod model;
 pub mod network;
 mod progress;

@@ -199,6 +199,228 @@ fn each_row_equals_its_single_nsp_run() {
     assert!(out.join("figure_visual_mean.png").is_file());
 }
 
+/// The number of 4-connected regions above half the sheet's maximum,
+/// by a breadth-first fill written here (not nsp's).
+fn regions_above_half_max(v: &[f32], w: usize, h: usize) -> usize {
+    let max = v.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    if max <= 0.0 {
+        return 0;
+    }
+    let on: Vec<bool> = v.iter().map(|&x| x > 0.5 * max).collect();
+    let mut seen = vec![false; v.len()];
+    let mut count = 0;
+    for start in 0..v.len() {
+        if !on[start] || seen[start] {
+            continue;
+        }
+        count += 1;
+        let mut queue = std::collections::VecDeque::from([start]);
+        seen[start] = true;
+        while let Some(i) = queue.pop_front() {
+            let (x, y) = (i % w, i / w);
+            let mut near = Vec::new();
+            if x > 0 {
+                near.push(i - 1)
+            }
+            if x + 1 < w {
+                near.push(i + 1)
+            }
+            if y > 0 {
+                near.push(i - w)
+            }
+            if y + 1 < h {
+                near.push(i + w)
+            }
+            for j in near {
+                if on[j] && !seen[j] {
+                    seen[j] = true;
+                    queue.push_back(j);
+                }
+            }
+        }
+    }
+    count
+}
+
+#[test]
+fn built_in_measures_equal_their_recorded_definitions() {
+    let dir = scratch("sweep-measures");
+    let spec = serde_json::json!({
+        "parameters": {"areas.visual.calibration.excitatory": [2.0]},
+        "seeds": [5],
+        "cycles": 80,
+        "measures": [
+            {"name": "visual_active", "area": "visual", "stat": "fraction_above", "threshold": 0.2, "from": 10},
+            {"name": "motor_quiet", "area": "motor", "stat": "fraction_below", "threshold": 0.05},
+            {"name": "visual_bubbles", "area": "visual", "stat": "bubbles", "from": 20},
+            {"name": "r2vc_high", "class": "r2vc.exc", "stat": "fraction_above", "threshold": 0.6},
+            {"name": "r2vc_mean", "class": "r2vc.exc", "stat": "mean"},
+            {"name": "joint0", "joint": 0, "stat": "coverage", "from": 5}
+        ]
+    });
+    let p = dir.join("spec.json");
+    std::fs::write(&p, spec.to_string()).unwrap();
+    let out = dir.join("sweep");
+    let args = [
+        "sweep",
+        p.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--backend",
+        "cpu",
+    ];
+    let (code, err) = nsp(&args, &[]);
+    assert_eq!(code, 0, "{err}");
+    let rows = table(&out);
+    let col = |name: &str| -> f64 {
+        let k = rows[0].iter().position(|c| c == name).unwrap();
+        rows[1][k].parse().unwrap()
+    };
+    // The same point as one `nsp run`, recorded every cycle.
+    let m = Model::load(None)
+        .unwrap()
+        .with_path(
+            "areas.visual.calibration.excitatory",
+            serde_json::json!(2.0),
+        )
+        .unwrap();
+    let mfile = dir.join("m.json");
+    std::fs::write(&mfile, serde_json::to_string(&m).unwrap()).unwrap();
+    let run = dir.join("run");
+    let (code, err) = nsp(
+        &[
+            "run",
+            mfile.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--seed",
+            "5",
+            "--cycles",
+            "80",
+            "--record",
+            "visual.output,motor.output",
+            "--record-every",
+            "1",
+            "--no-frames",
+            "-q",
+            "--out",
+            run.to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert_eq!(code, 0, "{err}");
+    let rec = run.join("record");
+    let frames =
+        |item: &str| nsp::record::npy::read_npy::<f32>(&rec.join(format!("{item}.npy"))).unwrap();
+    let fraction = |item: &str, from: usize, keep: &dyn Fn(f32) -> bool| {
+        let a = frames(item);
+        let n: usize = a.shape[1..].iter().product();
+        let window = &a.data[from * n..];
+        window.iter().filter(|&&x| keep(x)).count() as f64 / window.len() as f64
+    };
+    let visual = fraction("visual.output", 10, &|x| x > 0.2);
+    let motor = fraction("motor.output", 0, &|x| x < 0.05);
+    assert_eq!(col("visual_active"), visual);
+    assert_eq!(col("motor_quiet"), motor);
+    // A wrong threshold gives a different fraction (the check can fail).
+    assert_ne!(fraction("visual.output", 10, &|x| x > 0.25), visual);
+    assert!(
+        visual > 0.0 && visual < 1.0,
+        "a fraction that tells something: {visual}"
+    );
+
+    let a = frames("visual.output");
+    let (w, h) = (a.shape[2], a.shape[1]);
+    let counts: Vec<f64> = (20..80)
+        .map(|t| regions_above_half_max(&a.data[t * w * h..(t + 1) * w * h], w, h) as f64)
+        .collect();
+    let bubbles = counts.iter().sum::<f64>() / counts.len() as f64;
+    assert_eq!(col("visual_bubbles"), bubbles);
+    assert!(bubbles >= 1.0, "{bubbles}");
+
+    let weights = nsp::record::npz::read_csr_npz(&run.join("links/final/r2vc.exc.npz")).unwrap();
+    let data: Vec<f64> = weights.data.iter().map(|&x| x as f64).collect();
+    let high = data.iter().filter(|&&x| x > 0.6).count() as f64 / data.len() as f64;
+    assert_eq!(col("r2vc_high"), high);
+    let mean = data.iter().sum::<f64>() / data.len() as f64;
+    assert!(
+        (col("r2vc_mean") - mean).abs() < 1e-9,
+        "{} vs {mean}",
+        col("r2vc_mean")
+    );
+    // The weights learned: the initial ones give another fraction.
+    let initial = nsp::record::npz::read_csr_npz(&run.join("links/initial/r2vc.exc.npz")).unwrap();
+    let high0 =
+        initial.data.iter().filter(|&&x| x > 0.6).count() as f64 / initial.data.len() as f64;
+    assert_ne!(high0, high);
+
+    let angles = frames("arm.angles");
+    let joints = angles.shape[1];
+    let seen: Vec<f32> = (5..80).map(|t| angles.data[t * joints]).collect();
+    let [lo, hi] = m.world.arm.as_ref().unwrap().limits[0];
+    let (min, max) = seen
+        .iter()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        });
+    let coverage = (((max - min) / (hi - lo)) as f64).clamp(0.0, 1.0);
+    assert_eq!(col("joint0"), coverage);
+    assert!(coverage > 0.0, "the arm moved");
+
+    // Measures that cannot be computed are refused with their path.
+    let bad = [
+        (
+            r#"{"name": "m", "area": "visual", "class": "r2vc.exc", "stat": "mean"}"#,
+            "measures[0]",
+        ),
+        (
+            r#"{"name": "m", "area": "visual", "stat": "fraction_above"}"#,
+            "measures[0].threshold",
+        ),
+        (
+            r#"{"name": "m", "class": "r2vc.nope", "stat": "mean"}"#,
+            "measures[0].class",
+        ),
+        (
+            r#"{"name": "m", "class": "r2vc.exc", "stat": "mean", "from": 3}"#,
+            "measures[0].from",
+        ),
+        (
+            r#"{"name": "m", "joint": 9, "stat": "coverage"}"#,
+            "measures[0].joint",
+        ),
+        (
+            r#"{"name": "m", "joint": 0, "stat": "mean"}"#,
+            "measures[0].stat",
+        ),
+        (
+            r#"{"name": "m", "area": "visual", "stat": "coverage"}"#,
+            "measures[0].stat",
+        ),
+    ];
+    for (k, (measure, path)) in bad.iter().enumerate() {
+        let text = format!(
+            r#"{{"parameters": {{"neuron.decay": [0.1]}}, "cycles": 5, "measures": [{measure}]}}"#
+        );
+        let p = dir.join(format!("bad{k}.json"));
+        std::fs::write(&p, text).unwrap();
+        let o = dir.join(format!("bad{k}"));
+        let (code, err) = nsp(
+            &[
+                "sweep",
+                p.to_str().unwrap(),
+                "--out",
+                o.to_str().unwrap(),
+                "--backend",
+                "cpu",
+            ],
+            &[],
+        );
+        assert_eq!(code, 2, "{measure}: {err}");
+        assert!(err.contains(path), "{measure}: {err}");
+    }
+}
+
 #[test]
 fn shards_merge_to_one_process_and_a_killed_shard_resumes() {
     let dir = scratch("sweep-shards");

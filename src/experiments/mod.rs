@@ -36,7 +36,7 @@ use thiserror::Error;
 
 pub mod bubbles;
 pub mod calibration;
-pub mod metrics;
+pub use crate::metrics;
 pub mod neurobot1;
 pub mod neurobot2;
 pub mod node;

@@ -71,18 +71,7 @@ pub fn fraction_any(series: &[&Vec<f64>], test: impl Fn(f64) -> bool) -> f64 {
         / n as f64
 }
 
-/// The covered fraction of `[lo, hi]` by the values seen.
-pub fn coverage(values: &[f32], lo: f32, hi: f32) -> f64 {
-    let (min, max) = values
-        .iter()
-        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| {
-            (a.min(v), b.max(v))
-        });
-    if values.is_empty() || lo.is_nan() || hi.is_nan() || hi <= lo {
-        return 0.0;
-    }
-    (((max - min) / (hi - lo)) as f64).clamp(0.0, 1.0)
-}
+pub use crate::metrics::coverage;
 
 /// An `f32` as the shortest decimal that reads back to it (so 0.2 is
 /// written 0.2, not 0.20000000298023224).

@@ -132,4 +132,22 @@ impl Model {
     pub fn area_index(&self, name: &str) -> Option<usize> {
         self.areas.iter().position(|a| a.name == name)
     }
+
+    /// Every link class as `LINK.CLASS`, in the order growth makes the
+    /// network's classes (links in order, each link's classes in order).
+    pub fn class_names(&self) -> Vec<String> {
+        self.links
+            .iter()
+            .flat_map(|l| {
+                l.classes
+                    .iter()
+                    .map(move |c| format!("{}.{}", l.name, c.name))
+            })
+            .collect()
+    }
+
+    /// The network class index of `LINK.CLASS`.
+    pub fn class_index(&self, name: &str) -> Option<usize> {
+        self.class_names().iter().position(|n| n == name)
+    }
 }

@@ -4,7 +4,7 @@
 //! each so a killed shard resumes from its finished rows.
 
 use super::batch;
-use super::measures::{Measures, Target};
+use super::measures::Measures;
 use super::points::{self, Point};
 use super::spec::Checked;
 use super::table::{self, Columns, Row};
@@ -34,7 +34,7 @@ pub const RUNS: &str = "runs";
 pub fn columns(c: &Checked) -> Columns {
     Columns {
         params: c.params.iter().map(|(p, _)| p.clone()).collect(),
-        measures: c.measures.iter().map(|(m, _, _)| m.name.clone()).collect(),
+        measures: c.measures.iter().map(|(m, _)| m.name.clone()).collect(),
     }
 }
 
@@ -338,17 +338,7 @@ fn run_one(
     stop: Option<&crate::interrupt::StopFlag>,
 ) -> Result<Option<(Row, String)>, SweepError> {
     let t0 = Instant::now();
-    let targets = c
-        .measures
-        .iter()
-        .map(|(m, area, stage)| Target {
-            area: *area,
-            stage: *stage,
-            from: m.from,
-            stat: m.stat,
-        })
-        .collect();
-    let mut measures = Measures::new(targets);
+    let mut measures = Measures::new(c.measures.iter().map(|(_, t)| *t).collect());
     let run_dir = out.join(RUNS).join(format!("{:06}", p.index));
     let shape = c.spec.record.as_ref().map(|_| net.without_weights());
     let (engine, note) = if backend == Backend::Cpu {
@@ -418,7 +408,7 @@ fn run_one(
         "cycles": c.cycles,
         "engine": note,
         "status": row.status,
-        "measures": c.measures.iter().map(|(m, _, _)| m.name.clone()).zip(row.measures.iter().map(|v| json!(v))).collect::<serde_json::Map<_, _>>(),
+        "measures": c.measures.iter().map(|(m, _)| m.name.clone()).zip(row.measures.iter().map(|v| json!(v))).collect::<serde_json::Map<_, _>>(),
         "seconds": row.seconds,
         "model": model.resolved(),
     });

@@ -2,6 +2,7 @@
 //! seeds, cycles and measures. Its keys are fixed (docs/sweeps.md) so that specs
 //! can be written against it.
 
+use super::measures::{Reads, Target};
 use super::SweepError;
 use crate::model::Model;
 use crate::state::Stage;
@@ -30,7 +31,9 @@ pub enum Values {
     Uniform { uniform: [f64; 2] },
 }
 
-/// Statistic of a measure over all nodes and all cycles in its window.
+/// Statistic of a measure over all nodes and all cycles in its window (a
+/// stage measure), over a class' weights after the last cycle (a weight
+/// measure), or over a joint's angles in the window (`coverage`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Stat {
@@ -39,18 +42,44 @@ pub enum Stat {
     Std,
     Max,
     Min,
+    /// The fraction of values strictly above `threshold`.
+    FractionAbove,
+    /// The fraction of values strictly below `threshold`.
+    FractionBelow,
+    /// Activity bubbles: the number of 4-connected regions of the area's
+    /// sheet above half its maximum, averaged over the window's cycles.
+    Bubbles,
+    /// The covered fraction of a joint's range: (largest - smallest angle
+    /// seen in the window) / (upper - lower limit), at most 1.
+    Coverage,
 }
 
-/// One measure: `stat` of `area`'s `stage` over all nodes and all cycles
-/// from `from` to the end of the run.
+impl Stat {
+    fn needs_threshold(self) -> bool {
+        matches!(self, Stat::FractionAbove | Stat::FractionBelow)
+    }
+}
+
+/// One measure. Exactly one of `area` (a stage's values over all nodes
+/// and all cycles from `from` to the end of the run), `class` (a class'
+/// weights, `LINK.CLASS`, after the last cycle) or `joint` (the arm's
+/// joint, by index, over the cycles from `from`) says what it reads.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Measure {
     pub name: String,
-    pub area: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub area: Option<String>,
     #[serde(default = "default_stage")]
     pub stage: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub class: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joint: Option<usize>,
     pub stat: Stat,
+    /// For `fraction_above` and `fraction_below`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub threshold: Option<f64>,
     #[serde(default)]
     pub from: u64,
 }
@@ -101,8 +130,8 @@ pub struct Checked {
     pub params: Vec<(String, Values)>,
     pub seeds: Vec<u64>,
     pub cycles: u64,
-    /// Measures resolved to area index and stage.
-    pub measures: Vec<(Measure, usize, Stage)>,
+    /// Measures as written and resolved against the base model.
+    pub measures: Vec<(Measure, Target)>,
 }
 
 fn bad(path: impl Into<String>, message: impl Into<String>) -> SweepError {
@@ -199,24 +228,8 @@ impl Spec {
                     format!("\"{}\" is used twice", m.name),
                 ));
             }
-            let area = base.area_index(&m.area).ok_or_else(|| {
-                let names: Vec<_> = base.areas.iter().map(|a| a.name.as_str()).collect();
-                bad(
-                    format!("{at}.area"),
-                    format!("no area named \"{}\" (areas: {})", m.area, names.join(", ")),
-                )
-            })?;
-            let stage: Stage = m
-                .stage
-                .parse()
-                .map_err(|e: String| bad(format!("{at}.stage"), e))?;
-            if m.from >= cycles {
-                return Err(bad(
-                    format!("{at}.from"),
-                    format!("cycle {} is not before the end ({cycles})", m.from),
-                ));
-            }
-            measures.push((m.clone(), area, stage));
+            let target = resolve_measure(&at, m, &base, cycles)?;
+            measures.push((m.clone(), target));
         }
         if let Some(r) = &self.record {
             crate::model::parse_record_spec(&base, r, "record")
@@ -231,6 +244,104 @@ impl Spec {
             spec: self,
         })
     }
+}
+
+/// What measure `m` (at JSON path `at`) reads in a run of `cycles` cycles
+/// of `base`.
+fn resolve_measure(at: &str, m: &Measure, base: &Model, cycles: u64) -> Result<Target, SweepError> {
+    let named = [m.area.is_some(), m.class.is_some(), m.joint.is_some()];
+    if named.iter().filter(|&&b| b).count() != 1 {
+        return Err(bad(
+            at,
+            "a measure reads exactly one of area, class or joint",
+        ));
+    }
+    if m.stat.needs_threshold() != m.threshold.is_some() {
+        return Err(bad(
+            format!("{at}.threshold"),
+            "fraction_above and fraction_below need a threshold; other stats take none",
+        ));
+    }
+    if m.threshold.is_some_and(|x| !x.is_finite()) {
+        return Err(bad(format!("{at}.threshold"), "must be finite"));
+    }
+    if m.from >= cycles {
+        return Err(bad(
+            format!("{at}.from"),
+            format!("cycle {} is not before the end ({cycles})", m.from),
+        ));
+    }
+    let wrong_stat = |what: &str| {
+        bad(
+            format!("{at}.stat"),
+            format!("{:?} is not a {what} statistic", m.stat),
+        )
+    };
+    let reads = if let Some(name) = &m.area {
+        let area = base.area_index(name).ok_or_else(|| {
+            let names: Vec<_> = base.areas.iter().map(|a| a.name.as_str()).collect();
+            bad(
+                format!("{at}.area"),
+                format!("no area named \"{name}\" (areas: {})", names.join(", ")),
+            )
+        })?;
+        let stage: Stage = m
+            .stage
+            .parse()
+            .map_err(|e: String| bad(format!("{at}.stage"), e))?;
+        if m.stat == Stat::Coverage {
+            return Err(wrong_stat("stage"));
+        }
+        let a = &base.areas[area];
+        Reads::Stage {
+            area,
+            stage,
+            width: a.width(),
+            height: a.height(),
+        }
+    } else if let Some(name) = &m.class {
+        if matches!(m.stat, Stat::Coverage | Stat::Bubbles) {
+            return Err(wrong_stat("weight"));
+        }
+        if m.from != 0 {
+            return Err(bad(
+                format!("{at}.from"),
+                "a weight measure reads the weights after the last cycle; it takes no from",
+            ));
+        }
+        let class = base.class_index(name).ok_or_else(|| {
+            bad(
+                format!("{at}.class"),
+                format!(
+                    "no class named \"{name}\" (LINK.CLASS, e.g. {})",
+                    base.class_names().join(", ")
+                ),
+            )
+        })?;
+        Reads::Weights {
+            class,
+            last: cycles - 1,
+        }
+    } else {
+        let joint = m.joint.expect("one of the three is named");
+        if m.stat != Stat::Coverage {
+            return Err(wrong_stat("joint (only coverage is)"));
+        }
+        let joints = base.world.arm.as_ref().map_or(0, |arm| arm.joints());
+        if joint >= joints {
+            return Err(bad(
+                format!("{at}.joint"),
+                format!("the model's arm has {joints} joints"),
+            ));
+        }
+        Reads::Joint { joint }
+    };
+    Ok(Target {
+        reads,
+        from: m.from,
+        stat: m.stat,
+        threshold: m.threshold,
+    })
 }
 
 fn check_values(at: &str, v: &Values, mode: Mode) -> Result<(), SweepError> {

@@ -1,7 +1,8 @@
 //! Measurements shared by the experiments: connected regions of a sheet
 //! ("activity bubbles"), their centroids and spacing, the mean lateral
 //! kernel of a grown network and the peak of its Fourier transform, and
-//! simple time-series measures (half-life).
+//! simple time-series measures (half-life, the covered fraction of a
+//! range). Experiments and sweep measures both use them.
 //!
 //! Sheets are row-major `[height, width]`, node `i = y * width + x`;
 //! positions are `[x, y]` in node units.
@@ -118,6 +119,19 @@ pub fn half_max_regions(values: &[f32], width: usize, height: usize) -> Vec<Regi
 /// The number of activity bubbles (see [`half_max_regions`]).
 pub fn count_bubbles(values: &[f32], width: usize, height: usize) -> usize {
     half_max_regions(values, width, height).len()
+}
+
+/// The covered fraction of `[lo, hi]` by the values seen.
+pub fn coverage(values: &[f32], lo: f32, hi: f32) -> f64 {
+    let (min, max) = values
+        .iter()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    if values.is_empty() || lo.is_nan() || hi.is_nan() || hi <= lo {
+        return 0.0;
+    }
+    (((max - min) / (hi - lo)) as f64).clamp(0.0, 1.0)
 }
 
 /// Each point's distance to its nearest other point (empty for fewer than
