@@ -51,6 +51,7 @@ pub mod engine;
 pub mod equations;
 pub mod experiments;
 pub mod growth;
+pub mod homeostasis;
 pub mod inspect;
 pub mod interrupt;
 pub mod live;

@@ -118,6 +118,10 @@ enum Command {
         /// No progress notes on stderr (the report is still printed on stdout).
         #[arg(long, short)]
         quiet: bool,
+        /// neurobot2 only: run every neural area self-calibrating
+        /// (equations.md section 14) and add the calibration study.
+        #[arg(long, value_enum)]
+        calibration: Option<CalibrationArg>,
     },
     /// Time models on engines and print a table (with --json, one object per row).
     Bench {
@@ -365,19 +369,44 @@ fn join_range_pair(args: Vec<std::ffi::OsString>) -> Vec<std::ffi::OsString> {
     out
 }
 
-fn experiment_cmd(
-    name: String,
-    out: Option<PathBuf>,
-    backend: BackendArg,
+/// A calibration mode an experiment may be run in.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum CalibrationArg {
+    Homeostatic,
+}
+
+/// `nsp experiment`'s switches.
+struct ExperimentFlags {
     quick: bool,
     seeds: (Option<u64>, Option<u64>),
     force: bool,
     quiet: bool,
+    calibration: Option<CalibrationArg>,
+}
+
+fn experiment_cmd(
+    name: String,
+    out: Option<PathBuf>,
+    backend: BackendArg,
+    flags: ExperimentFlags,
 ) -> anyhow::Result<()> {
+    let ExperimentFlags {
+        quick,
+        seeds,
+        force,
+        quiet,
+        calibration,
+    } = flags;
     if !nsp::experiments::NAMES.contains(&name.as_str()) {
         return Err(
             InputError(nsp::experiments::ExperimentError::Unknown(name).to_string()).into(),
         );
+    }
+    if calibration.is_some() && name != "neurobot2" {
+        return Err(InputError(format!(
+            "--calibration: only neurobot2 takes it, not {name}"
+        ))
+        .into());
     }
     let explicit = out.is_some();
     let out = out.unwrap_or_else(|| PathBuf::from("nsp-out/experiments").join(&name));
@@ -408,6 +437,8 @@ fn experiment_cmd(
         quiet,
         seed: seeds.0,
         seeds: seeds.1.map(|n| n as usize),
+        calibration: calibration
+            .map(|CalibrationArg::Homeostatic| nsp::model::CalibrationMode::Homeostatic),
     };
     let report = match nsp::experiments::run(&name, &opts) {
         Ok(r) => r,
@@ -809,7 +840,19 @@ fn main() -> ExitCode {
             seeds,
             force,
             quiet,
-        }) => experiment_cmd(name, out, backend, quick, (seed, seeds), force, quiet),
+            calibration,
+        }) => experiment_cmd(
+            name,
+            out,
+            backend,
+            ExperimentFlags {
+                quick,
+                seeds: (seed, seeds),
+                force,
+                quiet,
+                calibration,
+            },
+        ),
         Some(Command::Bench {
             models,
             engines,

@@ -3,6 +3,7 @@
 //! caller's: it reads the state after [`Simulation::step`] returns.
 
 use crate::engine::{Engine, EngineError};
+use crate::homeostasis::Homeostasis;
 use crate::model::Model;
 use crate::network::Network;
 use crate::schedule::Schedule;
@@ -105,6 +106,9 @@ pub struct Simulation {
     /// Outputs held at a value, applied in order (a later clamp of the
     /// same node wins).
     pub clamps: Vec<Clamp>,
+    /// The self-calibration of the model's homeostatic areas (equations.md
+    /// section 14): after the cycles it fires on, it adjusts class scales.
+    pub homeostasis: Homeostasis,
     /// What happened in the world during the last cycle run (`cycle - 1`):
     /// what an [`Observer`] reads of the world's events, since every cycle
     /// whose arm moves ends a stretch of [`Simulation::advance`].
@@ -123,6 +127,7 @@ impl Simulation {
             world: World::new(model),
             cycle: 0,
             clamps,
+            homeostasis: Homeostasis::of(model),
             events: CycleEvents::default(),
         }
     }
@@ -214,6 +219,7 @@ impl Simulation {
             && !clamped
             && !observed(last)
             && !self.world.arm_fires(last)
+            && !self.homeostasis.fires(last)
             && !self.world.input_fires(last + 1)
         {
             last += 1;
@@ -224,6 +230,10 @@ impl Simulation {
         self.engine.run(t0, last + 1)?;
         if clamped {
             self.apply_clamps(last)?;
+        }
+        // Self-calibration sees the cycle's outputs as the links will.
+        if self.homeostasis.fires(last) {
+            self.homeostasis.adjust(last, &mut *self.engine)?;
         }
         // 4. Output effect of the last cycle (no earlier one moved the arm).
         let mut events = CycleEvents::default();

@@ -354,6 +354,7 @@ fn checkpoints_carry_the_switches() {
     let short = Switches {
         updating: vec![false],
         learning: vec![],
+        scales: vec![],
     };
     checkpoint::write_at_switched(&bad, &model, &net, 1, &state, &world, &short).unwrap();
     let e = checkpoint::read(&bad).err().expect("refused");

@@ -63,6 +63,9 @@ pub struct ExperimentOptions {
     /// How many seeds (`--seeds`); `None`: [`DEFAULT_SEEDS`], or the
     /// experiment's [`Spec::quick_seeds`] under `quick`. Only [`run`] reads it.
     pub seeds: Option<usize>,
+    /// `--calibration`: a calibration mode the experiment runs its model
+    /// in (neurobot2 takes `homeostatic`); `None`: the model's own.
+    pub calibration: Option<crate::model::CalibrationMode>,
 }
 
 impl ExperimentOptions {
@@ -76,6 +79,7 @@ impl ExperimentOptions {
             quiet: false,
             seed: None,
             seeds: None,
+            calibration: None,
         }
     }
 
@@ -207,6 +211,25 @@ pub fn spec(name: &str) -> Result<Spec, ExperimentError> {
     })
 }
 
+/// The [`Spec`] of an experiment run with `opts`: `--calibration` adds the
+/// calibration study's marks (neurobot2 only; the others refuse it).
+pub fn spec_for(name: &str, opts: &ExperimentOptions) -> Result<Spec, ExperimentError> {
+    let mut s = spec(name)?;
+    match (name, opts.calibration) {
+        (_, None) => {}
+        ("neurobot2", Some(_)) => {
+            s.marks = &neurobot2::homeostatic::MARKS;
+            s.finish = Some(neurobot2::homeostatic::finish);
+        }
+        (_, Some(_)) => {
+            return Err(ExperimentError::Failed(format!(
+                "--calibration: only neurobot2 takes it, not {name}"
+            )))
+        }
+    }
+    Ok(s)
+}
+
 /// The seeds `run` uses for an experiment: `(first, count)`.
 pub fn seeds_of(spec: &Spec, opts: &ExperimentOptions) -> (u64, usize) {
     let first = opts.seed.unwrap_or(spec.default_seed);
@@ -221,7 +244,7 @@ pub fn seeds_of(spec: &Spec, opts: &ExperimentOptions) -> (u64, usize) {
 /// Runs one experiment over its seeds and returns its report (the JSON of
 /// `report.json`; see the module documentation).
 pub fn run(name: &str, opts: &ExperimentOptions) -> Result<Value, ExperimentError> {
-    let spec = spec(name)?;
+    let spec = spec_for(name, opts)?;
     let (first, n) = seeds_of(&spec, opts);
     if n == 0 {
         return Err(ExperimentError::Failed(
@@ -277,7 +300,11 @@ pub fn run(name: &str, opts: &ExperimentOptions) -> Result<Value, ExperimentErro
 pub fn mark_value(report: &Value, path: &str) -> Option<f64> {
     let mut v = report;
     for part in path.split('.') {
-        v = v.get(part)?;
+        // A number indexes a list (`per_calibration.0.working`).
+        v = match (v, part.parse::<usize>()) {
+            (Value::Array(items), Ok(k)) => items.get(k)?,
+            _ => v.get(part)?,
+        };
     }
     match v {
         Value::Bool(b) => Some(if *b { 1.0 } else { 0.0 }),

@@ -24,7 +24,7 @@
 use super::observers::{FrameGrabber, Panel};
 use super::{ExperimentError, ExperimentOptions};
 use crate::engine;
-use crate::model::Model;
+use crate::model::{CalibrationMode, Model};
 use crate::render::frame::FrameStyle;
 use crate::render::plot::line_plot;
 use crate::render::save_png;
@@ -34,6 +34,7 @@ use crate::world::{MoveOutcome, RefuseReason};
 use std::collections::BTreeMap;
 
 pub mod controls;
+pub mod homeostatic;
 pub mod readout;
 mod report;
 pub use report::{AreaReport, ArmReport, Fractions, JointReport, MeanSd, Report};
@@ -327,6 +328,22 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
     let cycles = if opts.quick { QUICK_CYCLES } else { CYCLES };
     let mut model = Model::load(None).map_err(failed)?;
     model.seed = opts.seed_or(model.seed);
+    // Self-calibration: the closed loop runs from the thesis' estimated
+    // calibration with every neural area homeostatic, and the calibration
+    // study goes beside it.
+    let study = match opts.calibration {
+        Some(CalibrationMode::Homeostatic) => {
+            let study = homeostatic::run(&model, opts, cycles)?;
+            model = homeostatic::calibrated(&model, CalibrationMode::Homeostatic, 0.1);
+            Some(study)
+        }
+        Some(other) => {
+            return Err(ExperimentError::Failed(format!(
+                "--calibration: neurobot2 takes homeostatic, not {other:?}"
+            )))
+        }
+        None => None,
+    };
     let run = simulate(&model, opts, cycles)?;
     let half = (cycles / 2) as usize;
     let means = &run.means.means;
@@ -369,6 +386,7 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
         },
         controls: learning,
         no_learning,
+        homeostatic: study,
         figures,
     })
 }

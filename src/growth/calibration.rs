@@ -63,7 +63,8 @@ pub fn factor(mode: CalibrationMode, a: f64, f: f64, u: f64) -> Option<f64> {
     match mode {
         CalibrationMode::Manual => None,
         CalibrationMode::FanIn => Some(if f > 0.0 { guard(a / f) } else { 0.0 }),
-        CalibrationMode::Thesis => Some(if u > 0.0 && a > 0.0 {
+        // Homeostatic areas start from the thesis factors (section 14).
+        CalibrationMode::Thesis | CalibrationMode::Homeostatic => Some(if u > 0.0 && a > 0.0 {
             guard(1.0 / (a * u))
         } else {
             0.0

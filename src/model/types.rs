@@ -304,6 +304,10 @@ pub enum CalibrationMode {
     /// weight of that sign into a node: the reconstruction of the thesis'
     /// EXCITATORY-SCALE-FACTOR (equations.md "Calibration mode thesis").
     Thesis,
+    /// The `thesis` factors at the start, then adjusted on the
+    /// calibration's schedule toward a target mean output (equations.md
+    /// section 14, [`crate::homeostasis`]).
+    Homeostatic,
 }
 
 /// How the scale factors w_k of the classes into this area are set.
@@ -318,6 +322,51 @@ pub struct Calibration {
     /// inhibitory_calibration_a: target mean inhibitory drive.
     #[serde(default = "one_f")]
     pub inhibitory: f32,
+    /// m*: the target mean output (mode `homeostatic` only).
+    // The homeostatic keys are left out of written models at their
+    // defaults, so models of the other modes read as before.
+    #[serde(default = "d_target", skip_serializing_if = "is_d_target")]
+    pub target: f32,
+    /// eta: log-change of the scales per unit relative error.
+    #[serde(
+        default = "d_homeostasis_rate",
+        skip_serializing_if = "is_d_homeostasis_rate"
+    )]
+    pub rate: f32,
+    /// r_max: the clip of the relative error.
+    #[serde(default = "d_max_error", skip_serializing_if = "is_d_max_error")]
+    pub max_error: f32,
+    /// The cycles after which the area adjusts its scales.
+    #[serde(
+        default = "d_homeostasis_schedule",
+        skip_serializing_if = "is_d_homeostasis_schedule"
+    )]
+    pub schedule: Schedule,
+}
+
+fn d_target() -> f32 {
+    0.25
+}
+fn d_homeostasis_rate() -> f32 {
+    0.1
+}
+fn d_max_error() -> f32 {
+    5.0
+}
+fn d_homeostasis_schedule() -> Schedule {
+    Schedule::new(0, 10, None)
+}
+fn is_d_target(x: &f32) -> bool {
+    x.to_bits() == d_target().to_bits()
+}
+fn is_d_homeostasis_rate(x: &f32) -> bool {
+    x.to_bits() == d_homeostasis_rate().to_bits()
+}
+fn is_d_max_error(x: &f32) -> bool {
+    x.to_bits() == d_max_error().to_bits()
+}
+fn is_d_homeostasis_schedule(s: &Schedule) -> bool {
+    *s == d_homeostasis_schedule()
 }
 
 fn d_cal_mode() -> CalibrationMode {
@@ -333,6 +382,10 @@ impl Default for Calibration {
             mode: CalibrationMode::FanIn,
             excitatory: 1.0,
             inhibitory: 1.0,
+            target: d_target(),
+            rate: d_homeostasis_rate(),
+            max_error: d_max_error(),
+            schedule: d_homeostasis_schedule(),
         }
     }
 }

@@ -664,6 +664,38 @@ fn check_world(model: &Model) -> R {
 
 /// The model's clamps: a known area, exactly one of `rect` (inside the
 /// area, `x0 <= x1`, `y0 <= y1`) and `nodes` (each inside it), a schedule.
+/// The calibration keys of an area: the thesis' factor is 1 / (a U), so
+/// its modes need a > 0; the homeostatic controller's keys in their ranges
+/// (equations.md section 14).
+fn check_calibration(path: &str, c: &crate::model::Calibration) -> R {
+    use crate::model::CalibrationMode::{Homeostatic, Thesis};
+    if matches!(c.mode, Thesis | Homeostatic) {
+        for (key, v) in [("excitatory", c.excitatory), ("inhibitory", c.inhibitory)] {
+            if !(v > 0.0 && v.is_finite()) {
+                return err(
+                    format!("{path}.{key}"),
+                    "calibration modes thesis and homeostatic divide by the calibration: it must be > 0",
+                );
+            }
+        }
+    }
+    if c.mode != Homeostatic {
+        return Ok(());
+    }
+    let ranges = [
+        ("target", c.target, 0.0, 1.0, "in (0, 1)"),
+        ("rate", c.rate, 0.0, 1.0, "in (0, 1]"),
+        ("max_error", c.max_error, 0.0, 10.0, "in (0, 10]"),
+    ];
+    for (key, v, lo, hi, what) in ranges {
+        let inside = v > lo && (v < hi || (v == hi && key != "target"));
+        if !inside {
+            return err(format!("{path}.{key}"), format!("must be {what} (got {v})"));
+        }
+    }
+    check_schedule(&format!("{path}.schedule"), &c.schedule)
+}
+
 fn check_clamps(model: &Model) -> R {
     for (i, c) in model.clamps.iter().enumerate() {
         let path = format!("clamps[{i}]");
@@ -744,21 +776,7 @@ pub(super) fn validate(model: &Model) -> R {
                 "calibration values must be >= 0",
             );
         }
-        // The thesis' factor is 1 / (a U): a calibration of 0 would be an
-        // infinite scale.
-        if a.calibration.mode == crate::model::CalibrationMode::Thesis {
-            for (key, v) in [
-                ("excitatory", a.calibration.excitatory),
-                ("inhibitory", a.calibration.inhibitory),
-            ] {
-                if v <= 0.0 {
-                    return err(
-                        format!("{path}.calibration.{key}"),
-                        "calibration mode thesis divides by the calibration: it must be > 0",
-                    );
-                }
-            }
-        }
+        check_calibration(&format!("{path}.calibration"), &a.calibration)?;
     }
     for (i, l) in model.links.iter().enumerate() {
         if model.links[..i].iter().any(|o| o.name == l.name) {

@@ -101,10 +101,15 @@ pub struct Header {
 /// The run-time switches of a network (equations.md section 8), in
 /// network order: per area whether it updates, per class whether it
 /// learns.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Switches {
     pub updating: Vec<bool>,
     pub learning: Vec<bool>,
+    /// Every class' scale `w_k` as it stood (homeostatic calibration,
+    /// equations.md section 14, changes them while a run goes); empty in
+    /// older checkpoints: the scales calibration gives.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub scales: Vec<f32>,
 }
 
 impl Switches {
@@ -113,6 +118,7 @@ impl Switches {
         Switches {
             updating: p.areas.iter().map(|a| a.updating).collect(),
             learning: p.classes.iter().map(|c| c.learning).collect(),
+            scales: p.classes.iter().map(|c| c.scale).collect(),
         }
     }
 
@@ -121,6 +127,7 @@ impl Switches {
         Switches {
             updating: net.areas.iter().map(|a| a.updating).collect(),
             learning: net.classes.iter().map(|c| c.learning).collect(),
+            scales: net.classes.iter().map(|c| c.scale).collect(),
         }
     }
 
@@ -129,13 +136,18 @@ impl Switches {
         Switches {
             updating: vec![true; areas],
             learning: vec![true; classes],
+            scales: Vec::new(),
         }
     }
 
     /// Sets the switches of `engine` to these (from its next cycle).
     pub fn apply(&self, engine: &mut dyn Engine) -> Result<(), EngineError> {
         let mut p = engine.parameters();
-        if p.areas.len() != self.updating.len() || p.classes.len() != self.learning.len() {
+        let scales_fit = self.scales.is_empty() || self.scales.len() == p.classes.len();
+        if p.areas.len() != self.updating.len()
+            || p.classes.len() != self.learning.len()
+            || !scales_fit
+        {
             return Err(EngineError::BadState(format!(
                 "switches for {} areas and {} classes, network has {} and {}",
                 self.updating.len(),
@@ -149,6 +161,9 @@ impl Switches {
         }
         for (c, &on) in p.classes.iter_mut().zip(&self.learning) {
             c.learning = on;
+        }
+        for (c, &w) in p.classes.iter_mut().zip(&self.scales) {
+            c.scale = w;
         }
         engine.set_parameters(&p)
     }
@@ -235,6 +250,15 @@ pub fn write_at(
 ) -> Result<(), CheckpointError> {
     let switches = Switches::of_network(net);
     write_at_switched(dir, model, net, cycle, state, world, &switches)
+}
+
+/// Whether `switches` holds a class scale other than the network's.
+fn scales_moved(switches: &Switches, net: &Network) -> bool {
+    switches
+        .scales
+        .iter()
+        .zip(&net.classes)
+        .any(|(&w, c)| w.to_bits() != c.scale.to_bits())
 }
 
 /// [`write_at`] with the switches given (see [`write_switched`]).
@@ -327,13 +351,15 @@ fn write_files(
         model: serde_json::to_value(model.resolved()).map_err(|e| invalid(tmp, e.to_string()))?,
         world: world.clone(),
         network: NetworkShape::of(net),
-        // Written only when a switch is off: checkpoints of runs that use
-        // none stay as they were.
+        // Written only when a switch is off or a scale is not what
+        // calibration gave the network (homeostasis moved it): checkpoints
+        // of runs that use neither stay as they were.
         switches: (switches
             .updating
             .iter()
             .chain(&switches.learning)
-            .any(|&on| !on))
+            .any(|&on| !on)
+            || scales_moved(switches, net))
         .then(|| switches.clone()),
     };
     let text = serde_json::to_string_pretty(&header).map_err(|e| invalid(tmp, e.to_string()))?;
@@ -483,7 +509,8 @@ pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
         .switches
         .clone()
         .unwrap_or_else(|| Switches::all_on(n_areas, n_classes));
-    if switches.updating.len() != n_areas || switches.learning.len() != n_classes {
+    let scales_fit = switches.scales.is_empty() || switches.scales.len() == n_classes;
+    if switches.updating.len() != n_areas || switches.learning.len() != n_classes || !scales_fit {
         return Err(invalid(
             &hpath,
             format!(

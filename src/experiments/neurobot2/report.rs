@@ -27,6 +27,10 @@ pub struct Report {
     pub controls: super::controls::Controls,
     /// The same controls without any learning.
     pub no_learning: super::controls::Controls,
+    /// With `--calibration homeostatic`: the self-calibration study, as
+    /// top-level keys (see [`super::homeostatic`]).
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    pub homeostatic: Option<super::homeostatic::Study>,
     pub figures: Vec<String>,
 }
 
