@@ -118,10 +118,8 @@ fn write_out(
     cols: &table::Columns,
     rows: &[Row],
 ) -> Result<(), SweepError> {
-    if outdir::is_non_empty(out) {
-        if !(force && out.join(SWEEP_FILE).is_file()) {
-            return Err(outdir::OutDirError::NotEmpty(out.to_path_buf()).into());
-        }
+    if outdir::is_non_empty(out) && !(force && out.join(SWEEP_FILE).is_file()) {
+        return Err(outdir::OutDirError::NotEmpty(out.to_path_buf()).into());
     }
     let _lock = OutputLock::acquire(out)?;
     if force {
