@@ -170,7 +170,7 @@ pub struct Server {
 }
 
 impl Server {
-    /// Takes requests on [`WORKERS`] threads until the session stops.
+    /// Takes requests on `WORKERS` threads until the session stops.
     pub fn serve(self: Arc<Self>) {
         let workers: Vec<_> = (0..WORKERS)
             .map(|_| {

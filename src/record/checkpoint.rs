@@ -215,7 +215,7 @@ pub fn write(
     Ok(dir)
 }
 
-/// [`write`] with the switches given (a run's engine holds the switches
+/// [`write()`] with the switches given (a run's engine holds the switches
 /// as they stand: `Switches::of(&sim.engine.parameters())`), where `write`
 /// takes them from `net`.
 pub fn write_switched(
