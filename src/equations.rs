@@ -75,6 +75,30 @@ pub fn update_node(p: &NeuronParams, prev: NodePrev, a: f32, inh: f32, noise: f3
     }
 }
 
+/// Section 10 for node i: each subnode's `u_m,i = x_m,i + omega_m u_m,i(prev)`
+/// (stored in `u`), added in subnode order to the main node's `A_i`
+/// (`exc`, the classes naming no subnode) or `I_i` (`inh`). Returns the
+/// totals. Without subnodes it returns `(exc, inh)` untouched.
+#[inline]
+pub fn subnode_inputs(
+    subs: &[crate::network::SubnodeNet],
+    u: &mut [Vec<f32>],
+    x: &[Vec<f32>],
+    i: usize,
+    mut exc: f32,
+    mut inh: f32,
+) -> (f32, f32) {
+    for (m, sub) in subs.iter().enumerate() {
+        let um = x[m][i] + sub.decay * u[m][i];
+        u[m][i] = um;
+        match sub.target {
+            crate::model::SubnodeTarget::NetInput => exc += sub.gain * um,
+            crate::model::SubnodeTarget::Inhibition => inh += sub.gain * um,
+        }
+    }
+    (exc, inh)
+}
+
 /// `phi2(c) = (1 - x^2)^2` with `x = 2c - 1`: keeps weights inside [0, 1].
 #[inline]
 pub fn phi2(c: f32) -> f32 {

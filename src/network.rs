@@ -4,7 +4,7 @@
 
 use crate::csr::Csr;
 use crate::engine::EngineError;
-use crate::model::{AreaKind, Learn, Model, NeuronParams, Sign};
+use crate::model::{AreaKind, Learn, Model, NeuronParams, Sign, SubnodeTarget};
 use crate::schedule::Schedule;
 
 /// What may change between cycles without regrowing: per area the schedule,
@@ -116,6 +116,20 @@ pub struct AreaNet {
     /// Whether the area is recomputed on its schedule (run-time switch,
     /// equations.md section "Run-time switches"); false holds its stages.
     pub updating: bool,
+    /// The node's subnodes, in model order (equations.md section 10).
+    pub subnodes: Vec<SubnodeNet>,
+    /// eps of sleeping nodes (equations.md section 12); `None` = off.
+    pub stable_difference: Option<f32>,
+}
+
+/// One subnode of an area's nodes (equations.md section 10).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SubnodeNet {
+    /// g_m.
+    pub gain: f32,
+    /// omega_m.
+    pub decay: f32,
+    pub target: SubnodeTarget,
 }
 
 impl AreaNet {
@@ -164,6 +178,12 @@ pub struct ClassNet {
     /// Whether the class' weights change on its learning schedule
     /// (run-time switch); false holds them.
     pub learning: bool,
+    /// d: the class reads its source's outputs of d cycles before
+    /// (equations.md section 11).
+    pub delay: u32,
+    /// Index of the sink area's subnode this class feeds; `None` = the
+    /// main node (equations.md section 10).
+    pub subnode: Option<usize>,
     /// Rows = sink nodes, columns = source nodes.
     pub csr: Csr,
 }
@@ -248,7 +268,29 @@ impl Network {
             .iter()
             .map(|c| 4 * (c.csr.rows + 1) + 8 * c.csr.nnz())
             .sum();
-        node_bytes + link_bytes
+        node_bytes + link_bytes + self.extras_bytes()
+    }
+
+    /// Bytes of the state of subnodes, delay rings and sleeping nodes
+    /// (equations.md sections 10-12): 8 per subnode and node (its state
+    /// and the cycle's sum), 4 per node and ring row (`D_a + 1` rows, one
+    /// of them scratch), 8 per node of a sleeping area (its flag) and 12
+    /// per watched source node (rho and m).
+    pub fn extras_bytes(&self) -> usize {
+        let depths = self.delay_depths();
+        let watch = self.watch_eps();
+        self.areas
+            .iter()
+            .enumerate()
+            .map(|(i, a)| {
+                let n = a.nodes();
+                let ring = if depths[i] > 0 { depths[i] + 1 } else { 0 };
+                8 * n * a.subnodes.len()
+                    + 4 * n * ring
+                    + if a.stable_difference.is_some() { 8 * n } else { 0 }
+                    + if watch[i].is_some() { 12 * n } else { 0 }
+            })
+            .sum()
     }
 
     /// The network without its weights, for a caller whose engine holds
@@ -269,6 +311,8 @@ impl Network {
                 scale: c.scale,
                 learn: c.learn.clone(),
                 learning: c.learning,
+                delay: c.delay,
+                subnode: c.subnode,
                 csr: crate::csr::Csr {
                     rows: c.csr.rows,
                     cols: c.csr.cols,
@@ -298,7 +342,57 @@ impl Network {
                 schedule: a.schedule,
                 neuron: a.neuron.apply(&model.neuron),
                 updating: true,
+                subnodes: a
+                    .subnodes
+                    .iter()
+                    .map(|s| SubnodeNet {
+                        gain: s.gain,
+                        decay: s.decay,
+                        target: s.target,
+                    })
+                    .collect(),
+                stable_difference: a.stable_difference,
             })
             .collect()
+    }
+
+    /// The index of the subnode that class `class` of gross-link `link`
+    /// feeds, in its sink area (validation made sure it exists).
+    pub fn subnode_of(model: &Model, link: usize, class: usize) -> Option<usize> {
+        let l = &model.links[link];
+        let name = l.classes[class].subnode.as_ref()?;
+        let to = model.areas.iter().find(|a| a.name == l.to)?;
+        to.subnodes.iter().position(|s| &s.name == name)
+    }
+
+    /// Largest delay of the classes out of each area (0 for none): the
+    /// depth of its ring of past outputs (equations.md section 11).
+    pub fn delay_depths(&self) -> Vec<usize> {
+        let mut d = vec![0usize; self.areas.len()];
+        for c in &self.classes {
+            d[c.from] = d[c.from].max(c.delay as usize);
+        }
+        d
+    }
+
+    /// Per area, the eps its outputs are watched with for sleeping areas
+    /// that read it: the least `stable_difference` of those (equations.md
+    /// section 12); `None` when no sleeping area reads it.
+    pub fn watch_eps(&self) -> Vec<Option<f32>> {
+        let mut w: Vec<Option<f32>> = vec![None; self.areas.len()];
+        for c in &self.classes {
+            if let Some(e) = self.areas[c.to].stable_difference {
+                w[c.from] = Some(w[c.from].map_or(e, |x: f32| x.min(e)));
+            }
+        }
+        w
+    }
+
+    /// Whether any area or class uses subnodes, delays or sleeping nodes.
+    pub fn uses_extras(&self) -> bool {
+        self.areas
+            .iter()
+            .any(|a| !a.subnodes.is_empty() || a.stable_difference.is_some())
+            || self.classes.iter().any(|c| c.delay > 0 || c.subnode.is_some())
     }
 }

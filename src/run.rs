@@ -3,6 +3,7 @@
 //! per directory, a manifest from the first moment, consistent recordings
 //! after any fault, a clean stop on request (docs/reliability.md).
 
+mod awake;
 mod observers;
 pub mod resume;
 pub mod weights_over_time;
@@ -318,6 +319,8 @@ struct Job<'a> {
     t0: Instant,
     /// The cycles whose weights `--weights-every` saved so far.
     weights_saved: RefCell<Vec<u64>>,
+    /// The awake fractions of sleeping areas, once the run has them.
+    awake: RefCell<Option<std::collections::BTreeMap<String, crate::record::manifest::AwakeFraction>>>,
 }
 
 /// Runs a whole job: grow, simulate, record, draw, write the manifest.
@@ -397,6 +400,7 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
         growth_s,
         t0,
         weights_saved: RefCell::new(Vec::new()),
+        awake: RefCell::new(None),
     };
     write_manifest(&job, &Ending::Running)?;
     match simulate(&job, &mut sim) {
@@ -498,6 +502,7 @@ fn simulate_observed(job: &Job, sim: &mut Simulation) -> Result<Ending, RunError
         end,
         saved: &job.weights_saved,
     });
+    let mut awake = awake::Awake::new(net);
     let progress = crate::progress::Progress::new(job.cycles, opts.quiet);
     let t1 = Instant::now();
     let stop = opts.stop.clone().unwrap_or_default();
@@ -514,6 +519,9 @@ fn simulate_observed(job: &Job, sim: &mut Simulation) -> Result<Ending, RunError
         observers.push(&mut checkpointer);
         if let Some(w) = weight_saver.as_mut() {
             observers.push(w);
+        }
+        if let Some(a) = awake.as_mut() {
+            observers.push(a);
         }
         sim.run_until(end, &mut observers, |cycle| {
             progress.tick(cycle - job.start);
@@ -540,6 +548,9 @@ fn simulate_observed(job: &Job, sim: &mut Simulation) -> Result<Ending, RunError
             checkpoint: checkpointer.last.clone(),
         })
     };
+    if let Some(a) = &awake {
+        *job.awake.borrow_mut() = Some(a.finish(out)?);
+    }
     write_weights(&out.join("links/final"), net, sim.engine.as_mut())?;
     let frames = drawer.as_ref().map_or(0, |d| d.frames());
     if let Some(d) = drawer {
@@ -635,6 +646,7 @@ fn write_manifest(job: &Job, ending: &Ending) -> Result<(), RunError> {
                 .collect(),
             cycles: job.weights_saved.borrow().clone(),
         }),
+        awake_fraction: job.awake.borrow().clone(),
     };
     let text = manifest
         .to_json()

@@ -80,6 +80,28 @@ pub struct AreaState {
     pub depression: Vec<f32>,
     pub average: Vec<f32>,
     pub refractory: Vec<u32>,
+    /// u_m,i of each subnode (equations.md section 10), `nodes` long each;
+    /// empty for an area without subnodes.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub subnodes: Vec<Vec<f32>>,
+    /// The outputs of the cycles before, most recent first
+    /// (`history[d - 1]` is what a class with delay d reads in the next
+    /// cycle; equations.md section 11), as many as the largest delay out of
+    /// the area; empty when no class out of it is delayed.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub history: Vec<Vec<f32>>,
+    /// Sleeping nodes (equations.md section 12): per node 0 when awake,
+    /// else 1 + the cycle it was last computed in; empty for an area
+    /// without `stable_difference`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub asleep: Vec<u64>,
+    /// rho_j of an area read by a sleeping area; empty otherwise.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub rho: Vec<f32>,
+    /// Per node 0 if it never moved, else 1 + m_j, the cycle it last moved
+    /// by more than the watching eps; empty with `rho`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub moved: Vec<u64>,
 }
 
 impl AreaState {
@@ -93,6 +115,11 @@ impl AreaState {
             depression: vec![0.0; nodes],
             average: vec![0.0; nodes],
             refractory: vec![0; nodes],
+            subnodes: Vec::new(),
+            history: Vec::new(),
+            asleep: Vec::new(),
+            rho: Vec::new(),
+            moved: Vec::new(),
         }
     }
 

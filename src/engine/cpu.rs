@@ -17,12 +17,20 @@ pub struct CpuEngine {
     /// Per-area scratch for A_i and I_i.
     exc: Vec<f32>,
     inh: Vec<f32>,
+    /// Per area its ring of past snapshots (equations.md section 11).
+    rings: Vec<Vec<Vec<f32>>>,
+    /// Per area the eps its outputs are watched with (section 12).
+    watch: Vec<Option<f32>>,
+    /// Scratch: which nodes of the area being updated are computed.
+    compute: Vec<bool>,
+    /// Nodes computed per area in the last cycle.
+    awake: Vec<usize>,
 }
 
 /// The state every engine starts from: zeros, neural outputs at
 /// `sigma(0; theta_O, eps_O)`, input outputs at 0, weights as grown.
 pub fn initial_state(net: &Network) -> State {
-    State {
+    let mut state = State {
         areas: net
             .areas
             .iter()
@@ -36,7 +44,9 @@ pub fn initial_state(net: &Network) -> State {
             })
             .collect(),
         weights: net.classes.iter().map(|c| c.csr.weights.clone()).collect(),
-    }
+    };
+    super::extras::complete(net, &mut state);
+    state
 }
 
 // What the engines that keep their state on the host (this one and the
@@ -85,10 +95,10 @@ pub(super) fn host_weights(net: &Network, class: usize) -> Result<Vec<f32>, Engi
         .ok_or_else(|| EngineError::BadState(format!("no class {class}")))
 }
 
-/// The whole state of a host-side engine.
-pub(super) fn host_state(areas: &[AreaState], net: &Network) -> State {
+/// The whole state of a host-side engine (`rings`: its delay rings).
+pub(super) fn host_state(areas: &[AreaState], rings: &[Vec<Vec<f32>>], net: &Network) -> State {
     State {
-        areas: areas.to_vec(),
+        areas: super::extras::with_history(areas.to_vec(), rings),
         weights: net.classes.iter().map(|c| c.csr.weights.clone()).collect(),
     }
 }
@@ -122,6 +132,7 @@ pub fn check_state_shape(net: &Network, state: &State) -> Result<(), EngineError
             )));
         }
     }
+    super::extras::check_shape(net, state)?;
     for (c, w) in net.classes.iter().zip(&state.weights) {
         if w.len() != c.csr.nnz() {
             return Err(EngineError::BadState(format!(
@@ -137,14 +148,50 @@ pub fn check_state_shape(net: &Network, state: &State) -> Result<(), EngineError
 
 impl CpuEngine {
     pub fn new(net: Network) -> Self {
-        let state = initial_state(&net);
+        let mut state = initial_state(&net);
         let max_nodes = net.areas.iter().map(|a| a.nodes()).max().unwrap_or(0);
+        let rings = super::extras::initial_rings(&net, &state);
+        for s in &mut state.areas {
+            s.history = Vec::new();
+        }
         CpuEngine {
             snapshot: state.areas.iter().map(|a| a.output.clone()).collect(),
             areas: state.areas,
+            rings,
+            watch: net.watch_eps(),
+            compute: vec![true; max_nodes],
+            awake: vec![0; net.areas.len()],
             net,
             exc: vec![0.0; max_nodes],
             inh: vec![0.0; max_nodes],
+        }
+    }
+
+    /// The presynaptic outputs class `k` reads in this cycle: the snapshot,
+    /// or for a delayed class its ring's row d (equations.md section 11).
+    fn pre_of(&self, k: usize) -> &[f32] {
+        let c = &self.net.classes[k];
+        if c.delay == 0 {
+            &self.snapshot[c.from]
+        } else {
+            &self.rings[c.from][c.delay as usize]
+        }
+    }
+
+    /// Which nodes of sleeping area `a` an update computes: the awake ones
+    /// and those an input may have moved for (equations.md section 12).
+    fn mark_awake(&mut self, a: usize) {
+        let n = self.net.areas[a].nodes();
+        let asleep = &self.areas[a].asleep;
+        for i in 0..n {
+            let s = asleep[i];
+            self.compute[i] = s == 0
+                || self.net.classes.iter().filter(|c| c.to == a).any(|c| {
+                    let moved = &self.areas[c.from].moved;
+                    c.csr.row(i).any(|l| {
+                        super::extras::input_moved(moved[c.csr.col_idx[l] as usize], c.delay, s)
+                    })
+                });
         }
     }
 
@@ -157,22 +204,41 @@ impl CpuEngine {
         &self.areas[area]
     }
 
-    /// Section 3 for area `a` at cycle `t`, reading the snapshot.
+    /// Section 3 for area `a` at cycle `t`, reading the snapshot (and the
+    /// rings of delayed classes), with its subnodes (section 10) and
+    /// sleeping nodes (section 12).
     fn update_area(&mut self, a: usize, t: u64) {
-        let area = &self.net.areas[a];
-        let n = area.nodes();
-        let (exc, inh) = (&mut self.exc[..n], &mut self.inh[..n]);
-        exc.fill(0.0);
-        inh.fill(0.0);
-        // 1. Input: per class, the thresholded weighted sum, scaled by w_k.
-        for class in self.net.classes.iter().filter(|c| c.to == a) {
-            let pre = &self.snapshot[class.from];
+        let n = self.net.areas[a].nodes();
+        let eps = self.net.areas[a].stable_difference;
+        if eps.is_some() {
+            self.mark_awake(a);
+        } else {
+            self.compute[..n].fill(true);
+        }
+        let mut exc = std::mem::take(&mut self.exc);
+        let mut inh = std::mem::take(&mut self.inh);
+        exc[..n].fill(0.0);
+        inh[..n].fill(0.0);
+        let subs = self.net.areas[a].subnodes.len();
+        let mut x = vec![vec![0.0f32; n]; subs];
+        // 1. Input: per class, the thresholded weighted sum, scaled by w_k,
+        // into A_i, I_i or the class' subnode.
+        for k in 0..self.net.classes.len() {
+            let class = &self.net.classes[k];
+            if class.to != a {
+                continue;
+            }
+            let pre = self.pre_of(k);
             let csr = &class.csr;
-            let sum = match class.sign {
-                Sign::Excitatory => &mut *exc,
-                Sign::Inhibitory => &mut *inh,
+            let sum = match (class.subnode, class.sign) {
+                (Some(m), _) => &mut x[m][..],
+                (None, Sign::Excitatory) => &mut exc[..n],
+                (None, Sign::Inhibitory) => &mut inh[..n],
             };
             for (i, acc) in sum.iter_mut().enumerate() {
+                if !self.compute[i] {
+                    continue;
+                }
                 let mut s = 0.0f32;
                 for l in csr.row(i) {
                     let o = pre[csr.col_idx[l] as usize];
@@ -182,9 +248,17 @@ impl CpuEngine {
             }
         }
         // 2-6. The node update.
+        let area = &self.net.areas[a];
         let p = &area.neuron;
         let st = &mut self.areas[a];
+        let mut awake = 0;
         for i in 0..n {
+            if !self.compute[i] {
+                continue;
+            }
+            awake += 1;
+            let before = eps.map(|_| node_stages(st, i));
+            let (ai, ii) = equations::subnode_inputs(&area.subnodes, &mut st.subnodes, &x, i, exc[i], inh[i]);
             let noise = if p.noise.sd > 0.0 {
                 p.noise.mean
                     + p.noise.sd * equations::standard_normal(self.net.seed, t, a as u32, i as u32)
@@ -197,15 +271,25 @@ impl CpuEngine {
                 average: st.average[i],
                 refractory: st.refractory[i],
             };
-            let next = equations::update_node(p, prev, exc[i], inh[i], noise);
-            st.net_input[i] = exc[i];
-            st.inhibition[i] = inh[i];
+            let r_before = st.refractory[i];
+            let next = equations::update_node(p, prev, ai, ii, noise);
+            st.net_input[i] = ai;
+            st.inhibition[i] = ii;
             st.activation[i] = next.activation;
             st.output[i] = next.output;
             st.depression[i] = next.depression;
             st.average[i] = next.average;
             st.refractory[i] = next.refractory;
+            if let (Some(eps), Some(before)) = (eps, before) {
+                let stable = p.noise.sd <= 0.0
+                    && r_before == next.refractory
+                    && super::extras::changed_less_than(eps, &before, &node_stages(st, i));
+                st.asleep[i] = if stable { t + 1 } else { 0 };
+            }
         }
+        self.awake[a] = awake;
+        self.exc = exc;
+        self.inh = inh;
     }
 
     /// Section 4 for class `k`: post = s*_i as it stands now, pre = the
@@ -216,13 +300,28 @@ impl CpuEngine {
             return;
         };
         let l = LearnParams::from(learn);
-        let post = &self.areas[class.to].average;
-        let pre = &self.snapshot[class.from];
+        let (from, to) = (class.from, class.to);
+        let pre = if class.delay == 0 {
+            &self.snapshot[from]
+        } else {
+            &self.rings[from][class.delay as usize]
+        };
+        let (post, asleep) = {
+            let st = &mut self.areas[to];
+            (&st.average, &mut st.asleep)
+        };
         let csr = &mut class.csr;
         for (i, &post_i) in post.iter().enumerate().take(csr.rows) {
+            let mut changed = false;
             for idx in csr.row_ptr[i] as usize..csr.row_ptr[i + 1] as usize {
                 let o = pre[csr.col_idx[idx] as usize];
-                csr.weights[idx] = equations::learn_weight(&l, csr.weights[idx], post_i, o);
+                let w = equations::learn_weight(&l, csr.weights[idx], post_i, o);
+                changed |= w.to_bits() != csr.weights[idx].to_bits();
+                csr.weights[idx] = w;
+            }
+            // A changed weight is a changed input: the node wakes (section 12).
+            if changed && !asleep.is_empty() {
+                asleep[i] = 0;
             }
         }
     }
@@ -247,8 +346,18 @@ impl Engine for CpuEngine {
         for (snap, st) in self.snapshot.iter_mut().zip(&self.areas) {
             snap.copy_from_slice(&st.output);
         }
+        // The rings take this cycle's snapshot; sleeping areas' sources
+        // are watched (equations.md sections 11, 12).
+        for a in 0..self.net.areas.len() {
+            super::extras::rotate(&mut self.rings[a], &self.snapshot[a]);
+            if let Some(eps) = self.watch[a] {
+                let st = &mut self.areas[a];
+                super::extras::watch(eps, &self.snapshot[a], &mut st.rho, &mut st.moved, t);
+            }
+        }
         for a in 0..self.net.areas.len() {
             let area = &self.net.areas[a];
+            self.awake[a] = 0;
             if area.updates_at(t) {
                 self.update_area(a, t);
             }
@@ -279,7 +388,11 @@ impl Engine for CpuEngine {
     }
 
     fn state(&mut self) -> Result<State, EngineError> {
-        Ok(host_state(&self.areas, &self.net))
+        Ok(host_state(&self.areas, &self.rings, &self.net))
+    }
+
+    fn awake(&mut self) -> Result<Vec<usize>, EngineError> {
+        Ok(self.awake.clone())
     }
 
     fn find_non_finite(&mut self) -> Result<Option<super::NonFinite>, EngineError> {
@@ -302,10 +415,30 @@ impl Engine for CpuEngine {
 
     fn set_state(&mut self, state: &State) -> Result<(), EngineError> {
         check_state_shape(&self.net, state)?;
-        self.areas = state.areas.clone();
+        let mut state = state.clone();
+        super::extras::complete(&self.net, &mut state);
+        self.rings = super::extras::initial_rings(&self.net, &state);
+        for s in &mut state.areas {
+            s.history = Vec::new();
+        }
+        self.areas = state.areas;
         for (c, w) in self.net.classes.iter_mut().zip(&state.weights) {
             c.csr.weights.copy_from_slice(w);
         }
         Ok(())
     }
+}
+
+/// Node i's float stages and subnode states, for the sleeping rule.
+pub(super) fn node_stages(st: &AreaState, i: usize) -> Vec<f32> {
+    let mut v = vec![
+        st.net_input[i],
+        st.inhibition[i],
+        st.activation[i],
+        st.output[i],
+        st.depression[i],
+        st.average[i],
+    ];
+    v.extend(st.subnodes.iter().map(|u| u[i]));
+    v
 }

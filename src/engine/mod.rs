@@ -3,6 +3,7 @@
 //! is measured against it.
 
 pub mod cpu;
+pub(crate) mod extras;
 pub mod gpu;
 pub mod parallel;
 
@@ -74,6 +75,12 @@ pub trait Engine: Send {
     /// round trip. Errors (changing nothing) if they do not fit the
     /// network ([`Parameters::check`]).
     fn set_parameters(&mut self, p: &Parameters) -> Result<(), EngineError>;
+    /// Per area, the nodes the last cycle computed (equations.md section
+    /// 12: all of a firing area's nodes but the sleeping ones; 0 for an
+    /// area that did not fire). Empty before the first cycle.
+    fn awake(&mut self) -> Result<Vec<usize>, EngineError> {
+        Ok(Vec::new())
+    }
     /// The first NaN or infinity in any stage or weight, if there is one.
     /// Engines override this with something cheaper than a full readback.
     fn find_non_finite(&mut self) -> Result<Option<NonFinite>, EngineError> {

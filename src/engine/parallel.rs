@@ -54,7 +54,7 @@ use crate::model::Sign;
 use crate::network::{Network, Parameters};
 use crate::state::{AreaState, Stage, State};
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// Tuning of the work split. None of it changes a result.
@@ -161,6 +161,8 @@ struct AreaPtrs {
     depression: *mut f32,
     average: *mut f32,
     refractory: *mut u32,
+    /// The asleep flags (section 12); null for an area without them.
+    asleep: *mut u64,
 }
 
 impl AreaPtrs {
@@ -172,6 +174,7 @@ impl AreaPtrs {
         depression: std::ptr::null_mut(),
         average: std::ptr::null_mut(),
         refractory: std::ptr::null_mut(),
+        asleep: std::ptr::null_mut(),
     };
 }
 
@@ -195,6 +198,8 @@ unsafe impl Sync for WeightPtr {}
 struct PreKey {
     from: usize,
     threshold_bits: u32,
+    /// The class' delay: row `delay` of the source's ring (section 11).
+    delay: u32,
 }
 
 /// The multi-core engine. It owns the network; learning updates the CSR
@@ -235,6 +240,16 @@ pub struct ParallelEngine {
     snap_needed: Vec<bool>,
     area_ptrs: Vec<AreaPtrs>,
     weight_ptrs: Vec<WeightPtr>,
+    /// Per area its ring of past snapshots (section 11).
+    rings: Vec<Vec<Vec<f32>>>,
+    /// Per area the eps its outputs are watched with (section 12).
+    watch: Vec<Option<f32>>,
+    /// Per area and subnode the cycle's `x_m,i` (section 10).
+    sub_x: Vec<Vec<Vec<f32>>>,
+    /// Per area and subnode: pointers to `x_m` and `u_m`, made per cycle.
+    sub_ptrs: Vec<Vec<(WeightPtr, WeightPtr)>>,
+    /// Nodes computed per area in the last cycle.
+    awake: Vec<AtomicUsize>,
     /// Time counters while profiling ([`ParallelEngine::set_profiling`]);
     /// `None` (the default) costs one branch per chunk part.
     counters: Option<Box<Counters>>,
@@ -426,11 +441,13 @@ impl Tables {
             classes_into[c.to].push(k);
             if c.learn.is_some() {
                 learn_into[c.to].push(k);
-                feeds_learning[c.from] = true;
+                // A delayed class learns from its ring, not a snapshot.
+                feeds_learning[c.from] |= c.delay == 0;
             }
             let key = PreKey {
                 from: c.from,
                 threshold_bits: c.threshold.to_bits(),
+                delay: c.delay,
             };
             let idx = pre_keys.iter().position(|&p| p == key).unwrap_or_else(|| {
                 pre_keys.push(key);
@@ -559,7 +576,16 @@ impl ParallelEngine {
             snapshot,
             chunks,
         } = Tables::of(&net, &opts);
-        let state = initial_state(&net);
+        let mut state = initial_state(&net);
+        let rings = super::extras::initial_rings(&net, &state);
+        for s in &mut state.areas {
+            s.history = Vec::new();
+        }
+        let sub_x = net
+            .areas
+            .iter()
+            .map(|a| vec![vec![0.0; a.nodes()]; a.subnodes.len()])
+            .collect();
         let finite = net
             .classes
             .iter()
@@ -589,6 +615,11 @@ impl ParallelEngine {
             weight_ptrs: vec![WeightPtr(std::ptr::null_mut()); n_classes],
             counters: None,
             pre_keys,
+            rings,
+            watch: net.watch_eps(),
+            sub_x,
+            sub_ptrs: net.areas.iter().map(|_| Vec::new()).collect(),
+            awake: (0..n_areas).map(|_| AtomicUsize::new(0)).collect(),
             net,
         })
     }
@@ -630,7 +661,19 @@ impl ParallelEngine {
             .iter()
             .map(|c| c.csr.allocated_bytes())
             .sum();
-        stages + pre + snap + links
+        let extras: usize = self
+            .areas
+            .iter()
+            .map(|a| {
+                a.subnodes.iter().map(f).sum::<usize>()
+                    + a.asleep.capacity() * 8
+                    + f(&a.rho)
+                    + a.moved.capacity() * 8
+            })
+            .sum::<usize>()
+            + self.rings.iter().flatten().map(f).sum::<usize>()
+            + self.sub_x.iter().flatten().map(f).sum::<usize>();
+        stages + pre + snap + links + extras
     }
 
     /// Number of chunks (for tests of the work split).
@@ -717,6 +760,14 @@ impl ParallelEngine {
 
     /// Decides what cycle `t` runs and prepares the presynaptic buffers.
     fn prepare(&mut self, t: u64) -> usize {
+        // The rings take the start-of-phase outputs; sleeping areas'
+        // sources are watched (sections 11, 12).
+        for (a, st) in self.areas.iter_mut().enumerate() {
+            super::extras::rotate(&mut self.rings[a], &st.output);
+            if let Some(eps) = self.watch[a] {
+                super::extras::watch(eps, &st.output, &mut st.rho, &mut st.moved, t);
+            }
+        }
         let net = &self.net;
         for (f, a) in self.area_fires.iter_mut().zip(&net.areas) {
             *f = a.updates_at(t);
@@ -732,7 +783,7 @@ impl ParallelEngine {
             }
             // A learning class reads the start-of-phase output of its source;
             // only a source updated this cycle needs a copy of it.
-            if self.learn_fires[k] && self.area_fires[c.from] {
+            if self.learn_fires[k] && self.area_fires[c.from] && c.delay == 0 {
                 self.snap_needed[c.from] = true;
             }
         }
@@ -750,7 +801,11 @@ impl ParallelEngine {
                 continue;
             }
             let theta = f32::from_bits(key.threshold_bits);
-            let o = &self.areas[key.from].output;
+            let o = if key.delay == 0 {
+                &self.areas[key.from].output
+            } else {
+                &self.rings[key.from][key.delay as usize]
+            };
             let t_buf = &mut self.pre_t[p];
             let f = |(t, &o): (&mut f32, &f32)| {
                 *t = if o > theta { o - theta } else { 0.0 };
@@ -779,7 +834,26 @@ impl ParallelEngine {
                 depression: s.depression.as_mut_ptr(),
                 average: s.average.as_mut_ptr(),
                 refractory: s.refractory.as_mut_ptr(),
+                asleep: if s.asleep.is_empty() {
+                    std::ptr::null_mut()
+                } else {
+                    s.asleep.as_mut_ptr()
+                },
             };
+        }
+        for (a, ptrs) in self.sub_ptrs.iter_mut().enumerate() {
+            ptrs.clear();
+            for (x, u) in self.sub_x[a].iter_mut().zip(self.areas[a].subnodes.iter_mut()) {
+                ptrs.push((WeightPtr(x.as_mut_ptr()), WeightPtr(u.as_mut_ptr())));
+            }
+        }
+        for (a, w) in self.awake.iter().enumerate() {
+            let n = if self.area_fires[a] && self.net.areas[a].stable_difference.is_none() {
+                self.net.areas[a].nodes()
+            } else {
+                0
+            };
+            w.store(n, Ordering::Relaxed);
         }
         for (p, c) in self.weight_ptrs.iter_mut().zip(self.net.classes.iter_mut()) {
             *p = WeightPtr(c.csr.weights.as_mut_ptr());
@@ -801,18 +875,29 @@ impl ParallelEngine {
         let counters = self.counters.as_deref();
         let start = counters.map(|_| Instant::now());
         let mut lap = Lap::start(counters);
-        if self.area_fires[a] {
+        let sleeping = self.net.areas[a].stable_difference.is_some();
+        if self.area_fires[a] && sleeping {
+            let awake = self.sleeping_rows(chunk, t);
+            self.awake[a].fetch_add(awake, Ordering::Relaxed);
+            lap.lap(|c| &c.area_update[a]);
+        } else if self.area_fires[a] {
             // This chunk's rows of A and I: nobody else touches them.
             let exc = std::slice::from_raw_parts_mut(p.net_input.add(r0), n);
             let inh = std::slice::from_raw_parts_mut(p.inhibition.add(r0), n);
             exc.fill(0.0);
             inh.fill(0.0);
-            // 1. Input, class by class in class order.
+            let subs = &self.sub_ptrs[a];
+            for (x, _) in subs {
+                std::slice::from_raw_parts_mut(x.0.add(r0), n).fill(0.0);
+            }
+            // 1. Input, class by class in class order, into A_i, I_i or the
+            // class' subnode.
             for &k in &self.classes_into[a] {
                 let class = &self.net.classes[k];
-                let acc = match class.sign {
-                    Sign::Excitatory => &mut *exc,
-                    Sign::Inhibitory => &mut *inh,
+                let acc = match (class.subnode, class.sign) {
+                    (Some(m), _) => std::slice::from_raw_parts_mut(subs[m].0 .0.add(r0), n),
+                    (None, Sign::Excitatory) => &mut *exc,
+                    (None, Sign::Inhibitory) => &mut *inh,
                 };
                 let csr = &class.csr;
                 // Only this chunk's links are read (and, for a learning
@@ -850,7 +935,10 @@ impl ParallelEngine {
                 }
                 lap.lap(|c| &c.class_input[k]);
             }
-            // 2-6. Node update.
+            // Subnodes into the main node (section 10), then 2-6.
+            if !subs.is_empty() {
+                self.subnodes_into_main(a, &p, r0, r1);
+            }
             update_nodes(&self.net, a, &p, r0, r1, t, self.kernel);
             lap.lap(|c| &c.area_update[a]);
         }
@@ -863,7 +951,10 @@ impl ParallelEngine {
                 continue;
             };
             let class = &self.net.classes[k];
-            let pre: *const f32 = if self.area_fires[class.from] {
+            let pre: *const f32 = if class.delay > 0 {
+                // Rows of the ring are not written during the pass.
+                self.rings[class.from][class.delay as usize].as_ptr()
+            } else if self.area_fires[class.from] {
                 self.snapshot[class.from].as_ptr()
             } else {
                 // Not updated this cycle: nobody writes these outputs now.
@@ -874,6 +965,8 @@ impl ParallelEngine {
             let w = self.weight_ptrs[k].0;
             let (rp, cols) = (csr.row_ptr.as_ptr(), csr.col_idx.as_ptr());
             let nan = match self.kernel {
+                // A sleeping area wakes the nodes whose weights change.
+                _ if sleeping => learn_rows_waking(l, &csr.row_ptr, cols, w, pre, post, r0, p.asleep),
                 #[cfg(target_arch = "x86_64")]
                 Kernel::Avx512 if self.gatherable[k] => {
                     simd::learn_avx512(l, rp, cols, w, pre, post, r0)
@@ -893,6 +986,154 @@ impl ParallelEngine {
             c.busy.fetch_add(nanos(start, lap.last), Ordering::Relaxed);
         }
     }
+}
+
+impl ParallelEngine {
+    /// Section 10 for rows `r0..r1` of area `a`: `u_m,i = x_m,i + omega_m
+    /// u_m,i`, added in subnode order to A_i or I_i, as
+    /// [`equations::subnode_inputs`] does.
+    ///
+    /// # Safety
+    /// As for [`ParallelEngine::run_chunk`], for these rows.
+    unsafe fn subnodes_into_main(&self, a: usize, p: &AreaPtrs, r0: usize, r1: usize) {
+        for (sub, (x, u)) in self.net.areas[a].subnodes.iter().zip(&self.sub_ptrs[a]) {
+            let target = match sub.target {
+                crate::model::SubnodeTarget::NetInput => p.net_input,
+                crate::model::SubnodeTarget::Inhibition => p.inhibition,
+            };
+            for i in r0..r1 {
+                let um = *x.0.add(i) + sub.decay * *u.0.add(i);
+                *u.0.add(i) = um;
+                *target.add(i) += sub.gain * um;
+            }
+        }
+    }
+
+    /// The rows of a sleeping area (section 12), one by one in the
+    /// reference's order: an asleep row whose inputs have not moved holds;
+    /// the others get their input (scalar sums in CSR order), subnodes and
+    /// node update, and the rule decides whether they sleep. Returns the
+    /// rows computed.
+    ///
+    /// # Safety
+    /// As for [`ParallelEngine::run_chunk`].
+    unsafe fn sleeping_rows(&self, chunk: &Chunk, t: u64) -> usize {
+        let a = chunk.area;
+        let p = self.area_ptrs[a];
+        let area = &self.net.areas[a];
+        let eps = area.stable_difference.unwrap_or(0.0);
+        let subs = &self.sub_ptrs[a];
+        let mut awake = 0;
+        for i in chunk.rows.clone() {
+            let s = *p.asleep.add(i);
+            let wakes = s == 0
+                || self.classes_into[a].iter().any(|&k| {
+                    let c = &self.net.classes[k];
+                    let moved = &self.areas[c.from].moved;
+                    c.csr.row(i).any(|l| {
+                        super::extras::input_moved(
+                            *moved.get_unchecked(*c.csr.col_idx.get_unchecked(l) as usize),
+                            c.delay,
+                            s,
+                        )
+                    })
+                });
+            if !wakes {
+                continue;
+            }
+            awake += 1;
+            let before = self.node_stages(a, &p, i);
+            let r_before = *p.refractory.add(i);
+            *p.net_input.add(i) = 0.0;
+            *p.inhibition.add(i) = 0.0;
+            for (x, _) in subs {
+                *x.0.add(i) = 0.0;
+            }
+            for &k in &self.classes_into[a] {
+                let class = &self.net.classes[k];
+                let acc = match (class.subnode, class.sign) {
+                    (Some(m), _) => subs[m].0 .0.add(i),
+                    (None, Sign::Excitatory) => p.net_input.add(i),
+                    (None, Sign::Inhibitory) => p.inhibition.add(i),
+                };
+                let w = self.weight_ptrs[k].0 as *const f32;
+                let tj = self.pre_t[self.class_pre[k]].as_ptr();
+                let cols = class.csr.col_idx.as_ptr();
+                let scale = class.scale;
+                let emit = |_: usize, s: f32| *acc += scale * s;
+                if self.finite[k] {
+                    row_sums::<false>(&class.csr.row_ptr, cols, w, tj, i, i + 1, emit);
+                } else {
+                    row_sums::<true>(&class.csr.row_ptr, cols, w, tj, i, i + 1, emit);
+                }
+            }
+            if !subs.is_empty() {
+                self.subnodes_into_main(a, &p, i, i + 1);
+            }
+            update_one_by_one(&self.net, a, &p, i, i + 1, t);
+            let stable = area.neuron.noise.sd <= 0.0
+                && r_before == *p.refractory.add(i)
+                && super::extras::changed_less_than(eps, &before, &self.node_stages(a, &p, i));
+            *p.asleep.add(i) = if stable { t + 1 } else { 0 };
+        }
+        awake
+    }
+
+    /// Node i's float stages and subnode states, in
+    /// [`super::cpu::node_stages`]' order.
+    ///
+    /// # Safety
+    /// As for [`ParallelEngine::run_chunk`], for row i.
+    unsafe fn node_stages(&self, a: usize, p: &AreaPtrs, i: usize) -> Vec<f32> {
+        let mut v = vec![
+            *p.net_input.add(i),
+            *p.inhibition.add(i),
+            *p.activation.add(i),
+            *p.output.add(i),
+            *p.depression.add(i),
+            *p.average.add(i),
+        ];
+        v.extend(self.sub_ptrs[a].iter().map(|(_, u)| *u.0.add(i)));
+        v
+    }
+}
+
+/// [`learn_rows`] for a sleeping area: the same arithmetic, and a row whose
+/// weights change wakes its node (section 12).
+///
+/// # Safety
+/// As for [`learn_rows`]; `asleep` is the area's flags.
+#[allow(clippy::too_many_arguments)]
+unsafe fn learn_rows_waking(
+    l: &LearnParams,
+    row_ptr: &[u32],
+    cols: *const u32,
+    w: *mut f32,
+    pre: *const f32,
+    post: &[f32],
+    r0: usize,
+    asleep: *mut u64,
+) -> bool {
+    let mut nan = false;
+    for (i, &post_i) in (r0..).zip(post) {
+        let (a, b) = (
+            *row_ptr.get_unchecked(i) as usize,
+            *row_ptr.get_unchecked(i + 1) as usize,
+        );
+        let mut changed = false;
+        for idx in a..b {
+            let o = *pre.add(*cols.add(idx) as usize);
+            let c = *w.add(idx);
+            let c2 = equations::learn_weight(l, c, post_i, o);
+            nan |= c2.is_nan();
+            changed |= c2.to_bits() != c.to_bits();
+            *w.add(idx) = c2;
+        }
+        if changed {
+            *asleep.add(i) = 0;
+        }
+    }
+    nan
 }
 
 /// Rows interleaved per group in [`row_sums`].
@@ -1348,12 +1589,22 @@ impl Engine for ParallelEngine {
     }
 
     fn state(&mut self) -> Result<State, EngineError> {
-        Ok(host_state(&self.areas, &self.net))
+        Ok(host_state(&self.areas, &self.rings, &self.net))
+    }
+
+    fn awake(&mut self) -> Result<Vec<usize>, EngineError> {
+        Ok(self.awake.iter().map(|a| a.load(Ordering::Relaxed)).collect())
     }
 
     fn set_state(&mut self, state: &State) -> Result<(), EngineError> {
         check_state_shape(&self.net, state)?;
-        self.areas = state.areas.clone();
+        let mut state = state.clone();
+        super::extras::complete(&self.net, &mut state);
+        self.rings = super::extras::initial_rings(&self.net, &state);
+        for s in &mut state.areas {
+            s.history = Vec::new();
+        }
+        self.areas = state.areas;
         for (k, (c, w)) in self.net.classes.iter_mut().zip(&state.weights).enumerate() {
             c.csr.weights.copy_from_slice(w);
             self.finite[k] = all_finite(w);

@@ -73,6 +73,8 @@ pub fn grow(model: &Model) -> Result<Network, GrowthError> {
                 scale: 0.0,
                 learn: class.learn.clone(),
                 learning: true,
+                delay: class.delay,
+                subnode: Network::subnode_of(model, li, ci),
                 csr,
             });
         }

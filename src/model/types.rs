@@ -275,6 +275,41 @@ pub struct Area {
     pub calibration: Calibration,
     #[serde(default)]
     pub neuron: NeuronOverrides,
+    /// The node's subnodes (equations.md section 10); absent when none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub subnodes: Vec<Subnode>,
+    /// eps of sleeping nodes (equations.md section 12); `None` = off.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stable_difference: Option<f32>,
+}
+
+/// What a subnode feeds in the main node (equations.md section 10).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SubnodeTarget {
+    /// Adds `g_m u_m,i` to A_i.
+    NetInput,
+    /// Adds `g_m u_m,i` to I_i (the shunting gate).
+    Inhibition,
+}
+
+/// One subnode of an area's nodes: a leaky sum of the classes naming it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Subnode {
+    pub name: String,
+    /// g_m.
+    #[serde(default = "one_f")]
+    pub gain: f32,
+    /// omega_m, in [0, 1].
+    #[serde(default)]
+    pub decay: f32,
+    #[serde(default = "d_target")]
+    pub target: SubnodeTarget,
+}
+
+fn d_target() -> SubnodeTarget {
+    SubnodeTarget::NetInput
 }
 
 fn d_kind() -> AreaKind {
@@ -507,6 +542,16 @@ pub struct LinkClass {
     pub gain: f32,
     #[serde(default)]
     pub learn: Option<Learn>,
+    /// d: transmission delay in cycles (equations.md section 11).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub delay: u32,
+    /// The sink area's subnode this class feeds; `None` = the main node.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub subnode: Option<String>,
+}
+
+fn is_zero(d: &u32) -> bool {
+    *d == 0
 }
 
 fn d_sign() -> Sign {

@@ -7,6 +7,10 @@ use crate::state::Stage;
 /// Largest side of an area, and largest area, that validation accepts.
 pub const MAX_SIDE: u32 = 1 << 16;
 pub const MAX_AREA_NODES: u64 = 1 << 27;
+/// Largest transmission delay a class may have (equations.md section 11).
+pub const MAX_DELAY: u32 = 1024;
+/// Longest subnode name.
+const MAX_SUBNODE_NAME: usize = 64;
 
 /// The longest file name, in bytes, that nsp may derive from a name. 255 is
 /// the limit of a path component on ext4, XFS, btrfs, tmpfs and most other
@@ -429,6 +433,78 @@ fn check_class(path: &str, c: &LinkClass) -> R {
     Ok(())
 }
 
+/// An area's subnodes and sleeping-node threshold (equations.md sections
+/// 10 and 12).
+fn check_area_extras(path: &str, a: &Area) -> R {
+    for (m, sub) in a.subnodes.iter().enumerate() {
+        let p = format!("{path}.subnodes[{m}]");
+        check_name(&format!("{p}.name"), &sub.name)?;
+        if sub.name.len() > MAX_SUBNODE_NAME {
+            return err(
+                format!("{p}.name"),
+                format!("at most {MAX_SUBNODE_NAME} bytes, got {}", sub.name.len()),
+            );
+        }
+        if a.subnodes[..m].iter().any(|o| o.name == sub.name) {
+            return err(
+                format!("{p}.name"),
+                format!("duplicate subnode name \"{}\"", sub.name),
+            );
+        }
+        if !sub.gain.is_finite() {
+            return err(format!("{p}.gain"), format!("must be finite, got {}", sub.gain));
+        }
+        check_range(&format!("{p}.decay"), sub.decay, 0.0, 1.0)?;
+    }
+    if !a.subnodes.is_empty() && a.kind == AreaKind::Input {
+        return err(
+            format!("{path}.subnodes"),
+            "an input area is set by the world; it has no subnodes",
+        );
+    }
+    if let Some(eps) = a.stable_difference {
+        if !eps.is_finite() {
+            return err(
+                format!("{path}.stable_difference"),
+                format!("expected a finite positive number, got {eps}"),
+            );
+        }
+        check_positive(&format!("{path}.stable_difference"), eps)?;
+    }
+    Ok(())
+}
+
+/// A class' delay and subnode (equations.md sections 10 and 11).
+fn check_class_extras(path: &str, c: &LinkClass, to: &Area) -> R {
+    if c.delay > MAX_DELAY {
+        return err(
+            format!("{path}.delay"),
+            format!("at most {MAX_DELAY} cycles, got {}", c.delay),
+        );
+    }
+    if let Some(name) = &c.subnode {
+        if !to.subnodes.iter().any(|s| &s.name == name) {
+            let names: Vec<&str> = to.subnodes.iter().map(|s| s.name.as_str()).collect();
+            let hint = did_you_mean(name, names.iter().copied())
+                .map(|b| format!("did you mean \"{b}\"? "))
+                .unwrap_or_default();
+            return err(
+                format!("{path}.subnode"),
+                format!(
+                    "area \"{}\" has no subnode named \"{name}\" ({hint}subnodes: {})",
+                    to.name,
+                    if names.is_empty() {
+                        "none".to_string()
+                    } else {
+                        names.join(", ")
+                    }
+                ),
+            );
+        }
+    }
+    Ok(())
+}
+
 fn check_link(model: &Model, i: usize, link: &GrossLink) -> R {
     let path = format!("links[{i}]");
     check_name(&format!("{path}.name"), &link.name)?;
@@ -455,6 +531,7 @@ fn check_link(model: &Model, i: usize, link: &GrossLink) -> R {
     }
     for (k, c) in link.classes.iter().enumerate() {
         check_class(&format!("{path}.classes[{k}]"), c)?;
+        check_class_extras(&format!("{path}.classes[{k}]"), c, to)?;
         check_file_name(
             &format!("{path}.classes[{k}].name"),
             &c.name,
@@ -737,6 +814,7 @@ pub(super) fn validate(model: &Model) -> R {
             );
         }
         check_schedule(&format!("{path}.schedule"), &a.schedule)?;
+        check_area_extras(&path, a)?;
         check_neuron(&format!("{path}.neuron"), &a.neuron.apply(&model.neuron))?;
         if a.calibration.excitatory < 0.0 || a.calibration.inhibitory < 0.0 {
             return err(

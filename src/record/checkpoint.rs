@@ -7,6 +7,10 @@
 //! areas/AREA.STAGE.npy     every float stage (float32 [height, width])
 //! areas/AREA.refractory.npy  the refractory counters (int64 [height, width])
 //! links/LINK.CLASS.npz     every class' weights (SciPy CSR)
+//! areas/AREA.subnode.npy   subnode states u (float32 [subnodes, height, width]), if any
+//! areas/AREA.history.npy   delay ring (float32 [depth, height, width], o^(t-1) first), if any
+//! areas/AREA.sleep.npy     sleeping nodes: 0 or 1 + cycle computed (int64 [height, width]), if any
+//! areas/AREA.rho.npy, areas/AREA.moved.npy  watch references and 1 + cycle moved, if any
 //! ```
 //!
 //! The directory is written under a temporary name and renamed when whole,
@@ -307,6 +311,7 @@ fn write_files(
             &shape,
             &r,
         )?;
+        write_extras(tmp, &a.name, &shape, s)?;
     }
     for (c, w) in net.classes.iter().zip(&state.weights) {
         let p = tmp.join(format!("links/{}.npz", c.name));
@@ -338,6 +343,71 @@ fn write_files(
     };
     let text = serde_json::to_string_pretty(&header).map_err(|e| invalid(tmp, e.to_string()))?;
     npy::write_atomic(&tmp.join("checkpoint.json"), text.as_bytes()).map_err(io(tmp))
+}
+
+/// The state of subnodes, delays and sleeping nodes (equations.md sections
+/// 10-12) of one area, each file only when the area has that part.
+fn write_extras(
+    tmp: &Path,
+    name: &str,
+    shape: &[usize; 2],
+    s: &AreaState,
+) -> Result<(), CheckpointError> {
+    let path = |what: &str| tmp.join(format!("areas/{name}.{what}.npy"));
+    for (what, rows) in [("subnode", &s.subnodes), ("history", &s.history)] {
+        if !rows.is_empty() {
+            let flat: Vec<f32> = rows.concat();
+            npy::write_f32(&path(what), &[rows.len(), shape[0], shape[1]], &flat)?;
+        }
+    }
+    for (what, v) in [("sleep", &s.asleep), ("moved", &s.moved)] {
+        if !v.is_empty() {
+            let v: Vec<i64> = v.iter().map(|&x| x as i64).collect();
+            npy::write_i64(&path(what), shape, &v)?;
+        }
+    }
+    if !s.rho.is_empty() {
+        npy::write_f32(&path("rho"), shape, &s.rho)?;
+    }
+    Ok(())
+}
+
+/// Reads what [`write_extras`] wrote, where it is there (a missing file is
+/// a part the area does not have; the engine checks the shapes).
+fn read_extras(dir: &Path, name: &str, nodes: usize, s: &mut AreaState) -> Result<(), CheckpointError> {
+    let path = |what: &str| dir.join(format!("areas/{name}.{what}.npy"));
+    let rows = |p: &Path| -> Result<Vec<Vec<f32>>, CheckpointError> {
+        let a = read_array::<f32>(p)?;
+        if nodes == 0 || a.data.len() % nodes != 0 {
+            return Err(invalid(p, format!("{} values, area has {nodes} nodes", a.data.len())));
+        }
+        Ok(a.data.chunks(nodes).map(|c| c.to_vec()).collect())
+    };
+    let counters = |p: &Path| -> Result<Vec<u64>, CheckpointError> {
+        let a = read_array::<i64>(p)?;
+        if a.data.len() != nodes || a.data.iter().any(|&x| x < 0) {
+            return Err(invalid(p, "counters of the wrong size or range"));
+        }
+        Ok(a.data.into_iter().map(|x| x as u64).collect())
+    };
+    if path("subnode").exists() {
+        s.subnodes = rows(&path("subnode"))?;
+    }
+    if path("history").exists() {
+        s.history = rows(&path("history"))?;
+    }
+    if path("sleep").exists() {
+        s.asleep = counters(&path("sleep"))?;
+    }
+    if path("moved").exists() {
+        s.moved = counters(&path("moved"))?;
+        let a = read_array::<f32>(&path("rho"))?;
+        if a.data.len() != nodes {
+            return Err(invalid(&path("rho"), "references of the wrong size"));
+        }
+        s.rho = a.data;
+    }
+    Ok(())
 }
 
 /// Refuses what is not a regular file (reading a FIFO would wait for a
@@ -456,6 +526,7 @@ pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
             ));
         }
         s.refractory = r.data.into_iter().map(|x| x as u32).collect();
+        read_extras(&dir, name, *nodes, &mut s)?;
         areas.push(s);
     }
     let mut weights = Vec::with_capacity(header.network.classes.len());

@@ -94,6 +94,22 @@ pub struct Manifest {
     /// With `--weights-every`: the weights saved during the run.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub weights_over_time: Option<WeightsOverTime>,
+    /// Per area with `stable_difference` (equations.md section 12): the
+    /// fraction of its nodes recomputed per cycle, summed up; the cycles
+    /// are in `awake_fraction.npy`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub awake_fraction: Option<std::collections::BTreeMap<String, AwakeFraction>>,
+}
+
+/// One sleeping area's awake fraction over a run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AwakeFraction {
+    pub mean: f64,
+    pub min: f64,
+    pub max: f64,
+    /// The `.npy` (`[cycles, areas]`) and this area's column in it.
+    pub file: String,
+    pub column: usize,
 }
 
 /// The weights `nsp run --weights-every N` saved: `links/cycle_C/LINK.CLASS.npz`

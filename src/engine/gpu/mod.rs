@@ -1639,6 +1639,7 @@ impl Engine for GpuEngine {
                     depression: dep[r.clone()].to_vec(),
                     average: avg[r.clone()].to_vec(),
                     refractory: refr[r].to_vec(),
+                    ..AreaState::new(0, 0.0)
                 }
             })
             .collect();
@@ -1796,6 +1797,8 @@ mod tests {
                 schedule: Schedule::every_cycle(),
                 neuron: NeuronParams::default(),
                 updating: true,
+                subnodes: vec![],
+                stable_difference: None,
             }],
             classes: vec![],
         }
