@@ -91,6 +91,58 @@ pub struct BenchRow {
     /// `s_per_cycle` is then wall time per instance-cycle.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub batch: Option<usize>,
+    /// For a model with sleeping nodes (equations.md section 12), on the
+    /// CPU engine: what sleeping saves ([`sleeping_saves`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sleeping: Option<SleepingBench>,
+}
+
+/// What sleeping nodes save on a model: the same cycles timed again with
+/// every `stable_difference` removed, and the awake fraction of the
+/// sleeping areas' nodes over cycles like the timed ones.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct SleepingBench {
+    /// Mean over the cycles and sleeping areas of the nodes recomputed /
+    /// the nodes, in the cycles after the timed ones (cycles the areas do
+    /// not fire count 0).
+    pub awake_fraction: f64,
+    /// s/cycle of the same network with sleeping off.
+    pub s_per_cycle_without: f64,
+}
+
+/// [`SleepingBench`] of `net` on the CPU engine: `engine` has run the
+/// timed cycles; it runs `cycles` more, one by one, for the awake counts.
+pub fn sleeping_saves(
+    engine: &mut dyn Engine,
+    net: &Network,
+    inputs: &[(usize, Vec<f32>)],
+    warmup: u64,
+    cycles: u64,
+) -> Result<SleepingBench, EngineError> {
+    let sleeping: Vec<usize> = (0..net.areas.len())
+        .filter(|&a| net.areas[a].stable_difference.is_some())
+        .collect();
+    let (mut awake, mut total) = (0usize, 0usize);
+    for t in warmup + cycles..warmup + 2 * cycles {
+        engine.step(t)?;
+        let counts = engine.awake()?;
+        for &a in &sleeping {
+            awake += counts.get(a).copied().unwrap_or(0);
+            total += net.areas[a].nodes();
+        }
+    }
+    let mut full = net.clone();
+    for a in &mut full.areas {
+        a.stable_difference = None;
+    }
+    let mut e = build_engine(Backend::Cpu, full)?;
+    for (a, v) in inputs {
+        e.set_output(*a, v)?;
+    }
+    Ok(SleepingBench {
+        awake_fraction: awake as f64 / total.max(1) as f64,
+        s_per_cycle_without: time_cycles(e.as_mut(), warmup, cycles)?,
+    })
 }
 
 /// Bytes and link updates of one cycle.
@@ -367,6 +419,16 @@ pub fn run(opts: &BenchOptions) -> Result<Vec<BenchRow>, BenchError> {
                 engine.set_output(*a, v).map_err(fault)?;
             }
             let s = time_cycles(engine.as_mut(), opts.warmup, opts.cycles).map_err(fault)?;
+            let sleeping = if backend == Backend::Cpu
+                && net.areas.iter().any(|a| a.stable_difference.is_some())
+            {
+                Some(
+                    sleeping_saves(engine.as_mut(), &net, &inputs, opts.warmup, opts.cycles)
+                        .map_err(fault)?,
+                )
+            } else {
+                None
+            };
             let adapter = engine.device_name();
             let kind = engine.kind().to_string();
             let profile = if opts.profile && backend == Backend::Cpu {
@@ -400,6 +462,7 @@ pub fn run(opts: &BenchOptions) -> Result<Vec<BenchRow>, BenchError> {
                 profile,
                 world_s_per_cycle: world_s,
                 batch: None,
+                sleeping,
             });
         }
     }
@@ -433,6 +496,18 @@ pub fn table(rows: &[BenchRow]) -> String {
             r.gb_per_s,
             100.0 * r.gb_per_s / r.probe_gb_per_s.max(1e-9)
         );
+    }
+    for r in rows {
+        if let Some(z) = &r.sleeping {
+            s += &format!(
+                "{}: sleeping nodes: awake fraction {:.3}; {:.3e} s/cycle with, {:.3e} without stable_difference ({:.2}x)\n",
+                r.model,
+                z.awake_fraction,
+                r.s_per_cycle,
+                z.s_per_cycle_without,
+                z.s_per_cycle_without / r.s_per_cycle.max(1e-12)
+            );
+        }
     }
     // The world runs on the CPU whatever the engine: one line per model.
     let mut seen = Vec::new();
@@ -591,6 +666,7 @@ pub fn run_batch(opts: &BenchOptions, b: usize) -> Result<Vec<BenchRow>, BenchEr
             profile: None,
             world_s_per_cycle: 0.0,
             batch: Some(b),
+            sleeping: None,
         });
     }
     Ok(rows)

@@ -187,5 +187,26 @@ pub fn describe_json(model: &Model, net: &Network) -> serde_json::Value {
         "synapses": net.synapses(),
         "memory_estimate_bytes": net.memory_estimate(),
         "calibration": calibration_json(model, net),
+        "delays": delays_json(net),
     })
+}
+
+/// The `delays` block of `nsp inspect --json` (equations.md section 11):
+/// per area read with a delay, the depth of its ring of past outputs (the
+/// largest delay) and its bytes (`D_a + 1` rows of float32, one of them
+/// the cycle's scratch).
+fn delays_json(net: &Network) -> serde_json::Value {
+    let rings: serde_json::Map<String, serde_json::Value> = net
+        .delay_depths()
+        .iter()
+        .zip(&net.areas)
+        .filter(|(&d, _)| d > 0)
+        .map(|(&d, a)| {
+            (
+                a.name.clone(),
+                serde_json::json!({"depth": d, "bytes": 4 * (d + 1) * a.nodes()}),
+            )
+        })
+        .collect();
+    serde_json::Value::Object(rings)
 }

@@ -287,7 +287,11 @@ impl Network {
                 let ring = if depths[i] > 0 { depths[i] + 1 } else { 0 };
                 8 * n * a.subnodes.len()
                     + 4 * n * ring
-                    + if a.stable_difference.is_some() { 8 * n } else { 0 }
+                    + if a.stable_difference.is_some() {
+                        8 * n
+                    } else {
+                        0
+                    }
                     + if watch[i].is_some() { 12 * n } else { 0 }
             })
             .sum()
@@ -393,6 +397,9 @@ impl Network {
         self.areas
             .iter()
             .any(|a| !a.subnodes.is_empty() || a.stable_difference.is_some())
-            || self.classes.iter().any(|c| c.delay > 0 || c.subnode.is_some())
+            || self
+                .classes
+                .iter()
+                .any(|c| c.delay > 0 || c.subnode.is_some())
     }
 }

@@ -320,7 +320,8 @@ struct Job<'a> {
     /// The cycles whose weights `--weights-every` saved so far.
     weights_saved: RefCell<Vec<u64>>,
     /// The awake fractions of sleeping areas, once the run has them.
-    awake: RefCell<Option<std::collections::BTreeMap<String, crate::record::manifest::AwakeFraction>>>,
+    awake:
+        RefCell<Option<std::collections::BTreeMap<String, crate::record::manifest::AwakeFraction>>>,
 }
 
 /// Runs a whole job: grow, simulate, record, draw, write the manifest.

@@ -21,6 +21,8 @@ fn tiny() -> Network {
         schedule,
         neuron: NeuronParams::default(),
         updating: true,
+        subnodes: vec![],
+        stable_difference: None,
     };
     let class = |name: &str, from, to, csr: Csr, learn: Option<Learn>| ClassNet {
         name: name.into(),
@@ -35,6 +37,8 @@ fn tiny() -> Network {
         learn,
         csr,
         learning: true,
+        delay: 0,
+        subnode: None,
     };
     let in2a = Csr::from_rows(
         4,

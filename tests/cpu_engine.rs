@@ -27,6 +27,8 @@ fn class(name: &str, from: usize, to: usize, sign: Sign, scale: f32, csr: Csr) -
         learn: None,
         csr,
         learning: true,
+        delay: 0,
+        subnode: None,
     }
 }
 

@@ -137,6 +137,8 @@ fn build(seed: u64, areas: Vec<AreaNet>, specs: Vec<ClassSpec>) -> Network {
             learn: s.learn,
             csr,
             learning: true,
+            delay: 0,
+            subnode: None,
         });
     }
     Network {

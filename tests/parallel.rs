@@ -349,6 +349,8 @@ fn odd_network() -> Network {
             ..NeuronParams::default()
         },
         updating: true,
+        subnodes: vec![],
+        stable_difference: None,
     };
     let learn = |every| {
         Some(Learn {
@@ -387,6 +389,8 @@ fn odd_network() -> Network {
         learn,
         csr,
         learning: true,
+        delay: 0,
+        subnode: None,
     };
     Network {
         seed: 3,
@@ -444,6 +448,8 @@ fn negative_zero_activations_match_the_reference() {
             schedule: Schedule::every_cycle(),
             neuron,
             updating: true,
+            subnodes: vec![],
+            stable_difference: None,
         }],
         classes: vec![],
     };
@@ -681,6 +687,8 @@ fn the_guard_scan_finds_what_the_reference_finds_in_large_states() {
         schedule: Schedule::every_cycle(),
         neuron: NeuronParams::default(),
         updating: true,
+        subnodes: vec![],
+        stable_difference: None,
     };
     let net = Network {
         seed: 5,
@@ -701,6 +709,8 @@ fn the_guard_scan_finds_what_the_reference_finds_in_large_states() {
                 &(0..40_000u32).map(|i| vec![(i, 0.5)]).collect::<Vec<_>>(),
             ),
             learning: true,
+            delay: 0,
+            subnode: None,
         }],
     };
     let mut reference = CpuEngine::new(net.clone());

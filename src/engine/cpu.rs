@@ -258,7 +258,8 @@ impl CpuEngine {
             }
             awake += 1;
             let before = eps.map(|_| node_stages(st, i));
-            let (ai, ii) = equations::subnode_inputs(&area.subnodes, &mut st.subnodes, &x, i, exc[i], inh[i]);
+            let (ai, ii) =
+                equations::subnode_inputs(&area.subnodes, &mut st.subnodes, &x, i, exc[i], inh[i]);
             let noise = if p.noise.sd > 0.0 {
                 p.noise.mean
                     + p.noise.sd * equations::standard_normal(self.net.seed, t, a as u32, i as u32)

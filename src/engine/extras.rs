@@ -10,10 +10,7 @@ use crate::state::{AreaState, State};
 /// A node's float stages and subnode states before or after its update,
 /// for the sleeping rule.
 pub(crate) fn changed_less_than(eps: f32, before: &[f32], after: &[f32]) -> bool {
-    before
-        .iter()
-        .zip(after)
-        .all(|(&b, &a)| (a - b).abs() < eps)
+    before.iter().zip(after).all(|(&b, &a)| (a - b).abs() < eps)
 }
 
 /// Per area: the ring of past snapshots of an engine, `D_a + 1` rows

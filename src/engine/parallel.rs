@@ -843,7 +843,10 @@ impl ParallelEngine {
         }
         for (a, ptrs) in self.sub_ptrs.iter_mut().enumerate() {
             ptrs.clear();
-            for (x, u) in self.sub_x[a].iter_mut().zip(self.areas[a].subnodes.iter_mut()) {
+            for (x, u) in self.sub_x[a]
+                .iter_mut()
+                .zip(self.areas[a].subnodes.iter_mut())
+            {
                 ptrs.push((WeightPtr(x.as_mut_ptr()), WeightPtr(u.as_mut_ptr())));
             }
         }
@@ -966,7 +969,9 @@ impl ParallelEngine {
             let (rp, cols) = (csr.row_ptr.as_ptr(), csr.col_idx.as_ptr());
             let nan = match self.kernel {
                 // A sleeping area wakes the nodes whose weights change.
-                _ if sleeping => learn_rows_waking(l, &csr.row_ptr, cols, w, pre, post, r0, p.asleep),
+                _ if sleeping => {
+                    learn_rows_waking(l, &csr.row_ptr, cols, w, pre, post, r0, p.asleep)
+                }
                 #[cfg(target_arch = "x86_64")]
                 Kernel::Avx512 if self.gatherable[k] => {
                     simd::learn_avx512(l, rp, cols, w, pre, post, r0)
@@ -1593,7 +1598,11 @@ impl Engine for ParallelEngine {
     }
 
     fn awake(&mut self) -> Result<Vec<usize>, EngineError> {
-        Ok(self.awake.iter().map(|a| a.load(Ordering::Relaxed)).collect())
+        Ok(self
+            .awake
+            .iter()
+            .map(|a| a.load(Ordering::Relaxed))
+            .collect())
     }
 
     fn set_state(&mut self, state: &State) -> Result<(), EngineError> {

@@ -452,7 +452,10 @@ fn check_area_extras(path: &str, a: &Area) -> R {
             );
         }
         if !sub.gain.is_finite() {
-            return err(format!("{p}.gain"), format!("must be finite, got {}", sub.gain));
+            return err(
+                format!("{p}.gain"),
+                format!("must be finite, got {}", sub.gain),
+            );
         }
         check_range(&format!("{p}.decay"), sub.decay, 0.0, 1.0)?;
     }

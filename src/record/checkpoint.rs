@@ -374,12 +374,20 @@ fn write_extras(
 
 /// Reads what [`write_extras`] wrote, where it is there (a missing file is
 /// a part the area does not have; the engine checks the shapes).
-fn read_extras(dir: &Path, name: &str, nodes: usize, s: &mut AreaState) -> Result<(), CheckpointError> {
+fn read_extras(
+    dir: &Path,
+    name: &str,
+    nodes: usize,
+    s: &mut AreaState,
+) -> Result<(), CheckpointError> {
     let path = |what: &str| dir.join(format!("areas/{name}.{what}.npy"));
     let rows = |p: &Path| -> Result<Vec<Vec<f32>>, CheckpointError> {
         let a = read_array::<f32>(p)?;
         if nodes == 0 || a.data.len() % nodes != 0 {
-            return Err(invalid(p, format!("{} values, area has {nodes} nodes", a.data.len())));
+            return Err(invalid(
+                p,
+                format!("{} values, area has {nodes} nodes", a.data.len()),
+            ));
         }
         Ok(a.data.chunks(nodes).map(|c| c.to_vec()).collect())
     };

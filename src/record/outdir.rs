@@ -257,7 +257,12 @@ const EXPERIMENT_FILES: &[&str] = &[
 ];
 
 fn top_level_file(n: &str) -> bool {
-    const RUN_FILES: &[&str] = &[MANIFEST, "report.json", "animation.gif", "awake_fraction.npy"];
+    const RUN_FILES: &[&str] = &[
+        MANIFEST,
+        "report.json",
+        "animation.gif",
+        "awake_fraction.npy",
+    ];
     let named_after_experiment = crate::experiments::NAMES
         .iter()
         .any(|e| n.starts_with(e) && (n.ends_with(".png") || n.ends_with(".gif")));

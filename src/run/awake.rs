@@ -58,8 +58,16 @@ impl Awake {
                     } else {
                         col.iter().sum::<f64>() / cycles as f64
                     },
-                    min: if cycles == 0 { 0.0 } else { fold(f64::min, f64::INFINITY) },
-                    max: if cycles == 0 { 0.0 } else { fold(f64::max, f64::NEG_INFINITY) },
+                    min: if cycles == 0 {
+                        0.0
+                    } else {
+                        fold(f64::min, f64::INFINITY)
+                    },
+                    max: if cycles == 0 {
+                        0.0
+                    } else {
+                        fold(f64::max, f64::NEG_INFINITY)
+                    },
                     file: FILE.into(),
                     column: c,
                 },

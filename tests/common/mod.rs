@@ -28,6 +28,8 @@ pub fn area(
         schedule,
         neuron,
         updating: true,
+        subnodes: vec![],
+        stable_difference: None,
     }
 }
 

@@ -498,6 +498,15 @@ impl GpuEngine {
         adapter: wgpu::Adapter,
         adapter_name: String,
     ) -> Result<GpuEngine, EngineError> {
+        // Subnodes, delays and sleeping nodes (equations.md sections 10-12)
+        // run on the CPU engines only, so far: refused, not run wrong.
+        if net.uses_extras() {
+            return Err(EngineError::BadState(
+                "the GPU engine does not run subnodes, transmission delays or sleeping nodes yet \
+                 (equations.md sections 10-12); use --backend cpu"
+                    .into(),
+            ));
+        }
         let limits = adapter.limits();
         let software = adapter.get_info().device_type == wgpu::DeviceType::Cpu;
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
