@@ -21,8 +21,9 @@ fn quiet_model(eps: f64, noise: f64, learn: bool) -> String {
 /// [`quiet_model`], with `stable_difference` absent for `None`.
 fn quiet_model_of(eps: Option<f64>, noise: f64, learn: bool) -> String {
     let eps = eps.map_or(String::new(), |e| format!(r#""stable_difference": {e}, "#));
+    // Learning that changes a weight wakes its node: it stops at cycle 20.
     let learn = if learn {
-        r#", "learn": {"rate": 0.1}"#
+        r#", "learn": {"rate": 0.1, "schedule": {"start": 0, "every": 1, "end": 20}}"#
     } else {
         ""
     };

@@ -52,7 +52,9 @@ fn engines(net: &Network) -> Vec<(String, Box<dyn Engine>)> {
 }
 
 /// A chain `inp -> mid -> out`, one-to-one, weights 1, manual gain 1,
-/// delays `d1` and `d2`; `mid` updates on `mid_schedule`.
+/// delays `d1` and `d2`; `mid` updates every `mid_every` cycles. A pulse
+/// of 1 gives mid `A = 0.5`, gate 0.5, `o = sigma(0.25) = 0.38`, above the
+/// second link's threshold 0.2; mid's resting output 0.047 is below it.
 fn chain(d1: u32, d2: u32, mid_every: u32) -> String {
     format!(
         r#"{{"name": "chain", "seed": 5,
@@ -66,7 +68,7 @@ fn chain(d1: u32, d2: u32, mid_every: u32) -> String {
           {{"name": "a", "from": "inp", "to": "mid", "connectivity": {{"type": "one_to_one"}},
             "classes": [{{"name": "c", "threshold": 0.5, "delay": {d1}}}]}},
           {{"name": "b", "from": "mid", "to": "out", "connectivity": {{"type": "one_to_one"}},
-            "classes": [{{"name": "c", "threshold": 0.5, "delay": {d2}}}]}}
+            "classes": [{{"name": "c", "threshold": 0.2, "delay": {d2}}}]}}
         ]}}"#
     )
 }
@@ -145,7 +147,8 @@ fn a_delayed_chain_delivers_a_pulse_exactly_d_cycles_later_on_every_engine() {
     for (d1, d2, every, pulse) in cases {
         let base = grow(&chain(0, 0, every));
         let delayed = grow(&chain(d1, d2, every));
-        for (name, _) in engines(&base) {
+        // The engines that run the delayed network (each also runs the base).
+        for (name, _) in engines(&delayed) {
             for (area, d) in [("mid", d1), ("out", d1 + d2)] {
                 let s0 = pulse_run(
                     engine_named(&base, &name).as_mut(),
