@@ -250,6 +250,10 @@ pub struct ParallelEngine {
     sub_ptrs: Vec<Vec<(WeightPtr, WeightPtr)>>,
     /// Nodes computed per area in the last cycle.
     awake: Vec<AtomicUsize>,
+    /// Per watched area the largest `m_j + 1` (0: none moved): a class
+    /// from it cannot wake a node asleep since s if `last + d <= s + 1`,
+    /// so its links need not be looked at.
+    last_move: Vec<u64>,
     /// Time counters while profiling ([`ParallelEngine::set_profiling`]);
     /// `None` (the default) costs one branch per chunk part.
     counters: Option<Box<Counters>>,
@@ -620,6 +624,7 @@ impl ParallelEngine {
             sub_x,
             sub_ptrs: net.areas.iter().map(|_| Vec::new()).collect(),
             awake: (0..n_areas).map(|_| AtomicUsize::new(0)).collect(),
+            last_move: vec![0; n_areas],
             net,
         })
     }
@@ -766,6 +771,7 @@ impl ParallelEngine {
             super::extras::rotate(&mut self.rings[a], &st.output);
             if let Some(eps) = self.watch[a] {
                 super::extras::watch(eps, &st.output, &mut st.rho, &mut st.moved, t);
+                self.last_move[a] = st.moved.iter().copied().max().unwrap_or(0);
             }
         }
         let net = &self.net;
@@ -1034,6 +1040,11 @@ impl ParallelEngine {
             let wakes = s == 0
                 || self.classes_into[a].iter().any(|&k| {
                     let c = &self.net.classes[k];
+                    // No source node moved late enough: the same answer
+                    // as looking at every link, without looking.
+                    if !super::extras::input_moved(self.last_move[c.from], c.delay, s) {
+                        return false;
+                    }
                     let moved = &self.areas[c.from].moved;
                     c.csr.row(i).any(|l| {
                         super::extras::input_moved(
