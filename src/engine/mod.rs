@@ -3,6 +3,7 @@
 //! is measured against it.
 
 pub mod cpu;
+pub(crate) mod extras;
 pub mod gpu;
 pub mod parallel;
 
@@ -74,6 +75,12 @@ pub trait Engine: Send {
     /// round trip. Errors (changing nothing) if they do not fit the
     /// network ([`Parameters::check`]).
     fn set_parameters(&mut self, p: &Parameters) -> Result<(), EngineError>;
+    /// Per area, the nodes the last cycle computed (equations.md section
+    /// 12: all of a firing area's nodes but the sleeping ones; 0 for an
+    /// area that did not fire). Empty before the first cycle.
+    fn awake(&mut self) -> Result<Vec<usize>, EngineError> {
+        Ok(Vec::new())
+    }
     /// The first NaN or infinity in any stage or weight, if there is one.
     /// Engines override this with something cheaper than a full readback.
     fn find_non_finite(&mut self) -> Result<Option<NonFinite>, EngineError> {
@@ -200,6 +207,16 @@ pub fn select(
             let e = gpu::GpuEngine::new(net, gpu::GpuOptions::default())?;
             let note = format!("engine: gpu ({})", e.device_name());
             Ok((Box::new(e), note))
+        }
+        // What the GPU engine does not run yet goes to the CPU engine.
+        Backend::Auto if net.uses_extras() => {
+            let e = cpu_engine(net)?;
+            let note = format!(
+                "engine: cpu ({}; the model uses subnodes, delays or sleeping nodes, which the \
+                 GPU engine does not run yet)",
+                e.device_name()
+            );
+            Ok((e, note))
         }
         Backend::Auto => match gpu::request_adapter() {
             // A software adapter (lavapipe) computes correctly but is much
