@@ -21,8 +21,10 @@
 @group(0) @binding(5) var<storage, read_write> depression: array<f32>;
 @group(0) @binding(6) var<storage, read_write> average: array<f32>;
 @group(0) @binding(7) var<storage, read_write> refractory: array<u32>;
-@group(2) @binding(0) var<storage, read> ap: AreaParams;
+@group(2) @binding(0) var<storage, read> area_records: array<AreaParams>;
 @group(2) @binding(1) var<storage, read> cyc: CycleParams;
+// The running instance's record (batches: one per instance).
+var<private> ap: AreaParams;
 
 @compute @workgroup_size(64)
 fn main(
@@ -30,6 +32,8 @@ fn main(
     @builtin(num_workgroups) nwg: vec3<u32>,
     @builtin(local_invocation_index) lid: u32,
 ) {
+    ap = area_records[instance_of(wg)];
+    weight_base = instance_weight_base(instance_of(wg), arrayLength(&weights), arrayLength(&col_idx));
     let i = flat_index(wg, nwg, lid);
     if (i >= ap.rows) {
         return;
@@ -47,7 +51,7 @@ fn main(
         for (var m = 0u; m < n; m += 1u) {
             let l = link_at(r, m);
             let o = snapshot[k.source_node + col_idx[l]];
-            s += thresholded(weights[l], o, k.threshold);
+            s += thresholded(weights[weight_at(l)], o, k.threshold);
         }
         if (k.sign == 0u) {
             a += k.scale * s;

@@ -77,6 +77,33 @@ fn flat_index(wg: vec3<u32>, nwg: vec3<u32>, lid: u32) -> u32 {
     return (wg.y * nwg.x + wg.x) * WG + lid;
 }
 
+// Batched instances (src/engine/gpu/batch.rs): workgroup z is the
+// instance, whose parameter record a kernel picks from its record array;
+// the records carry the instance's node and class-table offsets, so the
+// kernels' own index arithmetic is that of one instance. A batch of one is
+// dispatched with z = 1: the single engine.
+fn instance_of(wg: vec3<u32>) -> u32 {
+    return wg.z;
+}
+
+// A chunk's weight buffer holds one copy of its `links` weights, shared by
+// the instances, or one copy per instance (a batch that learns them):
+// instance `inst`'s copy starts at inst * links.
+fn instance_weight_base(inst: u32, weight_len: u32, links: u32) -> u32 {
+    if (weight_len > links) {
+        return inst * links;
+    }
+    return 0u;
+}
+
+// Where link l's weight lies for the running instance (`weight_base` is
+// set by the kernel from instance_weight_base).
+var<private> weight_base: u32;
+
+fn weight_at(l: u32) -> u32 {
+    return weight_base + l;
+}
+
 // sigma(x; theta, eps) = 1 / (1 + exp((theta - x) / eps)). The exponent is
 // clamped to +-80 so no kernel ever forms an infinity (WGSL leaves inf/NaN
 // results indeterminate); the CPU's value differs by less than 2e-35 there.

@@ -6,7 +6,9 @@
 
 @group(0) @binding(0) var<storage, read> snapshot: array<f32>;
 @group(0) @binding(1) var<storage, read> average: array<f32>;
-@group(2) @binding(0) var<storage, read> lp: LearnParams;
+@group(2) @binding(0) var<storage, read> learn_records: array<LearnParams>;
+// The running instance's record (batches: one per instance).
+var<private> lp: LearnParams;
 
 @compute @workgroup_size(64)
 fn main(
@@ -14,6 +16,8 @@ fn main(
     @builtin(num_workgroups) nwg: vec3<u32>,
     @builtin(local_invocation_index) lid: u32,
 ) {
+    lp = learn_records[instance_of(wg)];
+    weight_base = instance_weight_base(instance_of(wg), arrayLength(&weights), arrayLength(&col_idx));
     let i = flat_index(wg, nwg, lid);
     if (i >= lp.rows) {
         return;

@@ -235,8 +235,9 @@ pub(super) fn write_manifest(
 }
 
 /// Grows each topology once and runs its instances: on the CPU spread over
-/// rayon's threads, one whole run per task; on a GPU one after another.
-/// Returns the growths done and the first engine note.
+/// rayon's threads, one whole run per task; on a GPU as batches in one
+/// engine ([`run_gpu_batches`]). Returns the growths done and the first
+/// engine note.
 fn run_points(
     c: &Checked,
     todo: &[&Point],
@@ -275,21 +276,8 @@ fn run_points(
         .flat_map(|(n, ks)| ks.iter().map(move |&k| (n, k)))
         .collect();
     let note = Mutex::new(String::new());
-    let one = |&(net, k): &(&Network, usize)| -> Result<(), SweepError> {
-        if opts.stop.as_ref().is_some_and(|s| s.is_raised()) {
-            return Ok(());
-        }
-        let stop = opts.stop.as_ref();
-        let Some((row, engine_note)) = run_one(
-            c,
-            todo[k],
-            &models[k],
-            batch::instance(net, &models[k]),
-            backend,
-            &opts.out,
-            stop,
-        )?
-        else {
+    let finish = |row: Option<(Row, String)>| -> Result<(), SweepError> {
+        let Some((row, engine_note)) = row else {
             return Ok(());
         };
         let mut n = note.lock().expect("note");
@@ -299,12 +287,116 @@ fn run_points(
         drop(n);
         finish_row(opts, cols, table, row)
     };
+    let stopped = || opts.stop.as_ref().is_some_and(|s| s.is_raised());
+    let one = |&(net, k): &(&Network, usize)| -> Result<(), SweepError> {
+        if stopped() {
+            return Ok(());
+        }
+        let net = batch::instance(net, &models[k]);
+        let shape = c.spec.record.as_ref().map(|_| net.without_weights());
+        let (engine, note) = if backend == Backend::Cpu {
+            let e = batch::cpu_engine(net)?;
+            let note = format!("engine: cpu ({}, one instance per thread)", e.device_name());
+            (e, note)
+        } else {
+            engine::select(backend, net)?
+        };
+        let run = Run {
+            c,
+            p: todo[k],
+            model: &models[k],
+            shape,
+        };
+        finish(run_one(run, engine, note, &opts.out, opts.stop.as_ref())?)
+    };
     if on_cpu {
         jobs.par_iter().with_max_len(1).try_for_each(one)?;
     } else {
-        jobs.iter().try_for_each(one)?;
+        for (net, ks) in &grown {
+            let runs: Vec<Run> = ks
+                .iter()
+                .map(|&k| Run {
+                    c,
+                    p: todo[k],
+                    model: &models[k],
+                    shape: c.spec.record.as_ref().map(|_| net.without_weights()),
+                })
+                .collect();
+            run_gpu_batches(net, runs, opts, &finish)?;
+        }
     }
     Ok((grown.len(), note.into_inner().expect("note")))
+}
+
+/// Instances a GPU batch holds at most (the mark is B = 256).
+pub const MAX_GPU_BATCH: usize = 256;
+
+/// Runs one topology's instances on the GPU, grouped by what decides the
+/// dispatches ([`engine::gpu::batch::dispatch_key`]: schedules and
+/// switches) in batches of at most [`MAX_GPU_BATCH`]. Each batch is one
+/// engine; each of its instances runs on the one run loop
+/// (`Simulation::run_until` in [`run_one`], with its own world, clamps and
+/// observers) on a thread of its own, through its
+/// [`engine::gpu::batch::GpuInstance`] handle: the handles' `run` calls
+/// meet in lockstep, so the batch runs every stretch for all instances in
+/// one dispatch per stage, and no second cycle loop exists.
+fn run_gpu_batches(
+    grown: &Network,
+    runs: Vec<Run<'_>>,
+    opts: &SweepOptions,
+    finish: &(dyn Fn(Option<(Row, String)>) -> Result<(), SweepError> + Sync),
+) -> Result<(), SweepError> {
+    use engine::gpu::batch::{dispatch_key, GpuBatch};
+    let mut groups: BTreeMap<String, Vec<(Run, Network)>> = BTreeMap::new();
+    for r in runs {
+        let net = batch::instance(grown, r.model);
+        groups.entry(dispatch_key(&net)).or_default().push((r, net));
+    }
+    for group in groups.into_values() {
+        let mut group = group.into_iter().peekable();
+        while group.peek().is_some() {
+            if opts.stop.as_ref().is_some_and(|s| s.is_raised()) {
+                return Ok(());
+            }
+            let (runs, nets): (Vec<Run>, Vec<Network>) =
+                group.by_ref().take(MAX_GPU_BATCH).unzip();
+            let b = nets.len();
+            let gpu = GpuBatch::new(nets, engine::gpu::GpuOptions::default())?;
+            let note = format!("engine: gpu ({}, batch of {b})", gpu.device_name());
+            let results: Vec<Result<(), SweepError>> = std::thread::scope(|scope| {
+                let threads: Vec<_> = runs
+                    .into_iter()
+                    .zip(gpu.instances())
+                    .map(|(run, handle)| {
+                        let note = note.clone();
+                        scope.spawn(move || {
+                            let row = run_one(run, Box::new(handle), note, &opts.out, opts.stop.as_ref())?;
+                            finish(row)
+                        })
+                    })
+                    .collect();
+                threads
+                    .into_iter()
+                    .map(|t| {
+                        t.join().unwrap_or_else(|_| {
+                            Err(SweepError::Io("a batch instance's thread panicked".into()))
+                        })
+                    })
+                    .collect()
+            });
+            results.into_iter().collect::<Result<Vec<()>, SweepError>>()?;
+        }
+    }
+    Ok(())
+}
+
+/// One run's inputs: the checked spec, its point and model, and (when the
+/// spec records) the network's shape for the recorder.
+struct Run<'a> {
+    c: &'a Checked,
+    p: &'a Point,
+    model: &'a Model,
+    shape: Option<Network>,
 }
 
 /// Adds a finished row and rewrites the table whole (temp + rename), so a
@@ -329,14 +421,13 @@ fn finish_row(
 /// spec records) as observers. A run whose state turns NaN or infinite is
 /// a row with status `non_finite` (its measures as they came out).
 fn run_one(
-    c: &Checked,
-    p: &Point,
-    model: &Model,
-    net: Network,
-    backend: Backend,
+    run: Run<'_>,
+    engine: Box<dyn engine::Engine>,
+    note: String,
     out: &Path,
     stop: Option<&crate::interrupt::StopFlag>,
 ) -> Result<Option<(Row, String)>, SweepError> {
+    let Run { c, p, model, shape } = run;
     let t0 = Instant::now();
     let targets = c
         .measures
@@ -350,14 +441,6 @@ fn run_one(
         .collect();
     let mut measures = Measures::new(targets);
     let run_dir = out.join(RUNS).join(format!("{:06}", p.index));
-    let shape = c.spec.record.as_ref().map(|_| net.without_weights());
-    let (engine, note) = if backend == Backend::Cpu {
-        let e = batch::cpu_engine(net)?;
-        let note = format!("engine: cpu ({}, one instance per thread)", e.device_name());
-        (e, note)
-    } else {
-        engine::select(backend, net)?
-    };
     let mut sim = Simulation::new(model, engine);
     let mut recorder = match &c.spec.record {
         Some(r) => {

@@ -11,6 +11,7 @@
 //! input of every class, then the node update), learning per class chunk.
 //! `run` encodes many cycles per submission; reads happen only on request.
 
+pub mod batch;
 pub mod compare;
 pub mod params;
 pub mod sliced;
@@ -312,6 +313,40 @@ fn learn_record(
     }
 }
 
+/// Where instance `b` of a batch of `batch` lies ([`batch`] describes the
+/// layout): its nodes after `b` instances' `nodes`, its class-table entries
+/// after `b` instances' `classes` (the kernels find its weights from the
+/// buffers' lengths: `instance_weight_base` in common.wgsl). Applied to the
+/// records of one instance's network, so instance 0 of a batch of one is
+/// the single engine's records unchanged.
+#[derive(Clone, Copy, Debug)]
+struct InstanceAt {
+    b: u64,
+    batch: u64,
+    nodes: u64,
+    classes: u64,
+}
+
+impl InstanceAt {
+    fn area(&self, mut ap: AreaParams) -> AreaParams {
+        ap.node_offset += (self.b * self.nodes) as u32;
+        ap.total_nodes = (self.batch * self.nodes) as u32;
+        ap.class_first += (self.b * self.classes) as u32;
+        ap
+    }
+
+    fn learn(&self, mut lp: LearnParams) -> LearnParams {
+        lp.sink_node += (self.b * self.nodes) as u32;
+        lp.source_node += (self.b * self.nodes) as u32;
+        lp
+    }
+
+    fn class(&self, mut e: ClassEntry) -> ClassEntry {
+        e.source_node += (self.b * self.nodes) as u32;
+        e
+    }
+}
+
 /// One row chunk of one sink area's incoming links on the device, each
 /// class' links in the sliced layout ([`sliced`]).
 struct Chunk {
@@ -322,11 +357,17 @@ struct Chunk {
     /// Sink rows in the chunk.
     rows: u32,
     weights: wgpu::Buffer,
+    /// Links of the chunk (all its classes).
+    links: u64,
+    /// Weights between two instances' copies: `links` where a batch's
+    /// instances learn these weights, 0 where they share one copy.
+    weight_stride: u64,
     /// Row pointers, columns, weights (read-only): the area kernel.
     bind_read: wgpu::BindGroup,
     /// The same with writable weights: learning (if a class learns).
     bind_learn: Option<wgpu::BindGroup>,
-    /// Dynamic offset of the chunk's [`AreaParams`] record.
+    /// Dynamic offset of the chunk's [`AreaParams`] records, one per
+    /// instance.
     param_offset: u32,
     /// Per class slot: first link in the chunk and links.
     slots: Vec<(u64, u64)>,
@@ -341,7 +382,7 @@ struct AreaGpu {
 
 /// Where a class lives: its sink area, its slot there, whether its
 /// learning is fused into the area kernel, and per chunk the dynamic
-/// offset of its [`LearnParams`] record (learning classes).
+/// offset of its [`LearnParams`] records (one per instance).
 struct ClassGpu {
     area: usize,
     slot: usize,
@@ -351,10 +392,11 @@ struct ClassGpu {
     learn_offsets: Vec<u32>,
 }
 
-/// Storage buffers of the state, each covering every area's nodes.
+/// Storage buffers of the state, each covering every area's nodes of
+/// every instance (instance `b`'s nodes from `b * N`).
 struct StateBuffers {
     snapshot: wgpu::Buffer,
-    /// A_i at `[0, N)`, I_i at `[N, 2N)`.
+    /// A_i at `[0, B N)`, I_i at `[B N, 2 B N)` (B instances of N nodes).
     sums: wgpu::Buffer,
     activation: wgpu::Buffer,
     output: wgpu::Buffer,
@@ -389,7 +431,9 @@ struct ScanRegion {
 /// The GPU engine. It owns the network (for schedules and shapes); the
 /// weights that count are on the device.
 pub struct GpuEngine {
-    net: Network,
+    /// One network per instance (a batch of one: the engine's network);
+    /// they share areas, classes, schedules and links ([`batch::check`]).
+    nets: Vec<Network>,
     opts: GpuOptions,
     adapter_name: String,
     /// The adapter is a CPU (lavapipe): its memory is the host's.
@@ -399,8 +443,13 @@ pub struct GpuEngine {
     /// Set by the device-lost and uncaptured-error callbacks or a timeout;
     /// once set, every call returns an error.
     poison: Arc<Mutex<Option<String>>>,
+    /// Nodes of one instance (N).
     total_nodes: u64,
     node_offset: Vec<u64>,
+    /// Instances (B; 1 for a single run).
+    batch: u64,
+    /// Class table entries of one instance.
+    class_entries: u64,
     state: StateBuffers,
     areas: Vec<AreaGpu>,
     classes: Vec<ClassGpu>,
@@ -433,6 +482,15 @@ pub struct GpuEngine {
     found: wgpu::Buffer,
     /// Bytes of every device buffer the engine holds.
     device_bytes: u64,
+}
+
+/// The constructor's step that fills the device: written whole for
+/// instance 0, only what is per instance for the others (the shared
+/// weights are instance 0's, which [`batch::check`] found equal to all).
+#[derive(Clone, Copy, PartialEq)]
+enum Weights {
+    All,
+    PerInstanceOnly,
 }
 
 fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
@@ -493,11 +551,33 @@ impl GpuEngine {
 
     /// Builds the engine on a given adapter.
     pub fn with_adapter(
-        mut net: Network,
+        net: Network,
         opts: GpuOptions,
         adapter: wgpu::Adapter,
         adapter_name: String,
     ) -> Result<GpuEngine, EngineError> {
+        GpuEngine::batch_with_adapter(vec![net], opts, adapter, adapter_name)
+    }
+
+    /// A batch of instances ([`batch`]) in one engine, on the adapter
+    /// [`request_adapter`] chooses: every cycle is one dispatch per area
+    /// chunk (and learning chunk) for all of them.
+    pub fn new_batch(nets: Vec<Network>, opts: GpuOptions) -> Result<GpuEngine, EngineError> {
+        let (adapter, name) = request_adapter()?;
+        GpuEngine::batch_with_adapter(nets, opts, adapter, name)
+    }
+
+    /// A batch of instances on a given adapter; `nets` must agree in
+    /// everything but their parameters ([`batch::check`]).
+    pub fn batch_with_adapter(
+        mut nets: Vec<Network>,
+        opts: GpuOptions,
+        adapter: wgpu::Adapter,
+        adapter_name: String,
+    ) -> Result<GpuEngine, EngineError> {
+        batch::check(&nets)?;
+        let bsize = nets.len() as u64;
+        let net = &nets[0];
         let limits = adapter.limits();
         let software = adapter.get_info().device_type == wgpu::DeviceType::Cpu;
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
@@ -546,10 +626,10 @@ impl GpuEngine {
             node_offset.push(total);
             total += a.nodes() as u64;
         }
-        if total > u32::MAX as u64 / 2 || 8 * total > binding_limit {
+        if bsize * total > u32::MAX as u64 / 2 || 8 * bsize * total > binding_limit {
             return Err(EngineError::Device(format!(
-                "{total} nodes need a {} byte state buffer, above {adapter_name}'s binding limit of {binding_limit} bytes",
-                8 * total
+                "{bsize} x {total} nodes need a {} byte state buffer, above {adapter_name}'s binding limit of {binding_limit} bytes",
+                8 * bsize * total
             )));
         }
 
@@ -567,7 +647,7 @@ impl GpuEngine {
                 mapped_at_creation: false,
             })
         };
-        let nb = 4 * total;
+        let nb = 4 * total * bsize;
         let state = StateBuffers {
             snapshot: mk("snapshot", nb),
             sums: mk("sums", 2 * nb),
@@ -618,11 +698,14 @@ impl GpuEngine {
         let scan_size = std::mem::size_of::<ScanParams>() as u64;
         let l_area_params = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("area params"),
-            entries: &[params_entry(0, area_size), params_entry(1, cycle_size)],
+            entries: &[
+                params_entry(0, area_size * bsize),
+                params_entry(1, cycle_size),
+            ],
         });
         let l_learn_params = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("learn params"),
-            entries: &[params_entry(0, learn_size)],
+            entries: &[params_entry(0, learn_size * bsize)],
         });
         let l_scan_data = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("scan data"),
@@ -704,8 +787,16 @@ impl GpuEngine {
             }
             b
         };
+        // The class table of instance 0; the other instances' follow it.
         let mut class_table: Vec<ClassEntry> = Vec::new();
         let mut classes: Vec<Option<ClassGpu>> = (0..net.classes.len()).map(|_| None).collect();
+        let class_entries = net.classes.len() as u64;
+        let at = |b: usize| InstanceAt {
+            b: b as u64,
+            batch: bsize,
+            nodes: total,
+            classes: class_entries,
+        };
         let mut areas = Vec::with_capacity(net.areas.len());
         for (a, area) in net.areas.iter().enumerate() {
             let slots: Vec<usize> = (0..net.classes.len())
@@ -713,8 +804,8 @@ impl GpuEngine {
                 .collect();
             let class_first = class_table.len() as u32;
             for &k in &slots {
-                let fused = fused_of(&net, k);
-                class_table.push(class_entry(&net, &node_offset, k));
+                let fused = fused_of(net, k);
+                class_table.push(class_entry(net, &node_offset, k));
                 classes[k] = Some(ClassGpu {
                     area: a,
                     slot: 0,
@@ -765,8 +856,16 @@ impl GpuEngine {
                 }
                 let rp = upload("row_ptr", bytemuck::cast_slice(&row_ptr));
                 let ci = upload("col_idx", bytemuck::cast_slice(&cols));
-                // Filled by `set_state` with the initial state below.
-                let wt = mk("weights", 4 * cols.len() as u64);
+                // Filled by `set_state` with the initial state below: one
+                // copy, or one per instance where a batch learns them.
+                let links = cols.len() as u64;
+                let weight_stride = if batch::per_instance_weights(net, a, bsize as usize) {
+                    links
+                } else {
+                    0
+                };
+                let copies = if weight_stride > 0 { bsize } else { 1 };
+                let wt = mk("weights", 4 * links * copies);
                 let place = ChunkPlace {
                     area: a,
                     start,
@@ -774,12 +873,19 @@ impl GpuEngine {
                     class_first,
                     class_count: slots.len() as u32,
                 };
-                let ap = area_record(&net, &node_offset, total, &place);
+                let ap: Vec<AreaParams> = (0..nets.len())
+                    .map(|b| at(b).area(area_record(&nets[b], &node_offset, total, &place)))
+                    .collect();
                 // Every class gets a learning record, so that a rule given
                 // at run time (`set_parameters`) needs no new record.
                 for (j, &k) in slots.iter().enumerate() {
-                    let lp = learn_record(&net, &node_offset, &place, k, j * words);
-                    let off = push_record(bytemuck::bytes_of(&lp));
+                    let lp: Vec<LearnParams> = (0..nets.len())
+                        .map(|b| {
+                            let lp = learn_record(&nets[b], &node_offset, &place, k, j * words);
+                            at(b).learn(lp)
+                        })
+                        .collect();
+                    let off = push_record(bytemuck::cast_slice(&lp));
                     if let Some(cg) = classes[k].as_mut() {
                         cg.learn_offsets.push(off);
                     }
@@ -801,9 +907,11 @@ impl GpuEngine {
                     first_row: start,
                     rows: rows as u32,
                     weights: wt,
+                    links,
+                    weight_stride,
                     bind_read,
                     bind_learn,
-                    param_offset: push_record(bytemuck::bytes_of(&ap)),
+                    param_offset: push_record(bytemuck::cast_slice(&ap)),
                     slots: chunk_slots,
                 });
             }
@@ -816,6 +924,17 @@ impl GpuEngine {
             .into_iter()
             .map(|c| c.expect("every class has a sink"))
             .collect();
+        let table_ks: Vec<usize> = {
+            let mut ks: Vec<(u32, usize)> =
+                classes.iter().enumerate().map(|(k, c)| (c.table_index, k)).collect();
+            ks.sort_unstable();
+            ks.into_iter().map(|(_, k)| k).collect()
+        };
+        for b in 1..nets.len() {
+            for &k in &table_ks {
+                class_table.push(at(b).class(class_entry(&nets[b], &node_offset, k)));
+            }
+        }
         if class_table.is_empty() {
             class_table.push(ClassEntry::default());
         }
@@ -884,6 +1003,11 @@ impl GpuEngine {
             }
         }
         scan_list.retain(|r| r.3 > 0);
+        if bsize > 1 {
+            // A batch's instances are scanned from their read-back state
+            // (`find_non_finite_of`): one scan slot cannot tell them apart.
+            scan_list.clear();
+        }
         let found = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("non-finite found"),
             size: 4 * (scan_list.len() as u64).max(1),
@@ -935,12 +1059,15 @@ impl GpuEngine {
         let bind_area_params = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("area params"),
             layout: &l_area_params,
-            entries: &[sized(&params, 0, area_size), sized(&cycles, 1, cycle_size)],
+            entries: &[
+                sized(&params, 0, area_size * bsize),
+                sized(&cycles, 1, cycle_size),
+            ],
         });
         let bind_learn_params = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("learn params"),
             layout: &l_learn_params,
-            entries: &[sized(&params, 0, learn_size)],
+            entries: &[sized(&params, 0, learn_size * bsize)],
         });
         let bind_scan_params = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("scan params"),
@@ -950,10 +1077,12 @@ impl GpuEngine {
 
         // The device holds the links now; the host keeps each class' row
         // pointers (shapes, the sliced layouts) and nothing per link.
-        let init = initial_state(&net);
-        for c in &mut net.classes {
-            c.csr.col_idx = Vec::new().into();
-            c.csr.weights = Vec::new();
+        let inits: Vec<State> = nets.iter().map(initial_state).collect();
+        for net in &mut nets {
+            for c in &mut net.classes {
+                c.csr.col_idx = Vec::new().into();
+                c.csr.weights = Vec::new();
+            }
         }
         let mut engine = GpuEngine {
             opts,
@@ -964,6 +1093,8 @@ impl GpuEngine {
             poison,
             total_nodes: total,
             node_offset,
+            batch: bsize,
+            class_entries,
             state,
             areas,
             classes,
@@ -984,9 +1115,12 @@ impl GpuEngine {
             bind_scan_params,
             found,
             device_bytes: device_bytes.get(),
-            net,
+            nets,
         };
-        engine.set_state(&init)?;
+        for (b, init) in inits.iter().enumerate() {
+            let w = if b == 0 { Weights::All } else { Weights::PerInstanceOnly };
+            engine.write_state(b, init, w)?;
+        }
         engine.check()?;
         Ok(engine)
     }
@@ -995,15 +1129,20 @@ impl GpuEngine {
     /// per class only the row pointers (columns and weights live on the
     /// device: [`Engine::read_weights`]).
     pub fn network(&self) -> &Network {
-        &self.net
+        &self.nets[0]
+    }
+
+    /// Instances the engine runs (1 unless built by [`GpuEngine::new_batch`]).
+    pub fn batch_size(&self) -> usize {
+        self.batch as usize
     }
 
     /// Bytes the engine holds: every device buffer (state, links, pointer
     /// words, parameters) and the host's row pointers. Compare
     /// [`Network::memory_estimate`].
     pub fn allocated_bytes(&self) -> usize {
-        let host: usize = self
-            .net
+        // The instances' row pointers are one `Arc` (batch::check).
+        let host: usize = self.nets[0]
             .classes
             .iter()
             .map(|c| c.csr.allocated_bytes())
@@ -1142,7 +1281,7 @@ impl GpuEngine {
     /// from the host CSR: O(rows), so it need not be kept.
     fn weight_layouts(&self, class: usize) -> Vec<Sliced> {
         let c = &self.classes[class];
-        let row_ptr = &self.net.classes[class].csr.row_ptr;
+        let row_ptr = &self.nets[0].classes[class].csr.row_ptr;
         self.areas[c.area]
             .chunks
             .iter()
@@ -1161,33 +1300,58 @@ impl GpuEngine {
     }
 
     /// The device regions `(buffer, byte offset, bytes)` of one class'
-    /// weights, one per chunk in row order; within a region the links lie
-    /// in the chunk's sliced layout.
-    fn weight_regions(&self, class: usize) -> Vec<(wgpu::Buffer, u64, u64)> {
+    /// weights as instance `b` sees them, one per chunk in row order;
+    /// within a region the links lie in the chunk's sliced layout.
+    fn weight_regions(&self, b: usize, class: usize) -> Vec<(wgpu::Buffer, u64, u64)> {
         let c = &self.classes[class];
         self.areas[c.area]
             .chunks
             .iter()
             .map(|ch| {
                 let (base, len) = ch.slots[c.slot];
-                (ch.weights.clone(), 4 * base, 4 * len)
+                let at = base + b as u64 * ch.weight_stride;
+                (ch.weights.clone(), 4 * at, 4 * len)
             })
             .collect()
     }
 
-    /// Every parameter record `set_parameters` may change, as
-    /// `(buffer offset, bytes)` made from the network as it stands: the
-    /// area chunk records and learning records (in `params`), then the
-    /// class table entries (in `class_table`, `table` true).
-    fn parameter_records(&self) -> Vec<(bool, u64, Vec<u8>)> {
-        let net = &self.net;
+    /// Whether the instances of the batch share class `class`' weights
+    /// (one copy on the device).
+    fn shared_weights(&self, class: usize) -> bool {
+        let c = &self.classes[class];
+        self.batch > 1
+            && self.areas[c.area]
+                .chunks
+                .iter()
+                .any(|ch| ch.weight_stride == 0 && ch.links > 0)
+    }
+
+    fn instance(&self, b: usize) -> InstanceAt {
+        InstanceAt {
+            b: b as u64,
+            batch: self.batch,
+            nodes: self.total_nodes,
+            classes: self.class_entries,
+        }
+    }
+
+    /// Every parameter record of instance `b` that `set_parameters` may
+    /// change, as `(buffer offset, bytes)` made from its network as it
+    /// stands: the area chunk records and learning records (in `params`),
+    /// then the class table entries (in `class_table`, `table` true).
+    fn parameter_records(&self, b: usize) -> Vec<(bool, u64, Vec<u8>)> {
+        let net = &self.nets[b];
+        let inst = self.instance(b);
+        let area_size = std::mem::size_of::<AreaParams>() as u64;
+        let learn_size = std::mem::size_of::<LearnParams>() as u64;
         let mut out = Vec::new();
         for area in &self.areas {
             for ch in &area.chunks {
                 let ap = area_record(net, &self.node_offset, self.total_nodes, &ch.place);
+                let ap = inst.area(ap);
                 out.push((
                     false,
-                    ch.param_offset as u64,
+                    ch.param_offset as u64 + b as u64 * area_size,
                     bytemuck::bytes_of(&ap).to_vec(),
                 ));
             }
@@ -1197,10 +1361,13 @@ impl GpuEngine {
             for (ch, &off) in chunks.iter().zip(&c.learn_offsets) {
                 let words = sliced::pointer_words(ch.place.rows);
                 let lp = learn_record(net, &self.node_offset, &ch.place, k, c.slot * words);
-                out.push((false, off as u64, bytemuck::bytes_of(&lp).to_vec()));
+                let lp = inst.learn(lp);
+                let off = off as u64 + b as u64 * learn_size;
+                out.push((false, off, bytemuck::bytes_of(&lp).to_vec()));
             }
-            let entry = class_entry(net, &self.node_offset, k);
-            let at = c.table_index as u64 * std::mem::size_of::<ClassEntry>() as u64;
+            let entry = inst.class(class_entry(net, &self.node_offset, k));
+            let index = b as u64 * self.class_entries + c.table_index as u64;
+            let at = index * std::mem::size_of::<ClassEntry>() as u64;
             out.push((true, at, bytemuck::bytes_of(&entry).to_vec()));
         }
         out
@@ -1248,30 +1415,36 @@ impl GpuEngine {
     }
 
     fn dispatch(&self, pass: &mut wgpu::ComputePass<'_>, threads: u32) {
+        self.dispatch_instances(pass, threads, 1);
+    }
+
+    /// `threads` threads for each of `instances` instances (workgroup z).
+    fn dispatch_instances(&self, pass: &mut wgpu::ComputePass<'_>, threads: u32, instances: u32) {
         if threads == 0 {
             return;
         }
         let groups = threads.div_ceil(WORKGROUP);
         let x = groups.min(self.max_groups);
-        pass.dispatch_workgroups(x, groups.div_ceil(x), 1);
+        pass.dispatch_workgroups(x, groups.div_ceil(x), instances);
     }
 
     /// Encodes the neural and learning phases of cycle `t`, whose cycle
     /// record is in slot `slot`. Returns false if nothing fires.
     fn encode_cycle(&self, enc: &mut wgpu::CommandEncoder, t: u64, slot: u32) -> bool {
-        let net = &self.net;
+        // The instances share schedules and switches (batch::check).
+        let net = &self.nets[0];
         let fires: Vec<bool> = net.areas.iter().map(|a| a.updates_at(t)).collect();
         let learns: Vec<bool> = net.classes.iter().map(|c| c.learns_at(t)).collect();
         if !fires.iter().any(|&f| f) && !learns.iter().any(|&l| l) {
             return false;
         }
-        // Neural phase: snapshot every output ...
+        // Neural phase: snapshot every output (of every instance) ...
         enc.copy_buffer_to_buffer(
             &self.state.output,
             0,
             &self.state.snapshot,
             0,
-            4 * self.total_nodes,
+            4 * self.total_nodes * self.batch,
         );
         let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
             label: Some("cycle"),
@@ -1302,7 +1475,7 @@ impl GpuEngine {
                 };
                 pass.set_bind_group(1, links, &[]);
                 pass.set_bind_group(2, &self.bind_area_params, &[ch.param_offset, cycle_offset]);
-                self.dispatch(&mut pass, ch.rows);
+                self.dispatch_instances(&mut pass, ch.rows, self.batch as u32);
             }
         }
         // Learning not fused into the area kernel: post = the averages as
@@ -1321,7 +1494,7 @@ impl GpuEngine {
                 if let Some(bg) = &ch.bind_learn {
                     pass.set_bind_group(1, bg, &[]);
                     pass.set_bind_group(2, &self.bind_learn_params, &[off]);
-                    self.dispatch(&mut pass, ch.rows);
+                    self.dispatch_instances(&mut pass, ch.rows, self.batch as u32);
                 }
             }
         }
@@ -1444,20 +1617,30 @@ impl GpuEngine {
     }
 
     fn area_check(&self, area: usize) -> Result<(), EngineError> {
-        if area >= self.net.areas.len() {
+        if area >= self.nets[0].areas.len() {
             return Err(EngineError::BadState(format!("no area {area}")));
         }
         Ok(())
     }
 
-    /// The buffer and byte offset of one stage of one area.
-    fn stage_region(&self, area: usize, stage: Stage) -> (&wgpu::Buffer, u64, u64) {
-        let off = 4 * self.node_offset[area];
-        let n = 4 * self.net.areas[area].nodes() as u64;
+    fn instance_check(&self, b: usize) -> Result<(), EngineError> {
+        if b as u64 >= self.batch {
+            return Err(EngineError::BadState(format!(
+                "no instance {b} (the batch has {})",
+                self.batch
+            )));
+        }
+        Ok(())
+    }
+
+    /// The buffer and byte offset of one stage of one area of instance `b`.
+    fn stage_region(&self, b: usize, area: usize, stage: Stage) -> (&wgpu::Buffer, u64, u64) {
+        let off = 4 * (b as u64 * self.total_nodes + self.node_offset[area]);
+        let n = 4 * self.nets[0].areas[area].nodes() as u64;
         let s = &self.state;
         match stage {
             Stage::NetInput => (&s.sums, off, n),
-            Stage::Inhibition => (&s.sums, 4 * self.total_nodes + off, n),
+            Stage::Inhibition => (&s.sums, 4 * self.batch * self.total_nodes + off, n),
             Stage::Activation => (&s.activation, off, n),
             Stage::Output => (&s.output, off, n),
             Stage::Depression => (&s.depression, off, n),
@@ -1465,25 +1648,13 @@ impl GpuEngine {
             Stage::Refractory => (&s.refractory, off, n),
         }
     }
-}
 
-fn floats(bytes: &[u8]) -> Vec<f32> {
-    bytemuck::pod_collect_to_vec(bytes)
-}
-
-impl Engine for GpuEngine {
-    fn kind(&self) -> &'static str {
-        "gpu"
-    }
-
-    fn device_name(&self) -> String {
-        self.adapter_name.clone()
-    }
-
-    fn set_output(&mut self, area: usize, values: &[f32]) -> Result<(), EngineError> {
+    /// [`Engine::set_output`] of instance `b`.
+    fn set_output_of(&mut self, b: usize, area: usize, values: &[f32]) -> Result<(), EngineError> {
         self.check()?;
+        self.instance_check(b)?;
         self.area_check(area)?;
-        let a = &self.net.areas[area];
+        let a = &self.nets[0].areas[area];
         if values.len() != a.nodes() {
             return Err(EngineError::BadState(format!(
                 "area {} has {} nodes, got {} values",
@@ -1493,79 +1664,28 @@ impl Engine for GpuEngine {
             )));
         }
         if !values.is_empty() {
-            self.queue.write_buffer(
-                &self.state.output,
-                4 * self.node_offset[area],
-                bytemuck::cast_slice(values),
-            );
+            let (buf, off, _) = self.stage_region(b, area, Stage::Output);
+            self.queue
+                .write_buffer(buf, off, bytemuck::cast_slice(values));
         }
         self.check()
     }
 
-    fn step(&mut self, t: u64) -> Result<(), EngineError> {
-        self.run_cycles(t, t + 1)
-    }
-
-    fn run(&mut self, from: u64, to: u64) -> Result<(), EngineError> {
-        self.run_cycles(from, to)
-    }
-
-    fn parameters(&self) -> Parameters {
-        self.net.parameters()
-    }
-
-    /// Takes the parameters into the host network (schedules, switches)
-    /// and re-uploads only the records whose bytes changed; queued before
-    /// the next cycle's submission, so they hold from the next cycle on.
-    fn set_parameters(&mut self, p: &Parameters) -> Result<(), EngineError> {
-        self.check()?;
-        p.check(&self.net)?;
-        let before = self.parameter_records();
-        self.net.set_parameters(p)?;
-        for (k, c) in self.classes.iter_mut().enumerate() {
-            c.fused = fused_of(&self.net, k);
-        }
-        for (a, area) in self.areas.iter_mut().enumerate() {
-            area.fused = self.classes.iter().any(|c| c.area == a && c.fused);
-        }
-        let after = self.parameter_records();
-        for (old, (table, off, bytes)) in before.iter().zip(&after) {
-            if old.2 != *bytes {
-                let buf = if *table {
-                    &self.class_table
-                } else {
-                    &self.params
-                };
-                self.queue.write_buffer(buf, *off, bytes);
-            }
-        }
-        self.check()
-    }
-
-    fn read_stage(&mut self, area: usize, stage: Stage) -> Result<Vec<f32>, EngineError> {
-        self.area_check(area)?;
-        let (b, off, n) = self.stage_region(area, stage);
-        let b = b.clone();
-        let bytes = self.read_regions(&[(&b, off, n)])?.remove(0);
-        Ok(match stage {
-            Stage::Refractory => bytemuck::pod_collect_to_vec::<u8, u32>(&bytes)
-                .into_iter()
-                .map(|r| r as f32)
-                .collect(),
-            _ => floats(&bytes),
-        })
-    }
-
-    /// Every stage asked for in one copy and one map (one round trip).
-    fn read_stages(&mut self, items: &[(usize, Stage)]) -> Result<Vec<Vec<f32>>, EngineError> {
+    /// [`Engine::read_stages`] of instance `b`: one copy and one map.
+    fn read_stages_of(
+        &mut self,
+        b: usize,
+        items: &[(usize, Stage)],
+    ) -> Result<Vec<Vec<f32>>, EngineError> {
+        self.instance_check(b)?;
         for &(area, _) in items {
             self.area_check(area)?;
         }
         let owned: Vec<(wgpu::Buffer, u64, u64)> = items
             .iter()
             .map(|&(area, stage)| {
-                let (b, off, n) = self.stage_region(area, stage);
-                (b.clone(), off, n)
+                let (buf, off, n) = self.stage_region(b, area, stage);
+                (buf.clone(), off, n)
             })
             .collect();
         let regions: Vec<(&wgpu::Buffer, u64, u64)> =
@@ -1574,41 +1694,41 @@ impl Engine for GpuEngine {
         Ok(items
             .iter()
             .zip(bytes)
-            .map(|(&(_, stage), bytes)| match stage {
-                Stage::Refractory => bytemuck::pod_collect_to_vec::<u8, u32>(&bytes)
-                    .into_iter()
-                    .map(|r| r as f32)
-                    .collect(),
-                _ => floats(&bytes),
-            })
+            .map(|(&(_, stage), bytes)| stage_values(stage, &bytes))
             .collect())
     }
 
-    fn read_weights(&mut self, class: usize) -> Result<Vec<f32>, EngineError> {
+    /// [`Engine::read_weights`] of instance `b`.
+    fn read_weights_of(&mut self, b: usize, class: usize) -> Result<Vec<f32>, EngineError> {
+        self.instance_check(b)?;
         if class >= self.classes.len() {
             return Err(EngineError::BadState(format!("no class {class}")));
         }
-        let bufs = self.weight_regions(class);
+        let bufs = self.weight_regions(b, class);
         let regions: Vec<(&wgpu::Buffer, u64, u64)> =
             bufs.iter().map(|(b, o, n)| (b, *o, *n)).collect();
         let bytes = self.read_regions(&regions)?;
         Ok(self.weights_from_device(class, &bytes))
     }
 
-    fn state(&mut self) -> Result<State, EngineError> {
+    /// [`Engine::state`] of instance `b`, in one round trip.
+    fn state_of(&mut self, b: usize) -> Result<State, EngineError> {
+        self.instance_check(b)?;
         let s = &self.state;
         let nb = 4 * self.total_nodes;
+        let at = b as u64 * nb;
         let mut bufs: Vec<(wgpu::Buffer, u64, u64)> = vec![
-            (s.sums.clone(), 0, 2 * nb),
-            (s.activation.clone(), 0, nb),
-            (s.output.clone(), 0, nb),
-            (s.depression.clone(), 0, nb),
-            (s.average.clone(), 0, nb),
-            (s.refractory.clone(), 0, nb),
+            (s.sums.clone(), at, nb),
+            (s.sums.clone(), self.batch * nb + at, nb),
+            (s.activation.clone(), at, nb),
+            (s.output.clone(), at, nb),
+            (s.depression.clone(), at, nb),
+            (s.average.clone(), at, nb),
+            (s.refractory.clone(), at, nb),
         ];
         let per_class: Vec<usize> = (0..self.classes.len())
             .map(|k| {
-                let r = self.weight_regions(k);
+                let r = self.weight_regions(b, k);
                 let n = r.len();
                 bufs.extend(r);
                 n
@@ -1617,23 +1737,19 @@ impl Engine for GpuEngine {
         let regions: Vec<(&wgpu::Buffer, u64, u64)> =
             bufs.iter().map(|(b, o, n)| (b, *o, *n)).collect();
         let mut data = self.read_regions(&regions)?.into_iter();
-        let sums = floats(&data.next().unwrap_or_default());
-        let act = floats(&data.next().unwrap_or_default());
-        let out = floats(&data.next().unwrap_or_default());
-        let dep = floats(&data.next().unwrap_or_default());
-        let avg = floats(&data.next().unwrap_or_default());
+        let mut next = || floats(&data.next().unwrap_or_default());
+        let (net_input, inhibition, act, out, dep, avg) =
+            (next(), next(), next(), next(), next(), next());
         let refr: Vec<u32> = bytemuck::pod_collect_to_vec(&data.next().unwrap_or_default());
-        let n = self.total_nodes as usize;
-        let areas = self
-            .net
+        let areas = self.nets[0]
             .areas
             .iter()
             .enumerate()
             .map(|(a, area)| {
                 let r = self.node_offset[a] as usize..self.node_offset[a] as usize + area.nodes();
                 AreaState {
-                    net_input: sums[r.clone()].to_vec(),
-                    inhibition: sums[n + r.start..n + r.end].to_vec(),
+                    net_input: net_input[r.clone()].to_vec(),
+                    inhibition: inhibition[r.clone()].to_vec(),
                     activation: act[r.clone()].to_vec(),
                     output: out[r.clone()].to_vec(),
                     depression: dep[r.clone()].to_vec(),
@@ -1654,10 +1770,125 @@ impl Engine for GpuEngine {
         Ok(State { areas, weights })
     }
 
+    /// Writes instance `b`'s state; its weights only where they are its
+    /// own, unless `weights` is [`Weights::All`].
+    fn write_state(&mut self, b: usize, state: &State, weights: Weights) -> Result<(), EngineError> {
+        self.check()?;
+        self.instance_check(b)?;
+        check_state_shape(&self.nets[b], state)?;
+        let n = self.total_nodes as usize;
+        let mut sums = vec![0f32; 2 * n];
+        let mut act = vec![0f32; n];
+        let mut out = vec![0f32; n];
+        let mut dep = vec![0f32; n];
+        let mut avg = vec![0f32; n];
+        let mut refr = vec![0u32; n];
+        for (a, st) in state.areas.iter().enumerate() {
+            let o = self.node_offset[a] as usize;
+            let m = st.nodes();
+            sums[o..o + m].copy_from_slice(&st.net_input);
+            sums[n + o..n + o + m].copy_from_slice(&st.inhibition);
+            act[o..o + m].copy_from_slice(&st.activation);
+            out[o..o + m].copy_from_slice(&st.output);
+            dep[o..o + m].copy_from_slice(&st.depression);
+            avg[o..o + m].copy_from_slice(&st.average);
+            refr[o..o + m].copy_from_slice(&st.refractory);
+        }
+        if n > 0 {
+            let s = &self.state;
+            let q = &self.queue;
+            let at = 4 * (b * n) as u64;
+            let inh = 4 * (self.batch as usize * n) as u64 + at;
+            q.write_buffer(&s.sums, at, bytemuck::cast_slice(&sums[..n]));
+            q.write_buffer(&s.sums, inh, bytemuck::cast_slice(&sums[n..]));
+            q.write_buffer(&s.activation, at, bytemuck::cast_slice(&act));
+            q.write_buffer(&s.output, at, bytemuck::cast_slice(&out));
+            q.write_buffer(&s.depression, at, bytemuck::cast_slice(&dep));
+            q.write_buffer(&s.average, at, bytemuck::cast_slice(&avg));
+            q.write_buffer(&s.refractory, at, bytemuck::cast_slice(&refr));
+        }
+        for (k, w) in state.weights.iter().enumerate() {
+            if weights == Weights::PerInstanceOnly && self.shared_weights(k) {
+                continue;
+            }
+            let mut at = 0usize;
+            let layouts = self.weight_layouts(k);
+            for ((buf, off, bytes), layout) in self.weight_regions(b, k).into_iter().zip(&layouts) {
+                let m = bytes as usize / 4;
+                if m > 0 {
+                    let device = layout.to_device(&w[at..at + m]);
+                    self.queue
+                        .write_buffer(&buf, off, bytemuck::cast_slice(&device));
+                }
+                at += m;
+            }
+        }
+        self.check()
+    }
+
+    /// [`Engine::set_state`] of instance `b`. In a batch, weights the
+    /// instances share (their classes do not learn) must be given as they
+    /// are: one instance cannot change them for all.
+    fn set_state_of(&mut self, b: usize, state: &State) -> Result<(), EngineError> {
+        self.instance_check(b)?;
+        check_state_shape(&self.nets[b], state)?;
+        if self.batch == 1 {
+            return self.write_state(b, state, Weights::All);
+        }
+        for k in 0..self.classes.len() {
+            if self.shared_weights(k) {
+                let now = self.read_weights_of(b, k)?;
+                let same = now.len() == state.weights[k].len()
+                    && now.iter().zip(&state.weights[k]).all(|(x, y)| x.to_bits() == y.to_bits());
+                if !same {
+                    return Err(EngineError::BadState(format!(
+                        "class {}: the batch's instances share its weights (it does not learn); one instance cannot set them",
+                        self.nets[0].classes[k].name
+                    )));
+                }
+            }
+        }
+        self.write_state(b, state, Weights::PerInstanceOnly)
+    }
+
+    /// [`Engine::set_parameters`] of instance `b`: into its network, and
+    /// only the records whose bytes changed re-uploaded; queued before the
+    /// next cycle's submission, so they hold from the next cycle on. In a
+    /// batch, what decides the dispatches (schedules, switches, which
+    /// classes have a rule) must stay the instances' common one.
+    fn set_parameters_of(&mut self, b: usize, p: &Parameters) -> Result<(), EngineError> {
+        self.check()?;
+        self.instance_check(b)?;
+        p.check(&self.nets[b])?;
+        if self.batch > 1 {
+            batch::check_dispatch_unchanged(&self.nets[b], p)?;
+        }
+        let before = self.parameter_records(b);
+        self.nets[b].set_parameters(p)?;
+        for (k, c) in self.classes.iter_mut().enumerate() {
+            c.fused = fused_of(&self.nets[0], k);
+        }
+        for (a, area) in self.areas.iter_mut().enumerate() {
+            area.fused = self.classes.iter().any(|c| c.area == a && c.fused);
+        }
+        let after = self.parameter_records(b);
+        for (old, (table, off, bytes)) in before.iter().zip(&after) {
+            if old.2 != *bytes {
+                let buf = if *table {
+                    &self.class_table
+                } else {
+                    &self.params
+                };
+                self.queue.write_buffer(buf, *off, bytes);
+            }
+        }
+        self.check()
+    }
+
     /// A scan kernel over every float stage and weight on the device; only
     /// one u32 per region (and the offending value) comes back. Reports
     /// what [`NonFinite::find`] reports on the full state.
-    fn find_non_finite(&mut self) -> Result<Option<NonFinite>, EngineError> {
+    fn scan_non_finite(&mut self) -> Result<Option<NonFinite>, EngineError> {
         self.check()?;
         if self.scan_regions.is_empty() {
             return Ok(None);
@@ -1730,51 +1961,85 @@ impl Engine for GpuEngine {
         Ok(None)
     }
 
+    /// [`Engine::find_non_finite`] of instance `b`: the scan kernel for a
+    /// single engine, the read-back state for a batch's instance.
+    fn find_non_finite_of(&mut self, b: usize) -> Result<Option<NonFinite>, EngineError> {
+        if self.batch == 1 {
+            return self.scan_non_finite();
+        }
+        Ok(NonFinite::find(&self.state_of(b)?))
+    }
+}
+
+fn floats(bytes: &[u8]) -> Vec<f32> {
+    bytemuck::pod_collect_to_vec(bytes)
+}
+
+/// A stage's values as read back (the refractory counter is a u32).
+fn stage_values(stage: Stage, bytes: &[u8]) -> Vec<f32> {
+    match stage {
+        Stage::Refractory => bytemuck::pod_collect_to_vec::<u8, u32>(bytes)
+            .into_iter()
+            .map(|r| r as f32)
+            .collect(),
+        _ => floats(bytes),
+    }
+}
+
+/// A single engine, or instance 0 of a batch with [`Engine::run`] running
+/// every instance ([`batch::GpuInstance`] is the per-instance handle).
+impl Engine for GpuEngine {
+    fn kind(&self) -> &'static str {
+        "gpu"
+    }
+
+    fn device_name(&self) -> String {
+        self.adapter_name.clone()
+    }
+
+    fn set_output(&mut self, area: usize, values: &[f32]) -> Result<(), EngineError> {
+        self.set_output_of(0, area, values)
+    }
+
+    fn step(&mut self, t: u64) -> Result<(), EngineError> {
+        self.run_cycles(t, t + 1)
+    }
+
+    fn run(&mut self, from: u64, to: u64) -> Result<(), EngineError> {
+        self.run_cycles(from, to)
+    }
+
+    fn parameters(&self) -> Parameters {
+        self.nets[0].parameters()
+    }
+
+    fn set_parameters(&mut self, p: &Parameters) -> Result<(), EngineError> {
+        self.set_parameters_of(0, p)
+    }
+
+    fn read_stage(&mut self, area: usize, stage: Stage) -> Result<Vec<f32>, EngineError> {
+        Ok(self.read_stages_of(0, &[(area, stage)])?.remove(0))
+    }
+
+    /// Every stage asked for in one copy and one map (one round trip).
+    fn read_stages(&mut self, items: &[(usize, Stage)]) -> Result<Vec<Vec<f32>>, EngineError> {
+        self.read_stages_of(0, items)
+    }
+
+    fn read_weights(&mut self, class: usize) -> Result<Vec<f32>, EngineError> {
+        self.read_weights_of(0, class)
+    }
+
+    fn state(&mut self) -> Result<State, EngineError> {
+        self.state_of(0)
+    }
+
+    fn find_non_finite(&mut self) -> Result<Option<NonFinite>, EngineError> {
+        self.find_non_finite_of(0)
+    }
+
     fn set_state(&mut self, state: &State) -> Result<(), EngineError> {
-        self.check()?;
-        check_state_shape(&self.net, state)?;
-        let n = self.total_nodes as usize;
-        let mut sums = vec![0f32; 2 * n];
-        let mut act = vec![0f32; n];
-        let mut out = vec![0f32; n];
-        let mut dep = vec![0f32; n];
-        let mut avg = vec![0f32; n];
-        let mut refr = vec![0u32; n];
-        for (a, st) in state.areas.iter().enumerate() {
-            let o = self.node_offset[a] as usize;
-            let m = st.nodes();
-            sums[o..o + m].copy_from_slice(&st.net_input);
-            sums[n + o..n + o + m].copy_from_slice(&st.inhibition);
-            act[o..o + m].copy_from_slice(&st.activation);
-            out[o..o + m].copy_from_slice(&st.output);
-            dep[o..o + m].copy_from_slice(&st.depression);
-            avg[o..o + m].copy_from_slice(&st.average);
-            refr[o..o + m].copy_from_slice(&st.refractory);
-        }
-        if n > 0 {
-            let s = &self.state;
-            let q = &self.queue;
-            q.write_buffer(&s.sums, 0, bytemuck::cast_slice(&sums));
-            q.write_buffer(&s.activation, 0, bytemuck::cast_slice(&act));
-            q.write_buffer(&s.output, 0, bytemuck::cast_slice(&out));
-            q.write_buffer(&s.depression, 0, bytemuck::cast_slice(&dep));
-            q.write_buffer(&s.average, 0, bytemuck::cast_slice(&avg));
-            q.write_buffer(&s.refractory, 0, bytemuck::cast_slice(&refr));
-        }
-        for (k, w) in state.weights.iter().enumerate() {
-            let mut at = 0usize;
-            let layouts = self.weight_layouts(k);
-            for ((buf, off, bytes), layout) in self.weight_regions(k).into_iter().zip(&layouts) {
-                let m = bytes as usize / 4;
-                if m > 0 {
-                    let device = layout.to_device(&w[at..at + m]);
-                    self.queue
-                        .write_buffer(&buf, off, bytemuck::cast_slice(&device));
-                }
-                at += m;
-            }
-        }
-        self.check()
+        self.set_state_of(0, state)
     }
 }
 
