@@ -529,10 +529,15 @@ pub fn profile_table(model: &str, p: &Profile) -> String {
 }
 
 /// `nsp bench --batch B`: B instances of each model grown once (as
-/// `nsp sweep` runs a topology), each on its own multi-core CPU engine fed
-/// the bench inputs, run side by side over rayon's threads. One row per
-/// model: `s_per_cycle` is wall time per instance-cycle (so `cycles/s` is
-/// instance-cycles per second over the batch).
+/// `nsp sweep` runs a topology), fed the bench inputs, one row per model
+/// and engine asked for: on `cpu` each instance on its own multi-core CPU
+/// engine, run side by side over rayon's threads; on `gpu` all of them in
+/// one batched GPU engine ([`crate::engine::gpu::batch`]), with a row for
+/// the single instance on the GPU before it (the ratio is the
+/// batch's instance-cycles/s over the single instance's cycles/s). `auto`
+/// is the GPU where `nsp run` would pick it, else the CPU. `s_per_cycle`
+/// is wall time per instance-cycle (so `cycles/s` is instance-cycles per
+/// second over the batch).
 pub fn run_batch(opts: &BenchOptions, b: usize) -> Result<Vec<BenchRow>, BenchError> {
     let paths: Vec<Option<&std::path::Path>> = if opts.models.is_empty() {
         vec![None]
@@ -551,47 +556,117 @@ pub fn run_batch(opts: &BenchOptions, b: usize) -> Result<Vec<BenchRow>, BenchEr
         let growth_s = t0.elapsed().as_secs_f64();
         let inputs = bench_inputs(&model, &net);
         let (bytes, updates) = mean_traffic(&net, opts.warmup, opts.warmup + opts.cycles);
-        let fault = |e: EngineError| BenchError::Engine(format!("{} batch {b}: {e}", model.name));
-        let mut engines = Vec::with_capacity(b);
-        for _ in 0..b {
-            let inst = crate::sweep::batch::instance(&net, &model);
-            let mut e = crate::sweep::batch::cpu_engine(inst).map_err(fault)?;
-            for (a, v) in &inputs {
-                e.set_output(*a, v).map_err(fault)?;
+        let row = |instances: usize, engine: &str, adapter: String, s: f64, probe: (f64, &str)| {
+            BenchRow {
+                model: format!("{} x{instances}", model.name),
+                engine: engine.into(),
+                adapter,
+                nodes: net.nodes(),
+                synapses: net.synapses(),
+                learning_synapses: net.learning_synapses(),
+                bytes: bytes.round() as usize,
+                growth_s,
+                s_per_cycle: s,
+                synapse_updates_per_s: updates / s,
+                gb_per_s: bytes / s / 1e9,
+                probe_gb_per_s: probe.0,
+                probe: probe.1.into(),
+                profile: None,
+                world_s_per_cycle: 0.0,
+                batch: Some(instances),
             }
-            engines.push(e);
+        };
+        let mut engines = opts.engines.clone();
+        if engines.is_empty() {
+            engines.push(Backend::Cpu);
         }
-        let (w, c) = (opts.warmup, opts.cycles);
-        engines
-            .par_iter_mut()
-            .with_max_len(1)
-            .try_for_each(|e| e.run(0, w))
-            .map_err(fault)?;
-        let t1 = Instant::now();
-        engines
-            .par_iter_mut()
-            .with_max_len(1)
-            .try_for_each(|e| e.run(w, w + c))
-            .map_err(fault)?;
-        let s = t1.elapsed().as_secs_f64() / (c.max(1) as f64 * b as f64);
-        rows.push(BenchRow {
-            model: format!("{} x{b}", model.name),
-            engine: "cpu".into(),
-            adapter: engines[0].device_name(),
-            nodes: net.nodes(),
-            synapses: net.synapses(),
-            learning_synapses: net.learning_synapses(),
-            bytes: bytes.round() as usize,
-            growth_s,
-            s_per_cycle: s,
-            synapse_updates_per_s: updates / s,
-            gb_per_s: bytes / s / 1e9,
-            probe_gb_per_s: probe,
-            probe: "host".into(),
-            profile: None,
-            world_s_per_cycle: 0.0,
-            batch: Some(b),
-        });
+        for backend in engines {
+            let on_gpu = match backend {
+                Backend::Cpu => false,
+                Backend::Gpu => true,
+                Backend::Auto => crate::engine::gpu::request_adapter().is_ok_and(|(a, _)| {
+                    a.get_info().device_type != wgpu::DeviceType::Cpu
+                        || std::env::var_os("NSP_AUTO_SOFTWARE").is_some()
+                }),
+            };
+            if !on_gpu {
+                let fault =
+                    |e: EngineError| BenchError::Engine(format!("{} batch {b}: {e}", model.name));
+                let (s, adapter) = time_cpu_batch(&model, &net, &inputs, b, opts).map_err(fault)?;
+                rows.push(row(b, "cpu", adapter, s, (probe, "host")));
+                continue;
+            }
+            let fault =
+                |e: EngineError| BenchError::Engine(format!("{} gpu batch {b}: {e}", model.name));
+            match time_gpu_batch(&model, &net, &inputs, 1, opts) {
+                Err(EngineError::NoAdapter(why)) => {
+                    eprintln!("nsp bench: {} on gpu: skipped ({why})", model.name);
+                    continue;
+                }
+                r => {
+                    let (s, adapter) = r.map_err(fault)?;
+                    rows.push(row(1, "gpu", adapter, s, (probe, "host")));
+                }
+            }
+            if b > 1 {
+                let (s, adapter) = time_gpu_batch(&model, &net, &inputs, b, opts).map_err(fault)?;
+                rows.push(row(b, "gpu", adapter, s, (probe, "host")));
+            }
+        }
     }
     Ok(rows)
+}
+
+/// Wall seconds per instance-cycle of `b` CPU instances side by side, and
+/// the engine's description.
+fn time_cpu_batch(
+    model: &Model,
+    net: &Network,
+    inputs: &[(usize, Vec<f32>)],
+    b: usize,
+    opts: &BenchOptions,
+) -> Result<(f64, String), EngineError> {
+    let mut engines = Vec::with_capacity(b);
+    for _ in 0..b {
+        let inst = crate::sweep::batch::instance(net, model);
+        let mut e = crate::sweep::batch::cpu_engine(inst)?;
+        for (a, v) in inputs {
+            e.set_output(*a, v)?;
+        }
+        engines.push(e);
+    }
+    let (w, c) = (opts.warmup, opts.cycles);
+    engines
+        .par_iter_mut()
+        .with_max_len(1)
+        .try_for_each(|e| e.run(0, w))?;
+    let t1 = Instant::now();
+    engines
+        .par_iter_mut()
+        .with_max_len(1)
+        .try_for_each(|e| e.run(w, w + c))?;
+    let s = t1.elapsed().as_secs_f64() / (c.max(1) as f64 * b as f64);
+    Ok((s, engines[0].device_name()))
+}
+
+/// Wall seconds per instance-cycle of `b` instances in one batched GPU
+/// engine (every instance fed the inputs), and the adapter's name.
+fn time_gpu_batch(
+    model: &Model,
+    net: &Network,
+    inputs: &[(usize, Vec<f32>)],
+    b: usize,
+    opts: &BenchOptions,
+) -> Result<(f64, String), EngineError> {
+    let nets = (0..b)
+        .map(|_| crate::sweep::batch::instance(net, model))
+        .collect();
+    let mut e = GpuEngine::new_batch(nets, GpuOptions::default())?;
+    for i in 0..b {
+        for (a, v) in inputs {
+            e.set_output_of(i, *a, v)?;
+        }
+    }
+    let s = time_cycles(&mut e, opts.warmup, opts.cycles)? / b as f64;
+    Ok((s, e.device_name()))
 }

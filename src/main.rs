@@ -681,10 +681,7 @@ fn inspect_cmd(
     if json {
         let mut v = nsp::inspect::describe_json(&m, &net);
         if let Some(b) = batch {
-            v["batch"] = serde_json::json!({
-                "instances": b,
-                "bytes_per_instance": nsp::sweep::batch::instance_bytes(&net),
-            });
+            v["batch"] = nsp::inspect::batch_json(&net, b as usize);
         }
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {

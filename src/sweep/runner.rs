@@ -358,8 +358,7 @@ fn run_gpu_batches(
             if opts.stop.as_ref().is_some_and(|s| s.is_raised()) {
                 return Ok(());
             }
-            let (runs, nets): (Vec<Run>, Vec<Network>) =
-                group.by_ref().take(MAX_GPU_BATCH).unzip();
+            let (runs, nets): (Vec<Run>, Vec<Network>) = group.by_ref().take(MAX_GPU_BATCH).unzip();
             let b = nets.len();
             let gpu = GpuBatch::new(nets, engine::gpu::GpuOptions::default())?;
             let note = format!("engine: gpu ({}, batch of {b})", gpu.device_name());
@@ -370,7 +369,13 @@ fn run_gpu_batches(
                     .map(|(run, handle)| {
                         let note = note.clone();
                         scope.spawn(move || {
-                            let row = run_one(run, Box::new(handle), note, &opts.out, opts.stop.as_ref())?;
+                            let row = run_one(
+                                run,
+                                Box::new(handle),
+                                note,
+                                &opts.out,
+                                opts.stop.as_ref(),
+                            )?;
                             finish(row)
                         })
                     })
@@ -384,7 +389,9 @@ fn run_gpu_batches(
                     })
                     .collect()
             });
-            results.into_iter().collect::<Result<Vec<()>, SweepError>>()?;
+            results
+                .into_iter()
+                .collect::<Result<Vec<()>, SweepError>>()?;
         }
     }
     Ok(())

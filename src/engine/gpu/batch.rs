@@ -103,7 +103,7 @@ pub fn check(nets: &[Network]) -> Result<(), EngineError> {
         };
         if dispatch_key(net) != key {
             return Err(bad(
-                "its areas, classes, schedules or switches differ".into(),
+                "its areas, classes, schedules or switches differ".into()
             ));
         }
         for (k, (c, d)) in first.classes.iter().zip(&net.classes).enumerate() {
@@ -146,9 +146,9 @@ pub fn check_dispatch_unchanged(net: &Network, p: &Parameters) -> Result<(), Eng
 
 /// Device bytes of a batch: what every instance adds and what its
 /// instances share, as [`GpuEngine`] allocates them with one row chunk
-/// per area and 256-byte record alignment (the usual adapter's; a real
-/// engine's [`GpuEngine::allocated_bytes`] may differ by the alignment
-/// padding and, for areas split into chunks, their pointer words).
+/// per area and 256-byte record alignment (the usual adapter's; for areas
+/// whose links are split into several chunks the engine adds their
+/// pointer words and records).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct BatchMemory {
     pub per_instance: usize,
@@ -156,7 +156,8 @@ pub struct BatchMemory {
 }
 
 impl BatchMemory {
-    /// Bytes of `batch` instances in one engine.
+    /// Bytes of `batch` instances in one engine (for the `batch` the
+    /// figure was made for: the records' padding depends on it).
     pub fn total(&self, batch: usize) -> usize {
         self.shared + self.per_instance * batch
     }
@@ -164,13 +165,18 @@ impl BatchMemory {
 
 /// [`BatchMemory`] of instances of `net` in a batch of `batch`.
 pub fn memory(net: &Network, batch: usize) -> BatchMemory {
-    let records = |bytes: usize| bytes.div_ceil(256) * 256;
+    let batch = batch.max(1);
+    let padded = |bytes: usize| bytes.div_ceil(256) * 256;
     let area_size = std::mem::size_of::<super::params::AreaParams>();
     let learn_size = std::mem::size_of::<super::params::LearnParams>();
     let entry_size = std::mem::size_of::<super::params::ClassEntry>();
-    // Node stages: snapshot, two sums, five stages, 4 bytes a node each.
+    // Node stages: snapshot, two sums, five stages, 4 bytes a node each;
+    // the class table.
     let mut per = 32 * net.nodes() + entry_size * net.classes.len();
     let mut shared = 0;
+    // Each chunk's B area records and each class' B learning records are
+    // padded as a whole: shared holds what the padding adds.
+    let mut records = 0;
     for (a, area) in net.areas.iter().enumerate() {
         let into: Vec<_> = net.classes.iter().filter(|c| c.to == a).collect();
         let links: usize = into.iter().map(|c| c.csr.nnz()).sum();
@@ -183,12 +189,16 @@ pub fn memory(net: &Network, batch: usize) -> BatchMemory {
         } else {
             shared += 4 * links.max(1);
         }
-        // One area record and one learning record per class, per instance
-        // (each chunk's records padded as a whole: counted at their size).
-        per += area_size + learn_size * into.len();
+        records += padded(batch * area_size) + into.len() * padded(batch * learn_size);
     }
-    // The cycle records (64 slots of 256 bytes) and the scan's slots.
-    shared += records(16) * 64 + 4 * (6 + net.classes.len());
+    per += records / batch;
+    shared += records % batch;
+    // The cycle records (64 slots of 256 bytes); a single engine's
+    // non-finite scan (every float stage and every class with links: a
+    // record and a slot each; a batch reads its instances back instead).
+    shared += 256 * 64;
+    let regions = 6 + net.classes.iter().filter(|c| c.csr.nnz() > 0).count();
+    shared += if batch == 1 { 260 * regions } else { 4 };
     BatchMemory {
         per_instance: per,
         shared,
@@ -286,7 +296,10 @@ impl GpuInstance {
         self.b
     }
 
-    fn with<T>(&self, f: impl FnOnce(&mut GpuEngine, usize) -> Result<T, EngineError>) -> Result<T, EngineError> {
+    fn with<T>(
+        &self,
+        f: impl FnOnce(&mut GpuEngine, usize) -> Result<T, EngineError>,
+    ) -> Result<T, EngineError> {
         let mut g = self.shared.lock();
         if let Some(m) = &g.fault {
             return Err(EngineError::Device(m.clone()));

@@ -925,8 +925,11 @@ impl GpuEngine {
             .map(|c| c.expect("every class has a sink"))
             .collect();
         let table_ks: Vec<usize> = {
-            let mut ks: Vec<(u32, usize)> =
-                classes.iter().enumerate().map(|(k, c)| (c.table_index, k)).collect();
+            let mut ks: Vec<(u32, usize)> = classes
+                .iter()
+                .enumerate()
+                .map(|(k, c)| (c.table_index, k))
+                .collect();
             ks.sort_unstable();
             ks.into_iter().map(|(_, k)| k).collect()
         };
@@ -1118,7 +1121,11 @@ impl GpuEngine {
             nets,
         };
         for (b, init) in inits.iter().enumerate() {
-            let w = if b == 0 { Weights::All } else { Weights::PerInstanceOnly };
+            let w = if b == 0 {
+                Weights::All
+            } else {
+                Weights::PerInstanceOnly
+            };
             engine.write_state(b, init, w)?;
         }
         engine.check()?;
@@ -1649,8 +1656,14 @@ impl GpuEngine {
         }
     }
 
-    /// [`Engine::set_output`] of instance `b`.
-    fn set_output_of(&mut self, b: usize, area: usize, values: &[f32]) -> Result<(), EngineError> {
+    /// [`Engine::set_output`] of instance `b` (a batch's instances get
+    /// their own inputs; `nsp bench --batch`).
+    pub fn set_output_of(
+        &mut self,
+        b: usize,
+        area: usize,
+        values: &[f32],
+    ) -> Result<(), EngineError> {
         self.check()?;
         self.instance_check(b)?;
         self.area_check(area)?;
@@ -1772,7 +1785,12 @@ impl GpuEngine {
 
     /// Writes instance `b`'s state; its weights only where they are its
     /// own, unless `weights` is [`Weights::All`].
-    fn write_state(&mut self, b: usize, state: &State, weights: Weights) -> Result<(), EngineError> {
+    fn write_state(
+        &mut self,
+        b: usize,
+        state: &State,
+        weights: Weights,
+    ) -> Result<(), EngineError> {
         self.check()?;
         self.instance_check(b)?;
         check_state_shape(&self.nets[b], state)?;
@@ -1839,7 +1857,10 @@ impl GpuEngine {
             if self.shared_weights(k) {
                 let now = self.read_weights_of(b, k)?;
                 let same = now.len() == state.weights[k].len()
-                    && now.iter().zip(&state.weights[k]).all(|(x, y)| x.to_bits() == y.to_bits());
+                    && now
+                        .iter()
+                        .zip(&state.weights[k])
+                        .all(|(x, y)| x.to_bits() == y.to_bits());
                 if !same {
                     return Err(EngineError::BadState(format!(
                         "class {}: the batch's instances share its weights (it does not learn); one instance cannot set them",
