@@ -15,7 +15,7 @@
 //!   class' [`LearnParams`](super::params::LearnParams) are B consecutive
 //!   records, the class table B consecutive tables; each record already
 //!   carries its instance's node, class-table and weight offsets
-//!   ([`super::InstanceAt`]), so the kernels index one instance as the
+//!   (`InstanceAt` in the engine), so the kernels index one instance as the
 //!   single engine does, after picking their record by workgroup z
 //!   (`instance_of` in common.wgsl);
 //! - a batch of one is the single engine: z = 1, offsets 0, the same

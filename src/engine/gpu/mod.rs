@@ -933,9 +933,9 @@ impl GpuEngine {
             ks.sort_unstable();
             ks.into_iter().map(|(_, k)| k).collect()
         };
-        for b in 1..nets.len() {
+        for (b, inst) in nets.iter().enumerate().skip(1) {
             for &k in &table_ks {
-                class_table.push(at(b).class(class_entry(&nets[b], &node_offset, k)));
+                class_table.push(at(b).class(class_entry(inst, &node_offset, k)));
             }
         }
         if class_table.is_empty() {
