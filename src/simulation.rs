@@ -109,6 +109,9 @@ pub struct Simulation {
     /// what an [`Observer`] reads of the world's events, since every cycle
     /// whose arm moves ends a stretch of [`Simulation::advance`].
     pub events: CycleEvents,
+    /// The model's structural plasticity (equations.md section 13), run
+    /// after the cycles it watches; `None` when no class has a rule.
+    pub plasticity: Option<crate::growth::plasticity::Plasticity>,
 }
 
 impl Simulation {
@@ -124,6 +127,16 @@ impl Simulation {
             cycle: 0,
             clamps,
             events: CycleEvents::default(),
+            plasticity: crate::growth::plasticity::Plasticity::of(model),
+        }
+    }
+
+    /// `net` (the network the engine was built from) with the links the
+    /// engine holds now: plasticity may have rewired some classes.
+    pub fn network_now<'n>(&self, net: &'n Network) -> std::borrow::Cow<'n, Network> {
+        match &self.plasticity {
+            Some(p) => std::borrow::Cow::Owned(p.network(net)),
+            None => std::borrow::Cow::Borrowed(net),
         }
     }
 
@@ -208,11 +221,14 @@ impl Simulation {
             self.apply_clamps(t0)?;
         }
         // The cycles after it whose input phase only moves the objects
-        // (clamps are applied between every two cycles).
+        // (clamps are applied between every two cycles, plasticity after
+        // every cycle it watches).
+        let watched = |t: u64| self.plasticity.as_ref().is_some_and(|p| p.watches(t));
         let mut last = t0;
         while last + 1 < end
             && !clamped
             && !observed(last)
+            && !watched(last)
             && !self.world.arm_fires(last)
             && !self.world.input_fires(last + 1)
         {
@@ -232,6 +248,10 @@ impl Simulation {
                 let out = self.engine.read_stage(sender, Stage::Output)?;
                 events.arm = self.world.output_effect(&out);
             }
+        }
+        // 4b. Structural plasticity between this cycle and the next.
+        if let Some(p) = self.plasticity.as_mut() {
+            p.after_cycle(last, self.engine.as_mut())?;
         }
         self.cycle = last + 1;
         self.events = events.clone();

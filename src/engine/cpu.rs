@@ -308,4 +308,11 @@ impl Engine for CpuEngine {
         }
         Ok(())
     }
+
+    fn set_class_links(&mut self, class: usize, csr: &crate::csr::Csr) -> Result<(), EngineError> {
+        super::check_class_links(&self.net, class, csr)?;
+        // Every step reads the CSR afresh; nothing else depends on it.
+        self.net.classes[class].csr = csr.clone();
+        Ok(())
+    }
 }

@@ -74,11 +74,59 @@ pub trait Engine: Send {
     /// round trip. Errors (changing nothing) if they do not fit the
     /// network ([`Parameters::check`]).
     fn set_parameters(&mut self, p: &Parameters) -> Result<(), EngineError>;
+    /// Replaces class `class`' links, topology and weights, from the next
+    /// cycle on (structural plasticity, equations.md section 13); the rest
+    /// of the state is kept. `csr` must have the class' shape
+    /// ([`check_class_links`]). Engines that cannot refuse.
+    fn set_class_links(&mut self, class: usize, csr: &crate::csr::Csr) -> Result<(), EngineError> {
+        let _ = (class, csr);
+        Err(EngineError::BadState(format!(
+            "the {} engine cannot replace a class' links",
+            self.kind()
+        )))
+    }
     /// The first NaN or infinity in any stage or weight, if there is one.
     /// Engines override this with something cheaper than a full readback.
     fn find_non_finite(&mut self) -> Result<Option<NonFinite>, EngineError> {
         Ok(NonFinite::find(&self.state()?))
     }
+}
+
+/// Checks that `csr` can replace class `class`' links in `net`: the same
+/// rows and columns, consistent row pointers, columns in range, a weight
+/// per link.
+pub fn check_class_links(
+    net: &crate::network::Network,
+    class: usize,
+    csr: &crate::csr::Csr,
+) -> Result<(), EngineError> {
+    let bad = |m: String| Err(EngineError::BadState(m));
+    let Some(c) = net.classes.get(class) else {
+        return bad(format!("no class {class}"));
+    };
+    if csr.rows != c.csr.rows || csr.cols != c.csr.cols {
+        return bad(format!(
+            "class {} is {}x{}, new links {}x{}",
+            c.name, c.csr.rows, c.csr.cols, csr.rows, csr.cols
+        ));
+    }
+    let rp = &csr.row_ptr;
+    if rp.len() != csr.rows + 1 || rp[0] != 0 || rp.windows(2).any(|w| w[0] > w[1]) {
+        return bad(format!("class {}: inconsistent row pointers", c.name));
+    }
+    let n = csr.nnz();
+    if csr.col_idx.len() != n || csr.weights.len() != n {
+        return bad(format!(
+            "class {}: {n} links, {} columns, {} weights",
+            c.name,
+            csr.col_idx.len(),
+            csr.weights.len()
+        ));
+    }
+    if csr.col_idx.iter().any(|&j| j as usize >= csr.cols) {
+        return bad(format!("class {}: a column outside the source area", c.name));
+    }
+    Ok(())
 }
 
 /// Where a NaN or infinity was found.

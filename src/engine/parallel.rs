@@ -1361,6 +1361,21 @@ impl Engine for ParallelEngine {
         Ok(())
     }
 
+    fn set_class_links(&mut self, class: usize, csr: &crate::csr::Csr) -> Result<(), EngineError> {
+        super::check_class_links(&self.net, class, csr)?;
+        // The work split, the transposed layouts and the per-class tables
+        // all derive from the links: the engine is built again around the
+        // new network (rare: once per plasticity event), keeping the node
+        // state, the parameters (held in the network) and the profiling.
+        let mut net = self.net.clone();
+        net.classes[class].csr = csr.clone();
+        let mut fresh = ParallelEngine::try_new(net, self.opts)?;
+        fresh.areas = std::mem::take(&mut self.areas);
+        fresh.counters = self.counters.take();
+        *self = fresh;
+        Ok(())
+    }
+
     fn find_non_finite(&mut self) -> Result<Option<NonFinite>, EngineError> {
         // `nsp run`'s guard asks this every 16 cycles, and nearly always
         // the answer is no: one branch-free pass over every float stage

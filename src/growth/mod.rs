@@ -17,6 +17,7 @@ pub mod calibration;
 pub mod connectivity;
 pub mod estimate;
 pub mod parameters;
+pub mod plasticity;
 
 pub use parameters::parameters_for;
 
@@ -105,7 +106,7 @@ enum Route {
 }
 
 /// What growth needs of a gross-link besides its pattern.
-struct Plan {
+pub(crate) struct Plan {
     key: [u8; 32],
     mode: GrowthMode,
     route: Route,
@@ -125,6 +126,35 @@ fn link_key(seed: u64, link: usize) -> [u8; 32] {
     key
 }
 
+/// The ChaCha8 key of plasticity event `event` (the cycle it follows) of
+/// gross-link `link`: its own stream family, distinct from the growth key
+/// and from every other event's.
+pub(crate) fn event_key(seed: u64, link: usize, event: u64) -> [u8; 32] {
+    link_key(splitmix(seed ^ 0x706c_6173_7469_6363) ^ splitmix(event), link)
+}
+
+/// Gross-link `li`'s pattern and plan under key `key`, handed to `user`.
+pub(crate) fn with_link_pattern<U: PatternUse>(
+    model: &Model,
+    li: usize,
+    key: [u8; 32],
+    user: U,
+) -> Result<U::Out, GrowthError> {
+    let link = &model.links[li];
+    let from = area_index(model, li, &link.from, "from")?;
+    let to = area_index(model, li, &link.to, "to")?;
+    let ends = (&model.areas[from], &model.areas[to], from == to);
+    with_pattern(model, li, ends, key, user)
+}
+
+/// Grows gross-link `li` of a validated model alone, as [`grow`] does:
+/// one CSR per class (the topology a plastic class starts from).
+pub fn grow_gross_link(model: &Model, li: usize) -> Result<Vec<Csr>, GrowthError> {
+    let key = link_key(model.seed, li);
+    let link = &model.links[li];
+    with_link_pattern(model, li, key, GrowAll { li, link })
+}
+
 fn splitmix(x: u64) -> u64 {
     let mut z = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
     z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
@@ -139,6 +169,28 @@ fn invalid(li: usize, field: &str, message: String) -> GrowthError {
     }
 }
 
+/// Something done with a gross-link's candidate pattern: growing all its
+/// rows ([`GrowAll`]) or regrowing some rows at a plasticity event
+/// ([`plasticity`]). One place builds the pattern, so both grow by the same
+/// connectivity function.
+pub(crate) trait PatternUse {
+    type Out;
+    fn using<P: Pattern>(self, plan: &Plan, pat: &P) -> Result<Self::Out, GrowthError>;
+}
+
+/// Initial growth: every row, one CSR per class.
+struct GrowAll<'a> {
+    li: usize,
+    link: &'a GrossLink,
+}
+
+impl PatternUse for GrowAll<'_> {
+    type Out = Vec<Csr>;
+    fn using<P: Pattern>(self, plan: &Plan, pat: &P) -> Result<Vec<Csr>, GrowthError> {
+        run(self.li, self.link, plan, pat)
+    }
+}
+
 /// Grows one gross-link: one CSR per class, in class order.
 fn grow_link(
     model: &Model,
@@ -148,13 +200,27 @@ fn grow_link(
     to: &Area,
     same: bool,
 ) -> Result<Vec<Csr>, GrowthError> {
+    let key = link_key(model.seed, li);
+    with_pattern(model, li, (from, to, same), key, GrowAll { li, link })
+}
+
+/// Builds gross-link `li`'s pattern and plan (random stream key `key`) and
+/// hands them to `user`.
+pub(crate) fn with_pattern<U: PatternUse>(
+    model: &Model,
+    li: usize,
+    (from, to, same): (&Area, &Area, bool),
+    key: [u8; 32],
+    user: U,
+) -> Result<U::Out, GrowthError> {
+    let link = &model.links[li];
     let class_of = |s: Sign| link.classes.iter().position(|c| c.sign == s);
     let signed = Route::Signed {
         exc: class_of(Sign::Excitatory),
         inh: class_of(Sign::Inhibitory),
     };
     let plan = Plan {
-        key: link_key(model.seed, li),
+        key,
         mode: link.growth,
         route: match link.connectivity {
             Connectivity::OneToOne { .. }
@@ -194,11 +260,7 @@ fn grow_link(
                 Connectivity::Gaussian { .. } => f(*peak),
                 _ => -f(*peak),
             };
-            run(
-                li,
-                link,
-                &plan,
-                &Spatial::new(Gauss { amp }, x, y, to, from, range),
+            user.using(&plan, &Spatial::new(Gauss { amp }, x, y, to, from, range),
             )
         }
         Connectivity::LateralInhibition {
@@ -210,7 +272,7 @@ fn grow_link(
             let (x, y, range) = spatial([Some(f(*sigma_e)), Some(f(*sigma_i))])?;
             let q = (f(*sigma_e) / f(*sigma_i)).powi(2);
             let k = DiffOfGauss { peak: f(*peak), q };
-            run(li, link, &plan, &Spatial::new(k, x, y, to, from, range))
+            user.using(&plan, &Spatial::new(k, x, y, to, from, range))
         }
         Connectivity::LateralInhibitionRings {
             radii,
@@ -222,7 +284,7 @@ fn grow_link(
                 outer2: radii.iter().map(|&r| (f(r) * range).powi(2)).collect(),
                 probabilities: probabilities.iter().map(|&p| f(p)).collect(),
             };
-            run(li, link, &plan, &Spatial::new(k, x, y, to, from, range))
+            user.using(&plan, &Spatial::new(k, x, y, to, from, range))
         }
         Connectivity::OneToOne { probability } => {
             let p = OneToOne {
@@ -230,7 +292,7 @@ fn grow_link(
                 cols: from.nodes(),
                 p: f(*probability),
             };
-            run(li, link, &plan, &p)
+            user.using(&plan, &p)
         }
         Connectivity::Full { probability } => {
             let p = Full {
@@ -238,7 +300,7 @@ fn grow_link(
                 cols: from.nodes(),
                 p: f(*probability),
             };
-            run(li, link, &plan, &p)
+            user.using(&plan, &p)
         }
         Connectivity::Segmented { axis, probability } => {
             let p = f(*probability);
@@ -249,7 +311,7 @@ fn grow_link(
                     axis: *axis,
                     n: to.nodes(),
                 };
-                run(li, link, &plan, &Segmented::ToSmall { stripes, p })
+                user.using(&plan, &Segmented::ToSmall { stripes, p })
             } else {
                 let stripes = Stripes {
                     big_w: to.width(),
@@ -257,7 +319,7 @@ fn grow_link(
                     axis: *axis,
                     n: from.nodes(),
                 };
-                run(li, link, &plan, &Segmented::ToBig { stripes, p })
+                user.using(&plan, &Segmented::ToBig { stripes, p })
             }
         }
     }
@@ -365,9 +427,37 @@ fn grow_rows<P: Pattern>(
         })
         .collect();
     for row in rows {
-        let mut rng = ChaCha8Rng::from_seed(plan.key);
-        rng.set_stream(row as u64);
-        let skip = if plan.no_self { row as u32 } else { u32::MAX };
+        let mut rng = row_rng(plan.key, row);
+        row_candidates(plan, pat, row, &mut rng, |k, col, w| {
+            let b = &mut out[k];
+            b.cols.push(col);
+            b.weights.push(w);
+        });
+        for b in out.iter_mut() {
+            b.ends.push(b.cols.len());
+        }
+    }
+    out
+}
+
+/// The random stream of sink row `row` under key `key`.
+pub(crate) fn row_rng(key: [u8; 32], row: usize) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::from_seed(key);
+    rng.set_stream(row as u64);
+    rng
+}
+
+/// The links row `row` grows, drawn from `rng`: `emit(class, column,
+/// weight)` for each candidate that grows, in the pattern's order. Every
+/// candidate draws as growth does, whichever class it routes to.
+pub(crate) fn row_candidates<P: Pattern>(
+    plan: &Plan,
+    pat: &P,
+    row: usize,
+    rng: &mut ChaCha8Rng,
+    mut emit: impl FnMut(usize, u32, f32),
+) {
+    let skip = if plan.no_self { row as u32 } else { u32::MAX };
         pat.for_each(row, |col, p| {
             if col == skip {
                 return;
@@ -395,13 +485,6 @@ fn grow_rows<P: Pattern>(
                 GrowthMode::Probabilistic => w,
                 GrowthMode::Weighted => (w as f64 * a) as f32,
             };
-            let b = &mut out[k];
-            b.cols.push(col);
-            b.weights.push(w);
+            emit(k, col, w);
         });
-        for b in out.iter_mut() {
-            b.ends.push(b.cols.len());
-        }
-    }
-    out
 }

@@ -507,6 +507,45 @@ pub struct LinkClass {
     pub gain: f32,
     #[serde(default)]
     pub learn: Option<Learn>,
+    /// Structural plasticity (equations.md section 13); absent = the links
+    /// stay as grown.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plasticity: Option<Plasticity>,
+}
+
+/// Structural plasticity of a class (equations.md section 13): on its
+/// schedule, links whose weight stayed below `prune_below` for `for_cycles`
+/// cycles die, and new ones grow by the class' connectivity function up to
+/// a fan-in budget.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Plasticity {
+    /// The rewiring events (after the cycles it fires on); its span
+    /// `[start, end]` is the development period over which weights are
+    /// watched.
+    pub schedule: Schedule,
+    /// theta_P: a link is "below" in a cycle when c_ij < theta_P.
+    #[serde(default = "d_prune_below")]
+    pub prune_below: f32,
+    /// n_P: consecutive cycles below that make a link die.
+    #[serde(default = "d_for_cycles")]
+    pub for_cycles: u32,
+    /// B: most links per sink node after an event; `None` = no budget.
+    #[serde(default)]
+    pub fan_in: Option<u32>,
+    /// G: most links grown per sink node per event.
+    #[serde(default)]
+    pub grow_per_event: u32,
+    /// c_new: the weight of a grown link; `None` = as growth draws it.
+    #[serde(default)]
+    pub initial_weight: Option<f32>,
+}
+
+fn d_prune_below() -> f32 {
+    0.05
+}
+fn d_for_cycles() -> u32 {
+    100
 }
 
 fn d_sign() -> Sign {

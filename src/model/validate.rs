@@ -426,6 +426,22 @@ fn check_class(path: &str, c: &LinkClass) -> R {
             );
         }
     }
+    if let Some(p) = &c.plasticity {
+        check_plasticity(&format!("{path}.plasticity"), p)?;
+    }
+    Ok(())
+}
+
+/// Equations.md section 13's ranges.
+fn check_plasticity(path: &str, p: &crate::model::Plasticity) -> R {
+    check_schedule(&format!("{path}.schedule"), &p.schedule)?;
+    check_range(&format!("{path}.prune_below"), p.prune_below, 0.0, 1.0)?;
+    if p.for_cycles == 0 {
+        return err(format!("{path}.for_cycles"), "must be at least 1 (got 0)");
+    }
+    if let Some(w) = p.initial_weight {
+        check_range(&format!("{path}.initial_weight"), w, 0.0, 1.0)?;
+    }
     Ok(())
 }
 

@@ -433,6 +433,10 @@ pub struct GpuEngine {
     found: wgpu::Buffer,
     /// Bytes of every device buffer the engine holds.
     device_bytes: u64,
+    /// Each class' columns as the network had them (shared with the
+    /// caller's topology, so no second copy): what
+    /// [`Engine::set_class_links`] builds the engine again from.
+    host_cols: Vec<Arc<[u32]>>,
 }
 
 fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
@@ -951,6 +955,7 @@ impl GpuEngine {
         // The device holds the links now; the host keeps each class' row
         // pointers (shapes, the sliced layouts) and nothing per link.
         let init = initial_state(&net);
+        let host_cols = net.classes.iter().map(|c| c.csr.col_idx.clone()).collect();
         for c in &mut net.classes {
             c.csr.col_idx = Vec::new().into();
             c.csr.weights = Vec::new();
@@ -984,6 +989,7 @@ impl GpuEngine {
             bind_scan_params,
             found,
             device_bytes: device_bytes.get(),
+            host_cols,
             net,
         };
         engine.set_state(&init)?;
@@ -1593,6 +1599,29 @@ impl Engine for GpuEngine {
             bufs.iter().map(|(b, o, n)| (b, *o, *n)).collect();
         let bytes = self.read_regions(&regions)?;
         Ok(self.weights_from_device(class, &bytes))
+    }
+
+    fn set_class_links(&mut self, class: usize, csr: &crate::csr::Csr) -> Result<(), EngineError> {
+        self.check()?;
+        super::check_class_links(&self.net, class, csr)?;
+        // The simplest correct way: the links of a sink area are packed
+        // together per row chunk, so the engine is built again (buffers,
+        // bind groups, parameter records) from the network with the new
+        // class, and the state is uploaded to it. Rare: once per
+        // plasticity event.
+        let mut state = self.state()?;
+        let mut net = self.net.clone();
+        for ((c, cols), w) in net.classes.iter_mut().zip(&self.host_cols).zip(&state.weights) {
+            c.csr.col_idx = cols.clone();
+            c.csr.weights = w.clone();
+        }
+        net.classes[class].csr = csr.clone();
+        state.weights[class] = csr.weights.clone();
+        let (adapter, name) = request_adapter()?;
+        let mut fresh = GpuEngine::with_adapter(net, self.opts.clone(), adapter, name)?;
+        fresh.set_state(&state)?;
+        *self = fresh;
+        Ok(())
     }
 
     fn state(&mut self) -> Result<State, EngineError> {
