@@ -318,6 +318,9 @@ struct Job<'a> {
     t0: Instant,
     /// The cycles whose weights `--weights-every` saved so far.
     weights_saved: RefCell<Vec<u64>>,
+    /// Per plastic class, `[cycle, links]` after each event (set when the
+    /// simulation ends).
+    link_counts: RefCell<Option<std::collections::BTreeMap<String, Vec<[u64; 2]>>>>,
 }
 
 /// Runs a whole job: grow, simulate, record, draw, write the manifest.
@@ -353,6 +356,19 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
     if !opts.quiet {
         eprintln!("nsp: {note}");
     }
+    if let Some((_, ck)) = &resume {
+        // Rewired classes first: the state's weights are laid out by them.
+        for c in &ck.plasticity {
+            if let Some(t) = &c.topology {
+                let csr = crate::csr::Csr {
+                    cols: net.classes.get(c.class).map_or(0, |n| n.csr.cols),
+                    weights: ck.state.weights.get(c.class).cloned().unwrap_or_default(),
+                    ..t.clone()
+                };
+                engine.set_class_links(c.class, &csr)?;
+            }
+        }
+    }
     if let Some((path, ck)) = &resume {
         engine.set_state(&ck.state)?;
         ck.switches.apply(&mut *engine)?;
@@ -366,6 +382,9 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
     }
     let mut sim = Simulation::new(&model, engine);
     sim.cycle = start;
+    if let (Some((_, ck)), Some(p)) = (&resume, sim.plasticity.as_mut()) {
+        p.restore(&ck.plasticity, &net)?;
+    }
     if let Some((path, ck)) = &resume {
         sim.world.try_set_state(&ck.world).map_err(|e| {
             crate::record::checkpoint::CheckpointError::Invalid {
@@ -397,6 +416,7 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
         growth_s,
         t0,
         weights_saved: RefCell::new(Vec::new()),
+        link_counts: RefCell::new(None),
     };
     write_manifest(&job, &Ending::Running)?;
     match simulate(&job, &mut sim) {
@@ -540,11 +560,20 @@ fn simulate_observed(job: &Job, sim: &mut Simulation) -> Result<Ending, RunError
             checkpoint: checkpointer.last.clone(),
         })
     };
-    write_weights(&out.join("links/final"), net, sim.engine.as_mut())?;
+    // Plasticity may have rewired classes: their final weights are laid out
+    // by the links the engine holds now.
+    let now = sim.network_now(net).into_owned();
+    *job.link_counts.borrow_mut() = sim.plasticity.as_ref().map(|p| {
+        p.classes
+            .iter()
+            .map(|c| (net.classes[c.class].name.clone(), c.link_counts.clone()))
+            .collect()
+    });
+    write_weights(&out.join("links/final"), &now, sim.engine.as_mut())?;
     let frames = drawer.as_ref().map_or(0, |d| d.frames());
     if let Some(d) = drawer {
         d.finish()?;
-        crate::draw::weight_figures(&out.join("figures"), net, sim.engine.as_mut(), "final")?;
+        crate::draw::weight_figures(&out.join("figures"), &now, sim.engine.as_mut(), "final")?;
     }
     let finished = Finished {
         cycles_run: sim.cycle - job.start,
@@ -635,6 +664,7 @@ fn write_manifest(job: &Job, ending: &Ending) -> Result<(), RunError> {
                 .collect(),
             cycles: job.weights_saved.borrow().clone(),
         }),
+        link_counts: job.link_counts.borrow().clone(),
     };
     let text = manifest
         .to_json()

@@ -36,6 +36,7 @@ use thiserror::Error;
 
 pub mod bubbles;
 pub mod calibration;
+pub mod development;
 pub mod metrics;
 pub mod neurobot1;
 pub mod neurobot2;
@@ -116,6 +117,7 @@ pub const NAMES: &[&str] = &[
     "neurobot2",
     "thesis_calibration",
     "calibration",
+    "development",
 ];
 
 /// How an experiment runs over seeds.
@@ -201,6 +203,14 @@ pub fn spec(name: &str) -> Result<Spec, ExperimentError> {
             marks: calibration::MARKS,
             seed_changes: "the model seed: the growth of every gross-link and the noise",
             run: calibration::run,
+            finish: None,
+        },
+        "development" => Spec {
+            default_seed: development::DEFAULT_SEED,
+            quick_seeds: 2,
+            marks: development::MARKS,
+            seed_changes: "the model seed: the random growth and initial weights of the retina->map links, the blobs' places",
+            run: development::run,
             finish: None,
         },
         other => return Err(ExperimentError::Unknown(other.to_string())),

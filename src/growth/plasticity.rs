@@ -292,6 +292,27 @@ impl Plasticity {
         Ok(())
     }
 
+    /// Continues from a checkpoint: its plastic classes' state (topology,
+    /// counters, link counts), each topology's column count from `net`.
+    /// Refuses classes that are not this model's plastic ones.
+    pub fn restore(&mut self, saved: &[ClassState], net: &Network) -> Result<(), EngineError> {
+        let mine: Vec<usize> = self.classes.iter().map(|c| c.class).collect();
+        let theirs: Vec<usize> = saved.iter().map(|c| c.class).collect();
+        if mine != theirs {
+            return Err(EngineError::BadState(format!(
+                "the checkpoint's plastic classes {theirs:?} are not the model's {mine:?}"
+            )));
+        }
+        for (c, s) in self.classes.iter_mut().zip(saved) {
+            let mut s = s.clone();
+            if let (Some(t), Some(n)) = (s.topology.as_mut(), net.classes.get(s.class)) {
+                t.cols = n.csr.cols;
+            }
+            *c = s;
+        }
+        Ok(())
+    }
+
     /// `net` with each plastic class' current topology (weights empty):
     /// what the weights an engine holds now are laid out by.
     pub fn network(&self, net: &Network) -> Network {

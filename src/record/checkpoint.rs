@@ -15,6 +15,7 @@
 use super::npy::{self, NpyError};
 use super::npz::{self, NpzError};
 use crate::engine::{Engine, EngineError};
+use crate::growth::plasticity::ClassState;
 use crate::model::{Model, ModelError};
 use crate::network::{Network, Parameters};
 use crate::state::{AreaState, Stage, State};
@@ -96,6 +97,11 @@ pub struct Header {
     /// The run-time switches (absent in older checkpoints: all on).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub switches: Option<Switches>,
+    /// Each plastic class' index and link counts (equations.md section
+    /// 13); its topology is its `links/` file, its counters
+    /// `links/LINK.CLASS.below.npy`. Absent for models without plasticity.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plasticity: Option<Vec<ClassState>>,
 }
 
 /// The run-time switches of a network (equations.md section 8), in
@@ -166,6 +172,10 @@ pub struct Checkpoint {
     /// The run-time switches when it was written; resuming applies them
     /// ([`Switches::apply`]).
     pub switches: Switches,
+    /// The plastic classes' state (topology from `structure`, counters,
+    /// link counts); empty without plasticity. Resuming hands each class'
+    /// links to the engine and the rest to the simulation.
+    pub plasticity: Vec<ClassState>,
 }
 
 /// The directory name of the checkpoint taken before cycle `cycle` in a
@@ -247,6 +257,19 @@ pub fn write_at_switched(
     world: &WorldState,
     switches: &Switches,
 ) -> Result<(), CheckpointError> {
+    write_at_plastic(dir, model, net, (cycle, state, world), switches, &[])
+}
+
+/// [`write_at_switched`] with the plastic classes' state (`net` then holds
+/// their current topology: `Simulation::network_now`).
+pub fn write_at_plastic(
+    dir: &Path,
+    model: &Model,
+    net: &Network,
+    (cycle, state, world): (u64, &State, &WorldState),
+    switches: &Switches,
+    plastic: &[ClassState],
+) -> Result<(), CheckpointError> {
     if let Some(bad) = crate::engine::NonFinite::find(state) {
         return Err(invalid(
             dir,
@@ -275,7 +298,7 @@ pub fn write_at_switched(
             "exists; move it away (a checkpoint is written through this temporary name)",
         ));
     }
-    let written = write_files(&tmp, model, net, cycle, state, world, switches)
+    let written = write_files(&tmp, model, net, (cycle, state, world), switches, plastic)
         .and_then(|_| std::fs::rename(&tmp, dir).map_err(io(dir)));
     if written.is_err() {
         let _ = std::fs::remove_dir_all(&tmp);
@@ -288,10 +311,9 @@ fn write_files(
     tmp: &Path,
     model: &Model,
     net: &Network,
-    cycle: u64,
-    state: &State,
-    world: &WorldState,
+    (cycle, state, world): (u64, &State, &WorldState),
     switches: &Switches,
+    plastic: &[ClassState],
 ) -> Result<(), CheckpointError> {
     std::fs::create_dir_all(tmp.join("areas")).map_err(io(tmp))?;
     std::fs::create_dir_all(tmp.join("links")).map_err(io(tmp))?;
@@ -319,7 +341,18 @@ fn write_files(
             w,
         )?;
     }
+    for c in plastic {
+        let (name, n) = (&net.classes[c.class].name, net.classes[c.class].csr.nnz());
+        // Before the first watched cycle no link has been counted yet.
+        let z: Vec<i64> = if c.below.len() == n {
+            c.below.iter().map(|&z| z as i64).collect()
+        } else {
+            vec![0; n]
+        };
+        npy::write_i64(&tmp.join(format!("links/{name}.below.npy")), &[n], &z)?;
+    }
     let header = Header {
+        plasticity: (!plastic.is_empty()).then(|| plastic.to_vec()),
         format: FORMAT.into(),
         version: VERSION,
         cycle,
@@ -493,7 +526,9 @@ pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
             ),
         ));
     }
+    let plasticity = read_plasticity(&dir, &header, &structure)?;
     Ok(Checkpoint {
+        plasticity,
         switches,
         cycle: header.cycle,
         model,
@@ -502,6 +537,47 @@ pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
         shape: header.network,
         structure,
     })
+}
+
+/// The plastic classes' state of a checkpoint: counters from their
+/// `.below.npy` files, topology from their links.
+fn read_plasticity(
+    dir: &Path,
+    header: &Header,
+    structure: &[(Vec<u32>, Vec<u32>)],
+) -> Result<Vec<ClassState>, CheckpointError> {
+    let hpath = dir.join("checkpoint.json");
+    let mut out = Vec::new();
+    for c in header.plasticity.iter().flatten() {
+        let (Some((name, nnz)), Some((indptr, indices))) =
+            (header.network.classes.get(c.class), structure.get(c.class))
+        else {
+            return Err(invalid(
+                &hpath,
+                format!("plasticity: no class {}", c.class),
+            ));
+        };
+        let p = dir.join(format!("links/{name}.below.npy"));
+        let z = read_array::<i64>(&p)?;
+        if z.data.len() != *nnz || z.data.iter().any(|&x| !(0..=u32::MAX as i64).contains(&x)) {
+            return Err(invalid(&p, "counters of the wrong size or range"));
+        }
+        out.push(ClassState {
+            class: c.class,
+            // Its columns' range is the network's: the resuming run sets
+            // `cols` from the grown class and the engine checks the links.
+            topology: Some(crate::csr::Csr {
+                rows: indptr.len().saturating_sub(1),
+                cols: 0,
+                row_ptr: indptr.clone().into(),
+                col_idx: indices.clone().into(),
+                weights: Vec::new(),
+            }),
+            below: z.data.into_iter().map(|x| x as u32).collect(),
+            link_counts: c.link_counts.clone(),
+        });
+    }
+    Ok(out)
 }
 
 /// The first difference between a checkpoint's network (`ck`) and the grown
@@ -545,13 +621,25 @@ fn shape_difference(ck: &NetworkShape, net: &NetworkShape) -> Option<String> {
 /// Checks that a checkpoint belongs to this (re-grown) network; the error
 /// says what differs.
 pub fn check_fits(ck: &Checkpoint, net: &Network, path: &Path) -> Result<(), CheckpointError> {
-    if let Some(d) = shape_difference(&ck.shape, &NetworkShape::of(net)) {
+    // A plastic class' links are the checkpoint's own (rewired); its shape
+    // is checked when the engine takes them.
+    let plastic = |k: usize| ck.plasticity.iter().any(|c| c.class == k);
+    let mut grown = NetworkShape::of(net);
+    for (k, c) in grown.classes.iter_mut().enumerate() {
+        if let (true, Some(x)) = (plastic(k), ck.shape.classes.get(k)) {
+            c.1 = x.1;
+        }
+    }
+    if let Some(d) = shape_difference(&ck.shape, &grown) {
         return Err(invalid(
             path,
             format!("the checkpoint belongs to another model: {d}"),
         ));
     }
-    for (c, (indptr, indices)) in net.classes.iter().zip(&ck.structure) {
+    for (k, (c, (indptr, indices))) in net.classes.iter().zip(&ck.structure).enumerate() {
+        if plastic(k) {
+            continue;
+        }
         if c.csr.row_ptr[..] != indptr[..] || c.csr.col_idx[..] != indices[..] {
             let rows = indptr.len().min(c.csr.row_ptr.len()).saturating_sub(1);
             let row = (0..rows)

@@ -94,6 +94,11 @@ pub struct Manifest {
     /// With `--weights-every`: the weights saved during the run.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub weights_over_time: Option<WeightsOverTime>,
+    /// Structural plasticity (equations.md section 13): per plastic class
+    /// `LINK.CLASS`, `[cycle, links]` after each event of the run (a
+    /// resumed run starts with the events before its checkpoint).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub link_counts: Option<std::collections::BTreeMap<String, Vec<[u64; 2]>>>,
 }
 
 /// The weights `nsp run --weights-every N` saved: `links/cycle_C/LINK.CLASS.npz`

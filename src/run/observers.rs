@@ -174,14 +174,18 @@ impl Checkpointer<'_> {
         // switches are all on): learning or updating turned off through
         // the library stays off on resume.
         let switches = crate::record::checkpoint::Switches::of(&sim.engine.parameters());
-        let path = crate::record::checkpoint::write_switched(
-            &self.dir,
+        // Rewired classes are written with the links the engine holds.
+        let net = sim.network_now(self.net);
+        let plastic = sim.plasticity.as_ref().map_or(&[][..], |p| &p.classes[..]);
+        let name = crate::record::checkpoint::dir_name(snap.cycle, self.end);
+        let path = self.dir.join(name);
+        crate::record::checkpoint::write_at_plastic(
+            &path,
             self.model,
-            self.net,
-            (snap.cycle, self.end),
-            &snap.state,
-            &snap.world,
+            &net,
+            (snap.cycle, &snap.state, &snap.world),
             &switches,
+            plastic,
         )?;
         self.last = Some(path);
         *self.snapshot.borrow_mut() = snap;
