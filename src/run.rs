@@ -481,7 +481,9 @@ fn simulate(job: &Job, sim: &mut Simulation) -> Result<Ending, RunError> {
 
 fn simulate_observed(job: &Job, sim: &mut Simulation) -> Result<Ending, RunError> {
     let (opts, net, out) = (job.opts, job.net, job.out);
-    write_weights(&out.join("links/initial"), net, sim.engine.as_mut())?;
+    // A resumed plastic run starts from its checkpoint's links.
+    let start_net = sim.network_now(net).into_owned();
+    write_weights(&out.join("links/initial"), &start_net, sim.engine.as_mut())?;
     let mut recorder = if job.record.is_empty() {
         None
     } else {
@@ -496,7 +498,12 @@ fn simulate_observed(job: &Job, sim: &mut Simulation) -> Result<Ending, RunError
     let mut drawer = if opts.no_frames {
         None
     } else {
-        crate::draw::weight_figures(&out.join("figures"), net, sim.engine.as_mut(), "initial")?;
+        crate::draw::weight_figures(
+            &out.join("figures"),
+            &start_net,
+            sim.engine.as_mut(),
+            "initial",
+        )?;
         Some(crate::draw::FrameDrawer::new(job.model, net, out))
     };
     let end = job.start + job.cycles;

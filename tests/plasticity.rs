@@ -151,7 +151,9 @@ fn rewiring_happens_and_the_other_class_keeps_its_links() {
     assert_eq!(counts.last().unwrap()[1] as usize, links[0].nnz());
     assert_ne!(links[0].col_idx, net.classes[0].csr.col_idx, "no rewiring");
     assert!(
-        counts.iter().any(|c| (c[1] as usize) < net.classes[0].csr.nnz()),
+        counts
+            .iter()
+            .any(|c| (c[1] as usize) < net.classes[0].csr.nnz()),
         "no attrition: {counts:?}"
     );
     assert_eq!(links[1].row_ptr, net.classes[1].csr.row_ptr);
@@ -180,7 +182,11 @@ fn engines_give_the_reference_links() {
                     run(&m, Box::new(e), CYCLES)
                 });
                 let got = links_now(&mut sim, &net);
-                assert_eq!(first_link_difference(&want, &got), None, "{threads} threads");
+                assert_eq!(
+                    first_link_difference(&want, &got),
+                    None,
+                    "{threads} threads"
+                );
                 assert_eq!(first_weight_difference(&want, &got, 0.0), None);
                 assert_eq!(
                     sim.plasticity.as_ref().unwrap().classes[0].link_counts,
@@ -291,7 +297,10 @@ fn growth_is_the_connectivity_function_and_keeps_the_budget() {
         let (x, y) = ((i % 8) as f64, (i / 8) as f64);
         for &c in &cols {
             let (u, v) = ((c % 8) as f64, (c / 8) as f64);
-            assert!((x - u).abs() <= 3.0 && (y - v).abs() <= 3.0, "row {i} col {c}");
+            assert!(
+                (x - u).abs() <= 3.0 && (y - v).abs() <= 3.0,
+                "row {i} col {c}"
+            );
         }
     }
     // Deterministic, and another event draws other links.
@@ -324,7 +333,10 @@ impl Observer for Budget<'_> {
             let now = sim.network_now(self.net);
             let csr = &now.classes[0].csr;
             let worst = (0..csr.rows).map(|i| csr.row(i).len()).max().unwrap();
-            assert!(worst <= self.fan_in, "after cycle {t}: a row of {worst} links");
+            assert!(
+                worst <= self.fan_in,
+                "after cycle {t}: a row of {worst} links"
+            );
         }
         Ok(())
     }
@@ -338,8 +350,14 @@ fn fan_in_budget_is_never_exceeded() {
         j["grow_per_event"] = json!(6);
         let m = Model::from_value(model_json(seed, j)).unwrap();
         let net = nsp::growth::grow(&m).unwrap();
-        let start_max = (0..64).map(|i| net.classes[0].csr.row(i).len()).max().unwrap();
-        assert!(start_max > fan_in as usize, "the budget must bind at the start");
+        let start_max = (0..64)
+            .map(|i| net.classes[0].csr.row(i).len())
+            .max()
+            .unwrap();
+        assert!(
+            start_max > fan_in as usize,
+            "the budget must bind at the start"
+        );
         let mut sim = Simulation::new(&m, Box::new(CpuEngine::new(net.clone())));
         let mut b = Budget {
             net: &net,
@@ -360,7 +378,10 @@ fn states_equal(a: &State, b: &State) -> bool {
                 .all(|&s| bits(&x.stage(s)) == bits(&y.stage(s)))
         })
         && a.weights.len() == b.weights.len()
-        && a.weights.iter().zip(&b.weights).all(|(x, y)| bits(x) == bits(y))
+        && a.weights
+            .iter()
+            .zip(&b.weights)
+            .all(|(x, y)| bits(x) == bits(y))
 }
 
 #[test]
@@ -412,7 +433,10 @@ fn bad_plasticity_fields_exit_2_with_their_path() {
     let dir = common::cli::scratch("plasticity_bad");
     let path = "links[0].classes[0].plasticity";
     let cases = [
-        (json!({"schedule": {"every": 0}}), format!("{path}.schedule.every")),
+        (
+            json!({"schedule": {"every": 0}}),
+            format!("{path}.schedule.every"),
+        ),
         (
             json!({"schedule": {"every": 5}, "prune_below": 1.5}),
             format!("{path}.prune_below"),
@@ -429,7 +453,10 @@ fn bad_plasticity_fields_exit_2_with_their_path() {
             json!({"schedule": {"every": 5}, "fan_in": -3}),
             format!("{path}.fan_in"),
         ),
-        (json!({"schedule": {"every": 5}, "grow": 3}), path.to_string()),
+        (
+            json!({"schedule": {"every": 5}, "grow": 3}),
+            path.to_string(),
+        ),
         (json!({"prune_below": 0.1}), path.to_string()),
     ];
     for (i, (rule, want)) in cases.iter().enumerate() {
@@ -437,7 +464,10 @@ fn bad_plasticity_fields_exit_2_with_their_path() {
         std::fs::write(&file, model_json(1, rule.clone()).to_string()).unwrap();
         let (code, err) = nsp(&dir, &["inspect", file.to_str().unwrap()]);
         assert_eq!(code, 2, "case {i}: {err}");
-        assert!(err.contains(want.as_str()), "case {i}: want {want} in {err}");
+        assert!(
+            err.contains(want.as_str()),
+            "case {i}: want {want} in {err}"
+        );
     }
     // The good rule passes the same check.
     let file = dir.join("good.json");
@@ -445,4 +475,107 @@ fn bad_plasticity_fields_exit_2_with_their_path() {
     let (code, err) = nsp(&dir, &["inspect", file.to_str().unwrap()]);
     assert_eq!(code, 0, "{err}");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn file(dir: &Path, rel: &str) -> Vec<u8> {
+    std::fs::read(dir.join(rel)).unwrap_or_else(|e| panic!("{}: {e}", dir.join(rel).display()))
+}
+
+fn manifest_counts(dir: &Path) -> serde_json::Value {
+    let m: serde_json::Value = serde_json::from_slice(&file(dir, "manifest.json")).unwrap();
+    m["link_counts"].clone()
+}
+
+#[test]
+fn checkpoint_resume_equals_an_uninterrupted_run() {
+    let dir = common::cli::scratch("plasticity_resume");
+    let model = dir.join("model.json");
+    // Counters that span several events, so the checkpoint's matter.
+    let mut rule = rule_json();
+    rule["for_cycles"] = json!(25);
+    std::fs::write(&model, model_json(7, rule).to_string()).unwrap();
+    let m = model.to_str().unwrap();
+    let whole = dir.join("whole");
+    let args = ["--cycles", "125", "--backend", "cpu", "--no-frames", "-q"];
+    let mut a = vec!["run", m, "--checkpoint-every", "55", "--out"];
+    a.push(whole.to_str().unwrap());
+    a.extend(args);
+    let (code, err) = nsp(&dir, &a);
+    assert_eq!(code, 0, "{err}");
+    // Cycle 55: between two events, with counters under way.
+    let ck = whole.join("checkpoints/cycle_000055");
+    let below = file(&ck, "links/r2s.exc.below.npy");
+    assert!(below.len() > 128);
+    let resumed = dir.join("resumed");
+    let (code, err) = nsp(
+        &dir,
+        &[
+            "resume",
+            ck.to_str().unwrap(),
+            "-q",
+            "--backend",
+            "cpu",
+            "--no-frames",
+            "--out",
+            resumed.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    for f in ["links/final/r2s.exc.npz", "links/final/s2s.inh.npz"] {
+        assert!(
+            file(&whole, f) == file(&resumed, f),
+            "{f} differs after resume"
+        );
+    }
+    let counts = manifest_counts(&whole);
+    assert_eq!(counts["r2s.exc"].as_array().unwrap().len(), 13);
+    assert_eq!(counts, manifest_counts(&resumed));
+    // The comparison catches a wrong checkpoint: with the counters zeroed
+    // the resumed run prunes later and ends with other links.
+    let bad = dir.join("bad_ck");
+    std::fs::create_dir_all(bad.join("areas")).unwrap();
+    std::fs::create_dir_all(bad.join("links")).unwrap();
+    for e in walk(&ck) {
+        let rel = e.strip_prefix(&ck).unwrap();
+        std::fs::copy(&e, bad.join(rel)).unwrap();
+    }
+    let z = nsp::record::npy::read_npy::<i64>(&ck.join("links/r2s.exc.below.npy")).unwrap();
+    assert!(
+        z.data.iter().any(|&v| v > 0),
+        "no counter under way at the checkpoint"
+    );
+    let zeros = vec![0i64; z.data.len()];
+    let p = bad.join("links/r2s.exc.below.npy");
+    std::fs::remove_file(&p).unwrap();
+    nsp::record::npy::write_i64(&p, &[zeros.len()], &zeros).unwrap();
+    let wrong = dir.join("wrong");
+    let (code, err) = nsp(
+        &dir,
+        &[
+            "resume",
+            bad.to_str().unwrap(),
+            "-q",
+            "--backend",
+            "cpu",
+            "--no-frames",
+            "--out",
+            wrong.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert!(file(&whole, "links/final/r2s.exc.npz") != file(&wrong, "links/final/r2s.exc.npz"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn walk(dir: &Path) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            out.extend(walk(&p));
+        } else {
+            out.push(p);
+        }
+    }
+    out
 }

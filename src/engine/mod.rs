@@ -124,7 +124,10 @@ pub fn check_class_links(
         ));
     }
     if csr.col_idx.iter().any(|&j| j as usize >= csr.cols) {
-        return bad(format!("class {}: a column outside the source area", c.name));
+        return bad(format!(
+            "class {}: a column outside the source area",
+            c.name
+        ));
     }
     Ok(())
 }

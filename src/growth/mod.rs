@@ -130,7 +130,10 @@ fn link_key(seed: u64, link: usize) -> [u8; 32] {
 /// gross-link `link`: its own stream family, distinct from the growth key
 /// and from every other event's.
 pub(crate) fn event_key(seed: u64, link: usize, event: u64) -> [u8; 32] {
-    link_key(splitmix(seed ^ 0x706c_6173_7469_6363) ^ splitmix(event), link)
+    link_key(
+        splitmix(seed ^ 0x706c_6173_7469_6363) ^ splitmix(event),
+        link,
+    )
 }
 
 /// Gross-link `li`'s pattern and plan under key `key`, handed to `user`.
@@ -260,8 +263,7 @@ pub(crate) fn with_pattern<U: PatternUse>(
                 Connectivity::Gaussian { .. } => f(*peak),
                 _ => -f(*peak),
             };
-            user.using(&plan, &Spatial::new(Gauss { amp }, x, y, to, from, range),
-            )
+            user.using(&plan, &Spatial::new(Gauss { amp }, x, y, to, from, range))
         }
         Connectivity::LateralInhibition {
             sigma_e,
@@ -458,33 +460,33 @@ pub(crate) fn row_candidates<P: Pattern>(
     mut emit: impl FnMut(usize, u32, f32),
 ) {
     let skip = if plan.no_self { row as u32 } else { u32::MAX };
-        pat.for_each(row, |col, p| {
-            if col == skip {
-                return;
+    pat.for_each(row, |col, p| {
+        if col == skip {
+            return;
+        }
+        let (k, a) = match plan.route {
+            Route::Neutral if p > 0.0 => (0, p),
+            Route::Signed { exc: Some(k), .. } if p > 0.0 => (k, p),
+            Route::Signed { inh: Some(k), .. } if p < 0.0 => (k, -p),
+            _ => return,
+        };
+        if plan.mode == GrowthMode::Probabilistic
+            && a < 1.0
+            && rng.next_u32() as f64 >= a * 4_294_967_296.0
+        {
+            return;
+        }
+        let w = match plan.init[k] {
+            WeightInit::Constant(w) => w,
+            WeightInit::Uniform([lo, hi]) => {
+                let u = (rng.next_u32() >> 8) as f32 * (1.0 / 16_777_216.0);
+                (lo + (hi - lo) * u).min(hi)
             }
-            let (k, a) = match plan.route {
-                Route::Neutral if p > 0.0 => (0, p),
-                Route::Signed { exc: Some(k), .. } if p > 0.0 => (k, p),
-                Route::Signed { inh: Some(k), .. } if p < 0.0 => (k, -p),
-                _ => return,
-            };
-            if plan.mode == GrowthMode::Probabilistic
-                && a < 1.0
-                && rng.next_u32() as f64 >= a * 4_294_967_296.0
-            {
-                return;
-            }
-            let w = match plan.init[k] {
-                WeightInit::Constant(w) => w,
-                WeightInit::Uniform([lo, hi]) => {
-                    let u = (rng.next_u32() >> 8) as f32 * (1.0 / 16_777_216.0);
-                    (lo + (hi - lo) * u).min(hi)
-                }
-            };
-            let w = match plan.mode {
-                GrowthMode::Probabilistic => w,
-                GrowthMode::Weighted => (w as f64 * a) as f32,
-            };
-            emit(k, col, w);
-        });
+        };
+        let w = match plan.mode {
+            GrowthMode::Probabilistic => w,
+            GrowthMode::Weighted => (w as f64 * a) as f32,
+        };
+        emit(k, col, w);
+    });
 }

@@ -552,10 +552,7 @@ fn read_plasticity(
         let (Some((name, nnz)), Some((indptr, indices))) =
             (header.network.classes.get(c.class), structure.get(c.class))
         else {
-            return Err(invalid(
-                &hpath,
-                format!("plasticity: no class {}", c.class),
-            ));
+            return Err(invalid(&hpath, format!("plasticity: no class {}", c.class)));
         };
         let p = dir.join(format!("links/{name}.below.npy"));
         let z = read_array::<i64>(&p)?;

@@ -50,7 +50,9 @@ impl Saver<'_> {
             std::fs::remove_dir_all(&tmp).map_err(io(&tmp))?;
         }
         std::fs::create_dir_all(&tmp).map_err(io(&tmp))?;
-        for (k, class) in self.net.classes.iter().enumerate() {
+        // Rewired classes (plasticity) are written with their links now.
+        let now = sim.network_now(self.net).into_owned();
+        for (k, class) in now.classes.iter().enumerate() {
             if class.learn.is_none() {
                 continue;
             }

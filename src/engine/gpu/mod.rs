@@ -1611,7 +1611,12 @@ impl Engine for GpuEngine {
         // plasticity event.
         let mut state = self.state()?;
         let mut net = self.net.clone();
-        for ((c, cols), w) in net.classes.iter_mut().zip(&self.host_cols).zip(&state.weights) {
+        for ((c, cols), w) in net
+            .classes
+            .iter_mut()
+            .zip(&self.host_cols)
+            .zip(&state.weights)
+        {
             c.csr.col_idx = cols.clone();
             c.csr.weights = w.clone();
         }

@@ -54,7 +54,13 @@ pub fn write(dir: &Path, size: usize, panels: [&Csr; 3]) -> Result<String, Exper
         let px = p as u32 * (panel + PANEL_GAP);
         for (k, &node) in nodes.iter().enumerate() {
             let (gx, gy) = ((k % SAMPLES) as u32, (k / SAMPLES) as u32);
-            draw_field(&mut img, csr, node, size, (px + gx * (field + GAP), gy * (field + GAP)));
+            draw_field(
+                &mut img,
+                csr,
+                node,
+                size,
+                (px + gx * (field + GAP), gy * (field + GAP)),
+            );
         }
     }
     let name = "receptive_fields.png".to_string();

@@ -64,11 +64,20 @@ pub struct Protocol {
 }
 
 impl Protocol {
-    /// The shipped protocol (`--quick`: half the cycles).
-    pub fn builtin(quick: bool) -> Protocol {
+    /// The shipped protocol: a 16x16 retina and map, 4000 cycles
+    /// (`--quick` runs fewer seeds, not fewer cycles).
+    pub fn builtin() -> Protocol {
+        Protocol::for_size(16)
+    }
+
+    /// The protocol on a `size x size` retina and map: the development
+    /// period grows with the retina's area (4000 cycles at 16x16, in whole
+    /// events), so every place of the retina sees as many blobs.
+    pub fn for_size(size: usize) -> Protocol {
+        let events = (40.0 * (size * size) as f64 / 256.0).round().max(1.0) as u64;
         Protocol {
-            size: 16,
-            cycles: if quick { 2000 } else { 4000 },
+            size,
+            cycles: 100 * events,
             blob: 3,
             present: 5,
             blank: 3,
@@ -76,7 +85,7 @@ impl Protocol {
             sigma: 3.5,
             gain: 0.25,
             learn_rate: 0.05,
-            theta_post: 0.4,
+            theta_post: 0.3,
             prune_below: 0.15,
             for_cycles: 100,
             event_every: 100,
@@ -86,7 +95,7 @@ impl Protocol {
 
 /// One seed's report of the shipped protocol, as JSON.
 pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentError> {
-    super::to_report(report_with(opts, &Protocol::builtin(opts.quick))?)
+    super::to_report(report_with(opts, &Protocol::builtin())?)
 }
 
 /// One seed's report of protocol `p` (tests run other sizes).
@@ -97,7 +106,11 @@ pub fn report_with(opts: &ExperimentOptions, p: &Protocol) -> Result<Report, Exp
     let before = measure(&plastic.initial, p.size);
     let after = measure(&plastic.last, p.size);
     let ctrl = measure(&control.last, p.size);
-    let figure = figures::write(&opts.out, p.size, [&plastic.initial, &plastic.last, &control.last])?;
+    let figure = figures::write(
+        &opts.out,
+        p.size,
+        [&plastic.initial, &plastic.last, &control.last],
+    )?;
     // The marks, fixed before the runs were looked at.
     let rf_shrinks = after.rf_size <= 0.9 * before.rf_size;
     let topographic_error_falls = after.topographic_error < before.topographic_error;
