@@ -17,6 +17,7 @@ pub mod calibration;
 pub mod connectivity;
 pub mod estimate;
 pub mod parameters;
+pub mod plasticity;
 
 pub use parameters::parameters_for;
 
@@ -107,7 +108,7 @@ enum Route {
 }
 
 /// What growth needs of a gross-link besides its pattern.
-struct Plan {
+pub(crate) struct Plan {
     key: [u8; 32],
     mode: GrowthMode,
     route: Route,
@@ -127,6 +128,38 @@ fn link_key(seed: u64, link: usize) -> [u8; 32] {
     key
 }
 
+/// The ChaCha8 key of plasticity event `event` (the cycle it follows) of
+/// gross-link `link`: its own stream family, distinct from the growth key
+/// and from every other event's.
+pub(crate) fn event_key(seed: u64, link: usize, event: u64) -> [u8; 32] {
+    link_key(
+        splitmix(seed ^ 0x706c_6173_7469_6363) ^ splitmix(event),
+        link,
+    )
+}
+
+/// Gross-link `li`'s pattern and plan under key `key`, handed to `user`.
+pub(crate) fn with_link_pattern<U: PatternUse>(
+    model: &Model,
+    li: usize,
+    key: [u8; 32],
+    user: U,
+) -> Result<U::Out, GrowthError> {
+    let link = &model.links[li];
+    let from = area_index(model, li, &link.from, "from")?;
+    let to = area_index(model, li, &link.to, "to")?;
+    let ends = (&model.areas[from], &model.areas[to], from == to);
+    with_pattern(model, li, ends, key, user)
+}
+
+/// Grows gross-link `li` of a validated model alone, as [`grow`] does:
+/// one CSR per class (the topology a plastic class starts from).
+pub fn grow_gross_link(model: &Model, li: usize) -> Result<Vec<Csr>, GrowthError> {
+    let key = link_key(model.seed, li);
+    let link = &model.links[li];
+    with_link_pattern(model, li, key, GrowAll { li, link })
+}
+
 fn splitmix(x: u64) -> u64 {
     let mut z = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
     z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
@@ -141,6 +174,28 @@ fn invalid(li: usize, field: &str, message: String) -> GrowthError {
     }
 }
 
+/// Something done with a gross-link's candidate pattern: growing all its
+/// rows ([`GrowAll`]) or regrowing some rows at a plasticity event
+/// ([`plasticity`]). One place builds the pattern, so both grow by the same
+/// connectivity function.
+pub(crate) trait PatternUse {
+    type Out;
+    fn using<P: Pattern>(self, plan: &Plan, pat: &P) -> Result<Self::Out, GrowthError>;
+}
+
+/// Initial growth: every row, one CSR per class.
+struct GrowAll<'a> {
+    li: usize,
+    link: &'a GrossLink,
+}
+
+impl PatternUse for GrowAll<'_> {
+    type Out = Vec<Csr>;
+    fn using<P: Pattern>(self, plan: &Plan, pat: &P) -> Result<Vec<Csr>, GrowthError> {
+        run(self.li, self.link, plan, pat)
+    }
+}
+
 /// Grows one gross-link: one CSR per class, in class order.
 fn grow_link(
     model: &Model,
@@ -150,13 +205,27 @@ fn grow_link(
     to: &Area,
     same: bool,
 ) -> Result<Vec<Csr>, GrowthError> {
+    let key = link_key(model.seed, li);
+    with_pattern(model, li, (from, to, same), key, GrowAll { li, link })
+}
+
+/// Builds gross-link `li`'s pattern and plan (random stream key `key`) and
+/// hands them to `user`.
+pub(crate) fn with_pattern<U: PatternUse>(
+    model: &Model,
+    li: usize,
+    (from, to, same): (&Area, &Area, bool),
+    key: [u8; 32],
+    user: U,
+) -> Result<U::Out, GrowthError> {
+    let link = &model.links[li];
     let class_of = |s: Sign| link.classes.iter().position(|c| c.sign == s);
     let signed = Route::Signed {
         exc: class_of(Sign::Excitatory),
         inh: class_of(Sign::Inhibitory),
     };
     let plan = Plan {
-        key: link_key(model.seed, li),
+        key,
         mode: link.growth,
         route: match link.connectivity {
             Connectivity::OneToOne { .. }
@@ -196,12 +265,7 @@ fn grow_link(
                 Connectivity::Gaussian { .. } => f(*peak),
                 _ => -f(*peak),
             };
-            run(
-                li,
-                link,
-                &plan,
-                &Spatial::new(Gauss { amp }, x, y, to, from, range),
-            )
+            user.using(&plan, &Spatial::new(Gauss { amp }, x, y, to, from, range))
         }
         Connectivity::LateralInhibition {
             sigma_e,
@@ -212,7 +276,7 @@ fn grow_link(
             let (x, y, range) = spatial([Some(f(*sigma_e)), Some(f(*sigma_i))])?;
             let q = (f(*sigma_e) / f(*sigma_i)).powi(2);
             let k = DiffOfGauss { peak: f(*peak), q };
-            run(li, link, &plan, &Spatial::new(k, x, y, to, from, range))
+            user.using(&plan, &Spatial::new(k, x, y, to, from, range))
         }
         Connectivity::LateralInhibitionRings {
             radii,
@@ -224,7 +288,7 @@ fn grow_link(
                 outer2: radii.iter().map(|&r| (f(r) * range).powi(2)).collect(),
                 probabilities: probabilities.iter().map(|&p| f(p)).collect(),
             };
-            run(li, link, &plan, &Spatial::new(k, x, y, to, from, range))
+            user.using(&plan, &Spatial::new(k, x, y, to, from, range))
         }
         Connectivity::OneToOne { probability } => {
             let p = OneToOne {
@@ -232,7 +296,7 @@ fn grow_link(
                 cols: from.nodes(),
                 p: f(*probability),
             };
-            run(li, link, &plan, &p)
+            user.using(&plan, &p)
         }
         Connectivity::Full { probability } => {
             let p = Full {
@@ -240,7 +304,7 @@ fn grow_link(
                 cols: from.nodes(),
                 p: f(*probability),
             };
-            run(li, link, &plan, &p)
+            user.using(&plan, &p)
         }
         Connectivity::Segmented { axis, probability } => {
             let p = f(*probability);
@@ -251,7 +315,7 @@ fn grow_link(
                     axis: *axis,
                     n: to.nodes(),
                 };
-                run(li, link, &plan, &Segmented::ToSmall { stripes, p })
+                user.using(&plan, &Segmented::ToSmall { stripes, p })
             } else {
                 let stripes = Stripes {
                     big_w: to.width(),
@@ -259,7 +323,7 @@ fn grow_link(
                     axis: *axis,
                     n: from.nodes(),
                 };
-                run(li, link, &plan, &Segmented::ToBig { stripes, p })
+                user.using(&plan, &Segmented::ToBig { stripes, p })
             }
         }
     }
@@ -367,36 +431,8 @@ fn grow_rows<P: Pattern>(
         })
         .collect();
     for row in rows {
-        let mut rng = ChaCha8Rng::from_seed(plan.key);
-        rng.set_stream(row as u64);
-        let skip = if plan.no_self { row as u32 } else { u32::MAX };
-        pat.for_each(row, |col, p| {
-            if col == skip {
-                return;
-            }
-            let (k, a) = match plan.route {
-                Route::Neutral if p > 0.0 => (0, p),
-                Route::Signed { exc: Some(k), .. } if p > 0.0 => (k, p),
-                Route::Signed { inh: Some(k), .. } if p < 0.0 => (k, -p),
-                _ => return,
-            };
-            if plan.mode == GrowthMode::Probabilistic
-                && a < 1.0
-                && rng.next_u32() as f64 >= a * 4_294_967_296.0
-            {
-                return;
-            }
-            let w = match plan.init[k] {
-                WeightInit::Constant(w) => w,
-                WeightInit::Uniform([lo, hi]) => {
-                    let u = (rng.next_u32() >> 8) as f32 * (1.0 / 16_777_216.0);
-                    (lo + (hi - lo) * u).min(hi)
-                }
-            };
-            let w = match plan.mode {
-                GrowthMode::Probabilistic => w,
-                GrowthMode::Weighted => (w as f64 * a) as f32,
-            };
+        let mut rng = row_rng(plan.key, row);
+        row_candidates(plan, pat, row, &mut rng, |k, col, w| {
             let b = &mut out[k];
             b.cols.push(col);
             b.weights.push(w);
@@ -406,4 +442,53 @@ fn grow_rows<P: Pattern>(
         }
     }
     out
+}
+
+/// The random stream of sink row `row` under key `key`.
+pub(crate) fn row_rng(key: [u8; 32], row: usize) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::from_seed(key);
+    rng.set_stream(row as u64);
+    rng
+}
+
+/// The links row `row` grows, drawn from `rng`: `emit(class, column,
+/// weight)` for each candidate that grows, in the pattern's order. Every
+/// candidate draws as growth does, whichever class it routes to.
+pub(crate) fn row_candidates<P: Pattern>(
+    plan: &Plan,
+    pat: &P,
+    row: usize,
+    rng: &mut ChaCha8Rng,
+    mut emit: impl FnMut(usize, u32, f32),
+) {
+    let skip = if plan.no_self { row as u32 } else { u32::MAX };
+    pat.for_each(row, |col, p| {
+        if col == skip {
+            return;
+        }
+        let (k, a) = match plan.route {
+            Route::Neutral if p > 0.0 => (0, p),
+            Route::Signed { exc: Some(k), .. } if p > 0.0 => (k, p),
+            Route::Signed { inh: Some(k), .. } if p < 0.0 => (k, -p),
+            _ => return,
+        };
+        if plan.mode == GrowthMode::Probabilistic
+            && a < 1.0
+            && rng.next_u32() as f64 >= a * 4_294_967_296.0
+        {
+            return;
+        }
+        let w = match plan.init[k] {
+            WeightInit::Constant(w) => w,
+            WeightInit::Uniform([lo, hi]) => {
+                let u = (rng.next_u32() >> 8) as f32 * (1.0 / 16_777_216.0);
+                (lo + (hi - lo) * u).min(hi)
+            }
+        };
+        let w = match plan.mode {
+            GrowthMode::Probabilistic => w,
+            GrowthMode::Weighted => (w as f64 * a) as f32,
+        };
+        emit(k, col, w);
+    });
 }

@@ -99,6 +99,11 @@ pub struct Manifest {
     /// are in `awake_fraction.npy`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub awake_fraction: Option<std::collections::BTreeMap<String, AwakeFraction>>,
+    /// Structural plasticity (equations.md section 13): per plastic class
+    /// `LINK.CLASS`, `[cycle, links]` after each event of the run (a
+    /// resumed run starts with the events before its checkpoint).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub link_counts: Option<std::collections::BTreeMap<String, Vec<[u64; 2]>>>,
 }
 
 /// One sleeping area's awake fraction over a run.

@@ -482,6 +482,10 @@ pub struct GpuEngine {
     found: wgpu::Buffer,
     /// Bytes of every device buffer the engine holds.
     device_bytes: u64,
+    /// Each class' columns as the network had them (shared with the
+    /// caller's topology, so no second copy): what
+    /// [`Engine::set_class_links`] builds the engine again from.
+    host_cols: Vec<Arc<[u32]>>,
 }
 
 /// The constructor's step that fills the device: written whole for
@@ -1089,6 +1093,7 @@ impl GpuEngine {
 
         // The device holds the links now; the host keeps each class' row
         // pointers (shapes, the sliced layouts) and nothing per link.
+        let host_cols = nets[0].classes.iter().map(|c| c.csr.col_idx.clone()).collect();
         let inits: Vec<State> = nets.iter().map(initial_state).collect();
         for net in &mut nets {
             for c in &mut net.classes {
@@ -1127,6 +1132,7 @@ impl GpuEngine {
             bind_scan_params,
             found,
             device_bytes: device_bytes.get(),
+            host_cols,
             nets,
         };
         for (b, init) in inits.iter().enumerate() {
@@ -2059,6 +2065,39 @@ impl Engine for GpuEngine {
 
     fn read_weights(&mut self, class: usize) -> Result<Vec<f32>, EngineError> {
         self.read_weights_of(0, class)
+    }
+
+    fn set_class_links(&mut self, class: usize, csr: &crate::csr::Csr) -> Result<(), EngineError> {
+        self.check()?;
+        if self.batch > 1 {
+            return Err(EngineError::BadState(
+                "a batch of instances shares its links: one instance cannot be rewired".into(),
+            ));
+        }
+        super::check_class_links(&self.nets[0], class, csr)?;
+        // The simplest correct way: the links of a sink area are packed
+        // together per row chunk, so the engine is built again (buffers,
+        // bind groups, parameter records) from the network with the new
+        // class, and the state is uploaded to it. Rare: once per
+        // plasticity event.
+        let mut state = self.state()?;
+        let mut net = self.nets[0].clone();
+        for ((c, cols), w) in net
+            .classes
+            .iter_mut()
+            .zip(&self.host_cols)
+            .zip(&state.weights)
+        {
+            c.csr.col_idx = cols.clone();
+            c.csr.weights = w.clone();
+        }
+        net.classes[class].csr = csr.clone();
+        state.weights[class] = csr.weights.clone();
+        let (adapter, name) = request_adapter()?;
+        let mut fresh = GpuEngine::with_adapter(net, self.opts.clone(), adapter, name)?;
+        fresh.set_state(&state)?;
+        *self = fresh;
+        Ok(())
     }
 
     fn state(&mut self) -> Result<State, EngineError> {
