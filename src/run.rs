@@ -579,7 +579,6 @@ fn simulate_observed(job: &Job, sim: &mut Simulation) -> Result<Ending, RunError
     if let Some(a) = &awake {
         *job.awake.borrow_mut() = Some(a.finish(out)?);
     }
-    write_weights(&out.join("links/final"), net, sim.engine.as_mut())?;
     // Plasticity may have rewired classes: their final weights are laid out
     // by the links the engine holds now.
     let now = sim.network_now(net).into_owned();
