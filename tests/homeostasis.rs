@@ -339,3 +339,47 @@ fn neurobot2_calibrates_itself_from_every_thesis_calibration() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The calibration map with and without self-calibration (quick: 4 x 4):
+/// the fixed fan-in map has silent or saturated corners; the homeostatic
+/// map is read from its own sweep's table and works on more of its grid.
+#[test]
+fn the_calibration_map_has_a_self_calibrating_twin() {
+    let dir = scratch("homeostasis-map");
+    let out = dir.join("cal");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_nsp"))
+        .args([
+            "experiment",
+            "calibration",
+            "--quick",
+            "--seeds",
+            "1",
+            "--seed",
+            "4242",
+        ])
+        .args(["--backend", "cpu", "-q", "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let h = &r["homeostatic"];
+    assert_eq!(h["map"].as_array().unwrap().len(), 4);
+    assert!(out.join("calibration_map_homeostatic.png").is_file());
+    // The map's fraction is the table's: recount from results.csv.
+    let text = std::fs::read_to_string(out.join("sweep_homeostatic/results.csv")).unwrap();
+    let rows = nsp::sweep::table::parse_csv(&text);
+    let k = |name: &str| rows[0].iter().position(|c| c == name).unwrap();
+    let (v, m) = (k("visual_mean"), k("motor_mean"));
+    let working = rows[1..]
+        .iter()
+        .filter(|r| {
+            let (v, m): (f64, f64) = (r[v].parse().unwrap(), r[m].parse().unwrap());
+            nsp::experiments::calibration::class(v, m) == "working"
+        })
+        .count() as f64
+        / 16.0;
+    assert_eq!(h["fraction_working"].as_f64().unwrap(), working);
+    assert!(working > r["fraction_working"].as_f64().unwrap(), "{r}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -254,6 +254,7 @@ const EXPERIMENT_FILES: &[&str] = &[
     "data_raw.npy",
     "som_weights.npy",
     "minisom_compare.py",
+    "homeostatic_model.json",
 ];
 
 fn top_level_file(n: &str) -> bool {
