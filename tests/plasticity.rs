@@ -328,7 +328,7 @@ impl Observer for Budget<'_> {
         true
     }
     fn observe(&mut self, t: u64, sim: &mut Simulation) -> Result<(), Self::Error> {
-        if t % 10 == 0 && t <= 120 {
+        if t.is_multiple_of(10) && t <= 120 {
             self.events += 1;
             let now = sim.network_now(self.net);
             let csr = &now.classes[0].csr;

@@ -272,6 +272,8 @@ fn record_subnodes(e: &mut dyn Engine, net: &Network, cycles: u64) -> Recorded {
 /// Section 10 by hand from the recorded stages: weights 1 (one-to-one,
 /// constant 1), scales = the manual gains; the distal class reads q of
 /// two cycles before (its initial output, 0, before cycle 0).
+// The nodes index several recorded series at once.
+#[allow(clippy::needless_range_loop)]
 fn check_by_hand(rec: &Recorded, decay: f32, gain_d: f32) -> Result<(), String> {
     let thr = |o: f32, th: f32| if o > th { o - th } else { 0.0 };
     let mut u = [0.0f64; 8];

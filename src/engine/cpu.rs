@@ -183,8 +183,7 @@ impl CpuEngine {
     fn mark_awake(&mut self, a: usize) {
         let n = self.net.areas[a].nodes();
         let asleep = &self.areas[a].asleep;
-        for i in 0..n {
-            let s = asleep[i];
+        for (i, &s) in asleep.iter().enumerate().take(n) {
             self.compute[i] = s == 0
                 || self.net.classes.iter().filter(|c| c.to == a).any(|c| {
                     let moved = &self.areas[c.from].moved;

@@ -61,7 +61,7 @@ struct Stimulus {
 impl Stimulus {
     fn pattern(&mut self, t_next: u64) -> Vec<f32> {
         let mut out = vec![0.0; self.size * self.size];
-        if t_next % self.period == 0 {
+        if t_next.is_multiple_of(self.period) {
             let span = (self.size - self.blob + 1) as u32;
             let x0 = (self.rng.next_u32() % span) as usize;
             let y0 = (self.rng.next_u32() % span) as usize;
@@ -79,7 +79,7 @@ impl Observer for Stimulus {
     type Error = ExperimentError;
     fn fires(&self, t: u64) -> bool {
         let next = t + 1;
-        next % self.period == 0 || next % self.period == self.present
+        next.is_multiple_of(self.period) || next % self.period == self.present
     }
     fn observe(&mut self, t: u64, sim: &mut Simulation) -> Result<(), ExperimentError> {
         let values = self.pattern(t + 1);
