@@ -1093,7 +1093,11 @@ impl GpuEngine {
 
         // The device holds the links now; the host keeps each class' row
         // pointers (shapes, the sliced layouts) and nothing per link.
-        let host_cols = nets[0].classes.iter().map(|c| c.csr.col_idx.clone()).collect();
+        let host_cols = nets[0]
+            .classes
+            .iter()
+            .map(|c| c.csr.col_idx.clone())
+            .collect();
         let inits: Vec<State> = nets.iter().map(initial_state).collect();
         for net in &mut nets {
             for c in &mut net.classes {
