@@ -15,7 +15,7 @@ use nsp::engine::cpu::CpuEngine;
 use nsp::engine::gpu::batch::{self, GpuBatch, GpuInstance};
 use nsp::engine::gpu::compare::{compare_states, Tolerance};
 use nsp::engine::gpu::{GpuEngine, GpuOptions};
-use nsp::engine::{Engine, EngineError};
+use nsp::engine::Engine;
 use nsp::model::Model;
 use nsp::network::Network;
 use nsp::state::State;
@@ -138,20 +138,7 @@ fn run_batch(handles: Vec<GpuInstance>) -> Vec<Vec<State>> {
 
 /// The batch, or `None` with a visible skip.
 fn gpu_batch(nets: Vec<Network>) -> Option<GpuBatch> {
-    match GpuBatch::new(nets, GpuOptions::default()) {
-        Ok(b) => Some(b),
-        Err(EngineError::NoAdapter(m))
-            if std::env::var("NSP_REQUIRE_GPU").as_deref() != Ok("1") =>
-        {
-            use std::io::Write;
-            let _ = writeln!(
-                std::io::stderr(),
-                "SKIPPED GPU test (no GPU adapter; NSP_REQUIRE_GPU=1 makes this a failure): {m}"
-            );
-            None
-        }
-        Err(e) => panic!("GPU batch: {e}"),
-    }
+    common::built_or_skip("GPU batch", || GpuBatch::new(nets, GpuOptions::default()))
 }
 
 /// The first cycle at which `got` leaves `want` by more than `tol`.

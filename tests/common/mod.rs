@@ -36,7 +36,13 @@ pub fn area(
 /// The GPU engine, or `None` (with a message) where there is no adapter and
 /// `NSP_REQUIRE_GPU` is not `1`, which makes a missing adapter a failure.
 pub fn gpu_or_skip(net: Network, opts: GpuOptions) -> Option<GpuEngine> {
-    match GpuEngine::new(net, opts) {
+    built_or_skip("GPU engine", || GpuEngine::new(net, opts))
+}
+
+/// What `make` builds on the GPU (an engine, a batch), or `None` with the
+/// skip message of [`gpu_or_skip`] where there is no adapter.
+pub fn built_or_skip<T>(what: &str, make: impl FnOnce() -> Result<T, EngineError>) -> Option<T> {
+    match make() {
         Ok(e) => Some(e),
         Err(EngineError::NoAdapter(m))
             if std::env::var("NSP_REQUIRE_GPU").as_deref() != Ok("1") =>
@@ -50,6 +56,6 @@ pub fn gpu_or_skip(net: Network, opts: GpuOptions) -> Option<GpuEngine> {
             );
             None
         }
-        Err(e) => panic!("GPU engine: {e}"),
+        Err(e) => panic!("{what}: {e}"),
     }
 }
