@@ -75,6 +75,117 @@ pub fn update_node(p: &NeuronParams, prev: NodePrev, a: f32, inh: f32, noise: f3
     }
 }
 
+/// A block of `L` nodes' inputs and previous stages, lane by lane what
+/// [`update_node`] takes.
+#[derive(Clone, Copy, Debug)]
+pub struct NodeBlock<const L: usize> {
+    pub net_input: [f32; L],
+    pub inhibition: [f32; L],
+    pub noise: [f32; L],
+    pub activation: [f32; L],
+    pub depression: [f32; L],
+    pub average: [f32; L],
+    pub refractory: [u32; L],
+}
+
+/// What [`update_node_block`] writes, lane by lane [`NodeNext`].
+#[derive(Clone, Copy, Debug)]
+pub struct NodeBlockNext<const L: usize> {
+    pub activation: [f32; L],
+    pub output: [f32; L],
+    pub depression: [f32; L],
+    pub average: [f32; L],
+    pub refractory: [u32; L],
+}
+
+/// [`update_node`] for `L` nodes at once: per lane the same operations in
+/// the same order, written as loops over the lanes so that the compiler can
+/// vectorise all but the `exp` calls (which stay the platform's `f32::exp`,
+/// as in [`update_node`]). The one operation whose result [`update_node`]
+/// leaves to the compiler, `max(x, 0.0)` for `x = -0.0`, is avoided: a
+/// block holding such an `x` gives `None`, and the caller updates its
+/// nodes one by one with [`update_node`]. The multi-core engine's node
+/// pass is this function (tests/parallel.rs holds it to the reference bit
+/// for bit).
+// Lane loops index several arrays alike: the form the vectoriser takes.
+#[allow(clippy::needless_range_loop)]
+#[inline(always)]
+pub fn update_node_block<const L: usize>(
+    p: &NeuronParams,
+    b: &NodeBlock<L>,
+) -> Option<NodeBlockNext<L>> {
+    // 2. Gate: sigmoid(I; theta_I, eps_I) = 1 / (1 + exp((theta_I - I) / eps_I)).
+    let mut e = [0.0f32; L];
+    for k in 0..L {
+        e[k] = (p.theta_inhibition - b.inhibition[k]) / p.eps_inhibition;
+    }
+    for x in e.iter_mut() {
+        *x = x.exp();
+    }
+    let mut gate = [0.0f32; L];
+    for k in 0..L {
+        gate[k] = 1.0 / (1.0 + e[k]);
+    }
+    // 3. Depression and the refractory counter.
+    let g_ref = p.refractory_gain();
+    let mut d = [0.0f32; L];
+    let mut r = [0u32; L];
+    let mut phi = [0.0f32; L];
+    for k in 0..L {
+        let mut dk = p.depression_growth * b.activation[k] + p.depression_decay * b.depression[k];
+        let mut rk = b.refractory[k];
+        if rk == 0 && dk > p.depression_threshold {
+            rk = p.refractory_cycles;
+        }
+        let refr = rk > 0;
+        if refr {
+            rk -= 1;
+        }
+        if refr && rk == 0 {
+            dk = 0.0;
+        }
+        phi[k] = if refr { g_ref } else { 1.0 };
+        d[k] = dk;
+        r[k] = rk;
+    }
+    // 4. Activation, rectified: for x != -0.0, max(x, 0.0) is x if x > 0
+    // and 0.0 otherwise (NaN included).
+    let mut x = [0.0f32; L];
+    let mut neg_zero = false;
+    for k in 0..L {
+        x[k] = b.net_input[k] * gate[k] * phi[k] + p.decay * b.activation[k] + b.noise[k];
+        neg_zero |= x[k].to_bits() == 0x8000_0000;
+    }
+    if neg_zero {
+        return None;
+    }
+    let mut s = [0.0f32; L];
+    for k in 0..L {
+        s[k] = if x[k] > 0.0 { x[k] } else { 0.0 };
+    }
+    // 5. Output sigmoid. 6. Running average.
+    for k in 0..L {
+        e[k] = (p.theta_output - s[k]) / p.eps_output;
+    }
+    for x in e.iter_mut() {
+        *x = x.exp();
+    }
+    let mut o = [0.0f32; L];
+    let mut avg = [0.0f32; L];
+    let lambda = p.average_damping;
+    for k in 0..L {
+        o[k] = 1.0 / (1.0 + e[k]);
+        avg[k] = lambda * s[k] + (1.0 - lambda) * b.average[k];
+    }
+    Some(NodeBlockNext {
+        activation: s,
+        output: o,
+        depression: d,
+        average: avg,
+        refractory: r,
+    })
+}
+
 /// Section 10 for node i: each subnode's `u_m,i = x_m,i + omega_m u_m,i(prev)`
 /// (stored in `u`), added in subnode order to the main node's `A_i`
 /// (`exc`, the classes naming no subnode) or `I_i` (`inh`). Returns the
@@ -139,11 +250,47 @@ impl From<&crate::model::Learn> for LearnParams {
     }
 }
 
-/// The new weight of one link after a learn-cycle (equations.md section 4).
+/// The new weight of one link after a learn-cycle (equations.md section 4):
+/// [`learn_link`] with the row part [`learn_row`] of its postsynaptic node.
 #[inline]
 pub fn learn_weight(l: &LearnParams, c: f32, post: f32, pre: f32) -> f32 {
-    let r = rule_select(&l.rule, pre > l.theta_pre, post > l.theta_post);
-    let dc = l.rate * phi2(c) * (post - l.theta_post).abs() * (pre - l.theta_pre).abs() * r;
+    learn_link(l, &learn_row(l, post), c, pre)
+}
+
+/// What learning needs of a link's postsynaptic node: the same for every
+/// link of a CSR row, so the fast engines compute it once per row.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LearnRow {
+    /// `|post - theta_post|`.
+    pub post_distance: f32,
+    /// The rule's value for a presynaptic value above `theta_pre`.
+    pub rule_pre_above: f32,
+    /// ... and at or below it.
+    pub rule_pre_below: f32,
+}
+
+/// The row part of [`learn_weight`] for postsynaptic value `post`.
+#[inline(always)]
+pub fn learn_row(l: &LearnParams, post: f32) -> LearnRow {
+    let post_above = post > l.theta_post;
+    LearnRow {
+        post_distance: (post - l.theta_post).abs(),
+        rule_pre_above: rule_select(&l.rule, true, post_above),
+        rule_pre_below: rule_select(&l.rule, false, post_above),
+    }
+}
+
+/// The link part of [`learn_weight`]: `dc = rate phi2(c) |post - theta_post|
+/// |pre - theta_pre| R`, multiplied left to right (the SIMD kernels of the
+/// multi-core engine multiply in this order too), `c' = clamp(c + dc, 0, 1)`.
+#[inline(always)]
+pub fn learn_link(l: &LearnParams, row: &LearnRow, c: f32, pre: f32) -> f32 {
+    let r = if pre > l.theta_pre {
+        row.rule_pre_above
+    } else {
+        row.rule_pre_below
+    };
+    let dc = l.rate * phi2(c) * row.post_distance * (pre - l.theta_pre).abs() * r;
     (c + dc).clamp(0.0, 1.0)
 }
 

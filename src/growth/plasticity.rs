@@ -4,7 +4,7 @@
 //! rule's schedule, between cycles, links whose counter reached
 //! `for_cycles` die, rows over the fan-in budget keep their strongest
 //! links, and new links grow by the class' own connectivity function
-//! ([`super::row_candidates`], the code initial growth runs) from a random
+//! (`growth::row_candidates`, the code initial growth runs) from a random
 //! stream keyed by the seed, the gross-link and the event, one stream per
 //! row, so the result depends on neither the thread count nor the engine.
 //!

@@ -1,0 +1,599 @@
+//! The multi-core CPU engine: the reference engine's arithmetic, bit for
+//! bit, with the rows of every area split across rayon's threads and the
+//! passes arranged for memory bandwidth.
+//!
+//! What makes it the same as [`super::cpu::CpuEngine`], whatever the thread
+//! count:
+//! - every row's sum `S_k,i` is accumulated in CSR order from `+0.0`, every
+//!   node adds its classes' `w_k S_k,i` in class order, and the node and
+//!   learning updates are the expressions of [`crate::equations`];
+//! - no row depends on another row of the same cycle: presynaptic values
+//!   come from per-cycle buffers made before the rows run, so which thread
+//!   takes which rows, and in what order, changes nothing.
+//!
+//! What makes it fast:
+//! - the thresholded presynaptic value `t_j = (o_j - theta) [o_j > theta]`
+//!   is made once per source area and class threshold per cycle, so a link
+//!   costs one gather, one multiply and one add (`c * t_j` is the very
+//!   product the reference forms; for `o_j <= theta` it is `+-0`, which
+//!   leaves the sum unchanged, as the reference's `+ 0.0` does, because a
+//!   sum started at `+0.0` never becomes `-0.0` when rounding to nearest;
+//!   a class holding a NaN or
+//!   infinite weight takes the reference's branch instead);
+//! - rows are summed several at a time, each in its own order, so the
+//!   additions of different rows overlap instead of waiting on each other:
+//!   16 rows in the lanes of AVX-512 gathers, 8 with AVX2, 8 interleaved
+//!   scalar rows elsewhere ([`Kernel`], chosen at run time; every kernel is
+//!   tested against the reference), with software prefetch of the links
+//!   ahead;
+//! - learning, whose links are independent, runs 16 (or 8) links at a
+//!   time straight through a chunk's rows;
+//! - one pass per cycle: a chunk of rows gets its input, its node update and
+//!   then the learning of its rows while their links are still in cache
+//!   (learning of row `i` needs only `s*_i`, just updated, and the
+//!   start-of-phase presynaptic outputs), so a learning link costs one read
+//!   from memory instead of two;
+//! - no allocation per cycle; outputs are written in place, because the
+//!   rows read the per-cycle buffers, not the outputs (only a neural area
+//!   that feeds a learning class has its outputs copied at the start of a
+//!   cycle in which both fire: learning needs the raw start-of-phase `o_j`).
+//! - the cycles of one [`Engine::run`] run on one of rayon's threads, so
+//!   no thread outside the pool hands each cycle's pass over and sleeps;
+//! - the numeric guard's scan ([`Engine::find_non_finite`]) is one
+//!   branch-free pass over the float stages when there is nothing to find.
+//!
+//! With [`ParallelEngine::set_profiling`] the engine counts where its time
+//! goes ([`Profile`], `nsp bench --profile`).
+
+use super::cpu::{
+    check_state_shape, host_set_output, host_stage, host_state, host_weights, initial_state,
+};
+use super::{Engine, EngineError, NonFinite};
+use crate::equations::{self, LearnParams, NodePrev};
+use crate::model::Sign;
+use crate::network::{Network, Parameters};
+use crate::state::{AreaState, Stage, State};
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::time::Instant;
+
+mod pass;
+mod plan;
+mod profile;
+mod scalar;
+#[cfg(target_arch = "x86_64")]
+mod x86;
+
+use plan::*;
+use profile::*;
+pub use profile::{AreaProfile, ClassProfile, Profile};
+use scalar::*;
+#[cfg(target_arch = "x86_64")]
+use x86::{update_blocks_avx2, update_blocks_avx512};
+
+/// Tuning of the work split. None of it changes a result.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ParallelOptions {
+    /// Links (over all classes into an area) a chunk of rows aims at: small
+    /// enough for the chunk's links to stay in cache between its input and
+    /// learning passes, large enough to amortise scheduling.
+    pub chunk_links: usize,
+    /// Most rows in one chunk (bounds the node-update work of a chunk).
+    pub chunk_rows: usize,
+    /// A cycle with less work than this (links plus nodes) runs on the
+    /// calling thread: spreading it would cost more than it saves.
+    pub sequential_below: usize,
+    /// Which instruction set the link loops use.
+    pub kernel: Kernel,
+    /// With AVX2 or AVX-512: classes with at least this mean fan-in sum
+    /// 8 rows at a time from contiguous loads of each row's links, one
+    /// gather of `t_j` per 8 links and an 8x8 transpose of the products
+    /// ([`Kernel`]'s gathers of columns and weights cost more load slots);
+    /// sparser classes gather across rows. 0: always; `usize::MAX`: never.
+    pub transpose_min_fan_in: usize,
+}
+
+impl Default for ParallelOptions {
+    fn default() -> Self {
+        ParallelOptions {
+            chunk_links: 24 * 1024,
+            chunk_rows: 2048,
+            sequential_below: 24 * 1024,
+            kernel: Kernel::Auto,
+            transpose_min_fan_in: 12,
+        }
+    }
+}
+
+/// The link loops' instruction set. Every kernel computes the same bits
+/// (tests/parallel.rs runs each against the reference); they differ in
+/// speed only.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kernel {
+    /// The widest this CPU has.
+    Auto,
+    /// Portable Rust.
+    Scalar,
+    /// x86-64 AVX2 gathers, 8 rows (input) or 8 links (learning) at once.
+    Avx2,
+    /// x86-64 AVX-512F gathers, 16 at once.
+    Avx512,
+}
+
+impl Kernel {
+    /// Whether this CPU can run the kernel.
+    pub fn available(self) -> bool {
+        match self {
+            Kernel::Auto | Kernel::Scalar => true,
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2 => std::is_x86_feature_detected!("avx2"),
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx512 => std::is_x86_feature_detected!("avx512f"),
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
+    }
+
+    /// `Auto` resolved for this CPU.
+    pub fn resolve(self) -> Kernel {
+        match self {
+            Kernel::Auto if Kernel::Avx512.available() => Kernel::Avx512,
+            Kernel::Auto if Kernel::Avx2.available() => Kernel::Avx2,
+            Kernel::Auto => Kernel::Scalar,
+            k => k,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Kernel::Auto => "auto",
+            Kernel::Scalar => "scalar",
+            Kernel::Avx2 => "avx2",
+            Kernel::Avx512 => "avx512",
+        }
+    }
+}
+
+/// The multi-core engine. It owns the network; learning updates the CSR
+/// weights in place.
+pub struct ParallelEngine {
+    net: Network,
+    opts: ParallelOptions,
+    /// The resolved kernel.
+    kernel: Kernel,
+    /// Per class: whether the gather kernels can index it (links and
+    /// source nodes below 2^31); otherwise it takes the scalar loops.
+    gatherable: Vec<bool>,
+    /// Per class: whether it takes the transposing kernel.
+    transpose: Vec<bool>,
+    areas: Vec<AreaState>,
+    chunks: Vec<Chunk>,
+    /// Classes into each area, in class order.
+    classes_into: Vec<Vec<usize>>,
+    /// Learning classes into each area, in class order.
+    learn_into: Vec<Vec<usize>>,
+    /// Distinct (source area, threshold) pairs and their `t_j` buffers.
+    pre_keys: Vec<PreKey>,
+    pre_t: Vec<Vec<f32>>,
+    class_pre: Vec<usize>,
+    /// Start-of-phase outputs of neural areas that feed a learning class
+    /// (their outputs are overwritten in place while learning reads them).
+    /// Empty for other areas.
+    snapshot: Vec<Vec<f32>>,
+    /// Whether every weight of a class is finite (the fast input path).
+    finite: Vec<bool>,
+    /// Set by learning when a class got a NaN weight.
+    nan_seen: Vec<AtomicBool>,
+    learn_params: Vec<Option<LearnParams>>,
+    // Per-cycle scratch, allocated once.
+    area_fires: Vec<bool>,
+    learn_fires: Vec<bool>,
+    pre_needed: Vec<bool>,
+    snap_needed: Vec<bool>,
+    area_ptrs: Vec<AreaPtrs>,
+    weight_ptrs: Vec<WeightPtr>,
+    /// Per area its ring of past snapshots (section 11).
+    rings: Vec<Vec<Vec<f32>>>,
+    /// Per area the eps its outputs are watched with (section 12).
+    watch: Vec<Option<f32>>,
+    /// Per area and subnode the cycle's `x_m,i` (section 10).
+    sub_x: Vec<Vec<Vec<f32>>>,
+    /// Per area and subnode: pointers to `x_m` and `u_m`, made per cycle.
+    sub_ptrs: Vec<Vec<(WeightPtr, WeightPtr)>>,
+    /// Nodes computed per area in the last cycle.
+    awake: Vec<AtomicUsize>,
+    /// Per watched area the largest `m_j + 1` (0: none moved): a class
+    /// from it cannot wake a node asleep since s if `last + d <= s + 1`,
+    /// so its links need not be looked at.
+    last_move: Vec<u64>,
+    /// Time counters while profiling ([`ParallelEngine::set_profiling`]);
+    /// `None` (the default) costs one branch per chunk part.
+    counters: Option<Box<Counters>>,
+}
+
+impl ParallelEngine {
+    /// Builds the engine with the default work split. Panics on a network
+    /// whose CSR arrays are inconsistent (growth never makes one); see
+    /// [`ParallelEngine::try_new`].
+    pub fn new(net: Network) -> Self {
+        Self::try_new(net, ParallelOptions::default()).expect("a consistent network")
+    }
+
+    /// Builds the engine, checking the network's CSR arrays.
+    pub fn try_new(mut net: Network, opts: ParallelOptions) -> Result<Self, EngineError> {
+        check_network(&net)?;
+        // Growth builds the weights by appending, which can leave half as
+        // much again unused; the engine holds them for the whole run. (The
+        // shared topology is exact already.)
+        for c in &mut net.classes {
+            c.csr.weights.shrink_to_fit();
+        }
+        let kernel = opts.kernel.resolve();
+        if !kernel.available() {
+            return Err(EngineError::BadState(format!(
+                "the {} kernel needs CPU features this machine lacks",
+                kernel.name()
+            )));
+        }
+        let gatherable = net
+            .classes
+            .iter()
+            .map(|c| c.csr.nnz() < i32::MAX as usize && c.csr.cols < i32::MAX as usize)
+            .collect();
+        let transpose = net
+            .classes
+            .iter()
+            .map(|c| c.csr.nnz() >= opts.transpose_min_fan_in.saturating_mul(c.csr.rows))
+            .collect();
+        let n_areas = net.areas.len();
+        let n_classes = net.classes.len();
+        let Tables {
+            classes_into,
+            learn_into,
+            pre_keys,
+            pre_t,
+            class_pre,
+            snapshot,
+            chunks,
+        } = Tables::of(&net, &opts);
+        let mut state = initial_state(&net);
+        let rings = super::extras::initial_rings(&net, &state);
+        for s in &mut state.areas {
+            s.history = Vec::new();
+        }
+        let sub_x = net
+            .areas
+            .iter()
+            .map(|a| vec![vec![0.0; a.nodes()]; a.subnodes.len()])
+            .collect();
+        let finite = net
+            .classes
+            .iter()
+            .map(|c| all_finite(&c.csr.weights))
+            .collect();
+        let learn_params = learn_params_of(&net);
+        Ok(ParallelEngine {
+            opts,
+            kernel,
+            gatherable,
+            transpose,
+            areas: state.areas,
+            chunks,
+            classes_into,
+            learn_into,
+            pre_t,
+            class_pre,
+            snapshot,
+            finite,
+            nan_seen: (0..n_classes).map(|_| AtomicBool::new(false)).collect(),
+            learn_params,
+            area_fires: vec![false; n_areas],
+            learn_fires: vec![false; n_classes],
+            pre_needed: vec![false; pre_keys.len()],
+            snap_needed: vec![false; n_areas],
+            area_ptrs: vec![AreaPtrs::NULL; n_areas],
+            weight_ptrs: vec![WeightPtr(std::ptr::null_mut()); n_classes],
+            counters: None,
+            pre_keys,
+            rings,
+            watch: net.watch_eps(),
+            sub_x,
+            sub_ptrs: net.areas.iter().map(|_| Vec::new()).collect(),
+            awake: (0..n_areas).map(|_| AtomicUsize::new(0)).collect(),
+            last_move: vec![0; n_areas],
+            net,
+        })
+    }
+
+    pub fn network(&self) -> &Network {
+        &self.net
+    }
+
+    /// The state of one area, borrowed.
+    pub fn area(&self, area: usize) -> &AreaState {
+        &self.areas[area]
+    }
+
+    /// Bytes this engine holds in its large arrays (by capacity): node
+    /// stages, per-cycle presynaptic buffers, snapshots and the network's
+    /// CSR arrays; what `nsp inspect` estimates with
+    /// [`Network::memory_estimate`]. Per-area and per-class bookkeeping
+    /// (a few words each) is left out.
+    pub fn allocated_bytes(&self) -> usize {
+        let f = |v: &Vec<f32>| v.capacity() * 4;
+        let stages: usize = self
+            .areas
+            .iter()
+            .map(|a| {
+                f(&a.net_input)
+                    + f(&a.inhibition)
+                    + f(&a.activation)
+                    + f(&a.output)
+                    + f(&a.depression)
+                    + f(&a.average)
+                    + a.refractory.capacity() * 4
+            })
+            .sum();
+        let pre: usize = self.pre_t.iter().map(f).sum();
+        let snap: usize = self.snapshot.iter().map(f).sum();
+        let links: usize = self
+            .net
+            .classes
+            .iter()
+            .map(|c| c.csr.allocated_bytes())
+            .sum();
+        let extras: usize = self
+            .areas
+            .iter()
+            .map(|a| {
+                a.subnodes.iter().map(f).sum::<usize>()
+                    + a.asleep.capacity() * 8
+                    + f(&a.rho)
+                    + a.moved.capacity() * 8
+            })
+            .sum::<usize>()
+            + self.rings.iter().flatten().map(f).sum::<usize>()
+            + self.sub_x.iter().flatten().map(f).sum::<usize>();
+        stages + pre + snap + links + extras
+    }
+
+    /// Number of chunks (for tests of the work split).
+    pub fn chunk_count(&self) -> usize {
+        self.chunks.len()
+    }
+
+    /// Switches the time counters of [`ParallelEngine::profile`] on (from
+    /// zero) or off. They change no result; on, they cost two clock reads
+    /// per chunk and class.
+    pub fn set_profiling(&mut self, on: bool) {
+        self.counters =
+            on.then(|| Box::new(Counters::new(self.net.classes.len(), self.net.areas.len())));
+    }
+}
+
+impl Engine for ParallelEngine {
+    fn kind(&self) -> &'static str {
+        "cpu"
+    }
+
+    fn device_name(&self) -> String {
+        format!(
+            "cpu parallel ({} threads, {} kernel)",
+            rayon::current_num_threads(),
+            self.kernel.name()
+        )
+    }
+
+    fn set_output(&mut self, area: usize, values: &[f32]) -> Result<(), EngineError> {
+        host_set_output(&mut self.areas, &self.net, area, values)
+    }
+
+    /// Several cycles run on one of rayon's threads, the calling thread
+    /// waiting for them all (`rayon::scope`): between two cycles the
+    /// thread that prepares the next one is one of the pool's, already
+    /// running, instead of a thread outside it that hands each cycle's pass
+    /// to the pool and sleeps until it is done. Same cycles, same results;
+    /// measured on this project's 2-core machine, block by block in one
+    /// process: Neurobot II 36 -> 21-25 µs a cycle, darwin3 3% less,
+    /// edelman unchanged (within 2%).
+    fn run(&mut self, from: u64, to: u64) -> Result<(), EngineError> {
+        if to > from + 1 {
+            return rayon::scope(|_| (from..to).try_for_each(|t| self.step(t)));
+        }
+        (from..to).try_for_each(|t| self.step(t))
+    }
+
+    fn step(&mut self, t: u64) -> Result<(), EngineError> {
+        let profiling = self.counters.is_some();
+        let t0 = profiling.then(Instant::now);
+        let work = self.prepare(t);
+        let t1 = profiling.then(Instant::now);
+        let this = &*self;
+        let active = |c: &&Chunk| {
+            this.area_fires[c.area] || this.learn_into[c.area].iter().any(|&k| this.learn_fires[k])
+        };
+        // SAFETY: chunks own disjoint rows, and `prepare` just made the
+        // pointer tables for this cycle; nothing resizes the vectors behind
+        // them until the loop ends.
+        let parallel = work >= self.opts.sequential_below;
+        if parallel {
+            self.chunks
+                .par_iter()
+                .with_max_len(1)
+                .filter(active)
+                .for_each(|c| unsafe { this.run_chunk(c, t) });
+        } else {
+            for c in self.chunks.iter().filter(active) {
+                unsafe { this.run_chunk(c, t) };
+            }
+        }
+        let t2 = profiling.then(Instant::now);
+        for (k, seen) in self.nan_seen.iter().enumerate() {
+            if seen.swap(false, Ordering::Relaxed) {
+                self.finite[k] = false;
+            }
+        }
+        if let Some(c) = self.counters.as_deref_mut() {
+            let pass = nanos(t1, t2);
+            let threads = if parallel {
+                rayon::current_num_threads() as u64
+            } else {
+                1
+            };
+            c.cycles += 1;
+            c.sequential += u64::from(!parallel);
+            c.step += nanos(t0, profiling.then(Instant::now));
+            c.prepare += nanos(t0, t1);
+            c.pass += pass;
+            c.thread_pass += threads * pass;
+        }
+        Ok(())
+    }
+
+    fn parameters(&self) -> Parameters {
+        self.net.parameters()
+    }
+
+    /// Takes the parameters into the network and rebuilds the tables
+    /// derived from them (O(areas x rows), no link is touched).
+    fn set_parameters(&mut self, p: &Parameters) -> Result<(), EngineError> {
+        self.net.set_parameters(p)?;
+        let t = Tables::of(&self.net, &self.opts);
+        self.pre_needed = vec![false; t.pre_keys.len()];
+        self.classes_into = t.classes_into;
+        self.learn_into = t.learn_into;
+        self.pre_keys = t.pre_keys;
+        self.pre_t = t.pre_t;
+        self.class_pre = t.class_pre;
+        self.snapshot = t.snapshot;
+        self.chunks = t.chunks;
+        self.learn_params = learn_params_of(&self.net);
+        Ok(())
+    }
+
+    fn read_stage(&mut self, area: usize, stage: Stage) -> Result<Vec<f32>, EngineError> {
+        host_stage(&self.areas, area, stage)
+    }
+
+    fn read_weights(&mut self, class: usize) -> Result<Vec<f32>, EngineError> {
+        host_weights(&self.net, class)
+    }
+
+    fn state(&mut self) -> Result<State, EngineError> {
+        Ok(host_state(&self.areas, &self.rings, &self.net))
+    }
+
+    fn awake(&mut self) -> Result<Vec<usize>, EngineError> {
+        Ok(self
+            .awake
+            .iter()
+            .map(|a| a.load(Ordering::Relaxed))
+            .collect())
+    }
+
+    fn set_state(&mut self, state: &State) -> Result<(), EngineError> {
+        check_state_shape(&self.net, state)?;
+        let mut state = state.clone();
+        super::extras::complete(&self.net, &mut state);
+        self.rings = super::extras::initial_rings(&self.net, &state);
+        for s in &mut state.areas {
+            s.history = Vec::new();
+        }
+        self.areas = state.areas;
+        for (k, (c, w)) in self.net.classes.iter_mut().zip(&state.weights).enumerate() {
+            c.csr.weights.copy_from_slice(w);
+            self.finite[k] = all_finite(w);
+        }
+        Ok(())
+    }
+
+    fn set_class_links(&mut self, class: usize, csr: &crate::csr::Csr) -> Result<(), EngineError> {
+        super::check_class_links(&self.net, class, csr)?;
+        // The work split, the transposed layouts and the per-class tables
+        // all derive from the links: the engine is built again around the
+        // new network (rare: once per plasticity event), keeping the node
+        // state, the parameters (held in the network) and the profiling.
+        let mut net = self.net.clone();
+        net.classes[class].csr = csr.clone();
+        let mut fresh = ParallelEngine::try_new(net, self.opts)?;
+        fresh.areas = std::mem::take(&mut self.areas);
+        fresh.counters = self.counters.take();
+        *self = fresh;
+        Ok(())
+    }
+
+    fn find_non_finite(&mut self) -> Result<Option<NonFinite>, EngineError> {
+        // `nsp run`'s guard asks this every 16 cycles, and nearly always
+        // the answer is no: one branch-free pass over every float stage
+        // says so (one parallel pass where the stages are large; a
+        // parallel search per array, 6 per area, cost more than a cycle
+        // of darwin3). Only when it finds something does the ordered
+        // search below run.
+        let weights_known_finite = self.finite.iter().all(|&f| f);
+        if weights_known_finite && !any_non_finite_stage(&self.areas) {
+            return Ok(None);
+        }
+        // The reference's search order: areas, float stages, nodes; then
+        // classes and links. Each array is scanned in parallel.
+        for (a, s) in self.areas.iter().enumerate() {
+            for stage in Stage::ALL {
+                if stage == Stage::Refractory {
+                    continue;
+                }
+                let v = s.float_stage(stage);
+                if let Some(node) = v.par_iter().position_first(|x| !x.is_finite()) {
+                    return Ok(Some(NonFinite::Stage {
+                        area: a,
+                        stage,
+                        node,
+                        value: v[node],
+                    }));
+                }
+            }
+        }
+        for (k, c) in self.net.classes.iter().enumerate() {
+            if self.finite[k] {
+                // Learning never makes an infinity and flags every NaN it
+                // makes; growth and set_state checked the rest.
+                continue;
+            }
+            let w = &c.csr.weights;
+            if let Some(l) = w.par_iter().position_first(|x| !x.is_finite()) {
+                return Ok(Some(NonFinite::Weight {
+                    class: k,
+                    link: l,
+                    value: w[l],
+                }));
+            }
+        }
+        Ok(None)
+    }
+}
+
+/// Whether `v` holds a NaN or an infinity, without a branch per element
+/// (so that it vectorises).
+fn has_non_finite(v: &[f32]) -> bool {
+    v.chunks(1024)
+        .any(|c| c.iter().fold(false, |bad, x| bad | !x.is_finite()))
+}
+
+/// Whether any float stage of any area holds a NaN or an infinity: one
+/// pass, spread over the threads in pieces of 64k values when there are
+/// more than 256k of them.
+fn any_non_finite_stage(areas: &[AreaState]) -> bool {
+    const PIECE: usize = 1 << 16;
+    let stages = || {
+        areas.iter().flat_map(|s| {
+            Stage::ALL
+                .into_iter()
+                .filter(|&st| st != Stage::Refractory)
+                .map(move |st| s.float_stage(st))
+        })
+    };
+    let total: usize = stages().map(|v| v.len()).sum();
+    if total <= 4 * PIECE {
+        return stages().any(has_non_finite);
+    }
+    let pieces: Vec<&[f32]> = stages().flat_map(|v| v.chunks(PIECE)).collect();
+    pieces.par_iter().any(|v| has_non_finite(v))
+}

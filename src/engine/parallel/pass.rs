@@ -1,0 +1,291 @@
+//! One chunk's pass of a cycle: input, subnodes, node update and learning
+//! of its rows, and the one-by-one rows of a sleeping area.
+
+use super::*;
+
+impl ParallelEngine {
+    /// One chunk of cycle `t`: input, node update and learning of its rows.
+    ///
+    /// # Safety
+    /// Must run inside [`Engine::step`] after [`ParallelEngine::prepare`]
+    /// of this cycle, and no other thread may work on the same rows of the
+    /// same area at the same time.
+    pub(super) unsafe fn run_chunk(&self, chunk: &Chunk, t: u64) {
+        let a = chunk.area;
+        let (r0, r1) = (chunk.rows.start, chunk.rows.end);
+        let n = r1 - r0;
+        let p = self.area_ptrs[a];
+        let counters = self.counters.as_deref();
+        let start = counters.map(|_| Instant::now());
+        let mut lap = Lap::start(counters);
+        let sleeping = self.net.areas[a].stable_difference.is_some();
+        if self.area_fires[a] && sleeping {
+            let awake = self.sleeping_rows(chunk, t);
+            self.awake[a].fetch_add(awake, Ordering::Relaxed);
+            lap.lap(|c| &c.area_update[a]);
+        } else if self.area_fires[a] {
+            // This chunk's rows of A and I: nobody else touches them.
+            let exc = std::slice::from_raw_parts_mut(p.net_input.add(r0), n);
+            let inh = std::slice::from_raw_parts_mut(p.inhibition.add(r0), n);
+            exc.fill(0.0);
+            inh.fill(0.0);
+            let subs = &self.sub_ptrs[a];
+            for (x, _) in subs {
+                std::slice::from_raw_parts_mut(x.0.add(r0), n).fill(0.0);
+            }
+            // 1. Input, class by class in class order, into A_i, I_i or the
+            // class' subnode.
+            for &k in &self.classes_into[a] {
+                let class = &self.net.classes[k];
+                let acc = match (class.subnode, class.sign) {
+                    (Some(m), _) => std::slice::from_raw_parts_mut(subs[m].0 .0.add(r0), n),
+                    (None, Sign::Excitatory) => &mut *exc,
+                    (None, Sign::Inhibitory) => &mut *inh,
+                };
+                let csr = &class.csr;
+                // Only this chunk's links are read (and, for a learning
+                // class, written below, after this read).
+                let w = self.weight_ptrs[k].0 as *const f32;
+                let tj = self.pre_t[self.class_pre[k]].as_ptr();
+                let scale = class.scale;
+                let cols = csr.col_idx.as_ptr();
+                let rp = csr.row_ptr.as_ptr();
+                // Rows the vector kernel leaves (fewer than a group) go on
+                // in the scalar loop.
+                let mut done = r0;
+                if self.finite[k] && self.gatherable[k] {
+                    let accp = acc.as_mut_ptr();
+                    done = match self.kernel {
+                        #[cfg(target_arch = "x86_64")]
+                        Kernel::Avx512 | Kernel::Avx2 if self.transpose[k] => {
+                            x86::sums_transposed(rp, cols, w, tj, r0, r1, accp, scale)
+                        }
+                        #[cfg(target_arch = "x86_64")]
+                        Kernel::Avx512 => x86::sums_avx512(rp, cols, w, tj, r0, r1, accp, scale),
+                        #[cfg(target_arch = "x86_64")]
+                        Kernel::Avx2 => x86::sums_avx2(rp, cols, w, tj, r0, r1, accp, scale),
+                        _ => r0,
+                    };
+                }
+                let emit = |i: usize, s: f32| {
+                    let x = acc.get_unchecked_mut(i - r0);
+                    *x += scale * s;
+                };
+                if self.finite[k] {
+                    row_sums::<false>(&csr.row_ptr, cols, w, tj, done, r1, emit);
+                } else {
+                    row_sums::<true>(&csr.row_ptr, cols, w, tj, done, r1, emit);
+                }
+                lap.lap(|c| &c.class_input[k]);
+            }
+            // Subnodes into the main node (section 10), then 2-6.
+            if !subs.is_empty() {
+                self.subnodes_into_main(a, &p, r0, r1);
+            }
+            update_nodes(&self.net, a, &p, r0, r1, t, self.kernel);
+            lap.lap(|c| &c.area_update[a]);
+        }
+        // Learning of this chunk's rows: post = s*_i as it stands now.
+        for &k in &self.learn_into[a] {
+            if !self.learn_fires[k] {
+                continue;
+            }
+            let Some(l) = self.learn_params[k].as_ref() else {
+                continue;
+            };
+            let class = &self.net.classes[k];
+            let pre: *const f32 = if class.delay > 0 {
+                // Rows of the ring are not written during the pass.
+                self.rings[class.from][class.delay as usize].as_ptr()
+            } else if self.area_fires[class.from] {
+                self.snapshot[class.from].as_ptr()
+            } else {
+                // Not updated this cycle: nobody writes these outputs now.
+                self.area_ptrs[class.from].output
+            };
+            let post = std::slice::from_raw_parts(p.average.add(r0) as *const f32, n);
+            let csr = &class.csr;
+            let w = self.weight_ptrs[k].0;
+            let (rp, cols) = (csr.row_ptr.as_ptr(), csr.col_idx.as_ptr());
+            let nan = match self.kernel {
+                // A sleeping area wakes the nodes whose weights change.
+                _ if sleeping => {
+                    learn_rows_waking(l, &csr.row_ptr, cols, w, pre, post, r0, p.asleep)
+                }
+                #[cfg(target_arch = "x86_64")]
+                Kernel::Avx512 if self.gatherable[k] => {
+                    x86::learn_avx512(l, rp, cols, w, pre, post, r0)
+                }
+                #[cfg(target_arch = "x86_64")]
+                Kernel::Avx2 if self.gatherable[k] => {
+                    x86::learn_avx2(l, rp, cols, w, pre, post, r0)
+                }
+                _ => learn_rows(l, &csr.row_ptr, cols, w, pre, post, r0),
+            };
+            if nan {
+                self.nan_seen[k].store(true, Ordering::Relaxed);
+            }
+            lap.lap(|c| &c.class_learn[k]);
+        }
+        if let Some(c) = counters {
+            c.busy.fetch_add(nanos(start, lap.last), Ordering::Relaxed);
+        }
+    }
+}
+
+impl ParallelEngine {
+    /// Section 10 for rows `r0..r1` of area `a`: `u_m,i = x_m,i + omega_m
+    /// u_m,i`, added in subnode order to A_i or I_i, as
+    /// [`equations::subnode_inputs`] does.
+    ///
+    /// # Safety
+    /// As for [`ParallelEngine::run_chunk`], for these rows.
+    pub(super) unsafe fn subnodes_into_main(&self, a: usize, p: &AreaPtrs, r0: usize, r1: usize) {
+        for (sub, (x, u)) in self.net.areas[a].subnodes.iter().zip(&self.sub_ptrs[a]) {
+            let target = match sub.target {
+                crate::model::SubnodeTarget::NetInput => p.net_input,
+                crate::model::SubnodeTarget::Inhibition => p.inhibition,
+            };
+            for i in r0..r1 {
+                let um = *x.0.add(i) + sub.decay * *u.0.add(i);
+                *u.0.add(i) = um;
+                *target.add(i) += sub.gain * um;
+            }
+        }
+    }
+
+    /// The rows of a sleeping area (section 12), one by one in the
+    /// reference's order: an asleep row whose inputs have not moved holds;
+    /// the others get their input (scalar sums in CSR order), subnodes and
+    /// node update, and the rule decides whether they sleep. Returns the
+    /// rows computed.
+    ///
+    /// # Safety
+    /// As for [`ParallelEngine::run_chunk`].
+    pub(super) unsafe fn sleeping_rows(&self, chunk: &Chunk, t: u64) -> usize {
+        let a = chunk.area;
+        let p = self.area_ptrs[a];
+        let area = &self.net.areas[a];
+        let eps = area.stable_difference.unwrap_or(0.0);
+        let subs = &self.sub_ptrs[a];
+        let mut awake = 0;
+        for i in chunk.rows.clone() {
+            let s = *p.asleep.add(i);
+            let wakes = s == 0
+                || self.classes_into[a].iter().any(|&k| {
+                    let c = &self.net.classes[k];
+                    // No source node moved late enough: the same answer
+                    // as looking at every link, without looking.
+                    if !crate::engine::extras::input_moved(self.last_move[c.from], c.delay, s) {
+                        return false;
+                    }
+                    let moved = &self.areas[c.from].moved;
+                    c.csr.row(i).any(|l| {
+                        crate::engine::extras::input_moved(
+                            *moved.get_unchecked(*c.csr.col_idx.get_unchecked(l) as usize),
+                            c.delay,
+                            s,
+                        )
+                    })
+                });
+            if !wakes {
+                continue;
+            }
+            awake += 1;
+            let before = self.node_stages(a, &p, i);
+            let r_before = *p.refractory.add(i);
+            *p.net_input.add(i) = 0.0;
+            *p.inhibition.add(i) = 0.0;
+            for (x, _) in subs {
+                *x.0.add(i) = 0.0;
+            }
+            for &k in &self.classes_into[a] {
+                let class = &self.net.classes[k];
+                let acc = match (class.subnode, class.sign) {
+                    (Some(m), _) => subs[m].0 .0.add(i),
+                    (None, Sign::Excitatory) => p.net_input.add(i),
+                    (None, Sign::Inhibitory) => p.inhibition.add(i),
+                };
+                let w = self.weight_ptrs[k].0 as *const f32;
+                let tj = self.pre_t[self.class_pre[k]].as_ptr();
+                let cols = class.csr.col_idx.as_ptr();
+                let scale = class.scale;
+                let emit = |_: usize, s: f32| *acc += scale * s;
+                if self.finite[k] {
+                    row_sums::<false>(&class.csr.row_ptr, cols, w, tj, i, i + 1, emit);
+                } else {
+                    row_sums::<true>(&class.csr.row_ptr, cols, w, tj, i, i + 1, emit);
+                }
+            }
+            if !subs.is_empty() {
+                self.subnodes_into_main(a, &p, i, i + 1);
+            }
+            update_one_by_one(&self.net, a, &p, i, i + 1, t);
+            let stable = area.neuron.noise.sd <= 0.0
+                && r_before == *p.refractory.add(i)
+                && crate::engine::extras::changed_less_than(
+                    eps,
+                    &before,
+                    &self.node_stages(a, &p, i),
+                );
+            *p.asleep.add(i) = if stable { t + 1 } else { 0 };
+        }
+        awake
+    }
+
+    /// Node i's float stages and subnode states, in
+    /// [`crate::engine::cpu::node_stages`]' order.
+    ///
+    /// # Safety
+    /// As for [`ParallelEngine::run_chunk`], for row i.
+    pub(super) unsafe fn node_stages(&self, a: usize, p: &AreaPtrs, i: usize) -> Vec<f32> {
+        let mut v = vec![
+            *p.net_input.add(i),
+            *p.inhibition.add(i),
+            *p.activation.add(i),
+            *p.output.add(i),
+            *p.depression.add(i),
+            *p.average.add(i),
+        ];
+        v.extend(self.sub_ptrs[a].iter().map(|(_, u)| *u.0.add(i)));
+        v
+    }
+}
+
+/// [`learn_rows`] for a sleeping area: the same arithmetic, and a row whose
+/// weights change wakes its node (section 12).
+///
+/// # Safety
+/// As for [`learn_rows`]; `asleep` is the area's flags.
+#[allow(clippy::too_many_arguments)]
+pub(super) unsafe fn learn_rows_waking(
+    l: &LearnParams,
+    row_ptr: &[u32],
+    cols: *const u32,
+    w: *mut f32,
+    pre: *const f32,
+    post: &[f32],
+    r0: usize,
+    asleep: *mut u64,
+) -> bool {
+    let mut nan = false;
+    for (i, &post_i) in (r0..).zip(post) {
+        let (a, b) = (
+            *row_ptr.get_unchecked(i) as usize,
+            *row_ptr.get_unchecked(i + 1) as usize,
+        );
+        let mut changed = false;
+        for idx in a..b {
+            let o = *pre.add(*cols.add(idx) as usize);
+            let c = *w.add(idx);
+            let c2 = equations::learn_weight(l, c, post_i, o);
+            nan |= c2.is_nan();
+            changed |= c2.to_bits() != c.to_bits();
+            *w.add(idx) = c2;
+        }
+        if changed {
+            *asleep.add(i) = 0;
+        }
+    }
+    nan
+}

@@ -1,0 +1,449 @@
+//! The x86-64 kernels (AVX2, AVX-512F). Each does what the scalar loops
+//! of `scalar.rs` do, lane for lane: the same products and sums in the
+//! same order per row (input), the same expression per link (learning);
+//! a lane with nothing to do is masked off, so it reads nothing and adds
+//! `+0.0` or stores nothing.
+
+use super::*;
+use crate::equations::LearnParams;
+use std::arch::x86_64::*;
+
+/// How far ahead of the group being summed the input kernels prefetch
+/// columns and weights, in links. Measured on this project's 2-core
+/// machine: 256 took 14-15% off edelman and sheet1024 (memory-bound)
+/// and left darwin3 (cache-resident) unchanged.
+pub(super) const PREFETCH_LINKS: usize = 256;
+
+/// Prefetches columns and weights from link `*next` up to `to`, one
+/// cache line (16 links) at a time, and moves `*next` on.
+#[inline(always)]
+pub(super) unsafe fn prefetch(cols: *const u32, w: *const f32, next: &mut usize, to: usize) {
+    while *next < to {
+        _mm_prefetch::<_MM_HINT_T0>(w.add(*next) as *const i8);
+        _mm_prefetch::<_MM_HINT_T0>(cols.add(*next) as *const i8);
+        *next += 16;
+    }
+}
+
+/// Input sums of rows `r0..` in groups of 16, `acc[i - r0] += scale *
+/// S_i`; returns the first row not done (fewer than 16 left). Must equal
+/// its scalar twin [`super::scalar::row_sums`] bit for bit (each row
+/// summed from `+0.0` in CSR order, one row per lane).
+///
+/// # Safety
+/// AVX-512F must be present; the class must be consistent and
+/// gatherable (links and columns below 2^31); `acc` must hold
+/// `r1 - r0` floats.
+#[target_feature(enable = "avx512f")]
+#[allow(clippy::too_many_arguments)]
+pub(super) unsafe fn sums_avx512(
+    rp: *const u32,
+    cols: *const u32,
+    w: *const f32,
+    t: *const f32,
+    r0: usize,
+    r1: usize,
+    acc: *mut f32,
+    scale: f32,
+) -> usize {
+    let one = _mm512_set1_epi32(1);
+    let sc = _mm512_set1_ps(scale);
+    let mut i = r0;
+    let last = *rp.add(r1) as usize;
+    let mut next = *rp.add(r0) as usize;
+    while i + 16 <= r1 {
+        let base = *rp.add(i) as usize;
+        let ahead = (*rp.add(i + 16) as usize + PREFETCH_LINKS).min(last);
+        prefetch(cols, w, &mut next, ahead);
+        let b = _mm512_set1_epi32(base as i32);
+        // Offsets relative to the group's first link: below 2^31.
+        let st = _mm512_sub_epi32(_mm512_loadu_si512(rp.add(i) as *const _), b);
+        let en = _mm512_sub_epi32(_mm512_loadu_si512(rp.add(i + 1) as *const _), b);
+        let len = _mm512_sub_epi32(en, st);
+        let longest = _mm512_reduce_max_epi32(len);
+        let cp = cols.add(base) as *const i32;
+        let wp = w.add(base);
+        let mut s = _mm512_setzero_ps();
+        let mut j = _mm512_setzero_si512();
+        let mut l = st;
+        for _ in 0..longest {
+            let ok = _mm512_cmpgt_epi32_mask(len, j);
+            let c = _mm512_mask_i32gather_epi32::<4>(_mm512_setzero_si512(), ok, l, cp);
+            let wv = _mm512_mask_i32gather_ps::<4>(_mm512_setzero_ps(), ok, l, wp);
+            let tv = _mm512_mask_i32gather_ps::<4>(_mm512_setzero_ps(), ok, c, t);
+            s = _mm512_add_ps(s, _mm512_mul_ps(wv, tv));
+            j = _mm512_add_epi32(j, one);
+            l = _mm512_add_epi32(l, one);
+        }
+        let ap = acc.add(i - r0);
+        _mm512_storeu_ps(ap, _mm512_add_ps(_mm512_loadu_ps(ap), _mm512_mul_ps(sc, s)));
+        i += 16;
+    }
+    i
+}
+
+/// An 8x8 transpose: afterwards `r[k]` lane `j` is what was `r[j]` lane
+/// `k`.
+#[inline(always)]
+pub(super) unsafe fn transpose8(r: &mut [__m256; 8]) {
+    let mut t = [_mm256_setzero_ps(); 8];
+    for k in 0..4 {
+        t[2 * k] = _mm256_unpacklo_ps(r[2 * k], r[2 * k + 1]);
+        t[2 * k + 1] = _mm256_unpackhi_ps(r[2 * k], r[2 * k + 1]);
+    }
+    let mut u = [_mm256_setzero_ps(); 8];
+    for g in 0..2 {
+        let b = 4 * g;
+        u[b] = _mm256_shuffle_ps::<0x44>(t[b], t[b + 2]);
+        u[b + 1] = _mm256_shuffle_ps::<0xEE>(t[b], t[b + 2]);
+        u[b + 2] = _mm256_shuffle_ps::<0x44>(t[b + 1], t[b + 3]);
+        u[b + 3] = _mm256_shuffle_ps::<0xEE>(t[b + 1], t[b + 3]);
+    }
+    for k in 0..4 {
+        r[k] = _mm256_permute2f128_ps::<0x20>(u[k], u[4 + k]);
+        r[4 + k] = _mm256_permute2f128_ps::<0x31>(u[k], u[4 + k]);
+    }
+}
+
+/// Input sums of rows `r0..` in groups of 8 (as [`sums_avx512`]), from
+/// blocks of 8 links per row: each row's columns and weights are loaded
+/// contiguously, `t_j` gathered, the products multiplied, and the 8x8
+/// block transposed so that step `k` adds every row's `k`-th product of
+/// the block: each row still adds its products in link order. Lanes
+/// past a row's end load nothing and add `+0.0`.
+///
+/// # Safety
+/// As for [`sums_avx512`], with AVX2.
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+pub(super) unsafe fn sums_transposed(
+    rp: *const u32,
+    cols: *const u32,
+    w: *const f32,
+    t: *const f32,
+    r0: usize,
+    r1: usize,
+    acc: *mut f32,
+    scale: f32,
+) -> usize {
+    let lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    let sc = _mm256_set1_ps(scale);
+    let zero = _mm256_setzero_ps();
+    let last = *rp.add(r1) as usize;
+    let mut next = *rp.add(r0) as usize;
+    let mut i = r0;
+    while i + 8 <= r1 {
+        let ahead = (*rp.add(i + 8) as usize + PREFETCH_LINKS).min(last);
+        prefetch(cols, w, &mut next, ahead);
+        let mut st = [0usize; 8];
+        let mut len = [0usize; 8];
+        let mut longest = 0;
+        for r in 0..8 {
+            st[r] = *rp.add(i + r) as usize;
+            len[r] = *rp.add(i + r + 1) as usize - st[r];
+            longest = longest.max(len[r]);
+        }
+        let mut s = zero;
+        let mut j0 = 0;
+        while j0 < longest {
+            let mut p = [zero; 8];
+            for r in 0..8 {
+                let rem = len[r].saturating_sub(j0).min(8) as i32;
+                let m = _mm256_cmpgt_epi32(_mm256_set1_epi32(rem), lane);
+                // A fully masked load touches no memory; the address
+                // may lie past the row, so it is formed without `add`.
+                let at = st[r] + j0;
+                let ci = _mm256_maskload_epi32(cols.wrapping_add(at) as *const i32, m);
+                let wv = _mm256_maskload_ps(w.wrapping_add(at), m);
+                let tv = _mm256_mask_i32gather_ps::<4>(zero, t, ci, _mm256_castsi256_ps(m));
+                p[r] = _mm256_mul_ps(wv, tv);
+            }
+            transpose8(&mut p);
+            for pk in p.iter().take((longest - j0).min(8)) {
+                s = _mm256_add_ps(s, *pk);
+            }
+            j0 += 8;
+        }
+        let ap = acc.add(i - r0);
+        _mm256_storeu_ps(ap, _mm256_add_ps(_mm256_loadu_ps(ap), _mm256_mul_ps(sc, s)));
+        i += 8;
+    }
+    i
+}
+
+/// [`sums_avx512`] in groups of 8 with AVX2.
+///
+/// # Safety
+/// As for [`sums_avx512`], with AVX2.
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+pub(super) unsafe fn sums_avx2(
+    rp: *const u32,
+    cols: *const u32,
+    w: *const f32,
+    t: *const f32,
+    r0: usize,
+    r1: usize,
+    acc: *mut f32,
+    scale: f32,
+) -> usize {
+    let one = _mm256_set1_epi32(1);
+    let sc = _mm256_set1_ps(scale);
+    let mut i = r0;
+    let last = *rp.add(r1) as usize;
+    let mut next = *rp.add(r0) as usize;
+    while i + 8 <= r1 {
+        let base = *rp.add(i) as usize;
+        let ahead = (*rp.add(i + 8) as usize + PREFETCH_LINKS).min(last);
+        prefetch(cols, w, &mut next, ahead);
+        let b = _mm256_set1_epi32(base as i32);
+        let st = _mm256_sub_epi32(_mm256_loadu_si256(rp.add(i) as *const __m256i), b);
+        let en = _mm256_sub_epi32(_mm256_loadu_si256(rp.add(i + 1) as *const __m256i), b);
+        let len = _mm256_sub_epi32(en, st);
+        let mut longest = 0;
+        for r in 0..8 {
+            longest = longest.max(*rp.add(i + r + 1) - *rp.add(i + r));
+        }
+        let cp = cols.add(base) as *const i32;
+        let wp = w.add(base);
+        let mut s = _mm256_setzero_ps();
+        let mut j = _mm256_setzero_si256();
+        let mut l = st;
+        for _ in 0..longest {
+            let ok = _mm256_cmpgt_epi32(len, j);
+            let okf = _mm256_castsi256_ps(ok);
+            let c = _mm256_mask_i32gather_epi32::<4>(_mm256_setzero_si256(), cp, l, ok);
+            let wv = _mm256_mask_i32gather_ps::<4>(_mm256_setzero_ps(), wp, l, okf);
+            let tv = _mm256_mask_i32gather_ps::<4>(_mm256_setzero_ps(), t, c, okf);
+            s = _mm256_add_ps(s, _mm256_mul_ps(wv, tv));
+            j = _mm256_add_epi32(j, one);
+            l = _mm256_add_epi32(l, one);
+        }
+        let ap = acc.add(i - r0);
+        _mm256_storeu_ps(ap, _mm256_add_ps(_mm256_loadu_ps(ap), _mm256_mul_ps(sc, s)));
+        i += 8;
+    }
+    i
+}
+
+/// The per-row factors of learning, [`crate::equations::learn_row`]:
+/// `|post - theta_post|` and the rule values for a presynaptic value above
+/// and below `theta_pre`.
+#[inline(always)]
+pub(super) fn row_factors(lp: &LearnParams, post: f32) -> (f32, f32, f32) {
+    let row = crate::equations::learn_row(lp, post);
+    (row.post_distance, row.rule_pre_above, row.rule_pre_below)
+}
+
+/// Learning of rows `r0..r0 + post.len()`, 16 links at a time straight
+/// through the rows' links (a block may span several rows: its lanes
+/// take their row's factors), so stores never hold up the next loads.
+/// Per link, lane for lane what [`crate::equations::learn_link`] does
+/// (the scalar twin is [`super::scalar::learn_rows`]):
+/// `R = o > theta_pre ? rule(above) : rule(below)`, `x = 2c - 1`,
+/// `phi2 = (1 - x x)^2`, `dc = rate phi2 |post - theta_post|
+/// |o - theta_pre| R` (left to right), `c' = min(1, max(0, c + dc))`
+/// (NaN stays NaN, as with `clamp`). Returns whether a NaN was written.
+///
+/// # Safety
+/// AVX-512F must be present; the class must be consistent and
+/// gatherable; `pre` must hold the source's nodes; the links of these
+/// rows must be this thread's.
+#[target_feature(enable = "avx512f")]
+pub(super) unsafe fn learn_avx512(
+    lp: &LearnParams,
+    rp: *const u32,
+    cols: *const u32,
+    w: *mut f32,
+    pre: *const f32,
+    post: &[f32],
+    r0: usize,
+) -> bool {
+    let r1 = r0 + post.len();
+    let (mut l, end) = (*rp.add(r0) as usize, *rp.add(r1) as usize);
+    let rate = _mm512_set1_ps(lp.rate);
+    let tpre = _mm512_set1_ps(lp.theta_pre);
+    let two = _mm512_set1_ps(2.0);
+    let one = _mm512_set1_ps(1.0);
+    let zero = _mm512_setzero_ps();
+    let mut nan: __mmask16 = 0;
+    let mut row = r0;
+    while l < end {
+        let n = (end - l).min(16);
+        let m: __mmask16 = if n == 16 { 0xffff } else { (1u16 << n) - 1 };
+        // The rows these lanes belong to: from the one holding link l.
+        while *rp.add(row + 1) as usize <= l {
+            row += 1;
+        }
+        let (mut pa, mut ra, mut rb) = (zero, zero, zero);
+        let mut k = row;
+        loop {
+            let lo = (*rp.add(k) as usize).max(l) - l;
+            let hi = (*rp.add(k + 1) as usize).min(l + n) - l;
+            let mk = (((1u32 << hi) - 1) & !((1u32 << lo) - 1)) as __mmask16;
+            let (p, a, b) = row_factors(lp, *post.get_unchecked(k - r0));
+            pa = _mm512_mask_mov_ps(pa, mk, _mm512_set1_ps(p));
+            ra = _mm512_mask_mov_ps(ra, mk, _mm512_set1_ps(a));
+            rb = _mm512_mask_mov_ps(rb, mk, _mm512_set1_ps(b));
+            if *rp.add(k + 1) as usize >= l + n {
+                break;
+            }
+            k += 1;
+        }
+        row = k;
+        let ci = _mm512_maskz_loadu_epi32(m, cols.add(l) as *const i32);
+        let c = _mm512_maskz_loadu_ps(m, w.add(l));
+        let o = _mm512_mask_i32gather_ps::<4>(zero, m, ci, pre);
+        let above = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(o, tpre);
+        let r = _mm512_mask_blend_ps(above, rb, ra);
+        let x = _mm512_sub_ps(_mm512_mul_ps(two, c), one);
+        let y = _mm512_sub_ps(one, _mm512_mul_ps(x, x));
+        let phi = _mm512_mul_ps(y, y);
+        let d = _mm512_abs_ps(_mm512_sub_ps(o, tpre));
+        let dc = _mm512_mul_ps(
+            _mm512_mul_ps(_mm512_mul_ps(_mm512_mul_ps(rate, phi), pa), d),
+            r,
+        );
+        let c2 = _mm512_min_ps(one, _mm512_max_ps(zero, _mm512_add_ps(c, dc)));
+        nan |= _mm512_mask_cmp_ps_mask::<_CMP_UNORD_Q>(m, c2, c2);
+        if n == 16 {
+            _mm512_storeu_ps(w.add(l), c2);
+        } else {
+            _mm512_mask_storeu_ps(w.add(l), m, c2);
+        }
+        l += 16;
+    }
+    nan != 0
+}
+
+/// [`learn_avx512`] 8 links at a time with AVX2.
+///
+/// # Safety
+/// As for [`learn_avx512`], with AVX2.
+#[target_feature(enable = "avx2")]
+pub(super) unsafe fn learn_avx2(
+    lp: &LearnParams,
+    rp: *const u32,
+    cols: *const u32,
+    w: *mut f32,
+    pre: *const f32,
+    post: &[f32],
+    r0: usize,
+) -> bool {
+    let r1 = r0 + post.len();
+    let (mut l, end) = (*rp.add(r0) as usize, *rp.add(r1) as usize);
+    let rate = _mm256_set1_ps(lp.rate);
+    let tpre = _mm256_set1_ps(lp.theta_pre);
+    let two = _mm256_set1_ps(2.0);
+    let one = _mm256_set1_ps(1.0);
+    let zero = _mm256_setzero_ps();
+    let abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fff_ffff));
+    let lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    let mut nan = 0;
+    let mut row = r0;
+    while l < end {
+        let n = (end - l).min(8);
+        let m = _mm256_cmpgt_epi32(_mm256_set1_epi32(n as i32), lane);
+        let mf = _mm256_castsi256_ps(m);
+        while *rp.add(row + 1) as usize <= l {
+            row += 1;
+        }
+        let (mut pa, mut ra, mut rb) = (zero, zero, zero);
+        let mut k = row;
+        loop {
+            let lo = (*rp.add(k) as usize).max(l) - l;
+            let hi = (*rp.add(k + 1) as usize).min(l + n) - l;
+            // lanes lo..hi: lane >= lo and lane < hi
+            let mk = _mm256_castsi256_ps(_mm256_andnot_si256(
+                _mm256_cmpgt_epi32(_mm256_set1_epi32(lo as i32), lane),
+                _mm256_cmpgt_epi32(_mm256_set1_epi32(hi as i32), lane),
+            ));
+            let (p, a, b) = row_factors(lp, *post.get_unchecked(k - r0));
+            pa = _mm256_blendv_ps(pa, _mm256_set1_ps(p), mk);
+            ra = _mm256_blendv_ps(ra, _mm256_set1_ps(a), mk);
+            rb = _mm256_blendv_ps(rb, _mm256_set1_ps(b), mk);
+            if *rp.add(k + 1) as usize >= l + n {
+                break;
+            }
+            k += 1;
+        }
+        row = k;
+        let (ci, c) = if n == 8 {
+            (
+                _mm256_loadu_si256(cols.add(l) as *const __m256i),
+                _mm256_loadu_ps(w.add(l)),
+            )
+        } else {
+            (
+                _mm256_maskload_epi32(cols.add(l) as *const i32, m),
+                _mm256_maskload_ps(w.add(l), m),
+            )
+        };
+        let o = _mm256_mask_i32gather_ps::<4>(zero, pre, ci, mf);
+        let above = _mm256_cmp_ps::<_CMP_GT_OQ>(o, tpre);
+        let r = _mm256_blendv_ps(rb, ra, above);
+        let x = _mm256_sub_ps(_mm256_mul_ps(two, c), one);
+        let y = _mm256_sub_ps(one, _mm256_mul_ps(x, x));
+        let phi = _mm256_mul_ps(y, y);
+        let d = _mm256_and_ps(_mm256_sub_ps(o, tpre), abs_mask);
+        let dc = _mm256_mul_ps(
+            _mm256_mul_ps(_mm256_mul_ps(_mm256_mul_ps(rate, phi), pa), d),
+            r,
+        );
+        let c2 = _mm256_min_ps(one, _mm256_max_ps(zero, _mm256_add_ps(c, dc)));
+        let bad = _mm256_and_ps(_mm256_cmp_ps::<_CMP_UNORD_Q>(c2, c2), mf);
+        nan |= _mm256_movemask_ps(bad);
+        if n == 8 {
+            _mm256_storeu_ps(w.add(l), c2);
+        } else {
+            _mm256_maskstore_ps(w.add(l), m, c2);
+        }
+        l += 8;
+    }
+    nan != 0
+}
+
+/// [`update_block`] over whole blocks of `r0..r1` with AVX-512; returns the
+/// first node not done.
+///
+/// # Safety
+/// As for [`update_nodes`]; AVX-512F must be present.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+pub(super) unsafe fn update_blocks_avx512(
+    net: &Network,
+    a: usize,
+    p: &AreaPtrs,
+    r0: usize,
+    r1: usize,
+    t: u64,
+) -> usize {
+    let mut i = r0;
+    while i + NODE_LANES <= r1 {
+        update_block(net, a, p, i, t);
+        i += NODE_LANES;
+    }
+    i
+}
+
+/// [`update_blocks_avx512`] with AVX2.
+///
+/// # Safety
+/// As for [`update_nodes`]; AVX2 must be present.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+pub(super) unsafe fn update_blocks_avx2(
+    net: &Network,
+    a: usize,
+    p: &AreaPtrs,
+    r0: usize,
+    r1: usize,
+    t: u64,
+) -> usize {
+    let mut i = r0;
+    while i + NODE_LANES <= r1 {
+        update_block(net, a, p, i, t);
+        i += NODE_LANES;
+    }
+    i
+}
