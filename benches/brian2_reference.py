@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """The NSP cycle (docs/equations.md sections 3-5) in Brian2 `cpp_standalone`
-with OpenMP on all cores: the compiled peer of issue 18, beside the NumPy
+with OpenMP on all cores: the compiled peer of docs/benchmarks.md, beside the NumPy
 one (benches/numpy_reference.py).
 
 It reads the network that `nsp run` grew, so both simulate the very same

@@ -1,9 +1,9 @@
 #!/usr/bin/env python3
 """A straightforward NumPy/SciPy implementation of the NSP cycle
 (docs/equations.md sections 3-5): one SciPy CSR matrix-vector product per
-link class, vectorised node and learning updates, all in float32. It is the
-comparison target of issue 6 ("at least 5x faster per cycle than NumPy/SciPy
-on the same grown network").
+link class, vectorised node and learning updates, all in float32: the interpreted peer
+nsp's speed is measured against per cycle, on the same grown network
+(docs/benchmarks.md).
 
 It reads the network that `nsp run` grew, so both simulate the very same
 links:
