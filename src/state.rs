@@ -30,6 +30,16 @@ impl Stage {
         Stage::Refractory,
     ];
 
+    /// The stages held as floats: every stage but the refractory counter.
+    pub const FLOAT: [Stage; 6] = [
+        Stage::NetInput,
+        Stage::Inhibition,
+        Stage::Activation,
+        Stage::Output,
+        Stage::Depression,
+        Stage::Average,
+    ];
+
     pub fn name(self) -> &'static str {
         match self {
             Stage::NetInput => "net_input",
@@ -129,24 +139,31 @@ impl AreaState {
 
     /// One stage as floats (the counter converted).
     pub fn stage(&self, stage: Stage) -> Vec<f32> {
-        match stage {
-            Stage::Refractory => self.refractory.iter().map(|&r| r as f32).collect(),
-            s => self.float_stage(s).to_vec(),
+        match self.float_stage(stage) {
+            Some(v) => v.to_vec(),
+            None => self.refractory.iter().map(|&r| r as f32).collect(),
         }
     }
 
-    /// A float stage by reference; `Refractory` is not a float stage and
-    /// returns the output instead of panicking, so callers must route it
-    /// through [`AreaState::stage`].
-    pub fn float_stage(&self, stage: Stage) -> &[f32] {
-        match stage {
+    /// A float stage by reference; `None` for the refractory counter, which
+    /// is not one ([`AreaState::stage`] converts it).
+    pub fn float_stage(&self, stage: Stage) -> Option<&[f32]> {
+        Some(match stage {
             Stage::NetInput => &self.net_input,
             Stage::Inhibition => &self.inhibition,
             Stage::Activation => &self.activation,
-            Stage::Output | Stage::Refractory => &self.output,
+            Stage::Output => &self.output,
             Stage::Depression => &self.depression,
             Stage::Average => &self.average,
-        }
+            Stage::Refractory => return None,
+        })
+    }
+
+    /// Every float stage ([`Stage::FLOAT`]) with its values.
+    pub fn float_stages(&self) -> impl Iterator<Item = (Stage, &[f32])> {
+        Stage::FLOAT
+            .into_iter()
+            .filter_map(move |s| Some((s, self.float_stage(s)?)))
     }
 }
 

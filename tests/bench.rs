@@ -197,13 +197,10 @@ fn profile_splits_the_cycles_and_changes_no_result() {
         let a = plain.state().unwrap();
         let b = profiled.state().unwrap();
         for (x, y) in a.areas.iter().zip(&b.areas) {
-            for stage in nsp::state::Stage::ALL {
-                if stage == nsp::state::Stage::Refractory {
-                    assert_eq!(x.refractory, y.refractory);
-                    continue;
-                }
+            assert_eq!(x.refractory, y.refractory);
+            for ((_, u), (_, v)) in x.float_stages().zip(y.float_stages()) {
                 let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
-                assert_eq!(bits(x.float_stage(stage)), bits(y.float_stage(stage)));
+                assert_eq!(bits(u), bits(v));
             }
         }
         for (x, y) in a.weights.iter().zip(&b.weights) {

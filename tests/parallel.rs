@@ -39,7 +39,9 @@ fn first_difference(a: &State, b: &State) -> Option<String> {
                 }
                 continue;
             }
-            let (u, v) = (x.float_stage(stage), y.float_stage(stage));
+            let (Some(u), Some(v)) = (x.float_stage(stage), y.float_stage(stage)) else {
+                unreachable!("the refractory counter is compared above");
+            };
             if let Some(i) = (0..u.len()).find(|&i| u[i].to_bits() != v[i].to_bits()) {
                 return Some(format!(
                     "area {ai} {stage} node {i}: {:e} vs {:e}",

@@ -180,11 +180,7 @@ impl NonFinite {
 
     /// Scans one area's float stages.
     pub fn in_area(area: usize, s: &crate::state::AreaState) -> Option<NonFinite> {
-        for stage in Stage::ALL {
-            if stage == Stage::Refractory {
-                continue;
-            }
-            let v = s.float_stage(stage);
+        for (stage, v) in s.float_stages() {
             if let Some(node) = v.iter().position(|x| !x.is_finite()) {
                 return Some(NonFinite::Stage {
                     area,

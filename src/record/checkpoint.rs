@@ -205,15 +205,6 @@ pub fn dir_name(cycle: u64, run_end: u64) -> String {
     format!("cycle_{cycle:0width$}")
 }
 
-const FLOAT_STAGES: [Stage; 6] = [
-    Stage::NetInput,
-    Stage::Inhibition,
-    Stage::Activation,
-    Stage::Output,
-    Stage::Depression,
-    Stage::Average,
-];
-
 /// Writes a checkpoint of `state` (taken before cycle `cycle`) to
 /// `parent/cycle_NNNNNN/` (see [`dir_name`]), whole or not at all.
 pub fn write(
@@ -347,9 +338,9 @@ fn write_files(
     std::fs::create_dir_all(tmp.join("links")).map_err(io(tmp))?;
     for (a, s) in net.areas.iter().zip(&state.areas) {
         let shape = [a.height, a.width];
-        for stage in FLOAT_STAGES {
+        for (stage, v) in s.float_stages() {
             let p = tmp.join(format!("areas/{}.{}.npy", a.name, stage));
-            npy::write_f32(&p, &shape, s.float_stage(stage))?;
+            npy::write_f32(&p, &shape, v)?;
         }
         let r: Vec<i64> = s.refractory.iter().map(|&r| r as i64).collect();
         npy::write_i64(
@@ -565,7 +556,7 @@ pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
     let mut areas = Vec::with_capacity(header.network.areas.len());
     for (name, nodes) in &header.network.areas {
         let mut s = AreaState::new(*nodes, 0.0);
-        for stage in FLOAT_STAGES {
+        for stage in Stage::FLOAT {
             let p = dir.join(format!("areas/{name}.{stage}.npy"));
             let a = read_array::<f32>(&p)?;
             if a.data.len() != *nodes {

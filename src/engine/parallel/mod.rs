@@ -536,11 +536,7 @@ impl Engine for ParallelEngine {
         // The reference's search order: areas, float stages, nodes; then
         // classes and links. Each array is scanned in parallel.
         for (a, s) in self.areas.iter().enumerate() {
-            for stage in Stage::ALL {
-                if stage == Stage::Refractory {
-                    continue;
-                }
-                let v = s.float_stage(stage);
+            for (stage, v) in s.float_stages() {
                 if let Some(node) = v.par_iter().position_first(|x| !x.is_finite()) {
                     return Ok(Some(NonFinite::Stage {
                         area: a,
@@ -582,14 +578,7 @@ fn has_non_finite(v: &[f32]) -> bool {
 /// more than 256k of them.
 fn any_non_finite_stage(areas: &[AreaState]) -> bool {
     const PIECE: usize = 1 << 16;
-    let stages = || {
-        areas.iter().flat_map(|s| {
-            Stage::ALL
-                .into_iter()
-                .filter(|&st| st != Stage::Refractory)
-                .map(move |st| s.float_stage(st))
-        })
-    };
+    let stages = || areas.iter().flat_map(|s| s.float_stages().map(|(_, v)| v));
     let total: usize = stages().map(|v| v.len()).sum();
     if total <= 4 * PIECE {
         return stages().any(has_non_finite);
