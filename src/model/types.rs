@@ -78,80 +78,90 @@ fn default_cycles() -> u64 {
     400
 }
 
-/// Parameters of the activation equations (equations.md section 3).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct NeuronParams {
-    /// theta_I: threshold of the shunting gate sigmoid.
-    #[serde(default)]
-    pub theta_inhibition: f32,
-    /// eps_I: steepness of the gate sigmoid; negative so inhibition closes it.
-    #[serde(default = "d_eps_inhibition")]
-    pub eps_inhibition: f32,
-    /// theta_O: threshold of the output sigmoid.
-    #[serde(default = "d_theta_output")]
-    pub theta_output: f32,
-    /// eps_O: steepness of the output sigmoid.
-    #[serde(default = "d_eps_output")]
-    pub eps_output: f32,
-    /// omega_S: fraction of the previous activation kept (decay term W).
-    #[serde(default)]
-    pub decay: f32,
-    /// v_D: growth coefficient of depression.
-    #[serde(default)]
-    pub depression_growth: f32,
-    /// omega_D: decay coefficient of depression.
-    #[serde(default)]
-    pub depression_decay: f32,
-    /// theta_D: depression level that starts a refractory period.
-    #[serde(default = "d_depression_threshold")]
-    pub depression_threshold: f32,
-    /// n_ref: refractory cycles (0 switches refractoriness off).
-    #[serde(default)]
-    pub refractory_cycles: u32,
-    /// g_ref: gain phi_D during refractoriness; `null` means theta_D (thesis).
-    #[serde(default)]
-    pub refractory_gain: Option<f32>,
-    /// lambda: damping of the running average s*.
-    #[serde(default = "d_average_damping")]
-    pub average_damping: f32,
-    #[serde(default)]
-    pub noise: Noise,
-}
-
-fn d_eps_inhibition() -> f32 {
-    -2.0
-}
-fn d_theta_output() -> f32 {
-    0.3
-}
-fn d_eps_output() -> f32 {
-    0.1
-}
-fn d_depression_threshold() -> f32 {
-    1.0
-}
-fn d_average_damping() -> f32 {
-    0.2
-}
-
-impl Default for NeuronParams {
-    fn default() -> Self {
-        NeuronParams {
-            theta_inhibition: 0.0,
-            eps_inhibition: d_eps_inhibition(),
-            theta_output: d_theta_output(),
-            eps_output: d_eps_output(),
-            decay: 0.0,
-            depression_growth: 0.0,
-            depression_decay: 0.0,
-            depression_threshold: d_depression_threshold(),
-            refractory_cycles: 0,
-            refractory_gain: None,
-            average_damping: d_average_damping(),
-            noise: Noise::default(),
+/// The neuron parameters, once: this list makes [`NeuronParams`] (with its
+/// defaults), the per-area [`NeuronOverrides`] and their `apply` and `full`.
+/// A new parameter is one line here (plus its row in the docs' neuron table,
+/// which `tests/docs_tables.rs` holds to these defaults, its use in
+/// `equations.rs` and the GPU record, `engine/gpu/params.rs`). The one
+/// parameter whose override is not "this value or the model's" is g_ref,
+/// whose own default (`None`, meaning theta_D) is written by hand below.
+macro_rules! neuron_parameters {
+    ($($(#[doc = $doc:literal])* $name:ident: $ty:ty = $default:expr,)*) => {
+        /// Parameters of the activation equations (equations.md section 3).
+        /// A missing field takes its default ([`NeuronParams::default`]).
+        #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+        #[serde(deny_unknown_fields, default)]
+        pub struct NeuronParams {
+            $($(#[doc = $doc])* pub $name: $ty,)*
+            /// g_ref: gain phi_D during refractoriness; `null` means theta_D (thesis).
+            pub refractory_gain: Option<f32>,
         }
-    }
+
+        impl Default for NeuronParams {
+            fn default() -> Self {
+                NeuronParams {
+                    $($name: $default,)*
+                    refractory_gain: None,
+                }
+            }
+        }
+
+        /// Per-area overrides of [`NeuronParams`]; absent fields take the model's.
+        #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+        #[serde(deny_unknown_fields)]
+        pub struct NeuronOverrides {
+            $(
+                #[serde(default, skip_serializing_if = "Option::is_none")]
+                pub $name: Option<$ty>,
+            )*
+            #[serde(default, skip_serializing_if = "Option::is_none")]
+            pub refractory_gain: Option<f32>,
+        }
+
+        impl NeuronOverrides {
+            /// The area's parameters: each override, else the model-wide value.
+            pub fn apply(&self, base: &NeuronParams) -> NeuronParams {
+                NeuronParams {
+                    $($name: self.$name.unwrap_or(base.$name),)*
+                    refractory_gain: self.refractory_gain.or(base.refractory_gain),
+                }
+            }
+
+            /// Overrides that set every field, so a resolved model is
+            /// explicit (g_ref as the number it means).
+            pub fn full(p: &NeuronParams) -> Self {
+                NeuronOverrides {
+                    $($name: Some(p.$name),)*
+                    refractory_gain: Some(p.refractory_gain()),
+                }
+            }
+        }
+    };
+}
+
+neuron_parameters! {
+    /// theta_I: threshold of the shunting gate sigmoid.
+    theta_inhibition: f32 = 0.0,
+    /// eps_I: steepness of the gate sigmoid; negative so inhibition closes it.
+    eps_inhibition: f32 = -2.0,
+    /// theta_O: threshold of the output sigmoid.
+    theta_output: f32 = 0.3,
+    /// eps_O: steepness of the output sigmoid.
+    eps_output: f32 = 0.1,
+    /// omega_S: fraction of the previous activation kept (decay term W).
+    decay: f32 = 0.0,
+    /// v_D: growth coefficient of depression.
+    depression_growth: f32 = 0.0,
+    /// omega_D: decay coefficient of depression.
+    depression_decay: f32 = 0.0,
+    /// theta_D: depression level that starts a refractory period.
+    depression_threshold: f32 = 1.0,
+    /// n_ref: refractory cycles (0 switches refractoriness off).
+    refractory_cycles: u32 = 0,
+    /// lambda: damping of the running average s*.
+    average_damping: f32 = 0.2,
+    /// Gaussian node noise added to the activation.
+    noise: Noise = Noise { mean: 0.0, sd: 0.0 },
 }
 
 impl NeuronParams {
@@ -175,76 +185,6 @@ pub struct Noise {
     pub mean: f32,
     #[serde(default)]
     pub sd: f32,
-}
-
-/// Per-area overrides of [`NeuronParams`]; absent fields take the model's.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct NeuronOverrides {
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub theta_inhibition: Option<f32>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub eps_inhibition: Option<f32>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub theta_output: Option<f32>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub eps_output: Option<f32>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub decay: Option<f32>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub depression_growth: Option<f32>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub depression_decay: Option<f32>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub depression_threshold: Option<f32>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub refractory_cycles: Option<u32>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub refractory_gain: Option<f32>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub average_damping: Option<f32>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub noise: Option<Noise>,
-}
-
-impl NeuronOverrides {
-    /// The area's parameters: each override, else the model-wide value.
-    pub fn apply(&self, base: &NeuronParams) -> NeuronParams {
-        NeuronParams {
-            theta_inhibition: self.theta_inhibition.unwrap_or(base.theta_inhibition),
-            eps_inhibition: self.eps_inhibition.unwrap_or(base.eps_inhibition),
-            theta_output: self.theta_output.unwrap_or(base.theta_output),
-            eps_output: self.eps_output.unwrap_or(base.eps_output),
-            decay: self.decay.unwrap_or(base.decay),
-            depression_growth: self.depression_growth.unwrap_or(base.depression_growth),
-            depression_decay: self.depression_decay.unwrap_or(base.depression_decay),
-            depression_threshold: self
-                .depression_threshold
-                .unwrap_or(base.depression_threshold),
-            refractory_cycles: self.refractory_cycles.unwrap_or(base.refractory_cycles),
-            refractory_gain: self.refractory_gain.or(base.refractory_gain),
-            average_damping: self.average_damping.unwrap_or(base.average_damping),
-            noise: self.noise.unwrap_or(base.noise),
-        }
-    }
-
-    /// Overrides that set every field, so a resolved model is explicit.
-    pub fn full(p: &NeuronParams) -> Self {
-        NeuronOverrides {
-            theta_inhibition: Some(p.theta_inhibition),
-            eps_inhibition: Some(p.eps_inhibition),
-            theta_output: Some(p.theta_output),
-            eps_output: Some(p.eps_output),
-            decay: Some(p.decay),
-            depression_growth: Some(p.depression_growth),
-            depression_decay: Some(p.depression_decay),
-            depression_threshold: Some(p.depression_threshold),
-            refractory_cycles: Some(p.refractory_cycles),
-            refractory_gain: Some(p.refractory_gain()),
-            average_damping: Some(p.average_damping),
-            noise: Some(p.noise),
-        }
-    }
 }
 
 /// What drives an area.
