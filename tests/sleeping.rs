@@ -319,20 +319,7 @@ fn an_area_that_cannot_sleep_computes_exactly_what_it_does_without_the_key() {
 #[test]
 fn nsp_run_writes_the_awake_fraction_to_the_manifest() {
     // A model the world leaves alone: src settles, v follows.
-    let model = r#"{"name": "settle", "seed": 4, "cycles": 60,
-      "neuron": {"decay": 0.5},
-      "areas": [
-        {"name": "src", "size": [6, 6], "stable_difference": 0.0001},
-        {"name": "v", "size": [7, 7], "stable_difference": 0.0001}
-      ],
-      "links": [
-        {"name": "ff", "from": "src", "to": "v",
-         "connectivity": {"type": "gaussian", "range": 2.0, "sigma": 1.0},
-         "classes": [{"name": "c"}]},
-        {"name": "li", "from": "v", "to": "v",
-         "connectivity": {"type": "lateral_inhibition", "range": 2.4, "sigma_e": 0.72, "sigma_i": 1.44},
-         "classes": [{"name": "e", "sign": "excitatory"}, {"name": "i", "sign": "inhibitory"}]}
-      ]}"#;
+    let model = SETTLE;
     let dir = common::cli::scratch("sleeping_run");
     let file = dir.join("settle.json");
     std::fs::write(&file, model).unwrap();
@@ -363,3 +350,307 @@ fn nsp_run_writes_the_awake_fraction_to_the_manifest() {
     assert!(npy.data[119] < 0.05, "v's last cycle {}", npy.data[119]);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+// The GPU engine (equations.md section 12 on the device). A sleep decision
+// is a threshold, so the GPU and the CPU may decide differently for a
+// node whose change lies within float rounding of eps: the GPU is checked
+// against the reference's full update with the stated bound, and against
+// the sleeping reference exactly only where no decision is near eps.
+
+use nsp::engine::gpu::compare::{compare_states, Tolerance};
+
+/// [`run_with_full`] with the sleeping engine `e` (of `net`): after each of
+/// its cycles, the reference's full update from the state before it.
+fn run_engine_with_full(
+    e: &mut dyn Engine,
+    eps: f32,
+    learn: bool,
+    cycles: u64,
+) -> Vec<(State, State, State)> {
+    let full_net = grow(&quiet_model_of(None, 0.0, learn));
+    let mut out = Vec::new();
+    for t in 0..cycles {
+        let x = input(t, eps / 4.0);
+        let before = e.state().unwrap();
+        e.set_output(0, &x).unwrap();
+        e.step(t).unwrap();
+        let mut full = CpuEngine::new(full_net.clone());
+        full.set_state(&before).unwrap();
+        full.set_output(0, &x).unwrap();
+        full.step(t).unwrap();
+        out.push((before, e.state().unwrap(), full.state().unwrap()));
+    }
+    out
+}
+
+#[test]
+fn on_the_gpu_the_stated_bound_holds_every_cycle_against_the_reference_full_update() {
+    for (eps, learn) in [(1e-3f32, false), (1e-4, false), (5e-3, false), (1e-3, true)] {
+        let net = grow(&quiet_model(eps as f64, 0.0, learn));
+        let Some(mut g) = common::gpu_or_skip(net.clone(), Default::default()) else {
+            return;
+        };
+        let runs = run_engine_with_full(&mut g, eps, learn, 80);
+        let mut slept = 0;
+        for (t, (before, held, full)) in runs.iter().enumerate() {
+            slept += check_bound(&net, eps, before, held, full)
+                .unwrap_or_else(|m| panic!("gpu, eps {eps}, learn {learn}, cycle {t}: {m}"));
+        }
+        assert!(
+            slept > 81 * 20,
+            "gpu, eps {eps}: only {slept} node-cycles slept"
+        );
+    }
+}
+
+/// `inp` into `v` alone, with no decay, s* = s and an input that is
+/// constant but for switches: every node's stages either stay exactly
+/// where they are or move by far more than eps, so no sleep decision lies
+/// near the threshold and the GPU must decide as the reference does.
+fn crisp_model() -> String {
+    r#"{"name": "crisp", "seed": 31,
+      "neuron": {"decay": 0.0, "average_damping": 1.0},
+      "areas": [
+        {"name": "inp", "size": [10, 8], "kind": "input"},
+        {"name": "v", "size": [9, 9], "stable_difference": 0.001,
+         "subnodes": [{"name": "late", "gain": 0.5}]}
+      ],
+      "links": [
+        {"name": "ff", "from": "inp", "to": "v",
+         "connectivity": {"type": "gaussian", "range": 2.5, "sigma": 1.2},
+         "classes": [{"name": "c", "weight": {"uniform": [0.2, 0.9]}},
+                     {"name": "d", "weight": {"uniform": [0.2, 0.9]}, "delay": 2, "subnode": "late"}]}
+      ]}"#
+    .into()
+}
+
+/// The crisp model's input: [`input`] without drift, held from each
+/// switch on.
+fn crisp_input(t: u64) -> Vec<f32> {
+    input(t, 0.0)
+}
+
+/// The smallest `| |new - old| - eps |` over every float stage (subnodes
+/// included) of every node computed between two states: how near the
+/// threshold the reference's sleep decisions were.
+fn decision_margin(net: &Network, a: usize, before: &State, after: &State, eps: f32) -> f32 {
+    let (b, h) = (&before.areas[a], &after.areas[a]);
+    let mut margin = f32::INFINITY;
+    for i in 0..h.output.len() {
+        let mut pairs: Vec<(f32, f32)> = Stage::ALL
+            .iter()
+            .filter(|&&s| s != Stage::Refractory)
+            .map(|&s| (b.stage(s)[i], h.stage(s)[i]))
+            .collect();
+        pairs.extend(b.subnodes.iter().zip(&h.subnodes).map(|(x, y)| (x[i], y[i])));
+        for (x, y) in pairs {
+            margin = margin.min(((y - x).abs() - eps).abs());
+        }
+    }
+    let _ = net;
+    margin
+}
+
+#[test]
+fn on_the_gpu_sleeping_decides_as_the_reference_where_no_decision_is_near_eps() {
+    let eps = 1e-3;
+    let net = grow(&crisp_model());
+    let Some(mut g) = common::gpu_or_skip(net.clone(), Default::default()) else {
+        return;
+    };
+    let mut c = CpuEngine::new(net.clone());
+    let v = net.area_index("v").unwrap();
+    let (mut slept, mut woke) = (0, 0);
+    for t in 0..60 {
+        let x = crisp_input(t);
+        let before = c.state().unwrap();
+        c.set_output(0, &x).unwrap();
+        g.set_output(0, &x).unwrap();
+        c.step(t).unwrap();
+        g.step(t).unwrap();
+        let (sc, sg) = (c.state().unwrap(), g.state().unwrap());
+        // The premise: the reference decided far from eps.
+        let margin = decision_margin(&net, v, &before, &sc, eps);
+        assert!(margin > 1e-5, "cycle {t}: a decision {margin} from eps");
+        if let Err(m) = compare_states(&net, &sc, &sg, Tolerance::ONE_STEP) {
+            panic!("cycle {t}: {m}");
+        }
+        assert_eq!(sc.areas[v].asleep, sg.areas[v].asleep, "cycle {t} asleep");
+        assert_eq!(sc.areas[0].moved, sg.areas[0].moved, "cycle {t} moved");
+        assert_eq!(c.awake().unwrap(), g.awake().unwrap(), "cycle {t} awake");
+        let awake = c.awake().unwrap()[v];
+        slept += 81 - awake;
+        woke += (t > 0 && awake > 0) as usize;
+    }
+    // Nodes slept, and the switches woke some again.
+    assert!(slept > 81 * 20, "only {slept} node-cycles slept");
+    assert!(woke >= 2, "the switches woke nothing");
+}
+
+#[test]
+fn on_the_gpu_the_comparison_catches_a_wrong_sleep_flag_or_awake_count() {
+    // The exact comparisons above are not vacuous: a flag the GPU set
+    // wrong, or a count, is seen.
+    let net = grow(&crisp_model());
+    let Some(mut g) = common::gpu_or_skip(net.clone(), Default::default()) else {
+        return;
+    };
+    let mut c = CpuEngine::new(net.clone());
+    for t in 0..12 {
+        c.set_output(0, &crisp_input(t)).unwrap();
+        g.set_output(0, &crisp_input(t)).unwrap();
+        c.step(t).unwrap();
+        g.step(t).unwrap();
+    }
+    let (sc, mut sg) = (c.state().unwrap(), g.state().unwrap());
+    assert_eq!(sc.areas[1].asleep, sg.areas[1].asleep);
+    sg.areas[1].asleep[7] ^= 1;
+    assert_ne!(sc.areas[1].asleep, sg.areas[1].asleep);
+    // A wrong eps on the GPU side gives other awake counts.
+    let mut wrong = net.clone();
+    wrong.areas[1].stable_difference = Some(0.5);
+    let mut gw = common::gpu_or_skip(wrong, Default::default()).unwrap();
+    let mut c = CpuEngine::new(net.clone());
+    let (mut want, mut got) = (vec![], vec![]);
+    for t in 0..12 {
+        for e in [&mut c as &mut dyn Engine, &mut gw] {
+            e.set_output(0, &crisp_input(t)).unwrap();
+            e.step(t).unwrap();
+        }
+        want.push(c.awake().unwrap());
+        got.push(gw.awake().unwrap());
+    }
+    assert_ne!(want, got);
+}
+
+#[test]
+fn on_the_gpu_the_awake_fraction_falls_on_the_quiet_example() {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/examples/quiet_sleeping.json"
+    ))
+    .unwrap();
+    let net = grow(&text);
+    let Some(mut g) = common::gpu_or_skip(net.clone(), Default::default()) else {
+        return;
+    };
+    let mut c = ParallelEngine::new(net.clone());
+    let cycles = 120;
+    let (mut fg, mut fc) = (vec![], vec![]);
+    for t in 0..cycles {
+        g.step(t).unwrap();
+        c.step(t).unwrap();
+        let frac = |counts: Vec<usize>| -> Vec<f64> {
+            net.areas
+                .iter()
+                .zip(counts)
+                .map(|(a, n)| n as f64 / a.nodes() as f64)
+                .collect()
+        };
+        fg.push(frac(g.awake().unwrap()));
+        fc.push(frac(c.awake().unwrap()));
+    }
+    for (a, area) in net.areas.iter().enumerate() {
+        assert_eq!(fg[0][a], 1.0, "{}", area.name);
+        let mean = |f: &[Vec<f64>], r: std::ops::Range<usize>| {
+            f[r.clone()].iter().map(|x| x[a]).sum::<f64>() / r.len() as f64
+        };
+        let late = mean(&fg, 100..120);
+        assert!(late < 0.5, "{}: late awake fraction {late}", area.name);
+        let (mg, mc) = (mean(&fg, 0..120), mean(&fc, 0..120));
+        assert!(
+            (mg - mc).abs() < 0.05,
+            "{}: mean awake fraction {mg} on the GPU, {mc} on the CPU",
+            area.name
+        );
+    }
+}
+
+#[test]
+fn on_the_gpu_get_and_set_state_carry_the_sleeping_state() {
+    let net = grow(&quiet_model(1e-3, 0.0, true));
+    let Some(mut a) = common::gpu_or_skip(net.clone(), Default::default()) else {
+        return;
+    };
+    for t in 0..30 {
+        a.set_output(0, &input(t, 0.0)).unwrap();
+        a.step(t).unwrap();
+    }
+    let s = a.state().unwrap();
+    assert!(s.areas[1].asleep.iter().any(|&x| x != 0), "nothing slept");
+    assert!(s.areas[0].moved.iter().any(|&x| x != 0));
+    let mut b = common::gpu_or_skip(net.clone(), Default::default()).unwrap();
+    b.set_state(&s).unwrap();
+    assert!(same_bits(&s, &b.state().unwrap()), "round trip");
+    for t in 30..45 {
+        a.set_output(0, &input(t, 0.0)).unwrap();
+        b.set_output(0, &input(t, 0.0)).unwrap();
+        a.step(t).unwrap();
+        b.step(t).unwrap();
+        assert!(same_bits(&a.state().unwrap(), &b.state().unwrap()), "cycle {t}");
+        assert_eq!(a.awake().unwrap(), b.awake().unwrap());
+    }
+    // The sleeping state is what made them equal: all awake, b differs.
+    let mut c = common::gpu_or_skip(net, Default::default()).unwrap();
+    let mut awake = s.clone();
+    for x in &mut awake.areas[1].asleep {
+        *x = 0;
+    }
+    c.set_state(&awake).unwrap();
+    c.set_output(0, &input(30, 0.0)).unwrap();
+    c.step(30).unwrap();
+    let mut d = common::gpu_or_skip(grow(&quiet_model(1e-3, 0.0, true)), Default::default()).unwrap();
+    d.set_state(&s).unwrap();
+    d.set_output(0, &input(30, 0.0)).unwrap();
+    d.step(30).unwrap();
+    assert_ne!(c.awake().unwrap(), d.awake().unwrap());
+}
+
+#[test]
+fn nsp_run_on_the_gpu_writes_the_awake_fraction_to_the_manifest() {
+    if common::gpu_or_skip(grow(&quiet_model(1e-3, 0.0, false)), Default::default()).is_none() {
+        return;
+    }
+    let dir = common::cli::scratch("sleeping_run_gpu");
+    let file = dir.join("settle.json");
+    std::fs::write(&file, SETTLE).unwrap();
+    let out = dir.join("out");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_nsp"))
+        .args([
+            "run",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--backend",
+            "gpu",
+            "--no-frames",
+            "--quiet",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["engine"], "gpu", "{}", m["engine"]);
+    let v = &m["awake_fraction"]["v"];
+    assert_eq!(v["max"], 1.0);
+    assert!(v["mean"].as_f64().unwrap() < 0.7, "{v}");
+    assert!(v["min"].as_f64().unwrap() < 0.05, "{v}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The model of `nsp_run_writes_the_awake_fraction_to_the_manifest`.
+const SETTLE: &str = r#"{"name": "settle", "seed": 4, "cycles": 60,
+  "neuron": {"decay": 0.5},
+  "areas": [
+    {"name": "src", "size": [6, 6], "stable_difference": 0.0001},
+    {"name": "v", "size": [7, 7], "stable_difference": 0.0001}
+  ],
+  "links": [
+    {"name": "ff", "from": "src", "to": "v",
+     "connectivity": {"type": "gaussian", "range": 2.0, "sigma": 1.0},
+     "classes": [{"name": "c"}]},
+    {"name": "li", "from": "v", "to": "v",
+     "connectivity": {"type": "lateral_inhibition", "range": 2.4, "sigma_e": 0.72, "sigma_i": 1.44},
+     "classes": [{"name": "e", "sign": "excitatory"}, {"name": "i", "sign": "inhibitory"}]}
+  ]}"#;

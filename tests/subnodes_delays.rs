@@ -20,7 +20,7 @@ fn grow(json: &str) -> Network {
 
 /// The engines to check: the reference, the multi-core engine with its
 /// default split and with tiny always-parallel chunks, and the GPU engine
-/// where it runs the network.
+/// (where there is an adapter).
 fn engines(net: &Network) -> Vec<(String, Box<dyn Engine>)> {
     let mut v: Vec<(String, Box<dyn Engine>)> = vec![
         ("cpu".into(), Box::new(CpuEngine::new(net.clone()))),
@@ -44,9 +44,10 @@ fn engines(net: &Network) -> Vec<(String, Box<dyn Engine>)> {
             ),
         ),
     ];
-    match nsp::engine::gpu::GpuEngine::new(net.clone(), Default::default()) {
-        Ok(g) => v.push(("gpu".into(), Box::new(g))),
-        Err(e) => eprintln!("gpu engine not checked here: {e}"),
+    // Where there is no adapter, a visible skip (a failure with
+    // NSP_REQUIRE_GPU=1); any other error of the GPU engine fails.
+    if let Some(g) = common::gpu_or_skip(net.clone(), Default::default()) {
+        v.push(("gpu".into(), Box::new(g)));
     }
     v
 }
@@ -579,5 +580,186 @@ fn the_cli_refuses_them_with_exit_2_and_inspect_reports_the_rings() {
     assert_eq!(v["delays"]["v1"]["depth"], 4);
     assert_eq!(v["delays"]["v2"]["depth"], 5);
     assert_eq!(v["delays"]["v1"]["bytes"], 4 * 5 * 64);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+// The GPU engine against the reference (equations.md sections 10 and 11
+// on the device), within the tolerances of tests/gpu_equivalence.rs.
+
+use nsp::engine::gpu::compare::{compare_states, Tolerance};
+
+/// For `cycles` cycles: the reference's state (of `net`) into the GPU
+/// engine of `gpu_net`, one step on both, every stage, subnode state,
+/// history row and weight compared. `None` without an adapter; else the
+/// values compared or the first cycle that differs.
+fn gpu_one_step(net: &Network, gpu_net: &Network, cycles: u64) -> Option<Result<usize, String>> {
+    let mut g = common::gpu_or_skip(gpu_net.clone(), Default::default())?;
+    let mut c = CpuEngine::new(net.clone());
+    let mut compared = 0;
+    for t in 0..cycles {
+        c.set_output(0, &pattern(63, 0, t)).unwrap();
+        g.set_state(&c.state().unwrap()).unwrap();
+        c.step(t).unwrap();
+        g.step(t).unwrap();
+        match compare_states(net, &c.state().unwrap(), &g.state().unwrap(), Tolerance::ONE_STEP) {
+            Ok(n) => compared += n,
+            Err(m) => return Some(Err(format!("cycle {t}: {m}"))),
+        }
+    }
+    Some(Ok(compared))
+}
+
+#[test]
+fn gpu_matches_the_reference_every_cycle_with_subnodes_and_delays() {
+    let net = grow(GROWN);
+    let Some(r) = gpu_one_step(&net, &net, 40) else {
+        return;
+    };
+    let compared = r.unwrap_or_else(|m| panic!("one step: {m}"));
+    assert!(compared > 40 * 1000, "{compared}");
+    // A free run from the same start: cycles with input one by one,
+    // stretches without in one submission of several cycles.
+    let mut g = common::gpu_or_skip(net.clone(), Default::default()).unwrap();
+    let mut c = CpuEngine::new(net.clone());
+    let mut t = 0;
+    while t < 40 {
+        if t < 20 && t % 2 == 0 {
+            for e in [&mut c as &mut dyn Engine, &mut g] {
+                e.set_output(0, &pattern(63, 0, t)).unwrap();
+                e.step(t).unwrap();
+            }
+            t += 1;
+        } else {
+            let to = (t + 5).min(40);
+            c.run(t, to).unwrap();
+            g.run(t, to).unwrap();
+            t = to;
+        }
+        if let Err(m) = compare_states(&net, &c.state().unwrap(), &g.state().unwrap(), Tolerance::FREE_RUN) {
+            panic!("free run, cycle {t}: {m}");
+        }
+    }
+    // The run moved what the comparison covers.
+    let s = g.state().unwrap();
+    let v1 = net.area_index("v1").unwrap();
+    assert!(s.areas[v1].subnodes[1].iter().any(|&u| u != 0.0));
+    assert!(s.areas[v1].history[3].iter().any(|&o| o != s.areas[v1].output[0]));
+}
+
+#[test]
+fn the_gpu_comparison_catches_a_wrong_delay_or_gain_on_the_gpu_side() {
+    let net = grow(GROWN);
+    let k = net
+        .classes
+        .iter()
+        .position(|c| c.name == "li.e")
+        .expect("li.e");
+    assert_eq!(net.classes[k].delay, 1);
+    // A delay of 3 keeps v1's ring depth (4), so the state still fits.
+    let mut delay = net.clone();
+    delay.classes[k].delay = 3;
+    let v1 = net.area_index("v1").unwrap();
+    let mut gain = net.clone();
+    gain.areas[v1].subnodes[0].gain *= 1.01;
+    let mut decay = net.clone();
+    decay.areas[v1].subnodes[1].decay = 0.25;
+    for (what, wrong) in [("delay", delay), ("gain", gain), ("decay", decay)] {
+        let Some(r) = gpu_one_step(&net, &wrong, 40) else {
+            return;
+        };
+        assert!(r.is_err(), "a wrong {what} on the GPU side was accepted");
+    }
+}
+
+#[test]
+fn a_checkpoint_written_on_one_engine_resumes_on_the_other() {
+    let model = Model::from_json(GROWN).unwrap();
+    let net = nsp::growth::grow(&model).unwrap();
+    let Some(gpu) = common::gpu_or_skip(net.clone(), Default::default()) else {
+        return;
+    };
+    let dir = common::cli::scratch("subnodes_checkpoint_gpu");
+    let world = nsp::world::World::new(&model).state();
+    let cpu: Box<dyn Engine> = Box::new(CpuEngine::new(net.clone()));
+    let new_gpu = || -> Box<dyn Engine> {
+        Box::new(common::gpu_or_skip(net.clone(), Default::default()).unwrap())
+    };
+    let new_cpu = || -> Box<dyn Engine> { Box::new(CpuEngine::new(net.clone())) };
+    let cases: [(&str, Box<dyn Engine>, &dyn Fn() -> Box<dyn Engine>); 2] = [
+        ("cpu to gpu", cpu, &new_gpu),
+        ("gpu to cpu", Box::new(gpu), &new_cpu),
+    ];
+    for (what, mut a, other) in cases {
+        for t in 0..9 {
+            a.set_output(0, &pattern(63, 0, t)).unwrap();
+            a.step(t).unwrap();
+        }
+        let sub = dir.join(what.replace(' ', "_"));
+        let path = nsp::record::checkpoint::write(
+            &sub,
+            &model,
+            &net,
+            (9, 20),
+            &a.state().unwrap(),
+            &world,
+        )
+        .unwrap();
+        let ck = nsp::record::checkpoint::read(&path).unwrap();
+        let mut b = other();
+        b.set_state(&ck.state).unwrap();
+        // The control: the same resume without the delay history.
+        let mut c = other();
+        let mut lacking = ck.state.clone();
+        for s in &mut lacking.areas {
+            s.history.clear();
+        }
+        c.set_state(&lacking).unwrap();
+        for t in 9..20 {
+            for e in [&mut a, &mut b, &mut c] {
+                e.set_output(0, &pattern(63, 0, t)).unwrap();
+                e.step(t).unwrap();
+            }
+        }
+        let want = a.state().unwrap();
+        if let Err(m) = compare_states(&net, &want, &b.state().unwrap(), Tolerance::FREE_RUN) {
+            panic!("{what}: {m}");
+        }
+        assert!(
+            compare_states(&net, &want, &c.state().unwrap(), Tolerance::FREE_RUN).is_err(),
+            "{what}: the resume without the ring was accepted too"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn nsp_run_on_the_gpu_runs_subnodes_and_delays() {
+    if common::gpu_or_skip(grow(GROWN), Default::default()).is_none() {
+        return;
+    }
+    let dir = common::cli::scratch("subnodes_gpu_run");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("grown.json");
+    std::fs::write(&file, GROWN).unwrap();
+    let out = dir.join("out");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_nsp"))
+        .args([
+            "run",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--backend",
+            "gpu",
+            "--cycles",
+            "30",
+            "--no-frames",
+            "--quiet",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["engine"], "gpu");
     let _ = std::fs::remove_dir_all(&dir);
 }

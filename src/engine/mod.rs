@@ -260,16 +260,6 @@ pub fn select(
             let note = format!("engine: gpu ({})", e.device_name());
             Ok((Box::new(e), note))
         }
-        // What the GPU engine does not run yet goes to the CPU engine.
-        Backend::Auto if net.uses_extras() => {
-            let e = cpu_engine(net)?;
-            let note = format!(
-                "engine: cpu ({}; the model uses subnodes, delays or sleeping nodes, which the \
-                 GPU engine does not run yet)",
-                e.device_name()
-            );
-            Ok((e, note))
-        }
         Backend::Auto => match gpu::request_adapter() {
             // A software adapter (lavapipe) computes correctly but is much
             // slower than the CPU engine (docs/gpu.md), so `auto` takes it

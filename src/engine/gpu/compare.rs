@@ -58,7 +58,8 @@ impl fmt::Display for Mismatch {
     }
 }
 
-/// Compares every stage of every area and every weight of every class.
+/// Compares every stage of every area (with its subnode states, delay
+/// history and watch references) and every weight of every class.
 /// `Ok(n)` gives the number of values compared. Shapes must match.
 pub fn compare_states(
     net: &Network,
@@ -108,6 +109,23 @@ pub fn compare_states(
             }
             for (i, (&e, &v)) in ve.iter().zip(&va).enumerate() {
                 check(&|| format!("{name}.{stage}[{i}]"), e, v);
+            }
+        }
+        // The float parts of subnodes, delays and sleeping nodes
+        // (equations.md sections 10-12); empty without them.
+        let parts: [(&str, &[Vec<f32>], &[Vec<f32>]); 3] = [
+            ("subnode", &se.subnodes, &sa.subnodes),
+            ("history", &se.history, &sa.history),
+            ("rho", std::slice::from_ref(&se.rho), std::slice::from_ref(&sa.rho)),
+        ];
+        for (what, pe, pa) in parts {
+            if pe.len() != pa.len() || pe.iter().zip(pa).any(|(x, y)| x.len() != y.len()) {
+                return Err(shape(format!("{name}.{what} shape")));
+            }
+            for (m, (xe, xa)) in pe.iter().zip(pa).enumerate() {
+                for (i, (&e, &v)) in xe.iter().zip(xa).enumerate() {
+                    check(&|| format!("{name}.{what}[{m}][{i}]"), e, v);
+                }
             }
         }
     }

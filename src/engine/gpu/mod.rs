@@ -13,6 +13,7 @@
 
 pub mod batch;
 pub mod compare;
+mod extras;
 pub mod params;
 pub mod sliced;
 
@@ -58,13 +59,16 @@ pub const STORAGE_BUFFERS_NEEDED: u32 = 13;
 /// file. `area` and `area_learning` are one kernel, with read-only weights
 /// and with learning fused in.
 pub fn shader_sources() -> Vec<(&'static str, String)> {
-    let kernels: [(&str, &[&str]); 5] = [
+    let kernels: [(&str, &[&str]); 8] = [
         ("area", &[LINKS_WGSL, WEIGHTS_READ_WGSL, AREA_WGSL]),
         (
             "area_learning",
             &[LINKS_WGSL, WEIGHTS_LEARN_WGSL, FUSED_WGSL, AREA_WGSL],
         ),
         ("learn", &[LINKS_WGSL, WEIGHTS_LEARN_WGSL, LEARN_WGSL]),
+        ("area_extras", &[LINKS_WGSL, WEIGHTS_READ_WGSL, extras::EXTRAS_WGSL, extras::AREA_EXTRAS_WGSL]),
+        ("learn_extras", &[LINKS_WGSL, WEIGHTS_LEARN_WGSL, extras::EXTRAS_WGSL, extras::LEARN_EXTRAS_WGSL]),
+        ("watch", &[LINKS_WGSL, WEIGHTS_READ_WGSL, extras::EXTRAS_WGSL, extras::WATCH_WGSL]),
         ("scan", &[SCAN_WGSL]),
         ("probe", &[PROBE_WGSL]),
     ];
@@ -226,11 +230,13 @@ struct ChunkPlace {
 /// Whether class `k` learns inside its sink area's kernel: it learns on
 /// the area's own schedule, learning is on and the area updates (any other
 /// learning runs in its own kernel, as the reference runs it regardless of
-/// the area's update).
+/// the area's update). Never with subnodes, delays or sleeping nodes
+/// (their learning runs in `learn_extras`, [`extras`]).
 fn fused_of(net: &Network, k: usize) -> bool {
     let c = &net.classes[k];
     let area = &net.areas[c.to];
-    c.learning
+    !net.uses_extras()
+        && c.learning
         && area.updating
         && c.learn
             .as_ref()
@@ -482,6 +488,8 @@ pub struct GpuEngine {
     found: wgpu::Buffer,
     /// Bytes of every device buffer the engine holds.
     device_bytes: u64,
+    /// Subnodes, delays and sleeping nodes, for a network with any.
+    extras: Option<extras::Extras>,
     /// Each class' columns as the network had them (shared with the
     /// caller's topology, so no second copy): what
     /// [`Engine::set_class_links`] builds the engine again from.
@@ -581,11 +589,12 @@ impl GpuEngine {
     ) -> Result<GpuEngine, EngineError> {
         batch::check(&nets)?;
         // Subnodes, delays and sleeping nodes (equations.md sections 10-12)
-        // run on the CPU engines only, so far: refused, not run wrong.
-        if nets.iter().any(|n| n.uses_extras()) {
+        // run on a single GPU engine ([`extras`]), not in a batch: refused,
+        // not run wrong.
+        if nets.len() > 1 && nets.iter().any(|n| n.uses_extras()) {
             return Err(EngineError::BadState(
-                "the GPU engine does not run subnodes, transmission delays or sleeping nodes yet \
-                 (equations.md sections 10-12); use --backend cpu"
+                "a GPU batch does not run subnodes, transmission delays or sleeping nodes \
+                 (equations.md sections 10-12); run the instances one by one"
                     .into(),
             ));
         }
@@ -955,6 +964,23 @@ impl GpuEngine {
             class_table.push(ClassEntry::default());
         }
         let class_table_buf = upload("class table", bytemuck::cast_slice(&class_table));
+        let extras = extras::Extras::new(
+            &device,
+            &queue,
+            net,
+            &node_offset,
+            total,
+            classes.iter().map(|c| c.table_index).collect(),
+            &extras::Layouts {
+                area_state: &l_area_state,
+                csr_read: &l_csr_read,
+                csr_learn: &l_csr_learn,
+                area_params: &l_area_params,
+            },
+            opts.max_cycles_per_submission.max(1),
+            binding_limit,
+            &device_bytes,
+        )?;
 
         let s = &state;
         let bind_area_state = device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -1137,6 +1163,7 @@ impl GpuEngine {
             found,
             device_bytes: device_bytes.get(),
             host_cols,
+            extras,
             nets,
         };
         for (b, init) in inits.iter().enumerate() {
@@ -1527,24 +1554,33 @@ impl GpuEngine {
         true
     }
 
+    /// The cycle records of cycles `t..t + n`, `stride` apart.
+    fn cycle_records(&self, t: u64, n: u32) -> Vec<u8> {
+        let mut records = vec![0u8; (n as u64 * self.stride) as usize];
+        for i in 0..n {
+            let c = t + i as u64;
+            let rec = CycleParams {
+                cycle_lo: c as u32,
+                cycle_hi: (c >> 32) as u32,
+                ..CycleParams::default()
+            };
+            let off = (i as u64 * self.stride) as usize;
+            records[off..off + std::mem::size_of::<CycleParams>()]
+                .copy_from_slice(bytemuck::bytes_of(&rec));
+        }
+        records
+    }
+
     /// Cycles `from..to` in submissions of at most `max_cycles_per_submission`.
     fn run_cycles(&mut self, from: u64, to: u64) -> Result<(), EngineError> {
+        if self.extras.is_some() {
+            return self.run_extras_cycles(from, to);
+        }
         self.check()?;
         let mut t = from;
         while t < to {
             let n = (to - t).min(self.cycle_slots as u64) as u32;
-            let mut records = vec![0u8; (n as u64 * self.stride) as usize];
-            for i in 0..n {
-                let c = t + i as u64;
-                let rec = CycleParams {
-                    cycle_lo: c as u32,
-                    cycle_hi: (c >> 32) as u32,
-                    ..CycleParams::default()
-                };
-                let off = (i as u64 * self.stride) as usize;
-                records[off..off + std::mem::size_of::<CycleParams>()]
-                    .copy_from_slice(bytemuck::bytes_of(&rec));
-            }
+            let records = self.cycle_records(t, n);
             let mut enc = self
                 .device
                 .create_command_encoder(&wgpu::CommandEncoderDescriptor {
@@ -1773,7 +1809,7 @@ impl GpuEngine {
         let (net_input, inhibition, act, out, dep, avg) =
             (next(), next(), next(), next(), next(), next());
         let refr: Vec<u32> = bytemuck::pod_collect_to_vec(&data.next().unwrap_or_default());
-        let areas = self.nets[0]
+        let mut areas: Vec<AreaState> = self.nets[0]
             .areas
             .iter()
             .enumerate()
@@ -1800,6 +1836,7 @@ impl GpuEngine {
                 self.weights_from_device(k, &chunks)
             })
             .collect();
+        self.read_extras(&mut areas)?;
         Ok(State { areas, weights })
     }
 
@@ -1814,6 +1851,8 @@ impl GpuEngine {
         self.check()?;
         self.instance_check(b)?;
         check_state_shape(&self.nets[b], state)?;
+        // First, as it is the one part that may still refuse the state.
+        self.write_extras(state)?;
         let n = self.total_nodes as usize;
         let mut sums = vec![0f32; 2 * n];
         let mut act = vec![0f32; n];
@@ -2110,6 +2149,10 @@ impl Engine for GpuEngine {
 
     fn find_non_finite(&mut self) -> Result<Option<NonFinite>, EngineError> {
         self.find_non_finite_of(0)
+    }
+
+    fn awake(&mut self) -> Result<Vec<usize>, EngineError> {
+        self.awake_counts()
     }
 
     fn set_state(&mut self, state: &State) -> Result<(), EngineError> {
