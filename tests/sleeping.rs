@@ -418,8 +418,10 @@ fn crisp_model() -> String {
       "links": [
         {"name": "ff", "from": "inp", "to": "v",
          "connectivity": {"type": "gaussian", "range": 2.5, "sigma": 1.2},
-         "classes": [{"name": "c", "weight": {"uniform": [0.2, 0.9]}},
-                     {"name": "d", "weight": {"uniform": [0.2, 0.9]}, "delay": 2, "subnode": "late"}]}
+         "classes": [{"name": "c", "weight": {"uniform": [0.2, 0.9]}}]},
+        {"name": "fd", "from": "inp", "to": "v",
+         "connectivity": {"type": "gaussian", "range": 2.5, "sigma": 1.2},
+         "classes": [{"name": "d", "weight": {"uniform": [0.2, 0.9]}, "delay": 2, "subnode": "late"}]}
       ]}"#
     .into()
 }
@@ -442,7 +444,12 @@ fn decision_margin(net: &Network, a: usize, before: &State, after: &State, eps: 
             .filter(|&&s| s != Stage::Refractory)
             .map(|&s| (b.stage(s)[i], h.stage(s)[i]))
             .collect();
-        pairs.extend(b.subnodes.iter().zip(&h.subnodes).map(|(x, y)| (x[i], y[i])));
+        pairs.extend(
+            b.subnodes
+                .iter()
+                .zip(&h.subnodes)
+                .map(|(x, y)| (x[i], y[i])),
+        );
         for (x, y) in pairs {
             margin = margin.min(((y - x).abs() - eps).abs());
         }
@@ -587,7 +594,10 @@ fn on_the_gpu_get_and_set_state_carry_the_sleeping_state() {
         b.set_output(0, &input(t, 0.0)).unwrap();
         a.step(t).unwrap();
         b.step(t).unwrap();
-        assert!(same_bits(&a.state().unwrap(), &b.state().unwrap()), "cycle {t}");
+        assert!(
+            same_bits(&a.state().unwrap(), &b.state().unwrap()),
+            "cycle {t}"
+        );
         assert_eq!(a.awake().unwrap(), b.awake().unwrap());
     }
     // The sleeping state is what made them equal: all awake, b differs.
@@ -599,7 +609,8 @@ fn on_the_gpu_get_and_set_state_carry_the_sleeping_state() {
     c.set_state(&awake).unwrap();
     c.set_output(0, &input(30, 0.0)).unwrap();
     c.step(30).unwrap();
-    let mut d = common::gpu_or_skip(grow(&quiet_model(1e-3, 0.0, true)), Default::default()).unwrap();
+    let mut d =
+        common::gpu_or_skip(grow(&quiet_model(1e-3, 0.0, true)), Default::default()).unwrap();
     d.set_state(&s).unwrap();
     d.set_output(0, &input(30, 0.0)).unwrap();
     d.step(30).unwrap();
@@ -628,7 +639,12 @@ fn nsp_run_on_the_gpu_writes_the_awake_fraction_to_the_manifest() {
         ])
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     let m: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(m["engine"], "gpu", "{}", m["engine"]);

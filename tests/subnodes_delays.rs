@@ -601,7 +601,12 @@ fn gpu_one_step(net: &Network, gpu_net: &Network, cycles: u64) -> Option<Result<
         g.set_state(&c.state().unwrap()).unwrap();
         c.step(t).unwrap();
         g.step(t).unwrap();
-        match compare_states(net, &c.state().unwrap(), &g.state().unwrap(), Tolerance::ONE_STEP) {
+        match compare_states(
+            net,
+            &c.state().unwrap(),
+            &g.state().unwrap(),
+            Tolerance::ONE_STEP,
+        ) {
             Ok(n) => compared += n,
             Err(m) => return Some(Err(format!("cycle {t}: {m}"))),
         }
@@ -635,7 +640,12 @@ fn gpu_matches_the_reference_every_cycle_with_subnodes_and_delays() {
             g.run(t, to).unwrap();
             t = to;
         }
-        if let Err(m) = compare_states(&net, &c.state().unwrap(), &g.state().unwrap(), Tolerance::FREE_RUN) {
+        if let Err(m) = compare_states(
+            &net,
+            &c.state().unwrap(),
+            &g.state().unwrap(),
+            Tolerance::FREE_RUN,
+        ) {
             panic!("free run, cycle {t}: {m}");
         }
     }
@@ -643,7 +653,9 @@ fn gpu_matches_the_reference_every_cycle_with_subnodes_and_delays() {
     let s = g.state().unwrap();
     let v1 = net.area_index("v1").unwrap();
     assert!(s.areas[v1].subnodes[1].iter().any(|&u| u != 0.0));
-    assert!(s.areas[v1].history[3].iter().any(|&o| o != s.areas[v1].output[0]));
+    assert!(s.areas[v1].history[3]
+        .iter()
+        .any(|&o| o != s.areas[v1].output[0]));
 }
 
 #[test]
@@ -757,7 +769,12 @@ fn nsp_run_on_the_gpu_runs_subnodes_and_delays() {
         ])
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     let m: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(m["engine"], "gpu");
