@@ -780,3 +780,30 @@ fn nsp_run_on_the_gpu_runs_subnodes_and_delays() {
     assert_eq!(m["engine"], "gpu");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn the_extras_kernels_parse_and_validate() {
+    // As tests/gpu_layout.rs checks the other kernels; needs no adapter.
+    let sources = nsp::engine::gpu::extras::shader_sources();
+    let names: Vec<&str> = sources.iter().map(|s| s.0).collect();
+    assert_eq!(names, ["area_extras", "learn_extras", "watch"]);
+    for (name, src) in &sources {
+        let module = naga::front::wgsl::parse_str(src)
+            .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)));
+        naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::empty(),
+        )
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)));
+        assert_eq!(module.entry_points.len(), 1, "{name}");
+        assert_eq!(
+            module.entry_points[0].workgroup_size,
+            [nsp::engine::gpu::WORKGROUP, 1, 1],
+            "{name}"
+        );
+    }
+    // The validator is not vacuous: a kernel with a reserved word fails.
+    let bad = sources[0].1.replace("to_inhibition", "target");
+    assert!(naga::front::wgsl::parse_str(&bad).is_err());
+}

@@ -116,7 +116,11 @@ pub fn compare_states(
         let parts: [(&str, &[Vec<f32>], &[Vec<f32>]); 3] = [
             ("subnode", &se.subnodes, &sa.subnodes),
             ("history", &se.history, &sa.history),
-            ("rho", std::slice::from_ref(&se.rho), std::slice::from_ref(&sa.rho)),
+            (
+                "rho",
+                std::slice::from_ref(&se.rho),
+                std::slice::from_ref(&sa.rho),
+            ),
         ];
         for (what, pe, pa) in parts {
             if pe.len() != pa.len() || pe.iter().zip(pa).any(|(x, y)| x.len() != y.len()) {

@@ -31,6 +31,35 @@ pub const LEARN_EXTRAS_WGSL: &str = include_str!("../../../shaders/learn_extras.
 /// The watch of the sources of sleeping areas.
 pub const WATCH_WGSL: &str = include_str!("../../../shaders/watch.wgsl");
 
+/// The complete WGSL source of each extras kernel, by name, assembled as
+/// [`super::shader_sources`] assembles the others.
+pub fn shader_sources() -> Vec<(&'static str, String)> {
+    use super::{LINKS_WGSL, WEIGHTS_LEARN_WGSL, WEIGHTS_READ_WGSL};
+    let kernels: [(&str, &[&str]); 3] = [
+        (
+            "area_extras",
+            &[LINKS_WGSL, WEIGHTS_READ_WGSL, EXTRAS_WGSL, AREA_EXTRAS_WGSL],
+        ),
+        (
+            "learn_extras",
+            &[
+                LINKS_WGSL,
+                WEIGHTS_LEARN_WGSL,
+                EXTRAS_WGSL,
+                LEARN_EXTRAS_WGSL,
+            ],
+        ),
+        (
+            "watch",
+            &[LINKS_WGSL, WEIGHTS_READ_WGSL, EXTRAS_WGSL, WATCH_WGSL],
+        ),
+    ];
+    kernels
+        .into_iter()
+        .map(|(name, parts)| (name, super::assemble(parts)))
+        .collect()
+}
+
 /// Storage buffers an extras kernel binds: the area kernel's 13 and the
 /// extras' 5 (group 3).
 pub const STORAGE_BUFFERS_NEEDED: u32 = super::STORAGE_BUFFERS_NEEDED + 5;
@@ -109,7 +138,11 @@ fn float_layout(net: &Network, total: u64) -> FloatLayout {
     let (mut ring_base, mut ring_rows, mut sub_base) = (vec![], vec![], vec![]);
     for (a, area) in net.areas.iter().enumerate() {
         ring_base.push(cursor);
-        let rows = if depths[a] > 0 { depths[a] as u32 + 1 } else { 0 };
+        let rows = if depths[a] > 0 {
+            depths[a] as u32 + 1
+        } else {
+            0
+        };
         ring_rows.push(rows);
         cursor += rows as u64 * area.nodes() as u64;
     }
@@ -131,7 +164,13 @@ fn float_layout(net: &Network, total: u64) -> FloatLayout {
 }
 
 /// The table extras.wgsl reads: header, areas, class entries, subnodes.
-fn table(net: &Network, node_offset: &[u64], total: u64, f: &FloatLayout, index: &[u32]) -> Vec<u32> {
+fn table(
+    net: &Network,
+    node_offset: &[u64],
+    total: u64,
+    f: &FloatLayout,
+    index: &[u32],
+) -> Vec<u32> {
     let areas = net.areas.len();
     let entries = index.len();
     let class_base = HEADER_WORDS + AREA_WORDS * areas;
@@ -300,13 +339,13 @@ impl Extras {
     }
 }
 
-/// A pipeline of the extras kernels, compiled from [`super::shader_sources`].
+/// A pipeline of the extras kernels, compiled from [`shader_sources`].
 fn pipeline(
     device: &wgpu::Device,
     name: &str,
     layouts: &[Option<&wgpu::BindGroupLayout>],
 ) -> wgpu::ComputePipeline {
-    let src = super::shader_sources()
+    let src = shader_sources()
         .into_iter()
         .find(|s| s.0 == name)
         .map(|s| s.1)
@@ -402,7 +441,13 @@ impl GpuEngine {
             if x.ring_rows[a] > 0 {
                 let n = area.nodes() as u64;
                 let row = x.ring_base[a] + heads[a] as u64 * n;
-                enc.copy_buffer_to_buffer(&s.output, 4 * self.node_offset[a], &x.fstate, 4 * row, 4 * n);
+                enc.copy_buffer_to_buffer(
+                    &s.output,
+                    4 * self.node_offset[a],
+                    &x.fstate,
+                    4 * row,
+                    4 * n,
+                );
             }
         }
         enc.clear_buffer(&x.awake, 0, None);
@@ -413,29 +458,34 @@ impl GpuEngine {
         let cycle_offset = (slot as u64 * self.stride) as u32;
         let x_offset = (slot as u64 * x.stride) as u32;
         // One kernel over the row chunks of the areas `which` picks.
-        let mut run = |pipe: &wgpu::ComputePipeline, learning: bool, which: &dyn Fn(usize) -> bool| {
-            pass.set_pipeline(pipe);
-            pass.set_bind_group(0, &self.bind_area_state, &[]);
-            pass.set_bind_group(3, &x.bind, &[x_offset]);
-            for (a, area) in self.areas.iter().enumerate() {
-                if !which(a) {
-                    continue;
-                }
-                for ch in &area.chunks {
-                    let links = match (&ch.bind_learn, learning) {
-                        (Some(bg), true) => bg,
-                        _ => &ch.bind_read,
-                    };
-                    pass.set_bind_group(1, links, &[]);
-                    pass.set_bind_group(2, &self.bind_area_params, &[ch.param_offset, cycle_offset]);
-                    let groups = ch.rows.div_ceil(WORKGROUP);
-                    let gx = groups.min(self.max_groups);
-                    if groups > 0 {
-                        pass.dispatch_workgroups(gx, groups.div_ceil(gx), 1);
+        let mut run =
+            |pipe: &wgpu::ComputePipeline, learning: bool, which: &dyn Fn(usize) -> bool| {
+                pass.set_pipeline(pipe);
+                pass.set_bind_group(0, &self.bind_area_state, &[]);
+                pass.set_bind_group(3, &x.bind, &[x_offset]);
+                for (a, area) in self.areas.iter().enumerate() {
+                    if !which(a) {
+                        continue;
+                    }
+                    for ch in &area.chunks {
+                        let links = match (&ch.bind_learn, learning) {
+                            (Some(bg), true) => bg,
+                            _ => &ch.bind_read,
+                        };
+                        pass.set_bind_group(1, links, &[]);
+                        pass.set_bind_group(
+                            2,
+                            &self.bind_area_params,
+                            &[ch.param_offset, cycle_offset],
+                        );
+                        let groups = ch.rows.div_ceil(WORKGROUP);
+                        let gx = groups.min(self.max_groups);
+                        if groups > 0 {
+                            pass.dispatch_workgroups(gx, groups.div_ceil(gx), 1);
+                        }
                     }
                 }
-            }
-        };
+            };
         // The watch reads this cycle's snapshot (section 12) ...
         if x.watched.iter().any(|&w| w) {
             run(&x.watch, false, &|a| x.watched[a]);
@@ -502,7 +552,10 @@ impl GpuEngine {
             }
             if x.watched[a] {
                 st.rho = f[x.rho_base as usize + g..][..n].to_vec();
-                st.moved = sl[total + g..total + g + n].iter().map(|&v| v as u64).collect();
+                st.moved = sl[total + g..total + g + n]
+                    .iter()
+                    .map(|&v| v as u64)
+                    .collect();
             }
         }
         Ok(())

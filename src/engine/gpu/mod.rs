@@ -13,7 +13,7 @@
 
 pub mod batch;
 pub mod compare;
-mod extras;
+pub mod extras;
 pub mod params;
 pub mod sliced;
 
@@ -59,30 +59,30 @@ pub const STORAGE_BUFFERS_NEEDED: u32 = 13;
 /// file. `area` and `area_learning` are one kernel, with read-only weights
 /// and with learning fused in.
 pub fn shader_sources() -> Vec<(&'static str, String)> {
-    let kernels: [(&str, &[&str]); 8] = [
+    let kernels: [(&str, &[&str]); 5] = [
         ("area", &[LINKS_WGSL, WEIGHTS_READ_WGSL, AREA_WGSL]),
         (
             "area_learning",
             &[LINKS_WGSL, WEIGHTS_LEARN_WGSL, FUSED_WGSL, AREA_WGSL],
         ),
         ("learn", &[LINKS_WGSL, WEIGHTS_LEARN_WGSL, LEARN_WGSL]),
-        ("area_extras", &[LINKS_WGSL, WEIGHTS_READ_WGSL, extras::EXTRAS_WGSL, extras::AREA_EXTRAS_WGSL]),
-        ("learn_extras", &[LINKS_WGSL, WEIGHTS_LEARN_WGSL, extras::EXTRAS_WGSL, extras::LEARN_EXTRAS_WGSL]),
-        ("watch", &[LINKS_WGSL, WEIGHTS_READ_WGSL, extras::EXTRAS_WGSL, extras::WATCH_WGSL]),
         ("scan", &[SCAN_WGSL]),
         ("probe", &[PROBE_WGSL]),
     ];
     kernels
         .into_iter()
-        .map(|(name, parts)| {
-            let mut src = COMMON_WGSL.to_string();
-            for p in parts {
-                src.push('\n');
-                src.push_str(p);
-            }
-            (name, src)
-        })
+        .map(|(name, parts)| (name, assemble(parts)))
         .collect()
+}
+
+/// `common.wgsl` and then `parts`, one kernel's source.
+fn assemble(parts: &[&str]) -> String {
+    let mut src = COMMON_WGSL.to_string();
+    for p in parts {
+        src.push('\n');
+        src.push_str(p);
+    }
+    src
 }
 
 /// Options of the GPU engine.
