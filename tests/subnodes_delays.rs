@@ -697,7 +697,8 @@ fn a_checkpoint_written_on_one_engine_resumes_on_the_other() {
         Box::new(common::gpu_or_skip(net.clone(), Default::default()).unwrap())
     };
     let new_cpu = || -> Box<dyn Engine> { Box::new(CpuEngine::new(net.clone())) };
-    let cases: [(&str, Box<dyn Engine>, &dyn Fn() -> Box<dyn Engine>); 2] = [
+    type Resume<'a> = (&'a str, Box<dyn Engine>, &'a dyn Fn() -> Box<dyn Engine>);
+    let cases: [Resume<'_>; 2] = [
         ("cpu to gpu", cpu, &new_gpu),
         ("gpu to cpu", Box::new(gpu), &new_cpu),
     ];

@@ -58,6 +58,9 @@ impl fmt::Display for Mismatch {
     }
 }
 
+/// One added float part of an area: its name, expected and actual rows.
+type Part<'a> = (&'a str, &'a [Vec<f32>], &'a [Vec<f32>]);
+
 /// Compares every stage of every area (with its subnode states, delay
 /// history and watch references) and every weight of every class.
 /// `Ok(n)` gives the number of values compared. Shapes must match.
@@ -113,7 +116,7 @@ pub fn compare_states(
         }
         // The float parts of subnodes, delays and sleeping nodes
         // (equations.md sections 10-12); empty without them.
-        let parts: [(&str, &[Vec<f32>], &[Vec<f32>]); 3] = [
+        let parts: [Part<'_>; 3] = [
             ("subnode", &se.subnodes, &sa.subnodes),
             ("history", &se.history, &sa.history),
             (
