@@ -1,8 +1,10 @@
-//! The search behind docs/data/self_org_search_seeds_1-5.tsv: runs the
-//! `self_org` experiment for configurations changed from the shipped one
-//! and prints, per seed, nn_accuracy/shuffled_accuracy/
-//! feedforward_removed_accuracy/peak_over_half, the untrained control (u)
-//! and the mean peak output (p).
+//! The search behind docs/data/self_org_search*.tsv: runs the `self_org`
+//! experiment for configurations changed from the shipped one and prints
+//! one TSV row per configuration: its name, its changes, per seed
+//! nn_accuracy/shuffled_accuracy/feedforward_removed_accuracy/
+//! peak_over_half (counts of 16), then the four means and whether all four
+//! marks hold (>= 14 / <= 8 / >= 12 / >= 14 of 16, scaled to the number of
+//! images).
 //!
 //! ```sh
 //! echo '{"name": "exc 12", "set": {"model/areas/1/calibration/excitatory": 12}}' |
@@ -10,69 +12,95 @@
 //! ```
 //!
 //! stdin: one JSON object a line, `{"name": ..., "set": {"a/b/0/c": value}}`
-//! (paths into `assets/experiments/self_org.json`); arguments: the first
-//! seed and the number of seeds.
+//! (paths into `assets/experiments/self_org.json`, applied in order, see
+//! [`self_org::set_path`]); arguments: the first seed and the
+//! number of seeds.
 use nsp::engine::Backend;
-use nsp::experiments::{self_org, ExperimentOptions};
+use nsp::experiments::self_org;
 use std::io::BufRead;
 
-fn set(v: &mut serde_json::Value, path: &str, x: serde_json::Value) {
-    let mut cur = v;
-    for part in path.split('/') {
-        cur = if let Ok(i) = part.parse::<usize>() {
-            &mut cur[i]
-        } else {
-            &mut cur[part]
-        };
-    }
-    *cur = x;
+/// One seed's four marks (and the image count), or the error.
+fn one_seed(v: &serde_json::Value, seed: u64) -> Result<[f64; 5], String> {
+    let mut c = v.clone();
+    c["model"]["seed"] = serde_json::json!(seed);
+    let cfg: self_org::Config = serde_json::from_value(c).map_err(|e| e.to_string())?;
+    let o = self_org::simulate(&cfg, Backend::Cpu).map_err(|e| e.to_string())?;
+    Ok([
+        o.comparison.nn_accuracy as f64,
+        o.shuffled_comparison.nn_accuracy as f64,
+        o.feedforward_removed.nn_accuracy as f64,
+        self_org::peak_over_half_of(&o.responses[1]) as f64,
+        o.images.len() as f64,
+    ])
 }
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let first: u64 = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(1);
     let n: u64 = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(5);
-    let out = std::env::temp_dir().join(format!("nsp-self-org-search-{}", std::process::id()));
     for line in std::io::stdin().lock().lines() {
         let line = line.unwrap();
-        if line.trim().is_empty() {
+        if line.trim().is_empty() || line.starts_with('#') {
             continue;
         }
         let spec: serde_json::Value = serde_json::from_str(&line).unwrap();
         let base = self_org::Config::builtin();
         let mut v = serde_json::to_value(&base).unwrap();
         for (k, x) in spec["set"].as_object().unwrap() {
-            set(&mut v, k, x.clone());
+            self_org::set_path(&mut v, k, x.clone()).unwrap();
         }
-        let mut rows = Vec::new();
-        for s in first..first + n {
-            let mut c = v.clone();
-            c["model"]["seed"] = serde_json::json!(s);
-            let cfg: self_org::Config = serde_json::from_value(c).unwrap();
-            let _ = std::fs::remove_dir_all(&out);
-            std::fs::create_dir_all(&out).unwrap();
-            let opts = ExperimentOptions {
-                quiet: true,
-                ..ExperimentOptions::new(&out, Backend::Cpu)
-            };
-            match self_org::run_with(&opts, &cfg) {
-                Ok(r) => rows.push(format!(
-                    "{}/{}/{}/{} u{} p{:.2}",
-                    r["nn_accuracy"],
-                    r["shuffled_accuracy"],
-                    r["feedforward_removed_accuracy"],
-                    r["peak_over_half"],
-                    r["untrained_accuracy"],
-                    r["mean_peak_output"].as_f64().unwrap()
-                )),
-                Err(e) => rows.push(format!("ERR {e}")),
+        // Two seeds at a time: each run is independent and deterministic.
+        let seeds: Vec<u64> = (first..first + n).collect();
+        let mut results = Vec::new();
+        for pair in seeds.chunks(2) {
+            let out: Vec<Result<[f64; 5], String>> = std::thread::scope(|s| {
+                let hs: Vec<_> = pair
+                    .iter()
+                    .map(|&sd| {
+                        let v = &v;
+                        s.spawn(move || one_seed(v, sd))
+                    })
+                    .collect();
+                hs.into_iter().map(|h| h.join().unwrap()).collect()
+            });
+            results.extend(out);
+        }
+        let mut cells = Vec::new();
+        let mut sums = [0.0f64; 4];
+        let mut images = 16.0;
+        let mut ok = true;
+        for r in &results {
+            match r {
+                Ok(m) => {
+                    cells.push(format!("{}/{}/{}/{}", m[0], m[1], m[2], m[3]));
+                    for k in 0..4 {
+                        sums[k] += m[k];
+                    }
+                    images = m[4];
+                }
+                Err(e) => {
+                    ok = false;
+                    cells.push(format!("ERR {e}"));
+                }
             }
         }
+        let mean: Vec<f64> = sums.iter().map(|s| s / n as f64).collect();
+        let f = images / 16.0;
+        let pass = ok
+            && mean[0] >= 14.0 * f
+            && mean[1] <= 8.0 * f
+            && mean[2] >= 12.0 * f
+            && mean[3] >= 14.0 * f;
         println!(
-            "{:40} {}",
+            "{}\t{}\t{}\t{:.1}\t{:.1}\t{:.1}\t{:.1}\t{}",
             spec["name"].as_str().unwrap_or("?"),
-            rows.join("  ")
+            serde_json::to_string(&spec["set"]).unwrap(),
+            cells.join("\t"),
+            mean[0],
+            mean[1],
+            mean[2],
+            mean[3],
+            if pass { "PASS" } else { "fail" }
         );
     }
-    let _ = std::fs::remove_dir_all(&out);
 }

@@ -14,7 +14,10 @@
 //! neural update and a learn-cycle). Before each presentation the cortex is
 //! reset (`reset`): `rest` puts every stage of the cortex back to its
 //! cycle-0 value (activations 0, outputs sigma(0)), `random` to a random
-//! activation pattern, `none` keeps it. Weights are never reset.
+//! activation pattern (uniform in `[0, random_amplitude)`), `none` keeps
+//! it. Weights are never reset. A homeostatic cortex (equations.md section
+//! 14) adjusts its scales throughout; a test's adjustments are undone with
+//! the rest of its state.
 //!
 //! Responses (Figure 45). After epoch-sets `compare[0]` and `compare[1]`
 //! (thesis: 30 and 35) every image is passed through the network from a
@@ -35,6 +38,10 @@
 //!   correlation);
 //! * `bubbles_per_response`: mean number of 4-connected regions of cortex
 //!   output above half its maximum, over all test responses.
+//!
+//! Figure 43 ([`failures`]): the configuration's `failures` are run with
+//! the same seed and protocol, and their numbers reported under
+//! `failures`.
 
 use super::{ExperimentError, ExperimentOptions};
 use crate::model;
@@ -43,9 +50,11 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
+pub mod failures;
 mod figures;
 mod report;
 mod train;
+pub use failures::{distinct_peak_nodes, set_path, with_changes, FailureCase, FailureReport};
 use figures::write_figures;
 pub use report::{Control, Controls, Correlations, Criteria, FinalWeights, Report};
 pub use train::simulate;
@@ -59,6 +68,9 @@ pub const CONFIG_JSON: &str = include_str!("../../assets/experiments/self_org.js
 pub struct Config {
     pub protocol: Protocol,
     pub model: serde_json::Value,
+    /// Figure 43's failing configurations (see [`failures`]).
+    #[serde(default)]
+    pub failures: Vec<FailureCase>,
 }
 
 impl Config {
@@ -76,8 +88,13 @@ pub enum Reset {
     None,
     /// Every stage back to its cycle-0 value.
     Rest,
-    /// Activations uniform in [0, 1), outputs their sigmoid, other stages 0.
+    /// Activations uniform in [0, `random_amplitude`), outputs their
+    /// sigmoid, other stages 0.
     Random,
+}
+
+fn one() -> f32 {
+    1.0
 }
 
 /// The arm whose postures make the images.
@@ -112,6 +129,11 @@ pub struct Protocol {
     pub reset: Reset,
     /// Cortex state at the start of each test presentation.
     pub test_start: Reset,
+    /// `random` starts draw each activation uniform in `[0, amplitude)`
+    /// (the thesis resets to "a random activation pattern" and leaves its
+    /// size open; 1 is the earlier sessions' choice).
+    #[serde(default = "one")]
+    pub random_amplitude: f32,
     pub arm: ArmGeometry,
     pub view: View,
     /// Joint angles of each posture (radians, each relative to the previous
@@ -263,9 +285,11 @@ impl Response {
 
 /// The net input one excitatory class gives its sink area: `w_k sum_j
 /// c_ij (o_j - theta_E) [o_j > theta_E]` for every sink row `i` of `class`,
-/// with `weights` in CSR order and `pre` the source area's output.
+/// with `weights` in CSR order, `pre` the source area's output and `scale`
+/// the class' current `w_k` (a homeostatic area changes it during the run).
 pub fn feedforward_input(
     class: &crate::network::ClassNet,
+    scale: f32,
     weights: &[f32],
     pre: &[f32],
 ) -> Vec<f32> {
@@ -284,7 +308,7 @@ pub fn feedforward_input(
                     }
                 })
                 .sum();
-            (class.scale as f64 * s) as f32
+            (scale as f64 * s) as f32
         })
         .collect()
 }
@@ -343,6 +367,8 @@ pub struct Outcome {
     pub weight_trace: Vec<[f64; 3]>,
     pub engine: String,
     pub cycles: u64,
+    /// The cortex' width and height.
+    pub cortex_size: (usize, usize),
 }
 
 /// The report keys averaged over seeds (see [`super::run`]).
@@ -363,6 +389,12 @@ pub const MARKS: &[&str] = &[
     "mean_peak_output",
     "nn_margin_min",
     "final_weights.mean",
+    "failures.strong_lateral.nn_accuracy",
+    "failures.strong_lateral.peak_over_half",
+    "failures.strong_lateral.distinct_peak_nodes",
+    "failures.weak_lateral.nn_accuracy",
+    "failures.weak_lateral.peak_over_half",
+    "failures.weak_lateral.mean_peak_output",
 ];
 
 /// How many of the responses have a peak output above 0.5.
@@ -405,8 +437,20 @@ pub fn run_with(
 /// [`run_with`], as its typed report.
 pub fn report_with(opts: &ExperimentOptions, cfg: &Config) -> Result<Report, ExperimentError> {
     let o = simulate(cfg, opts.backend)?;
-    let files = write_figures(&opts.out, cfg, &o)?;
-    Ok(report_of(cfg, &o, files))
+    let mut files = write_figures(&opts.out, cfg, &o)?;
+    let cases = failures::run_failures(cfg, opts.backend)?;
+    if !cases.is_empty() {
+        let (vw, vh) = o.cortex_size;
+        let name = "self_org_failures.png";
+        figures::failure_figure(&opts.out.join(name), &cfg.protocol, &cases, (vw, vh))?;
+        files.push(name.into());
+    }
+    let mut r = report_of(cfg, &o, files);
+    r.failures = cases
+        .iter()
+        .map(|(c, o)| (c.name.clone(), FailureReport::of(c, o)))
+        .collect();
+    Ok(r)
 }
 
 /// How far each image's own response stands above its nearest rival.
@@ -508,5 +552,6 @@ fn report_of(cfg: &Config, o: &Outcome, figures: Vec<String>) -> Report {
             peak_over_half_at_least_14: peak_over_half >= 14,
         },
         figures,
+        failures: Default::default(),
     }
 }

@@ -269,3 +269,60 @@ fn correlation_figure(path: &Path, p: &Protocol, o: &Outcome) -> Result<(), Expe
     )
     .map_err(failed)
 }
+
+/// Figure 43: per failure case, its title with its numbers and the cortex
+/// output of the last test of every image (one colour scale, 0 to 1).
+pub(super) fn failure_figure(
+    path: &Path,
+    p: &Protocol,
+    cases: &[(super::FailureCase, Outcome)],
+    (vw, vh): (usize, usize),
+) -> Result<(), ExperimentError> {
+    let panels: Vec<RgbaImage> = cases
+        .iter()
+        .enumerate()
+        .map(|(k, (case, o))| {
+            let r = super::FailureReport::of(case, o);
+            let cells: Vec<Vec<(String, Vec<f32>)>> = o.responses[1]
+                .chunks(COLS)
+                .enumerate()
+                .map(|(row, ch)| {
+                    ch.iter()
+                        .enumerate()
+                        .map(|(c, resp)| (format!("img {}", row * COLS + c), resp.output.clone()))
+                        .collect()
+                })
+                .collect();
+            let title = format!(
+                "{}) {}: output at epoch-set {}; nn_accuracy {}/{}, peak > 0.5 in {}, mean peak {:.2}, {} peak node(s)",
+                (b'A' + k as u8) as char,
+                case.what,
+                p.compare[1],
+                r.nn_accuracy,
+                o.images.len(),
+                r.peak_over_half,
+                r.mean_peak_output,
+                r.distinct_peak_nodes
+            );
+            panel_grid(&title, &cells, vw, vh, Some((0.0, 1.0)), 6)
+        })
+        .collect();
+    let gap = 6;
+    let head = line_height(15.0) + 10;
+    let title = "self_org: the two common failure cases (thesis Figure 43)";
+    let w = panels
+        .iter()
+        .map(|p| p.width())
+        .max()
+        .unwrap_or(1)
+        .max(text_width(title, 15.0) + 2 * gap);
+    let h = head + panels.iter().map(|p| p.height() + gap).sum::<u32>();
+    let mut img = canvas(w, h, [200, 202, 208]);
+    draw_text(&mut img, gap as i32, 4, 15.0, TEXT_COLOUR, title);
+    let mut y = head;
+    for panel in &panels {
+        blit(&mut img, panel, 0, y);
+        y += panel.height() + gap;
+    }
+    save_png(&img, path).map_err(failed)
+}

@@ -40,6 +40,8 @@ pub struct Report {
     pub final_weights: FinalWeights,
     pub criteria: Criteria,
     pub figures: Vec<String>,
+    /// Figure 43's failure cases by name (the same seed and protocol).
+    pub failures: std::collections::BTreeMap<String, super::FailureReport>,
 }
 
 /// The controls: the same tests with something taken away.

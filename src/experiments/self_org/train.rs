@@ -46,7 +46,13 @@ pub(super) fn parts(net: &Network) -> Result<Parts, ExperimentError> {
 }
 
 /// The cortex area state a presentation starts from.
-fn start_state(net: &Network, area: usize, how: Reset, rng: &mut ChaCha8Rng) -> Option<AreaState> {
+fn start_state(
+    net: &Network,
+    area: usize,
+    how: Reset,
+    amplitude: f32,
+    rng: &mut ChaCha8Rng,
+) -> Option<AreaState> {
     let a = &net.areas[area];
     let p = &a.neuron;
     match how {
@@ -58,7 +64,7 @@ fn start_state(net: &Network, area: usize, how: Reset, rng: &mut ChaCha8Rng) -> 
         Reset::Random => {
             let mut s = AreaState::new(a.nodes(), 0.0);
             for i in 0..a.nodes() {
-                let act: f32 = rng.random();
+                let act: f32 = amplitude * rng.random::<f32>();
                 s.activation[i] = act;
                 s.output[i] = sigmoid(act, p.theta_output, p.eps_output);
             }
@@ -82,16 +88,18 @@ struct ResponseProbe<'a> {
     ix: &'a Parts,
     /// The test's last cycle.
     last: u64,
-    /// The weights and the retina's output the last update uses.
-    inputs: Option<(Vec<f32>, Vec<f32>)>,
+    /// The weights, their class' scale and the retina's output the last
+    /// update uses.
+    inputs: Option<(Vec<f32>, f32, Vec<f32>)>,
     response: Option<Response>,
 }
 
 impl ResponseProbe<'_> {
     fn read_inputs(&mut self, sim: &mut Simulation) -> Result<(), ExperimentError> {
         let w = sim.engine.read_weights(self.ix.r2vc)?;
+        let scale = sim.engine.parameters().classes[self.ix.r2vc].scale;
         let pre = sim.engine.read_stage(self.ix.retina, Stage::Output)?;
-        self.inputs = Some((w, pre));
+        self.inputs = Some((w, scale, pre));
         Ok(())
     }
 }
@@ -107,7 +115,7 @@ impl Observer for ResponseProbe<'_> {
         if t + 1 == self.last {
             return self.read_inputs(sim);
         }
-        let (w, pre) = self.inputs.take().ok_or_else(|| {
+        let (w, scale, pre) = self.inputs.take().ok_or_else(|| {
             ExperimentError::Failed("self_org: a test ended before its inputs were read".into())
         })?;
         let mut v = sim.engine.read_stages(&[
@@ -119,7 +127,7 @@ impl Observer for ResponseProbe<'_> {
         self.response = Some(Response {
             net_input,
             output,
-            feedforward: feedforward_input(&self.net.classes[self.ix.r2vc], &w, &pre),
+            feedforward: feedforward_input(&self.net.classes[self.ix.r2vc], scale, &w, &pre),
         });
         Ok(())
     }
@@ -145,12 +153,17 @@ impl Tester<'_> {
         rng: &mut ChaCha8Rng,
         start: &State,
     ) -> Result<Vec<Response>, ExperimentError> {
-        let saved = sim.engine.state()?;
+        // The scales too: a homeostatic area adjusts them during a test.
+        let (saved, params) = (sim.engine.state()?, sim.engine.parameters());
         let (t, world) = (sim.cycle, sim.world.state());
         let mut out = Vec::with_capacity(self.images.len());
         for img in self.images {
             let mut s = start.clone();
-            if let Some(a) = start_state(self.net, self.ix.visual, self.p.test_start, rng) {
+            sim.engine.set_parameters(&params)?;
+            let how = self.p.test_start;
+            if let Some(a) =
+                start_state(self.net, self.ix.visual, how, self.p.random_amplitude, rng)
+            {
                 s.areas[self.ix.visual] = a;
             }
             sim.engine.set_state(&s)?;
@@ -172,6 +185,7 @@ impl Tester<'_> {
             })?);
         }
         sim.engine.set_state(&saved)?;
+        sim.engine.set_parameters(&params)?;
         sim.world.set_state(&world);
         sim.cycle = t;
         Ok(out)
@@ -218,7 +232,7 @@ impl Trainer<'_> {
     /// Starts presentation `k` (counted over the whole training).
     fn begin(&mut self, k: u64, sim: &mut Simulation) -> Result<(), ExperimentError> {
         let Tester { net, ix, p, images } = self.tester;
-        if let Some(s) = start_state(net, ix.visual, p.reset, &mut self.rng) {
+        if let Some(s) = start_state(net, ix.visual, p.reset, p.random_amplitude, &mut self.rng) {
             set_area(sim.engine.as_mut(), ix.visual, s)?;
         }
         let img = &images[(k % images.len() as u64) as usize];
@@ -356,5 +370,6 @@ pub fn simulate(cfg: &Config, backend: engine::Backend) -> Result<Outcome, Exper
         weight_trace,
         engine: note,
         cycles: sim.cycle,
+        cortex_size: (vw, vh),
     })
 }
