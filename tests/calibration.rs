@@ -181,8 +181,8 @@ fn neurobot2_controls_measure_learning_against_no_learning() {
     let mut o = ExperimentOptions::new(&out.0, Backend::Cpu);
     o.quick = true;
     o.quiet = true;
-    let learn = controls::run_controls(&o, 5, true).unwrap();
-    let fixed = controls::run_controls(&o, 5, false).unwrap();
+    let learn = controls::run_controls(&o, 5, &controls::Variant::BUILT_IN).unwrap();
+    let fixed = controls::run_controls(&o, 5, &controls::Variant::BUILT_IN.no_learning()).unwrap();
     for c in [&learn, &fixed] {
         for v in [
             c.oscillator_off_unexplained,
@@ -205,19 +205,19 @@ fn neurobot2_controls_measure_learning_against_no_learning() {
     assert!(learn.weight_changes > 0);
     assert_ne!(learn.mean_weight_final, learn.mean_weight_initial);
     // The learning variant makes vc2mc learn too; the comparison nothing.
-    let m = controls::control_model(5, true).unwrap();
+    let m = controls::control_model(5, &controls::Variant::BUILT_IN).unwrap();
     assert!(
         m.links.iter().find(|l| l.name == "vc2mc").unwrap().classes[0]
             .learn
             .is_some()
     );
-    let m = controls::control_model(5, false).unwrap();
+    let m = controls::control_model(5, &controls::Variant::BUILT_IN.no_learning()).unwrap();
     assert!(m
         .links
         .iter()
         .all(|l| l.classes.iter().all(|c| c.learn.is_none())));
     // Same seed, same numbers (determinism of the whole control).
-    let again = controls::run_controls(&o, 5, true).unwrap();
+    let again = controls::run_controls(&o, 5, &controls::Variant::BUILT_IN).unwrap();
     assert_eq!(again.readout_r2_raw, learn.readout_r2_raw);
     assert_eq!(
         again.negative_change_fraction,

@@ -100,6 +100,10 @@ pub const MARKS: &[&str] = &[
     "no_learning.readout_r2_shuffled",
     "no_learning.weights_above_095_at_20k",
     "no_learning.negative_change_fraction",
+    "built_in_rule.oscillator_off_unexplained",
+    "built_in_rule.readout_r2",
+    "built_in_rule.weights_above_095_at_20k",
+    "built_in_rule.negative_change_fraction",
 ];
 
 /// Per cycle, every area's mean output over its nodes and its spatial
@@ -359,8 +363,10 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
     let mut figures = figures(opts, &run)?;
     figures.extend(run.frames.iter().cloned());
     let arm = &run.arm;
-    let learning = controls::run_controls(opts, model.seed, true)?;
-    let no_learning = controls::run_controls(opts, model.seed, false)?;
+    let chosen = controls::Variant::CHOSEN;
+    let learning = controls::run_controls(opts, model.seed, &chosen)?;
+    let no_learning = controls::run_controls(opts, model.seed, &chosen.no_learning())?;
+    let built_in_rule = controls::run_controls(opts, model.seed, &controls::Variant::BUILT_IN)?;
     Ok(Report {
         experiment: "neurobot2",
         model: "built-in neurobot2 (assets/neurobot2.json)",
@@ -386,6 +392,7 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
         },
         controls: learning,
         no_learning,
+        built_in_rule,
         homeostatic: study,
         figures,
     })

@@ -28,16 +28,16 @@
 //!   during training (each synapse at each learn update that changed it),
 //!   the fraction that were decreases.
 
-use super::readout::{cross_validated_r2, unexplained_by_period};
+use super::readout::{folds, unexplained_by_period};
 use crate::engine;
 use crate::experiments::{ExperimentError, ExperimentOptions};
-use crate::model::Model;
+use crate::model::{CalibrationMode, Model};
 use crate::simulation::{Clamp, Observer, Simulation};
 use crate::state::Stage;
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Training and oscillator-off cycles of the full run and of `--quick`.
 pub const TRAIN: u64 = 20_000;
@@ -52,30 +52,49 @@ pub const HIGH_WEIGHT: f32 = 0.95;
 /// One run's control measures (the report keys docs/experiments.md names).
 #[derive(Clone, Debug, Serialize)]
 pub struct Controls {
+    pub variant: Variant,
     pub oscillator_off_unexplained: f64,
     pub oscillator_on_unexplained: f64,
+    pub sender_sd_oscillator_on: f64,
+    pub angle_range_oscillator_on: f64,
     pub sender_sd_oscillator_off: f64,
     pub angle_range_oscillator_off: f64,
+    pub sender_sd_vc2mc_cut: f64,
+    pub angle_range_vc2mc_cut: f64,
+    pub moves_under_visual_control: bool,
     pub readout_r2: f64,
     pub readout_r2_raw: f64,
     pub readout_r2_shuffled: f64,
     pub readout_r2_shuffled_raw: f64,
+    pub readout_r2_retina_raw: f64,
+    pub visual_readout: Readout,
+    pub retina_readout: Readout,
     pub weights_above_095_at_20k: f64,
     pub negative_change_fraction: f64,
     pub weight_changes: u64,
     pub mean_weight_initial: f64,
     pub mean_weight_final: f64,
+    pub vc2mc_mean_weight_final: f64,
+    pub post_above_theta_fraction: f64,
+    pub post_average_quantiles: [f64; 3],
+    pub motor_post_above_theta_fraction: f64,
+    pub motor_post_average_quantiles: [f64; 3],
     pub train_cycles: u64,
     pub off_cycles: u64,
 }
 
-/// After every visual update (even cycles): the visual output, the sender
-/// output and the joint angles.
+/// After every visual update (even cycles): the visual output and
+/// running average, the retina, the sender output and the joint angles.
 struct Samples {
     visual: usize,
     sender: usize,
+    retina: usize,
+    motor: usize,
     cycles: Vec<u64>,
     vis: Vec<Vec<f32>>,
+    avg: Vec<Vec<f32>>,
+    motor_avg: Vec<Vec<f32>>,
+    ret: Vec<Vec<f32>>,
     send: Vec<Vec<f32>>,
     angles: Vec<Vec<f32>>,
 }
@@ -86,12 +105,21 @@ impl Observer for Samples {
         t.is_multiple_of(2)
     }
     fn observe(&mut self, t: u64, sim: &mut Simulation) -> Result<(), ExperimentError> {
-        let o = sim
-            .engine
-            .read_stages(&[(self.visual, Stage::Output), (self.sender, Stage::Output)])?;
+        let o = sim.engine.read_stages(&[
+            (self.visual, Stage::Output),
+            (self.sender, Stage::Output),
+            (self.retina, Stage::Output),
+            (self.visual, Stage::Average),
+            (self.motor, Stage::Average),
+        ])?;
         self.cycles.push(t);
-        self.vis.push(o[0].clone());
-        self.send.push(o[1].clone());
+        let mut o = o.into_iter();
+        let mut next = || o.next().unwrap_or_default();
+        self.vis.push(next());
+        self.send.push(next());
+        self.ret.push(next());
+        self.avg.push(next());
+        self.motor_avg.push(next());
         self.angles
             .push(sim.world.arm().map_or(Vec::new(), |a| a.angles().to_vec()));
         Ok(())
@@ -126,23 +154,93 @@ impl Observer for WeightChanges {
     }
 }
 
-/// The model of the learning run (`learning`) or of the comparison.
-pub fn control_model(seed: u64, learning: bool) -> Result<Model, ExperimentError> {
+/// What one control arm changes in the built-in model: the rule family of
+/// equations.md section 4 for r2vc (and vc2mc, which gets the same
+/// rule), and whether the neural areas self-calibrate (section 14).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Variant {
+    /// false: no class learns (the comparison).
+    pub learning: bool,
+    /// R of r2vc and vc2mc.
+    pub rule: [f32; 4],
+    /// theta_post of r2vc and of vc2mc (activation units).
+    pub theta_post: [f32; 2],
+    /// Every neural area in calibration mode `homeostatic` from the
+    /// thesis' calibration [`HOMEOSTATIC_A`], section 14's defaults.
+    pub homeostatic: bool,
+    /// false: the disc stands still where the built-in model starts it,
+    /// so the scene changes only with the arm.
+    pub disc_moves: bool,
+}
+
+/// The thesis' estimated calibration the homeostatic variants start from.
+pub const HOMEOSTATIC_A: f32 = 0.1;
+
+impl Variant {
+    /// The built-in rule (`[1, -1, 0, 0]`, theta_post 0.04), fixed
+    /// calibration: what issue 12 measured.
+    pub const BUILT_IN: Variant = Variant {
+        learning: true,
+        rule: [1.0, -1.0, 0.0, 0.0],
+        theta_post: [0.04, 0.04],
+        homeostatic: false,
+        disc_moves: true,
+    };
+    /// The variant chosen on seeds 1-3 by the rule written down before
+    /// the runs (docs/experiments.md, "neurobot2 controls"): the rule
+    /// family's heterosynaptic branch (`pre_below_post_above` = -1), so
+    /// that a link from a silent retinal cell onto an active visual node
+    /// weakens, and the disc standing still, so that the retinal image is
+    /// a function of the arm's posture alone.
+    pub const CHOSEN: Variant = Variant {
+        learning: true,
+        rule: [1.0, -1.0, -1.0, 0.0],
+        theta_post: [0.04, 0.04],
+        homeostatic: false,
+        disc_moves: false,
+    };
+    /// The same model without learning.
+    pub const fn no_learning(self) -> Variant {
+        Variant {
+            learning: false,
+            ..self
+        }
+    }
+}
+
+/// The model of one control arm.
+pub fn control_model(seed: u64, v: &Variant) -> Result<Model, ExperimentError> {
     let mut m = Model::load(None).map_err(ExperimentError::failed)?;
     m.seed = seed;
-    let rule = m
-        .links
-        .iter()
-        .find(|l| l.name == "r2vc")
-        .and_then(|l| l.classes[0].learn.clone());
+    let rule = |theta_post: f32| {
+        m.links
+            .iter()
+            .find(|l| l.name == "r2vc")
+            .and_then(|l| l.classes[0].learn.clone())
+            .map(|mut r| {
+                r.rule = v.rule;
+                r.theta_post = theta_post;
+                r
+            })
+    };
+    let (r2vc, vc2mc) = (rule(v.theta_post[0]), rule(v.theta_post[1]));
     for l in m.links.iter_mut() {
         for c in l.classes.iter_mut() {
-            if !learning {
-                c.learn = None;
-            } else if l.name == "vc2mc" {
-                c.learn = rule.clone();
-            }
+            c.learn = match (v.learning, l.name.as_str()) {
+                (false, _) => None,
+                (true, "r2vc") => r2vc.clone(),
+                (true, "vc2mc") => vc2mc.clone(),
+                (true, _) => c.learn.clone(),
+            };
         }
+    }
+    if !v.disc_moves {
+        for o in m.world.objects.iter_mut() {
+            o.velocity = [0.0, 0.0];
+        }
+    }
+    if v.homeostatic {
+        m = super::homeostatic::calibrated(&m, CalibrationMode::Homeostatic, HOMEOSTATIC_A);
     }
     Ok(m)
 }
@@ -151,49 +249,142 @@ fn mean(v: &[f32]) -> f64 {
     v.iter().map(|&x| x as f64).sum::<f64>() / v.len().max(1) as f64
 }
 
-/// Mean over joints of the readout R^2 of the angles at `idx`.
-fn readout(s: &Samples, idx: &[usize], shuffle: Option<u64>) -> f64 {
+/// One readout: R^2 (mean over joints), and per fold its R^2 and the
+/// share of its samples with a joint angle outside the training folds'.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Readout {
+    pub r2: f64,
+    pub fold_r2: Vec<f64>,
+    pub fold_outside: Vec<f64>,
+}
+
+/// The readout of the angles at `idx` from the features `feat` (the
+/// visual output, or the retina as a control).
+fn readout(s: &Samples, feat: &[Vec<f32>], idx: &[usize], shuffle: Option<u64>) -> Readout {
     let x: Vec<Vec<f64>> = idx
         .iter()
-        .map(|&i| s.vis[i].iter().map(|&v| v as f64).collect())
+        .map(|&i| feat[i].iter().map(|&v| v as f64).collect())
         .collect();
     let mut order: Vec<usize> = idx.to_vec();
     if let Some(seed) = shuffle {
         order.shuffle(&mut ChaCha8Rng::seed_from_u64(seed));
     }
     let joints = s.angles.first().map_or(0, |a| a.len());
-    let r: Vec<f64> = (0..joints)
+    let per_joint: Vec<Vec<super::readout::Fold>> = (0..joints)
         .map(|j| {
             let y: Vec<f64> = order.iter().map(|&i| s.angles[i][j] as f64).collect();
-            cross_validated_r2(&x, &y)
+            folds(&x, &y)
         })
         .collect();
-    r.iter().sum::<f64>() / r.len().max(1) as f64
+    let jn = per_joint.len().max(1) as f64;
+    let r2_of = |f: &[super::readout::Fold]| {
+        let sst: f64 = f.iter().map(|f| f.sst).sum();
+        if sst > 0.0 {
+            1.0 - f.iter().map(|f| f.sse).sum::<f64>() / sst
+        } else {
+            0.0
+        }
+    };
+    let nf = per_joint.first().map_or(0, |f| f.len());
+    Readout {
+        r2: per_joint.iter().map(|f| r2_of(f)).sum::<f64>() / jn,
+        fold_r2: (0..nf)
+            .map(|k| per_joint.iter().map(|f| r2_of(&f[k..k + 1])).sum::<f64>() / jn)
+            .collect(),
+        fold_outside: (0..nf)
+            .map(|k| per_joint.iter().map(|f| f[k].outside).fold(0.0, f64::max))
+            .collect(),
+    }
 }
 
-/// Runs one control arm and measures it.
+/// The arm's motion over the samples `ix`: the sender's sd over time
+/// (mean over its nodes) and the largest joint's angle range (radians).
+fn motion(s: &Samples, ix: &[usize]) -> (f64, f64) {
+    let n = s.send.first().map_or(0, |v| v.len());
+    let sd = (0..n)
+        .map(|k| {
+            let v: Vec<f64> = ix.iter().map(|&i| s.send[i][k] as f64).collect();
+            super::mean_sd(&v).1
+        })
+        .sum::<f64>()
+        / n.max(1) as f64;
+    let joints = s.angles.first().map_or(0, |a| a.len());
+    let range = (0..joints)
+        .map(|j| {
+            let v = ix.iter().map(|&i| s.angles[i][j] as f64);
+            let (lo, hi) = v.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), x| {
+                (l.min(x), h.max(x))
+            });
+            (hi - lo).max(0.0)
+        })
+        .fold(0.0, f64::max);
+    (sd, range)
+}
+
+/// Whether the arm moves under visual control once the oscillator is off
+/// (criterion fixed before the runs): the sender varies at least half as
+/// much as with the oscillator, and the arm turns at least twice as far as
+/// with vc2mc cut.
+pub fn moves_under_visual_control(sd_on: f64, sd_off: f64, range_off: f64, range_cut: f64) -> bool {
+    sd_off >= 0.5 * sd_on && range_off >= 2.0 * range_cut && range_off > 0.0
+}
+
+/// The sender's signals (one series per node) and their cycles at `ix`.
+fn sender_series(s: &Samples, ix: &[usize]) -> (Vec<Vec<f64>>, Vec<u64>) {
+    let n = s.send.first().map_or(0, |v| v.len());
+    let series = (0..n)
+        .map(|k| ix.iter().map(|&i| s.send[i][k] as f64).collect())
+        .collect();
+    (series, ix.iter().map(|&i| s.cycles[i]).collect())
+}
+
+/// The share of the visual area's running averages s* above `theta` over
+/// the samples `ix`, and their 10th, 50th and 90th percentiles: whether
+/// the rule's post-below branch can fire at all.
+fn post_averages(avg: &[Vec<f32>], ix: &[usize], theta: f32) -> (f64, [f64; 3]) {
+    let mut v: Vec<f32> = ix.iter().flat_map(|&i| avg[i].iter().copied()).collect();
+    if v.is_empty() {
+        return (0.0, [0.0; 3]);
+    }
+    let above = v.iter().filter(|&&x| x > theta).count() as f64 / v.len() as f64;
+    v.sort_by(f32::total_cmp);
+    let q = |p: f64| v[((v.len() - 1) as f64 * p) as usize] as f64;
+    (above, [q(0.1), q(0.5), q(0.9)])
+}
+
+/// The index of class `name` of the grown network.
+fn class_index(net: &crate::network::Network, name: &str) -> Result<usize, ExperimentError> {
+    net.classes
+        .iter()
+        .position(|c| c.name == name)
+        .ok_or_else(|| ExperimentError::Failed(format!("neurobot2 has no class {name}")))
+}
+
+/// Runs one control arm and measures it: `train` cycles with the
+/// oscillator, `off` with it clamped to 0, then `off` more with vc2mc's
+/// scale also 0 (the visual drive of the motor cortex cut).
 pub fn run_controls(
     opts: &ExperimentOptions,
     seed: u64,
-    learning: bool,
+    variant: &Variant,
 ) -> Result<Controls, ExperimentError> {
     let (train, off) = if opts.quick {
         (QUICK_TRAIN, QUICK_OFF)
     } else {
         (TRAIN, OFF)
     };
-    let model = control_model(seed, learning)?;
+    let model = control_model(seed, variant)?;
     let net = crate::growth::grow(&model).map_err(ExperimentError::failed)?;
     let area = |n: &str| {
         net.area_index(n)
             .ok_or_else(|| ExperimentError::Failed(format!("neurobot2 has no area {n}")))
     };
     let (visual, sender, osc) = (area("visual")?, area("sender")?, area("oscillator")?);
-    let r2vc = net
-        .classes
-        .iter()
-        .position(|c| c.name == "r2vc.exc")
-        .ok_or_else(|| ExperimentError::Failed("neurobot2 has no r2vc.exc".into()))?;
+    let (retina, motor) = (area("retina")?, area("motor")?);
+    let (r2vc, vc2mc) = (
+        class_index(&net, "r2vc.exc")?,
+        class_index(&net, "vc2mc.exc")?,
+    );
     let initial = net.classes[r2vc].csr.weights.clone();
     let osc_nodes = net.areas[osc].nodes();
     let switch_off = Clamp::new(&net, "oscillator", (0..osc_nodes).collect(), 0.0)
@@ -208,8 +399,13 @@ pub fn run_controls(
     let mut samples = Samples {
         visual,
         sender,
+        retina,
+        motor,
         cycles: Vec::new(),
         vis: Vec::new(),
+        avg: Vec::new(),
+        motor_avg: Vec::new(),
+        ret: Vec::new(),
         send: Vec::new(),
         angles: Vec::new(),
     };
@@ -222,54 +418,52 @@ pub fn run_controls(
     };
     sim.run_until(train, &mut [&mut samples, &mut changes], |_| true)?;
     let trained = sim.engine.read_weights(r2vc)?;
+    let vc2mc_trained = sim.engine.read_weights(vc2mc)?;
     sim.clamps.push(switch_off);
     sim.run_until(train + off, &mut [&mut samples], |_| true)?;
+    let mut p = sim.engine.parameters();
+    p.classes[vc2mc].scale = 0.0;
+    sim.engine.set_parameters(&p)?;
+    sim.run_until(train + 2 * off, &mut [&mut samples], |_| true)?;
     let idx = |lo: u64, hi: u64| -> Vec<usize> {
         (0..samples.cycles.len())
             .filter(|&i| samples.cycles[i] >= lo && samples.cycles[i] < hi)
             .collect()
     };
-    let sender_series = |ix: &[usize]| -> (Vec<Vec<f64>>, Vec<u64>) {
-        let n = samples.send.first().map_or(0, |s| s.len());
-        let series = (0..n)
-            .map(|k| ix.iter().map(|&i| samples.send[i][k] as f64).collect())
-            .collect();
-        (series, ix.iter().map(|&i| samples.cycles[i]).collect())
-    };
     let on = idx(train / 2, train);
     let off_ix = idx(train + period as u64, train + off);
-    let (s_on, t_on) = sender_series(&on);
-    let (s_off, t_off) = sender_series(&off_ix);
-    let sd_off = s_off.iter().map(|s| super::mean_sd(s).1).sum::<f64>() / s_off.len().max(1) as f64;
-    let joints = samples.angles.first().map_or(0, |a| a.len());
-    let range_off = (0..joints)
-        .map(|j| {
-            let v: Vec<f64> = off_ix
-                .iter()
-                .map(|&i| samples.angles[i][j] as f64)
-                .collect();
-            let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
-            let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            if hi >= lo {
-                hi - lo
-            } else {
-                0.0
-            }
-        })
-        .fold(0.0, f64::max);
+    let cut_ix = idx(train + off + period as u64, train + 2 * off);
+    let (s_on, t_on) = sender_series(&samples, &on);
+    let (s_off, t_off) = sender_series(&samples, &off_ix);
+    let (sd_off, range_off) = motion(&samples, &off_ix);
+    let (sd_cut, range_cut) = motion(&samples, &cut_ix);
+    let (sd_on, range_on) = motion(&samples, &on);
     let read_ix: Vec<usize> = on[on.len().saturating_sub(READOUT_SAMPLES)..].to_vec();
-    let r2 = readout(&samples, &read_ix, None);
-    let r2_shuffled = readout(&samples, &read_ix, Some(seed));
+    let visual_readout = readout(&samples, &samples.vis, &read_ix, None);
+    let r2 = visual_readout.r2;
+    let r2_shuffled = readout(&samples, &samples.vis, &read_ix, Some(seed)).r2;
+    let retina_readout = readout(&samples, &samples.ret, &read_ix, None);
+    let (post_above, post_q) = post_averages(&samples.avg, &on, variant.theta_post[0]);
+    let (motor_above, motor_q) = post_averages(&samples.motor_avg, &on, variant.theta_post[1]);
     let total = changes.negative + changes.positive;
     Ok(Controls {
+        variant: *variant,
         oscillator_off_unexplained: unexplained_by_period(&s_off, &t_off, period),
         oscillator_on_unexplained: unexplained_by_period(&s_on, &t_on, period),
+        sender_sd_oscillator_on: sd_on,
+        angle_range_oscillator_on: range_on,
         sender_sd_oscillator_off: sd_off,
         angle_range_oscillator_off: range_off,
+        sender_sd_vc2mc_cut: sd_cut,
+        moves_under_visual_control: moves_under_visual_control(sd_on, sd_off, range_off, range_cut),
+        angle_range_vc2mc_cut: range_cut,
         readout_r2: r2.clamp(0.0, 1.0),
         readout_r2_raw: r2,
         readout_r2_shuffled: r2_shuffled.clamp(0.0, 1.0),
         readout_r2_shuffled_raw: r2_shuffled,
+        readout_r2_retina_raw: retina_readout.r2,
+        visual_readout,
+        retina_readout,
         weights_above_095_at_20k: trained.iter().filter(|&&w| w > HIGH_WEIGHT).count() as f64
             / trained.len().max(1) as f64,
         negative_change_fraction: if total > 0 {
@@ -280,6 +474,11 @@ pub fn run_controls(
         weight_changes: total,
         mean_weight_initial: mean(&initial),
         mean_weight_final: mean(&trained),
+        vc2mc_mean_weight_final: mean(&vc2mc_trained),
+        post_above_theta_fraction: post_above,
+        post_average_quantiles: post_q,
+        motor_post_above_theta_fraction: motor_above,
+        motor_post_average_quantiles: motor_q,
         train_cycles: train,
         off_cycles: off,
     })

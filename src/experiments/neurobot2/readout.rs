@@ -8,6 +8,10 @@ pub const FOLDS: usize = 5;
 /// Ridge penalty per training sample on standardised features, fixed
 /// before any run.
 pub const RIDGE: f64 = 1e-2;
+/// Samples left out of the training set on each side of the held-out
+/// fold, so that the readout is not fitted on the held-out fold's
+/// neighbours in time (one oscillator period of visual updates).
+pub const GAP: usize = 100;
 /// Features whose training sd is below it (output units) are left out.
 pub const MIN_SD: f64 = 1e-3;
 
@@ -98,29 +102,56 @@ fn fit(x: &[Vec<f64>], y: &[f64], train: &[usize]) -> impl Fn(&[f64]) -> f64 {
     move |r: &[f64]| ym + z(r).iter().zip(&w).map(|(a, b)| a * b).sum::<f64>()
 }
 
-/// Out-of-fold `R^2 = 1 - SSE / SST` of a ridge readout of `y` from `x`
-/// over [`FOLDS`] contiguous folds (SST about the mean of all of `y`);
-/// 0 when `y` does not vary or there are fewer samples than folds.
-pub fn cross_validated_r2(x: &[Vec<f64>], y: &[f64]) -> f64 {
+/// One held-out fold of [`folds`]: its squared error, its squared
+/// deviation from the mean of all of `y`, and the share of its samples
+/// whose target lies outside the range of the training targets (where a
+/// linear readout must extrapolate).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Fold {
+    pub sse: f64,
+    pub sst: f64,
+    pub outside: f64,
+}
+
+/// The [`FOLDS`] contiguous folds of a ridge readout of `y` from `x`, each
+/// fitted on the samples more than [`GAP`] away from it; empty when
+/// there are fewer than `2 FOLDS` samples.
+pub fn folds(x: &[Vec<f64>], y: &[f64]) -> Vec<Fold> {
     let n = y.len().min(x.len());
     if n < FOLDS * 2 {
-        return 0.0;
+        return Vec::new();
     }
     let ym = y[..n].iter().sum::<f64>() / n as f64;
-    let sst: f64 = y[..n].iter().map(|v| (v - ym) * (v - ym)).sum();
+    (0..FOLDS)
+        .map(|f| {
+            let (lo, hi) = (f * n / FOLDS, (f + 1) * n / FOLDS);
+            let train: Vec<usize> = (0..n).filter(|i| *i + GAP < lo || *i >= hi + GAP).collect();
+            let predict = fit(x, y, &train);
+            let (tlo, thi) = train
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &i| {
+                    (a.min(y[i]), b.max(y[i]))
+                });
+            let outside = (lo..hi).filter(|&i| y[i] < tlo || y[i] > thi).count();
+            Fold {
+                sse: (lo..hi).map(|i| (y[i] - predict(&x[i])).powi(2)).sum(),
+                sst: (lo..hi).map(|i| (y[i] - ym).powi(2)).sum(),
+                outside: outside as f64 / (hi - lo).max(1) as f64,
+            }
+        })
+        .collect()
+}
+
+/// Out-of-fold `R^2 = 1 - SSE / SST` of a ridge readout of `y` from `x`
+/// over the [`folds`] (SST about the mean of all of `y`); 0 when `y` does
+/// not vary or there are fewer samples than folds.
+pub fn cross_validated_r2(x: &[Vec<f64>], y: &[f64]) -> f64 {
+    let f = folds(x, y);
+    let sst: f64 = f.iter().map(|f| f.sst).sum();
     if sst <= 0.0 {
         return 0.0;
     }
-    let mut sse = 0.0;
-    for f in 0..FOLDS {
-        let (lo, hi) = (f * n / FOLDS, (f + 1) * n / FOLDS);
-        let train: Vec<usize> = (0..n).filter(|i| *i < lo || *i >= hi).collect();
-        let predict = fit(x, y, &train);
-        sse += (lo..hi)
-            .map(|i| (y[i] - predict(&x[i])).powi(2))
-            .sum::<f64>();
-    }
-    1.0 - sse / sst
+    1.0 - f.iter().map(|f| f.sse).sum::<f64>() / sst
 }
 
 /// The share of the variance of the signals `s[k][t]` (pooled over `k`)

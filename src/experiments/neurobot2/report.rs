@@ -27,6 +27,9 @@ pub struct Report {
     pub controls: super::controls::Controls,
     /// The same controls without any learning.
     pub no_learning: super::controls::Controls,
+    /// The controls of the built-in rule and scene (what issue 12
+    /// measured), for comparison.
+    pub built_in_rule: super::controls::Controls,
     /// With `--calibration homeostatic`: the self-calibration study, as
     /// top-level keys (see [`super::homeostatic`]).
     #[serde(flatten, skip_serializing_if = "Option::is_none")]

@@ -1,0 +1,120 @@
+//! The neurobot2 controls (issue 12): learning both ways, the readout of
+//! joint angles from the visual output, and visual control of the arm
+//! once the oscillator is off.
+
+use nsp::engine::Backend;
+use nsp::experiments::neurobot2::controls::{self, Variant};
+use nsp::experiments::ExperimentOptions;
+
+/// A diagnostic, not a check: `NB2_DIAG='{"seeds":[1],"variants":[...]}'
+/// cargo test --release --test neurobot2_controls -- --ignored diagnose
+/// --nocapture` prints each variant's full controls as JSON.
+#[test]
+#[ignore]
+fn diagnose() {
+    let spec: serde_json::Value =
+        serde_json::from_str(&std::env::var("NB2_DIAG").unwrap_or_default()).unwrap();
+    let quick = spec["quick"].as_bool().unwrap_or(false);
+    let mut o = ExperimentOptions::new(std::env::temp_dir(), Backend::Cpu);
+    o.quick = quick;
+    o.quiet = true;
+    for s in spec["seeds"].as_array().unwrap() {
+        for v in spec["variants"].as_array().unwrap() {
+            let v: Variant = serde_json::from_value(v.clone()).unwrap();
+            let t = std::time::Instant::now();
+            let c = controls::run_controls(&o, s.as_u64().unwrap(), &v).unwrap();
+            println!(
+                "DIAG seed {s} {:.0}s {}",
+                t.elapsed().as_secs_f64(),
+                serde_json::to_string(&c).unwrap()
+            );
+        }
+    }
+}
+
+fn options(quick: bool) -> ExperimentOptions {
+    let mut o = ExperimentOptions::new(std::env::temp_dir(), Backend::Cpu);
+    o.quick = quick;
+    o.quiet = true;
+    o
+}
+
+/// The chosen variant on a seed that neither chose it (1-3) nor is a
+/// default seed (1991-1995), at full length: the three marks that
+/// docs/experiments.md says it meets hold.
+#[test]
+fn chosen_variant_learns_both_ways_and_reads_out_posture() {
+    let c = controls::run_controls(&options(false), 7, &Variant::CHOSEN).unwrap();
+    assert_eq!(c.train_cycles, controls::TRAIN);
+    assert!(c.weights_above_095_at_20k < 0.5, "{c:?}");
+    assert!(c.negative_change_fraction >= 0.1, "{c:?}");
+    assert!(c.readout_r2 >= 0.8, "{c:?}");
+    assert!(c.readout_r2_shuffled <= 0.1, "{c:?}");
+    // The claim that is not met, stated as measured: once the oscillator
+    // is off the sender varies far less than with it.
+    assert!(!c.moves_under_visual_control, "{c:?}");
+}
+
+/// The quick controls: without learning no weight moves and no change is
+/// negative; with the chosen rule a tenth or more of the changes are.
+#[test]
+fn no_learning_is_the_comparison() {
+    let o = options(true);
+    let learn = controls::run_controls(&o, 11, &Variant::CHOSEN).unwrap();
+    let fixed = controls::run_controls(&o, 11, &Variant::CHOSEN.no_learning()).unwrap();
+    assert_eq!(fixed.weight_changes, 0);
+    assert_eq!(fixed.negative_change_fraction, 0.0);
+    assert_eq!(fixed.mean_weight_initial, fixed.mean_weight_final);
+    assert!(learn.weight_changes > 0);
+    assert!(learn.negative_change_fraction >= 0.1, "{learn:?}");
+    // The chosen model differs from the built-in one only in the rule of
+    // r2vc / vc2mc and in the disc standing still.
+    let m = controls::control_model(11, &Variant::CHOSEN).unwrap();
+    let b = nsp::Model::load(None).unwrap();
+    assert!(m.world.objects.iter().all(|o| o.velocity == [0.0, 0.0]));
+    assert!(b.world.objects.iter().any(|o| o.velocity != [0.0, 0.0]));
+    for l in m
+        .links
+        .iter()
+        .filter(|l| l.name == "r2vc" || l.name == "vc2mc")
+    {
+        assert_eq!(
+            l.classes[0].learn.as_ref().unwrap().rule,
+            [1.0, -1.0, -1.0, 0.0]
+        );
+    }
+}
+
+/// The visual-control criterion fails a creeping arm and an arm that moves
+/// as much with vc2mc cut, and passes an arm that keeps moving.
+#[test]
+fn visual_control_criterion_catches_a_creeping_arm() {
+    use controls::moves_under_visual_control as moves;
+    assert!(moves(0.1, 0.08, 2.0, 0.01));
+    assert!(!moves(0.1, 0.003, 2.0, 0.01)); // the sender barely varies
+    assert!(!moves(0.1, 0.08, 2.0, 1.5)); // as much motion without vision
+    assert!(!moves(0.1, 0.08, 0.0, 0.0)); // a still arm
+}
+
+/// The folds' extrapolation share and the gapped readout: a ramp target
+/// lies outside the training range in the last fold, and a periodic
+/// feature cannot read it out; a periodic target can.
+#[test]
+fn readout_folds_flag_extrapolation() {
+    use nsp::experiments::neurobot2::readout::{cross_validated_r2, folds};
+    let n = 1000;
+    let x: Vec<Vec<f64>> = (0..n)
+        .map(|i| {
+            let p = 2.0 * std::f64::consts::PI * i as f64 / 100.0;
+            vec![p.sin(), p.cos()]
+        })
+        .collect();
+    let periodic: Vec<f64> = x.iter().map(|r| 0.3 * r[0] - r[1]).collect();
+    assert!(cross_validated_r2(&x, &periodic) > 0.99);
+    assert!(folds(&x, &periodic).iter().all(|f| f.outside == 0.0));
+    let ramp: Vec<f64> = (0..n).map(|i| i as f64).collect();
+    assert!(cross_validated_r2(&x, &ramp) < 0.1);
+    let f = folds(&x, &ramp);
+    assert_eq!(f.last().unwrap().outside, 1.0);
+    assert_eq!(f.first().unwrap().outside, 1.0);
+}
