@@ -1,10 +1,10 @@
 //! `nsp bench`: the traffic model, the copy probe, the rows, the table and
-//! the CLI's JSON lines. Plus an ignored profiling helper (see
-//! docs/benchmarks.md).
+//! the CLI's JSON lines. (The profiling runs are in benches/timing.rs, see
+//! docs/benchmarks.md.)
 
 use nsp::bench::{self, BenchOptions};
 use nsp::csr::Csr;
-use nsp::engine::parallel::{Kernel, ParallelEngine, ParallelOptions};
+use nsp::engine::parallel::{ParallelEngine, ParallelOptions};
 use nsp::engine::{Backend, Engine};
 use nsp::model::{AreaKind, Learn, Model, NeuronParams, Sign};
 use nsp::network::{AreaNet, ClassNet, Network};
@@ -254,7 +254,8 @@ fn profile_splits_the_cycles_and_changes_no_result() {
 
 #[test]
 fn bench_profile_rows_carry_a_profile_in_json() {
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_nsp"))
+    let out = assert_cmd::Command::cargo_bin("nsp")
+        .unwrap()
         .args([
             "bench",
             "--cycles",
@@ -278,7 +279,8 @@ fn bench_profile_rows_carry_a_profile_in_json() {
     assert!(p["areas"].as_array().is_some_and(|a| !a.is_empty()), "{v}");
     assert!(p["idle_s"].as_f64().is_some(), "{v}");
     // Without --profile, no profile key.
-    let plain = std::process::Command::new(env!("CARGO_BIN_EXE_nsp"))
+    let plain = assert_cmd::Command::cargo_bin("nsp")
+        .unwrap()
         .args(["bench", "--cycles", "2", "--warmup", "0", "--json"])
         .output()
         .unwrap();
@@ -292,7 +294,8 @@ fn bench_profile_rows_carry_a_profile_in_json() {
     .unwrap();
     assert!(v.get("profile").is_none(), "{v}");
     // And the table form prints the breakdown.
-    let table = std::process::Command::new(env!("CARGO_BIN_EXE_nsp"))
+    let table = assert_cmd::Command::cargo_bin("nsp")
+        .unwrap()
         .args(["bench", "--cycles", "4", "--warmup", "1", "--profile"])
         .output()
         .unwrap();
@@ -319,7 +322,8 @@ fn a_model_that_cannot_be_read_is_an_error() {
 
 #[test]
 fn cli_prints_one_json_object_per_row() {
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_nsp"))
+    let out = assert_cmd::Command::cargo_bin("nsp")
+        .unwrap()
         .args(["bench", "--cycles", "5", "--warmup", "1", "--json"])
         .output()
         .unwrap();
@@ -348,161 +352,10 @@ fn cli_prints_one_json_object_per_row() {
     ] {
         assert!(v.get(key).is_some(), "no {key} in {v}");
     }
-    let zero = std::process::Command::new(env!("CARGO_BIN_EXE_nsp"))
+    let zero = assert_cmd::Command::cargo_bin("nsp")
+        .unwrap()
         .args(["bench", "--cycles", "0"])
         .output()
         .unwrap();
     assert_eq!(zero.status.code(), Some(2));
-}
-
-fn cpu_seconds() -> f64 {
-    let s = std::fs::read_to_string("/proc/self/stat").unwrap();
-    let rest = &s[s.rfind(')').unwrap() + 2..];
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    (f[11].parse::<f64>().unwrap() + f[12].parse::<f64>().unwrap()) / 100.0
-}
-
-fn time_parts(name: &str, net: Network, cycles: u64, opts: ParallelOptions) {
-    let model_inputs: Vec<(usize, Vec<f32>)> = net
-        .areas
-        .iter()
-        .enumerate()
-        .filter(|(_, a)| !a.is_neural())
-        .map(|(i, a)| (i, vec![0.5; a.nodes()]))
-        .collect();
-    let mut e = ParallelEngine::try_new(net, opts).unwrap();
-    for (a, v) in &model_inputs {
-        e.set_output(*a, v).unwrap();
-    }
-    e.run(0, 10).unwrap();
-    let c0 = cpu_seconds();
-    let t0 = std::time::Instant::now();
-    e.run(10, 10 + cycles).unwrap();
-    let wall = t0.elapsed().as_secs_f64() / cycles as f64;
-    let cpu = (cpu_seconds() - c0) / cycles as f64;
-    println!(
-        "{name:<14} wall {:8.3} ms/cycle  cpu {:8.3} ms/cycle",
-        wall * 1e3,
-        cpu * 1e3
-    );
-}
-
-/// Where a cycle's time goes: the full cycle, without learning, and the
-/// node updates alone, in wall and process CPU time (CPU time is less
-/// disturbed by other work on a shared machine). NSP_PROFILE_MODEL (default
-/// assets/bench/darwin3.json), NSP_PROFILE_CYCLES (300), NSP_KERNEL
-/// (auto, scalar, avx2, avx512), RAYON_NUM_THREADS.
-#[test]
-#[ignore]
-fn profile_parts() {
-    let path = std::env::var("NSP_PROFILE_MODEL").unwrap_or_else(|_| {
-        concat!(env!("CARGO_MANIFEST_DIR"), "/assets/bench/darwin3.json").into()
-    });
-    let cycles = std::env::var("NSP_PROFILE_CYCLES")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(300);
-    let kernel = match std::env::var("NSP_KERNEL").as_deref() {
-        Ok("scalar") => Kernel::Scalar,
-        Ok("avx2") => Kernel::Avx2,
-        Ok("avx512") => Kernel::Avx512,
-        _ => Kernel::Auto,
-    };
-    let mut opts = ParallelOptions {
-        kernel,
-        ..ParallelOptions::default()
-    };
-    if let Some(n) = std::env::var("NSP_TRANSPOSE_MIN_FAN_IN")
-        .ok()
-        .and_then(|s| s.parse().ok())
-    {
-        opts.transpose_min_fan_in = n;
-    }
-    let model = Model::load(Some(std::path::Path::new(&path))).unwrap();
-    let net = nsp::growth::grow(&model).unwrap();
-    time_parts("full", net.clone(), cycles, opts);
-    if std::env::var_os("NSP_PROFILE_FULL_ONLY").is_some() {
-        return;
-    }
-    let mut n = net.clone();
-    for c in &mut n.classes {
-        c.learn = None;
-    }
-    time_parts("no learning", n.clone(), cycles, opts);
-    n.classes.clear();
-    time_parts("nodes only", n, cycles, opts);
-}
-
-/// What `nsp run` adds to the engine's cycles on a model with nothing
-/// recorded: its loop (`Simulation::run_until` with a scan for NaN and
-/// infinity every 16 cycles, as the guard does, so stretches of 16 cycles
-/// on the engine) against `Engine::run` of as many cycles, on the same
-/// engine, block by block alternately (so both see the same machine);
-/// and the scan alone. NSP_PROFILE_MODEL (default
-/// assets/bench/darwin3.json), NSP_PROFILE_CYCLES (160 a block),
-/// NSP_PROFILE_BLOCKS (20).
-#[test]
-#[ignore]
-fn profile_run_overheads() {
-    use nsp::simulation::{Observer, Simulation};
-    let path = std::env::var("NSP_PROFILE_MODEL").unwrap_or_else(|_| {
-        concat!(env!("CARGO_MANIFEST_DIR"), "/assets/bench/darwin3.json").into()
-    });
-    let env = |k: &str, d: u64| -> u64 {
-        std::env::var(k)
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(d)
-    };
-    let (block, blocks) = (
-        env("NSP_PROFILE_CYCLES", 160),
-        env("NSP_PROFILE_BLOCKS", 20),
-    );
-    let model = Model::load(Some(std::path::Path::new(&path))).unwrap();
-    let net = nsp::growth::grow(&model).unwrap();
-    struct Scan;
-    impl Observer for Scan {
-        type Error = nsp::engine::EngineError;
-        fn fires(&self, t: u64) -> bool {
-            (t + 1).is_multiple_of(16)
-        }
-        fn observe(&mut self, _t: u64, sim: &mut Simulation) -> Result<(), Self::Error> {
-            assert!(sim.engine.find_non_finite()?.is_none());
-            Ok(())
-        }
-    }
-    let mut sim = Simulation::new(&model, Box::new(ParallelEngine::new(net)));
-    sim.engine.run(0, 32).unwrap();
-    sim.cycle = 32;
-    let (mut plain, mut looped) = (0.0, 0.0);
-    for b in 0..blocks {
-        for k in 0..2 {
-            let t0 = std::time::Instant::now();
-            let end = sim.cycle + block;
-            if (k + b) % 2 == 0 {
-                sim.engine.run(sim.cycle, end).unwrap();
-                sim.cycle = end;
-                plain += t0.elapsed().as_secs_f64();
-            } else {
-                let mut scan = Scan;
-                let mut observers: Vec<&mut dyn Observer<Error = nsp::engine::EngineError>> =
-                    vec![&mut scan];
-                sim.run_until(end, &mut observers, |_| true).unwrap();
-                looped += t0.elapsed().as_secs_f64();
-            }
-        }
-    }
-    let n = (block * blocks) as f64;
-    let t0 = std::time::Instant::now();
-    for _ in 0..50 {
-        assert!(sim.engine.find_non_finite().unwrap().is_none());
-    }
-    let scan = t0.elapsed().as_secs_f64() / 50.0;
-    println!(
-        "Engine::run {:.1} µs/cycle, the run loop with the scan every 16 cycles {:.1} µs/cycle ({:+.1}%); one scan {:.1} µs",
-        plain / n * 1e6,
-        looped / n * 1e6,
-        100.0 * (looped / plain - 1.0),
-        scan * 1e6
-    );
 }

@@ -2,17 +2,15 @@
 //! resumed for N more give bit-identical recordings and weights on the CPU
 //! engine; a run killed at any moment leaves loadable files.
 
+mod common;
+
+use common::cli::scratch;
+
 use nsp::engine::Backend;
 use nsp::record::npy::read_npy;
 use nsp::record::npz::read_csr_npz;
 use nsp::run::{run, RunOptions};
-use std::path::{Path, PathBuf};
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("nsp-ck-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
+use std::path::Path;
 
 fn opts(out: &Path, cycles: u64) -> RunOptions {
     RunOptions {
@@ -55,7 +53,8 @@ const MODEL: &str = r#"{
 
 #[test]
 fn a_resumed_run_continues_bit_for_bit() {
-    let dir = tmp("resume");
+    let scratch_dir = scratch("resume");
+    let dir = scratch_dir.join("resume");
     std::fs::create_dir_all(&dir).unwrap();
     let model = dir.join("model.json");
     std::fs::write(&model, MODEL).unwrap();
@@ -137,7 +136,8 @@ fn a_resumed_run_continues_bit_for_bit() {
 
 #[test]
 fn a_checkpoint_of_another_model_is_refused() {
-    let dir = tmp("other");
+    let scratch_dir = scratch("other");
+    let dir = scratch_dir.join("other");
     std::fs::create_dir_all(&dir).unwrap();
     let model = dir.join("model.json");
     std::fs::write(&model, MODEL).unwrap();
@@ -191,7 +191,8 @@ fn copy_dir(from: &Path, to: &Path) {
 
 #[test]
 fn a_killed_run_leaves_only_whole_files() {
-    let dir = tmp("kill");
+    let scratch_dir = scratch("kill");
+    let dir = scratch_dir.join("kill");
     std::fs::create_dir_all(&dir).unwrap();
     let model = dir.join("model.json");
     std::fs::write(&model, MODEL).unwrap();
@@ -271,7 +272,8 @@ fn a_resumed_gpu_run_agrees_with_the_uninterrupted_one() {
         }
         panic!("NSP_REQUIRE_GPU=1 but no adapter: {m}");
     }
-    let dir = tmp("gpu");
+    let scratch_dir = scratch("gpu");
+    let dir = scratch_dir.join("gpu");
     std::fs::create_dir_all(&dir).unwrap();
     let model = dir.join("model.json");
     std::fs::write(&model, MODEL).unwrap();

@@ -5,17 +5,21 @@
 
 mod common;
 
-use common::cli::{listing, scratch as scratch_dir};
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use assert_cmd::Command;
+use common::cli::{listing, scratch, Scratch};
+use predicates::prelude::*;
+use rstest::rstest;
+use std::path::Path;
+
+/// The built `nsp` (through `assert_cmd`), run in `dir` without colour.
+fn nsp_cmd(dir: &Path) -> Command {
+    let mut c = Command::cargo_bin("nsp").expect("the nsp binary");
+    c.current_dir(dir).env("NO_COLOR", "1");
+    c
+}
 
 fn nsp_in(dir: &Path, args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_nsp"))
-        .args(args)
-        .current_dir(dir)
-        .env("NO_COLOR", "1")
-        .output()
-        .expect("run nsp");
+    let out = nsp_cmd(dir).args(args).output().expect("run nsp");
     (
         out.status.code().unwrap_or(-1),
         String::from_utf8_lossy(&out.stdout).into_owned(),
@@ -42,7 +46,7 @@ const SMALL_MODEL: &str = r#"{"name": "small", "cycles": 5, "areas": [
 
 /// The fixtures the bad-flag cases refer to, in one scratch directory.
 struct Fixtures {
-    dir: PathBuf,
+    dir: Scratch,
 }
 
 impl Fixtures {
@@ -72,9 +76,10 @@ impl Fixtures {
 }
 
 /// Runs `args` (`{F}` stands for the fixtures directory, `{OUT}` for a
-/// fresh output path) and checks: exit 2, one `error: ` line that contains
-/// every `needles` item, no panic, nothing on stdout, `{OUT}` not created.
-fn bad(fx: &Fixtures, args: &[&str], needles: &[&str]) -> Result<(), String> {
+/// fresh output path) and asserts: exit 2, one `error: ` line that
+/// contains every `needles` item, no panic, nothing on stdout, `{OUT}` not
+/// created, the fixtures untouched.
+fn bad(fx: &Fixtures, args: &[&str], needles: &[&str]) {
     let out = fx.dir.join(format!(
         "out-{}",
         args.join("_").replace(['/', ' ', '.'], "")
@@ -85,156 +90,99 @@ fn bad(fx: &Fixtures, args: &[&str], needles: &[&str]) -> Result<(), String> {
         .iter()
         .map(|a| a.replace("{F}", dir).replace("{OUT}", &out_s))
         .collect();
-    let argv: Vec<&str> = args.iter().map(String::as_str).collect();
     let before = listing(&fx.dir);
-    let (code, stdout, stderr) = nsp_in(&fx.dir, &argv);
     let what = format!("nsp {}", args.join(" "));
-    let lines: Vec<&str> = stderr.lines().collect();
-    if code != 2 {
-        return Err(format!("{what}: exit {code}, expected 2; stderr: {stderr}"));
-    }
-    if stderr.contains("panicked") {
-        return Err(format!("{what}: panicked: {stderr}"));
-    }
-    if lines.len() != 1 || !lines[0].starts_with("error: ") {
-        return Err(format!(
-            "{what}: expected one `error: ` line, got {stderr:?}"
-        ));
-    }
-    for n in needles {
-        if !lines[0].contains(n) {
-            return Err(format!("{what}: {:?} does not mention {n:?}", lines[0]));
-        }
-    }
-    if !stdout.is_empty() {
-        return Err(format!("{what}: printed to stdout: {stdout:?}"));
-    }
-    if out.exists() {
-        return Err(format!("{what}: created {}", out.display()));
-    }
-    if listing(&fx.dir) != before {
-        return Err(format!("{what}: changed the fixtures directory"));
-    }
-    Ok(())
-}
-
-fn check_all(fx: &Fixtures, cases: &[(&[&str], &[&str])]) {
-    let problems: Vec<String> = cases
-        .iter()
-        .filter_map(|(args, needles)| bad(fx, args, needles).err())
-        .collect();
-    assert!(
-        problems.is_empty(),
-        "{} of {} cases failed:\n{}",
-        problems.len(),
-        cases.len(),
-        problems.join("\n")
+    let one_error_line = predicate::function(|s: &str| {
+        let lines: Vec<&str> = s.lines().collect();
+        lines.len() == 1 && lines[0].starts_with("error: ")
+    })
+    .and(predicate::str::contains("panicked").not());
+    let stderr = needles.iter().fold(one_error_line.boxed(), |p, n| {
+        p.and(predicate::str::contains(*n)).boxed()
+    });
+    nsp_cmd(&fx.dir)
+        .args(&args)
+        .assert()
+        .code(2)
+        .stdout(predicate::str::is_empty())
+        .stderr(stderr);
+    assert!(!out.exists(), "{what}: created {}", out.display());
+    assert_eq!(
+        listing(&fx.dir),
+        before,
+        "{what}: changed the fixtures directory"
     );
 }
 
-#[test]
-fn bad_run_flags_exit_2_with_one_line() {
+/// The refusal check catches what is not a refusal: a command that
+/// succeeds, and a refusal that does not name the needle.
+#[rstest]
+#[case::success(&["--version"], &[])]
+#[case::wrong_needle(&["run", "--bogus"], &["--cycles"])]
+#[should_panic]
+fn the_refusal_check_catches_wrong_results(#[case] args: &[&str], #[case] needles: &[&str]) {
+    bad(&Fixtures::new(), args, needles);
+}
+
+/// The flags a `run` case carries besides its own (those it is not about),
+/// so that a case that wrongly succeeded would write {OUT}.
+const USUAL: &[&[&str]] = &[
+    &["--out", "{OUT}"],
+    &["--backend", "cpu"],
+    &["--no-frames"],
+    &["-q"],
+];
+
+/// Each case is `nsp run` with the usual flags and its own, which must be
+/// refused with exit 2 and one `error: ` line naming every needle.
+#[rstest]
+#[case(&["--bogus"], &["--bogus"])]
+#[case(&["--cycle", "3"], &["--cycle", "--cycles"])]
+#[case(&["--cycles", "-1"], &["--cycles", "-1"])]
+#[case(&["--cycles", "abc"], &["--cycles", "abc"])]
+#[case(&["--cycles", "1.5"], &["--cycles"])]
+#[case(&["--cycles", ""], &["--cycles"])]
+#[case(&["--cycles", "99999999999999999999999"], &["--cycles", "too large"])]
+#[case(&["--cycles"], &["--cycles"])]
+#[case(&["--backend", "xyz"], &["--backend", "auto, gpu, cpu"])]
+#[case(&["--backend", "CPU"], &["--backend"])]
+#[case(&["--backend"], &["--backend"])]
+#[case(&["--seed", "-1"], &["--seed", "-1"])]
+#[case(&["--seed", "18446744073709551616"], &["--seed", "too large"])]
+#[case(&["--seed", "1e3"], &["--seed"])]
+#[case(&["--record-every", "0"], &["--record-every", "at least 1"])]
+#[case(&["--record-every", "-3"], &["--record-every"])]
+#[case(&["--record-every", "x"], &["--record-every"])]
+#[case(&["--checkpoint-every", "0"], &["--checkpoint-every", "at least 1"])]
+#[case(&["--checkpoint-every", "-2"], &["--checkpoint-every"])]
+#[case(&["--record", "visul"], &["--record", "visul", "visual"])]
+#[case(&["--record", "visual.outpt"], &["--record", "outpt", "output"])]
+#[case(&["--record", "visual.output,motr"], &["--record", "motr"])]
+#[case(&["--record", "all.output"], &["--record", "all"])]
+#[case(&["--record", ".output"], &["--record"])]
+#[case(&["--record"], &["--record"])]
+#[case(&["--quiet=yes"], &["--quiet"])]
+#[case(&["-x"], &["-x"])]
+#[case(&["{F}/nonexistent.json"], &["nonexistent.json"])]
+#[case(&["{F}/a_dir.json"], &["a_dir.json", "directory"])]
+#[case(&["{F}/small.json", "{F}/small.json"], &["unexpected argument"])]
+#[case(&["{F}/bad.json"], &["links[2].to", "visul", "visual"])]
+#[case(&["{F}/empty.json"], &["not valid JSON", "line 1"])]
+#[case(&["{F}/truncated.json"], &["areas[1]", "not valid JSON", "EOF"])]
+#[case(&["{F}/binary.json"], &["name", "not UTF-8"])]
+#[case(&["{F}/huge_area.json"], &["areas[0].size[0]"])]
+#[case(&["--out", "{F}/a_file"], &["--out", "a_file", "not a directory"])]
+#[case(&["--out", "{F}/a_file/sub"], &["--out", "a_file"])]
+fn bad_run_flags_exit_2_with_one_line(#[case] own: &[&str], #[case] needles: &[&str]) {
     let fx = Fixtures::new();
-    let usual: &[&[&str]] = &[
-        &["--out", "{OUT}"],
-        &["--backend", "cpu"],
-        &["--no-frames"],
-        &["-q"],
-    ];
-    let with = |extra: &[&'static str]| -> Vec<&'static str> {
-        let mut v = vec!["run"];
-        v.extend_from_slice(extra);
-        v
-    };
-    let cases: Vec<(Vec<&str>, &[&str])> = vec![
-        (with(&["--bogus"]), &["--bogus"]),
-        (with(&["--cycle", "3"]), &["--cycle", "--cycles"]),
-        (with(&["--cycles", "-1"]), &["--cycles", "-1"]),
-        (with(&["--cycles", "abc"]), &["--cycles", "abc"]),
-        (with(&["--cycles", "1.5"]), &["--cycles"]),
-        (with(&["--cycles", ""]), &["--cycles"]),
-        (
-            with(&["--cycles", "99999999999999999999999"]),
-            &["--cycles", "too large"],
-        ),
-        (with(&["--cycles"]), &["--cycles"]),
-        (
-            with(&["--backend", "xyz"]),
-            &["--backend", "auto, gpu, cpu"],
-        ),
-        (with(&["--backend", "CPU"]), &["--backend"]),
-        (with(&["--backend"]), &["--backend"]),
-        (with(&["--seed", "-1"]), &["--seed", "-1"]),
-        (
-            with(&["--seed", "18446744073709551616"]),
-            &["--seed", "too large"],
-        ),
-        (with(&["--seed", "1e3"]), &["--seed"]),
-        (
-            with(&["--record-every", "0"]),
-            &["--record-every", "at least 1"],
-        ),
-        (with(&["--record-every", "-3"]), &["--record-every"]),
-        (with(&["--record-every", "x"]), &["--record-every"]),
-        (
-            with(&["--checkpoint-every", "0"]),
-            &["--checkpoint-every", "at least 1"],
-        ),
-        (with(&["--checkpoint-every", "-2"]), &["--checkpoint-every"]),
-        (
-            with(&["--record", "visul"]),
-            &["--record", "visul", "visual"],
-        ),
-        (
-            with(&["--record", "visual.outpt"]),
-            &["--record", "outpt", "output"],
-        ),
-        (
-            with(&["--record", "visual.output,motr"]),
-            &["--record", "motr"],
-        ),
-        (with(&["--record", "all.output"]), &["--record", "all"]),
-        (with(&["--record", ".output"]), &["--record"]),
-        (with(&["--record"]), &["--record"]),
-        (with(&["--quiet=yes"]), &["--quiet"]),
-        (with(&["-x"]), &["-x"]),
-        (with(&["{F}/nonexistent.json"]), &["nonexistent.json"]),
-        (with(&["{F}/a_dir.json"]), &["a_dir.json", "directory"]),
-        (
-            with(&["{F}/small.json", "{F}/small.json"]),
-            &["unexpected argument"],
-        ),
-        (with(&["{F}/bad.json"]), &["links[2].to", "visul", "visual"]),
-        (with(&["{F}/empty.json"]), &["not valid JSON", "line 1"]),
-        (
-            with(&["{F}/truncated.json"]),
-            &["areas[1]", "not valid JSON", "EOF"],
-        ),
-        (with(&["{F}/binary.json"]), &["name", "not UTF-8"]),
-        (with(&["{F}/huge_area.json"]), &["areas[0].size[0]"]),
-        (
-            with(&["--out", "{F}/a_file"]),
-            &["--out", "a_file", "not a directory"],
-        ),
-        (with(&["--out", "{F}/a_file/sub"]), &["--out", "a_file"]),
-    ];
-    // Every case also carries the usual flags (those it is not about), so
-    // a case that wrongly succeeded would write {OUT}.
-    let cases: Vec<(Vec<&str>, &[&str])> = cases
-        .into_iter()
-        .map(|(mut args, needles)| {
-            let mut prefix: Vec<&str> = Vec::new();
-            for flag in usual {
-                if !args.contains(&flag[0]) {
-                    prefix.extend_from_slice(flag);
-                }
-            }
-            args.splice(1..1, prefix);
-            (args, needles)
-        })
-        .collect();
-    let refs: Vec<(&[&str], &[&str])> = cases.iter().map(|(a, n)| (a.as_slice(), *n)).collect();
-    check_all(&fx, &refs);
+    let mut args = vec!["run"];
+    for flag in USUAL {
+        if !own.contains(&flag[0]) {
+            args.extend_from_slice(flag);
+        }
+    }
+    args.extend_from_slice(own);
+    bad(&fx, &args, needles);
 }
 
 #[test]
@@ -242,7 +190,7 @@ fn a_non_empty_out_without_force_is_refused_and_left_untouched() {
     let fx = Fixtures::new();
     let results = fx.dir.join("results");
     let before = listing(&results);
-    let r = bad(
+    bad(
         &fx,
         &[
             "run",
@@ -257,7 +205,6 @@ fn a_non_empty_out_without_force_is_refused_and_left_untouched() {
         ],
         &["results", "not empty", "--force"],
     );
-    assert_eq!(r, Ok(()));
     assert_eq!(listing(&results), before);
     assert_eq!(
         std::fs::read_to_string(results.join("my_notes.txt")).unwrap(),
@@ -286,112 +233,71 @@ fn a_non_empty_out_without_force_is_refused_and_left_untouched() {
     assert_eq!(listing(&results), before);
 }
 
-#[test]
-fn bad_flags_of_every_other_subcommand_exit_2_with_one_line() {
-    let fx = Fixtures::new();
-    let cases: &[(&[&str], &[&str])] = &[
-        (&["bogus"], &["bogus"]),
-        (&["--bogus"], &["--bogus"]),
-        (&["rnu"], &["rnu"]),
-        (&["inspect", "--bogus"], &["--bogus"]),
-        (&["inspect", "--cycles", "3"], &["--cycles"]),
-        (&["inspect", "--seed", "abc"], &["--seed", "abc"]),
-        (&["inspect", "--seed", "-1"], &["--seed", "-1"]),
-        (&["inspect", "--seed"], &["--seed"]),
-        (&["inspect", "{F}/nonexistent.json"], &["nonexistent.json"]),
-        (&["inspect", "{F}/a_dir.json"], &["a_dir.json", "directory"]),
-        (
-            &["inspect", "{F}/small.json", "{F}/small.json"],
-            &["unexpected argument"],
-        ),
-        (&["inspect", "{F}/bad.json"], &["links[2].to", "visul"]),
-        (&["inspect", "{F}/empty.json"], &["not valid JSON"]),
-        (&["inspect", "{F}/binary.json"], &["not UTF-8"]),
-        (&["inspect", "{F}/huge_area.json"], &["areas[0].size[0]"]),
-        (&["resume"], &["CHECKPOINT"]),
-        (
-            &["resume", "{F}/nonexistent", "--out", "{OUT}"],
-            &["nonexistent"],
-        ),
-        (&["resume", "{F}/a_file", "--out", "{OUT}"], &["a_file"]),
-        (
-            &["resume", "{F}/not_a_checkpoint", "--out", "{OUT}"],
-            &["not_a_checkpoint"],
-        ),
-        (
-            &["resume", "{F}/not_a_checkpoint", "--seed", "3"],
-            &["--seed"],
-        ),
-        (
-            &["resume", "{F}/not_a_checkpoint", "--cycles", "-1"],
-            &["--cycles"],
-        ),
-        (
-            &["resume", "{F}/not_a_checkpoint", "--backend", "xyz"],
-            &["--backend"],
-        ),
-        (
-            &["resume", "{F}/not_a_checkpoint", "--record-every", "0"],
-            &["checkpoint"],
-        ),
-    ];
-    check_all(&fx, cases);
-    let more: &[(&[&str], &[&str])] = &[
-        (&["experiment"], &["<NAME>"]),
-        (
-            &["experiment", "bogus", "--out", "{OUT}"],
-            &["bogus", "neurobot2"],
-        ),
-        (&["experiment", "node", "--bogus"], &["--bogus"]),
-        (&["experiment", "node", "--backend", "xyz"], &["--backend"]),
-        (
-            &["experiment", "node", "--quick", "-q", "--out", "{F}/a_file"],
-            &["a_file"],
-        ),
-        (
-            &[
+/// Each case is one mistake with a subcommand other than `run` (or with
+/// none): exit 2 and one `error: ` line naming every needle.
+#[rstest]
+#[case(&["bogus"], &["bogus"])]
+#[case(&["--bogus"], &["--bogus"])]
+#[case(&["rnu"], &["rnu"])]
+#[case(&["inspect", "--bogus"], &["--bogus"])]
+#[case(&["inspect", "--cycles", "3"], &["--cycles"])]
+#[case(&["inspect", "--seed", "abc"], &["--seed", "abc"])]
+#[case(&["inspect", "--seed", "-1"], &["--seed", "-1"])]
+#[case(&["inspect", "--seed"], &["--seed"])]
+#[case(&["inspect", "{F}/nonexistent.json"], &["nonexistent.json"])]
+#[case(&["inspect", "{F}/a_dir.json"], &["a_dir.json", "directory"])]
+#[case(&["inspect", "{F}/small.json", "{F}/small.json"], &["unexpected argument"])]
+#[case(&["inspect", "{F}/bad.json"], &["links[2].to", "visul"])]
+#[case(&["inspect", "{F}/empty.json"], &["not valid JSON"])]
+#[case(&["inspect", "{F}/binary.json"], &["not UTF-8"])]
+#[case(&["inspect", "{F}/huge_area.json"], &["areas[0].size[0]"])]
+#[case(&["resume"], &["CHECKPOINT"])]
+#[case(&["resume", "{F}/nonexistent", "--out", "{OUT}"], &["nonexistent"])]
+#[case(&["resume", "{F}/a_file", "--out", "{OUT}"], &["a_file"])]
+#[case(&["resume", "{F}/not_a_checkpoint", "--out", "{OUT}"], &["not_a_checkpoint"])]
+#[case(&["resume", "{F}/not_a_checkpoint", "--seed", "3"], &["--seed"])]
+#[case(&["resume", "{F}/not_a_checkpoint", "--cycles", "-1"], &["--cycles"])]
+#[case(&["resume", "{F}/not_a_checkpoint", "--backend", "xyz"], &["--backend"])]
+#[case(&["resume", "{F}/not_a_checkpoint", "--record-every", "0"], &["checkpoint"])]
+#[case(&["experiment"], &["<NAME>"])]
+#[case(&["experiment", "bogus", "--out", "{OUT}"], &["bogus", "neurobot2"])]
+#[case(&["experiment", "node", "--bogus"], &["--bogus"])]
+#[case(&["experiment", "node", "--backend", "xyz"], &["--backend"])]
+#[case(&["experiment", "node", "--quick", "-q", "--out", "{F}/a_file"], &["a_file"])]
+#[case(&[
                 "experiment",
                 "node",
                 "--quick",
                 "-q",
                 "--out",
                 "{F}/results",
-            ],
-            &["results", "--force"],
-        ),
-        (&["bench", "--bogus"], &["--bogus"]),
-        (&["bench", "--cycles", "-1"], &["--cycles", "-1"]),
-        (&["bench", "--cycles", "0"], &["--cycles"]),
-        (&["bench", "--warmup", "abc"], &["--warmup"]),
-        (&["bench", "--engines", "xyz"], &["--engines"]),
-        (&["render"], &["subcommand", "usage"]),
-        (&["render", "bogus"], &["bogus"]),
-        (&["render", "weights"], &["<FILE>"]),
-        (
-            &["render", "weights", "{F}/nonexistent.npz", "--out", "{OUT}"],
-            &["nonexistent.npz"],
-        ),
-        (
-            &["render", "weights", "{F}/small.json", "--out", "{OUT}"],
-            &["small.json"],
-        ),
-        (
-            &["render", "weights", "{F}/small.json", "--source", "0x3"],
-            &["--source", "0x3"],
-        ),
-        (
-            &["render", "weights", "{F}/small.json", "--sink", "abc"],
-            &["--sink", "abc"],
-        ),
-    ];
-    check_all(&fx, more);
-    #[cfg(target_os = "linux")]
-    check_all(
-        &fx,
-        &[(
-            &["inspect", "/dev/zero"],
-            &["/dev/zero", "not a regular file"],
-        )],
+            ], &["results", "--force"])]
+#[case(&["bench", "--bogus"], &["--bogus"])]
+#[case(&["bench", "--cycles", "-1"], &["--cycles", "-1"])]
+#[case(&["bench", "--cycles", "0"], &["--cycles"])]
+#[case(&["bench", "--warmup", "abc"], &["--warmup"])]
+#[case(&["bench", "--engines", "xyz"], &["--engines"])]
+#[case(&["render"], &["subcommand", "usage"])]
+#[case(&["render", "bogus"], &["bogus"])]
+#[case(&["render", "weights"], &["<FILE>"])]
+#[case(&["render", "weights", "{F}/nonexistent.npz", "--out", "{OUT}"], &["nonexistent.npz"])]
+#[case(&["render", "weights", "{F}/small.json", "--out", "{OUT}"], &["small.json"])]
+#[case(&["render", "weights", "{F}/small.json", "--source", "0x3"], &["--source", "0x3"])]
+#[case(&["render", "weights", "{F}/small.json", "--sink", "abc"], &["--sink", "abc"])]
+fn bad_flags_of_every_other_subcommand_exit_2_with_one_line(
+    #[case] args: &[&str],
+    #[case] needles: &[&str],
+) {
+    bad(&Fixtures::new(), args, needles);
+}
+
+#[cfg(target_os = "linux")]
+#[test]
+fn inspect_of_a_device_exits_2_with_one_line() {
+    bad(
+        &Fixtures::new(),
+        &["inspect", "/dev/zero"],
+        &["/dev/zero", "not a regular file"],
     );
 }
 
@@ -529,9 +435,4 @@ fn run_inspect_and_resume_work() {
     );
     assert_eq!(listing(&b), before);
     let _ = std::fs::remove_dir_all(&dir);
-}
-
-/// A fresh, empty scratch directory for this binary.
-fn scratch(tag: &str) -> std::path::PathBuf {
-    scratch_dir(&format!("cli-{tag}"))
 }

@@ -2,14 +2,12 @@
 //! message naming area, stage, node and cycle after writing what was
 //! recorded; a model too big for the host is refused before growth.
 
+mod common;
+
+use common::cli::scratch;
+
 use nsp::engine::Backend;
 use nsp::run::{run, RunError, RunOptions};
-
-fn tmp(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("nsp-guard-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
 
 /// A scale factor w_k = p_k g_k so large that it overflows to infinity (and
 /// infinity times a zero input is NaN).
@@ -27,7 +25,8 @@ const OVERFLOW: &str = r#"{
 
 #[test]
 fn a_non_finite_state_stops_the_run_and_says_where() {
-    let dir = tmp("nan");
+    let scratch_dir = scratch("nan");
+    let dir = scratch_dir.join("nan");
     std::fs::create_dir_all(&dir).unwrap();
     let model = dir.join("m.json");
     std::fs::write(&model, OVERFLOW).unwrap();

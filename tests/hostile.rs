@@ -8,104 +8,45 @@
 //! through the real binary (`nsp run`, `nsp inspect`): exit 2, one `error: `
 //! line naming the path, no panic, no output directory.
 //!
-//! Everything is seeded: a failure names its case number and writes the
-//! offending input under `target/tmp/hostile-failures/` for replay.
-//! `NSP_HOSTILE_CASES=N` runs N library cases instead of the default.
+//! The seed models are the cargo-fuzz seeds (`tests/fuzz/seeds/`). The
+//! library cases are proptest cases: a tape of choices drives the
+//! mutators, so a failing case is shrunk to a small mutation before it is
+//! reported. Everything is seeded: a failure names its case number and
+//! writes the offending input under `target/tmp/hostile-failures/` for
+//! replay. `NSP_HOSTILE_CASES=N` runs N library cases instead of the
+//! default; `NSP_KEEP_SCRATCH=1` keeps the binary sample's files.
 
+mod common;
+
+use assert_cmd::Command;
+use common::cli::scratch;
 use nsp::model::{Model, ModelError, NEUROBOT2_JSON};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde_json::Value;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
-use std::process::Command;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 // ------------------------------------------------------------ seed models
 
-/// A one-joint arm watched by an eye: gaussian (clip), rings (wrap),
-/// segmented along y, manual calibration, learning, a rectangle, panels.
-const TINY_ARM: &str = r#"{
- "name": "tiny_arm", "seed": 5, "cycles": 10,
- "areas": [
-  {"name": "retina", "size": [4, 4], "kind": "input"},
-  {"name": "visual", "size": [5, 5], "kind": "cortical",
-   "schedule": {"start": 1, "every": 1, "end": 50},
-   "neuron": {"theta_output": 0.2, "noise": {"mean": 0.0, "sd": 0.05}}},
-  {"name": "sender", "size": [2, 1], "kind": "sender",
-   "calibration": {"mode": "manual", "excitatory": 1.0, "inhibitory": 1.0}}
- ],
- "links": [
-  {"name": "r2v", "from": "retina", "to": "visual", "border": "clip",
-   "connectivity": {"type": "gaussian", "range": 1.5, "sigma": 1.0, "peak": 0.8},
-   "classes": [{"name": "exc", "weight": {"uniform": [0.1, 0.9]},
-                "learn": {"schedule": {"start": 2, "every": 3}, "rate": 0.05,
-                          "rule": [1, -0.5, 0, 0]}}]},
-  {"name": "v2v", "from": "visual", "to": "visual", "border": "wrap",
-   "connectivity": {"type": "lateral_inhibition_rings", "range": 2.0,
-                    "radii": [0.5, 1.0], "probabilities": [0.9, -0.6]},
-   "classes": [{"name": "e", "sign": "excitatory"},
-               {"name": "i", "sign": "inhibitory", "weight": {"constant": 0.5}}]},
-  {"name": "v2s", "from": "visual", "to": "sender",
-   "connectivity": {"type": "segmented", "axis": "y", "probability": 0.9},
-   "classes": [{"name": "exc", "gain": 2.0}]}
- ],
- "world": {
-  "bounds": [-2, -2, 2, 2],
-  "arm": {"sender": "sender", "lengths": [1.0], "angles": [0.3], "limits": [[-1.0, 1.0]],
-          "schedule": {"start": 0, "every": 1}},
-  "eye": {"retina": "retina", "origin": [-2, -2], "size": [4, 4], "supersample": 0},
-  "objects": [{"shape": "rect", "center": [1, 1], "size": [0.5, 0.3], "velocity": [0.1, -0.05]}]
- },
- "record": {"spec": "visual.output,sender", "schedule": {"start": 0, "every": 2}},
- "draw": {"panels": [{"area": "visual", "stage": "activation", "range": [0, 1]}],
-          "shape": "square", "colormap": "viridis"}
-}"#;
-
-/// An oscillator-driven net: one_to_one, full (weighted growth),
-/// inhibitory_gaussian (wrap), lateral_inhibition (clip, self links),
-/// depression and refractoriness.
-const OSC_NET: &str = r#"{
- "name": "osc_net", "seed": 42,
- "neuron": {"decay": 0.3, "depression_growth": 0.2, "depression_decay": 0.5,
-            "depression_threshold": 0.8, "refractory_cycles": 2, "refractory_gain": 0.5},
- "areas": [
-  {"name": "osc", "size": [3, 2], "kind": "input"},
-  {"name": "a", "size": [3, 2]},
-  {"name": "b", "size": [4, 4], "neuron": {"refractory_cycles": 0}}
- ],
- "links": [
-  {"name": "o2a", "from": "osc", "to": "a", "connectivity": {"type": "one_to_one"},
-   "classes": [{"name": "exc", "weight": {"constant": 1.0}}]},
-  {"name": "a2b", "from": "a", "to": "b", "growth": "weighted",
-   "connectivity": {"type": "full", "probability": 0.5}, "classes": [{"name": "exc"}]},
-  {"name": "b2a", "from": "b", "to": "a", "border": "wrap",
-   "connectivity": {"type": "inhibitory_gaussian", "range": 2.0, "sigma": 1.5},
-   "classes": [{"name": "inh", "sign": "inhibitory", "threshold": 0.1}]},
-  {"name": "b2b", "from": "b", "to": "b", "border": "clip", "self_links": true,
-   "connectivity": {"type": "lateral_inhibition", "range": 3.0, "sigma_e": 1.0,
-                    "sigma_i": 2.0, "peak": 0.9},
-   "classes": [{"name": "e"}, {"name": "i", "sign": "inhibitory", "priority": 2.0}]}
- ],
- "world": {"oscillators": [{"area": "osc", "period": 12, "amplitude": 0.8,
-                            "phases": [0, 1, 2, 3, 4, 5], "schedule": {"start": 0, "every": 1}}]},
- "record": {"spec": "all"}
-}"#;
-
-/// The smallest models: one node; one area fully linked to itself.
-const MINIMAL: &str = r#"{"areas": [{"name": "x", "size": [1, 1]}]}"#;
-const SELF_FULL: &str = r#"{"name": "self-full", "areas": [{"name": "x", "size": [2, 3]}],
- "links": [{"name": "l", "from": "x", "to": "x", "connectivity": {"type": "full"},
-            "classes": [{"name": "c"}]}]}"#;
-
-fn seeds() -> Vec<(&'static str, &'static str)> {
-    vec![
-        ("neurobot2", NEUROBOT2_JSON),
-        ("tiny_arm", TINY_ARM),
-        ("osc_net", OSC_NET),
-        ("minimal", MINIMAL),
-        ("self_full", SELF_FULL),
-    ]
+/// The seed models: every `.json` in the cargo-fuzz seed folder
+/// (`tests/fuzz/seeds/`, the one copy, which `cargo fuzz` also starts
+/// from), by file stem, in name order. Between them they cover every
+/// connectivity type, both growth modes and borders, learning, the world's
+/// arm, eye, objects and oscillators, recording and drawing.
+fn seeds() -> Vec<(String, String)> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fuzz/seeds");
+    let mut out: Vec<(String, String)> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .map(|p| {
+            let name = p.file_stem().unwrap().to_string_lossy().into_owned();
+            (name, std::fs::read_to_string(&p).unwrap())
+        })
+        .collect();
+    out.sort();
+    out
 }
 
 // ------------------------------------------------------------- mutations
@@ -150,7 +91,7 @@ fn node_mut<'a>(v: &'a mut Value, path: &[Seg]) -> Option<&'a mut Value> {
     Some(cur)
 }
 
-fn pick<'a, T>(rng: &mut ChaCha8Rng, items: &'a [T]) -> &'a T {
+fn pick<'a, T>(rng: &mut impl Rng, items: &'a [T]) -> &'a T {
     &items[rng.random_range(0..items.len())]
 }
 
@@ -173,7 +114,7 @@ impl Raw {
     }
 }
 
-fn misspell(rng: &mut ChaCha8Rng, word: &str) -> String {
+fn misspell(rng: &mut impl Rng, word: &str) -> String {
     let mut c: Vec<char> = word.chars().collect();
     if c.is_empty() {
         return "x".into();
@@ -265,7 +206,7 @@ const ENUM_KEYS: &[&str] = &[
     "spec",
 ];
 
-fn odd_number(rng: &mut ChaCha8Rng, raw: &mut Raw, old: Option<f64>) -> Value {
+fn odd_number(rng: &mut impl Rng, raw: &mut Raw, old: Option<f64>) -> Value {
     let v = match rng.random_range(0..43) {
         0 => Value::from(0),
         1 => serde_json::json!(-0.0),
@@ -339,7 +280,7 @@ fn odd_number(rng: &mut ChaCha8Rng, raw: &mut Raw, old: Option<f64>) -> Value {
     v
 }
 
-fn deep(rng: &mut ChaCha8Rng, raw: &mut Raw) -> Value {
+fn deep(rng: &mut impl Rng, raw: &mut Raw) -> Value {
     let depth = *pick(rng, &[64, 126, 127, 128, 129, 200, 1000, 10_000, 100_000]);
     let text = match rng.random_range(0..4) {
         0 => format!("{}{}", "[".repeat(depth), "]".repeat(depth)),
@@ -351,7 +292,7 @@ fn deep(rng: &mut ChaCha8Rng, raw: &mut Raw) -> Value {
     raw.placeholder(text)
 }
 
-fn wrong_type(rng: &mut ChaCha8Rng) -> Value {
+fn wrong_type(rng: &mut impl Rng) -> Value {
     pick(
         rng,
         &[
@@ -415,7 +356,7 @@ const ENUM_VALUES: &[(&str, &[&str])] = &[
 /// the engine see many different valid models: numbers nudged (integers stay
 /// integers), enum values swapped for other valid ones, optional keys
 /// dropped.
-fn tweak_value(rng: &mut ChaCha8Rng, doc: &mut Value, paths: &[Vec<Seg>]) {
+fn tweak_value(rng: &mut impl Rng, doc: &mut Value, paths: &[Vec<Seg>]) {
     // Now and then an area becomes huge but valid (up to the 2^27-node
     // limit), for the resource guard and the growth limits.
     let sizes: Vec<&Vec<Seg>> = paths
@@ -487,7 +428,7 @@ fn tweak_value(rng: &mut ChaCha8Rng, doc: &mut Value, paths: &[Vec<Seg>]) {
 }
 
 /// Applies one random structural mutation to `doc`.
-fn mutate_value(rng: &mut ChaCha8Rng, doc: &mut Value, raw: &mut Raw) {
+fn mutate_value(rng: &mut impl Rng, doc: &mut Value, raw: &mut Raw) {
     let mut paths = Vec::new();
     all_paths(doc, &mut Vec::new(), &mut paths);
     if rng.random_bool(0.35) {
@@ -657,7 +598,7 @@ const BAD_UTF8: &[&[u8]] = &[
 ];
 
 /// Applies one random byte-level mutation.
-fn mutate_bytes(rng: &mut ChaCha8Rng, b: &mut Vec<u8>) {
+fn mutate_bytes(rng: &mut impl Rng, b: &mut Vec<u8>) {
     let n = b.len();
     match rng.random_range(0..10) {
         // Truncated at a random offset.
@@ -719,10 +660,10 @@ fn mutate_bytes(rng: &mut ChaCha8Rng, b: &mut Vec<u8>) {
 }
 
 /// One hostile case: a seed model mutated by value and / or byte mutations.
-fn make_case(rng: &mut ChaCha8Rng, seeds: &[(&str, &str)]) -> (String, Vec<u8>) {
-    let (name, text) = *pick(rng, seeds);
+fn make_case(rng: &mut impl Rng, seeds: &[(String, String)]) -> (String, Vec<u8>) {
+    let (name, text) = pick(rng, seeds);
     let mode = rng.random_range(0..100);
-    let mut how = name.to_string();
+    let mut how = name.clone();
     let mut bytes = if mode < 70 {
         let mut doc: Value = serde_json::from_str(text).unwrap();
         let mut raw = Raw(Vec::new());
@@ -993,47 +934,116 @@ fn check_case(i: usize, how: &str, bytes: &[u8], scratch: &Path, t: &mut Tally) 
     }
 }
 
-fn scratch_file(tag: &str) -> PathBuf {
-    static N: AtomicUsize = AtomicUsize::new(0);
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join("hostile");
-    std::fs::create_dir_all(&d).unwrap();
-    d.join(format!(
-        "{tag}-{}-{}",
-        std::process::id(),
-        N.fetch_add(1, Ordering::Relaxed)
-    ))
+/// Choices read by the mutators in place of a random stream. proptest
+/// draws the words; on a failure it shrinks them (fewer words, smaller
+/// values), and since a smaller word picks an earlier option (the first
+/// seed, one mutation, the first kind of fault), the case it reports is a
+/// small one. Past the end the tape reads zeros.
+#[derive(Debug)]
+struct Tape {
+    words: Vec<u64>,
+    at: usize,
+}
+
+impl rand::RngCore for Tape {
+    fn next_u64(&mut self) -> u64 {
+        let w = self.words.get(self.at).copied().unwrap_or(0);
+        self.at += 1;
+        w
+    }
+    fn next_u32(&mut self) -> u32 {
+        // The high half: halving a word while shrinking reaches 0 there first.
+        (self.next_u64() >> 32) as u32
+    }
+    fn fill_bytes(&mut self, dst: &mut [u8]) {
+        for chunk in dst.chunks_mut(8) {
+            let w = self.next_u64().to_be_bytes();
+            chunk.copy_from_slice(&w[..chunk.len()]);
+        }
+    }
+}
+
+/// The counts of `b` added to `a` (the failures are reported by proptest).
+fn add_counts(a: &mut Tally, b: &Tally) {
+    a.cases += b.cases;
+    a.valid += b.valid;
+    a.invalid_file += b.invalid_file;
+    a.invalid_root += b.invalid_root;
+    a.invalid_path += b.invalid_path;
+    a.grown += b.grown;
+    a.growth_refused += b.growth_refused;
+    a.simulated += b.simulated;
+    a.skipped_large += b.skipped_large;
+    a.non_utf8 += b.non_utf8;
 }
 
 #[test]
 fn the_seed_models_are_valid_and_grow() {
-    for (name, text) in seeds() {
+    let seeds = seeds();
+    assert!(seeds.len() >= 5, "{} seeds", seeds.len());
+    for (name, text) in &seeds {
         let m = Model::from_json(text).unwrap_or_else(|e| panic!("{name}: {e}"));
         assert!(cost(&m) < SMALL, "{name} is small");
         nsp::growth::grow(&m).unwrap_or_else(|e| panic!("{name}: {e}"));
     }
+    // The Neurobot II seed is the built-in default model.
+    let nb2 = &seeds.iter().find(|(n, _)| n == "neurobot2").unwrap().1;
+    assert_eq!(
+        serde_json::to_value(Model::from_json(nb2).unwrap().resolved()).unwrap(),
+        serde_json::to_value(Model::from_json(NEUROBOT2_JSON).unwrap().resolved()).unwrap()
+    );
 }
 
+/// The regressions, then proptest's cases: tapes of choices that mutate a
+/// seed model (see [`make_case`]); a case that panics or is refused without
+/// a JSON path fails and is shrunk. Deterministic (a fixed ChaCha stream);
+/// `NSP_HOSTILE_CASES=N` runs N cases instead of the default.
 #[test]
 fn ten_thousand_mutated_models_never_panic_and_always_name_a_path() {
+    use proptest::collection::vec;
+    use proptest::prelude::*;
+    use proptest::test_runner::{Config, RngAlgorithm, TestCaseError, TestRng, TestRunner};
     let cases: usize = std::env::var("NSP_HOSTILE_CASES")
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(12_000);
     let seeds = seeds();
-    let mut rng = ChaCha8Rng::seed_from_u64(1991);
-    let scratch = scratch_file("lib");
+    let dir = scratch("hostile-lib");
+    let scratch_file = dir.join("case.json");
     let mut t = Tally::default();
     let start = std::time::Instant::now();
     // Inputs that once broke a guarantee (found by this test or by
     // tests/fuzz), then the random cases.
     for (i, bytes) in REGRESSIONS.iter().enumerate() {
-        check_case(i, "regression", bytes, &scratch, &mut t);
+        check_case(i, "regression", bytes, &scratch_file, &mut t);
     }
-    for i in 0..cases {
-        let (how, bytes) = make_case(&mut rng, &seeds);
-        check_case(REGRESSIONS.len() + i, &how, &bytes, &scratch, &mut t);
-    }
-    let _ = std::fs::remove_file(&scratch);
+    let config = Config {
+        cases: cases as u32,
+        failure_persistence: None,
+        max_shrink_iters: 4096,
+        ..Config::default()
+    };
+    let rng = TestRng::deterministic_rng(RngAlgorithm::ChaCha);
+    let mut runner = TestRunner::new_with_rng(config, rng);
+    let counted = std::cell::RefCell::new(Tally::default());
+    let n = std::cell::Cell::new(REGRESSIONS.len());
+    let result = runner.run(&vec(any::<u64>(), 0..256), |words| {
+        let mut tape = Tape { words, at: 0 };
+        let (how, bytes) = make_case(&mut tape, &seeds);
+        let mut one = Tally::default();
+        check_case(n.get(), &how, &bytes, &scratch_file, &mut one);
+        n.set(n.get() + 1);
+        add_counts(&mut counted.borrow_mut(), &one);
+        if one.panics.is_empty() && one.bad_error.is_empty() {
+            return Ok(());
+        }
+        let text: String = String::from_utf8_lossy(&bytes).chars().take(2000).collect();
+        Err(TestCaseError::fail(format!(
+            "{how}: panics {:?}, errors without a JSON path or resolved models that do not re-parse {:?}\ninput: {text:?}",
+            one.panics, one.bad_error
+        )))
+    });
+    add_counts(&mut t, &counted.borrow());
     eprintln!(
         "hostile (library): {} cases in {:.1} s: {} valid ({} grown, {} refused by growth, {} simulated, {} too large to grow here), \
          rejected {} at (file), {} at the root, {} at a deeper path; {} not UTF-8; {} panics, {} errors without a path",
@@ -1051,6 +1061,9 @@ fn ten_thousand_mutated_models_never_panic_and_always_name_a_path() {
         t.panics.len(),
         t.bad_error.len()
     );
+    if let Err(e) = result {
+        panic!("shrunk to the smallest failing case: {e}");
+    }
     assert!(t.cases >= 10_000 || cases < 10_000);
     assert!(
         t.valid > 0 && t.grown > 0,
@@ -1064,10 +1077,58 @@ fn ten_thousand_mutated_models_never_panic_and_always_name_a_path() {
     );
 }
 
+/// The fuzzer's machinery catches a wrong oracle and shrinks: with the
+/// deliberately wrong property "every mutated model is valid", proptest
+/// fails, and the case it reports is smaller than the first one that
+/// failed and still fails.
+#[test]
+fn a_wrong_property_fails_and_is_shrunk() {
+    use proptest::collection::vec;
+    use proptest::prelude::*;
+    use proptest::test_runner::{Config, RngAlgorithm, TestError, TestRng, TestRunner};
+    let seeds = seeds();
+    let config = Config {
+        cases: 200,
+        failure_persistence: None,
+        ..Config::default()
+    };
+    let mut runner =
+        TestRunner::new_with_rng(config, TestRng::deterministic_rng(RngAlgorithm::ChaCha));
+    let valid = |words: &[u64]| {
+        let mut tape = Tape {
+            words: words.to_vec(),
+            at: 0,
+        };
+        let (_, bytes) = make_case(&mut tape, &seeds);
+        std::str::from_utf8(&bytes).is_ok_and(|t| Model::from_json(t).is_ok())
+    };
+    let first_failure = std::cell::RefCell::new(None::<Vec<u64>>);
+    let result = runner.run(&vec(any::<u64>(), 0..256), |words| {
+        if valid(&words) {
+            return Ok(());
+        }
+        first_failure.borrow_mut().get_or_insert(words.clone());
+        Err(TestCaseError::fail("a mutated model was refused"))
+    });
+    let Err(TestError::Fail(_, minimal)) = result else {
+        panic!("the wrong property was not caught: {result:?}");
+    };
+    let first = first_failure.borrow().clone().expect("a failing case");
+    let sum = |w: &[u64]| w.iter().map(|&x| x as u128).sum::<u128>();
+    assert!(!valid(&minimal), "the shrunk case no longer fails");
+    assert!(
+        minimal.len() < first.len() || sum(&minimal) < sum(&first),
+        "not shrunk: {} words from {}",
+        minimal.len(),
+        first.len()
+    );
+}
+
 // ------------------------------------------------------- through the binary
 
 fn nsp(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_nsp"))
+    let out = Command::cargo_bin("nsp")
+        .unwrap()
         .args(args)
         .env("NO_COLOR", "1")
         .output()
@@ -1116,10 +1177,7 @@ fn check_rejection(what: &str, e: &ModelError, code: i32, stderr: &str) -> Resul
 fn a_sample_through_the_binary_exits_2_with_one_line_and_writes_nothing() {
     let seeds = seeds();
     let mut rng = ChaCha8Rng::seed_from_u64(0x6e73_7032);
-    let dir =
-        Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("hostile-bin-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("hostile-bin");
     let mut problems = Vec::new();
     let (mut invalid, mut valid, mut skipped) = (0, 0, 0);
     let start = std::time::Instant::now();

@@ -8,7 +8,9 @@
 
 mod common;
 
-use common::cli::{listing, scratch as scratch_dir};
+use common::cli::{listing, scratch};
+use rstest::rstest;
+use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -179,55 +181,45 @@ fn tiny_with(patch: serde_json::Value) -> String {
     m.to_string()
 }
 
-#[test]
-fn fractions_outside_0_1_are_refused_with_their_json_path() {
-    use serde_json::json;
-    let dir = scratch("fractions");
-    // (model, JSON path): every parameter the docs call a fraction (decay
-    // terms: the part of the previous value kept) or a probability.
-    let cases: Vec<(String, &str)> = vec![
-        (tiny_with(json!({"neuron": {"decay": 1.5}})), "neuron.decay"),
-        (
-            tiny_with(json!({"neuron": {"decay": -0.25}})),
-            "neuron.decay",
-        ),
-        (
-            tiny_with(
+/// Each case sets a parameter the docs call a fraction (decay terms: the
+/// part of the previous value kept) or a probability outside [0, 1]: the
+/// library names its JSON path, and `nsp inspect` and `nsp run` refuse
+/// the file with exit 2, one line naming the path and the range, and write
+/// nothing.
+#[rstest]
+#[case::decay_above_1(tiny_with(json!({"neuron": {"decay": 1.5}})), "neuron.decay")]
+#[case::decay_below_0(tiny_with(json!({"neuron": {"decay": -0.25}})), "neuron.decay")]
+#[case::area_decay_above_1(tiny_with(
                 json!({"areas": [{"name": "retina", "size": [4, 4], "kind": "input"},
                 {"name": "visual", "size": [4, 4], "neuron": {"decay": 2}}]}),
-            ),
-            "areas[1].neuron.decay",
-        ),
-        (
-            tiny_with(json!({"neuron": {"depression_decay": 1.01}})),
-            "neuron.depression_decay",
-        ),
-        (
-            tiny_with(json!({"neuron": {"depression_decay": -1}})),
-            "neuron.depression_decay",
-        ),
-        (arm_model(r#", "decay": 1.5"#), "world.arm.decay"),
-        (arm_model(r#", "decay": -0.5"#), "world.arm.decay"),
-    ];
-    let mut problems = Vec::new();
-    let mut cli = Vec::new();
-    for (i, (text, path)) in cases.iter().enumerate() {
-        match nsp::model::Model::from_json(text) {
-            Ok(_) => problems.push(format!("{path}: accepted")),
-            Err(e) if e.path != *path => problems.push(format!("{path}: refused at {e}")),
-            Err(_) => {}
-        }
-        let file = format!("m{i}.json");
-        std::fs::write(dir.join(&file), text).unwrap();
-        let needles = strings(&[path, "[0, 1]"]);
-        cli.push((strings(&["inspect", &file]), needles.clone()));
-        cli.push((
-            strings(&["run", &file, "--out", &format!("out{i}"), "-q"]),
-            needles,
-        ));
+            ), "areas[1].neuron.decay")]
+#[case::depression_decay_above_1(tiny_with(json!({"neuron": {"depression_decay": 1.01}})), "neuron.depression_decay")]
+#[case::depression_decay_below_0(tiny_with(json!({"neuron": {"depression_decay": -1}})), "neuron.depression_decay")]
+#[case::arm_decay_above_1(arm_model(r#", "decay": 1.5"#), "world.arm.decay")]
+#[case::arm_decay_below_0(arm_model(r#", "decay": -0.5"#), "world.arm.decay")]
+fn fractions_outside_0_1_are_refused_with_their_json_path(
+    #[case] text: String,
+    #[case] path: &str,
+) {
+    let dir = scratch("fractions");
+    match nsp::model::Model::from_json(&text) {
+        Ok(_) => panic!("{path}: accepted"),
+        Err(e) => assert_eq!(e.path, path, "{path}: refused at {e}"),
     }
-    assert!(problems.is_empty(), "{}", problems.join("\n"));
-    all_refused(&dir, &cli);
+    std::fs::write(dir.join("m.json"), &text).unwrap();
+    let needles = [path, "[0, 1]"];
+    for args in [
+        &["inspect", "m.json"][..],
+        &["run", "m.json", "--out", "out", "-q"],
+    ] {
+        if let Err(p) = refused(&dir, args, &needles) {
+            panic!("{p}");
+        }
+    }
+}
+
+#[test]
+fn fractions_at_0_and_1_are_fine_and_every_shipped_model_validates() {
     // The edges are meant: 0 and 1 are fine.
     for text in [
         tiny_with(json!({"neuron": {"decay": 1, "depression_decay": 0}})),
@@ -271,7 +263,6 @@ fn fractions_outside_0_1_are_refused_with_their_json_path() {
         models += 1;
     }
     assert!(models >= 13, "{models} models");
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// A two-area model named by `area`, with link `link` and class `class`.
@@ -714,9 +705,4 @@ fn model_dump_round_trips() {
         )],
     );
     let _ = std::fs::remove_dir_all(&dir);
-}
-
-/// A fresh, empty scratch directory for this binary.
-fn scratch(tag: &str) -> std::path::PathBuf {
-    scratch_dir(&format!("refusals-{tag}"))
 }

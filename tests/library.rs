@@ -4,18 +4,12 @@
 
 mod common;
 
+use common::cli::scratch;
+
 use nsp::record::manifest::{Manifest, Status};
 use nsp::record::npy::read_npy;
 use nsp::run::{run, RunOptions};
 use nsp::{engine, growth, Backend, Clamp, MemoryRecorder, Model, Schedule, Simulation, Stage};
-use std::path::PathBuf;
-
-fn scratch(tag: &str) -> PathBuf {
-    let d = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join(format!("library-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
 
 fn sim_of(model: &Model) -> (nsp::Network, Simulation) {
     let net = growth::grow(model).unwrap();
@@ -25,7 +19,8 @@ fn sim_of(model: &Model) -> (nsp::Network, Simulation) {
 
 #[test]
 fn the_memory_recorder_equals_the_files_of_nsp_run() {
-    let out = scratch("files");
+    let scratch_dir = scratch("files");
+    let out = scratch_dir.join("files");
     run(&RunOptions {
         cycles: Some(45),
         backend: Backend::Cpu,
@@ -159,7 +154,8 @@ fn batched_stage_reads_equal_single_reads_on_every_engine() {
 
 #[test]
 fn the_manifest_reads_back_typed() {
-    let out = scratch("manifest");
+    let scratch_dir = scratch("manifest");
+    let out = scratch_dir.join("manifest");
     run(&RunOptions {
         cycles: Some(12),
         backend: Backend::Cpu,
@@ -211,7 +207,8 @@ fn one_network_topology_is_shared_not_copied() {
     assert_eq!(bare.memory_estimate(), net.memory_estimate());
     // A weight-less network still writes and names everything a run needs.
     let (mut engine, _) = engine::select(Backend::Cpu, net).unwrap();
-    let dir = scratch("bare");
+    let scratch_dir = scratch("bare");
+    let dir = scratch_dir.join("bare");
     nsp::run::write_weights(&dir, &bare, engine.as_mut()).unwrap();
     let w = nsp::record::npz::read_csr_npz(&dir.join("r2vc.exc.npz")).unwrap();
     assert_eq!(w.nnz(), bare.classes[0].csr.nnz());

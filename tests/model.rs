@@ -1,6 +1,12 @@
 //! Model files: defaults, resolution, and a JSON-path error for every fault.
 
+mod common;
+
+use assert_cmd::Command;
+use common::cli::scratch;
 use nsp::model::{Model, ModelError};
+use predicates::prelude::*;
+use rstest::{rstest, Context};
 use serde_json::{json, Value};
 
 fn base() -> Value {
@@ -65,119 +71,74 @@ fn area_overrides_replace_only_what_they_name() {
     assert_eq!((p.theta_output, p.decay), (0.5, 0.25));
 }
 
-#[test]
-fn every_fault_names_its_json_path() {
-    type Edit = Box<dyn FnOnce(&mut Value)>;
-    let cases: Vec<(&str, Edit)> = vec![
-        (
-            "links[0].to",
-            Box::new(|v| v["links"][0]["to"] = json!("visul")),
-        ),
-        (
-            "links[0].from",
-            Box::new(|v| v["links"][0]["from"] = json!("nowhere")),
-        ),
-        (
-            "areas[1].name",
-            Box::new(|v| v["areas"][1]["name"] = json!("retina")),
-        ),
-        (
-            "links[1].name",
-            Box::new(|v| v["links"][1]["name"] = json!("r2v")),
-        ),
-        (
-            "areas[0].size[0]",
-            Box::new(|v| v["areas"][0]["size"] = json!([0, 4])),
-        ),
-        (
-            "areas[0].size",
-            Box::new(|v| v["areas"][0]["size"] = json!([-3, 4])),
-        ),
-        (
-            "areas[1].schedule.every",
-            Box::new(|v| v["areas"][1]["schedule"] = json!({"every": 0})),
-        ),
-        (
-            "links[0].connectivity.type",
-            Box::new(|v| {
+/// Each case breaks the base model in one way: the library's error names
+/// the JSON path of the fault, and `nsp inspect` of the file exits 2 with
+/// that error as its one stderr line, pinned as a snapshot
+/// (`tests/snapshots/model__refusal_CASE.snap`; review changes with
+/// `cargo insta review`, or `INSTA_UPDATE=always` and `git diff`).
+#[rstest]
+#[case::to_unknown_area("links[0].to", |v: &mut Value| v["links"][0]["to"] = json!("visul"))]
+#[case::from_unknown_area("links[0].from", |v: &mut Value| v["links"][0]["from"] = json!("nowhere"))]
+#[case::duplicate_area_name("areas[1].name", |v: &mut Value| v["areas"][1]["name"] = json!("retina"))]
+#[case::duplicate_link_name("links[1].name", |v: &mut Value| v["links"][1]["name"] = json!("r2v"))]
+#[case::zero_size("areas[0].size[0]", |v: &mut Value| v["areas"][0]["size"] = json!([0, 4]))]
+#[case::negative_size("areas[0].size", |v: &mut Value| v["areas"][0]["size"] = json!([-3, 4]))]
+#[case::schedule_every_zero("areas[1].schedule.every", |v: &mut Value| v["areas"][1]["schedule"] = json!({"every": 0}))]
+#[case::one_to_one_sizes_differ("links[0].connectivity.type", |v: &mut Value| {
                 v["links"][0]["connectivity"] = json!({"type": "one_to_one"});
                 v["areas"][0]["size"] = json!([5, 4]);
-            }),
-        ),
-        (
-            "links[0].connectivity.peak",
-            Box::new(|v| v["links"][0]["connectivity"]["peak"] = json!(1.5)),
-        ),
-        (
-            "links[0].classes[0].weight.uniform",
-            Box::new(|v| v["links"][0]["classes"][0]["weight"] = json!({"uniform": [0.8, 0.2]})),
-        ),
-        (
-            "neuron.decay",
-            Box::new(|v| v["neuron"] = json!({"decay": 1e300})),
-        ),
-        (
-            "links[0].connectivity",
-            Box::new(|v| v["links"][0]["connectivity"]["type"] = json!("gausian")),
-        ),
-        (
-            "record.spec",
-            Box::new(|v| v["record"] = json!({"spec": "visual.outptu"})),
-        ),
-        (
-            "world.arm.sender",
-            Box::new(|v| v["areas"][2]["size"] = json!([4, 1])),
-        ),
-        (
-            "areas[1]",
-            Box::new(|v| v["areas"][1]["sise"] = json!([4, 4])),
-        ),
-        (
-            "links[1].connectivity.sigma_i",
-            Box::new(|v| v["links"][1]["connectivity"]["sigma_i"] = json!(0.5)),
-        ),
-        (
-            "links[1].classes",
-            Box::new(|v| {
+            })]
+#[case::peak_above_one("links[0].connectivity.peak", |v: &mut Value| v["links"][0]["connectivity"]["peak"] = json!(1.5))]
+#[case::uniform_reversed("links[0].classes[0].weight.uniform", |v: &mut Value| v["links"][0]["classes"][0]["weight"] = json!({"uniform": [0.8, 0.2]}))]
+#[case::decay_huge("neuron.decay", |v: &mut Value| v["neuron"] = json!({"decay": 1e300}))]
+#[case::misspelt_connectivity_type("links[0].connectivity", |v: &mut Value| v["links"][0]["connectivity"]["type"] = json!("gausian"))]
+#[case::misspelt_record_stage("record.spec", |v: &mut Value| v["record"] = json!({"spec": "visual.outptu"}))]
+#[case::sender_too_small_for_arm("world.arm.sender", |v: &mut Value| v["areas"][2]["size"] = json!([4, 1]))]
+#[case::misspelt_area_key("areas[1]", |v: &mut Value| v["areas"][1]["sise"] = json!([4, 4]))]
+#[case::sigma_i_below_sigma_e("links[1].connectivity.sigma_i", |v: &mut Value| v["links"][1]["connectivity"]["sigma_i"] = json!(0.5))]
+#[case::lateral_inhibition_one_class("links[1].classes", |v: &mut Value| {
                 v["links"][1]["classes"].as_array_mut().unwrap().pop();
-            }),
-        ),
-        (
-            "world.eye.retina",
-            Box::new(|v| v["world"]["eye"]["retina"] = json!("visual")),
-        ),
-        (
-            "links[0].classes[0].learn.schedule.every",
-            Box::new(|v| v["links"][0]["classes"][0]["learn"] = json!({"schedule": {"every": 0}})),
-        ),
-        (
-            "draw.panels[0].stage",
-            Box::new(|v| v["draw"] = json!({"panels": [{"area": "visual", "stage": "glow"}]})),
-        ),
-        (
-            "areas[0].kind",
-            Box::new(|v| v["areas"][0]["kind"] = json!("inptu")),
-        ),
-        (
-            "links[0].to",
-            Box::new(|v| v["links"][0]["to"] = json!("retina")),
-        ),
-        (
-            "world.arm.limits[0]",
-            Box::new(|v| v["world"]["arm"]["limits"] = json!([[1.0, 0.0], [0, 1], [0, 1]])),
-        ),
-        (
-            "areas[0].size",
-            Box::new(|v| v["areas"][0]["size"] = json!([65536, 65536])),
-        ),
-    ];
-    for (path, edit) in cases {
-        let e = fault(edit);
-        assert!(
-            e.path.starts_with(path),
-            "expected a fault at {path}, got `{e}`"
-        );
-    }
+            })]
+#[case::eye_on_a_cortical_area("world.eye.retina", |v: &mut Value| v["world"]["eye"]["retina"] = json!("visual"))]
+#[case::learn_every_zero("links[0].classes[0].learn.schedule.every", |v: &mut Value| v["links"][0]["classes"][0]["learn"] = json!({"schedule": {"every": 0}}))]
+#[case::unknown_panel_stage("draw.panels[0].stage", |v: &mut Value| v["draw"] = json!({"panels": [{"area": "visual", "stage": "glow"}]}))]
+#[case::misspelt_area_kind("areas[0].kind", |v: &mut Value| v["areas"][0]["kind"] = json!("inptu"))]
+#[case::link_into_an_input_area("links[0].to", |v: &mut Value| v["links"][0]["to"] = json!("retina"))]
+#[case::arm_limits_reversed("world.arm.limits[0]", |v: &mut Value| v["world"]["arm"]["limits"] = json!([[1.0, 0.0], [0, 1], [0, 1]]))]
+#[case::area_too_large("areas[0].size", |v: &mut Value| v["areas"][0]["size"] = json!([65536, 65536]))]
+fn every_fault_names_its_json_path(
+    #[context] ctx: Context,
+    #[case] path: &str,
+    #[case] edit: fn(&mut Value),
+) {
+    let mut v = base();
+    edit(&mut v);
+    let e = Model::from_value(v.clone()).expect_err("the broken model was accepted");
+    assert!(
+        e.path.starts_with(path),
+        "expected a fault at {path}, got `{e}`"
+    );
+    let dir = scratch("model-fault");
+    std::fs::write(
+        dir.join("m.json"),
+        serde_json::to_string_pretty(&v).unwrap(),
+    )
+    .unwrap();
+    let out = Command::cargo_bin("nsp")
+        .unwrap()
+        .current_dir(&dir)
+        .env("NO_COLOR", "1")
+        .args(["inspect", "m.json"])
+        .assert()
+        .code(2)
+        .stdout(predicate::str::is_empty())
+        .stderr(predicate::str::starts_with(format!("error: {e}")))
+        .get_output()
+        .clone();
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    let name = ctx.description.expect("every case is named");
+    insta::assert_snapshot!(format!("refusal_{name}"), stderr);
 }
 
 #[test]

@@ -314,8 +314,8 @@ fn parameters_from_an_edited_model_without_regrowing() {
 fn checkpoints_carry_the_switches() {
     use nsp::record::checkpoint::{self, Switches};
     let (model, net) = builtin();
-    let dir = std::env::temp_dir().join(format!("nsp-switches-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let scratch_dir = common::cli::scratch("switches");
+    let dir = scratch_dir.join("switches");
     let mut sim = Simulation::new(&model, Box::new(CpuEngine::new(net.clone())));
     sim.step().unwrap();
     let motor = net.area_index("motor").unwrap();

@@ -1,22 +1,19 @@
 //! `.npy` and `.npz` files: round trips, the appender's crash consistency,
 //! and the exact layout `numpy.load` / `scipy.sparse.load_npz` expect.
 
+mod common;
+
+use common::cli::scratch;
+
 use nsp::csr::Csr;
 use nsp::record::npy::{self, NpyAppender, NpyData};
 use nsp::record::npz::{self, CsrFile, NpzCompression};
 use std::io::{Read, Write};
 use std::path::PathBuf;
 
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("nsp-npy-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
 #[test]
 fn f32_and_i64_round_trip_any_shape() {
-    let d = tmpdir("rt");
+    let d = scratch("rt");
     let p = d.join("a.npy");
     let vals: Vec<f32> = (0..24).map(|i| i as f32 * 0.5 - 3.0).collect();
     npy::write_f32(&p, &[2, 3, 4], &vals).unwrap();
@@ -68,7 +65,7 @@ fn shape_mismatch_is_an_error() {
 
 #[test]
 fn appender_grows_and_loads_with_flushed_frames_only() {
-    let d = tmpdir("app");
+    let d = scratch("app");
     let p = d.join("visual.output.npy");
     let mut app = NpyAppender::<f32>::create(&p, &[2, 3]).unwrap();
     // Fresh file: a valid empty array.
@@ -117,7 +114,7 @@ fn appender_grows_and_loads_with_flushed_frames_only() {
 
 #[test]
 fn appender_of_scalars_writes_a_vector() {
-    let d = tmpdir("cyc");
+    let d = scratch("cyc");
     let p = d.join("cycles.npy");
     {
         let mut app = NpyAppender::<i64>::create(&p, &[]).unwrap();
@@ -133,7 +130,7 @@ fn appender_of_scalars_writes_a_vector() {
 
 #[test]
 fn appender_header_has_room_for_huge_counts() {
-    let d = tmpdir("big");
+    let d = scratch("big");
     let p = d.join("wide.npy");
     let app = NpyAppender::<f32>::create(&p, &[1000, 1000, 1000]).unwrap();
     drop(app);
@@ -155,7 +152,7 @@ fn sample_csr() -> Csr {
 
 #[test]
 fn csr_npz_round_trip_deflated_and_stored() {
-    let d = tmpdir("npz");
+    let d = scratch("npz");
     let m = sample_csr();
     for (i, c) in [NpzCompression::Deflate, NpzCompression::Store]
         .into_iter()
@@ -175,7 +172,7 @@ fn csr_npz_round_trip_deflated_and_stored() {
 
 #[test]
 fn csr_npz_members_are_what_scipy_writes() {
-    let d = tmpdir("npzlayout");
+    let d = scratch("npzlayout");
     let m = sample_csr();
     let p = d.join("w.npz");
     npz::write_csr(&p, &m).unwrap();
@@ -228,7 +225,7 @@ fn handmade_npz(path: &std::path::Path, members: &[(&str, Vec<u8>)]) {
 
 #[test]
 fn reader_accepts_int64_indices_float64_data_and_unicode_format() {
-    let d = tmpdir("npz64");
+    let d = scratch("npz64");
     let p = d.join("w.npz");
     handmade_npz(
         &p,
@@ -249,7 +246,7 @@ fn reader_accepts_int64_indices_float64_data_and_unicode_format() {
 
 #[test]
 fn reader_rejects_broken_matrices() {
-    let d = tmpdir("npzbad");
+    let d = scratch("npzbad");
     let p = d.join("w.npz");
     // Column 5 outside a 3-column matrix.
     handmade_npz(
@@ -352,7 +349,7 @@ fn reads_a_file_scipy_wrote() {
         .step_by(2)
         .map(|i| u8::from_str_radix(&hex[i..i + 2], 16).unwrap())
         .collect();
-    let d = tmpdir("scipy");
+    let d = scratch("scipy");
     let p = d.join("w.npz");
     std::fs::write(&p, bytes).unwrap();
     let m = npz::read_csr_npz(&p).unwrap();

@@ -1,6 +1,10 @@
 //! Pictures: density plots, environment frames, weight maps, the GIF and
 //! plots. Every assertion looks at pixels that a wrong drawing would change.
 
+mod common;
+
+use common::cli::scratch;
+
 use image::{AnimationDecoder, Rgba, RgbaImage};
 use nsp::csr::Csr;
 use nsp::model::{Colormap, NodeShape, ObjectShape, Sign};
@@ -13,13 +17,6 @@ use nsp::state::Stage;
 use nsp::world::{ObjectNow, Scene};
 use std::path::PathBuf;
 use std::time::Instant;
-
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("nsp-render-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 fn rgb(p: &Rgba<u8>) -> [u8; 3] {
     [p.0[0], p.0[1], p.0[2]]
@@ -379,7 +376,7 @@ fn full_20x20_self_connection_stays_legible() {
 
 #[test]
 fn weights_file_renders_as_mesh_or_matrix() {
-    let d = tmpdir("wfile");
+    let d = scratch("wfile");
     // A 4x4 sheet onto itself: nearest neighbours.
     let rows: Vec<Vec<(u32, f32)>> = (0..16)
         .map(|i| {
@@ -431,7 +428,7 @@ fn weights_file_renders_as_mesh_or_matrix() {
 
 #[test]
 fn weights_file_takes_shapes_and_signs_from_the_manifest() {
-    let d = tmpdir("manifest");
+    let d = scratch("manifest");
     std::fs::create_dir_all(d.join("links/final")).unwrap();
     std::fs::write(
         d.join("manifest.json"),
@@ -457,7 +454,7 @@ fn weights_file_takes_shapes_and_signs_from_the_manifest() {
 
 #[test]
 fn gif_has_one_frame_per_input() {
-    let d = tmpdir("gif");
+    let d = scratch("gif");
     let mut paths = Vec::new();
     for k in 0..5 {
         let f = environment_frame(&scene([0.3 * k as f32, 0.5, 0.2]), &panels(k as f32), k);
@@ -500,7 +497,7 @@ fn non_white(img: &RgbaImage) -> usize {
 
 #[test]
 fn line_plot_and_heat_map_draw_axes_text_and_data() {
-    let d = tmpdir("plots");
+    let d = scratch("plots");
     let s1: Vec<(f64, f64)> = (0..100)
         .map(|i| (i as f64, (i as f64 * 0.1).sin()))
         .collect();
@@ -560,70 +557,13 @@ fn line_plot_and_heat_map_draw_axes_text_and_data() {
 
 #[test]
 fn png_writes_are_whole() {
-    let d = tmpdir("png");
+    let d = scratch("png");
     let p = d.join("a.png");
     let img = density_plot(&[0.0, 1.0, 0.5, 0.2], 2, 2, &DensityStyle::default());
     save_png(&img, &p).unwrap();
     assert_eq!(image::open(&p).unwrap().to_rgba8(), img);
     let names: Vec<_> = std::fs::read_dir(&d).unwrap().collect();
     assert_eq!(names.len(), 1, "no temporary left behind");
-}
-
-/// Frame drawing time for the default model's five areas (16x16 retina,
-/// visual, motor; 6x1 sender and oscillator). Run in release:
-/// `cargo test --release --test render -- --ignored frame_time --nocapture`.
-#[test]
-#[ignore]
-fn frame_time() {
-    let s = scene([0.6, 0.6, 0.6]);
-    let ps = panels(0.0);
-    let n = 200;
-    for _ in 0..5 {
-        std::hint::black_box(environment_frame(&s, &ps, 0));
-    }
-    let t = Instant::now();
-    let mut bytes = 0;
-    for k in 0..n {
-        let f = environment_frame(&scene([0.6 + 0.01 * k as f32, 0.6, 0.6]), &ps, k);
-        bytes += f.as_raw().len();
-    }
-    let draw = t.elapsed().as_secs_f64() / n as f64;
-    let f = environment_frame(&s, &ps, 0);
-    let png_time = |speed| {
-        let t = Instant::now();
-        let mut size = 0;
-        for _ in 0..n {
-            size = std::hint::black_box(encode_png_with(&f, speed).unwrap()).len();
-        }
-        (t.elapsed().as_secs_f64() / n as f64, size)
-    };
-    let (png, png_bytes) = png_time(PngSpeed::Compact);
-    let (png_fast, png_fast_bytes) = png_time(PngSpeed::Fast);
-    let d = tmpdir("gif-time");
-    let t = Instant::now();
-    let mut w = GifWriter::create(&d.join("a.gif"), f.width(), f.height(), 100).unwrap();
-    for k in 0..n {
-        w.push(&environment_frame(
-            &scene([0.6 + 0.01 * k as f32, 0.6, 0.6]),
-            &ps,
-            k,
-        ))
-        .unwrap();
-    }
-    w.finish().unwrap();
-    let gif = t.elapsed().as_secs_f64() / n as f64 - draw;
-    println!(
-        "frame {}x{} ({} bytes RGBA): draw {:.2} ms; PNG compact {:.2} ms ({png_bytes} bytes), \
-         fast {:.2} ms ({png_fast_bytes} bytes); GIF frame {:.2} ms",
-        f.width(),
-        f.height(),
-        bytes / n as usize,
-        draw * 1e3,
-        png * 1e3,
-        png_fast * 1e3,
-        gif * 1e3,
-    );
-    assert!(draw + png < 0.020, "frame over 20 ms");
 }
 
 /// Writes sample pictures for the docs:
@@ -753,7 +693,7 @@ fn samples() {
 fn default_model_weight_figures_show_lateral_inhibition() {
     let model = nsp::model::Model::load(None).unwrap();
     let net = nsp::growth::grow(&model).unwrap();
-    let d = tmpdir("figures");
+    let d = scratch("figures");
     let written = write_weight_figures(&net, None, &d, "initial").unwrap();
     for c in &net.classes {
         let p = d.join(format!("{}.initial.png", c.name));

@@ -18,13 +18,14 @@
 
 mod common;
 
-use common::cli::scratch as scratch_dir;
+use assert_cmd::Command as Cmd;
+use common::cli::scratch;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// Runs nsp in `dir`: (exit code, stdout, stderr).
 fn nsp_in(dir: &Path, args: &[&str]) -> (i32, String, String) {
-    run(Command::new(env!("CARGO_BIN_EXE_nsp")).args(args), dir)
+    run(Cmd::cargo_bin("nsp").unwrap().args(args), dir)
 }
 
 /// Runs nsp in `dir` with at most 1 GiB of address space (on Linux), so an
@@ -37,13 +38,14 @@ fn nsp_limited(dir: &Path, args: &[&str]) -> (i32, String, String) {
             .arg("ulimit -v 1048576 && exec \"$0\" \"$@\"")
             .arg(env!("CARGO_BIN_EXE_nsp"))
             .args(args);
-        run(&mut c, dir)
+        run(&mut Cmd::from_std(c), dir)
     } else {
         nsp_in(dir, args)
     }
 }
 
-fn run(c: &mut Command, dir: &Path) -> (i32, String, String) {
+/// Runs `c` (through `assert_cmd`) in `dir` without colour or backtraces.
+fn run(c: &mut Cmd, dir: &Path) -> (i32, String, String) {
     let out = c
         .current_dir(dir)
         .env("NO_COLOR", "1")
@@ -635,11 +637,6 @@ fn help_describes_every_flag() {
             "{cmd} --cycles: {cycles:?}"
         );
     }
-}
-
-/// A fresh, empty scratch directory for this binary.
-fn scratch(tag: &str) -> std::path::PathBuf {
-    scratch_dir(&format!("render-safety-{tag}"))
 }
 
 #[test]

@@ -6,8 +6,9 @@
 
 mod common;
 
-use common::cli::scratch as scratch_dir;
+use common::cli::scratch;
 use nsp::record::npy::read_npy;
+use rstest::rstest;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -15,12 +16,15 @@ use std::time::{Duration, Instant};
 
 const NSP: &str = env!("CARGO_BIN_EXE_nsp");
 
+/// The built `nsp` (through `assert_cmd`), run in `dir`.
+fn nsp_cmd(dir: &Path) -> assert_cmd::Command {
+    let mut c = assert_cmd::Command::cargo_bin("nsp").expect("the nsp binary");
+    c.current_dir(dir);
+    c
+}
+
 fn nsp_in(dir: &Path, args: &[&str]) -> (i32, String) {
-    let out = Command::new(NSP)
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("run nsp");
+    let out = nsp_cmd(dir).args(args).output().expect("run nsp");
     (
         out.status.code().unwrap_or(-1),
         String::from_utf8_lossy(&out.stderr).into_owned(),
@@ -379,9 +383,9 @@ fn force_removes_only_what_nsp_wrote() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-#[test]
-fn force_refuses_root_home_parents_and_directories_that_are_not_nsp_output() {
-    let dir = scratch("force-refuse");
+/// A working directory `a/b` under `dir` whose parent holds a manifest, a
+/// "home" that looks like nsp output, and a user's directory with a GIF.
+fn force_fixtures(dir: &Path) -> (PathBuf, PathBuf, PathBuf) {
     let work = dir.join("a/b");
     std::fs::create_dir_all(&work).unwrap();
     // A "home" that looks like nsp output is still never cleared.
@@ -393,36 +397,50 @@ fn force_refuses_root_home_parents_and_directories_that_are_not_nsp_output() {
     let user = dir.join("user");
     std::fs::create_dir_all(&user).unwrap();
     std::fs::write(user.join("animation.gif"), "mine").unwrap();
+    (work, home, user)
+}
+
+/// Each case is an `--out` that `--force` must never clear (`{HOME}` and
+/// `{USER}` stand for the fixtures' home and user directories): exit 2
+/// naming why, and no file changed.
+#[rstest]
+#[case::root("/", "root")]
+#[case::home("{HOME}", "home")]
+#[case::parent("..", "current directory")]
+#[case::grandparent("../..", "current directory")]
+#[case::not_nsp_output("{USER}", "does not look like nsp output")]
+fn force_refuses_root_home_parents_and_directories_that_are_not_nsp_output(
+    #[case] out: &str,
+    #[case] why: &str,
+) {
+    let dir = scratch("force-refuse");
+    let (work, home, user) = force_fixtures(&dir);
     let before = contents(&dir);
-    let cases: [(&str, &str); 5] = [
-        ("/", "root"),
-        (home.to_str().unwrap(), "home"),
-        ("..", "current directory"),
-        ("../..", "current directory"),
-        (user.to_str().unwrap(), "does not look like nsp output"),
-    ];
-    for (out, why) in cases {
-        let out_cmd = Command::new(NSP)
-            .args([
-                "run",
-                "--cycles",
-                "2",
-                "-q",
-                "--no-frames",
-                "--force",
-                "--out",
-                out,
-            ])
-            .current_dir(&work)
-            .env("HOME", &home)
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&out_cmd.stderr);
-        assert_eq!(out_cmd.status.code(), Some(2), "--out {out}: {err}");
-        assert!(err.contains(why), "--out {out}: {err}");
-        assert_eq!(contents(&dir), before, "--out {out} changed files");
-    }
-    // An empty directory without a manifest is fine.
+    let out = out
+        .replace("{HOME}", home.to_str().unwrap())
+        .replace("{USER}", user.to_str().unwrap());
+    nsp_cmd(&work)
+        .args([
+            "run",
+            "--cycles",
+            "2",
+            "-q",
+            "--no-frames",
+            "--force",
+            "--out",
+            &out,
+        ])
+        .env("HOME", &home)
+        .assert()
+        .code(2)
+        .stderr(predicates::str::contains(why));
+    assert_eq!(contents(&dir), before, "--out {out} changed files");
+}
+
+#[test]
+fn force_over_an_empty_directory_without_a_manifest_is_fine() {
+    let dir = scratch("force-empty");
+    let (work, _, _) = force_fixtures(&dir);
     let empty = dir.join("empty");
     std::fs::create_dir_all(&empty).unwrap();
     let (code, err) = nsp_in(
@@ -439,7 +457,6 @@ fn force_refuses_root_home_parents_and_directories_that_are_not_nsp_output() {
         ],
     );
     assert_eq!(code, 0, "{err}");
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// Long enough never to end by itself within a test (about 20 minutes),
@@ -753,11 +770,6 @@ fn a_checkpoint_of_a_non_finite_state_is_refused() {
     state.areas[1].activation[3] = 0.0;
     nsp::record::checkpoint::write(&dir, &model, &net, (7, 10), &state, &world).unwrap();
     let _ = std::fs::remove_dir_all(&dir);
-}
-
-/// A fresh, empty scratch directory for this binary.
-fn scratch(tag: &str) -> std::path::PathBuf {
-    scratch_dir(&format!("safety-{tag}"))
 }
 
 #[test]

@@ -1,18 +1,16 @@
 //! `nsp view DIR` without a browser: the page holds the run's data (no
 //! network), and a directory that is not a run is exit 2.
 
+mod common;
+
+use assert_cmd::Command;
+use common::cli::scratch;
+use predicates::prelude::*;
 use serde_json::Value;
-use std::path::PathBuf;
-use std::process::Command;
 
-const NSP: &str = env!("CARGO_BIN_EXE_nsp");
-
-fn temp(name: &str) -> PathBuf {
-    let d =
-        PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// The built `nsp`, through `assert_cmd`.
+fn nsp() -> Command {
+    Command::cargo_bin("nsp").expect("the nsp binary")
 }
 
 /// The JSON embedded in a view page.
@@ -27,8 +25,9 @@ fn embedded(html: &str) -> Value {
 
 #[test]
 fn view_embeds_the_run() {
-    let out = temp("view").join("run");
-    let st = Command::new(NSP)
+    let scratch_dir = scratch("view");
+    let out = scratch_dir.join("run");
+    nsp()
         .args([
             "run",
             "--cycles",
@@ -43,11 +42,9 @@ fn view_embeds_the_run() {
             "--out",
         ])
         .arg(&out)
-        .status()
-        .unwrap();
-    assert!(st.success());
-    let o = Command::new(NSP).arg("view").arg(&out).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        .assert()
+        .success();
+    nsp().arg("view").arg(&out).assert().success();
     let html = std::fs::read_to_string(out.join("view.html")).unwrap();
     for net in ["src=\"http", "href=\"http", "src='http", "@import"] {
         assert!(!html.contains(net), "the page loads {net}");
@@ -122,20 +119,13 @@ fn view_embeds_the_run() {
 
 #[test]
 fn view_of_a_directory_that_is_not_a_run_is_exit_2() {
-    let d = temp("view-empty");
-    let o = Command::new(NSP).arg("view").arg(&d).output().unwrap();
-    assert_eq!(
-        o.status.code(),
-        Some(2),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    assert!(String::from_utf8_lossy(&o.stderr).contains("manifest"));
-    assert!(!d.join("view.html").exists());
-    let o = Command::new(NSP)
+    let d = scratch("view-empty");
+    nsp()
         .arg("view")
-        .arg(d.join("missing"))
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(2));
+        .arg(&*d)
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("manifest"));
+    assert!(!d.join("view.html").exists());
+    nsp().arg("view").arg(d.join("missing")).assert().code(2);
 }

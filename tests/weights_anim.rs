@@ -3,21 +3,16 @@
 //! manifest, and `nsp render weights DIR --animate` makes the
 //! mesh-of-meshes flip-book of them.
 
+mod common;
+
+use common::cli::scratch;
+
 use nsp::engine::Backend;
 use nsp::record::manifest::{Manifest, WeightsOverTime};
 use nsp::record::npz::read_csr_npz;
 use nsp::render::weights_anim::animate_weights;
 use nsp::run::{run, RunOptions};
 use std::path::{Path, PathBuf};
-use std::process::Command;
-
-fn scratch(tag: &str) -> PathBuf {
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join(format!("weights-anim-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 /// A small model with one class that learns (`r2v.exc`, every second
 /// cycle) and two that do not.
@@ -191,7 +186,8 @@ fn the_cli_saves_and_animates() {
     let model = model_file(&dir);
     let out = dir.join("run");
     let nsp = |args: &[&str]| {
-        Command::new(env!("CARGO_BIN_EXE_nsp"))
+        assert_cmd::Command::cargo_bin("nsp")
+            .unwrap()
             .args(args)
             .output()
             .unwrap()

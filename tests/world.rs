@@ -771,22 +771,3 @@ fn the_scene_shows_arm_objects_and_view() {
     assert_eq!(scene.view, Some(([-3.5, -3.5], [7.0, 7.0])));
     assert_eq!(scene.shapes().len(), 4);
 }
-
-/// Speed of the eye; run with `--ignored --nocapture` (optimised build).
-#[test]
-#[ignore]
-fn eye_speed() {
-    let m = Model::from_json(nsp::model::NEUROBOT2_JSON).unwrap();
-    let shapes = World::new(&m).scene().shapes();
-    for (size, s) in [(16, 4), (64, 4), (64, 0), (256, 4)] {
-        let eye = Eye::with_view([-3.5, -3.5], [7.0, 7.0], size, size, s);
-        let mut out = vec![0.0; size * size];
-        let n = 2000;
-        let start = std::time::Instant::now();
-        for _ in 0..n {
-            eye.scan(&shapes, &mut out);
-        }
-        let per = start.elapsed().as_secs_f64() / n as f64;
-        println!("eye {size}x{size} supersample {s}: {:.2} us", per * 1e6);
-    }
-}

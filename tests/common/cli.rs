@@ -2,20 +2,57 @@
 //! directories and a listing to show a tree untouched.
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// A fresh, empty scratch directory under the target's temporary folder,
-/// unique to this process and call.
-pub fn scratch(tag: &str) -> PathBuf {
-    static N: AtomicUsize = AtomicUsize::new(0);
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!(
-        "{tag}-{}-{}",
-        std::process::id(),
-        N.fetch_add(1, Ordering::Relaxed)
-    ));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// A fresh, empty scratch directory under the target's temporary folder
+/// (a `tempfile::TempDir`, so it is removed when the value is dropped,
+/// whether the test passes or panics). It derefs to a `Path`, so `&dir`
+/// and `dir.join(..)` read as they did with a `PathBuf`.
+/// `NSP_KEEP_SCRATCH=1` keeps the directories for a post-mortem.
+pub struct Scratch(Option<tempfile::TempDir>);
+
+/// The one helper for scratch directories: a new [`Scratch`] whose name
+/// starts with `tag`.
+pub fn scratch(tag: &str) -> Scratch {
+    let dir = tempfile::Builder::new()
+        .prefix(&format!("{tag}-"))
+        .tempdir_in(env!("CARGO_TARGET_TMPDIR"))
+        .expect("create a scratch directory");
+    Scratch(Some(dir))
+}
+
+impl Scratch {
+    pub fn path(&self) -> &Path {
+        self.0.as_ref().expect("scratch directory").path()
+    }
+}
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        self.path()
+    }
+}
+
+impl AsRef<Path> for Scratch {
+    fn as_ref(&self) -> &Path {
+        self.path()
+    }
+}
+
+impl AsRef<std::ffi::OsStr> for Scratch {
+    fn as_ref(&self) -> &std::ffi::OsStr {
+        self.path().as_os_str()
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        if std::env::var_os("NSP_KEEP_SCRATCH").is_some() {
+            if let Some(d) = self.0.take() {
+                let _ = d.keep();
+            }
+        }
+    }
 }
 
 /// Everything under `dir`, sorted, with file sizes (0 for folders and
