@@ -1006,7 +1006,7 @@ fn ten_thousand_mutated_models_never_panic_and_always_name_a_path() {
     let cases: usize = std::env::var("NSP_HOSTILE_CASES")
         .ok()
         .and_then(|s| s.parse().ok())
-        .unwrap_or(12_000);
+        .unwrap_or(10_000);
     let seeds = seeds();
     let dir = scratch("hostile-lib");
     let scratch_file = dir.join("case.json");
