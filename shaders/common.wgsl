@@ -47,7 +47,7 @@ struct ClassEntry {
     learn: LearnRule,
 }
 
-struct LearnParams {
+struct LearnDispatch {
     sink_node: u32,
     source_node: u32,
     rows: u32,
@@ -185,8 +185,9 @@ fn rule_select(rule: vec4<f32>, pre_above: bool, post_above: bool) -> f32 {
     return rule.w;
 }
 
-// One weight after learning (equations::learn_weight).
-fn learned_weight(l: LearnRule, c: f32, pre: f32, post: f32) -> f32 {
+// One weight after learning: equations::learn_weight, same name, same
+// argument order.
+fn learn_weight(l: LearnRule, c: f32, post: f32, pre: f32) -> f32 {
     let r = rule_select(l.rule, pre > l.theta_pre, post > l.theta_post);
     let dc = l.rate * phi2(c) * abs(post - l.theta_post) * abs(pre - l.theta_pre) * r;
     return clamp(c + dc, 0.0, 1.0);

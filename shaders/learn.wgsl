@@ -6,9 +6,9 @@
 
 @group(0) @binding(0) var<storage, read> snapshot: array<f32>;
 @group(0) @binding(1) var<storage, read> average: array<f32>;
-@group(2) @binding(0) var<storage, read> learn_records: array<LearnParams>;
+@group(2) @binding(0) var<storage, read> learn_records: array<LearnDispatch>;
 // The running instance's record (batches: one per instance).
-var<private> lp: LearnParams;
+var<private> lp: LearnDispatch;
 
 @compute @workgroup_size(64)
 fn main(

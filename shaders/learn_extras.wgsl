@@ -38,7 +38,7 @@ fn main(
             let l = link_at(r, m);
             let pre = pre_value(k, kx, base, col_idx[l]);
             let c = weights[weight_at(l)];
-            let w = learned_weight(k.learn, c, pre, post);
+            let w = learn_weight(k.learn, c, post, pre);
             changed = changed || bitcast<u32>(w) != bitcast<u32>(c);
             weights[weight_at(l)] = w;
         }

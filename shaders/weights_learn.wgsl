@@ -9,6 +9,6 @@ fn learn_row(r: RowLinks, source_node: u32, post: f32, rule: LearnRule) {
     for (var k = 0u; k < n; k += 1u) {
         let l = link_at(r, k);
         let pre = snapshot[source_node + col_idx[l]];
-        weights[weight_at(l)] = learned_weight(rule, weights[weight_at(l)], pre, post);
+        weights[weight_at(l)] = learn_weight(rule, weights[weight_at(l)], post, pre);
     }
 }

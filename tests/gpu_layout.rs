@@ -94,7 +94,7 @@ fn rust_sizes_are_what_the_buffers_assume() {
     assert_eq!(std::mem::size_of::<params::AreaParams>(), 96);
     assert_eq!(std::mem::size_of::<params::LearnRule>(), 32);
     assert_eq!(std::mem::size_of::<params::ClassEntry>(), 48);
-    assert_eq!(std::mem::size_of::<params::LearnParams>(), 48);
+    assert_eq!(std::mem::size_of::<params::LearnDispatch>(), 48);
     assert_eq!(std::mem::size_of::<params::CycleParams>(), 16);
     assert_eq!(std::mem::size_of::<params::ScanParams>(), 16);
 }

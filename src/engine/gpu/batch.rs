@@ -12,7 +12,7 @@
 //! - every state buffer holds B x N nodes, instance `b`'s from `b N`
 //!   (`sums`: A of all instances, then I of all instances);
 //! - each chunk's [`AreaParams`](super::params::AreaParams) and each
-//!   class' [`LearnParams`](super::params::LearnParams) are B consecutive
+//!   class' [`LearnDispatch`](super::params::LearnDispatch) are B consecutive
 //!   records, the class table B consecutive tables; each record already
 //!   carries its instance's node, class-table and weight offsets
 //!   (`InstanceAt` in the engine), so the kernels index one instance as the
@@ -168,7 +168,7 @@ pub fn memory(net: &Network, batch: usize) -> BatchMemory {
     let batch = batch.max(1);
     let padded = |bytes: usize| bytes.div_ceil(256) * 256;
     let area_size = std::mem::size_of::<super::params::AreaParams>();
-    let learn_size = std::mem::size_of::<super::params::LearnParams>();
+    let learn_size = std::mem::size_of::<super::params::LearnDispatch>();
     let entry_size = std::mem::size_of::<super::params::ClassEntry>();
     // Node stages: snapshot, two sums, five stages, 4 bytes a node each;
     // the class table.

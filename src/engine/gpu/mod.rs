@@ -22,7 +22,7 @@ use super::{Engine, EngineError, NonFinite};
 use crate::model::Sign;
 use crate::network::{Network, Parameters};
 use crate::state::{AreaState, Stage, State};
-use params::{AreaParams, ClassEntry, CycleParams, LearnParams, LearnRule, ScanParams};
+use params::{AreaParams, ClassEntry, CycleParams, LearnDispatch, LearnRule, ScanParams};
 use sliced::Sliced;
 use std::sync::{mpsc, Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -308,9 +308,9 @@ fn learn_record(
     at: &ChunkPlace,
     k: usize,
     row_ptr_base: usize,
-) -> LearnParams {
+) -> LearnDispatch {
     let c = &net.classes[k];
-    LearnParams {
+    LearnDispatch {
         sink_node: (node_offset[at.area] + at.start as u64) as u32,
         source_node: node_offset[c.from] as u32,
         rows: at.rows as u32,
@@ -341,7 +341,7 @@ impl InstanceAt {
         ap
     }
 
-    fn learn(&self, mut lp: LearnParams) -> LearnParams {
+    fn learn(&self, mut lp: LearnDispatch) -> LearnDispatch {
         lp.sink_node += (self.b * self.nodes) as u32;
         lp.source_node += (self.b * self.nodes) as u32;
         lp
@@ -388,7 +388,7 @@ struct AreaGpu {
 
 /// Where a class lives: its sink area, its slot there, whether its
 /// learning is fused into the area kernel, and per chunk the dynamic
-/// offset of its [`LearnParams`] records (one per instance).
+/// offset of its [`LearnDispatch`] records (one per instance).
 struct ClassGpu {
     area: usize,
     slot: usize,
@@ -715,7 +715,7 @@ impl GpuEngine {
             ],
         });
         let area_size = std::mem::size_of::<AreaParams>() as u64;
-        let learn_size = std::mem::size_of::<LearnParams>() as u64;
+        let learn_size = std::mem::size_of::<LearnDispatch>() as u64;
         let cycle_size = std::mem::size_of::<CycleParams>() as u64;
         let scan_size = std::mem::size_of::<ScanParams>() as u64;
         let l_area_params = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -901,7 +901,7 @@ impl GpuEngine {
                 // Every class gets a learning record, so that a rule given
                 // at run time (`set_parameters`) needs no new record.
                 for (j, &k) in slots.iter().enumerate() {
-                    let lp: Vec<LearnParams> = (0..nets.len())
+                    let lp: Vec<LearnDispatch> = (0..nets.len())
                         .map(|b| {
                             let lp = learn_record(&nets[b], &node_offset, &place, k, j * words);
                             at(b).learn(lp)
@@ -1396,7 +1396,7 @@ impl GpuEngine {
         let net = &self.nets[b];
         let inst = self.instance(b);
         let area_size = std::mem::size_of::<AreaParams>() as u64;
-        let learn_size = std::mem::size_of::<LearnParams>() as u64;
+        let learn_size = std::mem::size_of::<LearnDispatch>() as u64;
         let mut out = Vec::new();
         for area in &self.areas {
             for ch in &area.chunks {

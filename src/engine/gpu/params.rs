@@ -46,7 +46,7 @@ pub struct AreaParams {
 }
 
 /// One learning class' rule, as the class table (fused learning) and
-/// [`LearnParams`] (the learning kernel) carry it.
+/// [`LearnDispatch`] (the learning kernel) carry it.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct LearnRule {
@@ -77,10 +77,12 @@ pub struct ClassEntry {
     pub learn: LearnRule,
 }
 
-/// One learning class within one row chunk of its sink area.
+/// The learning kernel's dispatch record: one learning class within one
+/// row chunk of its sink area. (The rule itself is [`LearnRule`], the twin
+/// of [`crate::equations::LearnParams`].)
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
-pub struct LearnParams {
+pub struct LearnDispatch {
     /// Global node index of the chunk's first sink row.
     pub sink_node: u32,
     /// Global node index of the source area's node 0.
@@ -177,7 +179,7 @@ pub fn layouts() -> Vec<StructLayout> {
             scale,
             learn,
         }),
-        layout!(LearnParams {
+        layout!(LearnDispatch {
             sink_node,
             source_node,
             rows,
