@@ -1,5 +1,5 @@
 //! Subnodes, transmission delays and sleeping nodes (equations.md sections
-//! 10-12) on the GPU: the device twin of [`crate::engine::extras`], which
+//! 10-12) on the GPU: the device twin of `engine::extras`, which
 //! the CPU engines share. A network that uses any of them runs its own
 //! kernels (`shaders/extras.wgsl` with `area_extras.wgsl`,
 //! `learn_extras.wgsl`, `watch.wgsl`); a network without them runs the
