@@ -4,17 +4,17 @@
 mod common;
 
 use common::cli::scratch;
+use common::scene::{panels, scene};
 
 use image::{AnimationDecoder, Rgba, RgbaImage};
 use nsp::csr::Csr;
-use nsp::model::{Colormap, NodeShape, ObjectShape, Sign};
+use nsp::model::{Colormap, NodeShape, Sign};
 use nsp::render::density::{density_layout, PAD, PANEL_BG};
 use nsp::render::frame::{ARM_COLOUR, JOINT_COLOUR, WORLD_BG};
 use nsp::render::raster::PxRect;
 use nsp::render::weights::{matrix_layout, mesh_layout, Scheme};
 use nsp::render::*;
 use nsp::state::Stage;
-use nsp::world::{ObjectNow, Scene};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -34,52 +34,6 @@ fn style(shape: NodeShape, colormap: Colormap) -> DensityStyle {
         label: Some("Visual-Out".into()),
         cell: Some(12),
     }
-}
-
-/// An arm of three segments from the origin with the given joint angles.
-fn arm(angles: [f32; 3]) -> Vec<[[f32; 2]; 2]> {
-    let lengths = [1.2, 1.0, 0.8];
-    let (mut p, mut a) = ([0.0f32, 0.0], 0.0f32);
-    let mut segs = Vec::new();
-    for (l, da) in lengths.iter().zip(angles) {
-        a += da;
-        let q = [p[0] + l * a.cos(), p[1] + l * a.sin()];
-        segs.push([p, q]);
-        p = q;
-    }
-    segs
-}
-
-fn scene(angles: [f32; 3]) -> Scene {
-    Scene {
-        bounds: [-4.0, -4.0, 4.0, 4.0],
-        arm_segments: arm(angles),
-        arm_width: 0.25,
-        objects: vec![ObjectNow {
-            shape: ObjectShape::Disc,
-            center: [-2.0, 2.0],
-            radius: 0.5,
-            size: [1.0, 1.0],
-            velocity: [0.0, 0.0],
-        }],
-        view: Some(([-3.5, -3.5], [7.0, 7.0])),
-    }
-}
-
-fn panels(phase: f32) -> Vec<PanelImage> {
-    let sheet = |w: usize, h: usize, k: f32| -> Vec<f32> {
-        (0..w * h)
-            .map(|i| (0.5 + 0.5 * ((i as f32) * 0.37 + k + phase).sin()).clamp(0.0, 1.0))
-            .collect()
-    };
-    vec![
-        PanelImage::new("retina", Stage::Output, 16, 16, sheet(16, 16, 0.0)),
-        PanelImage::new("visual", Stage::Output, 16, 16, sheet(16, 16, 1.0)),
-        PanelImage::new("motor", Stage::Activation, 16, 16, sheet(16, 16, 2.0)),
-        PanelImage::new("sender", Stage::Output, 6, 1, sheet(6, 1, 3.0))
-            .with_range(Some([0.0, 1.0])),
-        PanelImage::new("oscillator", Stage::Output, 6, 1, sheet(6, 1, 4.0)),
-    ]
 }
 
 #[test]

@@ -4,6 +4,7 @@
 #![allow(dead_code)]
 
 pub mod cli;
+pub mod scene;
 
 use nsp::engine::gpu::{GpuEngine, GpuOptions};
 use nsp::engine::EngineError;
