@@ -622,37 +622,16 @@ fn nsp_run_on_the_gpu_writes_the_awake_fraction_to_the_manifest() {
     if common::gpu_or_skip(grow(&quiet_model(1e-3, 0.0, false)), Default::default()).is_none() {
         return;
     }
-    let dir = common::cli::scratch("sleeping_run_gpu");
-    let file = dir.join("settle.json");
-    std::fs::write(&file, SETTLE).unwrap();
-    let out = dir.join("out");
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_nsp"))
-        .args([
-            "run",
-            file.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--backend",
-            "gpu",
-            "--no-frames",
-            "--quiet",
-        ])
-        .output()
-        .unwrap();
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
+    let m = common::cli::run_manifest(
+        "sleeping_run_gpu",
+        SETTLE,
+        &["--backend", "gpu", "--no-frames", "--quiet"],
     );
-    let m: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(m["engine"], "gpu", "{}", m["engine"]);
     let v = &m["awake_fraction"]["v"];
     assert_eq!(v["max"], 1.0);
     assert!(v["mean"].as_f64().unwrap() < 0.7, "{v}");
     assert!(v["min"].as_f64().unwrap() < 0.05, "{v}");
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// The model of `nsp_run_writes_the_awake_fraction_to_the_manifest`.

@@ -750,36 +750,19 @@ fn nsp_run_on_the_gpu_runs_subnodes_and_delays() {
     if common::gpu_or_skip(grow(GROWN), Default::default()).is_none() {
         return;
     }
-    let dir = common::cli::scratch("subnodes_gpu_run");
-    std::fs::create_dir_all(&dir).unwrap();
-    let file = dir.join("grown.json");
-    std::fs::write(&file, GROWN).unwrap();
-    let out = dir.join("out");
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_nsp"))
-        .args([
-            "run",
-            file.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
+    let m = common::cli::run_manifest(
+        "subnodes_gpu_run",
+        GROWN,
+        &[
             "--backend",
             "gpu",
             "--cycles",
             "30",
             "--no-frames",
             "--quiet",
-        ])
-        .output()
-        .unwrap();
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
+        ],
     );
-    let m: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(m["engine"], "gpu");
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

@@ -73,3 +73,27 @@ pub fn listing(dir: &Path) -> Vec<(PathBuf, u64)> {
     out.sort();
     out
 }
+
+/// `nsp run` of the model `json` (written to a scratch file) with `args`
+/// after `--out`, asserting exit 0; returns the run's manifest.
+pub fn run_manifest(tag: &str, json: &str, args: &[&str]) -> serde_json::Value {
+    let dir = scratch(tag);
+    let file = dir.join("model.json");
+    std::fs::write(&file, json).unwrap();
+    let out = dir.join("out");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_nsp"))
+        .arg("run")
+        .arg(&file)
+        .arg("--out")
+        .arg(&out)
+        .args(args)
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap()
+}

@@ -348,25 +348,9 @@ fn pipeline(
     let src = shader_sources()
         .into_iter()
         .find(|s| s.0 == name)
-        .map(|s| s.1)
-        .unwrap_or_default();
-    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-        label: Some(name),
-        source: wgpu::ShaderSource::Wgsl(src.into()),
-    });
-    let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-        label: Some(name),
-        bind_group_layouts: layouts,
-        immediate_size: 0,
-    });
-    device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-        label: Some(name),
-        layout: Some(&layout),
-        module: &module,
-        entry_point: Some("main"),
-        compilation_options: Default::default(),
-        cache: None,
-    })
+        .expect("an extras kernel")
+        .1;
+    super::compute_pipeline(device, name, &src, layouts)
 }
 
 impl GpuEngine {

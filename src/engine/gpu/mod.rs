@@ -740,23 +740,7 @@ impl GpuEngine {
         let sources = shader_sources();
         let pipeline = |name: &str, layouts: &[Option<&wgpu::BindGroupLayout>]| {
             let src = &sources.iter().find(|s| s.0 == name).expect("kernel").1;
-            let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some(name),
-                source: wgpu::ShaderSource::Wgsl(src.as_str().into()),
-            });
-            let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some(name),
-                bind_group_layouts: layouts,
-                immediate_size: 0,
-            });
-            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(name),
-                layout: Some(&layout),
-                module: &module,
-                entry_point: Some("main"),
-                compilation_options: Default::default(),
-                cache: None,
-            })
+            compute_pipeline(&device, name, src, layouts)
         };
         let pipelines = Pipelines {
             area: pipeline(
@@ -2247,4 +2231,31 @@ mod tests {
             assert!(e.step(0).is_err());
         }
     }
+}
+
+/// A compute pipeline of one kernel (entry point `main`) from its WGSL
+/// source: what every kernel of the engine is built with.
+pub(crate) fn compute_pipeline(
+    device: &wgpu::Device,
+    name: &str,
+    src: &str,
+    layouts: &[Option<&wgpu::BindGroupLayout>],
+) -> wgpu::ComputePipeline {
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some(name),
+        source: wgpu::ShaderSource::Wgsl(src.into()),
+    });
+    let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some(name),
+        bind_group_layouts: layouts,
+        immediate_size: 0,
+    });
+    device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some(name),
+        layout: Some(&layout),
+        module: &module,
+        entry_point: Some("main"),
+        compilation_options: Default::default(),
+        cache: None,
+    })
 }
