@@ -317,3 +317,35 @@ fn a_wrong_default_or_a_missing_row_in_the_docs_is_caught() {
     let (checked, bad) = compare(&table(&wrong, "## 11. Transmission delays"), &scopes);
     assert_eq!((checked, bad.len()), (0, 1), "{bad:?}");
 }
+
+/// The first column of the stage table in docs/equations.md, backticks
+/// removed.
+fn stage_rows(doc: &str) -> Vec<String> {
+    let start = doc.find("| stage ").expect("the stage table");
+    doc[start..]
+        .lines()
+        .take_while(|l| l.starts_with('|'))
+        .skip(2)
+        .map(|l| {
+            l.trim_matches('|')
+                .split('|')
+                .next()
+                .unwrap_or("")
+                .trim()
+                .trim_matches('`')
+                .to_string()
+        })
+        .collect()
+}
+
+#[test]
+fn the_stage_table_lists_every_stage_in_order() {
+    let names: Vec<String> = nsp::Stage::ALL
+        .iter()
+        .map(|s| s.name().to_string())
+        .collect();
+    assert_eq!(stage_rows(EQUATIONS), names);
+    // A row dropped or two swapped is caught.
+    let swapped = EQUATIONS.replacen("| `depression` |", "| `depressionX` |", 1);
+    assert_ne!(stage_rows(&swapped), names);
+}

@@ -178,6 +178,76 @@ fn set_learning_restart_export_checkpoint() {
 }
 
 #[test]
+fn switches_survive_a_parameter_change_and_reach_the_checkpoint() {
+    let s = start(&["--paused"]);
+    let class = "r2vc.exc";
+    control(
+        s.port,
+        json!({"action": "learning", "class": class, "on": false}),
+    );
+    control(
+        s.port,
+        json!({"action": "cycling", "area": "motor", "on": false}),
+    );
+    control(
+        s.port,
+        json!({"action": "set", "path": "neuron.decay", "value": 0.4}),
+    );
+    let st = state(s.port);
+    let of = |key: &str, list: &str, name: &str| {
+        st[list]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| c["name"] == name)
+            .unwrap()[key]
+            .clone()
+    };
+    assert_eq!(
+        of("learning", "classes", class),
+        false,
+        "a set keeps learning off"
+    );
+    assert_eq!(
+        of("learns", "classes", class),
+        true,
+        "the class keeps its rule"
+    );
+    assert_eq!(
+        of("cycling", "areas", "motor"),
+        false,
+        "a set keeps cycling off"
+    );
+    let r = control(s.port, json!({"action": "checkpoint"}));
+    let dir = std::path::PathBuf::from(r["path"].as_str().unwrap());
+    let header: Value =
+        serde_json::from_slice(&std::fs::read(dir.join("checkpoint.json")).unwrap()).unwrap();
+    let learning = header["switches"]["learning"].as_array().unwrap();
+    let updating = header["switches"]["updating"].as_array().unwrap();
+    let off_classes = learning.iter().filter(|v| **v == false).count();
+    let off_areas = updating.iter().filter(|v| **v == false).count();
+    assert_eq!((off_classes, off_areas), (1, 1), "{}", header["switches"]);
+    // Turned on again, the checkpoint would say so: the switch is the
+    // engine's, not a copy the session keeps.
+    control(
+        s.port,
+        json!({"action": "learning", "class": class, "on": true}),
+    );
+    control(s.port, json!({"action": "step", "cycles": 1}));
+    wait_state(s.port, 20.0, |v| v["cycle"] == 1 && v["running"] == false);
+    let r = control(s.port, json!({"action": "checkpoint"}));
+    let dir = std::path::PathBuf::from(r["path"].as_str().unwrap());
+    let header: Value =
+        serde_json::from_slice(&std::fs::read(dir.join("checkpoint.json")).unwrap()).unwrap();
+    let learning = header["switches"]["learning"].as_array().unwrap();
+    assert!(
+        learning.iter().all(|v| *v == true),
+        "{}",
+        header["switches"]
+    );
+}
+
+#[test]
 fn malformed_oversized_and_foreign_requests_are_refused() {
     let s = start(&["--paused"]);
     let p = s.port;

@@ -306,6 +306,36 @@ fn parameters_from_an_edited_model_without_regrowing() {
     resized.areas[1].size[0] += 1;
     let e = nsp::growth::parameters_for(&model, &resized, &net).unwrap_err();
     assert!(e.to_string().contains("areas[1].size"), "{e}");
+    // What a parameter set cannot carry is refused, not dropped: a
+    // subnode, sleeping, the calibration mode.
+    let with = |path: &str, v: serde_json::Value| model.with_path(path, v).unwrap();
+    let edits = [
+        (
+            "areas.visual.subnodes",
+            serde_json::json!([{"name": "distal"}]),
+            "subnodes",
+        ),
+        (
+            "areas.visual.stable_difference",
+            serde_json::json!(0.001),
+            "stable_difference",
+        ),
+        (
+            "areas.visual.calibration.mode",
+            serde_json::json!("homeostatic"),
+            "calibration.mode",
+        ),
+    ];
+    for (path, v, key) in edits {
+        let e = nsp::growth::parameters_for(&model, &with(path, v), &net).unwrap_err();
+        assert!(e.to_string().contains(key), "{path}: {e}");
+    }
+    // The calibration scales are carried (recalibrated), so they pass.
+    let scaled = with(
+        "areas.visual.calibration.excitatory",
+        serde_json::json!(0.2),
+    );
+    assert!(nsp::growth::parameters_for(&model, &scaled, &net).is_ok());
     // A network without its weights cannot be calibrated again.
     assert!(nsp::growth::parameters_for(&model, &model, &net.without_weights()).is_err());
 }

@@ -7,19 +7,26 @@ use crate::model::Model;
 use crate::network::{AreaParameters, ClassParameters, Network, Parameters};
 use serde_json::Value;
 
-/// The parts of a model that decide the grown links (the seed, the areas'
-/// names, sizes and kinds, every gross-link but its classes' threshold,
-/// priority, gain and learning rule), as JSON for comparison.
+/// The parts of a model that a [`Parameters`] set cannot carry, as JSON
+/// for comparison: the seed, every area but its schedule, its neuron
+/// parameters and its calibration scales (subnodes, sleeping, the
+/// calibration mode and the homeostatic controller's settings stay: the
+/// engine or the simulation take them from the model when they are
+/// built), and every gross-link but its classes' threshold, priority,
+/// gain and learning rule.
 fn topology(model: &Model) -> Value {
     let mut v = serde_json::to_value(model).unwrap_or(Value::Null);
-    let areas: Vec<Value> = v["areas"]
-        .as_array()
-        .map(|a| {
-            a.iter()
-                .map(|a| serde_json::json!({"name": a["name"], "size": a["size"], "kind": a["kind"]}))
-                .collect()
-        })
-        .unwrap_or_default();
+    let mut areas = v["areas"].take();
+    for a in areas.as_array_mut().into_iter().flatten() {
+        if let Some(a) = a.as_object_mut() {
+            a.remove("schedule");
+            a.remove("neuron");
+            if let Some(c) = a.get_mut("calibration").and_then(Value::as_object_mut) {
+                c.remove("excitatory");
+                c.remove("inhibitory");
+            }
+        }
+    }
     if let Some(links) = v["links"].as_array_mut() {
         for l in links {
             if let Some(classes) = l["classes"].as_array_mut() {
@@ -41,9 +48,10 @@ fn topology(model: &Model) -> Value {
 /// [`calibration::calibrate`]) come from `after`; the updating and
 /// learning switches stay as `net` has them.
 ///
-/// Errors, at the first differing key, when the edit changes the topology
-/// (seed, area sizes or kinds, connectivity, borders, growth, initial
-/// weights, classes): that needs [`super::grow`]. Errors too when `net`
+/// Errors, at the first differing key, when the edit changes what a
+/// parameter set cannot carry (seed, area sizes or kinds, subnodes,
+/// sleeping, calibration mode, connectivity, borders, growth, initial
+/// weights, delays, classes): that needs [`super::grow`] and a new engine. Errors too when `net`
 /// holds no weights ([`Network::without_weights`]).
 pub fn parameters_for(
     before: &Model,

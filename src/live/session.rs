@@ -10,7 +10,7 @@ use crate::engine::{self, Backend, EngineError};
 use crate::growth;
 use crate::model::Model;
 use crate::network::Network;
-use crate::record::checkpoint;
+use crate::record::checkpoint::{self, Switches};
 use crate::schedule::Schedule;
 use crate::simulation::{Clamp, Observer, Simulation};
 use crate::state::Stage;
@@ -217,10 +217,6 @@ struct Session {
     /// Cycles still to run of a `step`.
     steps_left: u64,
     watcher: Watcher,
-    /// Classes whose learning is off, with the rule they had.
-    learning_off: BTreeMap<String, crate::model::Learn>,
-    /// Areas whose cycling is off, with the schedule they had.
-    cycling_off: BTreeMap<String, Schedule>,
     /// The last fault of the engine (the run pauses on it).
     error: Option<String>,
     /// Cycles per second, measured over the last half second of running.
@@ -273,8 +269,6 @@ impl Session {
             running,
             steps_left: 0,
             watcher: Watcher::default(),
-            learning_off: BTreeMap::new(),
-            cycling_off: BTreeMap::new(),
             error: None,
             cps: 0.0,
             cps_mark: (Instant::now(), 0),
@@ -357,6 +351,7 @@ impl Session {
     }
 
     fn state_value(&self) -> Value {
+        let switches = self.sim.engine.parameters();
         let clamped = |a: usize| {
             let mut n: Vec<usize> = self
                 .sim
@@ -377,17 +372,18 @@ impl Session {
             .map(|(i, a)| {
                 json!({"name": a.name, "shape": [a.height, a.width],
                        "kind": format!("{:?}", a.kind).to_lowercase(), "clamped": clamped(i),
-                       "cycling": !self.cycling_off.contains_key(&a.name)})
+                       "cycling": switches.areas.get(i).is_some_and(|p| p.updating)})
             })
             .collect();
         let classes: Vec<Value> = self
             .net
             .classes
             .iter()
-            .map(|c| {
-                let learns = c.learn.is_some() || self.learning_off.contains_key(&c.name);
-                json!({"name": c.name, "learns": learns,
-                       "learning": c.learn.is_some(), "synapses": c.csr.nnz()})
+            .enumerate()
+            .map(|(k, c)| {
+                let on = switches.classes.get(k).is_some_and(|p| p.learning);
+                json!({"name": c.name, "learns": c.learn.is_some(),
+                       "learning": c.learn.is_some() && on, "synapses": c.csr.nnz()})
             })
             .collect();
         json!({
@@ -580,79 +576,69 @@ impl Session {
             Control::Restart { seed } => {
                 let mut model = self.model.clone();
                 model.seed = seed.unwrap_or(model.seed.wrapping_add(1));
-                let (net, sim, name) = build(&model, self.backend)?;
+                let switches = Switches::of(&self.sim.engine.parameters());
+                let (net, mut sim, name) = build(&model, self.backend)?;
+                apply_switches(&mut sim, &switches).map_err(engine_fault)?;
                 self.model = model;
                 self.net = net;
                 self.sim = sim;
                 self.engine_name = name;
-                // The model keeps every change (and the toggles) made.
+                // The model keeps every change made, the switches stay.
                 self.watcher.watches.clear();
                 self.sim.clamps.clear();
                 self.steps_left = 0;
                 self.error = None;
             }
-            Control::Export => return Ok(json!({"ok": true, "model": self.model.to_value()})),
+            Control::Export => {
+                return Ok(json!({"ok": true, "model": self.model_as_running().to_value()}))
+            }
         }
         Ok(json!({"ok": true, "cycle": self.sim.cycle}))
     }
 
-    /// Learning of a class off (its rule kept aside) or back on.
+    /// Learning of a class off or back on: the run-time switch of
+    /// equations.md section 8 (its weights hold while it is off).
     fn learning(&mut self, class: &str, on: bool) -> Result<(), ApiError> {
-        let Some(c) = self.net.classes.iter().find(|c| c.name == class) else {
+        let Some(k) = self.net.classes.iter().position(|c| c.name == class) else {
             let names: Vec<_> = self.net.classes.iter().map(|c| c.name.as_str()).collect();
             return Err(bad(format!(
                 "no link class named \"{class}\" (classes: {})",
                 names.join(", ")
             )));
         };
-        let (link, k) = (c.link, c.class);
-        let mut model = self.model.clone();
-        let slot = &mut model.links[link].classes[k].learn;
-        if on {
-            match self.learning_off.get(class) {
-                Some(rule) => *slot = Some(rule.clone()),
-                None if slot.is_some() => return Ok(()),
-                None => {
-                    return Err(bad(format!(
-                        "class {class} has no learning rule to turn on"
-                    )))
-                }
-            }
-        } else {
-            match slot.take() {
-                Some(rule) => {
-                    self.rebuild(model)?;
-                    self.learning_off.insert(class.to_string(), rule);
-                    return Ok(());
-                }
-                None => return Ok(()),
-            }
+        if on && self.net.classes[k].learn.is_none() {
+            return Err(bad(format!(
+                "class {class} has no learning rule to turn on"
+            )));
         }
-        self.rebuild(model)?;
-        self.learning_off.remove(class);
-        Ok(())
+        self.sim.set_learning(k, on).map_err(engine_fault)
     }
 
-    /// Cycling (the sa-cycle's node updates) of an area off or back on.
-    /// Off, the area's schedule starts at [`NEVER`] (its own rule is kept
-    /// aside): its nodes keep their stages until it is turned on again.
+    /// Cycling (the sa-cycle's node updates) of an area off or back on:
+    /// the `updating` switch; off, its nodes keep their stages and its
+    /// output still feeds its links.
     fn cycling(&mut self, area: &str, on: bool) -> Result<(), ApiError> {
         let a = self.area(area)?;
+        self.sim.set_updating(a, on).map_err(engine_fault)
+    }
+
+    /// The model with the switches written into it (a class that does not
+    /// learn has no rule, an area that does not cycle never fires): what
+    /// runs now, as a model file.
+    fn model_as_running(&self) -> Model {
+        let p = self.sim.engine.parameters();
         let mut model = self.model.clone();
-        let slot = &mut model.areas[a].schedule;
-        match (on, self.cycling_off.get(area)) {
-            (true, Some(own)) => *slot = *own,
-            (false, None) => {
-                let own = std::mem::replace(slot, Schedule::new(NEVER, 1, None));
-                self.rebuild(model)?;
-                self.cycling_off.insert(area.to_string(), own);
-                return Ok(());
+        for (c, cp) in self.net.classes.iter().zip(&p.classes) {
+            if !cp.learning {
+                model.links[c.link].classes[c.class].learn = None;
             }
-            _ => return Ok(()), // already so
         }
-        self.rebuild(model)?;
-        self.cycling_off.remove(area);
-        Ok(())
+        for (a, ap) in model.areas.iter_mut().zip(&p.areas) {
+            if !ap.updating {
+                a.schedule = Schedule::new(NEVER, 1, None);
+            }
+        }
+        model
     }
 
     /// Carries on with an edited model from the current state: the model
@@ -667,6 +653,7 @@ impl Session {
             ));
         }
         let state = self.sim.engine.state().map_err(engine_fault)?;
+        let switches = Switches::of(&self.sim.engine.parameters());
         let (mut engine, _) = engine::select(self.backend, net.clone()).map_err(engine_fault)?;
         engine.set_state(&state).map_err(engine_fault)?;
         let mut world = World::new(&model);
@@ -678,6 +665,7 @@ impl Session {
         })?;
         self.engine_name = format!("{} ({})", engine.kind(), engine.device_name());
         self.sim.engine = engine;
+        apply_switches(&mut self.sim, &switches).map_err(engine_fault)?;
         self.sim.world = world;
         self.model = model;
         self.net = net;
@@ -688,15 +676,31 @@ impl Session {
         let state = self.sim.engine.state().map_err(engine_fault)?;
         let cycle = self.sim.cycle;
         let parent = self.out.join("checkpoints");
-        let dir = checkpoint::write(
+        let switches = Switches::of(&self.sim.engine.parameters());
+        let dir = checkpoint::write_switched(
             &parent,
             &self.model,
             &self.net,
             (cycle, cycle.max(self.model.cycles)),
             &state,
             &self.sim.world.state(),
+            &switches,
         )
         .map_err(|e| ApiError::new(409, e.to_string()))?;
         Ok(json!({"ok": true, "cycle": cycle, "path": dir.display().to_string()}))
     }
+}
+
+/// Sets the `updating` and `learning` switches of `sim`'s engine to
+/// `switches` (the scales are left as the engine has them), in one
+/// parameter change.
+fn apply_switches(sim: &mut Simulation, switches: &Switches) -> Result<(), EngineError> {
+    let mut p = sim.engine.parameters();
+    for (a, &on) in p.areas.iter_mut().zip(&switches.updating) {
+        a.updating = on;
+    }
+    for (c, &on) in p.classes.iter_mut().zip(&switches.learning) {
+        c.learning = on;
+    }
+    sim.engine.set_parameters(&p)
 }
