@@ -4,10 +4,132 @@
 
 use crate::model::NeuronParams;
 
-/// `sigma(x; theta, eps) = 1 / (1 + exp((theta - x) / eps))`.
+/// `sigma(x; theta, eps) = 1 / (1 + exp((theta - x) / eps))`, with
+/// [`expf`] as the exponential.
 #[inline]
 pub fn sigmoid(x: f32, theta: f32, eps: f32) -> f32 {
-    1.0 / (1.0 + ((theta - x) / eps).exp())
+    1.0 / (1.0 + expf((theta - x) / eps))
+}
+
+/// `2^(i/32)` as f64 bits, minus `i << 47` (the exponent bits that
+/// [`expf`] adds back from `k`): glibc's `__exp2f_data.tab`
+/// (sysdeps/ieee754/flt-32/e_exp2f_data.c).
+pub const EXPF_TABLE: [u64; 32] = [
+    0x3ff0000000000000,
+    0x3fefd9b0d3158574,
+    0x3fefb5586cf9890f,
+    0x3fef9301d0125b51,
+    0x3fef72b83c7d517b,
+    0x3fef54873168b9aa,
+    0x3fef387a6e756238,
+    0x3fef1e9df51fdee1,
+    0x3fef06fe0a31b715,
+    0x3feef1a7373aa9cb,
+    0x3feedea64c123422,
+    0x3feece086061892d,
+    0x3feebfdad5362a27,
+    0x3feeb42b569d4f82,
+    0x3feeab07dd485429,
+    0x3feea47eb03a5585,
+    0x3feea09e667f3bcd,
+    0x3fee9f75e8ec5f74,
+    0x3feea11473eb0187,
+    0x3feea589994cce13,
+    0x3feeace5422aa0db,
+    0x3feeb737b0cdc5e5,
+    0x3feec49182a3f090,
+    0x3feed503b23e255d,
+    0x3feee89f995ad3ad,
+    0x3feeff76f2fb5e47,
+    0x3fef199bdd85529c,
+    0x3fef3720dcef9069,
+    0x3fef5818dcfba487,
+    0x3fef7c97337b9b5f,
+    0x3fefa4afa2a490da,
+    0x3fefd0765b6e4540,
+];
+
+/// `32 / ln 2` (glibc's `invln2_scaled`).
+pub const EXPF_INVLN2_SCALED: f64 = f64::from_bits(0x3ff71547652b82fe) * 32.0;
+/// `1.5 * 2^52`: adding it rounds to an integer in the low mantissa bits
+/// (glibc's `shift`).
+pub const EXPF_SHIFT: f64 = f64::from_bits(0x4338000000000000);
+/// The cubic of `2^(r/32)`, highest power first (glibc's `poly_scaled`).
+pub const EXPF_POLY: [f64; 3] = [
+    f64::from_bits(0x3fac6af84b912394) / (32.0 * 32.0 * 32.0),
+    f64::from_bits(0x3fcebfce50fac4f3) / (32.0 * 32.0),
+    f64::from_bits(0x3fe62e42ff0c52d6) / 32.0,
+];
+/// Where [`expf`]'s fast path ends: inputs whose top 12 bits (sign off)
+/// are at least those of 88.0 (|x| >= 88, infinities, NaN).
+pub const EXPF_ABSTOP_SPECIAL: u32 = 0x42b;
+
+/// `e^x` in single precision: glibc's `expf` (sysdeps/ieee754/flt-32/e_expf.c,
+/// the x86-64 `__expf_fma` build, where the compiler fuses the four
+/// multiply-adds written as [`f64::mul_add`] here), bit for bit on every
+/// input (checked against the platform's `f32::exp` on all 2^32 inputs:
+/// benches/expf_exhaustive.rs). Every engine takes its exponential from
+/// here, so results do not depend on which libm a machine has; the
+/// vector twins in `engine/parallel/x86.rs` must equal this function.
+#[inline]
+pub fn expf(x: f32) -> f32 {
+    let abstop = (x.to_bits() >> 20) & 0x7ff;
+    if abstop >= EXPF_ABSTOP_SPECIAL {
+        return expf_special(x);
+    }
+    expf_core(x)
+}
+
+/// The table path of [`expf`] for `|x| < 88`: `x 32/ln2 = k + r`, `e^x =
+/// 2^(k/32) 2^(r/32)`, the table giving `2^((k mod 32)/32)` and the
+/// exponent bits `k / 32`, the cubic `2^(r/32)`.
+#[inline(always)]
+pub fn expf_core(x: f32) -> f32 {
+    expf_with(x, &EXPF_POLY)
+}
+
+/// [`expf_core`] with the cubic's coefficients given (the tests show that
+/// the comparisons catch a wrong one).
+#[inline(always)]
+fn expf_with(x: f32, poly: &[f64; 3]) -> f32 {
+    let xd = x as f64;
+    let kd = EXPF_INVLN2_SCALED.mul_add(xd, EXPF_SHIFT);
+    let ki = kd.to_bits();
+    let kd = kd - EXPF_SHIFT;
+    let r = EXPF_INVLN2_SCALED.mul_add(xd, -kd);
+    let t = EXPF_TABLE[(ki % 32) as usize].wrapping_add(ki << 47);
+    let s = f64::from_bits(t);
+    let z = poly[0].mul_add(r, poly[1]);
+    let r2 = r * r;
+    let y = poly[2].mul_add(r, 1.0);
+    let y = z.mul_add(r2, y);
+    (y * s) as f32
+}
+
+/// [`expf`] for `|x| >= 88`, infinities and NaN: glibc's special cases
+/// (its overflow and underflow results are `+inf`, `+0` and the smallest
+/// subnormal, as its `__math_oflowf`, `__math_uflowf` and
+/// `__math_may_uflowf` round them).
+#[cold]
+#[inline(never)]
+pub fn expf_special(x: f32) -> f32 {
+    let abstop = (x.to_bits() >> 20) & 0x7ff;
+    if x.to_bits() == f32::NEG_INFINITY.to_bits() {
+        return 0.0;
+    }
+    if abstop >= 0x7f8 {
+        return x + x;
+    }
+    if x > f32::from_bits(0x42b17217) {
+        return f32::INFINITY; // x > ln(2^128)
+    }
+    if x < f32::from_bits(0xc2cff1b4) {
+        return 0.0; // x < ln(2^-150)
+    }
+    if x < f32::from_bits(0xc2ce8ecf) {
+        return f32::from_bits(1); // x < ln(2^-149)
+    }
+    expf_core(x)
 }
 
 /// One class' input to a node: `c * (o - theta)` if `o > theta`, else 0.
@@ -100,28 +222,41 @@ pub struct NodeBlockNext<const L: usize> {
 
 /// [`update_node`] for `L` nodes at once: per lane the same operations in
 /// the same order, written as loops over the lanes so that the compiler can
-/// vectorise all but the `exp` calls (which stay the platform's `f32::exp`,
-/// as in [`update_node`]). The one operation whose result [`update_node`]
-/// leaves to the compiler, `max(x, 0.0)` for `x = -0.0`, is avoided: a
-/// block holding such an `x` gives `None`, and the caller updates its
-/// nodes one by one with [`update_node`]. The multi-core engine's node
-/// pass is this function (tests/parallel.rs holds it to the reference bit
-/// for bit).
-// Lane loops index several arrays alike: the form the vectoriser takes.
-#[allow(clippy::needless_range_loop)]
+/// vectorise them, with [`expf`] lane by lane as the exponential (see
+/// [`update_node_block_with`] for a vector one). The one operation whose
+/// result [`update_node`] leaves to the compiler, `max(x, 0.0)` for
+/// `x = -0.0`, is avoided: a block holding such an `x` gives `None`, and
+/// the caller updates its nodes one by one with [`update_node`].
 #[inline(always)]
 pub fn update_node_block<const L: usize>(
     p: &NeuronParams,
     b: &NodeBlock<L>,
+) -> Option<NodeBlockNext<L>> {
+    update_node_block_with(p, b, |e: &mut [f32; L]| {
+        for x in e.iter_mut() {
+            *x = expf(*x);
+        }
+    })
+}
+
+/// [`update_node_block`] with `exp` as the exponential of a block: `exp`
+/// must replace each lane `x` by [`expf`]`(x)`, bit for bit (the multi-core
+/// engine's AVX-512 and AVX2 node kernels pass their vector twins of
+/// [`expf`]; tests/parallel.rs holds them to the reference bit for bit).
+// Lane loops index several arrays alike: the form the vectoriser takes.
+#[allow(clippy::needless_range_loop)]
+#[inline(always)]
+pub fn update_node_block_with<const L: usize>(
+    p: &NeuronParams,
+    b: &NodeBlock<L>,
+    exp: impl Fn(&mut [f32; L]),
 ) -> Option<NodeBlockNext<L>> {
     // 2. Gate: sigmoid(I; theta_I, eps_I) = 1 / (1 + exp((theta_I - I) / eps_I)).
     let mut e = [0.0f32; L];
     for k in 0..L {
         e[k] = (p.theta_inhibition - b.inhibition[k]) / p.eps_inhibition;
     }
-    for x in e.iter_mut() {
-        *x = x.exp();
-    }
+    exp(&mut e);
     let mut gate = [0.0f32; L];
     for k in 0..L {
         gate[k] = 1.0 / (1.0 + e[k]);
@@ -167,9 +302,7 @@ pub fn update_node_block<const L: usize>(
     for k in 0..L {
         e[k] = (p.theta_output - s[k]) / p.eps_output;
     }
-    for x in e.iter_mut() {
-        *x = x.exp();
-    }
+    exp(&mut e);
     let mut o = [0.0f32; L];
     let mut avg = [0.0f32; L];
     let lambda = p.average_damping;
@@ -337,6 +470,109 @@ pub fn standard_normal(seed: u64, cycle: u64, area: u32, node: u32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Inputs `i * step` (as bits, wrapping) for `i` in `0..n` on which `f`
+    /// and the platform's `f32::exp` differ by their bits, counted over
+    /// `threads` threads.
+    pub(crate) fn expf_mismatches(
+        f: &(dyn Fn(f32) -> f32 + Sync),
+        n: u64,
+        step: u32,
+        threads: u64,
+    ) -> u64 {
+        std::thread::scope(|s| {
+            let parts: Vec<_> = (0..threads)
+                .map(|p| {
+                    s.spawn(move || {
+                        let (a, b) = (n * p / threads, n * (p + 1) / threads);
+                        (a..b)
+                            .filter(|&i| {
+                                let x = f32::from_bits((i as u32).wrapping_mul(step));
+                                f(x).to_bits() != x.exp().to_bits()
+                            })
+                            .count() as u64
+                    })
+                })
+                .collect();
+            parts.into_iter().map(|h| h.join().unwrap()).sum()
+        })
+    }
+
+    /// The specials and the edges of the fast path, exactly.
+    const EXPF_SPECIALS: [u32; 16] = [
+        0x7f80_0000, // +inf
+        0xff80_0000, // -inf
+        0x7fc0_0000, // NaN
+        0xffc0_0001, // NaN, negative, payload
+        0x7f80_0001, // signalling NaN
+        0x0000_0000,
+        0x8000_0000,
+        0x0000_0001, // smallest subnormal
+        0x42b0_0000, // 88.0: the first special
+        0x42af_ffff, // just below
+        0x42b1_7217, // ln(2^128): largest finite result
+        0x42b1_7218, // overflows
+        0xc2cf_f1b4, // ln(2^-150)
+        0xc2cf_f1b5,
+        0xc2ce_8ecf, // ln(2^-149)
+        0xc2ce_8ed0,
+    ];
+
+    #[test]
+    fn expf_is_glibcs_on_spread_inputs_and_specials() {
+        // 4M inputs spread over every exponent and sign (an odd step visits
+        // 4M distinct bit patterns), every special, and every float in
+        // the range the sigmoids see most, [-16, 16] at 2^-12.
+        assert_eq!(expf_mismatches(&expf, 1 << 22, 0x0000_0403, 2), 0);
+        assert_eq!(expf_mismatches(&expf, 1 << 22, 0x9e37_79b9, 2), 0);
+        for b in EXPF_SPECIALS {
+            let x = f32::from_bits(b);
+            assert_eq!(expf(x).to_bits(), x.exp().to_bits(), "{b:#x}");
+        }
+        for i in -65536..=65536 {
+            let x = i as f32 / 4096.0;
+            assert_eq!(expf(x).to_bits(), x.exp().to_bits(), "{x}");
+        }
+    }
+
+    #[test]
+    fn expf_comparison_catches_a_wrong_coefficient() {
+        // The cubic's linear coefficient written as an f32 (relatively
+        // 1e-8 off), a plausible slip: the spread comparison must see it.
+        // (One f64 ulp off changes none of these 4M results: the final
+        // rounding to f32 hides it.)
+        let mut poly = EXPF_POLY;
+        poly[2] = poly[2] as f32 as f64;
+        let wrong = move |x: f32| {
+            if (x.to_bits() >> 20) & 0x7ff >= EXPF_ABSTOP_SPECIAL {
+                expf_special(x)
+            } else {
+                expf_with(x, &poly)
+            }
+        };
+        assert!(expf_mismatches(&wrong, 1 << 22, 0x9e37_79b9, 2) > 0);
+        // A wrong special case too: -inf must give +0.
+        let wrong_inf = |x: f32| {
+            if x == f32::NEG_INFINITY {
+                -0.0
+            } else {
+                expf(x)
+            }
+        };
+        assert!(EXPF_SPECIALS
+            .iter()
+            .any(|&b| wrong_inf(f32::from_bits(b)).to_bits() != f32::from_bits(b).exp().to_bits()));
+    }
+
+    /// Every one of the 2^32 inputs, on 2 threads (about a minute in
+    /// release): `cargo test --release --lib expf_every_input -- --ignored`.
+    #[test]
+    #[ignore]
+    fn expf_every_input() {
+        let bad = expf_mismatches(&expf, 1 << 32, 1, 2);
+        println!("expf: {bad} of 2^32 inputs differ from f32::exp");
+        assert_eq!(bad, 0);
+    }
 
     #[test]
     fn output_sigmoid_matches_the_thesis_trace() {

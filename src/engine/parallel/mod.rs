@@ -114,7 +114,8 @@ pub enum Kernel {
     Auto,
     /// Portable Rust.
     Scalar,
-    /// x86-64 AVX2 gathers, 8 rows (input) or 8 links (learning) at once.
+    /// x86-64 AVX2 (with FMA) gathers, 8 rows (input) or 8 links
+    /// (learning) at once.
     Avx2,
     /// x86-64 AVX-512F gathers, 16 at once.
     Avx512,
@@ -126,7 +127,10 @@ impl Kernel {
         match self {
             Kernel::Auto | Kernel::Scalar => true,
             #[cfg(target_arch = "x86_64")]
-            Kernel::Avx2 => std::is_x86_feature_detected!("avx2"),
+            // The node kernel's exponential fuses its multiply-adds.
+            Kernel::Avx2 => {
+                std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
+            }
             #[cfg(target_arch = "x86_64")]
             Kernel::Avx512 => std::is_x86_feature_detected!("avx512f"),
             #[cfg(not(target_arch = "x86_64"))]

@@ -164,14 +164,22 @@ pub(super) unsafe fn update_one_by_one(
 /// Nodes per block of [`update_block`].
 pub(super) const NODE_LANES: usize = 16;
 
-/// [`equations::update_node_block`] for the [`NODE_LANES`] nodes from `i`:
+/// [`equations::update_node_block_with`] for the [`NODE_LANES`] nodes from
+/// `i`, `exp` its exponential (a vector twin of [`equations::expf`]):
 /// loads their stages, updates them, stores them; a block the block update
 /// declines (a `-0.0` to rectify) is redone node by node.
 ///
 /// # Safety
 /// As for [`update_nodes`], for nodes `i..i + NODE_LANES`.
 #[inline(always)]
-pub(super) unsafe fn update_block(net: &Network, a: usize, p: &AreaPtrs, i: usize, t: u64) {
+pub(super) unsafe fn update_block(
+    net: &Network,
+    a: usize,
+    p: &AreaPtrs,
+    i: usize,
+    t: u64,
+    exp: impl Fn(&mut [f32; NODE_LANES]),
+) {
     const L: usize = NODE_LANES;
     let np = &net.areas[a].neuron;
     let ld = |q: *mut f32| -> [f32; L] { std::ptr::read_unaligned(q.add(i) as *const [f32; L]) };
@@ -190,7 +198,7 @@ pub(super) unsafe fn update_block(net: &Network, a: usize, p: &AreaPtrs, i: usiz
         average: ld(p.average),
         refractory: std::ptr::read_unaligned(p.refractory.add(i) as *const [u32; L]),
     };
-    let Some(next) = equations::update_node_block(np, &block) else {
+    let Some(next) = equations::update_node_block_with(np, &block, exp) else {
         update_one_by_one(net, a, p, i, i + L, t);
         return;
     };

@@ -5,7 +5,9 @@
 //! `+0.0` or stores nothing.
 
 use super::*;
-use crate::equations::LearnParams;
+use crate::equations::{
+    self, LearnParams, EXPF_ABSTOP_SPECIAL, EXPF_INVLN2_SCALED, EXPF_POLY, EXPF_SHIFT, EXPF_TABLE,
+};
 use std::arch::x86_64::*;
 
 /// How far ahead of the group being summed the input kernels prefetch
@@ -403,8 +405,8 @@ pub(super) unsafe fn learn_avx2(
     nan != 0
 }
 
-/// [`update_block`] over whole blocks of `r0..r1` with AVX-512; returns the
-/// first node not done.
+/// [`update_block`] over whole blocks of `r0..r1` with AVX-512 (the
+/// exponentials by [`expf_avx512`]); returns the first node not done.
 ///
 /// # Safety
 /// As for [`update_nodes`]; AVX-512F must be present.
@@ -420,18 +422,19 @@ pub(super) unsafe fn update_blocks_avx512(
 ) -> usize {
     let mut i = r0;
     while i + NODE_LANES <= r1 {
-        update_block(net, a, p, i, t);
+        update_block(net, a, p, i, t, |e| expf_avx512(e));
         i += NODE_LANES;
     }
     i
 }
 
-/// [`update_blocks_avx512`] with AVX2.
+/// [`update_blocks_avx512`] with AVX2 and FMA (the exponentials by
+/// [`expf_avx2`]).
 ///
 /// # Safety
-/// As for [`update_nodes`]; AVX2 must be present.
+/// As for [`update_nodes`]; AVX2 and FMA must be present.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 pub(super) unsafe fn update_blocks_avx2(
     net: &Network,
     a: usize,
@@ -442,8 +445,108 @@ pub(super) unsafe fn update_blocks_avx2(
 ) -> usize {
     let mut i = r0;
     while i + NODE_LANES <= r1 {
-        update_block(net, a, p, i, t);
+        update_block(net, a, p, i, t, |e| expf_avx2(e));
         i += NODE_LANES;
     }
     i
+}
+
+/// The lanes of a block whose input takes [`equations::expf`]'s special
+/// path (|x| >= 88, infinities, NaN) get it from there: the vector table
+/// paths below are only the fast path.
+#[inline(always)]
+fn expf_specials(x: &[f32; NODE_LANES], e: &mut [f32; NODE_LANES]) {
+    let special = x.iter().fold(false, |s, v| {
+        s | ((v.to_bits() >> 20) & 0x7ff >= EXPF_ABSTOP_SPECIAL)
+    });
+    if special {
+        for (v, y) in x.iter().zip(e.iter_mut()) {
+            if (v.to_bits() >> 20) & 0x7ff >= EXPF_ABSTOP_SPECIAL {
+                *y = equations::expf_special(*v);
+            }
+        }
+    }
+}
+
+/// Each lane `x` replaced by [`equations::expf`]`(x)`, bit for bit: its
+/// table path, operation for operation, 8 lanes of f64 at a time (the same
+/// fused multiply-adds, the table lookup as two two-register permutes and
+/// a blend), then its special cases lane by lane.
+///
+/// # Safety
+/// AVX-512F must be present.
+#[target_feature(enable = "avx512f")]
+#[inline]
+pub(super) unsafe fn expf_avx512(e: &mut [f32; NODE_LANES]) {
+    let x = *e;
+    let tab = EXPF_TABLE.as_ptr() as *const __m512i;
+    let (t0, t1) = (_mm512_loadu_si512(tab), _mm512_loadu_si512(tab.add(1)));
+    let (t2, t3) = (
+        _mm512_loadu_si512(tab.add(2)),
+        _mm512_loadu_si512(tab.add(3)),
+    );
+    let inv = _mm512_set1_pd(EXPF_INVLN2_SCALED);
+    let shift = _mm512_set1_pd(EXPF_SHIFT);
+    let c = EXPF_POLY.map(|v| _mm512_set1_pd(v));
+    let one = _mm512_set1_pd(1.0);
+    let half = |x8: __m256| -> __m256 {
+        let xd = _mm512_cvtps_pd(x8);
+        let kd = _mm512_fmadd_pd(inv, xd, shift);
+        let ki = _mm512_castpd_si512(kd);
+        let kd = _mm512_sub_pd(kd, shift);
+        // inv xd - kd in one rounding: expf's fma(inv, xd, -kd).
+        let r = _mm512_fmsub_pd(inv, xd, kd);
+        // T[ki % 32]: entries 0-15 and 16-31 by the low 4 bits, bit 4
+        // choosing between them.
+        let lo = _mm512_permutex2var_epi64(t0, ki, t1);
+        let hi = _mm512_permutex2var_epi64(t2, ki, t3);
+        let upper = _mm512_test_epi64_mask(ki, _mm512_set1_epi64(16));
+        let t = _mm512_mask_blend_epi64(upper, lo, hi);
+        let s = _mm512_castsi512_pd(_mm512_add_epi64(t, _mm512_slli_epi64::<47>(ki)));
+        let z = _mm512_fmadd_pd(c[0], r, c[1]);
+        let r2 = _mm512_mul_pd(r, r);
+        let y = _mm512_fmadd_pd(c[2], r, one);
+        let y = _mm512_fmadd_pd(z, r2, y);
+        _mm512_cvtpd_ps(_mm512_mul_pd(y, s))
+    };
+    let lo = half(_mm256_loadu_ps(x.as_ptr()));
+    let hi = half(_mm256_loadu_ps(x.as_ptr().add(8)));
+    _mm256_storeu_ps(e.as_mut_ptr(), lo);
+    _mm256_storeu_ps(e.as_mut_ptr().add(8), hi);
+    expf_specials(&x, e);
+}
+
+/// [`expf_avx512`] with AVX2 and FMA: 4 lanes of f64 at a time, the table
+/// lookup as a gather.
+///
+/// # Safety
+/// AVX2 and FMA must be present.
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+pub(super) unsafe fn expf_avx2(e: &mut [f32; NODE_LANES]) {
+    let x = *e;
+    let tab = EXPF_TABLE.as_ptr() as *const i64;
+    let inv = _mm256_set1_pd(EXPF_INVLN2_SCALED);
+    let shift = _mm256_set1_pd(EXPF_SHIFT);
+    let c = EXPF_POLY.map(|v| _mm256_set1_pd(v));
+    let one = _mm256_set1_pd(1.0);
+    let low5 = _mm256_set1_epi64x(31);
+    for q in 0..NODE_LANES / 4 {
+        let xd = _mm256_cvtps_pd(_mm_loadu_ps(x.as_ptr().add(4 * q)));
+        let kd = _mm256_fmadd_pd(inv, xd, shift);
+        let ki = _mm256_castpd_si256(kd);
+        let kd = _mm256_sub_pd(kd, shift);
+        let r = _mm256_fmsub_pd(inv, xd, kd);
+        let t = _mm256_i64gather_epi64::<8>(tab, _mm256_and_si256(ki, low5));
+        let s = _mm256_castsi256_pd(_mm256_add_epi64(t, _mm256_slli_epi64::<47>(ki)));
+        let z = _mm256_fmadd_pd(c[0], r, c[1]);
+        let r2 = _mm256_mul_pd(r, r);
+        let y = _mm256_fmadd_pd(c[2], r, one);
+        let y = _mm256_fmadd_pd(z, r2, y);
+        _mm_storeu_ps(
+            e.as_mut_ptr().add(4 * q),
+            _mm256_cvtpd_ps(_mm256_mul_pd(y, s)),
+        );
+    }
+    expf_specials(&x, e);
 }
