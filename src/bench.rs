@@ -153,10 +153,20 @@ pub struct Traffic {
     pub synapse_updates: usize,
 }
 
+/// [`traffic_with`] with 4-byte columns (the network's CSR, as the GPU
+/// engine reads it).
+pub fn traffic(net: &Network, t: u64) -> Traffic {
+    traffic_with(net, t, &|_| 4)
+}
+
 /// Bytes a cycle of the equations has to move through memory at least, and
-/// its link updates, at cycle `t`:
+/// its link updates, at cycle `t`, with `col_bytes(k)` the bytes of one of
+/// class `k`'s column indices as the engine reads them (4, or 2 where the
+/// multi-core engine keeps 16-bit columns:
+/// [`crate::engine::parallel::column_bytes`]):
 /// - every class into an area updated at `t`: its columns and weights
-///   (8 bytes a link) and row pointers (4 bytes a row), read once;
+///   (`col_bytes + 4` bytes a link) and row pointers (4 bytes a row), read
+///   once;
 /// - every learning class learning at `t`: 4 bytes a link written (and its
 ///   columns, weights and row pointers read, unless the input pass of the
 ///   same cycle already counted them: an engine can learn a row while its
@@ -164,7 +174,7 @@ pub struct Traffic {
 /// - every updated node: its previous activation, depression, average and
 ///   counter read (16 bytes) and its seven stages written (28 bytes);
 /// - every source area read at `t`: its outputs, 4 bytes a node, once.
-pub fn traffic(net: &Network, t: u64) -> Traffic {
+pub fn traffic_with(net: &Network, t: u64, col_bytes: &dyn Fn(usize) -> usize) -> Traffic {
     let fires: Vec<bool> = net
         .areas
         .iter()
@@ -173,8 +183,8 @@ pub fn traffic(net: &Network, t: u64) -> Traffic {
     let mut bytes = 0;
     let mut updates = 0;
     let mut source_read = vec![false; net.areas.len()];
-    for c in &net.classes {
-        let csr_bytes = 8 * c.csr.nnz() + 4 * (c.csr.rows + 1);
+    for (k, c) in net.classes.iter().enumerate() {
+        let csr_bytes = (col_bytes(k) + 4) * c.csr.nnz() + 4 * (c.csr.rows + 1);
         if fires[c.to] {
             bytes += csr_bytes;
             updates += c.csr.nnz();
@@ -203,12 +213,36 @@ pub fn traffic(net: &Network, t: u64) -> Traffic {
     }
 }
 
+/// The mean bytes and link updates a cycle of the timed cycles of `opts`
+/// on the multi-core CPU engine (`cpu`, which reads 16-bit columns where
+/// it can) or the GPU engine (the network's 32-bit columns).
+fn engine_traffic(net: &Network, cpu: bool, opts: &BenchOptions) -> (f64, f64) {
+    let col_bytes = |k: usize| {
+        if cpu {
+            crate::engine::parallel::column_bytes(net, k)
+        } else {
+            4
+        }
+    };
+    mean_traffic_with(net, opts.warmup, opts.warmup + opts.cycles, &col_bytes)
+}
+
 /// The mean [`traffic`] over cycles `from..to`.
 pub fn mean_traffic(net: &Network, from: u64, to: u64) -> (f64, f64) {
+    mean_traffic_with(net, from, to, &|_| 4)
+}
+
+/// The mean [`traffic_with`] over cycles `from..to`.
+pub fn mean_traffic_with(
+    net: &Network,
+    from: u64,
+    to: u64,
+    col_bytes: &dyn Fn(usize) -> usize,
+) -> (f64, f64) {
     let n = to.saturating_sub(from).max(1) as f64;
     let (mut b, mut u) = (0.0, 0.0);
     for t in from..to {
-        let x = traffic(net, t);
+        let x = traffic_with(net, t, col_bytes);
         b += x.bytes as f64;
         u += x.synapse_updates as f64;
     }
@@ -389,7 +423,6 @@ pub fn run(opts: &BenchOptions) -> Result<Vec<BenchRow>, BenchError> {
         let net = growth::grow(&model).map_err(|e| input(&e))?;
         let growth_s = t0.elapsed().as_secs_f64();
         let inputs = bench_inputs(&model, &net);
-        let (bytes, updates) = mean_traffic(&net, opts.warmup, opts.warmup + opts.cycles);
         let has_world = model.world.arm.is_some()
             || model.world.eye.is_some()
             || !model.world.oscillators.is_empty()
@@ -415,6 +448,7 @@ pub fn run(opts: &BenchOptions) -> Result<Vec<BenchRow>, BenchError> {
             let fault = |e: EngineError| {
                 BenchError::Engine(format!("{} on {}: {e}", model.name, backend_name(backend)))
             };
+            let (bytes, updates) = engine_traffic(&net, engine.kind() == "cpu", opts);
             for (a, v) in &inputs {
                 engine.set_output(*a, v).map_err(fault)?;
             }
@@ -630,8 +664,8 @@ pub fn run_batch(opts: &BenchOptions, b: usize) -> Result<Vec<BenchRow>, BenchEr
         let net = growth::grow(&model).map_err(|e| input(&e))?;
         let growth_s = t0.elapsed().as_secs_f64();
         let inputs = bench_inputs(&model, &net);
-        let (bytes, updates) = mean_traffic(&net, opts.warmup, opts.warmup + opts.cycles);
         let row = |instances: usize, engine: &str, adapter: String, s: f64, probe: (f64, &str)| {
+            let (bytes, updates) = engine_traffic(&net, engine == "cpu", opts);
             BenchRow {
                 model: format!("{} x{instances}", model.name),
                 engine: engine.into(),

@@ -100,6 +100,20 @@ fn traffic_counts_what_a_cycle_must_move() {
 }
 
 #[test]
+fn traffic_counts_the_column_bytes_an_engine_reads() {
+    let net = tiny();
+    // t = 0 with 2-byte columns for class 0 (in2a, 5 links) only: 2 bytes
+    // less for each of its links, read once (input and learning share it).
+    let wide = bench::traffic(&net, 0).bytes;
+    let narrow = bench::traffic_with(&net, 0, &|k| if k == 0 { 2 } else { 4 }).bytes;
+    assert_eq!(wide - narrow, 2 * 5);
+    // A wrong count is seen: every class narrow is 2 bytes a link less.
+    let all = bench::traffic_with(&net, 0, &|_| 2).bytes;
+    assert_eq!(wide - all, 2 * (5 + 2));
+    assert_ne!(all, narrow);
+}
+
+#[test]
 fn copy_probe_measures_something() {
     let gbs = bench::copy_probe(8, 2);
     assert!(gbs.is_finite() && gbs > 0.01, "{gbs}");
@@ -145,8 +159,15 @@ fn run_fills_every_field_of_a_row() {
         (r.nodes, r.synapses, r.learning_synapses),
         (net.nodes(), net.synapses(), net.learning_synapses())
     );
-    let (bytes, updates) = bench::mean_traffic(&net, 3, 23);
+    // The multi-core engine's bytes: 16-bit columns where it keeps them.
+    let cols = |k: usize| nsp::engine::parallel::column_bytes(&net, k);
+    let (bytes, updates) = bench::mean_traffic_with(&net, 3, 23, &cols);
     assert_eq!(r.bytes, bytes.round() as usize);
+    // Neurobot II's areas are small: every class would read 2-byte columns
+    // with them on, and the row then counts fewer bytes.
+    let narrow = nsp::engine::parallel::ParallelOptions::default().narrow_columns;
+    assert!((0..net.classes.len()).all(|k| cols(k) == if narrow { 2 } else { 4 }));
+    assert_eq!(bytes < bench::mean_traffic(&net, 3, 23).0, narrow);
     for x in [
         r.growth_s,
         r.s_per_cycle,

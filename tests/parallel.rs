@@ -80,21 +80,32 @@ fn pool(threads: usize) -> rayon::ThreadPool {
 /// run in parallel (many chunk boundaries, rows split mid-area, groups cut
 /// short).
 fn splits() -> Vec<ParallelOptions> {
-    let mut v = vec![ParallelOptions {
-        kernel: Kernel::Scalar,
-        ..ParallelOptions::default()
-    }];
+    let mut v = vec![
+        ParallelOptions {
+            kernel: Kernel::Scalar,
+            ..ParallelOptions::default()
+        },
+        ParallelOptions {
+            kernel: Kernel::Scalar,
+            narrow_columns: false,
+            ..ParallelOptions::default()
+        },
+    ];
     for kernel in [Kernel::Avx2, Kernel::Avx512] {
         if !kernel.available() {
             continue;
         }
-        // The transposing kernel for every class, and for none.
+        // The transposing kernel for every class, and for none; 16-bit
+        // columns (the default) and 32-bit ones.
         for transpose_min_fan_in in [0, usize::MAX] {
-            v.push(ParallelOptions {
-                kernel,
-                transpose_min_fan_in,
-                ..ParallelOptions::default()
-            });
+            for narrow_columns in [true, false] {
+                v.push(ParallelOptions {
+                    kernel,
+                    transpose_min_fan_in,
+                    narrow_columns,
+                    ..ParallelOptions::default()
+                });
+            }
         }
     }
     v.push(ParallelOptions {
@@ -665,7 +676,14 @@ fn memory_estimate_is_within_ten_percent_of_what_the_engines_hold() {
             model.name
         );
         // The multi-core engine, built from the grown network itself (not a
-        // clone, which would have exact capacities already).
+        // clone, which would have exact capacities already). It holds a
+        // 16-bit copy of the columns of the classes it reads them from
+        // (2 bytes a link and 16 of padding), beyond the estimate.
+        let copy: usize = (0..net.classes.len())
+            .filter(|&k| nsp::engine::parallel::column_bytes(&net, k) == 2)
+            .map(|k| 2 * (net.classes[k].csr.nnz() + 16))
+            .sum();
+        let est = est + copy as f64;
         let held = ParallelEngine::new(net).allocated_bytes() as f64;
         assert!(
             (held / est - 1.0).abs() <= 0.10,

@@ -91,6 +91,11 @@ pub struct ParallelOptions {
     /// ([`Kernel`]'s gathers of columns and weights cost more load slots);
     /// sparser classes gather across rows. 0: always; `usize::MAX`: never.
     pub transpose_min_fan_in: usize,
+    /// Read 16-bit columns where [`narrow_columns`] allows; `false` (the
+    /// default): the network's 32-bit columns for every class. The tests
+    /// run both (bit-identical); off by default because it was not
+    /// measured faster (docs/benchmarks.md, "16-bit columns").
+    pub narrow_columns: bool,
 }
 
 impl Default for ParallelOptions {
@@ -101,6 +106,7 @@ impl Default for ParallelOptions {
             sequential_below: 24 * 1024,
             kernel: Kernel::Auto,
             transpose_min_fan_in: 12,
+            narrow_columns: false,
         }
     }
 }
@@ -170,6 +176,10 @@ pub struct ParallelEngine {
     gatherable: Vec<bool>,
     /// Per class: whether it takes the transposing kernel.
     transpose: Vec<bool>,
+    /// Per class: the engine's 16-bit copy of the columns
+    /// ([`narrow_columns`]), [`COL_PAD`] zeros longer; `None`: the
+    /// network's `u32` columns.
+    narrow_cols: Vec<Option<Vec<u16>>>,
     areas: Vec<AreaState>,
     chunks: Vec<Chunk>,
     /// Classes into each area, in class order.
@@ -249,6 +259,17 @@ impl ParallelEngine {
             .iter()
             .map(|c| c.csr.nnz() >= opts.transpose_min_fan_in.saturating_mul(c.csr.rows))
             .collect();
+        let narrow_cols = (0..net.classes.len())
+            .map(|k| {
+                (opts.narrow_columns && narrow_columns(&net, k)).then(|| {
+                    let cols = &net.classes[k].csr.col_idx;
+                    let mut c16: Vec<u16> = Vec::with_capacity(cols.len() + COL_PAD);
+                    c16.extend(cols.iter().map(|&j| j as u16));
+                    c16.resize(cols.len() + COL_PAD, 0);
+                    c16
+                })
+            })
+            .collect();
         let n_areas = net.areas.len();
         let n_classes = net.classes.len();
         let Tables {
@@ -281,6 +302,7 @@ impl ParallelEngine {
             kernel,
             gatherable,
             transpose,
+            narrow_cols,
             areas: state.areas,
             chunks,
             classes_into,
@@ -345,7 +367,13 @@ impl ParallelEngine {
             .classes
             .iter()
             .map(|c| c.csr.allocated_bytes())
-            .sum();
+            .sum::<usize>()
+            + self
+                .narrow_cols
+                .iter()
+                .flatten()
+                .map(|c| c.capacity() * 2)
+                .sum::<usize>();
         let extras: usize = self
             .areas
             .iter()
@@ -567,6 +595,28 @@ impl Engine for ParallelEngine {
             }
         }
         Ok(None)
+    }
+}
+
+/// Whether the multi-core engine reads class `k`'s columns from a 16-bit
+/// copy of its own: where its source area has at most 65536 nodes and its
+/// target area does not sleep (a sleeping area's rows read the network's
+/// columns). A link of such a class moves 6 bytes in the input pass
+/// instead of 8 (10 instead of 12 with learning's write-back).
+pub fn narrow_columns(net: &Network, k: usize) -> bool {
+    let c = &net.classes[k];
+    c.csr.cols <= 1 << 16 && net.areas[c.to].stable_difference.is_none()
+}
+
+/// Bytes of one column index of class `k` as the multi-core engine with
+/// the default options reads it (2 or 4; see [`narrow_columns`] and
+/// [`ParallelOptions::narrow_columns`]): what `nsp bench`'s traffic model
+/// counts for the `cpu` engine.
+pub fn column_bytes(net: &Network, k: usize) -> usize {
+    if ParallelOptions::default().narrow_columns && narrow_columns(net, k) {
+        2
+    } else {
+        4
     }
 }
 

@@ -42,39 +42,9 @@ impl ParallelEngine {
                     (None, Sign::Excitatory) => &mut *exc,
                     (None, Sign::Inhibitory) => &mut *inh,
                 };
-                let csr = &class.csr;
-                // Only this chunk's links are read (and, for a learning
-                // class, written below, after this read).
-                let w = self.weight_ptrs[k].0 as *const f32;
-                let tj = self.pre_t[self.class_pre[k]].as_ptr();
-                let scale = class.scale;
-                let cols = csr.col_idx.as_ptr();
-                let rp = csr.row_ptr.as_ptr();
-                // Rows the vector kernel leaves (fewer than a group) go on
-                // in the scalar loop.
-                let mut done = r0;
-                if self.finite[k] && self.gatherable[k] {
-                    let accp = acc.as_mut_ptr();
-                    done = match self.kernel {
-                        #[cfg(target_arch = "x86_64")]
-                        Kernel::Avx512 | Kernel::Avx2 if self.transpose[k] => {
-                            x86::sums_transposed(rp, cols, w, tj, r0, r1, accp, scale)
-                        }
-                        #[cfg(target_arch = "x86_64")]
-                        Kernel::Avx512 => x86::sums_avx512(rp, cols, w, tj, r0, r1, accp, scale),
-                        #[cfg(target_arch = "x86_64")]
-                        Kernel::Avx2 => x86::sums_avx2(rp, cols, w, tj, r0, r1, accp, scale),
-                        _ => r0,
-                    };
-                }
-                let emit = |i: usize, s: f32| {
-                    let x = acc.get_unchecked_mut(i - r0);
-                    *x += scale * s;
-                };
-                if self.finite[k] {
-                    row_sums::<false>(&csr.row_ptr, cols, w, tj, done, r1, emit);
-                } else {
-                    row_sums::<true>(&csr.row_ptr, cols, w, tj, done, r1, emit);
+                match &self.narrow_cols[k] {
+                    Some(c16) => self.class_sums(k, c16.as_ptr(), acc, r0, r1),
+                    None => self.class_sums(k, class.csr.col_idx.as_ptr(), acc, r0, r1),
                 }
                 lap.lap(|c| &c.class_input[k]);
             }
@@ -106,21 +76,15 @@ impl ParallelEngine {
             let post = std::slice::from_raw_parts(p.average.add(r0) as *const f32, n);
             let csr = &class.csr;
             let w = self.weight_ptrs[k].0;
-            let (rp, cols) = (csr.row_ptr.as_ptr(), csr.col_idx.as_ptr());
-            let nan = match self.kernel {
+            let nan = if sleeping {
                 // A sleeping area wakes the nodes whose weights change.
-                _ if sleeping => {
-                    learn_rows_waking(l, &csr.row_ptr, cols, w, pre, post, r0, p.asleep)
+                let cols = csr.col_idx.as_ptr();
+                learn_rows_waking(l, &csr.row_ptr, cols, w, pre, post, r0, p.asleep)
+            } else {
+                match &self.narrow_cols[k] {
+                    Some(c16) => self.class_learn(k, l, c16.as_ptr(), w, pre, post, r0),
+                    None => self.class_learn(k, l, csr.col_idx.as_ptr(), w, pre, post, r0),
                 }
-                #[cfg(target_arch = "x86_64")]
-                Kernel::Avx512 if self.gatherable[k] => {
-                    x86::learn_avx512(l, rp, cols, w, pre, post, r0)
-                }
-                #[cfg(target_arch = "x86_64")]
-                Kernel::Avx2 if self.gatherable[k] => {
-                    x86::learn_avx2(l, rp, cols, w, pre, post, r0)
-                }
-                _ => learn_rows(l, &csr.row_ptr, cols, w, pre, post, r0),
             };
             if nan {
                 self.nan_seen[k].store(true, Ordering::Relaxed);
@@ -134,6 +98,88 @@ impl ParallelEngine {
 }
 
 impl ParallelEngine {
+    /// Adds class `k`'s `w_k S_k,i` for rows `r0..r1` into `acc` (row `r0`
+    /// first), its columns `cols` (the network's or the engine's 16-bit
+    /// copy): the vector kernel for whole groups of rows, the scalar
+    /// loop for the rest.
+    ///
+    /// # Safety
+    /// As for [`ParallelEngine::run_chunk`], for these rows; `cols` is the
+    /// class' columns ([`COL_PAD`] entries longer for `u16`).
+    unsafe fn class_sums<C: Col>(
+        &self,
+        k: usize,
+        cols: *const C,
+        acc: &mut [f32],
+        r0: usize,
+        r1: usize,
+    ) {
+        let class = &self.net.classes[k];
+        let csr = &class.csr;
+        // Only this chunk's links are read (and, for a learning class,
+        // written after this read).
+        let w = self.weight_ptrs[k].0 as *const f32;
+        let tj = self.pre_t[self.class_pre[k]].as_ptr();
+        let scale = class.scale;
+        let rp = csr.row_ptr.as_ptr();
+        // Rows the vector kernel leaves (fewer than a group) go on in the
+        // scalar loop.
+        let mut done = r0;
+        if self.finite[k] && self.gatherable[k] {
+            let accp = acc.as_mut_ptr();
+            done = match self.kernel {
+                #[cfg(target_arch = "x86_64")]
+                Kernel::Avx512 | Kernel::Avx2 if self.transpose[k] => {
+                    x86::sums_transposed(rp, cols, w, tj, r0, r1, accp, scale)
+                }
+                #[cfg(target_arch = "x86_64")]
+                Kernel::Avx512 => x86::sums_avx512(rp, cols, w, tj, r0, r1, accp, scale),
+                #[cfg(target_arch = "x86_64")]
+                Kernel::Avx2 => x86::sums_avx2(rp, cols, w, tj, r0, r1, accp, scale),
+                _ => r0,
+            };
+        }
+        let emit = |i: usize, s: f32| {
+            let x = acc.get_unchecked_mut(i - r0);
+            *x += scale * s;
+        };
+        if self.finite[k] {
+            row_sums::<false, C>(&csr.row_ptr, cols, w, tj, done, r1, emit);
+        } else {
+            row_sums::<true, C>(&csr.row_ptr, cols, w, tj, done, r1, emit);
+        }
+    }
+
+    /// Learning of class `k`'s rows `r0..r0 + post.len()` with columns
+    /// `cols`; returns whether a weight became NaN.
+    ///
+    /// # Safety
+    /// As for [`ParallelEngine::class_sums`]; `w` is the class' weights,
+    /// `pre` its source's start-of-phase outputs.
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn class_learn<C: Col>(
+        &self,
+        k: usize,
+        l: &LearnParams,
+        cols: *const C,
+        w: *mut f32,
+        pre: *const f32,
+        post: &[f32],
+        r0: usize,
+    ) -> bool {
+        let csr = &self.net.classes[k].csr;
+        let rp = csr.row_ptr.as_ptr();
+        match self.kernel {
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx512 if self.gatherable[k] => {
+                x86::learn_avx512(l, rp, cols, w, pre, post, r0)
+            }
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2 if self.gatherable[k] => x86::learn_avx2(l, rp, cols, w, pre, post, r0),
+            _ => learn_rows(l, &csr.row_ptr, cols, w, pre, post, r0),
+        }
+    }
+
     /// Section 10 for rows `r0..r1` of area `a`: `u_m,i = x_m,i + omega_m
     /// u_m,i`, added in subnode order to A_i or I_i, as
     /// [`equations::subnode_inputs`] does.
@@ -212,9 +258,9 @@ impl ParallelEngine {
                 let scale = class.scale;
                 let emit = |_: usize, s: f32| *acc += scale * s;
                 if self.finite[k] {
-                    row_sums::<false>(&class.csr.row_ptr, cols, w, tj, i, i + 1, emit);
+                    row_sums::<false, u32>(&class.csr.row_ptr, cols, w, tj, i, i + 1, emit);
                 } else {
-                    row_sums::<true>(&class.csr.row_ptr, cols, w, tj, i, i + 1, emit);
+                    row_sums::<true, u32>(&class.csr.row_ptr, cols, w, tj, i, i + 1, emit);
                 }
             }
             if !subs.is_empty() {

@@ -3,6 +3,37 @@
 
 use super::*;
 
+/// A column index as the engine holds it: the network's `u32`, or `u16`
+/// for a class whose source area has at most 65536 nodes
+/// ([`narrow_columns`]), 6 bytes a link instead of 8.
+pub(super) trait Col: Copy + Send + Sync + 'static {
+    /// Bytes of one index.
+    const BYTES: usize;
+    fn at(self) -> usize;
+}
+
+impl Col for u32 {
+    const BYTES: usize = 4;
+    #[inline(always)]
+    fn at(self) -> usize {
+        self as usize
+    }
+}
+
+impl Col for u16 {
+    const BYTES: usize = 2;
+    #[inline(always)]
+    fn at(self) -> usize {
+        self as usize
+    }
+}
+
+/// Zero entries after the last link of a `u16` column copy: the vector
+/// kernels load 8 or 16 indices at a time (and gather 4 bytes per 2-byte
+/// index), reading up to 15 entries past a row, so the last row's reads
+/// stay inside the array.
+pub(super) const COL_PAD: usize = 16;
+
 /// Rows interleaved per group in [`row_sums`].
 pub(super) const LANES: usize = 8;
 
@@ -34,16 +65,16 @@ pub(super) fn term<const EXACT: bool>(c: f32, t: f32) -> f32 {
 /// [`check_network`]) and its presynaptic buffer; the links of these rows
 /// must not be written meanwhile.
 #[inline(always)]
-pub(super) unsafe fn row_sums<const EXACT: bool>(
+pub(super) unsafe fn row_sums<const EXACT: bool, C: Col>(
     row_ptr: &[u32],
-    cols: *const u32,
+    cols: *const C,
     w: *const f32,
     t: *const f32,
     r0: usize,
     r1: usize,
     mut emit: impl FnMut(usize, f32),
 ) {
-    let link = |l: usize| -> f32 { term::<EXACT>(*w.add(l), *t.add(*cols.add(l) as usize)) };
+    let link = |l: usize| -> f32 { term::<EXACT>(*w.add(l), *t.add((*cols.add(l)).at())) };
     let mut i = r0;
     while i + LANES <= r1 {
         let mut st = [0usize; LANES];
@@ -220,10 +251,10 @@ pub(super) unsafe fn update_block(
 /// [`check_network`]) and `pre` its source's start-of-phase outputs; no
 /// other thread may touch the links of these rows meanwhile.
 #[inline]
-pub(super) unsafe fn learn_rows(
+pub(super) unsafe fn learn_rows<C: Col>(
     l: &LearnParams,
     row_ptr: &[u32],
-    cols: *const u32,
+    cols: *const C,
     w: *mut f32,
     pre: *const f32,
     post: &[f32],
@@ -237,7 +268,7 @@ pub(super) unsafe fn learn_rows(
             *row_ptr.get_unchecked(i + 1) as usize,
         );
         for idx in a..b {
-            let o = *pre.add(*cols.add(idx) as usize);
+            let o = *pre.add((*cols.add(idx)).at());
             let c2 = equations::learn_link(l, &row, *w.add(idx), o);
             nan |= c2.is_nan();
             *w.add(idx) = c2;

@@ -19,7 +19,7 @@ pub(super) const PREFETCH_LINKS: usize = 256;
 /// Prefetches columns and weights from link `*next` up to `to`, one
 /// cache line (16 links) at a time, and moves `*next` on.
 #[inline(always)]
-pub(super) unsafe fn prefetch(cols: *const u32, w: *const f32, next: &mut usize, to: usize) {
+pub(super) unsafe fn prefetch<C: Col>(cols: *const C, w: *const f32, next: &mut usize, to: usize) {
     while *next < to {
         _mm_prefetch::<_MM_HINT_T0>(w.add(*next) as *const i8);
         _mm_prefetch::<_MM_HINT_T0>(cols.add(*next) as *const i8);
@@ -35,12 +35,13 @@ pub(super) unsafe fn prefetch(cols: *const u32, w: *const f32, next: &mut usize,
 /// # Safety
 /// AVX-512F must be present; the class must be consistent and
 /// gatherable (links and columns below 2^31); `acc` must hold
-/// `r1 - r0` floats.
+/// `r1 - r0` floats; `u16` columns must have [`COL_PAD`] entries after
+/// the last link.
 #[target_feature(enable = "avx512f")]
 #[allow(clippy::too_many_arguments)]
-pub(super) unsafe fn sums_avx512(
+pub(super) unsafe fn sums_avx512<C: Col>(
     rp: *const u32,
-    cols: *const u32,
+    cols: *const C,
     w: *const f32,
     t: *const f32,
     r0: usize,
@@ -49,6 +50,7 @@ pub(super) unsafe fn sums_avx512(
     scale: f32,
 ) -> usize {
     let one = _mm512_set1_epi32(1);
+    let low16 = _mm512_set1_epi32(0xffff);
     let sc = _mm512_set1_ps(scale);
     let mut i = r0;
     let last = *rp.add(r1) as usize;
@@ -70,7 +72,14 @@ pub(super) unsafe fn sums_avx512(
         let mut l = st;
         for _ in 0..longest {
             let ok = _mm512_cmpgt_epi32_mask(len, j);
-            let c = _mm512_mask_i32gather_epi32::<4>(_mm512_setzero_si512(), ok, l, cp);
+            let c = if C::BYTES == 4 {
+                _mm512_mask_i32gather_epi32::<4>(_mm512_setzero_si512(), ok, l, cp)
+            } else {
+                // 2 bytes apart: a lane reads its index and the next one
+                // (the padding holds the last's) and keeps the low half.
+                let c2 = _mm512_mask_i32gather_epi32::<2>(_mm512_setzero_si512(), ok, l, cp);
+                _mm512_and_si512(c2, low16)
+            };
             let wv = _mm512_mask_i32gather_ps::<4>(_mm512_setzero_ps(), ok, l, wp);
             let tv = _mm512_mask_i32gather_ps::<4>(_mm512_setzero_ps(), ok, c, t);
             s = _mm512_add_ps(s, _mm512_mul_ps(wv, tv));
@@ -118,9 +127,9 @@ pub(super) unsafe fn transpose8(r: &mut [__m256; 8]) {
 /// As for [`sums_avx512`], with AVX2.
 #[target_feature(enable = "avx2")]
 #[allow(clippy::too_many_arguments)]
-pub(super) unsafe fn sums_transposed(
+pub(super) unsafe fn sums_transposed<C: Col>(
     rp: *const u32,
-    cols: *const u32,
+    cols: *const C,
     w: *const f32,
     t: *const f32,
     r0: usize,
@@ -155,7 +164,15 @@ pub(super) unsafe fn sums_transposed(
                 // A fully masked load touches no memory; the address
                 // may lie past the row, so it is formed without `add`.
                 let at = st[r] + j0;
-                let ci = _mm256_maskload_epi32(cols.wrapping_add(at) as *const i32, m);
+                let ci = if C::BYTES == 4 {
+                    _mm256_maskload_epi32(cols.wrapping_add(at) as *const i32, m)
+                } else if rem > 0 {
+                    // 8 indices widened (vpmovzxwd); those past the row
+                    // (inside the padding at the end) are masked below.
+                    _mm256_cvtepu16_epi32(_mm_loadu_si128(cols.add(at) as *const __m128i))
+                } else {
+                    _mm256_setzero_si256()
+                };
                 let wv = _mm256_maskload_ps(w.wrapping_add(at), m);
                 let tv = _mm256_mask_i32gather_ps::<4>(zero, t, ci, _mm256_castsi256_ps(m));
                 p[r] = _mm256_mul_ps(wv, tv);
@@ -179,9 +196,9 @@ pub(super) unsafe fn sums_transposed(
 /// As for [`sums_avx512`], with AVX2.
 #[target_feature(enable = "avx2")]
 #[allow(clippy::too_many_arguments)]
-pub(super) unsafe fn sums_avx2(
+pub(super) unsafe fn sums_avx2<C: Col>(
     rp: *const u32,
-    cols: *const u32,
+    cols: *const C,
     w: *const f32,
     t: *const f32,
     r0: usize,
@@ -214,7 +231,12 @@ pub(super) unsafe fn sums_avx2(
         for _ in 0..longest {
             let ok = _mm256_cmpgt_epi32(len, j);
             let okf = _mm256_castsi256_ps(ok);
-            let c = _mm256_mask_i32gather_epi32::<4>(_mm256_setzero_si256(), cp, l, ok);
+            let c = if C::BYTES == 4 {
+                _mm256_mask_i32gather_epi32::<4>(_mm256_setzero_si256(), cp, l, ok)
+            } else {
+                let c2 = _mm256_mask_i32gather_epi32::<2>(_mm256_setzero_si256(), cp, l, ok);
+                _mm256_and_si256(c2, _mm256_set1_epi32(0xffff))
+            };
             let wv = _mm256_mask_i32gather_ps::<4>(_mm256_setzero_ps(), wp, l, okf);
             let tv = _mm256_mask_i32gather_ps::<4>(_mm256_setzero_ps(), t, c, okf);
             s = _mm256_add_ps(s, _mm256_mul_ps(wv, tv));
@@ -252,10 +274,10 @@ pub(super) fn row_factors(lp: &LearnParams, post: f32) -> (f32, f32, f32) {
 /// gatherable; `pre` must hold the source's nodes; the links of these
 /// rows must be this thread's.
 #[target_feature(enable = "avx512f")]
-pub(super) unsafe fn learn_avx512(
+pub(super) unsafe fn learn_avx512<C: Col>(
     lp: &LearnParams,
     rp: *const u32,
-    cols: *const u32,
+    cols: *const C,
     w: *mut f32,
     pre: *const f32,
     post: &[f32],
@@ -293,7 +315,13 @@ pub(super) unsafe fn learn_avx512(
             k += 1;
         }
         row = k;
-        let ci = _mm512_maskz_loadu_epi32(m, cols.add(l) as *const i32);
+        let ci = if C::BYTES == 4 {
+            _mm512_maskz_loadu_epi32(m, cols.add(l) as *const i32)
+        } else {
+            // 16 indices widened (vpmovzxwd); lanes past the class' end
+            // read the padding and are masked off.
+            _mm512_cvtepu16_epi32(_mm256_loadu_si256(cols.add(l) as *const __m256i))
+        };
         let c = _mm512_maskz_loadu_ps(m, w.add(l));
         let o = _mm512_mask_i32gather_ps::<4>(zero, m, ci, pre);
         let above = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(o, tpre);
@@ -323,10 +351,10 @@ pub(super) unsafe fn learn_avx512(
 /// # Safety
 /// As for [`learn_avx512`], with AVX2.
 #[target_feature(enable = "avx2")]
-pub(super) unsafe fn learn_avx2(
+pub(super) unsafe fn learn_avx2<C: Col>(
     lp: &LearnParams,
     rp: *const u32,
-    cols: *const u32,
+    cols: *const C,
     w: *mut f32,
     pre: *const f32,
     post: &[f32],
@@ -371,15 +399,14 @@ pub(super) unsafe fn learn_avx2(
         }
         row = k;
         let (ci, c) = if n == 8 {
-            (
-                _mm256_loadu_si256(cols.add(l) as *const __m256i),
-                _mm256_loadu_ps(w.add(l)),
-            )
-        } else {
+            (load8(cols.add(l)), _mm256_loadu_ps(w.add(l)))
+        } else if C::BYTES == 4 {
             (
                 _mm256_maskload_epi32(cols.add(l) as *const i32, m),
                 _mm256_maskload_ps(w.add(l), m),
             )
+        } else {
+            (load8(cols.add(l)), _mm256_maskload_ps(w.add(l), m))
         };
         let o = _mm256_mask_i32gather_ps::<4>(zero, pre, ci, mf);
         let above = _mm256_cmp_ps::<_CMP_GT_OQ>(o, tpre);
@@ -403,6 +430,20 @@ pub(super) unsafe fn learn_avx2(
         l += 8;
     }
     nan != 0
+}
+
+/// 8 column indices from `p`, widened to 32 bits (`vpmovzxwd` for `u16`).
+///
+/// # Safety
+/// AVX2 must be present; 8 indices must be readable from `p` (for `u16`
+/// the padding after the last link counts).
+#[inline(always)]
+unsafe fn load8<C: Col>(p: *const C) -> __m256i {
+    if C::BYTES == 4 {
+        _mm256_loadu_si256(p as *const __m256i)
+    } else {
+        _mm256_cvtepu16_epi32(_mm_loadu_si128(p as *const __m128i))
+    }
 }
 
 /// [`update_block`] over whole blocks of `r0..r1` with AVX-512 (the
