@@ -5,7 +5,9 @@
 //! `+0.0` or stores nothing.
 
 use super::*;
-use crate::equations::LearnParams;
+use crate::equations::{
+    self, LearnParams, EXPF_ABSTOP_SPECIAL, EXPF_INVLN2_SCALED, EXPF_POLY, EXPF_SHIFT, EXPF_TABLE,
+};
 use std::arch::x86_64::*;
 
 /// How far ahead of the group being summed the input kernels prefetch
@@ -17,7 +19,7 @@ pub(super) const PREFETCH_LINKS: usize = 256;
 /// Prefetches columns and weights from link `*next` up to `to`, one
 /// cache line (16 links) at a time, and moves `*next` on.
 #[inline(always)]
-pub(super) unsafe fn prefetch(cols: *const u32, w: *const f32, next: &mut usize, to: usize) {
+pub(super) unsafe fn prefetch<C: Col>(cols: *const C, w: *const f32, next: &mut usize, to: usize) {
     while *next < to {
         _mm_prefetch::<_MM_HINT_T0>(w.add(*next) as *const i8);
         _mm_prefetch::<_MM_HINT_T0>(cols.add(*next) as *const i8);
@@ -33,12 +35,13 @@ pub(super) unsafe fn prefetch(cols: *const u32, w: *const f32, next: &mut usize,
 /// # Safety
 /// AVX-512F must be present; the class must be consistent and
 /// gatherable (links and columns below 2^31); `acc` must hold
-/// `r1 - r0` floats.
+/// `r1 - r0` floats; `u16` columns must have [`COL_PAD`] entries after
+/// the last link.
 #[target_feature(enable = "avx512f")]
 #[allow(clippy::too_many_arguments)]
-pub(super) unsafe fn sums_avx512(
+pub(super) unsafe fn sums_avx512<C: Col>(
     rp: *const u32,
-    cols: *const u32,
+    cols: *const C,
     w: *const f32,
     t: *const f32,
     r0: usize,
@@ -47,6 +50,7 @@ pub(super) unsafe fn sums_avx512(
     scale: f32,
 ) -> usize {
     let one = _mm512_set1_epi32(1);
+    let low16 = _mm512_set1_epi32(0xffff);
     let sc = _mm512_set1_ps(scale);
     let mut i = r0;
     let last = *rp.add(r1) as usize;
@@ -68,7 +72,14 @@ pub(super) unsafe fn sums_avx512(
         let mut l = st;
         for _ in 0..longest {
             let ok = _mm512_cmpgt_epi32_mask(len, j);
-            let c = _mm512_mask_i32gather_epi32::<4>(_mm512_setzero_si512(), ok, l, cp);
+            let c = if C::BYTES == 4 {
+                _mm512_mask_i32gather_epi32::<4>(_mm512_setzero_si512(), ok, l, cp)
+            } else {
+                // 2 bytes apart: a lane reads its index and the next one
+                // (the padding holds the last's) and keeps the low half.
+                let c2 = _mm512_mask_i32gather_epi32::<2>(_mm512_setzero_si512(), ok, l, cp);
+                _mm512_and_si512(c2, low16)
+            };
             let wv = _mm512_mask_i32gather_ps::<4>(_mm512_setzero_ps(), ok, l, wp);
             let tv = _mm512_mask_i32gather_ps::<4>(_mm512_setzero_ps(), ok, c, t);
             s = _mm512_add_ps(s, _mm512_mul_ps(wv, tv));
@@ -116,9 +127,9 @@ pub(super) unsafe fn transpose8(r: &mut [__m256; 8]) {
 /// As for [`sums_avx512`], with AVX2.
 #[target_feature(enable = "avx2")]
 #[allow(clippy::too_many_arguments)]
-pub(super) unsafe fn sums_transposed(
+pub(super) unsafe fn sums_transposed<C: Col>(
     rp: *const u32,
-    cols: *const u32,
+    cols: *const C,
     w: *const f32,
     t: *const f32,
     r0: usize,
@@ -153,7 +164,15 @@ pub(super) unsafe fn sums_transposed(
                 // A fully masked load touches no memory; the address
                 // may lie past the row, so it is formed without `add`.
                 let at = st[r] + j0;
-                let ci = _mm256_maskload_epi32(cols.wrapping_add(at) as *const i32, m);
+                let ci = if C::BYTES == 4 {
+                    _mm256_maskload_epi32(cols.wrapping_add(at) as *const i32, m)
+                } else if rem > 0 {
+                    // 8 indices widened (vpmovzxwd); those past the row
+                    // (inside the padding at the end) are masked below.
+                    _mm256_cvtepu16_epi32(_mm_loadu_si128(cols.add(at) as *const __m128i))
+                } else {
+                    _mm256_setzero_si256()
+                };
                 let wv = _mm256_maskload_ps(w.wrapping_add(at), m);
                 let tv = _mm256_mask_i32gather_ps::<4>(zero, t, ci, _mm256_castsi256_ps(m));
                 p[r] = _mm256_mul_ps(wv, tv);
@@ -177,9 +196,9 @@ pub(super) unsafe fn sums_transposed(
 /// As for [`sums_avx512`], with AVX2.
 #[target_feature(enable = "avx2")]
 #[allow(clippy::too_many_arguments)]
-pub(super) unsafe fn sums_avx2(
+pub(super) unsafe fn sums_avx2<C: Col>(
     rp: *const u32,
-    cols: *const u32,
+    cols: *const C,
     w: *const f32,
     t: *const f32,
     r0: usize,
@@ -212,7 +231,12 @@ pub(super) unsafe fn sums_avx2(
         for _ in 0..longest {
             let ok = _mm256_cmpgt_epi32(len, j);
             let okf = _mm256_castsi256_ps(ok);
-            let c = _mm256_mask_i32gather_epi32::<4>(_mm256_setzero_si256(), cp, l, ok);
+            let c = if C::BYTES == 4 {
+                _mm256_mask_i32gather_epi32::<4>(_mm256_setzero_si256(), cp, l, ok)
+            } else {
+                let c2 = _mm256_mask_i32gather_epi32::<2>(_mm256_setzero_si256(), cp, l, ok);
+                _mm256_and_si256(c2, _mm256_set1_epi32(0xffff))
+            };
             let wv = _mm256_mask_i32gather_ps::<4>(_mm256_setzero_ps(), wp, l, okf);
             let tv = _mm256_mask_i32gather_ps::<4>(_mm256_setzero_ps(), t, c, okf);
             s = _mm256_add_ps(s, _mm256_mul_ps(wv, tv));
@@ -250,10 +274,10 @@ pub(super) fn row_factors(lp: &LearnParams, post: f32) -> (f32, f32, f32) {
 /// gatherable; `pre` must hold the source's nodes; the links of these
 /// rows must be this thread's.
 #[target_feature(enable = "avx512f")]
-pub(super) unsafe fn learn_avx512(
+pub(super) unsafe fn learn_avx512<C: Col>(
     lp: &LearnParams,
     rp: *const u32,
-    cols: *const u32,
+    cols: *const C,
     w: *mut f32,
     pre: *const f32,
     post: &[f32],
@@ -291,7 +315,13 @@ pub(super) unsafe fn learn_avx512(
             k += 1;
         }
         row = k;
-        let ci = _mm512_maskz_loadu_epi32(m, cols.add(l) as *const i32);
+        let ci = if C::BYTES == 4 {
+            _mm512_maskz_loadu_epi32(m, cols.add(l) as *const i32)
+        } else {
+            // 16 indices widened (vpmovzxwd); lanes past the class' end
+            // read the padding and are masked off.
+            _mm512_cvtepu16_epi32(_mm256_loadu_si256(cols.add(l) as *const __m256i))
+        };
         let c = _mm512_maskz_loadu_ps(m, w.add(l));
         let o = _mm512_mask_i32gather_ps::<4>(zero, m, ci, pre);
         let above = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(o, tpre);
@@ -321,10 +351,10 @@ pub(super) unsafe fn learn_avx512(
 /// # Safety
 /// As for [`learn_avx512`], with AVX2.
 #[target_feature(enable = "avx2")]
-pub(super) unsafe fn learn_avx2(
+pub(super) unsafe fn learn_avx2<C: Col>(
     lp: &LearnParams,
     rp: *const u32,
-    cols: *const u32,
+    cols: *const C,
     w: *mut f32,
     pre: *const f32,
     post: &[f32],
@@ -369,15 +399,14 @@ pub(super) unsafe fn learn_avx2(
         }
         row = k;
         let (ci, c) = if n == 8 {
-            (
-                _mm256_loadu_si256(cols.add(l) as *const __m256i),
-                _mm256_loadu_ps(w.add(l)),
-            )
-        } else {
+            (load8(cols.add(l)), _mm256_loadu_ps(w.add(l)))
+        } else if C::BYTES == 4 {
             (
                 _mm256_maskload_epi32(cols.add(l) as *const i32, m),
                 _mm256_maskload_ps(w.add(l), m),
             )
+        } else {
+            (load8(cols.add(l)), _mm256_maskload_ps(w.add(l), m))
         };
         let o = _mm256_mask_i32gather_ps::<4>(zero, pre, ci, mf);
         let above = _mm256_cmp_ps::<_CMP_GT_OQ>(o, tpre);
@@ -403,8 +432,22 @@ pub(super) unsafe fn learn_avx2(
     nan != 0
 }
 
-/// [`update_block`] over whole blocks of `r0..r1` with AVX-512; returns the
-/// first node not done.
+/// 8 column indices from `p`, widened to 32 bits (`vpmovzxwd` for `u16`).
+///
+/// # Safety
+/// AVX2 must be present; 8 indices must be readable from `p` (for `u16`
+/// the padding after the last link counts).
+#[inline(always)]
+unsafe fn load8<C: Col>(p: *const C) -> __m256i {
+    if C::BYTES == 4 {
+        _mm256_loadu_si256(p as *const __m256i)
+    } else {
+        _mm256_cvtepu16_epi32(_mm_loadu_si128(p as *const __m128i))
+    }
+}
+
+/// [`update_block`] over whole blocks of `r0..r1` with AVX-512 (the
+/// exponentials by [`expf_avx512`]); returns the first node not done.
 ///
 /// # Safety
 /// As for [`update_nodes`]; AVX-512F must be present.
@@ -420,18 +463,19 @@ pub(super) unsafe fn update_blocks_avx512(
 ) -> usize {
     let mut i = r0;
     while i + NODE_LANES <= r1 {
-        update_block(net, a, p, i, t);
+        update_block(net, a, p, i, t, |e| expf_avx512(e));
         i += NODE_LANES;
     }
     i
 }
 
-/// [`update_blocks_avx512`] with AVX2.
+/// [`update_blocks_avx512`] with AVX2 and FMA (the exponentials by
+/// [`expf_avx2`]).
 ///
 /// # Safety
-/// As for [`update_nodes`]; AVX2 must be present.
+/// As for [`update_nodes`]; AVX2 and FMA must be present.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 pub(super) unsafe fn update_blocks_avx2(
     net: &Network,
     a: usize,
@@ -442,8 +486,108 @@ pub(super) unsafe fn update_blocks_avx2(
 ) -> usize {
     let mut i = r0;
     while i + NODE_LANES <= r1 {
-        update_block(net, a, p, i, t);
+        update_block(net, a, p, i, t, |e| expf_avx2(e));
         i += NODE_LANES;
     }
     i
+}
+
+/// The lanes of a block whose input takes [`equations::expf`]'s special
+/// path (|x| >= 88, infinities, NaN) get it from there: the vector table
+/// paths below are only the fast path.
+#[inline(always)]
+fn expf_specials(x: &[f32; NODE_LANES], e: &mut [f32; NODE_LANES]) {
+    let special = x.iter().fold(false, |s, v| {
+        s | ((v.to_bits() >> 20) & 0x7ff >= EXPF_ABSTOP_SPECIAL)
+    });
+    if special {
+        for (v, y) in x.iter().zip(e.iter_mut()) {
+            if (v.to_bits() >> 20) & 0x7ff >= EXPF_ABSTOP_SPECIAL {
+                *y = equations::expf_special(*v);
+            }
+        }
+    }
+}
+
+/// Each lane `x` replaced by [`equations::expf`]`(x)`, bit for bit: its
+/// table path, operation for operation, 8 lanes of f64 at a time (the same
+/// fused multiply-adds, the table lookup as two two-register permutes and
+/// a blend), then its special cases lane by lane.
+///
+/// # Safety
+/// AVX-512F must be present.
+#[target_feature(enable = "avx512f")]
+#[inline]
+pub(super) unsafe fn expf_avx512(e: &mut [f32; NODE_LANES]) {
+    let x = *e;
+    let tab = EXPF_TABLE.as_ptr() as *const __m512i;
+    let (t0, t1) = (_mm512_loadu_si512(tab), _mm512_loadu_si512(tab.add(1)));
+    let (t2, t3) = (
+        _mm512_loadu_si512(tab.add(2)),
+        _mm512_loadu_si512(tab.add(3)),
+    );
+    let inv = _mm512_set1_pd(EXPF_INVLN2_SCALED);
+    let shift = _mm512_set1_pd(EXPF_SHIFT);
+    let c = EXPF_POLY.map(|v| _mm512_set1_pd(v));
+    let one = _mm512_set1_pd(1.0);
+    let half = |x8: __m256| -> __m256 {
+        let xd = _mm512_cvtps_pd(x8);
+        let kd = _mm512_fmadd_pd(inv, xd, shift);
+        let ki = _mm512_castpd_si512(kd);
+        let kd = _mm512_sub_pd(kd, shift);
+        // inv xd - kd in one rounding: expf's fma(inv, xd, -kd).
+        let r = _mm512_fmsub_pd(inv, xd, kd);
+        // T[ki % 32]: entries 0-15 and 16-31 by the low 4 bits, bit 4
+        // choosing between them.
+        let lo = _mm512_permutex2var_epi64(t0, ki, t1);
+        let hi = _mm512_permutex2var_epi64(t2, ki, t3);
+        let upper = _mm512_test_epi64_mask(ki, _mm512_set1_epi64(16));
+        let t = _mm512_mask_blend_epi64(upper, lo, hi);
+        let s = _mm512_castsi512_pd(_mm512_add_epi64(t, _mm512_slli_epi64::<47>(ki)));
+        let z = _mm512_fmadd_pd(c[0], r, c[1]);
+        let r2 = _mm512_mul_pd(r, r);
+        let y = _mm512_fmadd_pd(c[2], r, one);
+        let y = _mm512_fmadd_pd(z, r2, y);
+        _mm512_cvtpd_ps(_mm512_mul_pd(y, s))
+    };
+    let lo = half(_mm256_loadu_ps(x.as_ptr()));
+    let hi = half(_mm256_loadu_ps(x.as_ptr().add(8)));
+    _mm256_storeu_ps(e.as_mut_ptr(), lo);
+    _mm256_storeu_ps(e.as_mut_ptr().add(8), hi);
+    expf_specials(&x, e);
+}
+
+/// [`expf_avx512`] with AVX2 and FMA: 4 lanes of f64 at a time, the table
+/// lookup as a gather.
+///
+/// # Safety
+/// AVX2 and FMA must be present.
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+pub(super) unsafe fn expf_avx2(e: &mut [f32; NODE_LANES]) {
+    let x = *e;
+    let tab = EXPF_TABLE.as_ptr() as *const i64;
+    let inv = _mm256_set1_pd(EXPF_INVLN2_SCALED);
+    let shift = _mm256_set1_pd(EXPF_SHIFT);
+    let c = EXPF_POLY.map(|v| _mm256_set1_pd(v));
+    let one = _mm256_set1_pd(1.0);
+    let low5 = _mm256_set1_epi64x(31);
+    for q in 0..NODE_LANES / 4 {
+        let xd = _mm256_cvtps_pd(_mm_loadu_ps(x.as_ptr().add(4 * q)));
+        let kd = _mm256_fmadd_pd(inv, xd, shift);
+        let ki = _mm256_castpd_si256(kd);
+        let kd = _mm256_sub_pd(kd, shift);
+        let r = _mm256_fmsub_pd(inv, xd, kd);
+        let t = _mm256_i64gather_epi64::<8>(tab, _mm256_and_si256(ki, low5));
+        let s = _mm256_castsi256_pd(_mm256_add_epi64(t, _mm256_slli_epi64::<47>(ki)));
+        let z = _mm256_fmadd_pd(c[0], r, c[1]);
+        let r2 = _mm256_mul_pd(r, r);
+        let y = _mm256_fmadd_pd(c[2], r, one);
+        let y = _mm256_fmadd_pd(z, r2, y);
+        _mm_storeu_ps(
+            e.as_mut_ptr().add(4 * q),
+            _mm256_cvtpd_ps(_mm256_mul_pd(y, s)),
+        );
+    }
+    expf_specials(&x, e);
 }
