@@ -1,3 +1,4 @@
+//! import common.wgsl links.wgsl area_state.wgsl {weights}
 // One neural update of one row chunk of one area (equations.md section 3):
 // the net input of every class into the area, in class order, then the
 // node update, then (area_learning) the learning of the classes fused
@@ -10,24 +11,11 @@
 // 2-6. update_node (common.wgsl).
 //
 // The chunk's links are packed class by class in the sliced layout
-// (links.wgsl); `weights` and `fused_learning` come from weights_read.wgsl
-// or from weights_learn.wgsl + fused.wgsl.
-
-@group(0) @binding(0) var<storage, read> snapshot: array<f32>;
-@group(0) @binding(1) var<storage, read> class_table: array<ClassEntry>;
-@group(0) @binding(2) var<storage, read_write> sums: array<f32>;
-@group(0) @binding(3) var<storage, read_write> activation: array<f32>;
-@group(0) @binding(4) var<storage, read_write> output: array<f32>;
-@group(0) @binding(5) var<storage, read_write> depression: array<f32>;
-@group(0) @binding(6) var<storage, read_write> average: array<f32>;
-@group(0) @binding(7) var<storage, read_write> refractory: array<u32>;
-@group(2) @binding(0) var<storage, read> area_records: array<AreaParams>;
-@group(2) @binding(1) var<storage, read> cyc: CycleParams;
-// The running instance's record (batches: one per instance).
-var<private> ap: AreaParams;
+// (links.wgsl); `weights` and `fused_learning` come from the {weights}
+// slot: weights_read.wgsl (kernel `area`) or fused.wgsl (`area_learning`).
 
 @compute @workgroup_size(64)
-fn main(
+fn update_area(
     @builtin(workgroup_id) wg: vec3<u32>,
     @builtin(num_workgroups) nwg: vec3<u32>,
     @builtin(local_invocation_index) lid: u32,

@@ -1,3 +1,4 @@
+//! import common.wgsl links.wgsl area_state.wgsl extras.wgsl
 // The area kernel of a network with subnodes, delays or sleeping nodes
 // (equations.md sections 10-12; area.wgsl is the one without): one thread
 // a node of one row chunk.
@@ -30,7 +31,7 @@ fn woken(i: u32, asleep: u32, words: u32) -> bool {
 }
 
 @compute @workgroup_size(64)
-fn main(
+fn update_area(
     @builtin(workgroup_id) wg: vec3<u32>,
     @builtin(num_workgroups) nwg: vec3<u32>,
     @builtin(local_invocation_index) lid: u32,

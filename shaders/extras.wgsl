@@ -1,22 +1,12 @@
+//! import common.wgsl links.wgsl area_state.wgsl {weights}
 // Subnodes, transmission delays and sleeping nodes (equations.md sections
 // 10-12) on the GPU: the bindings and helpers the extras kernels share
 // (area_extras.wgsl, learn_extras.wgsl, watch.wgsl). The GPU twin of
 // src/engine/extras.rs; the host side is src/engine/gpu/extras.rs, which
 // writes the table laid out below.
 //
-// Groups 0-2 are the area kernel's (area.wgsl); group 3 is the extras'.
-
-@group(0) @binding(0) var<storage, read> snapshot: array<f32>;
-@group(0) @binding(1) var<storage, read> class_table: array<ClassEntry>;
-@group(0) @binding(2) var<storage, read_write> sums: array<f32>;
-@group(0) @binding(3) var<storage, read_write> activation: array<f32>;
-@group(0) @binding(4) var<storage, read_write> output: array<f32>;
-@group(0) @binding(5) var<storage, read_write> depression: array<f32>;
-@group(0) @binding(6) var<storage, read_write> average: array<f32>;
-@group(0) @binding(7) var<storage, read_write> refractory: array<u32>;
-@group(2) @binding(0) var<storage, read> area_records: array<AreaParams>;
-@group(2) @binding(1) var<storage, read> cyc: CycleParams;
-var<private> ap: AreaParams;
+// Groups 0-2 are the area kernel's (area_state.wgsl, links.wgsl and the
+// {weights} slot: read-only or writable weights); group 3 is the extras'.
 
 // The table (u32 words, floats as bits): a header of 8 words
 // [N, areas, class base, subnode base, rho base, flag base, 0, 0], then

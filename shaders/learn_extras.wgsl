@@ -1,3 +1,4 @@
+//! import common.wgsl links.wgsl area_state.wgsl weights_learn.wgsl extras.wgsl
 // Learning of a network with subnodes, delays or sleeping nodes
 // (equations.md sections 4, 11, 12): one thread a sink row of one row
 // chunk, over every class into the area that learns in this cycle (its
@@ -6,7 +7,7 @@
 // sink node of a sleeping area.
 
 @compute @workgroup_size(64)
-fn main(
+fn learn_class(
     @builtin(workgroup_id) wg: vec3<u32>,
     @builtin(num_workgroups) nwg: vec3<u32>,
     @builtin(local_invocation_index) lid: u32,

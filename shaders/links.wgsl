@@ -1,3 +1,4 @@
+//! import common.wgsl
 // A chunk's links in the sliced layout (src/engine/gpu/sliced.rs): for
 // class slot j of a chunk of `rows` rows, row_ptr[j * slot_words(rows) ..]
 // holds rows + 1 tail pointers then slices + 1 slice starts, absolute in

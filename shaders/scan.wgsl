@@ -1,3 +1,4 @@
+//! import common.wgsl
 // The non-finite guard: the lowest index of a NaN or infinity in one
 // region (`n` values from `start`: a float stage or a weight chunk), by atomicMin into its
 // slot (0xffffffff: none). The test is on the bits (exponent all ones), so
@@ -8,7 +9,7 @@
 @group(1) @binding(0) var<storage, read> sp: ScanParams;
 
 @compute @workgroup_size(64)
-fn main(
+fn find_non_finite(
     @builtin(workgroup_id) wg: vec3<u32>,
     @builtin(num_workgroups) nwg: vec3<u32>,
     @builtin(local_invocation_index) lid: u32,

@@ -1,3 +1,4 @@
+//! import common.wgsl area_state.wgsl extras.wgsl
 // The watch of a source area read by a sleeping area (equations.md
 // section 12, extras::watch), after this cycle's snapshot: a node that
 // moved by more than watch_eps from rho_j takes its output as the new
@@ -5,7 +6,7 @@
 // row chunk of the watched area.
 
 @compute @workgroup_size(64)
-fn main(
+fn watch(
     @builtin(workgroup_id) wg: vec3<u32>,
     @builtin(num_workgroups) nwg: vec3<u32>,
     @builtin(local_invocation_index) lid: u32,

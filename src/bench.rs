@@ -308,7 +308,7 @@ fn engine_and_probe(
         if g.is_software() {
             return Ok((Box::new(g), host, "host"));
         }
-        return match g.copy_probe(mib, 5) {
+        return match crate::engine::gpu::probe::copy_probe(&mut g, mib, 5) {
             Ok(p) => Ok((Box::new(g), p, "device")),
             Err(e) => {
                 eprintln!("nsp bench: the device copy probe failed ({e}); the roofline is against the host's");

@@ -27,7 +27,11 @@ fn every_shader_parses_and_validates() {
             .iter()
             .map(|e| (e.name.as_str(), e.stage))
             .collect();
-        assert_eq!(entry, vec![("main", naga::ShaderStage::Compute)], "{name}");
+        // Named as its CPU twin (engine::gpu::shaders::KERNELS).
+        let twin = nsp::engine::gpu::shaders::kernel(name)
+            .expect("listed")
+            .entry;
+        assert_eq!(entry, vec![(twin, naga::ShaderStage::Compute)], "{name}");
         assert_eq!(
             module.entry_points[0].workgroup_size,
             [nsp::engine::gpu::WORKGROUP, 1, 1],

@@ -59,7 +59,7 @@ fn the_device_copy_probe_copies_and_reports_a_rate() {
     let Some(mut g) = gpu(net) else { return };
     // Two sizes: the dispatch folds into y only for the larger one.
     for mib in [8, 1] {
-        let gbs = g.copy_probe(mib, 2).unwrap();
+        let gbs = nsp::engine::gpu::probe::copy_probe(&mut g, mib, 2).unwrap();
         assert!(gbs.is_finite() && gbs > 0.01, "{mib} MiB: {gbs} GB/s");
     }
     // The engine still runs afterwards.

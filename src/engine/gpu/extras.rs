@@ -16,48 +16,18 @@
 //! counter of computed nodes per area. A batch of more than one instance
 //! refuses a network with extras (`mod.rs`).
 
+use super::pipelines::{compute_pipeline, sized, whole, Layouts};
+use super::upload::Alloc;
 use super::{align_up, GpuEngine, WORKGROUP};
 use crate::engine::EngineError;
 use crate::model::SubnodeTarget;
 use crate::network::Network;
 use crate::state::{AreaState, State};
 
-/// The extras' shared bindings and helpers.
-pub const EXTRAS_WGSL: &str = include_str!("../../../shaders/extras.wgsl");
-/// The area kernel with subnodes, delays and sleeping nodes.
-pub const AREA_EXTRAS_WGSL: &str = include_str!("../../../shaders/area_extras.wgsl");
-/// Learning with delayed presynaptic values and waking.
-pub const LEARN_EXTRAS_WGSL: &str = include_str!("../../../shaders/learn_extras.wgsl");
-/// The watch of the sources of sleeping areas.
-pub const WATCH_WGSL: &str = include_str!("../../../shaders/watch.wgsl");
-
-/// The complete WGSL source of each extras kernel, by name, assembled as
-/// [`super::shader_sources`] assembles the others.
+/// The complete WGSL source of each extras kernel, by name, from the one
+/// kernel table ([`super::shaders::KERNELS`]).
 pub fn shader_sources() -> Vec<(&'static str, String)> {
-    use super::{LINKS_WGSL, WEIGHTS_LEARN_WGSL, WEIGHTS_READ_WGSL};
-    let kernels: [(&str, &[&str]); 3] = [
-        (
-            "area_extras",
-            &[LINKS_WGSL, WEIGHTS_READ_WGSL, EXTRAS_WGSL, AREA_EXTRAS_WGSL],
-        ),
-        (
-            "learn_extras",
-            &[
-                LINKS_WGSL,
-                WEIGHTS_LEARN_WGSL,
-                EXTRAS_WGSL,
-                LEARN_EXTRAS_WGSL,
-            ],
-        ),
-        (
-            "watch",
-            &[LINKS_WGSL, WEIGHTS_READ_WGSL, EXTRAS_WGSL, WATCH_WGSL],
-        ),
-    ];
-    kernels
-        .into_iter()
-        .map(|(name, parts)| (name, super::assemble(parts)))
-        .collect()
+    super::shaders::sources(true)
 }
 
 /// Storage buffers an extras kernel binds: the area kernel's 13 and the
@@ -72,14 +42,6 @@ const NO_SUBNODE: u32 = u32::MAX;
 /// The last cycle a run of cycles may reach with sleeping areas: asleep
 /// and moved hold `1 + cycle` in a u32, plus a delay of at most 1024.
 const LAST_SLEEPING_CYCLE: u64 = u32::MAX as u64 - 2048;
-
-/// The bind group layouts of `mod.rs` the extras pipelines share.
-pub(super) struct Layouts<'a> {
-    pub area_state: &'a wgpu::BindGroupLayout,
-    pub csr_read: &'a wgpu::BindGroupLayout,
-    pub csr_learn: &'a wgpu::BindGroupLayout,
-    pub area_params: &'a wgpu::BindGroupLayout,
-}
 
 /// The extras' device state and kernels of one engine.
 pub(super) struct Extras {
@@ -226,20 +188,19 @@ impl Extras {
     /// without them. `table_index`: per class its class-table entry.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn new(
-        device: &wgpu::Device,
-        queue: &wgpu::Queue,
+        alloc: &Alloc<'_>,
         net: &Network,
         node_offset: &[u64],
         total: u64,
         table_index: Vec<u32>,
-        layouts: &Layouts<'_>,
+        layouts: &Layouts,
         cycle_slots: u32,
         binding_limit: u64,
-        device_bytes: &std::cell::Cell<u64>,
     ) -> Result<Option<Extras>, EngineError> {
         if !net.uses_extras() {
             return Ok(None);
         }
+        let (device, queue) = (alloc.device, alloc.queue);
         let limits = device.limits();
         if limits.max_storage_buffers_per_shader_stage < STORAGE_BUFFERS_NEEDED
             || limits.max_bind_groups < 4
@@ -257,18 +218,7 @@ impl Extras {
                 4 * f.floats
             )));
         }
-        let usage = wgpu::BufferUsages::STORAGE
-            | wgpu::BufferUsages::COPY_DST
-            | wgpu::BufferUsages::COPY_SRC;
-        let mk = |label: &str, bytes: u64| {
-            device_bytes.set(device_bytes.get() + bytes.max(4));
-            device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size: bytes.max(4),
-                usage,
-                mapped_at_creation: false,
-            })
-        };
+        let mk = |label: &str, bytes: u64| alloc.buffer(label, bytes);
         let align = limits.min_storage_buffer_offset_alignment as u64;
         let stride = align_up(4 * (net.areas.len() + table_index.len()) as u64, align);
         let fstate = mk("extras floats", 4 * f.floats);
@@ -292,25 +242,25 @@ impl Extras {
             label: Some("extras"),
             layout: &l_extras,
             entries: &[
-                super::whole(&table_buf, 0),
-                super::sized(&cycle, 1, stride),
-                super::whole(&fstate, 2),
-                super::whole(&sleep, 3),
-                super::whole(&awake, 4),
+                whole(&table_buf, 0),
+                sized(&cycle, 1, stride),
+                whole(&fstate, 2),
+                whole(&sleep, 3),
+                whole(&awake, 4),
             ],
         });
         let read = [
-            Some(layouts.area_state),
-            Some(layouts.csr_read),
-            Some(layouts.area_params),
+            Some(&layouts.area_state),
+            Some(&layouts.csr_read),
+            Some(&layouts.area_params),
             Some(&l_extras),
         ];
         let mut learn = read;
-        learn[1] = Some(layouts.csr_learn);
+        learn[1] = Some(&layouts.csr_learn);
         Ok(Some(Extras {
-            area: pipeline(device, "area_extras", &read),
-            learn: pipeline(device, "learn_extras", &learn),
-            watch: pipeline(device, "watch", &read),
+            area: compute_pipeline(device, "area_extras", &read)?,
+            learn: compute_pipeline(device, "learn_extras", &learn)?,
+            watch: compute_pipeline(device, "watch", &read)?,
             fstate,
             sleep,
             awake,
@@ -337,20 +287,6 @@ impl Extras {
             }
         }
     }
-}
-
-/// A pipeline of the extras kernels, compiled from [`shader_sources`].
-fn pipeline(
-    device: &wgpu::Device,
-    name: &str,
-    layouts: &[Option<&wgpu::BindGroupLayout>],
-) -> wgpu::ComputePipeline {
-    let src = shader_sources()
-        .into_iter()
-        .find(|s| s.0 == name)
-        .expect("an extras kernel")
-        .1;
-    super::compute_pipeline(device, name, &src, layouts)
 }
 
 impl GpuEngine {

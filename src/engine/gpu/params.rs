@@ -118,22 +118,27 @@ pub struct ScanParams {
 }
 
 /// The Rust layout of one parameter struct: its WGSL name, its size and
-/// every field's name and byte offset.
+/// every field's name and byte offset, and (same order) each field's Rust
+/// type as [`std::any::type_name`] spells it.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct StructLayout {
     pub name: &'static str,
     pub size: usize,
     pub fields: Vec<(&'static str, usize)>,
+    pub types: Vec<&'static str>,
 }
 
 macro_rules! layout {
-    ($t:ident { $($f:ident),* $(,)? }) => {
+    ($t:ident { $($f:ident),* $(,)? }) => {{
+        // A value only to name each field's type.
+        let v = <$t>::zeroed();
         StructLayout {
             name: stringify!($t),
             size: std::mem::size_of::<$t>(),
             fields: vec![$((stringify!($f), std::mem::offset_of!($t, $f))),*],
+            types: vec![$(std::any::type_name_of_val(&v.$f)),*],
         }
-    };
+    }};
 }
 
 /// The Rust layouts of every parameter struct the kernels read.
