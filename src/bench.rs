@@ -11,7 +11,7 @@
 //! reached, with `probe_gb_per_s` the copy bandwidth of the memory the
 //! engine runs on, measured in the same run: [`copy_probe`] on the host for
 //! the CPU engines and a software adapter (a 256 MiB buffer, or
-//! `NSP_BENCH_PROBE_MIB`), [`GpuEngine::copy_probe`] (a copy kernel over as
+//! `NSP_BENCH_PROBE_MIB`), [`crate::engine::gpu::probe::copy_probe`] (a copy kernel over as
 //! much, up to the binding limit) for a hardware GPU. `probe` says which.
 //!
 //! With `profile`, a row of the multi-core engine also gets a [`Profile`]:

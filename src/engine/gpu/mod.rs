@@ -13,10 +13,10 @@
 //! `run` encodes many cycles per submission; reads happen only on request.
 //!
 //! The rooms: [`adapter`] (which adapter), [`shaders`] (the WGSL files and
-//! their checked imports) and [`pipelines`] (layouts and pipelines),
-//! [`upload`] (buffers and chunk packing) with [`records`] (the parameter
-//! records), [`cycle`] (encoding cycles), [`state_io`] (state to and from
-//! the device), [`scan`] (the non-finite guard), [`device`] (submit, wait,
+//! their checked imports) and `pipelines.rs` (layouts and pipelines),
+//! `upload.rs` (buffers and chunk packing) with `records.rs` (the parameter
+//! records), `cycle.rs` (encoding cycles), `state_io.rs` (state to and from
+//! the device), `scan.rs` (the non-finite guard), `device.rs` (submit, wait,
 //! poison, reads); [`extras`] (subnodes, delays, sleeping nodes),
 //! [`batch`] (many instances), [`probe`] (`nsp bench`'s copy bandwidth).
 //! This file: the engine, its construction in named steps and its

@@ -151,8 +151,6 @@ impl InstanceAt {
     }
 }
 
-/// One row chunk of one sink area's incoming links on the device, each
-
 /// Every dynamic-offset record (area chunks, learning, scan) of one
 /// engine, each at a multiple of `stride` (the adapter's offset
 /// alignment).

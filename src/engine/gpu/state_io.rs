@@ -108,7 +108,7 @@ impl GpuEngine {
         }
     }
 
-    /// [`Engine::set_output`] of instance `b` (a batch's instances get
+    /// [`Engine::set_output`](crate::engine::Engine::set_output) of instance `b` (a batch's instances get
     /// their own inputs; `nsp bench --batch`).
     pub fn set_output_of(
         &mut self,
