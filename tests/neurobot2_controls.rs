@@ -118,3 +118,51 @@ fn readout_folds_flag_extrapolation() {
     assert_eq!(f.last().unwrap().outside, 1.0);
     assert_eq!(f.first().unwrap().outside, 1.0);
 }
+
+/// The second search's candidates change the model as docs/experiments.md
+/// says: N1 gives vc2mc the thesis' rule at theta_post 0.25 and a delay of
+/// a quarter period, r2vc keeps V1's rule; N0 is V1 with no delay.
+#[test]
+fn candidates_are_the_documented_model_edits() {
+    let class = |m: &nsp::Model, link: &str| {
+        m.links.iter().find(|l| l.name == link).unwrap().classes[0].clone()
+    };
+    let n1 = controls::control_model(5, &Variant::N1).unwrap();
+    let vc = class(&n1, "vc2mc");
+    assert_eq!(vc.delay, 50);
+    let learn = vc.learn.unwrap();
+    assert_eq!(learn.rule, [1.0, -1.0, 0.0, 0.0]);
+    assert_eq!(learn.theta_post, 0.25);
+    assert_eq!(
+        class(&n1, "r2vc").learn.unwrap().rule,
+        [1.0, -1.0, -1.0, 0.0]
+    );
+    let n0 = controls::control_model(5, &Variant::CANDIDATES[0].1).unwrap();
+    assert_eq!(class(&n0, "vc2mc").delay, 0);
+    assert_eq!(Variant::CANDIDATES[0].1, Variant::CHOSEN);
+    // The no-learning comparison keeps the delay (only learning differs).
+    let fixed = controls::control_model(5, &Variant::N1.no_learning()).unwrap();
+    assert_eq!(class(&fixed, "vc2mc").delay, 50);
+    assert!(class(&fixed, "vc2mc").learn.is_none());
+}
+
+/// The oscillator's share recomputed here from the grown weights and
+/// priorities; the same function fed the classes the other way round
+/// gives another number (the check catches a swapped input).
+#[test]
+fn share_of_oscillator_is_the_fan_in_ratio() {
+    let m = controls::control_model(5, &Variant::N2).unwrap();
+    let net = nsp::growth::grow(&m).unwrap();
+    let k = |n: &str| net.classes.iter().position(|c| c.name == n).unwrap();
+    let (vc, osc) = (k("vc2mc.exc"), k("osc2mc.exc"));
+    let f = |i: usize| {
+        let c = &net.classes[i];
+        c.priority as f64 * c.csr.weights.iter().map(|&w| w as f64).sum::<f64>()
+    };
+    let want = (f(vc) + f(osc)) / f(vc);
+    let got = controls::share_of_oscillator(&net, vc, osc);
+    assert!((got - want).abs() < 1e-12 * want, "{got} {want}");
+    assert!(got > 1.0);
+    let swapped = controls::share_of_oscillator(&net, osc, vc);
+    assert!((swapped - want).abs() > 0.1, "{swapped} {want}");
+}

@@ -75,6 +75,9 @@ pub struct Controls {
     pub mean_weight_initial: f64,
     pub mean_weight_final: f64,
     pub vc2mc_mean_weight_final: f64,
+    /// [`share_of_oscillator`] of this network (applied only when the
+    /// variant rescales at the switch).
+    pub vc2mc_share_of_oscillator: f64,
     pub post_above_theta_fraction: f64,
     pub post_average_quantiles: [f64; 3],
     pub motor_post_above_theta_fraction: f64,
@@ -171,6 +174,31 @@ pub struct Variant {
     /// false: the disc stands still where the built-in model starts it,
     /// so the scene changes only with the arm.
     pub disc_moves: bool,
+    /// R of vc2mc when it is not r2vc's (`None`: `rule`).
+    #[serde(default)]
+    pub vc2mc_rule: Option<[f32; 4]>,
+    /// Transmission delay of vc2mc (equations.md section 11), cycles: the
+    /// motor cortex reads, and learns from, the visual output of that many
+    /// cycles before.
+    #[serde(default)]
+    pub vc2mc_delay: u32,
+    /// At the switch, vc2mc's scale takes the oscillator's share of the
+    /// motor cortex' fan-in ([`share_of_oscillator`]).
+    #[serde(default)]
+    pub rescale_at_switch: bool,
+    /// At the switch, the motor and sender areas start the homeostatic
+    /// controller (section 14's defaults) from their current scales.
+    #[serde(default)]
+    pub homeostatic_after_switch: bool,
+    /// From the switch on, the disc moves with the built-in model's
+    /// velocity (the eye sees an object move).
+    #[serde(default)]
+    pub disc_moves_after_switch: bool,
+    /// Priority of mc2vc (the motor cortex' feedback onto the visual
+    /// cortex); `None`: the built-in 0.3. 0 takes it out of the visual
+    /// cortex' fan-in, so the retina's share grows.
+    #[serde(default)]
+    pub mc2vc_priority: Option<f32>,
 }
 
 /// The thesis' estimated calibration the homeostatic variants start from.
@@ -185,6 +213,12 @@ impl Variant {
         theta_post: [0.04, 0.04],
         homeostatic: false,
         disc_moves: true,
+        vc2mc_rule: None,
+        vc2mc_delay: 0,
+        rescale_at_switch: false,
+        homeostatic_after_switch: false,
+        disc_moves_after_switch: false,
+        mc2vc_priority: None,
     };
     /// The variant chosen on seeds 1-3 by the rule written down before
     /// the runs (docs/experiments.md, "neurobot2 controls"): the rule
@@ -192,13 +226,62 @@ impl Variant {
     /// that a link from a silent retinal cell onto an active visual node
     /// weakens, and the disc standing still, so that the retinal image is
     /// a function of the arm's posture alone.
-    pub const CHOSEN: Variant = Variant {
+    pub const CHOSEN: Variant = Variant::V1;
+    /// V1 of the first search: the rule family's heterosynaptic branch on
+    /// r2vc and vc2mc, the disc still.
+    pub const V1: Variant = Variant {
         learning: true,
         rule: [1.0, -1.0, -1.0, 0.0],
         theta_post: [0.04, 0.04],
         homeostatic: false,
         disc_moves: false,
+        vc2mc_rule: None,
+        vc2mc_delay: 0,
+        rescale_at_switch: false,
+        homeostatic_after_switch: false,
+        disc_moves_after_switch: false,
+        mc2vc_priority: None,
     };
+    /// N1 of the second search (docs/experiments.md): vc2mc learns the
+    /// thesis' rule at the motor s* median, a quarter period late (a
+    /// posture learns the motion that followed it).
+    pub const N1: Variant = Variant {
+        theta_post: [0.04, 0.25],
+        vc2mc_rule: Some([1.0, -1.0, 0.0, 0.0]),
+        vc2mc_delay: 50,
+        ..Variant::V1
+    };
+    /// N2: N1, and vc2mc takes the oscillator's share at the switch.
+    pub const N2: Variant = Variant {
+        rescale_at_switch: true,
+        ..Variant::N1
+    };
+    /// N3: N1, and the motor and sender areas self-calibrate after the
+    /// switch.
+    pub const N3: Variant = Variant {
+        homeostatic_after_switch: true,
+        ..Variant::N1
+    };
+    /// N4: N2, and the disc moves after the switch.
+    pub const N4: Variant = Variant {
+        disc_moves_after_switch: true,
+        ..Variant::N2
+    };
+    /// N5: N2 without the delay (the control for the lag).
+    pub const N5: Variant = Variant {
+        vc2mc_delay: 0,
+        ..Variant::N2
+    };
+    /// The second search's candidates, by their names in
+    /// docs/experiments.md.
+    pub const CANDIDATES: [(&'static str, Variant); 6] = [
+        ("N0", Variant::V1),
+        ("N1", Variant::N1),
+        ("N2", Variant::N2),
+        ("N3", Variant::N3),
+        ("N4", Variant::N4),
+        ("N5", Variant::N5),
+    ];
     /// The same model without learning.
     pub const fn no_learning(self) -> Variant {
         Variant {
@@ -223,9 +306,19 @@ pub fn control_model(seed: u64, v: &Variant) -> Result<Model, ExperimentError> {
                 r
             })
     };
-    let (r2vc, vc2mc) = (rule(v.theta_post[0]), rule(v.theta_post[1]));
+    let r2vc = rule(v.theta_post[0]);
+    let vc2mc = rule(v.theta_post[1]).map(|mut r| {
+        r.rule = v.vc2mc_rule.unwrap_or(v.rule);
+        r
+    });
     for l in m.links.iter_mut() {
         for c in l.classes.iter_mut() {
+            if l.name == "vc2mc" {
+                c.delay = v.vc2mc_delay;
+            }
+            if let (Some(p), "mc2vc") = (v.mc2vc_priority, l.name.as_str()) {
+                c.priority = p;
+            }
             c.learn = match (v.learning, l.name.as_str()) {
                 (false, _) => None,
                 (true, "r2vc") => r2vc.clone(),
@@ -360,6 +453,61 @@ fn class_index(net: &crate::network::Network, name: &str) -> Result<usize, Exper
         .ok_or_else(|| ExperimentError::Failed(format!("neurobot2 has no class {name}")))
 }
 
+/// `(F_vc2mc + F_osc2mc) / F_vc2mc`: the factor by which vc2mc's scale
+/// takes the oscillator's share of the motor cortex' excitatory fan-in
+/// (equations.md "Scale factors": `F = mean_i sum_k p_k sum_j c_ij` over
+/// the initial weights; the mean over the sink nodes cancels in the
+/// ratio). 1 when vc2mc has no weight.
+pub fn share_of_oscillator(net: &crate::network::Network, vc2mc: usize, osc2mc: usize) -> f64 {
+    let f = |k: usize| {
+        let c = &net.classes[k];
+        c.priority as f64 * c.csr.weights.iter().map(|&w| w as f64).sum::<f64>()
+    };
+    let fv = f(vc2mc);
+    if fv > 0.0 {
+        (fv + f(osc2mc)) / fv
+    } else {
+        1.0
+    }
+}
+
+/// What the variant changes at the switch, after the oscillator's clamp:
+/// vc2mc's scale times `share` (when it rescales), the motor and sender
+/// areas' homeostatic controllers, the disc's motion.
+fn at_switch(
+    sim: &mut Simulation,
+    model: &Model,
+    v: &Variant,
+    vc2mc: usize,
+    share: f64,
+) -> Result<(), ExperimentError> {
+    if v.rescale_at_switch {
+        let mut p = sim.engine.parameters();
+        p.classes[vc2mc].scale = (p.classes[vc2mc].scale as f64 * share) as f32;
+        sim.engine.set_parameters(&p)?;
+    }
+    if v.homeostatic_after_switch {
+        let mut m = model.clone();
+        for a in m.areas.iter_mut() {
+            if a.name == "motor" || a.name == "sender" {
+                a.calibration.mode = CalibrationMode::Homeostatic;
+            }
+        }
+        sim.homeostasis = crate::homeostasis::Homeostasis::of(&m);
+    }
+    if v.disc_moves_after_switch {
+        let built_in = Model::load(None).map_err(ExperimentError::failed)?;
+        let mut w = sim.world.state();
+        for (o, b) in w.objects.iter_mut().zip(&built_in.world.objects) {
+            o.velocity = b.velocity;
+        }
+        sim.world
+            .try_set_state(&w)
+            .map_err(ExperimentError::failed)?;
+    }
+    Ok(())
+}
+
 /// Runs one control arm and measures it: `train` cycles with the
 /// oscillator, `off` with it clamped to 0, then `off` more with vc2mc's
 /// scale also 0 (the visual drive of the motor cortex cut).
@@ -385,6 +533,7 @@ pub fn run_controls(
         class_index(&net, "r2vc.exc")?,
         class_index(&net, "vc2mc.exc")?,
     );
+    let share = share_of_oscillator(&net, vc2mc, class_index(&net, "osc2mc.exc")?);
     let initial = net.classes[r2vc].csr.weights.clone();
     let osc_nodes = net.areas[osc].nodes();
     let switch_off = Clamp::new(&net, "oscillator", (0..osc_nodes).collect(), 0.0)
@@ -420,6 +569,7 @@ pub fn run_controls(
     let trained = sim.engine.read_weights(r2vc)?;
     let vc2mc_trained = sim.engine.read_weights(vc2mc)?;
     sim.clamps.push(switch_off);
+    at_switch(&mut sim, &model, variant, vc2mc, share)?;
     sim.run_until(train + off, &mut [&mut samples], |_| true)?;
     let mut p = sim.engine.parameters();
     p.classes[vc2mc].scale = 0.0;
@@ -475,6 +625,7 @@ pub fn run_controls(
         mean_weight_initial: mean(&initial),
         mean_weight_final: mean(&trained),
         vc2mc_mean_weight_final: mean(&vc2mc_trained),
+        vc2mc_share_of_oscillator: share,
         post_above_theta_fraction: post_above,
         post_average_quantiles: post_q,
         motor_post_above_theta_fraction: motor_above,
