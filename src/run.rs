@@ -360,22 +360,8 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
     if !opts.quiet {
         eprintln!("nsp: {note}");
     }
-    if let Some((_, ck)) = &resume {
-        // Rewired classes first: the state's weights are laid out by them.
-        for c in &ck.plasticity {
-            if let Some(t) = &c.topology {
-                let csr = crate::csr::Csr {
-                    cols: net.classes.get(c.class).map_or(0, |n| n.csr.cols),
-                    weights: ck.state.weights.get(c.class).cloned().unwrap_or_default(),
-                    ..t.clone()
-                };
-                engine.set_class_links(c.class, &csr)?;
-            }
-        }
-    }
     if let Some((path, ck)) = &resume {
-        engine.set_state(&ck.state)?;
-        ck.switches.apply(&mut *engine)?;
+        restore_engine(engine.as_mut(), &net, ck)?;
         if !opts.quiet {
             eprintln!(
                 "nsp: resuming {} at cycle {start} for {cycles} cycles into {} (the run it came from is left as it is)",
@@ -386,16 +372,8 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
     }
     let mut sim = Simulation::new(&model, engine);
     sim.cycle = start;
-    if let (Some((_, ck)), Some(p)) = (&resume, sim.plasticity.as_mut()) {
-        p.restore(&ck.plasticity, &net)?;
-    }
     if let Some((path, ck)) = &resume {
-        sim.world.try_set_state(&ck.world).map_err(|e| {
-            crate::record::checkpoint::CheckpointError::Invalid {
-                path: path.clone(),
-                message: e.to_string(),
-            }
-        })?;
+        restore_simulation(&mut sim, &net, path, ck)?;
     }
 
     // One writer: the lock first, then the checks again under it (another
@@ -436,6 +414,47 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
             Err(e)
         }
     }
+}
+
+/// A checkpoint's links, state and switches into a new engine: rewired
+/// classes first, since the state's weights are laid out by them.
+fn restore_engine(
+    engine: &mut dyn Engine,
+    net: &Network,
+    ck: &crate::record::checkpoint::Checkpoint,
+) -> Result<(), RunError> {
+    for c in &ck.plasticity {
+        if let Some(t) = &c.topology {
+            let csr = crate::csr::Csr {
+                cols: net.classes.get(c.class).map_or(0, |n| n.csr.cols),
+                weights: ck.state.weights.get(c.class).cloned().unwrap_or_default(),
+                ..t.clone()
+            };
+            engine.set_class_links(c.class, &csr)?;
+        }
+    }
+    engine.set_state(&ck.state)?;
+    ck.switches.apply(engine)?;
+    Ok(())
+}
+
+/// A checkpoint's plasticity counters and world into the simulation.
+fn restore_simulation(
+    sim: &mut Simulation,
+    net: &Network,
+    path: &Path,
+    ck: &crate::record::checkpoint::Checkpoint,
+) -> Result<(), RunError> {
+    if let Some(p) = sim.plasticity.as_mut() {
+        p.restore(&ck.plasticity, net)?;
+    }
+    sim.world.try_set_state(&ck.world).map_err(|e| {
+        crate::record::checkpoint::CheckpointError::Invalid {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        }
+    })?;
+    Ok(())
 }
 
 /// How a run ended, for its manifest.
@@ -486,31 +505,7 @@ fn simulate(job: &Job, sim: &mut Simulation) -> Result<Ending, RunError> {
 
 fn simulate_observed(job: &Job, sim: &mut Simulation) -> Result<Ending, RunError> {
     let (opts, net, out) = (job.opts, job.net, job.out);
-    // A resumed plastic run starts from its checkpoint's links.
-    let start_net = sim.network_now(net).into_owned();
-    write_weights(&out.join("links/initial"), &start_net, sim.engine.as_mut())?;
-    let mut recorder = if job.record.is_empty() {
-        None
-    } else {
-        Some(Recorder::create(
-            &out.join("record"),
-            net,
-            &sim.world,
-            job.record,
-            job.record_schedule,
-        )?)
-    };
-    let mut drawer = if opts.no_frames {
-        None
-    } else {
-        crate::draw::weight_figures(
-            &out.join("figures"),
-            &start_net,
-            sim.engine.as_mut(),
-            "initial",
-        )?;
-        Some(crate::draw::FrameDrawer::new(job.model, net, out))
-    };
+    let (mut recorder, mut drawer) = start_outputs(job, sim)?;
     let end = job.start + job.cycles;
     let snapshot = Rc::new(RefCell::new(Snapshot::take(sim)?));
     let mut guard = Guard::new(net, end, opts.checkpoint_every, Rc::clone(&snapshot));
@@ -564,36 +559,13 @@ fn simulate_observed(job: &Job, sim: &mut Simulation) -> Result<Ending, RunError
     let interrupted = if reached {
         None
     } else {
-        // A state to resume from, unless the last checkpoint is this one.
-        let current =
-            checkpointer.last.is_some() && checkpointer.snapshot.borrow().cycle == sim.cycle;
-        if !current {
-            checkpointer.write(sim)?;
-        }
-        Some(Interrupted {
-            signal: stop.signal(),
-            last_cycle: sim.cycle.checked_sub(1),
-            checkpoint: checkpointer.last.clone(),
-        })
+        Some(interruption(&mut checkpointer, sim, &stop)?)
     };
     if let Some(a) = &awake {
         *job.awake.borrow_mut() = Some(a.finish(out)?);
     }
-    // Plasticity may have rewired classes: their final weights are laid out
-    // by the links the engine holds now.
-    let now = sim.network_now(net).into_owned();
-    *job.link_counts.borrow_mut() = sim.plasticity.as_ref().map(|p| {
-        p.classes
-            .iter()
-            .map(|c| (net.classes[c.class].name.clone(), c.link_counts.clone()))
-            .collect()
-    });
-    write_weights(&out.join("links/final"), &now, sim.engine.as_mut())?;
     let frames = drawer.as_ref().map_or(0, |d| d.frames());
-    if let Some(d) = drawer {
-        d.finish()?;
-        crate::draw::weight_figures(&out.join("figures"), &now, sim.engine.as_mut(), "final")?;
-    }
+    finish_outputs(job, sim, drawer)?;
     let finished = Finished {
         cycles_run: sim.cycle - job.start,
         simulate_s,
@@ -604,6 +576,85 @@ fn simulate_observed(job: &Job, sim: &mut Simulation) -> Result<Ending, RunError
         None => Ending::Completed(finished),
         Some(i) => Ending::Interrupted(finished, i),
     })
+}
+
+/// What a run writes before its first cycle: the initial weights, the
+/// recorder and the frame drawer (with the initial weight figures).
+fn start_outputs(
+    job: &Job,
+    sim: &mut Simulation,
+) -> Result<(Option<Recorder>, Option<crate::draw::FrameDrawer>), RunError> {
+    let (net, out) = (job.net, job.out);
+    // A resumed plastic run starts from its checkpoint's links.
+    let start_net = sim.network_now(net).into_owned();
+    write_weights(&out.join("links/initial"), &start_net, sim.engine.as_mut())?;
+    let recorder = if job.record.is_empty() {
+        None
+    } else {
+        Some(Recorder::create(
+            &out.join("record"),
+            net,
+            &sim.world,
+            job.record,
+            job.record_schedule,
+        )?)
+    };
+    let drawer = if job.opts.no_frames {
+        None
+    } else {
+        crate::draw::weight_figures(
+            &out.join("figures"),
+            &start_net,
+            sim.engine.as_mut(),
+            "initial",
+        )?;
+        Some(crate::draw::FrameDrawer::new(job.model, net, out))
+    };
+    Ok((recorder, drawer))
+}
+
+/// A stopped run: a checkpoint to resume from (unless the last one is of
+/// this cycle) and what the stop says.
+fn interruption(
+    checkpointer: &mut Checkpointer,
+    sim: &mut Simulation,
+    stop: &StopFlag,
+) -> Result<Interrupted, RunError> {
+    let current = checkpointer.last.is_some() && checkpointer.snapshot.borrow().cycle == sim.cycle;
+    if !current {
+        checkpointer.write(sim)?;
+    }
+    Ok(Interrupted {
+        signal: stop.signal(),
+        last_cycle: sim.cycle.checked_sub(1),
+        checkpoint: checkpointer.last.clone(),
+    })
+}
+
+/// What a run writes after its last cycle: the link counts of plastic
+/// classes (for the manifest), the final weights, the flip-book and the
+/// final weight figures.
+fn finish_outputs(
+    job: &Job,
+    sim: &mut Simulation,
+    drawer: Option<crate::draw::FrameDrawer>,
+) -> Result<(), RunError> {
+    let (net, out) = (job.net, job.out);
+    // Plasticity may have rewired classes: their final weights are laid out
+    // by the links the engine holds now.
+    let now = sim.network_now(net).into_owned();
+    *job.link_counts.borrow_mut() = sim.plasticity.as_ref().map(|p| {
+        p.classes
+            .iter()
+            .map(|c| (net.classes[c.class].name.clone(), c.link_counts.clone()))
+            .collect()
+    });
+    write_weights(&out.join("links/final"), &now, sim.engine.as_mut())?;
+    if let Some(d) = drawer {
+        d.finish()?;
+        crate::draw::weight_figures(&out.join("figures"), &now, sim.engine.as_mut(), "final")?;
+    }
+    Ok(())
 }
 
 /// Writes `DIR/manifest.json` for a run in the state `ending` says.

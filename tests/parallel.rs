@@ -3,6 +3,9 @@
 //! noise, refractoriness and schedules), on 1, 2 and 3 threads, with the
 //! default work split and with one cut into tiny chunks.
 
+mod common;
+
+use common::state::first_difference;
 use nsp::csr::Csr;
 use nsp::engine::cpu::CpuEngine;
 use nsp::engine::parallel::{Kernel, ParallelEngine, ParallelOptions};
@@ -15,51 +18,6 @@ use nsp::schedule::Schedule;
 use nsp::simulation::Simulation;
 use nsp::state::{Stage, State};
 use nsp::world::{MoveOutcome, World};
-
-/// The first difference between two states, bit for bit (so `-0.0` and
-/// `0.0`, or two NaN payloads, differ too), or `None`.
-fn first_difference(a: &State, b: &State) -> Option<String> {
-    if a.areas.len() != b.areas.len() || a.weights.len() != b.weights.len() {
-        return Some("different shapes".into());
-    }
-    for (ai, (x, y)) in a.areas.iter().zip(&b.areas).enumerate() {
-        for stage in Stage::ALL {
-            let (u, v) = (x.stage(stage), y.stage(stage));
-            if u.len() != v.len() {
-                return Some(format!("area {ai} {stage}: lengths differ"));
-            }
-            if stage == Stage::Refractory {
-                if let Some(i) =
-                    (0..x.refractory.len()).find(|&i| x.refractory[i] != y.refractory[i])
-                {
-                    return Some(format!(
-                        "area {ai} refractory node {i}: {} vs {}",
-                        x.refractory[i], y.refractory[i]
-                    ));
-                }
-                continue;
-            }
-            let (Some(u), Some(v)) = (x.float_stage(stage), y.float_stage(stage)) else {
-                unreachable!("the refractory counter is compared above");
-            };
-            if let Some(i) = (0..u.len()).find(|&i| u[i].to_bits() != v[i].to_bits()) {
-                return Some(format!(
-                    "area {ai} {stage} node {i}: {:e} vs {:e}",
-                    u[i], v[i]
-                ));
-            }
-        }
-    }
-    for (k, (u, v)) in a.weights.iter().zip(&b.weights).enumerate() {
-        if u.len() != v.len() {
-            return Some(format!("class {k}: lengths differ"));
-        }
-        if let Some(l) = (0..u.len()).find(|&l| u[l].to_bits() != v[l].to_bits()) {
-            return Some(format!("class {k} link {l}: {:e} vs {:e}", u[l], v[l]));
-        }
-    }
-    None
-}
 
 fn assert_same(reference: &mut dyn Engine, other: &mut dyn Engine, what: &str) {
     let (a, b) = (reference.state().unwrap(), other.state().unwrap());
@@ -188,6 +146,28 @@ fn comparator_catches_a_one_ulp_difference() {
     let mut b = s.clone();
     b.areas[2].refractory[3] += 1;
     assert!(first_difference(&s, &b).is_some());
+    // The added parts too: subnode states, delay history and rho one ulp
+    // apart, a moved cycle one apart.
+    let mut x = s.clone();
+    x.areas[0].subnodes = vec![vec![1.0; 3]];
+    x.areas[0].history = vec![vec![1.0; 3]; 2];
+    x.areas[0].rho = vec![1.0; 3];
+    x.areas[0].moved = vec![1; 3];
+    assert_eq!(first_difference(&x, &x.clone()), None);
+    let mut y = x.clone();
+    y.areas[0].subnodes[0][2] = ulp(1.0);
+    let d = first_difference(&x, &y).expect("a one-ulp subnode change is caught");
+    assert!(d.contains("area 0 subnode[0] node 2"), "{d}");
+    let mut y = x.clone();
+    y.areas[0].history[1][0] = ulp(1.0);
+    let d = first_difference(&x, &y).expect("a one-ulp history change is caught");
+    assert!(d.contains("area 0 history[1] node 0"), "{d}");
+    let mut y = x.clone();
+    y.areas[0].rho[1] = ulp(1.0);
+    assert!(first_difference(&x, &y).is_some_and(|d| d.contains("rho node 1")));
+    let mut y = x.clone();
+    y.areas[0].moved[2] += 1;
+    assert!(first_difference(&x, &y).is_some_and(|d| d.contains("moved node 2")));
     // And the engines' own states go through it: a perturbed engine state
     // differs from the reference's.
     let mut p = ParallelEngine::new(e.network().clone());

@@ -253,21 +253,10 @@ fn multi_core_engine_equals_the_reference_with_sleeping_and_learning() {
     assert!(s.areas[1].asleep.iter().any(|&a| a != 0), "nothing slept");
 }
 
-/// Every stage, added part and weight, bit for bit.
+/// Every stage, added part and weight, bit for bit (the shared
+/// comparator).
 fn same_bits(a: &State, b: &State) -> bool {
-    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-    a.areas.iter().zip(&b.areas).all(|(x, y)| {
-        Stage::ALL
-            .iter()
-            .all(|&s| bits(&x.stage(s)) == bits(&y.stage(s)))
-            && x.asleep == y.asleep
-            && x.moved == y.moved
-            && bits(&x.rho) == bits(&y.rho)
-    }) && a
-        .weights
-        .iter()
-        .zip(&b.weights)
-        .all(|(u, v)| bits(u) == bits(v))
+    common::state::first_difference(a, b).is_none()
 }
 
 #[test]

@@ -418,6 +418,13 @@ pub fn aggregate(
     Value::Object(out)
 }
 
+/// `x` rounded to `decimals` decimal places (reports show what was
+/// resolved, not float noise).
+pub(crate) fn round_to(x: f64, decimals: usize) -> f64 {
+    // `+ 0.0` turns -0.0 into 0.0.
+    format!("{x:.decimals$}").parse().unwrap_or(x) + 0.0
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

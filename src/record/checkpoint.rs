@@ -506,41 +506,9 @@ fn is_file_stem(name: &str) -> bool {
 /// its files (missing, truncated, corrupt, not a regular file) is
 /// [`CheckpointError::Invalid`] naming the file.
 pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
-    let dir = if path.is_dir() {
-        path.to_path_buf()
-    } else if path.file_name() == Some("checkpoint.json".as_ref()) {
-        path.parent().map(Path::to_path_buf).unwrap_or_default()
-    } else if path.exists() {
-        return Err(invalid(
-            path,
-            "not a checkpoint directory (expected DIR/checkpoints/cycle_NNNNNN)",
-        ));
-    } else {
-        return Err(invalid(path, "no such checkpoint directory"));
-    };
+    let dir = checkpoint_dir(path)?;
     let hpath = dir.join("checkpoint.json");
-    regular_file(&hpath)?;
-    let text = std::fs::read_to_string(&hpath).map_err(|e| invalid(&hpath, e.to_string()))?;
-    let raw: serde_json::Value =
-        serde_json::from_str(&text).map_err(|e| invalid(&hpath, format!("not valid JSON: {e}")))?;
-    if raw.get("format").and_then(|f| f.as_str()) != Some(FORMAT) {
-        return Err(invalid(
-            &hpath,
-            format!("not an nsp checkpoint (no \"format\": \"{FORMAT}\")"),
-        ));
-    }
-    match raw.get("version").and_then(|v| v.as_u64()) {
-        Some(v) if v == VERSION as u64 => {}
-        v => {
-            return Err(invalid(
-                &hpath,
-                format!(
-                    "checkpoint version {v:?} is not supported (this nsp reads version {VERSION})"
-                ),
-            ))
-        }
-    }
-    let header: Header = serde_json::from_value(raw).map_err(|e| invalid(&hpath, e.to_string()))?;
+    let header = read_checked_header(&hpath)?;
     let model = Model::from_value(header.model.clone()).map_err(|e| {
         let e = e.under("model");
         invalid(&hpath, format!("{}: {}", e.path, e.message))
@@ -553,76 +521,17 @@ pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
             format!("network: \"{name}\" is not an area or class name"),
         ));
     }
-    let mut areas = Vec::with_capacity(header.network.areas.len());
-    for (name, nodes) in &header.network.areas {
-        let mut s = AreaState::new(*nodes, 0.0);
-        for stage in Stage::FLOAT {
-            let p = dir.join(format!("areas/{name}.{stage}.npy"));
-            let a = read_array::<f32>(&p)?;
-            if a.data.len() != *nodes {
-                return Err(invalid(
-                    &p,
-                    format!("{} values, area has {nodes} nodes", a.data.len()),
-                ));
-            }
-            let slot = match stage {
-                Stage::NetInput => &mut s.net_input,
-                Stage::Inhibition => &mut s.inhibition,
-                Stage::Activation => &mut s.activation,
-                Stage::Output => &mut s.output,
-                Stage::Depression => &mut s.depression,
-                _ => &mut s.average,
-            };
-            *slot = a.data;
-        }
-        let p = dir.join(format!("areas/{name}.refractory.npy"));
-        let r = read_array::<i64>(&p)?;
-        if r.data.len() != *nodes || r.data.iter().any(|&x| !(0..=u32::MAX as i64).contains(&x)) {
-            return Err(invalid(
-                &p,
-                "refractory counters of the wrong size or range",
-            ));
-        }
-        s.refractory = r.data.into_iter().map(|x| x as u32).collect();
-        read_extras(&dir, name, *nodes, &mut s)?;
-        areas.push(s);
-    }
+    let areas = (header.network.areas.iter())
+        .map(|(name, nodes)| read_area(&dir, name, *nodes))
+        .collect::<Result<Vec<_>, _>>()?;
     let mut weights = Vec::with_capacity(header.network.classes.len());
     let mut structure = Vec::with_capacity(header.network.classes.len());
     for (name, nnz) in &header.network.classes {
-        let p = dir.join(format!("links/{name}.npz"));
-        regular_file(&p)?;
-        let m = npz::read_csr_npz(&p).map_err(|e| {
-            // Every NpzError starts with the file's path; say it once.
-            let text = e.to_string();
-            let prefix = format!("{}: ", p.display());
-            invalid(&p, text.strip_prefix(&prefix).unwrap_or(&text))
-        })?;
-        if m.nnz() != *nnz {
-            return Err(invalid(
-                &p,
-                format!("{} links, checkpoint says {nnz}", m.nnz()),
-            ));
-        }
+        let m = read_class(&dir, name, *nnz)?;
         weights.push(m.data);
         structure.push((m.indptr, m.indices));
     }
-    let (n_areas, n_classes) = (header.network.areas.len(), header.network.classes.len());
-    let switches = header
-        .switches
-        .clone()
-        .unwrap_or_else(|| Switches::all_on(n_areas, n_classes));
-    let scales_fit = switches.scales.is_empty() || switches.scales.len() == n_classes;
-    if switches.updating.len() != n_areas || switches.learning.len() != n_classes || !scales_fit {
-        return Err(invalid(
-            &hpath,
-            format!(
-                "switches: {} areas and {} classes, the network {n_areas} and {n_classes}",
-                switches.updating.len(),
-                switches.learning.len()
-            ),
-        ));
-    }
+    let switches = read_switches(&hpath, &header)?;
     let plasticity = read_plasticity(&dir, &header, &structure)?;
     Ok(Checkpoint {
         plasticity,
@@ -634,6 +543,127 @@ pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
         shape: header.network,
         structure,
     })
+}
+
+/// The checkpoint directory `path` names: the directory itself or its
+/// `checkpoint.json`.
+fn checkpoint_dir(path: &Path) -> Result<PathBuf, CheckpointError> {
+    if path.is_dir() {
+        Ok(path.to_path_buf())
+    } else if path.file_name() == Some("checkpoint.json".as_ref()) {
+        Ok(path.parent().map(Path::to_path_buf).unwrap_or_default())
+    } else if path.exists() {
+        Err(invalid(
+            path,
+            "not a checkpoint directory (expected DIR/checkpoints/cycle_NNNNNN)",
+        ))
+    } else {
+        Err(invalid(path, "no such checkpoint directory"))
+    }
+}
+
+/// `checkpoint.json`, after checking its format and version (so that an
+/// older or foreign file says so instead of a missing key).
+fn read_checked_header(hpath: &Path) -> Result<Header, CheckpointError> {
+    regular_file(hpath)?;
+    let text = std::fs::read_to_string(hpath).map_err(|e| invalid(hpath, e.to_string()))?;
+    let raw: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| invalid(hpath, format!("not valid JSON: {e}")))?;
+    if raw.get("format").and_then(|f| f.as_str()) != Some(FORMAT) {
+        return Err(invalid(
+            hpath,
+            format!("not an nsp checkpoint (no \"format\": \"{FORMAT}\")"),
+        ));
+    }
+    match raw.get("version").and_then(|v| v.as_u64()) {
+        Some(v) if v == VERSION as u64 => {}
+        v => {
+            return Err(invalid(
+                hpath,
+                format!(
+                    "checkpoint version {v:?} is not supported (this nsp reads version {VERSION})"
+                ),
+            ))
+        }
+    }
+    serde_json::from_value(raw).map_err(|e| invalid(hpath, e.to_string()))
+}
+
+/// Area `name`'s stages (`areas/NAME.STAGE.npy`, `nodes` values each) and
+/// its added parts.
+fn read_area(dir: &Path, name: &str, nodes: usize) -> Result<AreaState, CheckpointError> {
+    let mut s = AreaState::new(nodes, 0.0);
+    for stage in Stage::FLOAT {
+        let p = dir.join(format!("areas/{name}.{stage}.npy"));
+        let a = read_array::<f32>(&p)?;
+        if a.data.len() != nodes {
+            return Err(invalid(
+                &p,
+                format!("{} values, area has {nodes} nodes", a.data.len()),
+            ));
+        }
+        let slot = match stage {
+            Stage::NetInput => &mut s.net_input,
+            Stage::Inhibition => &mut s.inhibition,
+            Stage::Activation => &mut s.activation,
+            Stage::Output => &mut s.output,
+            Stage::Depression => &mut s.depression,
+            _ => &mut s.average,
+        };
+        *slot = a.data;
+    }
+    let p = dir.join(format!("areas/{name}.refractory.npy"));
+    let r = read_array::<i64>(&p)?;
+    if r.data.len() != nodes || r.data.iter().any(|&x| !(0..=u32::MAX as i64).contains(&x)) {
+        return Err(invalid(
+            &p,
+            "refractory counters of the wrong size or range",
+        ));
+    }
+    s.refractory = r.data.into_iter().map(|x| x as u32).collect();
+    read_extras(dir, name, nodes, &mut s)?;
+    Ok(s)
+}
+
+/// Class `name`'s links (`links/NAME.npz`), `nnz` of them.
+fn read_class(dir: &Path, name: &str, nnz: usize) -> Result<npz::CsrFile, CheckpointError> {
+    let p = dir.join(format!("links/{name}.npz"));
+    regular_file(&p)?;
+    let m = npz::read_csr_npz(&p).map_err(|e| {
+        // Every NpzError starts with the file's path; say it once.
+        let text = e.to_string();
+        let prefix = format!("{}: ", p.display());
+        invalid(&p, text.strip_prefix(&prefix).unwrap_or(&text))
+    })?;
+    if m.nnz() != nnz {
+        return Err(invalid(
+            &p,
+            format!("{} links, checkpoint says {nnz}", m.nnz()),
+        ));
+    }
+    Ok(m)
+}
+
+/// The run-time switches (all on in a checkpoint written before they
+/// existed), one per area and class of the network.
+fn read_switches(hpath: &Path, header: &Header) -> Result<Switches, CheckpointError> {
+    let (n_areas, n_classes) = (header.network.areas.len(), header.network.classes.len());
+    let switches = header
+        .switches
+        .clone()
+        .unwrap_or_else(|| Switches::all_on(n_areas, n_classes));
+    let scales_fit = switches.scales.is_empty() || switches.scales.len() == n_classes;
+    if switches.updating.len() != n_areas || switches.learning.len() != n_classes || !scales_fit {
+        return Err(invalid(
+            hpath,
+            format!(
+                "switches: {} areas and {} classes, the network {n_areas} and {n_classes}",
+                switches.updating.len(),
+                switches.learning.len()
+            ),
+        ));
+    }
+    Ok(switches)
 }
 
 /// The plastic classes' state of a checkpoint: counters from their

@@ -4,6 +4,7 @@
 //! shipped in `assets/fonts/`. See `docs/pictures.md`.
 
 pub mod colormap;
+pub mod compose;
 pub mod density;
 pub mod frame;
 pub mod gif;
@@ -23,7 +24,7 @@ pub use gif::{write_gif, write_gif_images, GifWriter, LazyGif};
 pub use plot::{heat_map, line_plot, HeatMap};
 pub use weights::{
     connectivity_matrix, connectivity_matrix_styled, mesh_of_meshes, mesh_of_meshes_styled,
-    render_weights_file, write_weight_figures, WeightMap, WeightStyle,
+    WeightMap, WeightStyle,
 };
 
 use image::codecs::png::{CompressionType, FilterType, PngEncoder};

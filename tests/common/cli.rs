@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 /// `NSP_KEEP_SCRATCH=1` keeps the directories for a post-mortem.
 pub struct Scratch(Option<tempfile::TempDir>);
 
-/// The one helper for scratch directories: a new [`Scratch`] whose name
+/// The one maker of scratch directories: a new [`Scratch`] whose name
 /// starts with `tag`.
 pub fn scratch(tag: &str) -> Scratch {
     let dir = tempfile::Builder::new()

@@ -1,10 +1,12 @@
 //! Shared by the test binaries: a hand-built area, the GPU engine or a
-//! visible skip, and (in `cli`) scratch directories and listings for the
-//! binaries that run `nsp`. (Each binary uses part of it.)
+//! visible skip, the bit-for-bit state comparator (`state`), and (in
+//! `cli`) scratch directories and listings for the binaries that run
+//! `nsp`. Each binary uses part of it, hence the `dead_code` allowance.
 #![allow(dead_code)]
 
 pub mod cli;
 pub mod scene;
+pub mod state;
 
 use nsp::engine::gpu::{GpuEngine, GpuOptions};
 use nsp::engine::EngineError;

@@ -1,5 +1,6 @@
 //! The `bubbles` experiment's report (`report.json`), key for key.
 
+use super::*;
 use serde::Serialize;
 
 /// The report of one seed (see the module documentation of [`super`]).
@@ -107,4 +108,132 @@ pub struct Targets {
     #[serde(rename = "probabilistic_cv_at_most_0.3")]
     pub probabilistic_cv_at_most_0_3: bool,
     pub kohonen_network_bubbles_is_1: bool,
+}
+
+pub(super) fn mode_name(m: GrowthMode) -> &'static str {
+    match m {
+        GrowthMode::Weighted => "weighted",
+        GrowthMode::Probabilistic => "probabilistic",
+    }
+}
+
+/// Bubble tracking from sample to sample: each bubble is matched to the
+/// nearest bubble of the next sample if that is closer than `max_step`;
+/// the mean displacement of the matched bubbles is summed over the steps.
+/// Returns `([dx, dy] lattice shift, matched fraction)`.
+pub(super) fn track(run: &ModeRun, max_step: f64) -> ([f64; 2], f64) {
+    let mut shift = [0.0, 0.0];
+    let (mut matched, mut total) = (0usize, 0usize);
+    let cents: Vec<Vec<[f64; 2]>> = run
+        .samples
+        .iter()
+        .filter(|s| s.cycle >= SETTLE)
+        .map(|s| centroids(&run.regions(s)))
+        .collect();
+    for pair in cents.windows(2) {
+        let (a, b) = (&pair[0], &pair[1]);
+        let mut d = [0.0, 0.0];
+        let mut n = 0usize;
+        for p in a {
+            total += 1;
+            let best = b
+                .iter()
+                .map(|q| ([q[0] - p[0], q[1] - p[1]], (q[0] - p[0]).hypot(q[1] - p[1])))
+                .min_by(|x, y| x.1.total_cmp(&y.1));
+            if let Some((v, dist)) = best {
+                if dist < max_step {
+                    d[0] += v[0];
+                    d[1] += v[1];
+                    n += 1;
+                }
+            }
+        }
+        matched += n;
+        if n > 0 {
+            shift[0] += d[0] / n as f64;
+            shift[1] += d[1] / n as f64;
+        }
+    }
+    (
+        shift,
+        if total > 0 {
+            matched as f64 / total as f64
+        } else {
+            0.0
+        },
+    )
+}
+
+pub(super) fn summary(run: &ModeRun) -> ModeSummary {
+    let last = run.last();
+    let regions = run.regions(last);
+    let sp = metrics::spacing(&centroids(&regions));
+    ModeSummary {
+        bubbles: regions.len(),
+        spacing: sp.map(|s| round_to(s.mean, 3)),
+        spacing_cv: sp.map(|s| round_to(s.cv, 4)),
+        predicted_spacing: round_to(run.predicted_spacing(), 3),
+        bubble_sizes: regions.iter().map(|r| r.size()).collect(),
+        centroids: regions
+            .iter()
+            .map(|r| [round_to(r.centroid[0], 2), round_to(r.centroid[1], 2)])
+            .collect(),
+        engine: run.engine.clone(),
+        links: run.net.synapses(),
+    }
+}
+
+/// Over the tracked samples: bubble count and spacing at each.
+pub(super) fn history(run: &ModeRun, every: u64) -> Vec<HistoryEntry> {
+    run.samples
+        .iter()
+        .filter(|s| (s.cycle - SETTLE).is_multiple_of(every) || s.cycle == run.last().cycle)
+        .map(|s| {
+            let r = run.regions(s);
+            let sp = metrics::spacing(&centroids(&r));
+            HistoryEntry {
+                cycle: s.cycle,
+                bubbles: r.len(),
+                spacing: sp.map(|s| round_to(s.mean, 3)),
+                spacing_cv: sp.map(|s| round_to(s.cv, 4)),
+            }
+        })
+        .collect()
+}
+
+/// The samples after settling.
+pub(super) fn tracked(run: &ModeRun) -> Vec<&Sample> {
+    run.samples.iter().filter(|s| s.cycle >= SETTLE).collect()
+}
+
+/// Drift: the lattice shift against the input shift, in nodes.
+pub(super) fn drift(main: &ModeRun) -> Drift {
+    let spacing_now = metrics::spacing(&centroids(&main.regions(main.last())));
+    let max_step = spacing_now.map_or(4.0, |s| 0.4 * s.mean);
+    let (shift, matched) = track(main, max_step);
+    let tracked = tracked(main);
+    let input_shift = match (tracked.first(), tracked.last()) {
+        (Some(a), Some(b)) => [
+            b.input_centre[0] - a.input_centre[0],
+            b.input_centre[1] - a.input_centre[1],
+        ],
+        _ => [0.0, 0.0],
+    };
+    let drift_cycles = match (tracked.first(), tracked.last()) {
+        (Some(a), Some(b)) => b.cycle - a.cycle,
+        _ => 0,
+    };
+    Drift {
+        cycles: drift_cycles,
+        input_shift_nodes: [round_to(input_shift[0], 2), round_to(input_shift[1], 2)],
+        lattice_shift_nodes: [round_to(shift[0], 2), round_to(shift[1], 2)],
+        ratio_x: if input_shift[0].abs() > 0.0 {
+            Some(round_to(shift[0] / input_shift[0], 3))
+        } else {
+            None
+        },
+        matched_fraction: round_to(matched, 3),
+        max_step_nodes: round_to(max_step, 2),
+        every_cycles: TRACK_EVERY,
+    }
 }

@@ -4,9 +4,10 @@
 
 use super::marked_torus_plot;
 use super::uniform::{self, Config, Lattice, MeasuredOnset};
-use crate::experiments::node::round_to;
+use crate::experiments::round_to;
 use crate::experiments::{ExperimentError, ExperimentOptions};
 use crate::model::GrowthMode;
+use crate::render::compose::image_grid;
 use crate::render::{self, plot};
 use serde::Serialize;
 
@@ -121,7 +122,7 @@ pub fn run(opts: &ExperimentOptions, default_seed: u64) -> Result<UniformOutcome
         ],
     )
     .map_err(ExperimentError::failed)?;
-    let fig = super::image_grid(
+    let fig = image_grid(
         &[
             (
                 Some(format!(

@@ -53,19 +53,21 @@
 //! share that feedback adds on top of decay. Shares are clamped to [0, 1]
 //! (the raw trace lengths are in the report).
 
-use super::bubbles::image_grid;
 use super::metrics;
-use super::node::round_to;
 use super::observers::{FrameGrabber, Panel};
+use super::round_to;
 use super::{ExperimentError, ExperimentOptions};
 use crate::equations::sigmoid;
 use crate::model::{Model, NodeShape};
+use crate::render::compose::image_grid;
 use crate::render::{self, FrameStyle, LazyGif};
 use crate::simulation::{Observer, Simulation};
 use crate::state::Stage;
 use serde_json::{json, Value};
 
+mod figures;
 mod report;
+use figures::*;
 pub use report::{
     ArmSummary, ConditionSummary, Conditions, HalfLifeStats, Report, ShareDefinitions, SweepEntry,
 };
@@ -74,7 +76,7 @@ pub use report::{
 /// unlimited, v_ceiling 0.05 rad per cycle), eye -> retina 32x32 ->
 /// visual 32x32 (Gaussian range 3, sigma 1.2, weighted growth), visual
 /// decay 0.9 (the `decay_only` condition; the others are made from it).
-pub const MODEL_JSON: &str = include_str!("../../assets/experiments/tracing.json");
+pub const MODEL_JSON: &str = include_str!("../../../assets/experiments/tracing.json");
 
 /// Cycles a probe's cell must stay uncovered after the arm left it.
 pub const HOLD: usize = 40;
@@ -695,62 +697,4 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
         frame_cycles: plan.cycles,
         figures,
     })
-}
-
-/// Figure 41 (the main and the decay-only run), the main run's frames and
-/// its flip-book.
-fn figures(
-    opts: &ExperimentOptions,
-    runs: &Runs,
-    frame_cycles: &[u64],
-    phi: f32,
-    drive: f32,
-) -> Result<Vec<String>, ExperimentError> {
-    let mut figures = Vec::new();
-    let joined = frame_cycles
-        .iter()
-        .map(|c| c.to_string())
-        .collect::<Vec<_>>()
-        .join(", ");
-    for (imgs, file, what) in [
-        (
-            &runs.frames,
-            "tracing_frames.png",
-            format!(
-                "feedback: decay 0, retinal drive {}, feedback gain {}",
-                round_to(drive as f64, 3),
-                round_to(phi as f64, 3)
-            ),
-        ),
-        (
-            &runs.decay_frames,
-            "tracing_frames_decay_only.png",
-            format!("decay only: decay {DECAY}, retinal drive 1, no feedback link"),
-        ),
-    ] {
-        if imgs.len() < 4 {
-            continue;
-        }
-        let grid = image_grid(
-            &[
-                (
-                    Some(format!(
-                        "Four sequential frames (cycles {joined}), {what}: the arm turns counter-clockwise"
-                    )),
-                    imgs[..2].to_vec(),
-                ),
-                (None, imgs[2..].to_vec()),
-            ],
-            6,
-        );
-        render::save_png(&grid, &opts.out.join(file)).map_err(ExperimentError::failed)?;
-        figures.push(file.to_string());
-    }
-    for (k, f) in runs.frames.iter().enumerate() {
-        let name = format!("tracing_frame_{}.png", frame_cycles[k]);
-        render::save_png(f, &opts.out.join(&name)).map_err(ExperimentError::failed)?;
-        figures.push(name);
-    }
-    figures.push("tracing.gif".into());
-    Ok(figures)
 }

@@ -60,7 +60,7 @@ pub use report::{Control, Controls, Correlations, Criteria, FinalWeights, Report
 pub use train::simulate;
 
 /// The experiment's model and protocol.
-pub const CONFIG_JSON: &str = include_str!("../../assets/experiments/self_org.json");
+pub const CONFIG_JSON: &str = include_str!("../../../assets/experiments/self_org.json");
 
 /// `assets/experiments/self_org.json`: a protocol and an nsp model.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -131,7 +131,7 @@ pub struct Protocol {
     pub test_start: Reset,
     /// `random` starts draw each activation uniform in `[0, amplitude)`
     /// (the thesis resets to "a random activation pattern" and leaves its
-    /// size open; 1 is the earlier sessions' choice).
+    /// size open; 1 is what the experiment has always used).
     #[serde(default = "one")]
     pub random_amplitude: f32,
     pub arm: ArmGeometry,

@@ -21,20 +21,24 @@
 //! main result) and `probabilistic` (reported under `probabilistic`).
 
 use super::metrics::{self, MeanKernel, Region};
-use super::node::{round_to, stack_vertically};
 use super::observers::{FrameGrabber, Panel};
+use super::round_to;
 use super::{ExperimentError, ExperimentOptions};
 use crate::model::{Connectivity, GrowthMode, Model, NodeShape, Sign};
 use crate::network::Network;
+use crate::render::compose::{image_grid, stack_vertically};
 use crate::render::{
-    self, density::density_layout, density_plot, plot, raster, text::draw_text, DensityStyle,
-    FrameStyle, LazyGif, ValueRange,
+    self, density::density_layout, density_plot, plot, raster, DensityStyle, FrameStyle, LazyGif,
+    ValueRange,
 };
 use crate::simulation::{Observer, Simulation};
 use crate::state::Stage;
 use image::RgbaImage;
 
+mod figures;
 mod report;
+use figures::*;
+use report::{drift, history, mode_name, summary, tracked};
 pub mod stability;
 pub mod uniform;
 mod uniform_report;
@@ -46,7 +50,7 @@ pub use uniform_report::{probabilistic_ok, UniformReport};
 /// leaky integration (decay 0.5), fan-in calibration 1.5 / 12; the eye sees a
 /// disc of radius 2.8 world units (19 retina nodes) drifting right at
 /// 0.004 units (0.027 nodes) per cycle.
-pub const MODEL_JSON: &str = include_str!("../../assets/experiments/bubbles.json");
+pub const MODEL_JSON: &str = include_str!("../../../assets/experiments/bubbles.json");
 
 /// Cycles between tracked samples.
 const TRACK_EVERY: u64 = 5;
@@ -314,175 +318,6 @@ fn run_mode(
     })
 }
 
-fn mode_name(m: GrowthMode) -> &'static str {
-    match m {
-        GrowthMode::Weighted => "weighted",
-        GrowthMode::Probabilistic => "probabilistic",
-    }
-}
-
-/// Bubble tracking from sample to sample: each bubble is matched to the
-/// nearest bubble of the next sample if that is closer than `max_step`;
-/// the mean displacement of the matched bubbles is summed over the steps.
-/// Returns `([dx, dy] lattice shift, matched fraction)`.
-fn track(run: &ModeRun, max_step: f64) -> ([f64; 2], f64) {
-    let mut shift = [0.0, 0.0];
-    let (mut matched, mut total) = (0usize, 0usize);
-    let cents: Vec<Vec<[f64; 2]>> = run
-        .samples
-        .iter()
-        .filter(|s| s.cycle >= SETTLE)
-        .map(|s| centroids(&run.regions(s)))
-        .collect();
-    for pair in cents.windows(2) {
-        let (a, b) = (&pair[0], &pair[1]);
-        let mut d = [0.0, 0.0];
-        let mut n = 0usize;
-        for p in a {
-            total += 1;
-            let best = b
-                .iter()
-                .map(|q| ([q[0] - p[0], q[1] - p[1]], (q[0] - p[0]).hypot(q[1] - p[1])))
-                .min_by(|x, y| x.1.total_cmp(&y.1));
-            if let Some((v, dist)) = best {
-                if dist < max_step {
-                    d[0] += v[0];
-                    d[1] += v[1];
-                    n += 1;
-                }
-            }
-        }
-        matched += n;
-        if n > 0 {
-            shift[0] += d[0] / n as f64;
-            shift[1] += d[1] / n as f64;
-        }
-    }
-    (
-        shift,
-        if total > 0 {
-            matched as f64 / total as f64
-        } else {
-            0.0
-        },
-    )
-}
-
-fn summary(run: &ModeRun) -> ModeSummary {
-    let last = run.last();
-    let regions = run.regions(last);
-    let sp = metrics::spacing(&centroids(&regions));
-    ModeSummary {
-        bubbles: regions.len(),
-        spacing: sp.map(|s| round_to(s.mean, 3)),
-        spacing_cv: sp.map(|s| round_to(s.cv, 4)),
-        predicted_spacing: round_to(run.predicted_spacing(), 3),
-        bubble_sizes: regions.iter().map(|r| r.size()).collect(),
-        centroids: regions
-            .iter()
-            .map(|r| [round_to(r.centroid[0], 2), round_to(r.centroid[1], 2)])
-            .collect(),
-        engine: run.engine.clone(),
-        links: run.net.synapses(),
-    }
-}
-
-/// Over the tracked samples: bubble count and spacing at each.
-fn history(run: &ModeRun, every: u64) -> Vec<HistoryEntry> {
-    run.samples
-        .iter()
-        .filter(|s| (s.cycle - SETTLE).is_multiple_of(every) || s.cycle == run.last().cycle)
-        .map(|s| {
-            let r = run.regions(s);
-            let sp = metrics::spacing(&centroids(&r));
-            HistoryEntry {
-                cycle: s.cycle,
-                bubbles: r.len(),
-                spacing: sp.map(|s| round_to(s.mean, 3)),
-                spacing_cv: sp.map(|s| round_to(s.cv, 4)),
-            }
-        })
-        .collect()
-}
-
-/// A density plot of a sheet with the centroids of its bubbles marked.
-fn marked_plot(
-    values: &[f32],
-    w: usize,
-    h: usize,
-    label: &str,
-    cell: u32,
-    mark: bool,
-) -> RgbaImage {
-    let style = DensityStyle {
-        shape: NodeShape::Square,
-        colormap: crate::model::Colormap::Grey,
-        range: ValueRange::Fixed(0.0, 1.0),
-        label: Some(label.to_string()),
-        cell: Some(cell),
-    };
-    let mut img = density_plot(values, w, h, &style);
-    if mark {
-        let l = density_layout(w, h, &style);
-        for r in metrics::half_max_regions(values, w, h) {
-            let px = l.grid_x as f32 + (r.centroid[0] as f32 + 0.5) * cell as f32;
-            let py = l.grid_y as f32 + (r.centroid[1] as f32 + 0.5) * cell as f32;
-            raster::disc(&mut img, [px, py], cell as f32 * 0.6, [220, 40, 40]);
-        }
-    }
-    img
-}
-
-/// A density plot of a torus sheet with the centres of its bubbles
-/// ([`metrics::torus_bubbles`]) marked.
-fn marked_torus_plot(values: &[f32], w: usize, h: usize, label: &str) -> RgbaImage {
-    let cell = 3;
-    let style = DensityStyle {
-        shape: NodeShape::Square,
-        colormap: crate::model::Colormap::Grey,
-        range: ValueRange::Fixed(0.0, 1.0),
-        label: Some(label.to_string()),
-        cell: Some(cell),
-    };
-    let mut img = density_plot(values, w, h, &style);
-    let l = density_layout(w, h, &style);
-    for r in metrics::torus_bubbles(values, w, h) {
-        let px = l.grid_x as f32 + (r.centroid[0] as f32 + 0.5) * cell as f32;
-        let py = l.grid_y as f32 + (r.centroid[1] as f32 + 0.5) * cell as f32;
-        raster::disc(&mut img, [px, py], cell as f32 * 0.6, [220, 40, 40]);
-    }
-    img
-}
-
-/// Images in rows, left-aligned, with a gap, on a light background; an
-/// optional caption line above each row.
-pub(crate) fn image_grid(rows: &[(Option<String>, Vec<RgbaImage>)], gap: u32) -> RgbaImage {
-    let cap_h = 18u32;
-    let row_w = |r: &Vec<RgbaImage>| r.iter().map(|i| i.width() + gap).sum::<u32>() + gap;
-    let row_h = |r: &Vec<RgbaImage>| r.iter().map(|i| i.height()).max().unwrap_or(0);
-    let w = rows.iter().map(|r| row_w(&r.1)).max().unwrap_or(1);
-    let h = rows
-        .iter()
-        .map(|r| row_h(&r.1) + gap + if r.0.is_some() { cap_h } else { 0 })
-        .sum::<u32>()
-        + gap;
-    let mut out = raster::canvas(w, h, [250, 250, 250]);
-    let mut y = gap;
-    for (cap, imgs) in rows {
-        if let Some(c) = cap {
-            draw_text(&mut out, gap as i32, y as i32, 14.0, [20, 20, 20], c);
-            y += cap_h;
-        }
-        let mut x = gap;
-        for img in imgs {
-            raster::blit(&mut out, img, x, y);
-            x += img.width() + gap;
-        }
-        y += row_h(imgs) + gap;
-    }
-    out
-}
-
 /// The report keys averaged over seeds (see [`super::run`]).
 pub const MARKS: &[&str] = &[
     "onset_predicted",
@@ -546,43 +381,6 @@ impl Kohonen<'_> {
             self.sigma_e,
             self.range,
         )
-    }
-}
-
-/// The samples after settling.
-fn tracked(run: &ModeRun) -> Vec<&Sample> {
-    run.samples.iter().filter(|s| s.cycle >= SETTLE).collect()
-}
-
-/// Drift: the lattice shift against the input shift, in nodes.
-fn drift(main: &ModeRun) -> Drift {
-    let spacing_now = metrics::spacing(&centroids(&main.regions(main.last())));
-    let max_step = spacing_now.map_or(4.0, |s| 0.4 * s.mean);
-    let (shift, matched) = track(main, max_step);
-    let tracked = tracked(main);
-    let input_shift = match (tracked.first(), tracked.last()) {
-        (Some(a), Some(b)) => [
-            b.input_centre[0] - a.input_centre[0],
-            b.input_centre[1] - a.input_centre[1],
-        ],
-        _ => [0.0, 0.0],
-    };
-    let drift_cycles = match (tracked.first(), tracked.last()) {
-        (Some(a), Some(b)) => b.cycle - a.cycle,
-        _ => 0,
-    };
-    Drift {
-        cycles: drift_cycles,
-        input_shift_nodes: [round_to(input_shift[0], 2), round_to(input_shift[1], 2)],
-        lattice_shift_nodes: [round_to(shift[0], 2), round_to(shift[1], 2)],
-        ratio_x: if input_shift[0].abs() > 0.0 {
-            Some(round_to(shift[0] / input_shift[0], 3))
-        } else {
-            None
-        },
-        matched_fraction: round_to(matched, 3),
-        max_step_nodes: round_to(max_step, 2),
-        every_cycles: TRACK_EVERY,
     }
 }
 
@@ -686,143 +484,4 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
         uniform: uni.report,
         figures,
     })
-}
-
-/// Figures 1 and 2, the drift strip and the measured kernel.
-fn figures(
-    opts: &ExperimentOptions,
-    main: &ModeRun,
-    prob: &ModeRun,
-    koh: &Kohonen,
-    koh_last: &[f32],
-) -> Result<Vec<String>, ExperimentError> {
-    let (w, h) = (main.width, main.height);
-    let mut figures = vec![];
-    let cell = 3;
-    let last = main.last();
-    let fig1 = image_grid(
-        &[(
-            Some(format!(
-                "cycle {}: Kohonen abstraction (1 winner) | network, weighted growth | network, probabilistic growth",
-                last.cycle
-            )),
-            vec![
-                marked_plot(&last.retina, w, h, "Retina-Out", cell, false),
-                marked_plot(koh_last, w, h, "Kohonen-Out", cell, true),
-                marked_plot(&last.output, w, h, "Visual-Out (weighted)", cell, true),
-                marked_plot(&prob.last().output, w, h, "Visual-Out (probabilistic)", cell, true),
-            ],
-        )],
-        6,
-    );
-    render::save_png(&fig1, &opts.out.join("bubbles.png")).map_err(ExperimentError::failed)?;
-    figures.push("bubbles.png".to_string());
-
-    let strip = drift_strip(main, koh, cell);
-    render::save_png(&strip, &opts.out.join("bubbles_drift.png"))
-        .map_err(ExperimentError::failed)?;
-    figures.push("bubbles_drift.png".into());
-    figures.push("bubbles_drift.gif".into());
-
-    let kernel = kernel_figure(main, prob)?;
-    render::save_png(&kernel, &opts.out.join("bubbles_kernel.png"))
-        .map_err(ExperimentError::failed)?;
-    figures.push("bubbles_kernel.png".into());
-    Ok(figures)
-}
-
-/// The drift strip: five moments after settling.
-fn drift_strip(main: &ModeRun, koh: &Kohonen, cell: u32) -> RgbaImage {
-    let (w, h) = (main.width, main.height);
-    let tracked = tracked(main);
-    let picks: Vec<&Sample> = {
-        let n = tracked.len();
-        (0..5)
-            .filter_map(|i| tracked.get(i * (n.max(1) - 1) / 4).copied())
-            .collect()
-    };
-    image_grid(
-        &[
-            (
-                Some("retina (the disc drifts right)".into()),
-                picks
-                    .iter()
-                    .map(|s| {
-                        marked_plot(
-                            &s.retina,
-                            w,
-                            h,
-                            &format!("Retina c{}", s.cycle),
-                            cell,
-                            false,
-                        )
-                    })
-                    .collect(),
-            ),
-            (
-                Some("visual output, weighted growth (red: bubble centroids)".into()),
-                picks
-                    .iter()
-                    .map(|s| {
-                        marked_plot(&s.output, w, h, &format!("Visual c{}", s.cycle), cell, true)
-                    })
-                    .collect(),
-            ),
-            (
-                Some("Kohonen abstraction of the same input".into()),
-                picks
-                    .iter()
-                    .map(|s| {
-                        marked_plot(
-                            &koh.of(s),
-                            w,
-                            h,
-                            &format!("Kohonen c{}", s.cycle),
-                            cell,
-                            true,
-                        )
-                    })
-                    .collect(),
-            ),
-        ],
-        6,
-    )
-}
-
-/// The measured kernel and its transform.
-fn kernel_figure(main: &ModeRun, prob: &ModeRun) -> Result<RgbaImage, ExperimentError> {
-    let r = main.kernel.radius as i64;
-    let profile = |k: &MeanKernel| -> Vec<(f64, f64)> {
-        (-r..=r).map(|dx| (dx as f64, k.at(dx, 0))).collect()
-    };
-    let k_plot = plot::line_plot_image(
-        "Mean lateral kernel K(dx, 0) from the grown links (w_k c_ij, exc - inh)",
-        "offset dx (nodes)",
-        "K",
-        &[
-            ("weighted growth", profile(&main.kernel)),
-            ("probabilistic growth", profile(&prob.kernel)),
-        ],
-    )
-    .map_err(ExperimentError::failed)?;
-    let spec: Vec<(f64, f64)> = main.spectrum.clone();
-    let fk = metrics::MeanKernel::radial_spectrum(&main.kernel, &[main.k_star], 12)[0];
-    let s_plot = plot::line_plot_image(
-        &format!(
-            "Its real Fourier transform; peak k* = {:.3}, 2 pi / k* = {:.2} nodes",
-            main.k_star,
-            main.predicted_spacing()
-        ),
-        "k (radians per node)",
-        "F(k)",
-        &[
-            ("F(k), direction-averaged".to_string(), spec),
-            (
-                "k*".to_string(),
-                vec![(main.k_star, fk), (main.k_star, 0.0)],
-            ),
-        ],
-    )
-    .map_err(ExperimentError::failed)?;
-    Ok(stack_vertically(&[k_plot, s_plot]))
 }

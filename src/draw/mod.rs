@@ -1,6 +1,9 @@
 //! Phase 5 drawing: environment frames on the draw-cycle (and the flip-book
 //! assembled from them as they are drawn), and weight maps of every class
-//! after growth and at the end of a run.
+//! after growth and at the end of a run; [`weights`] the weight pictures
+//! read from and written to files.
+
+pub mod weights;
 
 use crate::engine::{Engine, EngineError};
 use crate::model::Model;
@@ -192,7 +195,7 @@ pub fn weight_figures(
     let weights = (0..net.classes.len())
         .map(|k| engine.read_weights(k))
         .collect::<Result<Vec<_>, _>>()?;
-    Ok(crate::render::weights::write_weight_figures(
+    Ok(weights::write_weight_figures(
         net,
         Some(&weights),
         dir,

@@ -56,7 +56,7 @@ mod report;
 pub use report::{Candidate, FirstSeedVerdict, OnMean, Printed, Report, Sensitivity, ThesisVc44};
 
 /// The set-up.
-pub const MODEL_JSON: &str = include_str!("../../assets/experiments/thesis_calibration.json");
+pub const MODEL_JSON: &str = include_str!("../../../assets/experiments/thesis_calibration.json");
 
 /// ESTIMATED-CALIBRATION of Figure 26 and Appendix C.
 pub const ESTIMATED_CALIBRATION: f64 = 0.1;

@@ -1,0 +1,51 @@
+//! `nsp bench`: engine timings as a table or JSON rows.
+
+use super::InputError;
+use crate::BenchArgs;
+
+/// Times the models on the engines and prints the table or JSON rows.
+pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
+    let BenchArgs {
+        models,
+        engines,
+        cycles,
+        warmup,
+        json,
+        profile,
+        batch,
+    } = a;
+    if cycles == 0 {
+        return Err(InputError("--cycles: must be at least 1 (got 0)".into()).into());
+    }
+    let opts = nsp::bench::BenchOptions {
+        models,
+        engines: engines.into_iter().map(Into::into).collect(),
+        cycles,
+        warmup,
+        profile,
+    };
+    let rows = match batch {
+        Some(b) => nsp::bench::run_batch(&opts, b as usize),
+        None => nsp::bench::run(&opts),
+    };
+    let rows = rows.map_err(|e| -> anyhow::Error {
+        if e.is_input() {
+            InputError(e.to_string()).into()
+        } else {
+            anyhow::Error::msg(e.to_string())
+        }
+    })?;
+    if json {
+        for r in &rows {
+            println!("{}", serde_json::to_string(r)?);
+        }
+    } else {
+        print!("{}", nsp::bench::table(&rows));
+        for r in &rows {
+            if let Some(p) = &r.profile {
+                print!("{}", nsp::bench::profile_table(&r.model, p));
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,82 @@
+//! `nsp experiment NAME`: one thesis experiment into its output folder.
+
+use super::InputError;
+use crate::{CalibrationArg, ExperimentArgs};
+use std::path::PathBuf;
+
+/// Runs experiment NAME into its folder: manifest first, then the
+/// experiment, then report.json (also printed on stdout).
+pub fn experiment(a: ExperimentArgs) -> anyhow::Result<()> {
+    let ExperimentArgs {
+        name,
+        out,
+        backend,
+        quick,
+        seed,
+        seeds,
+        force,
+        quiet,
+        calibration,
+    } = a;
+    if !nsp::experiments::NAMES.contains(&name.as_str()) {
+        return Err(
+            InputError(nsp::experiments::ExperimentError::Unknown(name).to_string()).into(),
+        );
+    }
+    if calibration.is_some() && name != "neurobot2" {
+        return Err(InputError(format!(
+            "--calibration: only neurobot2 takes it, not {name}"
+        ))
+        .into());
+    }
+    let explicit = out.is_some();
+    let out = out.unwrap_or_else(|| PathBuf::from("nsp-out/experiments").join(&name));
+    use nsp::record::outdir;
+    let replace = force || !explicit;
+    let input = |e: outdir::OutDirError| -> anyhow::Error {
+        if e.is_input() {
+            InputError(e.to_string()).into()
+        } else {
+            e.into()
+        }
+    };
+    outdir::check(&out, replace).map_err(input)?;
+    let _lock = nsp::record::lock::OutputLock::acquire(&out).map_err(input)?;
+    outdir::check_held(&out, replace).map_err(input)?;
+    outdir::clear(&out)?;
+    // The manifest marks the directory as nsp output from the start.
+    let manifest = |status: &str| {
+        let m = serde_json::json!({"nsp_version": env!("CARGO_PKG_VERSION"),
+                                   "experiment": name, "quick": quick, "status": status});
+        outdir::write_whole(&out.join(outdir::MANIFEST), m.to_string().as_bytes())
+    };
+    manifest("running")?;
+    let opts = nsp::experiments::ExperimentOptions {
+        out: out.clone(),
+        backend: backend.into(),
+        quick,
+        quiet,
+        seed,
+        seeds: seeds.map(|n| n as usize),
+        calibration: calibration
+            .map(|CalibrationArg::Homeostatic| nsp::model::CalibrationMode::Homeostatic),
+    };
+    let report = match nsp::experiments::run(&name, &opts) {
+        Ok(r) => r,
+        Err(e) => {
+            let _ = manifest("failed");
+            return Err(e.into());
+        }
+    };
+    let text = serde_json::to_string_pretty(&report)?;
+    outdir::write_whole(&out.join("report.json"), text.as_bytes())?;
+    manifest("completed")?;
+    println!("{text}");
+    if !quiet {
+        eprintln!(
+            "nsp: experiment {name} -> {}",
+            out.join("report.json").display()
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,88 @@
+//! `nsp sweep` and `nsp sweep merge`: a parameter sweep (or one shard of
+//! it, or its Slurm script) and the join of shard folders.
+
+use super::{regular_input, InputError, Stopped};
+use crate::{BackendArg, SweepArgs, SweepCommand};
+use std::path::PathBuf;
+
+/// A sweep error as the CLI reports it: input faults exit 2.
+fn sweep_err(e: nsp::sweep::SweepError) -> anyhow::Error {
+    if e.is_input() {
+        InputError(e.to_string()).into()
+    } else {
+        e.into()
+    }
+}
+
+/// Runs, shards, scripts or merges a sweep as the flags say.
+pub fn sweep(a: SweepArgs) -> anyhow::Result<()> {
+    use nsp::sweep::{Shard, Spec, SweepOptions};
+    if let Some(SweepCommand::Merge { dirs, out, force }) = a.command {
+        let s = nsp::sweep::merge::merge(&dirs, &out, force).map_err(sweep_err)?;
+        eprintln!(
+            "nsp: merged {} runs from {} shards -> {}",
+            s.runs,
+            s.shards,
+            s.out.display()
+        );
+        return Ok(());
+    }
+    let Some(spec_path) = a.spec else {
+        return Err(InputError(
+            "nsp sweep: give a SPEC.json (or `nsp sweep merge DIR... --out DIR`)".into(),
+        )
+        .into());
+    };
+    regular_input(&spec_path)?;
+    let spec = Spec::read(&spec_path).map_err(sweep_err)?;
+    let out = a.out.unwrap_or_else(|| PathBuf::from("nsp-out/sweep"));
+    if a.slurm {
+        let runs = nsp::sweep::points::points(&spec.clone().check().map_err(sweep_err)?).len();
+        let tasks = (a.tasks as usize).min(runs.max(1));
+        let exe = std::env::current_exe()?;
+        let spec_abs = std::fs::canonicalize(&spec_path)?;
+        std::fs::create_dir_all(&out)?;
+        let out_abs = std::fs::canonicalize(&out)?;
+        let backend = match a.backend {
+            BackendArg::Auto => "auto",
+            BackendArg::Gpu => "gpu",
+            BackendArg::Cpu => "cpu",
+        };
+        let text = nsp::sweep::slurm::script(&exe, &spec_abs, &out_abs, tasks, backend);
+        let file = out.join("sweep.sbatch");
+        nsp::record::outdir::write_whole(&file, text.as_bytes())?;
+        eprintln!(
+            "nsp: {runs} runs in {tasks} array tasks: sbatch {}",
+            file.display()
+        );
+        return Ok(());
+    }
+    let shard = match a.shard {
+        Some(s) => Shard::parse(&s).map_err(sweep_err)?,
+        None => Shard::from_slurm()
+            .map_err(sweep_err)?
+            .unwrap_or(Shard::WHOLE),
+    };
+    let opts = SweepOptions {
+        out,
+        backend: a.backend.into(),
+        shard,
+        force: a.force,
+        quiet: a.quiet,
+        stop: nsp::interrupt::StopFlag::on_signals().ok(),
+    };
+    let s = nsp::sweep::run(spec, &opts).map_err(sweep_err)?;
+    if !a.quiet {
+        eprintln!(
+            "nsp: sweep shard {}/{}: {} runs ({} from an earlier run), {} growths, {:.2} s on {} -> {}",
+            shard.index, shard.count, s.runs, s.resumed, s.growths, s.seconds, s.engine, s.out.display()
+        );
+    }
+    if !s.complete {
+        eprintln!(
+            "nsp: sweep stopped before all runs finished; rerun the same command to finish it"
+        );
+        return Err(Stopped(130).into());
+    }
+    Ok(())
+}
