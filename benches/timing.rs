@@ -10,6 +10,7 @@
 //! anything; the criterion benches beside this file measure the engines'
 //! cycle, growth of big link classes and one rendered frame statistically.
 
+use nsp::draw::GifWriter;
 use nsp::engine::cpu::CpuEngine;
 use nsp::engine::gpu::{GpuEngine, GpuOptions};
 use nsp::engine::parallel::{Kernel, ParallelEngine, ParallelOptions};

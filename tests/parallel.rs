@@ -740,16 +740,7 @@ fn the_guard_scan_finds_what_the_reference_finds_in_large_states() {
         let mut s = clean.clone();
         for &(a, stage, node, value) in place {
             let st = &mut s.areas[a];
-            let v = match stage {
-                Stage::NetInput => &mut st.net_input,
-                Stage::Inhibition => &mut st.inhibition,
-                Stage::Activation => &mut st.activation,
-                Stage::Output => &mut st.output,
-                Stage::Depression => &mut st.depression,
-                Stage::Average => &mut st.average,
-                Stage::Refractory => unreachable!(),
-            };
-            v[node] = value;
+            st.float_stage_mut(stage).expect("a float stage")[node] = value;
         }
         reference.set_state(&s).unwrap();
         p.set_state(&s).unwrap();

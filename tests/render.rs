@@ -9,6 +9,7 @@ use common::scene::{panels, scene};
 use image::{AnimationDecoder, Rgba, RgbaImage};
 use nsp::csr::Csr;
 use nsp::draw::weights::{render_weights_file, write_weight_figures};
+use nsp::draw::{heat_map, line_plot, save_png, write_gif};
 use nsp::model::{Colormap, NodeShape, Sign};
 use nsp::render::density::{density_layout, PAD, PANEL_BG};
 use nsp::render::frame::{ARM_COLOUR, JOINT_COLOUR, WORLD_BG};

@@ -555,7 +555,7 @@ fn frame_names_sort_in_cycle_order() {
     };
     assert_eq!(gif_frames(&d.join("out/animation.gif")), names.len());
     let paths: Vec<PathBuf> = names.iter().map(|n| d.join("out/frames").join(n)).collect();
-    nsp::render::write_gif(&paths, &d.join("again.gif"), 80).unwrap();
+    nsp::draw::write_gif(&paths, &d.join("again.gif"), 80).unwrap();
     assert_eq!(gif_frames(&d.join("again.gif")), names.len());
 }
 

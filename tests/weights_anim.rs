@@ -7,10 +7,10 @@ mod common;
 
 use common::cli::scratch;
 
+use nsp::draw::weights_anim::animate_weights;
 use nsp::engine::Backend;
 use nsp::record::manifest::{Manifest, WeightsOverTime};
 use nsp::record::npz::read_csr_npz;
-use nsp::render::weights_anim::animate_weights;
 use nsp::run::{run, RunOptions};
 use std::path::{Path, PathBuf};
 

@@ -52,7 +52,7 @@ fn weights_animate(
     out: Option<PathBuf>,
     class: Option<String>,
 ) -> anyhow::Result<()> {
-    let made = nsp::render::weights_anim::animate_weights(&run, class.as_deref(), out.as_deref())
+    let made = nsp::draw::weights_anim::animate_weights(&run, class.as_deref(), out.as_deref())
         .map_err(|e| InputError(e.to_string()))?;
     for a in made {
         eprintln!("nsp: {} ({} frames)", a.gif.display(), a.cycles.len());

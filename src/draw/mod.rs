@@ -1,16 +1,23 @@
 //! Phase 5 drawing: environment frames on the draw-cycle (and the flip-book
 //! assembled from them as they are drawn), and weight maps of every class
 //! after growth and at the end of a run; [`weights`] the weight pictures
-//! read from and written to files.
+//! read from and written to files; [`files`] pictures as files (PNG, GIF,
+//! the output checks); [`weights_anim`] the weights' flip-book of a run.
 
+pub mod files;
 pub mod weights;
+pub mod weights_anim;
+
+pub use files::{
+    check_output, heat_map, line_plot, same_file, save_png, save_png_with, write_gif,
+    write_gif_images, GifWriter, LazyGif,
+};
 
 use crate::engine::{Engine, EngineError};
 use crate::model::Model;
 use crate::network::Network;
 use crate::render::frame::{environment_frame_styled, FrameStyle, PanelImage};
-use crate::render::gif::LazyGif;
-use crate::render::{save_png, RenderError};
+use crate::render::RenderError;
 use crate::schedule::Schedule;
 use crate::state::Stage;
 use crate::world::World;
@@ -208,7 +215,7 @@ pub fn weight_figures(
 /// density plot, labelled with the area, stage, range and recorded cycle.
 ///
 /// Nothing is destroyed and nothing huge is allocated: `out` is checked
-/// with [`crate::render::check_output`] (never the recording itself); the
+/// with [`crate::draw::check_output`] (never the recording itself); the
 /// header is read first and checked against the file's length, the
 /// picture's size against [`crate::render::MAX_PICTURE_SIDE`], and only
 /// then is the one frame read.
@@ -219,7 +226,7 @@ pub fn density_from_recording(
     out: &Path,
 ) -> Result<(), String> {
     use crate::record::npy as rec;
-    crate::render::check_output(npy, out).map_err(|e| e.to_string())?;
+    crate::draw::check_output(npy, out).map_err(|e| e.to_string())?;
     let header = rec::read_header(npy).map_err(|e| format!("{}: {e}", npy.display()))?;
     let [frames, height, width] = header.shape[..] else {
         return Err(format!(

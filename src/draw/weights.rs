@@ -3,13 +3,14 @@
 //! and every class of a network written as figures. The pixels are
 //! `render::weights`'.
 
+use super::save_png;
 use crate::csr::Csr;
 use crate::model::Sign;
 use crate::network::Network;
 use crate::render::weights::{
     connectivity_matrix_styled, mesh_of_meshes_styled, mesh_picture_size, square_sheet, WeightStyle,
 };
-use crate::render::{self, save_png, RenderError};
+use crate::render::{self, RenderError};
 use std::path::{Path, PathBuf};
 
 /// A sheet's `(width, height)` in nodes.
@@ -95,7 +96,7 @@ fn manifest_info(npz: &Path) -> Option<(Sheet, Sheet, Sign)> {
 /// the stored values are drawn as they are (negative ones as inhibitory).
 ///
 /// Nothing is destroyed and nothing huge is allocated: `out` is checked
-/// with [`render::check_output`]; the matrix shape is read first, and a
+/// with [`crate::draw::check_output`]; the matrix shape is read first, and a
 /// matrix of more than [`render::MAX_WEIGHT_PAIRS`] node pairs or a picture
 /// larger than [`render::MAX_PICTURE_SIDE`] on a side is refused before the
 /// links are read.
@@ -105,7 +106,7 @@ pub fn render_weights_file(
     src_shape: Option<(usize, usize)>,
     sink_shape: Option<(usize, usize)>,
 ) -> Result<(), RenderError> {
-    render::check_output(npz, out)?;
+    crate::draw::check_output(npz, out)?;
     let (rows, cols) = crate::record::npz::read_csr_shape(npz)?;
     let info = manifest_info(npz);
     let fits = |s: (usize, usize), n: usize| s.0.checked_mul(s.1) == Some(n);

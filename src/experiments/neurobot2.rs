@@ -23,11 +23,11 @@
 
 use super::observers::{FrameGrabber, Panel};
 use super::{ExperimentError, ExperimentOptions};
+use crate::draw::line_plot;
+use crate::draw::save_png;
 use crate::engine;
 use crate::model::{CalibrationMode, Model};
 use crate::render::frame::FrameStyle;
-use crate::render::plot::line_plot;
-use crate::render::save_png;
 use crate::simulation::{Observer, Simulation};
 use crate::state::Stage;
 use crate::world::{MoveOutcome, RefuseReason};

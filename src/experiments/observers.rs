@@ -4,8 +4,8 @@
 //! at, so the cycles between run in one go.
 
 use super::ExperimentError;
+use crate::draw::LazyGif;
 use crate::render::frame::{environment_frame_styled, FrameStyle, PanelImage};
-use crate::render::LazyGif;
 use crate::simulation::{Observer, Simulation};
 use crate::state::Stage;
 use image::RgbaImage;

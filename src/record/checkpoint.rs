@@ -602,15 +602,9 @@ fn read_area(dir: &Path, name: &str, nodes: usize) -> Result<AreaState, Checkpoi
                 format!("{} values, area has {nodes} nodes", a.data.len()),
             ));
         }
-        let slot = match stage {
-            Stage::NetInput => &mut s.net_input,
-            Stage::Inhibition => &mut s.inhibition,
-            Stage::Activation => &mut s.activation,
-            Stage::Output => &mut s.output,
-            Stage::Depression => &mut s.depression,
-            _ => &mut s.average,
-        };
-        *slot = a.data;
+        if let Some(slot) = s.float_stage_mut(stage) {
+            *slot = a.data;
+        }
     }
     let p = dir.join(format!("areas/{name}.refractory.npy"));
     let r = read_array::<i64>(&p)?;

@@ -4,15 +4,14 @@
 //! levels) through a lookup table, which costs about a millisecond a frame
 //! where a learned palette would cost tens; only the rectangle that changed
 //! since the previous frame is stored, so static parts (world bounds,
-//! labels) cost nothing after the first frame.
+//! labels) cost nothing after the first frame. This module encodes into
+//! any writer; the files are `crate::draw`'s.
 
 use super::frame::FRAME_BG;
 use super::RenderError;
 use image::RgbaImage;
 use std::borrow::Cow;
-use std::fs::File;
-use std::io::BufWriter;
-use std::path::{Path, PathBuf};
+use std::io::Write;
 use std::sync::OnceLock;
 
 struct Palette {
@@ -95,84 +94,33 @@ fn indices(img: &RgbaImage, w: u32, h: u32) -> Vec<u8> {
     out
 }
 
-/// A [`GifWriter`] made when the first frame is pushed, at that frame's
-/// size: for drawing loops that learn the size from their first frame.
-/// Without a frame nothing is written.
-pub struct LazyGif {
-    out: PathBuf,
-    delay_ms: u32,
-    writer: Option<GifWriter>,
-}
-
-impl LazyGif {
-    pub fn new(out: &Path, delay_ms: u32) -> Self {
-        LazyGif {
-            out: out.to_path_buf(),
-            delay_ms,
-            writer: None,
-        }
-    }
-
-    /// Appends a frame (the first one creates the file).
-    pub fn push(&mut self, img: &RgbaImage) -> Result<(), RenderError> {
-        let w = match &mut self.writer {
-            Some(w) => w,
-            None => self.writer.insert(GifWriter::create(
-                &self.out,
-                img.width(),
-                img.height(),
-                self.delay_ms,
-            )?),
-        };
-        w.push(img)
-    }
-
-    /// Finishes the file, if a frame was pushed; the frames written.
-    pub fn finish(self) -> Result<usize, RenderError> {
-        self.writer.map_or(Ok(0), GifWriter::finish)
-    }
-}
-
-/// Writes an animated GIF frame by frame, through a temporary file renamed
-/// into place by [`GifWriter::finish`].
-pub struct GifWriter {
-    enc: gif::Encoder<BufWriter<File>>,
+/// Encodes an animated GIF frame by frame into any writer (the file
+/// around it is the command layer's: `crate::draw::GifWriter`).
+pub struct GifEncoder<W: Write> {
+    enc: gif::Encoder<W>,
     width: u32,
     height: u32,
     delay: u16,
     prev: Option<Vec<u8>>,
     frames: usize,
-    tmp: PathBuf,
-    out: PathBuf,
 }
 
-impl GifWriter {
+impl<W: Write> GifEncoder<W> {
     /// A GIF of `width x height` (at most 65535 each) showing each frame for
     /// `delay_ms` (rounded to GIF's hundredths of a second, at least 20 ms).
-    pub fn create(out: &Path, width: u32, height: u32, delay_ms: u32) -> Result<Self, RenderError> {
-        if width == 0 || height == 0 || width > u16::MAX as u32 || height > u16::MAX as u32 {
-            return Err(RenderError::Invalid(format!("GIF size {width}x{height}")));
-        }
-        let tmp = crate::record::npy::temp_path(out);
-        let file = File::create(&tmp).map_err(|e| RenderError::io(&tmp, e))?;
+    pub fn new(sink: W, width: u32, height: u32, delay_ms: u32) -> Result<Self, RenderError> {
+        check_size(width, height)?;
         let gif_err = |e: gif::EncodingError| RenderError::Gif(e.to_string());
-        let mut enc = gif::Encoder::new(
-            BufWriter::new(file),
-            width as u16,
-            height as u16,
-            &palette().rgb,
-        )
-        .map_err(gif_err)?;
+        let mut enc = gif::Encoder::new(sink, width as u16, height as u16, &palette().rgb)
+            .map_err(gif_err)?;
         enc.set_repeat(gif::Repeat::Infinite).map_err(gif_err)?;
-        Ok(GifWriter {
+        Ok(GifEncoder {
             enc,
             width,
             height,
             delay: (delay_ms.div_ceil(10)).clamp(2, u16::MAX as u32) as u16,
             prev: None,
             frames: 0,
-            tmp,
-            out: out.to_path_buf(),
         })
     }
 
@@ -236,66 +184,21 @@ impl GifWriter {
         Ok(())
     }
 
-    /// Ends the file and moves it into place; returns the frame count.
-    pub fn finish(self) -> Result<usize, RenderError> {
-        let GifWriter {
-            enc,
-            frames,
-            tmp,
-            out,
-            ..
-        } = self;
-        let result = enc
+    /// Ends the GIF; the writer and the frame count.
+    pub fn finish(self) -> Result<(W, usize), RenderError> {
+        let frames = self.frames;
+        let w = self
+            .enc
             .into_inner()
-            .map_err(|e| RenderError::Gif(e.to_string()))
-            .and_then(|w| {
-                w.into_inner()
-                    .map_err(|e| RenderError::io(&tmp, e.into_error()))
-            })
-            .and_then(|_| std::fs::rename(&tmp, &out).map_err(|e| RenderError::io(&out, e)));
-        if result.is_err() {
-            let _ = std::fs::remove_file(&tmp);
-        }
-        result.map(|_| frames)
+            .map_err(|e| RenderError::Gif(e.to_string()))?;
+        Ok((w, frames))
     }
 }
 
-/// Assembles PNG (or any image) frames into an animated GIF at `out`, each
-/// shown `delay_ms`. The first frame sets the size. Frames are read one at
-/// a time, so memory stays small however long the run.
-pub fn write_gif(frame_paths: &[PathBuf], out: &Path, delay_ms: u32) -> Result<(), RenderError> {
-    let Some(first) = frame_paths.first() else {
-        return Err(RenderError::Invalid("no frames for the GIF".into()));
-    };
-    let load = |p: &Path| -> Result<RgbaImage, RenderError> {
-        Ok(image::open(p)
-            .map_err(|e| RenderError::Image {
-                path: p.to_path_buf(),
-                source: e,
-            })?
-            .to_rgba8())
-    };
-    let img = load(first)?;
-    let mut w = GifWriter::create(out, img.width(), img.height(), delay_ms)?;
-    w.push(&img)?;
-    for p in &frame_paths[1..] {
-        w.push(&load(p)?)?;
+/// Refuses a GIF size GIF cannot hold (each side 1..=65535).
+pub fn check_size(width: u32, height: u32) -> Result<(), RenderError> {
+    if width == 0 || height == 0 || width > u16::MAX as u32 || height > u16::MAX as u32 {
+        return Err(RenderError::Invalid(format!("GIF size {width}x{height}")));
     }
-    w.finish().map(|_| ())
-}
-
-/// [`write_gif`] for frames already in memory.
-pub fn write_gif_images(
-    frames: &[RgbaImage],
-    out: &Path,
-    delay_ms: u32,
-) -> Result<(), RenderError> {
-    let Some(first) = frames.first() else {
-        return Err(RenderError::Invalid("no frames for the GIF".into()));
-    };
-    let mut w = GifWriter::create(out, first.width(), first.height(), delay_ms)?;
-    for f in frames {
-        w.push(f)?;
-    }
-    w.finish().map(|_| ())
+    Ok(())
 }

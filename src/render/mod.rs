@@ -12,7 +12,6 @@ pub mod plot;
 pub mod raster;
 pub mod text;
 pub mod weights;
-pub mod weights_anim;
 
 pub use colormap::{Colormap, Lut, Rgb};
 pub use density::{density_plot, stage_label, DensityStyle, ValueRange};
@@ -20,8 +19,8 @@ pub use frame::{
     environment_frame, environment_frame_styled, frame_layout, world_view, FrameStyle, PanelImage,
     WorldTransform,
 };
-pub use gif::{write_gif, write_gif_images, GifWriter, LazyGif};
-pub use plot::{heat_map, line_plot, HeatMap};
+pub use gif::GifEncoder;
+pub use plot::{heat_map_image, line_plot_image, HeatMap};
 pub use weights::{
     connectivity_matrix, connectivity_matrix_styled, mesh_of_meshes, mesh_of_meshes_styled,
     WeightMap, WeightStyle,
@@ -92,70 +91,6 @@ pub fn check_picture_size(what: &str, width: u64, height: u64) -> Result<(), Ren
     )))
 }
 
-/// Whether `a` and `b` name the same existing file: the same canonical
-/// path, or (on Unix) the same device and inode, as a hard link does.
-pub fn same_file(a: &Path, b: &Path) -> bool {
-    if let (Ok(x), Ok(y)) = (a.canonicalize(), b.canonicalize()) {
-        if x == y {
-            return true;
-        }
-    }
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::MetadataExt;
-        if let (Ok(x), Ok(y)) = (std::fs::metadata(a), std::fs::metadata(b)) {
-            return x.dev() == y.dev() && x.ino() == y.ino();
-        }
-    }
-    false
-}
-
-/// The first bytes of every PNG file.
-const PNG_SIGNATURE: &[u8; 8] = b"\x89PNG\r\n\x1a\n";
-
-/// Refuses an output path whose writing would destroy something: the input
-/// file itself (by any path to it), a directory, or an existing non-empty
-/// file that is not a PNG picture (a recording, a weight file, notes). An
-/// earlier picture at `out` is replaced, as a re-render should.
-pub fn check_output(input: &Path, out: &Path) -> Result<(), RenderError> {
-    if same_file(input, out) {
-        return Err(RenderError::Invalid(format!(
-            "--out {} is the input file {}; refusing to overwrite it (choose another --out)",
-            out.display(),
-            input.display()
-        )));
-    }
-    let Ok(meta) = std::fs::metadata(out) else {
-        return Ok(());
-    };
-    if meta.is_dir() {
-        return Err(RenderError::Invalid(format!(
-            "--out {} is a directory; give a file name ending in .png",
-            out.display()
-        )));
-    }
-    if meta.is_file() && meta.len() > 0 {
-        let mut head = [0u8; 8];
-        let is_png = std::fs::File::open(out)
-            .and_then(|mut f| io::Read::read_exact(&mut f, &mut head))
-            .is_ok()
-            && &head == PNG_SIGNATURE;
-        if !is_png {
-            return Err(RenderError::Invalid(format!(
-                "--out {} exists and is not a PNG picture; refusing to replace it \
-                 (remove it or choose another --out)",
-                out.display()
-            )));
-        }
-    } else if !meta.is_file() {
-        return Err(RenderError::Invalid(format!(
-            "--out {} is not a regular file",
-            out.display()
-        )));
-    }
-    Ok(())
-}
-
 /// How hard PNG writing compresses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum PngSpeed {
@@ -191,19 +126,4 @@ pub fn encode_png_with(img: &RgbaImage, speed: PngSpeed) -> Result<Vec<u8>, imag
 /// [`encode_png_with`] at [`PngSpeed::Compact`].
 pub fn encode_png(img: &RgbaImage) -> Result<Vec<u8>, image::ImageError> {
     encode_png_with(img, PngSpeed::Compact)
-}
-
-/// Writes an image as a PNG through a temporary file and a rename, so a
-/// reader never sees half a picture.
-pub fn save_png(img: &RgbaImage, path: &Path) -> Result<(), RenderError> {
-    save_png_with(img, path, PngSpeed::Compact)
-}
-
-/// [`save_png`] with a choice of compression.
-pub fn save_png_with(img: &RgbaImage, path: &Path, speed: PngSpeed) -> Result<(), RenderError> {
-    let bytes = encode_png_with(img, speed).map_err(|e| RenderError::Image {
-        path: path.to_path_buf(),
-        source: e,
-    })?;
-    crate::record::npy::write_atomic(path, &bytes).map_err(|e| RenderError::io(path, e))
 }

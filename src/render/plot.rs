@@ -5,10 +5,10 @@
 
 use super::colormap::{Colormap, Lut};
 use super::text::FONT_BYTES;
-use super::{save_png, RenderError};
+use super::RenderError;
 use image::RgbaImage;
 use plotters::prelude::*;
-use std::path::Path;
+
 use std::sync::Once;
 
 /// Size of plots in pixels.
@@ -161,17 +161,6 @@ pub fn line_plot_image<S: AsRef<str>>(
     Ok(rgb_to_rgba(&buf, size))
 }
 
-/// Writes a line plot as a PNG (see [`line_plot_image`]).
-pub fn line_plot<S: AsRef<str>>(
-    path: &Path,
-    title: &str,
-    x_label: &str,
-    y_label: &str,
-    series: &[(S, Vec<(f64, f64)>)],
-) -> Result<(), RenderError> {
-    save_png(&line_plot_image(title, x_label, y_label, series)?, path)
-}
-
 /// A heat map: `values` row-major `[rows, cols]`; column `c` spans
 /// `x_range` in equal steps left to right, row `r` spans `y_range` bottom
 /// to top (row 0 at `y_range.0`).
@@ -286,9 +275,4 @@ pub fn heat_map_image(h: &HeatMap) -> Result<RgbaImage, RenderError> {
         root.present().map_err(plot_err)?;
     }
     Ok(rgb_to_rgba(&buf, size))
-}
-
-/// Writes a heat map as a PNG (see [`heat_map_image`]).
-pub fn heat_map(path: &Path, h: &HeatMap) -> Result<(), RenderError> {
-    save_png(&heat_map_image(h)?, path)
 }

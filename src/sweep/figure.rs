@@ -5,7 +5,8 @@
 use super::spec::{Checked, Mode};
 use super::table::{Columns, Row};
 use super::SweepError;
-use crate::render::{heat_map, line_plot, Colormap, HeatMap};
+use crate::draw::{heat_map, line_plot};
+use crate::render::{Colormap, HeatMap};
 use std::path::Path;
 
 /// The distinct numeric values of parameter `k`, sorted, or `None` when

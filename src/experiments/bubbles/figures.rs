@@ -11,13 +11,7 @@ pub(super) fn marked_plot(
     cell: u32,
     mark: bool,
 ) -> RgbaImage {
-    let style = DensityStyle {
-        shape: NodeShape::Square,
-        colormap: crate::model::Colormap::Grey,
-        range: ValueRange::Fixed(0.0, 1.0),
-        label: Some(label.to_string()),
-        cell: Some(cell),
-    };
+    let style = grey_style(label, cell);
     let mut img = density_plot(values, w, h, &style);
     if mark {
         let l = density_layout(w, h, &style);
@@ -30,17 +24,22 @@ pub(super) fn marked_plot(
     img
 }
 
-/// A density plot of a torus sheet with the centres of its bubbles
-/// ([`metrics::torus_bubbles`]) marked.
-pub(super) fn marked_torus_plot(values: &[f32], w: usize, h: usize, label: &str) -> RgbaImage {
-    let cell = 3;
-    let style = DensityStyle {
+/// The bubbles' density style: square nodes, grey, on [0, 1].
+fn grey_style(label: &str, cell: u32) -> DensityStyle {
+    DensityStyle {
         shape: NodeShape::Square,
         colormap: crate::model::Colormap::Grey,
         range: ValueRange::Fixed(0.0, 1.0),
         label: Some(label.to_string()),
         cell: Some(cell),
-    };
+    }
+}
+
+/// A density plot of a torus sheet with the centres of its bubbles
+/// ([`metrics::torus_bubbles`]) marked.
+pub(super) fn marked_torus_plot(values: &[f32], w: usize, h: usize, label: &str) -> RgbaImage {
+    let cell = 3;
+    let style = grey_style(label, cell);
     let mut img = density_plot(values, w, h, &style);
     let l = density_layout(w, h, &style);
     for r in metrics::torus_bubbles(values, w, h) {
@@ -78,17 +77,17 @@ pub(super) fn figures(
         )],
         6,
     );
-    render::save_png(&fig1, &opts.out.join("bubbles.png")).map_err(ExperimentError::failed)?;
+    crate::draw::save_png(&fig1, &opts.out.join("bubbles.png")).map_err(ExperimentError::failed)?;
     figures.push("bubbles.png".to_string());
 
     let strip = drift_strip(main, koh, cell);
-    render::save_png(&strip, &opts.out.join("bubbles_drift.png"))
+    crate::draw::save_png(&strip, &opts.out.join("bubbles_drift.png"))
         .map_err(ExperimentError::failed)?;
     figures.push("bubbles_drift.png".into());
     figures.push("bubbles_drift.gif".into());
 
     let kernel = kernel_figure(main, prob)?;
-    render::save_png(&kernel, &opts.out.join("bubbles_kernel.png"))
+    crate::draw::save_png(&kernel, &opts.out.join("bubbles_kernel.png"))
         .map_err(ExperimentError::failed)?;
     figures.push("bubbles_kernel.png".into());
     Ok(figures)

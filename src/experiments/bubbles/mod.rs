@@ -24,12 +24,12 @@ use super::metrics::{self, MeanKernel, Region};
 use super::observers::{FrameGrabber, Panel};
 use super::round_to;
 use super::{ExperimentError, ExperimentOptions};
+use crate::draw::LazyGif;
 use crate::model::{Connectivity, GrowthMode, Model, NodeShape, Sign};
 use crate::network::Network;
 use crate::render::compose::{image_grid, stack_vertically};
 use crate::render::{
-    self, density::density_layout, density_plot, plot, raster, DensityStyle, FrameStyle, LazyGif,
-    ValueRange,
+    density::density_layout, density_plot, plot, raster, DensityStyle, FrameStyle, ValueRange,
 };
 use crate::simulation::{Observer, Simulation};
 use crate::state::Stage;

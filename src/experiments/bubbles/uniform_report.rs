@@ -8,7 +8,7 @@ use crate::experiments::round_to;
 use crate::experiments::{ExperimentError, ExperimentOptions};
 use crate::model::GrowthMode;
 use crate::render::compose::image_grid;
-use crate::render::{self, plot};
+use crate::render::plot;
 use serde::Serialize;
 
 /// The uniform state at the predicted onset.
@@ -136,7 +136,7 @@ pub fn run(opts: &ExperimentOptions, default_seed: u64) -> Result<UniformOutcome
         6,
     );
     let figure = "bubbles_uniform.png".to_string();
-    render::save_png(&fig, &opts.out.join(&figure)).map_err(ExperimentError::failed)?;
+    crate::draw::save_png(&fig, &opts.out.join(&figure)).map_err(ExperimentError::failed)?;
     let report = UniformReport {
         protocol: cfg.protocol.clone(),
         sheet: [w, h],

@@ -13,9 +13,10 @@
 //! the thesis' estimated calibration the controller starts from.
 
 use super::{ExperimentError, ExperimentOptions};
+use crate::draw::heat_map;
 use crate::engine::Backend;
 use crate::experiments::neurobot2::{DEAD, SATURATED};
-use crate::render::{heat_map, Colormap, HeatMap};
+use crate::render::{Colormap, HeatMap};
 use crate::sweep::{self, Shard, Spec, SweepOptions};
 use serde::Serialize;
 use serde_json::json;

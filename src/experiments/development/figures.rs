@@ -64,6 +64,6 @@ pub fn write(dir: &Path, size: usize, panels: [&Csr; 3]) -> Result<String, Exper
         }
     }
     let name = "receptive_fields.png".to_string();
-    crate::render::save_png(&img, &dir.join(&name)).map_err(ExperimentError::failed)?;
+    crate::draw::save_png(&img, &dir.join(&name)).map_err(ExperimentError::failed)?;
     Ok(name)
 }

@@ -99,7 +99,7 @@ pub(super) fn mesh_figure(
         rgba.extend_from_slice(&[p[0], p[1], p[2], 255]);
     }
     let img = RgbaImage::from_raw(size.0, size.1, rgba).expect("buffer size");
-    crate::render::save_png(&img, path).map_err(failed)
+    crate::draw::save_png(&img, path).map_err(failed)
 }
 
 /// The MiniSom comparison script written next to the data. It is run by

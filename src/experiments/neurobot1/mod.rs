@@ -37,8 +37,8 @@
 //!   same point (the degeneracy of Figure 15).
 
 use super::{ExperimentError, ExperimentOptions};
+use crate::draw::line_plot;
 use crate::record::npy;
-use crate::render::plot::line_plot;
 use crate::render::text::FONT_BYTES;
 use image::RgbaImage;
 use plotters::prelude::*;

@@ -56,7 +56,8 @@ pub(super) fn ramp_figure(
         );
     }
     let fig40 = stack_vertically(&panels);
-    render::save_png(&fig40, &opts.out.join("node_ramp.png")).map_err(ExperimentError::failed)?;
+    crate::draw::save_png(&fig40, &opts.out.join("node_ramp.png"))
+        .map_err(ExperimentError::failed)?;
     Ok("node_ramp.png".into())
 }
 
@@ -71,7 +72,7 @@ pub(super) fn characterisation_figures(
         "Activation of {} nodes, each at a constant input ({})",
         ch.levels, ch.kind
     );
-    plot::heat_map(
+    crate::draw::heat_map(
         &opts.out.join("node_characterisation.png"),
         &HeatMap {
             title: &title,
@@ -107,7 +108,7 @@ pub(super) fn characterisation_figures(
         .flat_map(|s| s.1.iter().map(|p| p.1))
         .fold(1.0, f64::max);
     slices.push((String::new(), vec![(0.0, 1.3 * top)]));
-    plot::line_plot(
+    crate::draw::line_plot(
         &opts.out.join("node_slices.png"),
         "Single-node activation over time at constant inputs",
         "cycle",

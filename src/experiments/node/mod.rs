@@ -22,7 +22,7 @@ use super::{round_to, ExperimentError, ExperimentOptions};
 use crate::engine::{self, cpu::CpuEngine, gpu, Backend};
 use crate::model::{Model, NeuronParams};
 use crate::render::compose::stack_vertically;
-use crate::render::{self, plot, HeatMap};
+use crate::render::{plot, HeatMap};
 use crate::simulation::{Observer, Simulation};
 use crate::state::Stage;
 use std::collections::BTreeMap;

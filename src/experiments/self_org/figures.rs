@@ -3,6 +3,7 @@
 
 use super::train::parts;
 use super::{Config, Outcome, Protocol, Response};
+use crate::draw::{heat_map, save_png};
 use crate::experiments::ExperimentError;
 use crate::model::{self, Model};
 use crate::network::Network;
@@ -10,7 +11,7 @@ use crate::render::density::{density_plot, DensityStyle, ValueRange, PANEL_BG, T
 use crate::render::raster::{blit, canvas};
 use crate::render::text::{draw_text, line_height, text_width};
 use crate::render::weights::class_figure;
-use crate::render::{heat_map, save_png, Colormap, HeatMap};
+use crate::render::{Colormap, HeatMap};
 use image::RgbaImage;
 use std::path::Path;
 

@@ -48,12 +48,12 @@ pub(super) fn figures(
             ],
             6,
         );
-        render::save_png(&grid, &opts.out.join(file)).map_err(ExperimentError::failed)?;
+        crate::draw::save_png(&grid, &opts.out.join(file)).map_err(ExperimentError::failed)?;
         figures.push(file.to_string());
     }
     for (k, f) in runs.frames.iter().enumerate() {
         let name = format!("tracing_frame_{}.png", frame_cycles[k]);
-        render::save_png(f, &opts.out.join(&name)).map_err(ExperimentError::failed)?;
+        crate::draw::save_png(f, &opts.out.join(&name)).map_err(ExperimentError::failed)?;
         figures.push(name);
     }
     figures.push("tracing.gif".into());

@@ -7,11 +7,11 @@
 //! 1.0, the learning rule's ceiling, so that its colours compare across
 //! frames.
 
-use super::gif::LazyGif;
-use super::weights::{mesh_of_meshes_styled, mesh_picture_size, WeightStyle};
-use super::RenderError;
+use super::files::LazyGif;
 use crate::model::Sign;
 use crate::record::manifest::{Manifest, WeightsOverTime};
+use crate::render::weights::{mesh_of_meshes_styled, mesh_picture_size, WeightStyle};
+use crate::render::RenderError;
 use image::RgbaImage;
 use std::path::{Path, PathBuf};
 
@@ -103,7 +103,7 @@ fn fit(img: RgbaImage, w: u32, h: u32) -> RgbaImage {
     if img.dimensions() == (w, h) {
         return img;
     }
-    let mut out = super::raster::canvas(w, h, [255, 255, 255]);
+    let mut out = crate::render::raster::canvas(w, h, [255, 255, 255]);
     image::imageops::replace(&mut out, &img, 0, 0);
     out
 }
@@ -130,7 +130,7 @@ fn animate_class(
         ..WeightStyle::titled(format!("{class} cycle {c:0digits$}"))
     };
     let (pw, ph) = mesh_picture_size(src.0, src.1, sink.0, sink.1, &style(last));
-    super::check_picture_size(&format!("the flip-book of {class}"), pw, ph)?;
+    crate::render::check_picture_size(&format!("the flip-book of {class}"), pw, ph)?;
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| RenderError::io(dir, e))?;
     }
