@@ -14,14 +14,24 @@ pub(super) fn marked_plot(
     let style = grey_style(label, cell);
     let mut img = density_plot(values, w, h, &style);
     if mark {
-        let l = density_layout(w, h, &style);
-        for r in metrics::half_max_regions(values, w, h) {
-            let px = l.grid_x as f32 + (r.centroid[0] as f32 + 0.5) * cell as f32;
-            let py = l.grid_y as f32 + (r.centroid[1] as f32 + 0.5) * cell as f32;
-            raster::disc(&mut img, [px, py], cell as f32 * 0.6, [220, 40, 40]);
-        }
+        let regions = metrics::half_max_regions(values, w, h);
+        mark_centres(&mut img, &density_layout(w, h, &style), &regions, cell);
     }
     img
+}
+
+/// A red disc at each region's centroid, on a density plot of `layout`.
+fn mark_centres(
+    img: &mut RgbaImage,
+    layout: &crate::render::density::DensityLayout,
+    regions: &[metrics::Region],
+    cell: u32,
+) {
+    for r in regions {
+        let px = layout.grid_x as f32 + (r.centroid[0] as f32 + 0.5) * cell as f32;
+        let py = layout.grid_y as f32 + (r.centroid[1] as f32 + 0.5) * cell as f32;
+        raster::disc(img, [px, py], cell as f32 * 0.6, [220, 40, 40]);
+    }
 }
 
 /// The bubbles' density style: square nodes, grey, on [0, 1].
@@ -41,12 +51,8 @@ pub(super) fn marked_torus_plot(values: &[f32], w: usize, h: usize, label: &str)
     let cell = 3;
     let style = grey_style(label, cell);
     let mut img = density_plot(values, w, h, &style);
-    let l = density_layout(w, h, &style);
-    for r in metrics::torus_bubbles(values, w, h) {
-        let px = l.grid_x as f32 + (r.centroid[0] as f32 + 0.5) * cell as f32;
-        let py = l.grid_y as f32 + (r.centroid[1] as f32 + 0.5) * cell as f32;
-        raster::disc(&mut img, [px, py], cell as f32 * 0.6, [220, 40, 40]);
-    }
+    let regions = metrics::torus_bubbles(values, w, h);
+    mark_centres(&mut img, &density_layout(w, h, &style), &regions, cell);
     img
 }
 
