@@ -42,6 +42,9 @@ pub struct BenchOptions {
     pub warmup: u64,
     /// Profile the multi-core engine's rows too (see the module notes).
     pub profile: bool,
+    /// How the `cpu` engine is built (kernel, link layout, column width;
+    /// none of it changes a result): for A/B measurements.
+    pub cpu: ParallelOptions,
 }
 
 /// Why `nsp bench` stopped.
@@ -135,7 +138,7 @@ pub fn sleeping_saves(
     for a in &mut full.areas {
         a.stable_difference = None;
     }
-    let mut e = build_engine(Backend::Cpu, full)?;
+    let mut e = build_engine(Backend::Cpu, full, &ParallelOptions::default())?;
     for (a, v) in inputs {
         e.set_output(*a, v)?;
     }
@@ -219,7 +222,7 @@ pub fn traffic_with(net: &Network, t: u64, col_bytes: &dyn Fn(usize) -> usize) -
 fn engine_traffic(net: &Network, cpu: bool, opts: &BenchOptions) -> (f64, f64) {
     let col_bytes = |k: usize| {
         if cpu {
-            crate::engine::parallel::column_bytes(net, k)
+            crate::engine::parallel::column_bytes_with(net, k, &opts.cpu)
         } else {
             4
         }
@@ -315,12 +318,13 @@ pub fn world_s_per_cycle(model: &Model, cycles: u64) -> f64 {
 
 /// Builds the engine a row asks for: `cpu` is the multi-core engine,
 /// `gpu` the wgpu engine, `auto` what `nsp run` would choose.
-pub fn build_engine(backend: Backend, net: Network) -> Result<Box<dyn Engine>, EngineError> {
+pub fn build_engine(
+    backend: Backend,
+    net: Network,
+    cpu: &ParallelOptions,
+) -> Result<Box<dyn Engine>, EngineError> {
     match backend {
-        Backend::Cpu => Ok(Box::new(ParallelEngine::try_new(
-            net,
-            ParallelOptions::default(),
-        )?)),
+        Backend::Cpu => Ok(Box::new(ParallelEngine::try_new(net, *cpu)?)),
         Backend::Gpu => Ok(Box::new(GpuEngine::new(net, GpuOptions::default())?)),
         Backend::Auto => crate::engine::select(Backend::Auto, net).map(|(e, _)| e),
     }
@@ -336,6 +340,7 @@ fn engine_and_probe(
     net: &Network,
     host: f64,
     mib: u64,
+    cpu: &ParallelOptions,
 ) -> Result<(Box<dyn Engine>, f64, &'static str), EngineError> {
     if backend == Backend::Gpu {
         let mut g = GpuEngine::new(net.clone(), GpuOptions::default())?;
@@ -356,7 +361,7 @@ fn engine_and_probe(
             }
         };
     }
-    Ok((build_engine(backend, net.clone())?, host, "host"))
+    Ok((build_engine(backend, net.clone(), cpu)?, host, "host"))
 }
 
 fn backend_name(b: Backend) -> &'static str {
@@ -387,8 +392,9 @@ pub fn profile_cpu(
     inputs: &[(usize, Vec<f32>)],
     warmup: u64,
     cycles: u64,
+    cpu: &ParallelOptions,
 ) -> Result<Profile, EngineError> {
-    let mut engine = ParallelEngine::try_new(net.clone(), ParallelOptions::default())?;
+    let mut engine = ParallelEngine::try_new(net.clone(), *cpu)?;
     for (a, v) in inputs {
         engine.set_output(*a, v)?;
     }
@@ -434,7 +440,7 @@ pub fn run(opts: &BenchOptions) -> Result<Vec<BenchRow>, BenchError> {
         };
         for &backend in &opts.engines {
             let (mut engine, probe_gb_per_s, probe_kind) =
-                match engine_and_probe(backend, &net, probe, mib as u64) {
+                match engine_and_probe(backend, &net, probe, mib as u64, &opts.cpu) {
                     Ok(e) => e,
                     Err(e) => {
                         eprintln!(
@@ -468,7 +474,10 @@ pub fn run(opts: &BenchOptions) -> Result<Vec<BenchRow>, BenchError> {
             let profile = if opts.profile && backend == Backend::Cpu {
                 // One engine at a time: the row's goes first.
                 drop(engine);
-                Some(profile_cpu(&net, &inputs, opts.warmup, opts.cycles).map_err(fault)?)
+                Some(
+                    profile_cpu(&net, &inputs, opts.warmup, opts.cycles, &opts.cpu)
+                        .map_err(fault)?,
+                )
             } else {
                 if opts.profile {
                     eprintln!(

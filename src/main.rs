@@ -181,6 +181,34 @@ struct BenchArgs {
     /// sweep batch runs them (one row per model, instance-cycles/s).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=100_000))]
     batch: Option<u64>,
+    /// The cpu engine's link kernels (auto: the widest this CPU has); a
+    /// kernel this CPU lacks is refused. No choice changes a result.
+    #[arg(long, value_enum, default_value = "auto")]
+    kernel: KernelArg,
+    /// The cpu engine's links: `sliced` (the default) gives classes whose
+    /// weights no cycle writes a sliced copy for the vector kernels;
+    /// `csr` reads every class from its CSR arrays.
+    #[arg(long, value_enum, default_value = "sliced")]
+    layout: LayoutArg,
+    /// Read 16-bit column indices where a class allows (off by default).
+    #[arg(long)]
+    narrow_columns: bool,
+}
+
+/// `nsp bench --kernel`.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum KernelArg {
+    Auto,
+    Scalar,
+    Avx2,
+    Avx512,
+}
+
+/// `nsp bench --layout`.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum LayoutArg {
+    Sliced,
+    Csr,
 }
 
 // `nsp inspect`'s flags.

@@ -4,7 +4,7 @@
 
 use nsp::bench::{self, BenchOptions};
 use nsp::csr::Csr;
-use nsp::engine::parallel::{ParallelEngine, ParallelOptions};
+use nsp::engine::parallel::{Kernel, ParallelEngine, ParallelOptions};
 use nsp::engine::{Backend, Engine};
 use nsp::model::{AreaKind, Learn, Model, NeuronParams, Sign};
 use nsp::network::{AreaNet, ClassNet, Network};
@@ -146,6 +146,7 @@ fn run_fills_every_field_of_a_row() {
         cycles: 20,
         warmup: 3,
         profile: false,
+        cpu: ParallelOptions::default(),
     };
     let rows = bench::run(&opts).unwrap();
     assert_eq!(rows.len(), 1);
@@ -332,6 +333,7 @@ fn a_model_that_cannot_be_read_is_an_error() {
         cycles: 1,
         warmup: 0,
         profile: false,
+        cpu: ParallelOptions::default(),
     };
     let e = bench::run(&opts).unwrap_err();
     assert!(e.to_string().contains("/no/such/model.json"), "{e}");
@@ -376,4 +378,55 @@ fn cli_prints_one_json_object_per_row() {
         .output()
         .unwrap();
     assert_eq!(zero.status.code(), Some(2));
+}
+
+#[test]
+fn the_cpu_engine_is_built_as_the_bench_options_say() {
+    // The A/B switches of `nsp bench --kernel/--layout/--narrow-columns`
+    // reach the engine: its adapter line names the kernel and the sliced
+    // classes, and the traffic model counts the columns it reads.
+    let row = |cpu: ParallelOptions| {
+        let opts = BenchOptions {
+            models: vec![],
+            engines: vec![Backend::Cpu],
+            cycles: 5,
+            warmup: 1,
+            profile: false,
+            cpu,
+        };
+        bench::run(&opts).unwrap().remove(0)
+    };
+    let csr = row(ParallelOptions {
+        kernel: Kernel::Scalar,
+        sliced: false,
+        ..ParallelOptions::default()
+    });
+    assert!(csr.adapter.contains("scalar kernel"), "{}", csr.adapter);
+    assert!(!csr.adapter.contains("sliced"), "{}", csr.adapter);
+    let narrow = row(ParallelOptions {
+        kernel: Kernel::Scalar,
+        narrow_columns: true,
+        ..ParallelOptions::default()
+    });
+    assert!(
+        narrow.adapter.contains("16-bit columns"),
+        "{}",
+        narrow.adapter
+    );
+    assert!(
+        narrow.bytes < csr.bytes,
+        "{} vs {}",
+        narrow.bytes,
+        csr.bytes
+    );
+    for kernel in [Kernel::Avx2, Kernel::Avx512] {
+        if kernel.available() {
+            let r = row(ParallelOptions {
+                kernel,
+                ..ParallelOptions::default()
+            });
+            assert!(r.adapter.contains("classes sliced"), "{}", r.adapter);
+            assert_eq!(r.bytes, csr.bytes, "the layout is not in the traffic model");
+        }
+    }
 }

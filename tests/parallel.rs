@@ -65,6 +65,20 @@ fn splits() -> Vec<ParallelOptions> {
                 });
             }
         }
+        // The CSR kernels for the classes that have a sliced copy too.
+        v.push(ParallelOptions {
+            kernel,
+            sliced: false,
+            ..ParallelOptions::default()
+        });
+        // Chunks that cut slices: the sliced kernel's scalar head and tail.
+        v.push(ParallelOptions {
+            kernel,
+            chunk_links: 400,
+            chunk_rows: 45,
+            sequential_below: 0,
+            ..ParallelOptions::default()
+        });
     }
     v.push(ParallelOptions {
         chunk_links: 37,
@@ -656,14 +670,10 @@ fn memory_estimate_is_within_ten_percent_of_what_the_engines_hold() {
             model.name
         );
         // The multi-core engine, built from the grown network itself (not a
-        // clone, which would have exact capacities already). It holds a
-        // 16-bit copy of the columns of the classes it reads them from
-        // (2 bytes a link and 16 of padding), beyond the estimate.
-        let copy: usize = (0..net.classes.len())
-            .filter(|&k| nsp::engine::parallel::column_bytes(&net, k) == 2)
-            .map(|k| 2 * (net.classes[k].csr.nnz() + 16))
-            .sum();
-        let est = est + copy as f64;
+        // clone, which would have exact capacities already), holds copies
+        // of some classes' links beyond the estimate (16-bit columns,
+        // sliced links): `copy_bytes` says how much.
+        let est = est + nsp::engine::parallel::copy_bytes(&net, &ParallelOptions::default()) as f64;
         let held = ParallelEngine::new(net).allocated_bytes() as f64;
         assert!(
             (held / est - 1.0).abs() <= 0.10,
@@ -750,5 +760,51 @@ fn the_guard_scan_finds_what_the_reference_finds_in_large_states() {
         );
         assert!(a.is_some(), "{place:?}");
         assert_eq!(format!("{a:?}"), format!("{b:?}"), "{place:?}");
+    }
+}
+
+#[test]
+fn weights_set_from_outside_reach_the_sliced_copies() {
+    // A class whose weights no cycle writes is summed from the engine's
+    // sliced copy: a `set_state` with other weights (a checkpoint loaded
+    // into a running engine) must reach it, also after a non-finite
+    // weight sent the class down the exact path and a finite one brought
+    // it back.
+    let model = Model::from_json(nsp::model::NEUROBOT2_JSON).unwrap();
+    let net = nsp::growth::grow(&model).unwrap();
+    for opts in splits() {
+        let mut reference = CpuEngine::new(net.clone());
+        let mut p = ParallelEngine::try_new(net.clone(), opts).unwrap();
+        let inputs: Vec<(usize, Vec<f32>)> = net
+            .areas
+            .iter()
+            .enumerate()
+            .filter(|(_, a)| a.kind == AreaKind::Input)
+            .map(|(a, area)| (a, input_pattern(area.nodes(), a, 0)))
+            .collect();
+        for (a, v) in &inputs {
+            reference.set_output(*a, v).unwrap();
+            p.set_output(*a, v).unwrap();
+        }
+        for (round, bad) in [(0, false), (1, true), (2, false)] {
+            let mut s = reference.state().unwrap();
+            for w in s.weights.iter_mut().flatten() {
+                *w = 0.5 * *w + 0.05 * (round + 1) as f32;
+            }
+            if bad {
+                s.weights[1][0] = f32::INFINITY;
+            }
+            reference.set_state(&s).unwrap();
+            p.set_state(&s).unwrap();
+            for t in 0..8 {
+                reference.step(t).unwrap();
+                p.step(t).unwrap();
+            }
+            assert_same(
+                &mut reference,
+                &mut p,
+                &format!("weights set in round {round}, {opts:?}"),
+            );
+        }
     }
 }

@@ -13,7 +13,30 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
         json,
         profile,
         batch,
+        kernel,
+        layout,
+        narrow_columns,
     } = a;
+    use nsp::engine::parallel::{Kernel, ParallelOptions};
+    let kernel = match kernel {
+        crate::KernelArg::Auto => Kernel::Auto,
+        crate::KernelArg::Scalar => Kernel::Scalar,
+        crate::KernelArg::Avx2 => Kernel::Avx2,
+        crate::KernelArg::Avx512 => Kernel::Avx512,
+    };
+    if !kernel.available() {
+        return Err(InputError(format!(
+            "--kernel {}: this CPU lacks the features it needs",
+            kernel.name()
+        ))
+        .into());
+    }
+    let cpu = ParallelOptions {
+        kernel,
+        sliced: matches!(layout, crate::LayoutArg::Sliced),
+        narrow_columns,
+        ..ParallelOptions::default()
+    };
     if cycles == 0 {
         return Err(InputError("--cycles: must be at least 1 (got 0)".into()).into());
     }
@@ -23,6 +46,7 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
         cycles,
         warmup,
         profile,
+        cpu,
     };
     let rows = match batch {
         Some(b) => nsp::bench::run_batch(&opts, b as usize),

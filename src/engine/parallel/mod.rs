@@ -61,6 +61,7 @@ mod pass;
 mod plan;
 mod profile;
 mod scalar;
+mod sliced;
 #[cfg(target_arch = "x86_64")]
 mod x86;
 
@@ -68,6 +69,7 @@ use plan::*;
 use profile::*;
 pub use profile::{AreaProfile, ClassProfile, Profile};
 use scalar::*;
+use sliced::{Sliced, SLICE};
 #[cfg(target_arch = "x86_64")]
 use x86::{update_blocks_avx2, update_blocks_avx512};
 
@@ -96,6 +98,11 @@ pub struct ParallelOptions {
     /// run both (bit-identical); off by default because it was not
     /// measured faster (docs/benchmarks.md, "16-bit columns").
     pub narrow_columns: bool,
+    /// With AVX2 or AVX-512: classes whose weights no cycle writes are
+    /// summed from a sliced copy of their links ([`sliced`]), one gather
+    /// per 16 links instead of three; `false`: the CSR kernels only (for
+    /// A/B measurements and tests of both paths).
+    pub sliced: bool,
 }
 
 impl Default for ParallelOptions {
@@ -107,6 +114,7 @@ impl Default for ParallelOptions {
             kernel: Kernel::Auto,
             transpose_min_fan_in: 12,
             narrow_columns: false,
+            sliced: true,
         }
     }
 }
@@ -180,6 +188,9 @@ pub struct ParallelEngine {
     /// ([`narrow_columns`]), [`COL_PAD`] zeros longer; `None`: the
     /// network's `u32` columns.
     narrow_cols: Vec<Option<Vec<u16>>>,
+    /// Per class: the sliced copy of its links the vector input kernels
+    /// read (classes whose weights no cycle writes), or `None`.
+    sliced: Vec<Option<Sliced>>,
     areas: Vec<AreaState>,
     chunks: Vec<Chunk>,
     /// Classes into each area, in class order.
@@ -249,7 +260,7 @@ impl ParallelEngine {
                 kernel.name()
             )));
         }
-        let gatherable = net
+        let gatherable: Vec<bool> = net
             .classes
             .iter()
             .map(|c| c.csr.nnz() < i32::MAX as usize && c.csr.cols < i32::MAX as usize)
@@ -291,18 +302,20 @@ impl ParallelEngine {
             .iter()
             .map(|a| vec![vec![0.0; a.nodes()]; a.subnodes.len()])
             .collect();
-        let finite = net
+        let finite: Vec<bool> = net
             .classes
             .iter()
             .map(|c| all_finite(&c.csr.weights))
             .collect();
         let learn_params = learn_params_of(&net);
+        let sliced = sliced_copies(&net, &opts, kernel, &finite, &gatherable);
         Ok(ParallelEngine {
             opts,
             kernel,
             gatherable,
             transpose,
             narrow_cols,
+            sliced,
             areas: state.areas,
             chunks,
             classes_into,
@@ -373,6 +386,12 @@ impl ParallelEngine {
                 .iter()
                 .flatten()
                 .map(|c| c.capacity() * 2)
+                .sum::<usize>()
+            + self
+                .sliced
+                .iter()
+                .flatten()
+                .map(Sliced::allocated_bytes)
                 .sum::<usize>();
         let extras: usize = self
             .areas
@@ -409,8 +428,17 @@ impl Engine for ParallelEngine {
     }
 
     fn device_name(&self) -> String {
+        let sliced = self.sliced.iter().flatten().count();
+        let narrow = self.narrow_cols.iter().flatten().count();
+        let mut layout = String::new();
+        if sliced > 0 {
+            layout += &format!(", {sliced} classes sliced");
+        }
+        if narrow > 0 {
+            layout += &format!(", {narrow} with 16-bit columns");
+        }
         format!(
-            "cpu parallel ({} threads, {} kernel)",
+            "cpu parallel ({} threads, {} kernel{layout})",
             rayon::current_num_threads(),
             self.kernel.name()
         )
@@ -500,6 +528,7 @@ impl Engine for ParallelEngine {
         self.snapshot = t.snapshot;
         self.chunks = t.chunks;
         self.learn_params = learn_params_of(&self.net);
+        self.refresh_sliced(false);
         Ok(())
     }
 
@@ -536,6 +565,7 @@ impl Engine for ParallelEngine {
             c.csr.weights.copy_from_slice(w);
             self.finite[k] = all_finite(w);
         }
+        self.refresh_sliced(true);
         Ok(())
     }
 
@@ -598,6 +628,71 @@ impl Engine for ParallelEngine {
     }
 }
 
+/// The sliced copies ([`sliced`]) of the classes that may have one, for
+/// `kernel` (only the vector kernels read them).
+fn sliced_copies(
+    net: &Network,
+    opts: &ParallelOptions,
+    kernel: Kernel,
+    finite: &[bool],
+    gatherable: &[bool],
+) -> Vec<Option<Sliced>> {
+    let vector = matches!(kernel, Kernel::Avx512 | Kernel::Avx2);
+    (0..net.classes.len())
+        .map(|k| {
+            let want = opts.sliced && vector && sliced::sliceable(net, k, finite[k], gatherable[k]);
+            want.then(|| Sliced::of(&net.classes[k])).flatten()
+        })
+        .collect()
+}
+
+impl ParallelEngine {
+    /// Makes the sliced copies match the network again: dropped where a
+    /// class may no longer have one (it learns now), built where it may and
+    /// has none, and all built again when `weights_changed`.
+    fn refresh_sliced(&mut self, weights_changed: bool) {
+        let fresh = sliced_copies(
+            &self.net,
+            &self.opts,
+            self.kernel,
+            &self.finite,
+            &self.gatherable,
+        );
+        for (old, new) in self.sliced.iter_mut().zip(fresh) {
+            if weights_changed || new.is_none() || old.is_none() {
+                *old = new;
+            }
+        }
+    }
+}
+
+/// Bytes the multi-core engine built with `opts` holds for `net` beyond
+/// [`Network::memory_estimate`]: its 16-bit column copies and the sliced
+/// copies of the classes the vector kernels read sliced (computed from
+/// the links, without building them).
+pub fn copy_bytes(net: &Network, opts: &ParallelOptions) -> usize {
+    let kernel = opts.kernel.resolve();
+    let vector = matches!(kernel, Kernel::Avx512 | Kernel::Avx2);
+    (0..net.classes.len())
+        .map(|k| {
+            let c = &net.classes[k];
+            let narrow = if opts.narrow_columns && narrow_columns(net, k) {
+                2 * (c.csr.nnz() + COL_PAD)
+            } else {
+                0
+            };
+            let gatherable = c.csr.nnz() < i32::MAX as usize && c.csr.cols < i32::MAX as usize;
+            let finite = c.csr.weights.iter().all(|w| w.is_finite());
+            let sliced = if opts.sliced && vector && sliced::sliceable(net, k, finite, gatherable) {
+                sliced::slice_starts(c).map_or(0, |st| 8 * st.len() + 8 * st[st.len() - 1])
+            } else {
+                0
+            };
+            narrow + sliced
+        })
+        .sum()
+}
+
 /// Whether the multi-core engine reads class `k`'s columns from a 16-bit
 /// copy of its own: where its source area has at most 65536 nodes and its
 /// target area does not sleep (a sleeping area's rows read the network's
@@ -613,7 +708,12 @@ pub fn narrow_columns(net: &Network, k: usize) -> bool {
 /// [`ParallelOptions::narrow_columns`]): what `nsp bench`'s traffic model
 /// counts for the `cpu` engine.
 pub fn column_bytes(net: &Network, k: usize) -> usize {
-    if ParallelOptions::default().narrow_columns && narrow_columns(net, k) {
+    column_bytes_with(net, k, &ParallelOptions::default())
+}
+
+/// [`column_bytes`] for an engine built with `opts`.
+pub fn column_bytes_with(net: &Network, k: usize, opts: &ParallelOptions) -> usize {
+    if opts.narrow_columns && narrow_columns(net, k) {
         2
     } else {
         4

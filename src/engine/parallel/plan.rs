@@ -170,12 +170,22 @@ impl Tables {
                     .map(|&k| net.classes[k].csr.row(i).len())
                     .sum()
             };
+            // Where `chunk_rows` is a whole number of slices (the default),
+            // chunks end on slice boundaries, so the sliced input kernels
+            // take all their rows but the area's last few; other splits
+            // (tests) cut slices, whose rows go to the scalar loop.
+            let align = if opts.chunk_rows.is_multiple_of(super::SLICE) {
+                super::SLICE
+            } else {
+                1
+            };
             let mut start = 0;
             while start < n {
                 let mut end = start;
                 let mut links = 0;
                 while end < n
                     && (end == start
+                        || end % align != 0
                         || (links < opts.chunk_links.max(1)
                             && end - start < opts.chunk_rows.max(1)))
                 {

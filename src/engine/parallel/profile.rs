@@ -192,6 +192,8 @@ impl ParallelEngine {
             return "scalar";
         }
         match self.kernel {
+            Kernel::Avx512 if self.sliced[k].is_some() => "sliced512",
+            Kernel::Avx2 if self.sliced[k].is_some() => "sliced256",
             Kernel::Avx512 | Kernel::Avx2 if self.transpose[k] => "transposed",
             Kernel::Avx512 => "avx512",
             Kernel::Avx2 => "avx2",

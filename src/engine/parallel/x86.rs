@@ -250,6 +250,101 @@ pub(super) unsafe fn sums_avx2<C: Col>(
     i
 }
 
+/// Input sums of the full slices of rows `r0..r1` from the class' sliced
+/// copy ([`super::sliced`]): `acc[i - r0] += scale * S_i`, one row per
+/// lane, link `j` of 16 rows one contiguous load of columns and weights
+/// and one gather of `t_j`; lanes past their row's end are masked (read
+/// nothing, add `+0.0`). Returns the first row not done. `r0` must start
+/// a slice. Equals [`super::scalar::row_sums`] bit for bit.
+///
+/// # Safety
+/// AVX-512F must be present; `sl` must be the sliced copy of the class
+/// with row pointers `rp`, `t` its presynaptic buffer, `acc` `r1 - r0`
+/// floats.
+#[target_feature(enable = "avx512f")]
+pub(super) unsafe fn sums_sliced_avx512(
+    rp: *const u32,
+    sl: &super::sliced::Sliced,
+    t: *const f32,
+    r0: usize,
+    r1: usize,
+    acc: *mut f32,
+    scale: f32,
+) -> usize {
+    use super::sliced::SLICE;
+    let sc = _mm512_set1_ps(scale);
+    let mut i = r0;
+    while i + SLICE <= r1 {
+        let s_at = i / SLICE;
+        let e0 = *sl.start.get_unchecked(s_at);
+        let steps = (*sl.start.get_unchecked(s_at + 1) - e0) / SLICE;
+        let len = _mm512_sub_epi32(
+            _mm512_loadu_si512(rp.add(i + 1) as *const _),
+            _mm512_loadu_si512(rp.add(i) as *const _),
+        );
+        let cp = sl.cols.as_ptr().add(e0);
+        let wp = sl.weights.as_ptr().add(e0);
+        let mut s = _mm512_setzero_ps();
+        for j in 0..steps {
+            let ok = _mm512_cmpgt_epi32_mask(len, _mm512_set1_epi32(j as i32));
+            let c = _mm512_loadu_si512(cp.add(j * SLICE) as *const _);
+            let wv = _mm512_maskz_loadu_ps(ok, wp.add(j * SLICE));
+            let tv = _mm512_mask_i32gather_ps::<4>(_mm512_setzero_ps(), ok, c, t);
+            s = _mm512_add_ps(s, _mm512_mul_ps(wv, tv));
+        }
+        let ap = acc.add(i - r0);
+        _mm512_storeu_ps(ap, _mm512_add_ps(_mm512_loadu_ps(ap), _mm512_mul_ps(sc, s)));
+        i += SLICE;
+    }
+    i
+}
+
+/// [`sums_sliced_avx512`] with AVX2: each slice as two halves of 8 lanes.
+///
+/// # Safety
+/// As for [`sums_sliced_avx512`], with AVX2.
+#[target_feature(enable = "avx2")]
+pub(super) unsafe fn sums_sliced_avx2(
+    rp: *const u32,
+    sl: &super::sliced::Sliced,
+    t: *const f32,
+    r0: usize,
+    r1: usize,
+    acc: *mut f32,
+    scale: f32,
+) -> usize {
+    use super::sliced::SLICE;
+    let sc = _mm256_set1_ps(scale);
+    let zero = _mm256_setzero_ps();
+    let mut i = r0;
+    while i + SLICE <= r1 {
+        let s_at = i / SLICE;
+        let e0 = *sl.start.get_unchecked(s_at);
+        let steps = (*sl.start.get_unchecked(s_at + 1) - e0) / SLICE;
+        for half in 0..2 {
+            let h = i + 8 * half;
+            let len = _mm256_sub_epi32(
+                _mm256_loadu_si256(rp.add(h + 1) as *const __m256i),
+                _mm256_loadu_si256(rp.add(h) as *const __m256i),
+            );
+            let cp = sl.cols.as_ptr().add(e0 + 8 * half);
+            let wp = sl.weights.as_ptr().add(e0 + 8 * half);
+            let mut s = zero;
+            for j in 0..steps {
+                let ok = _mm256_cmpgt_epi32(len, _mm256_set1_epi32(j as i32));
+                let c = _mm256_loadu_si256(cp.add(j * SLICE) as *const __m256i);
+                let wv = _mm256_maskload_ps(wp.add(j * SLICE), ok);
+                let tv = _mm256_mask_i32gather_ps::<4>(zero, t, c, _mm256_castsi256_ps(ok));
+                s = _mm256_add_ps(s, _mm256_mul_ps(wv, tv));
+            }
+            let ap = acc.add(h - r0);
+            _mm256_storeu_ps(ap, _mm256_add_ps(_mm256_loadu_ps(ap), _mm256_mul_ps(sc, s)));
+        }
+        i += SLICE;
+    }
+    i
+}
+
 /// The per-row factors of learning, [`crate::equations::learn_row`]:
 /// `|post - theta_post|` and the rule values for a presynaptic value above
 /// and below `theta_pre`.
