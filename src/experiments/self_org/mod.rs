@@ -15,9 +15,11 @@
 //! reset (`reset`): `rest` puts every stage of the cortex back to its
 //! cycle-0 value (activations 0, outputs sigma(0)), `random` to a random
 //! activation pattern (uniform in `[0, random_amplitude)`), `none` keeps
-//! it. Weights are never reset. A homeostatic cortex (equations.md section
-//! 14) adjusts its scales throughout; a test's adjustments are undone with
-//! the rest of its state.
+//! it. The links learn from cycle `learn_from` of each presentation on
+//! (0: every cycle). Weights are never reset. A homeostatic cortex
+//! (equations.md section 14) adjusts its scales in training and, unless
+//! `calibrate_in_tests` is false, in tests; a test's adjustments are
+//! undone with the rest of its state.
 //!
 //! Responses (Figure 45). After epoch-sets `compare[0]` and `compare[1]`
 //! (thesis: 30 and 35) every image is passed through the network from a
@@ -97,6 +99,10 @@ fn one() -> f32 {
     1.0
 }
 
+fn yes() -> bool {
+    true
+}
+
 /// The arm whose postures make the images.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -134,6 +140,17 @@ pub struct Protocol {
     /// size open; 1 is what the experiment has always used).
     #[serde(default = "one")]
     pub random_amplitude: f32,
+    /// The first cycle of each training presentation (counted from 0) on
+    /// which the retina->cortex links learn; before it the cortex settles
+    /// from its reset without learning (the thesis' learn-cycle starts at
+    /// cycle 4 of its runs, Section 3, `LEARN-CYCLE-START`). 0: every cycle.
+    #[serde(default)]
+    pub learn_from: u64,
+    /// Whether a homeostatic cortex keeps adjusting its scales during the
+    /// tests (undone after each test either way); false tests at the
+    /// scales training left.
+    #[serde(default = "yes")]
+    pub calibrate_in_tests: bool,
     pub arm: ArmGeometry,
     pub view: View,
     /// Joint angles of each posture (radians, each relative to the previous

@@ -156,6 +156,13 @@ impl Tester<'_> {
         // The scales too: a homeostatic area adjusts them during a test.
         let (saved, params) = (sim.engine.state()?, sim.engine.parameters());
         let (t, world) = (sim.cycle, sim.world.state());
+        // Without calibration in tests the controller sits out, and comes
+        // back with the saved state below.
+        let controller = if self.p.calibrate_in_tests {
+            None
+        } else {
+            Some(std::mem::take(&mut sim.homeostasis))
+        };
         let mut out = Vec::with_capacity(self.images.len());
         for img in self.images {
             let mut s = start.clone();
@@ -183,6 +190,9 @@ impl Tester<'_> {
             out.push(probe.response.ok_or_else(|| {
                 ExperimentError::Failed("self_org: a test gave no response".into())
             })?);
+        }
+        if let Some(h) = controller {
+            sim.homeostasis = h;
         }
         sim.engine.set_state(&saved)?;
         sim.engine.set_parameters(&params)?;
@@ -237,7 +247,17 @@ impl Trainer<'_> {
         }
         let img = &images[(k % images.len() as u64) as usize];
         sim.engine.set_output(ix.retina, img)?;
+        if p.learn_from > 0 {
+            sim.set_learning(ix.r2vc, false)?;
+        }
         Ok(())
+    }
+
+    /// Whether cycle `t + 1` is the one of its presentation from which
+    /// the links learn (only when that is not its first).
+    fn learning_starts_after(&self, t: u64) -> bool {
+        let p = self.tester.p;
+        p.learn_from > 0 && (t + 1) % p.present_cycles == p.learn_from
     }
 
     /// After epoch-set `epoch`.
@@ -265,12 +285,15 @@ impl Trainer<'_> {
 impl Observer for Trainer<'_> {
     type Error = ExperimentError;
 
-    /// At the end of every presentation.
+    /// At the end of every presentation, and where its learning starts.
     fn fires(&self, t: u64) -> bool {
-        (t + 1).is_multiple_of(self.tester.p.present_cycles)
+        (t + 1).is_multiple_of(self.tester.p.present_cycles) || self.learning_starts_after(t)
     }
 
     fn observe(&mut self, t: u64, sim: &mut Simulation) -> Result<(), ExperimentError> {
+        if self.learning_starts_after(t) {
+            return Ok(sim.set_learning(self.tester.ix.r2vc, true)?);
+        }
         // The presentations done.
         let done = (t + 1) / self.tester.p.present_cycles;
         let n = self.tester.images.len() as u64;
@@ -297,6 +320,12 @@ pub fn simulate(cfg: &Config, backend: engine::Backend) -> Result<Outcome, Exper
         return Err(ExperimentError::Failed(
             "the protocol needs present_cycles of at least 1 and at least one posture".into(),
         ));
+    }
+    if p.learn_from >= p.present_cycles {
+        return Err(ExperimentError::Failed(format!(
+            "protocol/learn_from {} must be below protocol/present_cycles {}",
+            p.learn_from, p.present_cycles
+        )));
     }
     let model = Model::from_value(cfg.model.clone()).map_err(failed)?;
     let net = crate::growth::grow(&model).map_err(failed)?;
