@@ -210,6 +210,54 @@ fn without_lateral_links_nothing_is_left_when_the_feedforward_part_is_removed() 
 }
 
 #[test]
+fn learning_onset_and_test_calibration_switches_do_what_they_say() {
+    use nsp::experiments::self_org::{simulate, Config};
+    let short = || {
+        let mut cfg = Config::builtin();
+        cfg.protocol.epoch_sets = 2;
+        cfg.protocol.compare = [1, 2];
+        cfg
+    };
+    let change = |o: &nsp::experiments::self_org::Outcome| -> f64 {
+        o.weights[0]
+            .iter()
+            .zip(&o.weights[2])
+            .map(|(a, b)| (a - b).abs() as f64)
+            .sum()
+    };
+    // Learning from the last cycle of each presentation only: the links
+    // still learn, but far less than on all twelve cycles.
+    let every = simulate(&short(), Backend::Cpu).unwrap();
+    let mut late = short();
+    late.protocol.learn_from = late.protocol.present_cycles - 1;
+    let late = simulate(&late, Backend::Cpu).unwrap();
+    let (all, last) = (change(&every), change(&late));
+    assert!(last > 0.0 && last < 0.5 * all, "last {last} vs every {all}");
+    // A learning onset at or past the presentation's end is an error.
+    let mut never = short();
+    never.protocol.learn_from = never.protocol.present_cycles;
+    let Err(e) = simulate(&never, Backend::Cpu) else {
+        panic!("learn_from {} was not refused", never.protocol.learn_from)
+    };
+    assert!(e.to_string().contains("learn_from"), "{e}");
+    // Without calibration in tests the training is the same (tests change
+    // nothing) but the responses are read at other scales.
+    let mut fixed = short();
+    fixed.protocol.calibrate_in_tests = false;
+    let fixed = simulate(&fixed, Backend::Cpu).unwrap();
+    assert_eq!(fixed.weights[2], every.weights[2]);
+    let differ = fixed.responses[1]
+        .iter()
+        .zip(&every.responses[1])
+        .filter(|(a, b)| a.net_input != b.net_input)
+        .count();
+    assert!(
+        differ > 0,
+        "the controller did not change any test response"
+    );
+}
+
+#[test]
 fn shuffling_keeps_each_rows_weights_and_moves_them() {
     use nsp::experiments::self_org::{permute_rows, row_permutations};
     let mut cfg = nsp::experiments::self_org::Config::builtin();
