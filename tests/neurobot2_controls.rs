@@ -6,8 +6,8 @@ use nsp::engine::Backend;
 use nsp::experiments::neurobot2::controls::{self, Variant};
 use nsp::experiments::ExperimentOptions;
 
-/// A diagnostic, not a check: `NB2_DIAG='{"seeds":[1],"variants":[...]}'
-/// cargo test --release --test neurobot2_controls -- --ignored diagnose
+/// A diagnostic, not a check: `NB2_DIAG='{"seeds":[1],"names":["N10"],
+/// "variants":[...]}' cargo test --release --test neurobot2_controls -- --ignored diagnose
 /// --nocapture` prints each variant's full controls as JSON.
 #[test]
 #[ignore]
@@ -18,13 +18,25 @@ fn diagnose() {
     let mut o = ExperimentOptions::new(std::env::temp_dir(), Backend::Cpu);
     o.quick = quick;
     o.quiet = true;
+    // Variants as JSON objects, or by their names in docs/experiments.md.
+    let named = Variant::CANDIDATES.iter().chain(&Variant::GENTLE);
+    let mut variants: Vec<(String, Variant)> = named
+        .filter(|(n, _)| {
+            spec["names"]
+                .as_array()
+                .is_some_and(|a| a.contains(&(*n).into()))
+        })
+        .map(|(n, v)| (n.to_string(), *v))
+        .collect();
+    for v in spec["variants"].as_array().into_iter().flatten() {
+        variants.push(("-".into(), serde_json::from_value(v.clone()).unwrap()));
+    }
     for s in spec["seeds"].as_array().unwrap() {
-        for v in spec["variants"].as_array().unwrap() {
-            let v: Variant = serde_json::from_value(v.clone()).unwrap();
+        for (name, v) in &variants {
             let t = std::time::Instant::now();
-            let c = controls::run_controls(&o, s.as_u64().unwrap(), &v).unwrap();
+            let c = controls::run_controls(&o, s.as_u64().unwrap(), v).unwrap();
             println!(
-                "DIAG seed {s} {:.0}s {}",
+                "DIAG {name} seed {s} {:.0}s {}",
                 t.elapsed().as_secs_f64(),
                 serde_json::to_string(&c).unwrap()
             );
@@ -165,4 +177,76 @@ fn share_of_oscillator_is_the_fan_in_ratio() {
     assert!(got > 1.0);
     let swapped = controls::share_of_oscillator(&net, osc, vc);
     assert!((swapped - want).abs() > 0.1, "{swapped} {want}");
+}
+
+/// The third search's candidates edit the knobs docs/experiments.md names
+/// (the arm's gain, the oscillator's amplitude, osc2mc's priority) and
+/// nothing else of N1; the other links keep their priorities.
+#[test]
+fn gentle_candidates_are_the_documented_model_edits() {
+    let n1 = controls::control_model(5, &Variant::N1).unwrap();
+    let by_name = |name: &str| {
+        Variant::GENTLE
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, v)| controls::control_model(5, v).unwrap())
+            .unwrap()
+    };
+    let priority = |m: &nsp::Model, link: &str| {
+        m.links.iter().find(|l| l.name == link).unwrap().classes[0].priority
+    };
+    let n11 = by_name("N11");
+    assert_eq!(n11.world.arm.as_ref().unwrap().gain, 0.05);
+    assert_eq!(n1.world.arm.as_ref().unwrap().gain, 0.2);
+    assert_eq!(n11.world.oscillators[0].amplitude, 1.0);
+    let n13 = by_name("N13");
+    assert_eq!(n13.world.oscillators[0].amplitude, 0.5);
+    assert_eq!(n1.world.oscillators[0].amplitude, 1.0);
+    let n17 = by_name("N17");
+    assert_eq!(priority(&n17, "osc2mc"), 5.0);
+    assert_eq!(priority(&n1, "osc2mc"), 20.0);
+    for link in ["r2vc", "vc2mc", "mc2vc", "mc2as"] {
+        assert_eq!(priority(&n17, link), priority(&n1, link), "{link}");
+    }
+    let delay =
+        |m: &nsp::Model| m.links.iter().find(|l| l.name == "vc2mc").unwrap().classes[0].delay;
+    assert_eq!(delay(&by_name("N20")), 100);
+    assert_eq!(delay(&by_name("N21")), 0);
+    assert_eq!(delay(&n11), 50);
+}
+
+/// A knob out of range is refused with its JSON path, from a variant as
+/// from a model file.
+#[test]
+fn out_of_range_knobs_are_refused_with_their_path() {
+    let loud = Variant {
+        oscillator_amplitude: Some(1.5),
+        ..Variant::N1
+    };
+    let e = controls::control_model(5, &loud).unwrap_err().to_string();
+    assert!(e.contains("world.oscillators[0].amplitude"), "{e}");
+    let b = nsp::Model::load(None).unwrap();
+    let e = b
+        .with_path("world.arm.gain", serde_json::json!(-0.1))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("world.arm.gain"), "{e}");
+    assert!(b
+        .with_path("world.arm.gain", serde_json::json!(0.05))
+        .is_ok());
+}
+
+/// The limit shares count a joint at either limit and not one inside.
+#[test]
+fn limit_shares_count_joints_at_their_limits() {
+    let limits = [[0.0, 1.0], [-1.0, 1.0]];
+    let angles = vec![vec![0.0, 0.5], vec![0.5, 0.995], vec![0.5, 0.0]];
+    let shares = controls::limit_shares(&angles, &[0, 1, 2], &limits);
+    assert_eq!(shares.len(), 2);
+    assert!((shares[0] - 1.0 / 3.0).abs() < 1e-12, "{shares:?}");
+    assert!((shares[1] - 1.0 / 3.0).abs() < 1e-12, "{shares:?}");
+    assert_eq!(
+        controls::limit_shares(&angles, &[2], &limits),
+        vec![0.0, 0.0]
+    );
 }

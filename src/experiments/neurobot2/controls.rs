@@ -48,6 +48,8 @@ pub const QUICK_OFF: u64 = 1_000;
 pub const READOUT_SAMPLES: usize = 4000;
 /// Weights above it count as saturated.
 pub const HIGH_WEIGHT: f32 = 0.95;
+/// A joint this close to a limit (radians) sits at it.
+pub const AT_LIMIT: f32 = 0.01;
 
 /// One run's control measures (the report keys docs/experiments.md names).
 #[derive(Clone, Debug, Serialize)]
@@ -57,6 +59,12 @@ pub struct Controls {
     pub oscillator_on_unexplained: f64,
     pub sender_sd_oscillator_on: f64,
     pub angle_range_oscillator_on: f64,
+    /// Share of (sample, joint) pairs of the second half of training with
+    /// the joint within [`AT_LIMIT`] of a limit: whether the oscillator
+    /// drives the arm into its limits.
+    pub limit_share_oscillator_on: f64,
+    /// The same per joint.
+    pub limit_share_per_joint_oscillator_on: Vec<f64>,
     pub sender_sd_oscillator_off: f64,
     pub angle_range_oscillator_off: f64,
     pub sender_sd_vc2mc_cut: f64,
@@ -100,6 +108,23 @@ struct Samples {
     ret: Vec<Vec<f32>>,
     send: Vec<Vec<f32>>,
     angles: Vec<Vec<f32>>,
+}
+
+/// Per joint, the share of the samples at `ix` with the joint within
+/// [`AT_LIMIT`] of one of its `limits`.
+pub fn limit_shares(angles: &[Vec<f32>], ix: &[usize], limits: &[[f32; 2]]) -> Vec<f64> {
+    limits
+        .iter()
+        .enumerate()
+        .map(|(j, [lo, hi])| {
+            let at = ix
+                .iter()
+                .filter_map(|&i| angles[i].get(j))
+                .filter(|&&a| a - lo <= AT_LIMIT || hi - a <= AT_LIMIT)
+                .count();
+            at as f64 / ix.len().max(1) as f64
+        })
+        .collect()
 }
 
 impl Observer for Samples {
@@ -199,6 +224,18 @@ pub struct Variant {
     /// cortex' fan-in, so the retina's share grows.
     #[serde(default)]
     pub mc2vc_priority: Option<f32>,
+    /// The arm's `gain` (target velocity per unit of agonist-antagonist
+    /// difference); `None`: the built-in 0.2. Lower: the oscillator moves
+    /// the arm less far per half period, off its limits.
+    #[serde(default)]
+    pub arm_gain: Option<f32>,
+    /// The oscillator's `amplitude`; `None`: the built-in 1.0.
+    #[serde(default)]
+    pub oscillator_amplitude: Option<f32>,
+    /// Priority of osc2mc (the oscillator's drive of the motor cortex);
+    /// `None`: the built-in 20.
+    #[serde(default)]
+    pub oscillator_priority: Option<f32>,
 }
 
 /// The thesis' estimated calibration the homeostatic variants start from.
@@ -219,6 +256,9 @@ impl Variant {
         homeostatic_after_switch: false,
         disc_moves_after_switch: false,
         mc2vc_priority: None,
+        arm_gain: None,
+        oscillator_amplitude: None,
+        oscillator_priority: None,
     };
     /// The variant chosen on seeds 1-3 by the rule written down before
     /// the runs (docs/experiments.md, "neurobot2 controls"): the rule
@@ -241,6 +281,9 @@ impl Variant {
         homeostatic_after_switch: false,
         disc_moves_after_switch: false,
         mc2vc_priority: None,
+        arm_gain: None,
+        oscillator_amplitude: None,
+        oscillator_priority: None,
     };
     /// N1 of the second search (docs/experiments.md): vc2mc learns the
     /// thesis' rule at the motor s* median, a quarter period late (a
@@ -282,6 +325,56 @@ impl Variant {
         ("N4", Variant::N4),
         ("N5", Variant::N5),
     ];
+    /// `base` with a gentler training motion (the third search): the
+    /// arm's gain, the oscillator's amplitude, osc2mc's priority (`None`
+    /// keeps the built-in value).
+    const fn gentle(
+        base: Variant,
+        arm_gain: Option<f32>,
+        oscillator_amplitude: Option<f32>,
+        oscillator_priority: Option<f32>,
+    ) -> Variant {
+        Variant {
+            arm_gain,
+            oscillator_amplitude,
+            oscillator_priority,
+            ..base
+        }
+    }
+    /// The third search's candidates, by their names in
+    /// docs/experiments.md ("third search").
+    pub const GENTLE: [(&'static str, Variant); 12] = [
+        ("N10", Variant::gentle(Variant::N1, Some(0.1), None, None)),
+        ("N11", Variant::N11),
+        ("N12", Variant::gentle(Variant::N2, Some(0.05), None, None)),
+        ("N13", Variant::gentle(Variant::N1, None, Some(0.5), None)),
+        ("N14", Variant::gentle(Variant::N1, None, Some(0.25), None)),
+        ("N15", Variant::gentle(Variant::N2, None, Some(0.5), None)),
+        ("N16", Variant::gentle(Variant::N1, None, None, Some(10.0))),
+        ("N17", Variant::gentle(Variant::N1, None, None, Some(5.0))),
+        ("N18", Variant::gentle(Variant::N2, None, None, Some(5.0))),
+        (
+            "N19",
+            Variant::gentle(Variant::N1, Some(0.05), None, Some(5.0)),
+        ),
+        (
+            "N20",
+            Variant {
+                vc2mc_delay: 100,
+                ..Variant::N11
+            },
+        ),
+        (
+            "N21",
+            Variant {
+                vc2mc_delay: 0,
+                ..Variant::N11
+            },
+        ),
+    ];
+    /// N11: N1 with the arm at a quarter of its gain (0.05), so that the
+    /// oscillator moves it a quarter as far per half period.
+    pub const N11: Variant = Variant::gentle(Variant::N1, Some(0.05), None, None);
     /// The same model without learning.
     pub const fn no_learning(self) -> Variant {
         Variant {
@@ -319,6 +412,9 @@ pub fn control_model(seed: u64, v: &Variant) -> Result<Model, ExperimentError> {
             if let (Some(p), "mc2vc") = (v.mc2vc_priority, l.name.as_str()) {
                 c.priority = p;
             }
+            if let (Some(p), "osc2mc") = (v.oscillator_priority, l.name.as_str()) {
+                c.priority = p;
+            }
             c.learn = match (v.learning, l.name.as_str()) {
                 (false, _) => None,
                 (true, "r2vc") => r2vc.clone(),
@@ -332,10 +428,23 @@ pub fn control_model(seed: u64, v: &Variant) -> Result<Model, ExperimentError> {
             o.velocity = [0.0, 0.0];
         }
     }
+    if let (Some(g), Some(arm)) = (v.arm_gain, m.world.arm.as_mut()) {
+        arm.gain = g;
+    }
+    if let Some(a) = v.oscillator_amplitude {
+        m.world.oscillators.iter_mut().for_each(|o| o.amplitude = a);
+    }
+    // A variant read from JSON (the diagnose) may set a value the model
+    // refuses: the edited model is validated as a file would be.
+    let mut m = Model::from_value(m.to_value()).map_err(ExperimentError::failed)?;
     if v.homeostatic {
         m = super::homeostatic::calibrated(&m, CalibrationMode::Homeostatic, HOMEOSTATIC_A);
     }
     Ok(m)
+}
+
+fn mean_f64(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len().max(1) as f64
 }
 
 fn mean(v: &[f32]) -> f64 {
@@ -588,6 +697,8 @@ pub fn run_controls(
     let (sd_off, range_off) = motion(&samples, &off_ix);
     let (sd_cut, range_cut) = motion(&samples, &cut_ix);
     let (sd_on, range_on) = motion(&samples, &on);
+    let limits = sim.world.arm().map_or(Vec::new(), |a| a.limits().to_vec());
+    let limit_by_joint = limit_shares(&samples.angles, &on, &limits);
     let read_ix: Vec<usize> = on[on.len().saturating_sub(READOUT_SAMPLES)..].to_vec();
     let visual_readout = readout(&samples, &samples.vis, &read_ix, None);
     let r2 = visual_readout.r2;
@@ -602,6 +713,8 @@ pub fn run_controls(
         oscillator_on_unexplained: unexplained_by_period(&s_on, &t_on, period),
         sender_sd_oscillator_on: sd_on,
         angle_range_oscillator_on: range_on,
+        limit_share_oscillator_on: mean_f64(&limit_by_joint),
+        limit_share_per_joint_oscillator_on: limit_by_joint,
         sender_sd_oscillator_off: sd_off,
         angle_range_oscillator_off: range_off,
         sender_sd_vc2mc_cut: sd_cut,

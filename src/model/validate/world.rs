@@ -82,6 +82,15 @@ fn check_arm(model: &Model, arm: &Arm) -> R {
     }
     // The part of the velocity kept from one move to the next.
     check_range("world.arm.decay", arm.decay, 0.0, 1.0)?;
+    if arm.gain.is_nan() || arm.gain < 0.0 {
+        return err(
+            "world.arm.gain",
+            format!(
+                "expected a number >= 0 (a negative gain swaps agonist and antagonist), got {}",
+                arm.gain
+            ),
+        );
+    }
     if arm.v_floor > arm.v_ceiling {
         return err(
             "world.arm.v_floor",
@@ -142,6 +151,8 @@ fn check_oscillators(model: &Model) -> R {
         }
         driven.push((ai, path.clone()));
         check_positive(&format!("{path}.period"), o.period)?;
+        // Its outputs are area outputs, in [0, 1].
+        check_range(&format!("{path}.amplitude"), o.amplitude, 0.0, 1.0)?;
         if let Some(ph) = &o.phases {
             if ph.len() != a.nodes() {
                 return err(
