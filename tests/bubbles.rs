@@ -137,3 +137,70 @@ fn displacement_on_a_torus_wraps() {
     assert!((d - 0.4).abs() < 1e-9 && f == 0.5, "{d} {f}");
     assert_eq!(torus_displacement(&a, &b, 10, 10, 0.1), None);
 }
+
+// ---- the commensurate kernel and the Kohonen winner ----------------------
+
+#[test]
+fn the_fitting_lattice_is_the_least_strained_one() {
+    // 64 / 14.08 = 4.5 columns do not fit; 7 columns of 9.14 and 8 rows of
+    // 7.92 do, to 1 %.
+    let (n, m, strain) = uniform::lattice_fit(64, 64, 14.08).unwrap();
+    assert_eq!((n, m), (7, 8));
+    assert!((strain + 0.0103).abs() < 1e-3, "{strain}");
+    // 48x48: 5 columns of 9.6, 6 rows (+3.9 %).
+    let (n, m, strain) = uniform::lattice_fit(48, 48, 14.08).unwrap();
+    assert_eq!((n, m), (5, 6));
+    assert!(strain > 0.03 && strain < 0.05, "{strain}");
+    // Nothing fits a sheet narrower than 0.6 spacings.
+    assert_eq!(uniform::lattice_fit(8, 8, 14.08), None);
+}
+
+#[test]
+fn the_commensurate_kernel_predicts_the_fitting_spacing() {
+    let cfg = Config::builtin();
+    let (c, fit) = cfg.commensurate(1991).unwrap();
+    assert_eq!((fit.columns, fit.rows), (7, 8));
+    let (_, onset) = uniform::predict(&c, 1991).unwrap();
+    let hex = uniform::hex_spacing(&onset.unwrap());
+    assert!((hex / (64.0 / 7.0) - 1.0).abs() <= 1e-3, "{hex}");
+    assert!((fit.predicted - hex).abs() < 1e-9);
+    // The shipped kernel's prediction is not commensurate: the check can
+    // fail.
+    let (_, o1) = uniform::predict(&cfg, 1991).unwrap();
+    let hex1 = uniform::hex_spacing(&o1.unwrap());
+    assert!((hex1 / (64.0 / 7.0) - 1.0).abs() > 0.05, "{hex1}");
+    assert!(fit.scale > 0.5 && fit.scale < 0.8, "{}", fit.scale);
+}
+
+/// A 32x32 sheet at `rest` with one Gaussian bubble of peak 0.9.
+fn one_bubble(rest: f32) -> Vec<f32> {
+    (0..32 * 32)
+        .map(|i| {
+            let (x, y) = ((i % 32) as f32 - 16.0, (i / 32) as f32 - 16.0);
+            rest + (0.9 - rest) * (-(x * x + y * y) / (2.0 * 2.5 * 2.5)).exp()
+        })
+        .collect()
+}
+
+#[test]
+fn a_clean_winner_has_a_silent_rest() {
+    let w = uniform::winner_of(&one_bubble(0.047), 32, 32, 0.25);
+    assert_eq!(w.bubbles, 1);
+    assert!(w.contrast > 0.9, "{w:?}");
+    assert!(w.size > 10 && w.size < 80, "{w:?}");
+    // The same bubble over a half-active sheet does not pass.
+    let w = uniform::winner_of(&one_bubble(0.35), 32, 32, 0.25);
+    assert!(w.contrast < 0.9, "{w:?}");
+    // A flat sheet has no winner.
+    let w = uniform::winner_of(&[0.5; 32 * 32], 32, 32, 0.25);
+    assert_eq!((w.bubbles, w.size, w.contrast), (0, 0, 0.0));
+}
+
+#[test]
+fn a_sheet_wide_region_is_no_winner() {
+    // Everything above half the maximum: one region, nothing to contrast.
+    let v: Vec<f32> = (0..32 * 32).map(|i| 0.6 + 0.4 * ((i % 7) as f32 / 7.0)).collect();
+    let w = uniform::winner_of(&v, 32, 32, 0.25);
+    assert_eq!((w.bubbles, w.size), (1, 32 * 32));
+    assert_eq!(w.contrast, 0.0);
+}

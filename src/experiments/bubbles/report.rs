@@ -23,6 +23,13 @@ pub struct Report {
     pub probabilistic_seeds_ok: usize,
     /// Bubbles of the Kohonen-style network simulated by the engine.
     pub kohonen_bubbles: usize,
+    /// Nodes of its largest bubble, and `1 - mean(rest) / mean(winner)`
+    /// ([`super::uniform::Winner`]).
+    pub kohonen_winner_size: usize,
+    pub kohonen_contrast: f64,
+    /// Bubbles of the thesis' network (the weighted lattice) on the same
+    /// input.
+    pub lattice_bubbles: usize,
     /// The drifting disc (Figures 1 and 2), below.
     pub sheet: [usize; 2],
     pub cycles: u64,
@@ -108,6 +115,9 @@ pub struct Targets {
     #[serde(rename = "probabilistic_cv_at_most_0.3")]
     pub probabilistic_cv_at_most_0_3: bool,
     pub kohonen_network_bubbles_is_1: bool,
+    #[serde(rename = "kohonen_contrast_at_least_0.9")]
+    pub kohonen_contrast_at_least_0_9: bool,
+    pub lattice_bubbles_at_least_7: bool,
 }
 
 pub(super) fn mode_name(m: GrowthMode) -> &'static str {

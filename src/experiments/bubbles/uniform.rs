@@ -60,6 +60,58 @@ pub struct Protocol {
     pub lattice_cycles: u64,
     /// Further cycles of the stationary-input drift control.
     pub drift_cycles: u64,
+    /// When true, the lateral link's lengths are scaled so that the
+    /// predicted hexagonal lattice fits the sheet ([`Config::commensurate`]):
+    /// a lattice that does not fit a torus is strained, which moves its
+    /// spacing off the prediction for a reason that is not the model's.
+    #[serde(default)]
+    pub commensurate: bool,
+}
+
+/// The hexagonal lattice that fits the sheet, and the kernel scale that
+/// makes the prediction match it.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct Fit {
+    /// Bubbles across the width, and rows (even, so that the shifted rows
+    /// close on the torus).
+    pub columns: usize,
+    pub rows: usize,
+    /// `rows * (sqrt 3 / 2) * (width / columns) / height - 1`: how far the
+    /// rows must be squeezed (< 0) or stretched to fit.
+    pub strain: f64,
+    /// `width / columns`, the spacing the prediction is brought to.
+    pub target: f64,
+    /// The factor on the lateral link's range and sigmas.
+    pub scale: f64,
+    /// The hexagonal spacing predicted with the scaled kernel.
+    pub predicted: f64,
+}
+
+/// The fitting lattice for a predicted spacing `spacing` on a `width x
+/// height` torus: `columns` such that `width / columns` lies in `[0.6, 1]
+/// spacing` (the kernel is only ever shrunk, by at most 40 %), an even
+/// number of rows, the least `|strain|`. `None` when no column count fits.
+pub fn lattice_fit(width: usize, height: usize, spacing: f64) -> Option<(usize, usize, f64)> {
+    let (w, h) = (width as f64, height as f64);
+    let row = 3f64.sqrt() / 2.0;
+    let mut best: Option<(usize, usize, f64)> = None;
+    for n in 1..=width {
+        let a = w / n as f64;
+        if a > spacing || a < 0.6 * spacing {
+            continue;
+        }
+        let rows = h / (row * a);
+        for m in [2 * (rows / 2.0).floor() as usize, 2 * (rows / 2.0).ceil() as usize] {
+            if m == 0 {
+                continue;
+            }
+            let strain = m as f64 * row * a / h - 1.0;
+            if best.is_none_or(|b| strain.abs() < b.2.abs()) {
+                best = Some((n, m, strain));
+            }
+        }
+    }
+    best
 }
 
 impl Config {
@@ -90,6 +142,76 @@ impl Config {
         );
         v["links"] = Value::Array(kept);
         self.sheet_of(v, seed, a, GrowthMode::Probabilistic)
+    }
+
+    /// The sheet with the lengths of its lateral links (`range`, `sigma`,
+    /// `sigma_e`, `sigma_i`) multiplied by `f`.
+    pub fn scaled(&self, f: f64) -> Config {
+        let mut c = self.clone();
+        if let Some(links) = c.model["links"].as_array_mut() {
+            for l in links
+                .iter_mut()
+                .filter(|l| l["from"] == "visual" && l["to"] == "visual")
+            {
+                for key in ["range", "sigma", "sigma_e", "sigma_i"] {
+                    if let Some(x) = l["connectivity"][key].as_f64() {
+                        l["connectivity"][key] = serde_json::json!(x * f);
+                    }
+                }
+            }
+        }
+        c
+    }
+
+    /// The sheet whose predicted hexagonal lattice fits it: the shipped
+    /// kernel's prediction picks the lattice ([`lattice_fit`]), then the
+    /// kernel's lengths are scaled by bisection until the predicted
+    /// hexagonal spacing is `width / columns` to 0.1 %. Only the
+    /// prediction is used, never a simulated spacing; weighted growth has
+    /// no draw, so the result is the same for every seed.
+    pub fn commensurate(&self, seed: u64) -> Result<(Config, Fit), ExperimentError> {
+        let spacing_at = |f: f64| -> Result<f64, ExperimentError> {
+            let (_, onset) = predict(&self.scaled(f), seed)?;
+            onset.map(|o| hex_spacing(&o)).ok_or_else(|| {
+                ExperimentError::Failed(format!(
+                    "bubbles: no predicted onset in the search range with the kernel scaled by {f}"
+                ))
+            })
+        };
+        let m = Model::from_value(self.model.clone()).map_err(failed)?;
+        let v = &m.areas[visual_of(&m)?];
+        let (w, h) = (v.size[0] as usize, v.size[1] as usize);
+        let s1 = spacing_at(1.0)?;
+        let (columns, rows, strain) = lattice_fit(w, h, s1).ok_or_else(|| {
+            ExperimentError::Failed(format!(
+                "bubbles: no hexagonal lattice of spacing 0.6-1 x {s1:.2} fits {w}x{h}"
+            ))
+        })?;
+        let target = w as f64 / columns as f64;
+        // The spacing grows with the kernel's lengths; bracket and bisect.
+        let (mut lo, mut hi) = (0.5 * target / s1, 1.5 * target / s1);
+        let (mut f, mut sp) = (target / s1, spacing_at(target / s1)?);
+        for _ in 0..30 {
+            if (sp / target - 1.0).abs() <= 1e-3 {
+                break;
+            }
+            if sp > target {
+                hi = f;
+            } else {
+                lo = f;
+            }
+            f = 0.5 * (lo + hi);
+            sp = spacing_at(f)?;
+        }
+        let fit = Fit {
+            columns,
+            rows,
+            strain,
+            target,
+            scale: f,
+            predicted: sp,
+        };
+        Ok((self.scaled(f), fit))
     }
 
     fn sheet_of(
@@ -385,13 +507,55 @@ pub fn lattice(
     Ok((lat, r))
 }
 
-/// The Kohonen-style network on the same input: its bubbles at the end of
+/// The Kohonen-style network's sheet at the end of the lattice cycles.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct Winner {
+    /// Bubbles, counted as the lattice's are.
+    pub bubbles: usize,
+    /// Nodes of the largest bubble (0 when there is none).
+    pub size: usize,
+    /// `1 - mean(rest) / mean(winner)`: the rest of the sheet against the
+    /// largest bubble (1: the rest silent; a flat sheet gives 0). The rest
+    /// is every node outside that bubble, its flank included, so that a
+    /// half-active sheet cannot pass; 0 when the bubble covers the sheet.
+    pub contrast: f64,
+}
+
+/// [`Winner`] of a sheet's output.
+pub fn winner_of(v: &[f32], width: usize, height: usize, limit: f32) -> Winner {
+    let regions = bubbles_of(v, width, height, limit);
+    let Some(best) = regions.iter().max_by_key(|r| r.size()) else {
+        return Winner {
+            bubbles: 0,
+            size: 0,
+            contrast: 0.0,
+        };
+    };
+    let n = width * height;
+    let inside: f64 = best.nodes.iter().map(|&i| v[i] as f64).sum();
+    let total: f64 = v[..n].iter().map(|&x| x as f64).sum();
+    // A "bubble" that covers the sheet has no rest to contrast with.
+    let rest = (n - best.size()) as f64;
+    let mean_in = inside / best.size() as f64;
+    let contrast = if mean_in > 0.0 && rest > 0.0 {
+        1.0 - ((total - inside) / rest) / mean_in
+    } else {
+        0.0
+    };
+    Winner {
+        bubbles: regions.len(),
+        size: best.size(),
+        contrast,
+    }
+}
+
+/// The Kohonen-style network on the same input: its winner at the end of
 /// the lattice cycles, and its output.
 pub fn kohonen(
     cfg: &Config,
     seed: u64,
     backend: Backend,
-) -> Result<(usize, SheetRun), ExperimentError> {
+) -> Result<(Winner, SheetRun), ExperimentError> {
     let mut m = Model::from_value(cfg.kohonen.clone()).map_err(failed)?;
     m.seed = seed;
     let r = run_sheet(
@@ -400,14 +564,13 @@ pub fn kohonen(
         backend,
         &[cfg.protocol.lattice_cycles - 1],
     )?;
-    let n = bubbles_of(
+    let w = winner_of(
         &r.samples[0].1,
         r.width,
         r.height,
         cfg.protocol.pattern_contrast,
-    )
-    .len();
-    Ok((n, r))
+    );
+    Ok((w, r))
 }
 
 /// The hexagonal spacing of a prediction.

@@ -3,7 +3,7 @@
 //! (see [`super::uniform`]), with its figure.
 
 use super::marked_torus_plot;
-use super::uniform::{self, Config, Lattice, MeasuredOnset};
+use super::uniform::{self, Config, Fit, Lattice, MeasuredOnset, Winner};
 use crate::experiments::round_to;
 use crate::experiments::{ExperimentError, ExperimentOptions};
 use crate::model::GrowthMode;
@@ -33,8 +33,12 @@ pub struct UniformReport {
     pub probabilistic: Lattice,
     /// The twin's onset predicted from its own grown links.
     pub probabilistic_onset_predicted: Option<f64>,
-    pub kohonen_bubbles: usize,
+    /// The Kohonen-style network's winner on the same input.
+    pub kohonen: Winner,
     pub kohonen_engine: String,
+    /// The fitted lattice and kernel scale when the protocol asks for a
+    /// commensurate kernel.
+    pub fit: Option<Fit>,
     /// `[a, lambda_max]` of the prediction over the search range.
     pub lambda_curve: Vec<[f64; 2]>,
 }
@@ -62,11 +66,21 @@ fn quick(cfg: &mut Config, predicted: Option<f64>) {
     p.drift_cycles = p.drift_cycles.min(400);
 }
 
+/// The builtin sheet, with its kernel scaled to fit the sheet when the
+/// protocol says so.
+fn commensurate(cfg: Config, seed: u64) -> Result<(Config, Option<Fit>), ExperimentError> {
+    if !cfg.protocol.commensurate {
+        return Ok((cfg, None));
+    }
+    let (c, fit) = cfg.commensurate(seed)?;
+    Ok((c, Some(fit)))
+}
+
 /// Runs the uniform part for the seed of `opts` (see the module
 /// documentation of [`super::uniform`]).
 pub fn run(opts: &ExperimentOptions, default_seed: u64) -> Result<UniformOutcome, ExperimentError> {
-    let mut cfg = Config::builtin();
     let seed = opts.seed_or(default_seed);
+    let (mut cfg, fit) = commensurate(Config::builtin(), seed)?;
     let (st, onset) = uniform::predict(&cfg, seed)?;
     let predicted = onset.map(|o| o.a);
     if opts.quick {
@@ -86,7 +100,7 @@ pub fn run(opts: &ExperimentOptions, default_seed: u64) -> Result<UniformOutcome
     let (_, twin_onset) = uniform::predict_twin(&cfg, seed)?;
     let twin_a = cfg.protocol.lattice_factor * twin_onset.map_or(base, |o| o.a);
     let (probabilistic, p_run) = uniform::lattice(&cfg, &cfg.twin(seed, twin_a)?, opts.backend)?;
-    let (kohonen_bubbles, k_run) = uniform::kohonen(&cfg, seed, opts.backend)?;
+    let (kohonen, k_run) = uniform::kohonen(&cfg, seed, opts.backend)?;
     let p = &cfg.protocol;
     let lambda_curve: Vec<[f64; 2]> = (0..=60)
         .map(|i| {
@@ -152,9 +166,10 @@ pub fn run(opts: &ExperimentOptions, default_seed: u64) -> Result<UniformOutcome
         weighted,
         probabilistic,
         probabilistic_onset_predicted: twin_onset.map(|o| round_to(o.a, 5)),
-        kohonen_bubbles,
+        kohonen,
         kohonen_engine: k_run.engine.clone(),
         lambda_curve,
+        fit,
     };
     Ok(UniformOutcome {
         onset_predicted: predicted,
