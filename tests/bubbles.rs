@@ -199,7 +199,9 @@ fn a_clean_winner_has_a_silent_rest() {
 #[test]
 fn a_sheet_wide_region_is_no_winner() {
     // Everything above half the maximum: one region, nothing to contrast.
-    let v: Vec<f32> = (0..32 * 32).map(|i| 0.6 + 0.4 * ((i % 7) as f32 / 7.0)).collect();
+    let v: Vec<f32> = (0..32 * 32)
+        .map(|i| 0.6 + 0.4 * ((i % 7) as f32 / 7.0))
+        .collect();
     let w = uniform::winner_of(&v, 32, 32, 0.25);
     assert_eq!((w.bubbles, w.size), (1, 32 * 32));
     assert_eq!(w.contrast, 0.0);

@@ -101,7 +101,10 @@ pub fn lattice_fit(width: usize, height: usize, spacing: f64) -> Option<(usize, 
             continue;
         }
         let rows = h / (row * a);
-        for m in [2 * (rows / 2.0).floor() as usize, 2 * (rows / 2.0).ceil() as usize] {
+        for m in [
+            2 * (rows / 2.0).floor() as usize,
+            2 * (rows / 2.0).ceil() as usize,
+        ] {
             if m == 0 {
                 continue;
             }

@@ -140,8 +140,12 @@ pub fn run(opts: &ExperimentOptions, default_seed: u64) -> Result<UniformOutcome
         &[
             (
                 Some(format!(
-                    "uniform input {} on a wrap-bordered {w}x{h} sheet, a_E = {a:.3} (red: bubble centres)",
-                    p.input
+                    "uniform input {} on a wrap-bordered {w}x{h} sheet, a_E = {a:.3}{} (red: bubble centres)",
+                    p.input,
+                    fit.map_or(String::new(), |f| format!(
+                        ", kernel x {:.3} to fit {} x {} bubbles",
+                        f.scale, f.columns, f.rows
+                    ))
                 )),
                 panels,
             ),
