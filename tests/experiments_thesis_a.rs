@@ -168,6 +168,9 @@ fn bubbles_form_an_even_lattice_and_kohonen_gives_one() {
     // measured by the full run, docs/experiments.md).
     assert!(r["probabilistic_seeds_ok"].as_u64().unwrap() <= 1);
     assert!(r["kohonen_bubbles"].is_u64());
+    let c = num(&r, "kohonen_contrast");
+    assert!((0.0..=1.0).contains(&c), "kohonen_contrast {c}");
+    assert_eq!(r["lattice_bubbles"], u["weighted"]["bubbles"]);
     figures_exist(&r, &out);
 }
 
