@@ -528,7 +528,7 @@ impl Engine for ParallelEngine {
         self.snapshot = t.snapshot;
         self.chunks = t.chunks;
         self.learn_params = learn_params_of(&self.net);
-        self.refresh_sliced(false);
+        self.refresh_sliced(&vec![false; self.net.classes.len()]);
         Ok(())
     }
 
@@ -561,11 +561,15 @@ impl Engine for ParallelEngine {
             s.history = Vec::new();
         }
         self.areas = state.areas;
+        let mut changed = vec![false; self.net.classes.len()];
         for (k, (c, w)) in self.net.classes.iter_mut().zip(&state.weights).enumerate() {
+            // Bit for bit, so that a reset to the same weights (self_org's
+            // presentations) keeps the sliced copy.
+            changed[k] = !same_bits(&c.csr.weights, w);
             c.csr.weights.copy_from_slice(w);
             self.finite[k] = all_finite(w);
         }
-        self.refresh_sliced(true);
+        self.refresh_sliced(&changed);
         Ok(())
     }
 
@@ -628,8 +632,22 @@ impl Engine for ParallelEngine {
     }
 }
 
-/// The sliced copies ([`sliced`]) of the classes that may have one, for
-/// `kernel` (only the vector kernels read them).
+/// Whether class `k` gets a sliced copy ([`sliced`]) for `kernel` (only
+/// the vector kernels read them).
+fn wants_sliced(
+    net: &Network,
+    opts: &ParallelOptions,
+    kernel: Kernel,
+    k: usize,
+    finite: bool,
+    gatherable: bool,
+) -> bool {
+    opts.sliced
+        && matches!(kernel, Kernel::Avx512 | Kernel::Avx2)
+        && sliced::sliceable(net, k, finite, gatherable)
+}
+
+/// The sliced copies of the classes that may have one.
 fn sliced_copies(
     net: &Network,
     opts: &ParallelOptions,
@@ -637,30 +655,35 @@ fn sliced_copies(
     finite: &[bool],
     gatherable: &[bool],
 ) -> Vec<Option<Sliced>> {
-    let vector = matches!(kernel, Kernel::Avx512 | Kernel::Avx2);
     (0..net.classes.len())
         .map(|k| {
-            let want = opts.sliced && vector && sliced::sliceable(net, k, finite[k], gatherable[k]);
-            want.then(|| Sliced::of(&net.classes[k])).flatten()
+            wants_sliced(net, opts, kernel, k, finite[k], gatherable[k])
+                .then(|| Sliced::of(&net.classes[k]))
+                .flatten()
         })
         .collect()
 }
 
 impl ParallelEngine {
     /// Makes the sliced copies match the network again: dropped where a
-    /// class may no longer have one (it learns now), built where it may and
-    /// has none, and all built again when `weights_changed`.
-    fn refresh_sliced(&mut self, weights_changed: bool) {
-        let fresh = sliced_copies(
-            &self.net,
-            &self.opts,
-            self.kernel,
-            &self.finite,
-            &self.gatherable,
-        );
-        for (old, new) in self.sliced.iter_mut().zip(fresh) {
-            if weights_changed || new.is_none() || old.is_none() {
-                *old = new;
+    /// class may no longer have one (it learns now), built where it may
+    /// and has none, and built again for the classes in `changed` (their
+    /// weights were set). Others are kept: the homeostatic controller
+    /// sets parameters every few cycles, and that touches no link.
+    fn refresh_sliced(&mut self, changed: &[bool]) {
+        for k in 0..self.sliced.len() {
+            let want = wants_sliced(
+                &self.net,
+                &self.opts,
+                self.kernel,
+                k,
+                self.finite[k],
+                self.gatherable[k],
+            );
+            if !want {
+                self.sliced[k] = None;
+            } else if changed[k] || self.sliced[k].is_none() {
+                self.sliced[k] = Sliced::of(&self.net.classes[k]);
             }
         }
     }
@@ -718,6 +741,15 @@ pub fn column_bytes_with(net: &Network, k: usize, opts: &ParallelOptions) -> usi
     } else {
         4
     }
+}
+
+/// Whether two weight arrays hold the same bits (in parallel: they may be
+/// large).
+fn same_bits(a: &[f32], b: &[f32]) -> bool {
+    a.len() == b.len()
+        && a.par_chunks(1 << 16)
+            .zip(b.par_chunks(1 << 16))
+            .all(|(x, y)| x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits()))
 }
 
 /// Whether `v` holds a NaN or an infinity, without a branch per element
