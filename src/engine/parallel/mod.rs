@@ -25,7 +25,9 @@
 //!   16 rows in the lanes of AVX-512 gathers, 8 with AVX2, 8 interleaved
 //!   scalar rows elsewhere ([`Kernel`], chosen at run time; every kernel is
 //!   tested against the reference), with software prefetch of the links
-//!   ahead;
+//!   ahead; classes whose weights no cycle writes are read from a sliced
+//!   copy (`sliced.rs`: 16 rows' `j`-th links side by side), so that only
+//!   `t_j` is gathered;
 //! - learning, whose links are independent, runs 16 (or 8) links at a
 //!   time straight through a chunk's rows;
 //! - one pass per cycle: a chunk of rows gets its input, its node update and
@@ -99,7 +101,7 @@ pub struct ParallelOptions {
     /// measured faster (docs/benchmarks.md, "16-bit columns").
     pub narrow_columns: bool,
     /// With AVX2 or AVX-512: classes whose weights no cycle writes are
-    /// summed from a sliced copy of their links ([`sliced`]), one gather
+    /// summed from a sliced copy of their links (`sliced.rs`), one gather
     /// per 16 links instead of three; `false`: the CSR kernels only (for
     /// A/B measurements and tests of both paths).
     pub sliced: bool,
