@@ -673,7 +673,7 @@ impl ParallelEngine {
     /// weights were set). Others are kept: the homeostatic controller
     /// sets parameters every few cycles, and that touches no link.
     fn refresh_sliced(&mut self, changed: &[bool]) {
-        for k in 0..self.sliced.len() {
+        for (k, &changed_k) in changed.iter().enumerate() {
             let want = wants_sliced(
                 &self.net,
                 &self.opts,
@@ -684,7 +684,7 @@ impl ParallelEngine {
             );
             if !want {
                 self.sliced[k] = None;
-            } else if changed[k] || self.sliced[k].is_none() {
+            } else if changed_k || self.sliced[k].is_none() {
                 self.sliced[k] = Sliced::of(&self.net.classes[k]);
             }
         }
