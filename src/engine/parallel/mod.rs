@@ -262,11 +262,7 @@ impl ParallelEngine {
                 kernel.name()
             )));
         }
-        let gatherable: Vec<bool> = net
-            .classes
-            .iter()
-            .map(|c| c.csr.nnz() < i32::MAX as usize && c.csr.cols < i32::MAX as usize)
-            .collect();
+        let gatherable: Vec<bool> = net.classes.iter().map(gatherable).collect();
         let transpose = net
             .classes
             .iter()
@@ -697,7 +693,6 @@ impl ParallelEngine {
 /// the links, without building them).
 pub fn copy_bytes(net: &Network, opts: &ParallelOptions) -> usize {
     let kernel = opts.kernel.resolve();
-    let vector = matches!(kernel, Kernel::Avx512 | Kernel::Avx2);
     (0..net.classes.len())
         .map(|k| {
             let c = &net.classes[k];
@@ -706,9 +701,8 @@ pub fn copy_bytes(net: &Network, opts: &ParallelOptions) -> usize {
             } else {
                 0
             };
-            let gatherable = c.csr.nnz() < i32::MAX as usize && c.csr.cols < i32::MAX as usize;
-            let finite = c.csr.weights.iter().all(|w| w.is_finite());
-            let sliced = if opts.sliced && vector && sliced::sliceable(net, k, finite, gatherable) {
+            let finite = all_finite(&c.csr.weights);
+            let sliced = if wants_sliced(net, opts, kernel, k, finite, gatherable(c)) {
                 sliced::slice_starts(c).map_or(0, |st| 8 * st.len() + 8 * st[st.len() - 1])
             } else {
                 0
@@ -716,6 +710,12 @@ pub fn copy_bytes(net: &Network, opts: &ParallelOptions) -> usize {
             narrow + sliced
         })
         .sum()
+}
+
+/// Whether the gather kernels can index class `c` (links and source
+/// nodes below 2^31); other classes take the scalar loops.
+fn gatherable(c: &crate::network::ClassNet) -> bool {
+    c.csr.nnz() < i32::MAX as usize && c.csr.cols < i32::MAX as usize
 }
 
 /// Whether the multi-core engine reads class `k`'s columns from a 16-bit

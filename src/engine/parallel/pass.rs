@@ -122,17 +122,27 @@ impl ParallelEngine {
         let tj = self.pre_t[self.class_pre[k]].as_ptr();
         let scale = class.scale;
         let rp = csr.row_ptr.as_ptr();
-        #[cfg(target_arch = "x86_64")]
-        if let Some(sl) = &self.sliced[k] {
-            if matches!(self.kernel, Kernel::Avx512 | Kernel::Avx2) {
-                self.sliced_sums(k, sl, cols, acc, r0, r1);
-                return;
-            }
-        }
         // Rows the vector kernel leaves (fewer than a group) go on in the
         // scalar loop.
         let mut done = r0;
-        if self.finite[k] && self.gatherable[k] {
+        #[cfg_attr(not(target_arch = "x86_64"), allow(unused_mut))]
+        let mut sliced = false;
+        #[cfg(target_arch = "x86_64")]
+        if let (Some(sl), Kernel::Avx512 | Kernel::Avx2) = (&self.sliced[k], self.kernel) {
+            // The slices begin on a slice boundary: the rows before it
+            // first, in the scalar loop.
+            sliced = true;
+            let head = r0.next_multiple_of(SLICE).min(r1);
+            let emit = |i: usize, s: f32| *acc.get_unchecked_mut(i - r0) += scale * s;
+            row_sums::<false, C>(&csr.row_ptr, cols, w, tj, r0, head, emit);
+            let accp = acc.as_mut_ptr().add(head - r0);
+            done = if self.kernel == Kernel::Avx512 {
+                x86::sums_sliced_avx512(rp, sl, tj, head, r1, accp, scale)
+            } else {
+                x86::sums_sliced_avx2(rp, sl, tj, head, r1, accp, scale)
+            };
+        }
+        if !sliced && self.finite[k] && self.gatherable[k] {
             let accp = acc.as_mut_ptr();
             done = match self.kernel {
                 #[cfg(target_arch = "x86_64")]
@@ -155,48 +165,6 @@ impl ParallelEngine {
         } else {
             row_sums::<true, C>(&csr.row_ptr, cols, w, tj, done, r1, emit);
         }
-    }
-
-    /// [`ParallelEngine::class_sums`] from class `k`'s sliced copy: rows
-    /// before the first slice boundary and after the last full slice in
-    /// the scalar loop, the slices in the vector kernel.
-    ///
-    /// # Safety
-    /// As for [`ParallelEngine::class_sums`]; the kernel is AVX-512 or
-    /// AVX2 and `sl` is the class' sliced copy.
-    #[cfg(target_arch = "x86_64")]
-    unsafe fn sliced_sums<C: Col>(
-        &self,
-        k: usize,
-        sl: &Sliced,
-        cols: *const C,
-        acc: &mut [f32],
-        r0: usize,
-        r1: usize,
-    ) {
-        let class = &self.net.classes[k];
-        let csr = &class.csr;
-        let w = self.weight_ptrs[k].0 as *const f32;
-        let tj = self.pre_t[self.class_pre[k]].as_ptr();
-        let scale = class.scale;
-        let head = r0.next_multiple_of(SLICE).min(r1);
-        let mut emit = |i: usize, s: f32| {
-            let x = acc.get_unchecked_mut(i - r0);
-            *x += scale * s;
-        };
-        row_sums::<false, C>(&csr.row_ptr, cols, w, tj, r0, head, &mut emit);
-        let rp = csr.row_ptr.as_ptr();
-        let accp = acc.as_mut_ptr().add(head - r0);
-        let done = if self.kernel == Kernel::Avx512 {
-            x86::sums_sliced_avx512(rp, sl, tj, head, r1, accp, scale)
-        } else {
-            x86::sums_sliced_avx2(rp, sl, tj, head, r1, accp, scale)
-        };
-        let emit = |i: usize, s: f32| {
-            let x = acc.get_unchecked_mut(i - r0);
-            *x += scale * s;
-        };
-        row_sums::<false, C>(&csr.row_ptr, cols, w, tj, done, r1, emit);
     }
 
     /// Learning of class `k`'s rows `r0..r0 + post.len()` with columns

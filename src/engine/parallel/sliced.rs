@@ -5,7 +5,7 @@
 //! Why: the CSR kernels put 16 rows in the lanes and gather each lane's
 //! column and weight from its own row: three gathers per 16 links, which
 //! on every machine measured cost more than the arithmetic (docs/
-//! benchmarks.md, "Sliced links"). Laid out by slice, the columns and
+//! benchmarks.md, "Issue 18 on a Zen 4 guest: sliced links"). Laid out by slice, the columns and
 //! weights of 16 rows' `j`-th links are one contiguous load each, and only
 //! `t_j` is gathered. Each row is still summed from `+0.0` in CSR order,
 //! one row per lane, so the sums are the reference's bit for bit.
