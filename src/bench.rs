@@ -20,7 +20,7 @@
 //! the pass' parts per area and class, and the time threads wait.
 
 use crate::engine::gpu::{GpuEngine, GpuOptions};
-use crate::engine::parallel::{ParallelEngine, ParallelOptions, Profile};
+use crate::engine::parallel::{LinkBytes, ParallelEngine, ParallelOptions, Profile};
 use crate::engine::{Backend, Engine, EngineError};
 use crate::equations;
 use crate::growth;
@@ -156,20 +156,21 @@ pub struct Traffic {
     pub synapse_updates: usize,
 }
 
-/// [`traffic_with`] with 4-byte columns (the network's CSR, as the GPU
-/// engine reads it).
+/// [`traffic_with`] with 4-byte columns and weights (the network's CSR,
+/// as the GPU engine reads it).
 pub fn traffic(net: &Network, t: u64) -> Traffic {
-    traffic_with(net, t, &|_| 4)
+    traffic_with(net, t, &|_| LinkBytes::CSR)
 }
 
 /// Bytes a cycle of the equations has to move through memory at least, and
-/// its link updates, at cycle `t`, with `col_bytes(k)` the bytes of one of
-/// class `k`'s column indices as the engine reads them (4, or 2 where the
-/// multi-core engine keeps 16-bit columns:
-/// [`crate::engine::parallel::column_bytes`]):
+/// its link updates, at cycle `t`, with `link_bytes(k)` the bytes of one
+/// of class `k`'s column indices and weights as the engine reads them (4
+/// and 4, or 2 where the multi-core engine keeps 16-bit columns and 0
+/// where it multiplies a class by its one shared weight:
+/// [`crate::engine::parallel::link_bytes`]):
 /// - every class into an area updated at `t`: its columns and weights
-///   (`col_bytes + 4` bytes a link) and row pointers (4 bytes a row), read
-///   once;
+///   (`column + weight` bytes a link) and row pointers (4 bytes a row),
+///   read once;
 /// - every learning class learning at `t`: 4 bytes a link written (and its
 ///   columns, weights and row pointers read, unless the input pass of the
 ///   same cycle already counted them: an engine can learn a row while its
@@ -177,7 +178,7 @@ pub fn traffic(net: &Network, t: u64) -> Traffic {
 /// - every updated node: its previous activation, depression, average and
 ///   counter read (16 bytes) and its seven stages written (28 bytes);
 /// - every source area read at `t`: its outputs, 4 bytes a node, once.
-pub fn traffic_with(net: &Network, t: u64, col_bytes: &dyn Fn(usize) -> usize) -> Traffic {
+pub fn traffic_with(net: &Network, t: u64, link_bytes: &dyn Fn(usize) -> LinkBytes) -> Traffic {
     let fires: Vec<bool> = net
         .areas
         .iter()
@@ -187,7 +188,8 @@ pub fn traffic_with(net: &Network, t: u64, col_bytes: &dyn Fn(usize) -> usize) -
     let mut updates = 0;
     let mut source_read = vec![false; net.areas.len()];
     for (k, c) in net.classes.iter().enumerate() {
-        let csr_bytes = (col_bytes(k) + 4) * c.csr.nnz() + 4 * (c.csr.rows + 1);
+        let lb = link_bytes(k);
+        let csr_bytes = (lb.column + lb.weight) * c.csr.nnz() + 4 * (c.csr.rows + 1);
         if fires[c.to] {
             bytes += csr_bytes;
             updates += c.csr.nnz();
@@ -217,22 +219,26 @@ pub fn traffic_with(net: &Network, t: u64, col_bytes: &dyn Fn(usize) -> usize) -
 }
 
 /// The mean bytes and link updates a cycle of the timed cycles of `opts`
-/// on the multi-core CPU engine (`cpu`, which reads 16-bit columns where
-/// it can) or the GPU engine (the network's 32-bit columns).
+/// on the multi-core CPU engine (`cpu`, with its sliced copies' 16-bit
+/// columns and shared weights) or the GPU engine (the network's CSR).
 fn engine_traffic(net: &Network, cpu: bool, opts: &BenchOptions) -> (f64, f64) {
-    let col_bytes = |k: usize| {
-        if cpu {
-            crate::engine::parallel::column_bytes_with(net, k, &opts.cpu)
-        } else {
-            4
-        }
-    };
-    mean_traffic_with(net, opts.warmup, opts.warmup + opts.cycles, &col_bytes)
+    // Once per class: it looks at every weight.
+    let per_class: Vec<LinkBytes> = (0..net.classes.len())
+        .map(|k| {
+            if cpu {
+                crate::engine::parallel::link_bytes_with(net, k, &opts.cpu)
+            } else {
+                LinkBytes::CSR
+            }
+        })
+        .collect();
+    let (from, to) = (opts.warmup, opts.warmup + opts.cycles);
+    mean_traffic_with(net, from, to, &|k| per_class[k])
 }
 
 /// The mean [`traffic`] over cycles `from..to`.
 pub fn mean_traffic(net: &Network, from: u64, to: u64) -> (f64, f64) {
-    mean_traffic_with(net, from, to, &|_| 4)
+    mean_traffic_with(net, from, to, &|_| LinkBytes::CSR)
 }
 
 /// The mean [`traffic_with`] over cycles `from..to`.
@@ -240,12 +246,12 @@ pub fn mean_traffic_with(
     net: &Network,
     from: u64,
     to: u64,
-    col_bytes: &dyn Fn(usize) -> usize,
+    link_bytes: &dyn Fn(usize) -> LinkBytes,
 ) -> (f64, f64) {
     let n = to.saturating_sub(from).max(1) as f64;
     let (mut b, mut u) = (0.0, 0.0);
     for t in from..to {
-        let x = traffic_with(net, t, col_bytes);
+        let x = traffic_with(net, t, link_bytes);
         b += x.bytes as f64;
         u += x.synapse_updates as f64;
     }
@@ -621,7 +627,7 @@ pub fn profile_table(model: &str, p: &Profile) -> String {
         );
     }
     s += &format!(
-        "  {:<22} {:>10} {:>10} {:>10} {:>10} {:>9}\n",
+        "  {:<22} {:>10} {:>16} {:>10} {:>10} {:>9}\n",
         "class", "links", "kernel", "input", "learn", "ns/link"
     );
     for c in &p.classes {
@@ -634,7 +640,7 @@ pub fn profile_table(model: &str, p: &Profile) -> String {
             0.0
         };
         s += &format!(
-            "  {:<22} {:>10} {:>10} {:>10.1} {:>10.1} {:>9.2}\n",
+            "  {:<22} {:>10} {:>16} {:>10.1} {:>10.1} {:>9.2}\n",
             c.name,
             c.links,
             c.kernel,

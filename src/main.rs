@@ -185,9 +185,10 @@ struct BenchArgs {
     /// kernel this CPU lacks is refused. No choice changes a result.
     #[arg(long, value_enum, default_value = "auto")]
     kernel: KernelArg,
-    /// The cpu engine's links: `sliced` (the default) gives classes whose
-    /// weights no cycle writes a sliced copy for the vector kernels;
-    /// `csr` reads every class from its CSR arrays.
+    /// The cpu engine's links: `sliced` (the default) gives classes a
+    /// sliced copy for the vector kernels, with 16-bit columns where the
+    /// source has at most 65536 nodes; `sliced-wide` the same with 32-bit
+    /// columns; `csr` reads every class from its CSR arrays.
     #[arg(long, value_enum, default_value = "sliced")]
     layout: LayoutArg,
     /// Read 16-bit column indices where a class allows (off by default).
@@ -208,6 +209,7 @@ enum KernelArg {
 #[derive(Clone, Copy, clap::ValueEnum)]
 enum LayoutArg {
     Sliced,
+    SlicedWide,
     Csr,
 }
 

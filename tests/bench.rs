@@ -4,7 +4,7 @@
 
 use nsp::bench::{self, BenchOptions};
 use nsp::csr::Csr;
-use nsp::engine::parallel::{Kernel, ParallelEngine, ParallelOptions};
+use nsp::engine::parallel::{Kernel, LinkBytes, ParallelEngine, ParallelOptions};
 use nsp::engine::{Backend, Engine};
 use nsp::model::{AreaKind, Learn, Model, NeuronParams, Sign};
 use nsp::network::{AreaNet, ClassNet, Network};
@@ -105,12 +105,17 @@ fn traffic_counts_the_column_bytes_an_engine_reads() {
     // t = 0 with 2-byte columns for class 0 (in2a, 5 links) only: 2 bytes
     // less for each of its links, read once (input and learning share it).
     let wide = bench::traffic(&net, 0).bytes;
-    let narrow = bench::traffic_with(&net, 0, &|k| if k == 0 { 2 } else { 4 }).bytes;
+    let lb = |column, weight| LinkBytes { column, weight };
+    let narrow = bench::traffic_with(&net, 0, &|k| lb(if k == 0 { 2 } else { 4 }, 4)).bytes;
     assert_eq!(wide - narrow, 2 * 5);
     // A wrong count is seen: every class narrow is 2 bytes a link less.
-    let all = bench::traffic_with(&net, 0, &|_| 2).bytes;
+    let all = bench::traffic_with(&net, 0, &|_| lb(2, 4)).bytes;
     assert_eq!(wide - all, 2 * (5 + 2));
     assert_ne!(all, narrow);
+    // A class multiplied by one shared weight streams no weights: class 1
+    // (2 links) 4 bytes a link less.
+    let shared = bench::traffic_with(&net, 0, &|k| lb(4, if k == 1 { 0 } else { 4 })).bytes;
+    assert_eq!(wide - shared, 4 * 2);
 }
 
 #[test]
@@ -160,15 +165,31 @@ fn run_fills_every_field_of_a_row() {
         (r.nodes, r.synapses, r.learning_synapses),
         (net.nodes(), net.synapses(), net.learning_synapses())
     );
-    // The multi-core engine's bytes: 16-bit columns where it keeps them.
-    let cols = |k: usize| nsp::engine::parallel::column_bytes(&net, k);
-    let (bytes, updates) = bench::mean_traffic_with(&net, 3, 23, &cols);
+    // The multi-core engine's bytes: 16-bit columns and shared weights
+    // where its sliced copies keep them.
+    let links = |k: usize| nsp::engine::parallel::link_bytes(&net, k);
+    let (bytes, updates) = bench::mean_traffic_with(&net, 3, 23, &links);
     assert_eq!(r.bytes, bytes.round() as usize);
-    // Neurobot II's areas are small: every class would read 2-byte columns
-    // with them on, and the row then counts fewer bytes.
-    let narrow = nsp::engine::parallel::ParallelOptions::default().narrow_columns;
-    assert!((0..net.classes.len()).all(|k| cols(k) == if narrow { 2 } else { 4 }));
-    assert_eq!(bytes < bench::mean_traffic(&net, 3, 23).0, narrow);
+    // Neurobot II's areas are small: with a vector kernel every class with
+    // a whole slice of rows reads 2-byte columns from its sliced copy, and
+    // no weights where they are all one value; the sender (8 rows) reads
+    // its CSR arrays.
+    if Kernel::Auto.resolve() != Kernel::Scalar {
+        for (k, c) in net.classes.iter().enumerate() {
+            let w = &c.csr.weights;
+            let shared = c.learn.is_none() && w.iter().all(|x| x.to_bits() == w[0].to_bits());
+            let want = if c.csr.rows >= 16 {
+                LinkBytes {
+                    column: 2,
+                    weight: if shared { 0 } else { 4 },
+                }
+            } else {
+                LinkBytes::CSR
+            };
+            assert_eq!(links(k), want, "{}", c.name);
+        }
+        assert!(bytes < bench::mean_traffic(&net, 3, 23).0);
+    }
     for x in [
         r.growth_s,
         r.s_per_cycle,
@@ -426,7 +447,15 @@ fn the_cpu_engine_is_built_as_the_bench_options_say() {
                 ..ParallelOptions::default()
             });
             assert!(r.adapter.contains("classes sliced"), "{}", r.adapter);
-            assert_eq!(r.bytes, csr.bytes, "the layout is not in the traffic model");
+            // 16-bit columns in the sliced copies, and shared weights (a
+            // lateral class' weights are all one value).
+            assert!(r.bytes < csr.bytes, "{} vs {}", r.bytes, csr.bytes);
+            let wide = row(ParallelOptions {
+                kernel,
+                narrow_slices: false,
+                ..ParallelOptions::default()
+            });
+            assert!(r.bytes < wide.bytes && wide.bytes < csr.bytes);
         }
     }
 }

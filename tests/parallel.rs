@@ -65,10 +65,16 @@ fn splits() -> Vec<ParallelOptions> {
                 });
             }
         }
-        // The CSR kernels for the classes that have a sliced copy too.
+        // The CSR kernels for the classes that have a sliced copy too, and
+        // sliced copies with 32-bit columns.
         v.push(ParallelOptions {
             kernel,
             sliced: false,
+            ..ParallelOptions::default()
+        });
+        v.push(ParallelOptions {
+            kernel,
+            narrow_slices: false,
             ..ParallelOptions::default()
         });
         // Chunks that cut slices: the sliced kernel's scalar head and tail.
@@ -769,7 +775,8 @@ fn weights_set_from_outside_reach_the_sliced_copies() {
     // sliced copy: a `set_state` with other weights (a checkpoint loaded
     // into a running engine) must reach it, also after a non-finite
     // weight sent the class down the exact path and a finite one brought
-    // it back.
+    // it back, and where weights that were one shared value no longer
+    // are.
     let model = Model::from_json(nsp::model::NEUROBOT2_JSON).unwrap();
     let net = nsp::growth::grow(&model).unwrap();
     for opts in splits() {
@@ -788,8 +795,13 @@ fn weights_set_from_outside_reach_the_sliced_copies() {
         }
         for (round, bad) in [(0, false), (1, true), (2, false)] {
             let mut s = reference.state().unwrap();
-            for w in s.weights.iter_mut().flatten() {
+            for (i, w) in s.weights.iter_mut().flatten().enumerate() {
                 *w = 0.5 * *w + 0.05 * (round + 1) as f32;
+                // In the last round, weights that were all one value (the
+                // lateral classes, multiplied by a shared weight) differ.
+                if round == 2 {
+                    *w += 1e-3 * (i % 3) as f32;
+                }
             }
             if bad {
                 s.weights[1][0] = f32::INFINITY;
@@ -805,6 +817,57 @@ fn weights_set_from_outside_reach_the_sliced_copies() {
                 &mut p,
                 &format!("weights set in round {round}, {opts:?}"),
             );
+        }
+    }
+}
+
+#[test]
+fn a_reset_to_the_first_weights_reaches_learning_classes() {
+    // Learning classes learn in the engine's sliced copy and write their
+    // weights back into the network only when asked. A reset to the
+    // weights the network started with (self_org's presentations) must
+    // reach the copy even though the lagging network weights still equal
+    // them.
+    let model = Model::from_json(nsp::model::NEUROBOT2_JSON).unwrap();
+    let net = nsp::growth::grow(&model).unwrap();
+    let learning: Vec<usize> = (0..net.classes.len())
+        .filter(|&k| net.classes[k].learn.is_some())
+        .collect();
+    assert!(!learning.is_empty());
+    for opts in splits() {
+        let mut reference = CpuEngine::new(net.clone());
+        let mut p = ParallelEngine::try_new(net.clone(), opts).unwrap();
+        let first = reference.state().unwrap();
+        for round in 0..2u64 {
+            for t in 0..24 {
+                for (a, area) in net.areas.iter().enumerate() {
+                    if area.kind == AreaKind::Input {
+                        let v = input_pattern(area.nodes(), a, t + 100 * round);
+                        reference.set_output(a, &v).unwrap();
+                        p.set_output(a, &v).unwrap();
+                    }
+                }
+                reference.step(t).unwrap();
+                p.step(t).unwrap();
+            }
+            let learnt = reference.state().unwrap();
+            assert!(
+                learning
+                    .iter()
+                    .any(|&k| learnt.weights[k] != first.weights[k]),
+                "the weights learn in 24 cycles"
+            );
+            if round == 1 {
+                assert_same(
+                    &mut reference,
+                    &mut p,
+                    &format!("after the reset, {opts:?}"),
+                );
+            } else {
+                // No read of `p` before the reset: its network weights lag.
+                reference.set_state(&first).unwrap();
+                p.set_state(&first).unwrap();
+            }
         }
     }
 }

@@ -33,7 +33,8 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
     }
     let cpu = ParallelOptions {
         kernel,
-        sliced: matches!(layout, crate::LayoutArg::Sliced),
+        sliced: !matches!(layout, crate::LayoutArg::Csr),
+        narrow_slices: matches!(layout, crate::LayoutArg::Sliced),
         narrow_columns,
         ..ParallelOptions::default()
     };

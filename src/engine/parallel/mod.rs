@@ -71,7 +71,7 @@ use plan::*;
 use profile::*;
 pub use profile::{AreaProfile, ClassProfile, Profile};
 use scalar::*;
-use sliced::{Sliced, SLICE};
+use sliced::{SliceView, Sliced, SlicedCols, SLICE};
 #[cfg(target_arch = "x86_64")]
 use x86::{update_blocks_avx2, update_blocks_avx512};
 
@@ -100,11 +100,17 @@ pub struct ParallelOptions {
     /// run both (bit-identical); off by default because it was not
     /// measured faster (docs/benchmarks.md, "16-bit columns").
     pub narrow_columns: bool,
-    /// With AVX2 or AVX-512: classes whose weights no cycle writes are
-    /// summed from a sliced copy of their links (`sliced.rs`), one gather
-    /// per 16 links instead of three; `false`: the CSR kernels only (for
-    /// A/B measurements and tests of both paths).
+    /// With AVX2 or AVX-512: classes are summed (and learning ones learn)
+    /// from a sliced copy of their links (`sliced.rs`), one gather per 16
+    /// links instead of three; learning classes only where `chunk_rows`
+    /// is a whole number of slices. `false`: the CSR kernels only (for A/B
+    /// measurements and tests of both paths).
     pub sliced: bool,
+    /// Sliced copies keep 16-bit columns where the source area has at
+    /// most 65536 nodes: a link streams 6 bytes instead of 8 (or 2 where
+    /// the class' weights are all one value and none are streamed).
+    /// `false`: 32-bit columns in every copy (A/B and tests).
+    pub narrow_slices: bool,
 }
 
 impl Default for ParallelOptions {
@@ -117,6 +123,7 @@ impl Default for ParallelOptions {
             transpose_min_fan_in: 12,
             narrow_columns: false,
             sliced: true,
+            narrow_slices: true,
         }
     }
 }
@@ -190,9 +197,12 @@ pub struct ParallelEngine {
     /// ([`narrow_columns`]), [`COL_PAD`] zeros longer; `None`: the
     /// network's `u32` columns.
     narrow_cols: Vec<Option<Vec<u16>>>,
-    /// Per class: the sliced copy of its links the vector input kernels
-    /// read (classes whose weights no cycle writes), or `None`.
+    /// Per class: the sliced copy of its links the vector kernels read
+    /// (and, for a learning class, write), or `None`.
     sliced: Vec<Option<Sliced>>,
+    /// Per class: the network's CSR weights lag its sliced copy (a
+    /// learning class learnt since they were last written back).
+    stale: Vec<bool>,
     areas: Vec<AreaState>,
     chunks: Vec<Chunk>,
     /// Classes into each area, in class order.
@@ -219,6 +229,9 @@ pub struct ParallelEngine {
     snap_needed: Vec<bool>,
     area_ptrs: Vec<AreaPtrs>,
     weight_ptrs: Vec<WeightPtr>,
+    /// Per class the weights of its sliced copy (null: none), made per
+    /// cycle.
+    sliced_w: Vec<WeightPtr>,
     /// Per area its ring of past snapshots (section 11).
     rings: Vec<Vec<Vec<f32>>>,
     /// Per area the eps its outputs are watched with (section 12).
@@ -330,6 +343,8 @@ impl ParallelEngine {
             snap_needed: vec![false; n_areas],
             area_ptrs: vec![AreaPtrs::NULL; n_areas],
             weight_ptrs: vec![WeightPtr(std::ptr::null_mut()); n_classes],
+            sliced_w: vec![WeightPtr(std::ptr::null_mut()); n_classes],
+            stale: vec![false; n_classes],
             counters: None,
             pre_keys,
             rings,
@@ -342,6 +357,10 @@ impl ParallelEngine {
         })
     }
 
+    /// The network: its links and parameters, and its weights as of the
+    /// last [`Engine::read_weights`] or [`Engine::state`] (learning
+    /// classes learn in their sliced copies and write their weights back
+    /// when these read them).
     pub fn network(&self) -> &Network {
         &self.net
     }
@@ -486,9 +505,16 @@ impl Engine for ParallelEngine {
             }
         }
         let t2 = profiling.then(Instant::now);
-        for (k, seen) in self.nan_seen.iter().enumerate() {
-            if seen.swap(false, Ordering::Relaxed) {
+        for (k, fired) in self.learn_fires.iter().enumerate() {
+            self.stale[k] |= *fired && self.sliced[k].is_some();
+        }
+        for k in 0..self.nan_seen.len() {
+            if self.nan_seen[k].swap(false, Ordering::Relaxed) {
+                // Sums over a NaN take the non-finite loops, which read
+                // the CSR arrays.
                 self.finite[k] = false;
+                self.store_sliced(k);
+                self.sliced[k] = None;
             }
         }
         if let Some(c) = self.counters.as_deref_mut() {
@@ -535,10 +561,14 @@ impl Engine for ParallelEngine {
     }
 
     fn read_weights(&mut self, class: usize) -> Result<Vec<f32>, EngineError> {
+        if class < self.stale.len() {
+            self.store_sliced(class);
+        }
         host_weights(&self.net, class)
     }
 
     fn state(&mut self) -> Result<State, EngineError> {
+        self.store_all_sliced();
         Ok(host_state(&self.areas, &self.rings, &self.net))
     }
 
@@ -559,6 +589,8 @@ impl Engine for ParallelEngine {
             s.history = Vec::new();
         }
         self.areas = state.areas;
+        // Compared with the current weights, not lagging ones.
+        self.store_all_sliced();
         let mut changed = vec![false; self.net.classes.len()];
         for (k, (c, w)) in self.net.classes.iter_mut().zip(&state.weights).enumerate() {
             // Bit for bit, so that a reset to the same weights (self_org's
@@ -573,6 +605,7 @@ impl Engine for ParallelEngine {
 
     fn set_class_links(&mut self, class: usize, csr: &crate::csr::Csr) -> Result<(), EngineError> {
         super::check_class_links(&self.net, class, csr)?;
+        self.store_all_sliced();
         // The work split, the transposed layouts and the per-class tables
         // all derive from the links: the engine is built again around the
         // new network (rare: once per plasticity event), keeping the node
@@ -640,9 +673,10 @@ fn wants_sliced(
     finite: bool,
     gatherable: bool,
 ) -> bool {
+    let aligned = opts.chunk_rows.is_multiple_of(SLICE);
     opts.sliced
         && matches!(kernel, Kernel::Avx512 | Kernel::Avx2)
-        && sliced::sliceable(net, k, finite, gatherable)
+        && sliced::sliceable(net, k, finite, gatherable, aligned)
 }
 
 /// The sliced copies of the classes that may have one.
@@ -656,15 +690,22 @@ fn sliced_copies(
     (0..net.classes.len())
         .map(|k| {
             wants_sliced(net, opts, kernel, k, finite[k], gatherable[k])
-                .then(|| Sliced::of(&net.classes[k]))
+                .then(|| {
+                    Sliced::of(
+                        &net.classes[k],
+                        opts.narrow_slices,
+                        net.classes[k].learn.is_none(),
+                    )
+                })
                 .flatten()
         })
         .collect()
 }
 
 impl ParallelEngine {
-    /// Makes the sliced copies match the network again: dropped where a
-    /// class may no longer have one (it learns now), built where it may
+    /// Makes the sliced copies match the network again: dropped (its
+    /// weights written back) where a class may no longer have one, built
+    /// where it may
     /// and has none, and built again for the classes in `changed` (their
     /// weights were set). Others are kept: the homeostatic controller
     /// sets parameters every few cycles, and that touches no link.
@@ -679,10 +720,30 @@ impl ParallelEngine {
                 self.gatherable[k],
             );
             if !want {
+                self.store_sliced(k);
                 self.sliced[k] = None;
             } else if changed_k || self.sliced[k].is_none() {
-                self.sliced[k] = Sliced::of(&self.net.classes[k]);
+                let c = &self.net.classes[k];
+                self.sliced[k] = Sliced::of(c, self.opts.narrow_slices, c.learn.is_none());
+                self.stale[k] = false;
             }
+        }
+    }
+
+    /// Writes class `k`'s sliced weights back into the network where its
+    /// CSR weights lag them.
+    fn store_sliced(&mut self, k: usize) {
+        if std::mem::take(&mut self.stale[k]) {
+            if let Some(sl) = &self.sliced[k] {
+                sl.store_into(&mut self.net.classes[k].csr);
+            }
+        }
+    }
+
+    /// [`ParallelEngine::store_sliced`] for every class.
+    fn store_all_sliced(&mut self) {
+        for k in 0..self.stale.len() {
+            self.store_sliced(k);
         }
     }
 }
@@ -703,7 +764,7 @@ pub fn copy_bytes(net: &Network, opts: &ParallelOptions) -> usize {
             };
             let finite = all_finite(&c.csr.weights);
             let sliced = if wants_sliced(net, opts, kernel, k, finite, gatherable(c)) {
-                sliced::slice_starts(c).map_or(0, |st| 8 * st.len() + 8 * st[st.len() - 1])
+                sliced::copy_bytes(c, opts.narrow_slices, c.learn.is_none())
             } else {
                 0
             };
@@ -728,21 +789,54 @@ pub fn narrow_columns(net: &Network, k: usize) -> bool {
     c.csr.cols <= 1 << 16 && net.areas[c.to].stable_difference.is_none()
 }
 
-/// Bytes of one column index of class `k` as the multi-core engine with
-/// the default options reads it (2 or 4; see [`narrow_columns`] and
-/// [`ParallelOptions::narrow_columns`]): what `nsp bench`'s traffic model
-/// counts for the `cpu` engine.
-pub fn column_bytes(net: &Network, k: usize) -> usize {
-    column_bytes_with(net, k, &ParallelOptions::default())
+/// Bytes of one link of class `k` as the multi-core engine with the
+/// default options streams it in the input pass: what `nsp bench`'s
+/// traffic model counts for the `cpu` engine.
+pub fn link_bytes(net: &Network, k: usize) -> LinkBytes {
+    link_bytes_with(net, k, &ParallelOptions::default())
 }
 
-/// [`column_bytes`] for an engine built with `opts`.
-pub fn column_bytes_with(net: &Network, k: usize, opts: &ParallelOptions) -> usize {
-    if opts.narrow_columns && narrow_columns(net, k) {
-        2
-    } else {
-        4
+/// [`link_bytes`] for an engine built with `opts`: a class with a sliced
+/// copy streams its columns at the copy's width (2 bytes where
+/// [`ParallelOptions::narrow_slices`] and the source allow) and no
+/// weights where they are all one value; other classes their CSR columns
+/// (or the 16-bit copy of [`narrow_columns`]) and weights.
+pub fn link_bytes_with(net: &Network, k: usize, opts: &ParallelOptions) -> LinkBytes {
+    let c = &net.classes[k];
+    let kernel = opts.kernel.resolve();
+    let finite = all_finite(&c.csr.weights);
+    if wants_sliced(net, opts, kernel, k, finite, gatherable(c))
+        && sliced::slice_starts(c).is_some()
+    {
+        let narrow = opts.narrow_slices && sliced::narrow_slices(c);
+        let uniform = c.learn.is_none() && sliced::uniform_weight(&c.csr.weights).is_some();
+        return LinkBytes {
+            column: if narrow { 2 } else { 4 },
+            weight: if uniform { 0 } else { 4 },
+        };
     }
+    let narrow = opts.narrow_columns && narrow_columns(net, k);
+    LinkBytes {
+        column: if narrow { 2 } else { 4 },
+        weight: 4,
+    }
+}
+
+/// Bytes an engine reads of one link in the input pass.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LinkBytes {
+    /// Of its column index.
+    pub column: usize,
+    /// Of its weight (0 where the engine multiplies by one shared value).
+    pub weight: usize,
+}
+
+impl LinkBytes {
+    /// The network's CSR arrays as they are: 4 and 4.
+    pub const CSR: LinkBytes = LinkBytes {
+        column: 4,
+        weight: 4,
+    };
 }
 
 /// Whether two weight arrays hold the same bits (in parallel: they may be

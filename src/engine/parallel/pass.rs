@@ -130,17 +130,14 @@ impl ParallelEngine {
         #[cfg(target_arch = "x86_64")]
         if let (Some(sl), Kernel::Avx512 | Kernel::Avx2) = (&self.sliced[k], self.kernel) {
             // The slices begin on a slice boundary: the rows before it
-            // first, in the scalar loop.
+            // first, in the scalar loop (none for a learning class, whose
+            // chunks begin on one: those rows' CSR weights may lag).
             sliced = true;
             let head = r0.next_multiple_of(SLICE).min(r1);
             let emit = |i: usize, s: f32| *acc.get_unchecked_mut(i - r0) += scale * s;
             row_sums::<false, C>(&csr.row_ptr, cols, w, tj, r0, head, emit);
             let accp = acc.as_mut_ptr().add(head - r0);
-            done = if self.kernel == Kernel::Avx512 {
-                x86::sums_sliced_avx512(rp, sl, tj, head, r1, accp, scale)
-            } else {
-                x86::sums_sliced_avx2(rp, sl, tj, head, r1, accp, scale)
-            };
+            done = self.sums_sliced(k, sl, rp, tj, head, r1, accp, scale);
         }
         if !sliced && self.finite[k] && self.gatherable[k] {
             let accp = acc.as_mut_ptr();
@@ -167,6 +164,42 @@ impl ParallelEngine {
         }
     }
 
+    /// The sliced input kernel for class `k`'s copy `sl` (its column type,
+    /// uniform or own weights, AVX-512 or AVX2) over the whole slices of
+    /// rows `r0..r1`; returns the first row not done.
+    ///
+    /// # Safety
+    /// As for [`ParallelEngine::class_sums`]; `r0` starts a slice, `acc`
+    /// holds rows `r0..r1`.
+    #[cfg(target_arch = "x86_64")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn sums_sliced(
+        &self,
+        k: usize,
+        sl: &Sliced,
+        rp: *const u32,
+        tj: *const f32,
+        r0: usize,
+        r1: usize,
+        acc: *mut f32,
+        scale: f32,
+    ) -> usize {
+        use x86::{sums_sliced_avx2 as avx2, sums_sliced_avx512 as avx512};
+        let sw = self.sliced_w[k].0;
+        let uniform = sl.uniform.is_some();
+        let narrow = matches!(sl.cols, SlicedCols::Narrow(_));
+        match (self.kernel == Kernel::Avx512, narrow, uniform) {
+            (true, false, false) => avx512::<u32, false>(rp, sl.view(sw), tj, r0, r1, acc, scale),
+            (true, false, true) => avx512::<u32, true>(rp, sl.view(sw), tj, r0, r1, acc, scale),
+            (true, true, false) => avx512::<u16, false>(rp, sl.view(sw), tj, r0, r1, acc, scale),
+            (true, true, true) => avx512::<u16, true>(rp, sl.view(sw), tj, r0, r1, acc, scale),
+            (false, false, false) => avx2::<u32, false>(rp, sl.view(sw), tj, r0, r1, acc, scale),
+            (false, false, true) => avx2::<u32, true>(rp, sl.view(sw), tj, r0, r1, acc, scale),
+            (false, true, false) => avx2::<u16, false>(rp, sl.view(sw), tj, r0, r1, acc, scale),
+            (false, true, true) => avx2::<u16, true>(rp, sl.view(sw), tj, r0, r1, acc, scale),
+        }
+    }
+
     /// Learning of class `k`'s rows `r0..r0 + post.len()` with columns
     /// `cols`; returns whether a weight became NaN.
     ///
@@ -175,6 +208,53 @@ impl ParallelEngine {
     /// `pre` its source's start-of-phase outputs.
     #[allow(clippy::too_many_arguments)]
     unsafe fn class_learn<C: Col>(
+        &self,
+        k: usize,
+        l: &LearnParams,
+        cols: *const C,
+        w: *mut f32,
+        pre: *const f32,
+        post: &[f32],
+        r0: usize,
+    ) -> bool {
+        let csr = &self.net.classes[k].csr;
+        let rp = csr.row_ptr.as_ptr();
+        #[cfg(target_arch = "x86_64")]
+        if let (Some(sl), Kernel::Avx512 | Kernel::Avx2) = (&self.sliced[k], self.kernel) {
+            // Whole slices in the copy; the area's last rows (no whole
+            // slice) in CSR, below.
+            debug_assert!(r0.is_multiple_of(SLICE));
+            let sw = self.sliced_w[k].0;
+            let avx512 = self.kernel == Kernel::Avx512;
+            let (done, nan) = match (&sl.cols, avx512) {
+                (SlicedCols::Wide(_), true) => {
+                    x86::learn_sliced_avx512::<u32>(l, rp, sl.view(sw), pre, post, r0)
+                }
+                (SlicedCols::Wide(_), false) => {
+                    x86::learn_sliced_avx2::<u32>(l, rp, sl.view(sw), pre, post, r0)
+                }
+                (SlicedCols::Narrow(_), true) => {
+                    x86::learn_sliced_avx512::<u16>(l, rp, sl.view(sw), pre, post, r0)
+                }
+                (SlicedCols::Narrow(_), false) => {
+                    x86::learn_sliced_avx2::<u16>(l, rp, sl.view(sw), pre, post, r0)
+                }
+            };
+            let rest = &post[done - r0..];
+            if rest.is_empty() {
+                return nan;
+            }
+            return nan | self.class_learn_csr(k, l, cols, w, pre, rest, done);
+        }
+        self.class_learn_csr(k, l, cols, w, pre, post, r0)
+    }
+
+    /// [`ParallelEngine::class_learn`] in the CSR arrays.
+    ///
+    /// # Safety
+    /// As for [`ParallelEngine::class_learn`].
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn class_learn_csr<C: Col>(
         &self,
         k: usize,
         l: &LearnParams,

@@ -330,6 +330,12 @@ impl ParallelEngine {
         for (p, c) in self.weight_ptrs.iter_mut().zip(self.net.classes.iter_mut()) {
             *p = WeightPtr(c.csr.weights.as_mut_ptr());
         }
+        for (p, sl) in self.sliced_w.iter_mut().zip(self.sliced.iter_mut()) {
+            *p = WeightPtr(
+                sl.as_mut()
+                    .map_or(std::ptr::null_mut(), |s| s.weights_ptr()),
+            );
+        }
         work
     }
 }

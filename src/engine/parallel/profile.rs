@@ -55,8 +55,10 @@ pub struct AreaProfile {
 pub struct ClassProfile {
     pub name: String,
     pub links: usize,
-    /// The input kernel the class takes: `transposed`, `avx512`, `avx2`,
-    /// `scalar`, or `exact` (non-finite weights: the reference's branch).
+    /// The input kernel the class takes: `sliced512` or `sliced256` (the
+    /// sliced copy; `/16`: 16-bit columns, `/1w`: one weight for all),
+    /// `transposed`, `avx512`, `avx2`, `scalar`, or `exact` (non-finite
+    /// weights: the reference's branch).
     pub kernel: &'static str,
     pub input_s: f64,
     pub learn_s: f64,
@@ -191,9 +193,21 @@ impl ParallelEngine {
         if !self.gatherable[k] {
             return "scalar";
         }
+        if let Some(sl) = &self.sliced[k] {
+            // The vector width, then 16-bit columns and one shared weight.
+            let wide = sl.column_bytes() == 4;
+            return match (self.kernel == Kernel::Avx512, wide, sl.uniform.is_some()) {
+                (true, true, false) => "sliced512",
+                (true, true, true) => "sliced512/1w",
+                (true, false, false) => "sliced512/16",
+                (true, false, true) => "sliced512/16/1w",
+                (false, true, false) => "sliced256",
+                (false, true, true) => "sliced256/1w",
+                (false, false, false) => "sliced256/16",
+                (false, false, true) => "sliced256/16/1w",
+            };
+        }
         match self.kernel {
-            Kernel::Avx512 if self.sliced[k].is_some() => "sliced512",
-            Kernel::Avx2 if self.sliced[k].is_some() => "sliced256",
             Kernel::Avx512 | Kernel::Avx2 if self.transpose[k] => "transposed",
             Kernel::Avx512 => "avx512",
             Kernel::Avx2 => "avx2",

@@ -10,12 +10,20 @@
 //! `t_j` is gathered. Each row is still summed from `+0.0` in CSR order,
 //! one row per lane, so the sums are the reference's bit for bit.
 //!
-//! Only classes whose weights the cycle never writes get a copy (no
-//! learning rule, finite weights, a target area that does not sleep): for
-//! them the copy is exact until the weights or links are set from outside,
-//! and the engine builds it again then ([`super::ParallelEngine`]'s
-//! `set_state`, `set_class_links`, `set_parameters`).
+//! Classes with finite weights into an area that does not sleep get a
+//! copy. Where the class does not learn, the copy is exact until the
+//! weights or links are set from outside, and the engine builds it again
+//! then ([`super::ParallelEngine`]'s `set_state`, `set_class_links`,
+//! `set_parameters`). Where it learns, learning writes the copy (lane for
+//! lane the arithmetic of the CSR kernels) and the copy holds the current
+//! weights of the rows in whole slices; the network's CSR weights of those
+//! rows lag until the engine writes them back ([`Sliced::store_into`])
+//! before anything reads or replaces them. The rows after the last whole
+//! slice have no copy: they are summed and learnt in CSR, as before.
+//! Learning classes are sliced only where every chunk begins on a slice
+//! boundary, so no chunk shares a slice with another.
 
+use super::scalar::Col;
 use crate::network::{ClassNet, Network};
 
 /// Rows per slice: the lanes of one AVX-512 register (two AVX2 halves).
@@ -26,49 +34,176 @@ pub(super) const SLICE: usize = 16;
 /// times its links keeps the CSR kernels.
 const MAX_PADDING: f64 = 4.0;
 
+/// The copy's column indices: 16 bits where the source area has at most
+/// 65536 nodes and the engine was asked for them (a link streams 2 bytes
+/// of column instead of 4), else 32.
+pub(super) enum SlicedCols {
+    Wide(Vec<u32>),
+    Narrow(Vec<u16>),
+}
+
 /// One class' links by slice. Padding entries have column 0 and weight
 /// `0.0` and are masked off by the kernels (they read no `t_j`).
 pub(super) struct Sliced {
     /// Per slice the index of its first entry; `slices + 1` long. Entries
     /// of slice `s` are `start[s]..start[s + 1]`, `SLICE` per link step.
     pub(super) start: Vec<usize>,
-    pub(super) cols: Vec<u32>,
+    pub(super) cols: SlicedCols,
+    /// Per entry its weight; empty where every weight of the class has the
+    /// same bits (`uniform`): the kernels then multiply by that one value
+    /// and stream no weights.
     pub(super) weights: Vec<f32>,
+    pub(super) uniform: Option<f32>,
+}
+
+/// What a kernel reads of a [`Sliced`] copy: slice starts, columns and
+/// either each entry's weight (`weights`) or one for all (`uniform`,
+/// where `weights` is null). Made per cycle from the engine's own
+/// pointers, so that learning kernels may write the weights.
+#[derive(Clone, Copy)]
+pub(super) struct SliceView<C> {
+    pub(super) start: *const usize,
+    pub(super) cols: *const C,
+    pub(super) weights: *mut f32,
+    pub(super) uniform: f32,
 }
 
 impl Sliced {
-    /// The copy of `class`, or `None` where padding would exceed
-    /// [`MAX_PADDING`] or the class has no full slice.
-    pub(super) fn of(class: &ClassNet) -> Option<Sliced> {
+    /// The copy of `class` (16-bit columns if `narrow` and the source
+    /// allows), or `None` where padding would exceed [`MAX_PADDING`] or the
+    /// class has no full slice. `uniform_ok`: the class' weights are never
+    /// written by a cycle, so one shared weight may stand for all.
+    pub(super) fn of(class: &ClassNet, narrow: bool, uniform_ok: bool) -> Option<Sliced> {
         let csr = &class.csr;
         let start = slice_starts(class)?;
         let total = *start.last()?;
-        let slices = start.len() - 1;
-        let len = |i: usize| (csr.row_ptr[i + 1] - csr.row_ptr[i]) as usize;
+        let uniform = if uniform_ok {
+            uniform_weight(&csr.weights)
+        } else {
+            None
+        };
         let mut cols = vec![0u32; total];
-        let mut weights = vec![0.0f32; total];
-        for (s, &first) in start.iter().take(slices).enumerate() {
-            for lane in 0..SLICE {
-                let i = s * SLICE + lane;
-                let a = csr.row_ptr[i] as usize;
-                for j in 0..len(i) {
-                    let e = first + j * SLICE + lane;
-                    cols[e] = csr.col_idx[a + j];
-                    weights[e] = csr.weights[a + j];
+        let mut weights = vec![0.0f32; if uniform.is_some() { 0 } else { total }];
+        for (i, a, b, first) in slice_rows(&start, &csr.row_ptr) {
+            let lane = i % SLICE;
+            for j in 0..b - a {
+                let e = first + j * SLICE + lane;
+                cols[e] = csr.col_idx[a + j];
+                if let Some(w) = weights.get_mut(e) {
+                    *w = csr.weights[a + j];
                 }
             }
         }
+        let cols = if narrow && narrow_slices(class) {
+            SlicedCols::Narrow(cols.iter().map(|&j| j as u16).collect())
+        } else {
+            SlicedCols::Wide(cols)
+        };
         Some(Sliced {
             start,
             cols,
             weights,
+            uniform,
         })
+    }
+
+    /// The kernels' view of the copy with columns of type `C` (which must
+    /// be the copy's) and `weights` its weights (null where uniform): the
+    /// engine's pointer, made in `prepare` from `&mut self`, which the
+    /// learning kernels write through.
+    pub(super) fn view<C: Col>(&self, weights: *mut f32) -> SliceView<C> {
+        let cols = match &self.cols {
+            SlicedCols::Wide(c) => c.as_ptr() as *const C,
+            SlicedCols::Narrow(c) => c.as_ptr() as *const C,
+        };
+        debug_assert_eq!(C::BYTES, self.column_bytes());
+        SliceView {
+            start: self.start.as_ptr(),
+            cols,
+            weights,
+            uniform: self.uniform.unwrap_or(0.0),
+        }
+    }
+
+    /// The weights pointer [`Sliced::view`] wants: null where uniform.
+    pub(super) fn weights_ptr(&mut self) -> *mut f32 {
+        if self.uniform.is_some() {
+            std::ptr::null_mut()
+        } else {
+            self.weights.as_mut_ptr()
+        }
+    }
+
+    /// Bytes of one column index of the copy.
+    pub(super) fn column_bytes(&self) -> usize {
+        match self.cols {
+            SlicedCols::Wide(_) => 4,
+            SlicedCols::Narrow(_) => 2,
+        }
+    }
+
+    /// Writes the copy's weights back into `csr` (the class it was made
+    /// of), whose rows in whole slices a learning class' cycles left
+    /// behind.
+    pub(super) fn store_into(&self, csr: &mut crate::csr::Csr) {
+        if self.uniform.is_some() {
+            return;
+        }
+        let row_ptr = csr.row_ptr.clone();
+        for (i, a, b, first) in slice_rows(&self.start, &row_ptr) {
+            let lane = i % SLICE;
+            for j in 0..b - a {
+                csr.weights[a + j] = self.weights[first + j * SLICE + lane];
+            }
+        }
     }
 
     /// Bytes held (by capacity).
     pub(super) fn allocated_bytes(&self) -> usize {
-        self.start.capacity() * 8 + self.cols.capacity() * 4 + self.weights.capacity() * 4
+        let cols = match &self.cols {
+            SlicedCols::Wide(c) => c.capacity() * 4,
+            SlicedCols::Narrow(c) => c.capacity() * 2,
+        };
+        self.start.capacity() * 8 + cols + self.weights.capacity() * 4
     }
+}
+
+/// Per row in a whole slice: the row, its CSR link range and its slice's
+/// first entry.
+fn slice_rows<'a>(
+    start: &'a [usize],
+    row_ptr: &'a [u32],
+) -> impl Iterator<Item = (usize, usize, usize, usize)> + 'a {
+    (0..(start.len() - 1) * SLICE).map(move |i| {
+        let (a, b) = (row_ptr[i] as usize, row_ptr[i + 1] as usize);
+        (i, a, b, start[i / SLICE])
+    })
+}
+
+/// The one weight every link of a class has (the same bits), if any.
+pub(super) fn uniform_weight(w: &[f32]) -> Option<f32> {
+    let first = *w.first()?;
+    w.iter()
+        .all(|x| x.to_bits() == first.to_bits())
+        .then_some(first)
+}
+
+/// Whether a sliced copy of `class` may keep 16-bit columns: its source
+/// area has at most 65536 nodes.
+pub(super) fn narrow_slices(class: &ClassNet) -> bool {
+    class.csr.cols <= 1 << 16
+}
+
+/// Bytes a sliced copy of `class` holds, computed without building it
+/// (0 where it would not be built).
+pub(super) fn copy_bytes(class: &ClassNet, narrow: bool, uniform_ok: bool) -> usize {
+    let Some(start) = slice_starts(class) else {
+        return 0;
+    };
+    let total = start[start.len() - 1];
+    let col = if narrow && narrow_slices(class) { 2 } else { 4 };
+    let uniform = uniform_ok && uniform_weight(&class.csr.weights).is_some();
+    8 * start.len() + total * (col + if uniform { 0 } else { 4 })
 }
 
 /// Per slice of `class` the index of its first entry, and the total last
@@ -92,9 +227,20 @@ pub(super) fn slice_starts(class: &ClassNet) -> Option<Vec<usize>> {
     (total as f64 <= MAX_PADDING * csr.nnz().max(1) as f64).then_some(start)
 }
 
-/// Whether class `k` may read a sliced copy: its weights are never written
-/// by a cycle and its rows are summed in groups.
-pub(super) fn sliceable(net: &Network, k: usize, finite: bool, gatherable: bool) -> bool {
+/// Whether class `k` may have a sliced copy: finite weights, rows summed
+/// in groups, a target area that does not sleep (its rows wake one by one
+/// from the CSR arrays) and, if it learns, chunks that begin on slice
+/// boundaries (`aligned`), so that every slice is one thread's.
+pub(super) fn sliceable(
+    net: &Network,
+    k: usize,
+    finite: bool,
+    gatherable: bool,
+    aligned: bool,
+) -> bool {
     let c = &net.classes[k];
-    c.learn.is_none() && finite && gatherable && net.areas[c.to].stable_difference.is_none()
+    (c.learn.is_none() || aligned)
+        && finite
+        && gatherable
+        && net.areas[c.to].stable_difference.is_none()
 }

@@ -252,43 +252,47 @@ pub(super) unsafe fn sums_avx2<C: Col>(
 
 /// Input sums of the full slices of rows `r0..r1` from the class' sliced
 /// copy ([`super::sliced`]): `acc[i - r0] += scale * S_i`, one row per
-/// lane, link `j` of 16 rows one contiguous load of columns and weights
-/// and one gather of `t_j`; lanes past their row's end are masked (read
-/// nothing, add `+0.0`). Returns the first row not done. `r0` must start
-/// a slice. Equals [`super::scalar::row_sums`] bit for bit.
+/// lane, link `j` of 16 rows one contiguous load of columns (and weights,
+/// unless `UNIFORM`: one weight for all) and one gather of `t_j`; lanes
+/// past their row's end are masked (read nothing, add `+0.0`). Returns the
+/// first row not done. `r0` must start a slice. Equals
+/// [`super::scalar::row_sums`] bit for bit.
 ///
 /// # Safety
-/// AVX-512F must be present; `sl` must be the sliced copy of the class
-/// with row pointers `rp`, `t` its presynaptic buffer, `acc` `r1 - r0`
-/// floats.
+/// AVX-512F must be present; `v` must view the sliced copy (columns `C`)
+/// of the class with row pointers `rp`, `t` its presynaptic buffer, `acc`
+/// `r1 - r0` floats.
 #[target_feature(enable = "avx512f")]
-pub(super) unsafe fn sums_sliced_avx512(
+pub(super) unsafe fn sums_sliced_avx512<C: Col, const UNIFORM: bool>(
     rp: *const u32,
-    sl: &super::sliced::Sliced,
+    v: SliceView<C>,
     t: *const f32,
     r0: usize,
     r1: usize,
     acc: *mut f32,
     scale: f32,
 ) -> usize {
-    use super::sliced::SLICE;
     let sc = _mm512_set1_ps(scale);
+    let uniform = _mm512_set1_ps(v.uniform);
     let mut i = r0;
     while i + SLICE <= r1 {
-        let s_at = i / SLICE;
-        let e0 = *sl.start.get_unchecked(s_at);
-        let steps = (*sl.start.get_unchecked(s_at + 1) - e0) / SLICE;
+        let e0 = *v.start.add(i / SLICE);
+        let steps = (*v.start.add(i / SLICE + 1) - e0) / SLICE;
         let len = _mm512_sub_epi32(
             _mm512_loadu_si512(rp.add(i + 1) as *const _),
             _mm512_loadu_si512(rp.add(i) as *const _),
         );
-        let cp = sl.cols.as_ptr().add(e0);
-        let wp = sl.weights.as_ptr().add(e0);
+        let cp = v.cols.add(e0);
+        let wp = v.weights.add(if UNIFORM { 0 } else { e0 });
         let mut s = _mm512_setzero_ps();
         for j in 0..steps {
             let ok = _mm512_cmpgt_epi32_mask(len, _mm512_set1_epi32(j as i32));
-            let c = _mm512_loadu_si512(cp.add(j * SLICE) as *const _);
-            let wv = _mm512_maskz_loadu_ps(ok, wp.add(j * SLICE));
+            let c = load16(cp.add(j * SLICE));
+            let wv = if UNIFORM {
+                uniform
+            } else {
+                _mm512_maskz_loadu_ps(ok, wp.add(j * SLICE))
+            };
             let tv = _mm512_mask_i32gather_ps::<4>(_mm512_setzero_ps(), ok, c, t);
             s = _mm512_add_ps(s, _mm512_mul_ps(wv, tv));
         }
@@ -304,36 +308,39 @@ pub(super) unsafe fn sums_sliced_avx512(
 /// # Safety
 /// As for [`sums_sliced_avx512`], with AVX2.
 #[target_feature(enable = "avx2")]
-pub(super) unsafe fn sums_sliced_avx2(
+pub(super) unsafe fn sums_sliced_avx2<C: Col, const UNIFORM: bool>(
     rp: *const u32,
-    sl: &super::sliced::Sliced,
+    v: SliceView<C>,
     t: *const f32,
     r0: usize,
     r1: usize,
     acc: *mut f32,
     scale: f32,
 ) -> usize {
-    use super::sliced::SLICE;
     let sc = _mm256_set1_ps(scale);
     let zero = _mm256_setzero_ps();
+    let uniform = _mm256_set1_ps(v.uniform);
     let mut i = r0;
     while i + SLICE <= r1 {
-        let s_at = i / SLICE;
-        let e0 = *sl.start.get_unchecked(s_at);
-        let steps = (*sl.start.get_unchecked(s_at + 1) - e0) / SLICE;
+        let e0 = *v.start.add(i / SLICE);
+        let steps = (*v.start.add(i / SLICE + 1) - e0) / SLICE;
         for half in 0..2 {
             let h = i + 8 * half;
             let len = _mm256_sub_epi32(
                 _mm256_loadu_si256(rp.add(h + 1) as *const __m256i),
                 _mm256_loadu_si256(rp.add(h) as *const __m256i),
             );
-            let cp = sl.cols.as_ptr().add(e0 + 8 * half);
-            let wp = sl.weights.as_ptr().add(e0 + 8 * half);
+            let cp = v.cols.add(e0 + 8 * half);
+            let wp = v.weights.add(if UNIFORM { 0 } else { e0 + 8 * half });
             let mut s = zero;
             for j in 0..steps {
                 let ok = _mm256_cmpgt_epi32(len, _mm256_set1_epi32(j as i32));
-                let c = _mm256_loadu_si256(cp.add(j * SLICE) as *const __m256i);
-                let wv = _mm256_maskload_ps(wp.add(j * SLICE), ok);
+                let c = load8(cp.add(j * SLICE));
+                let wv = if UNIFORM {
+                    uniform
+                } else {
+                    _mm256_maskload_ps(wp.add(j * SLICE), ok)
+                };
                 let tv = _mm256_mask_i32gather_ps::<4>(zero, t, c, _mm256_castsi256_ps(ok));
                 s = _mm256_add_ps(s, _mm256_mul_ps(wv, tv));
             }
@@ -343,6 +350,16 @@ pub(super) unsafe fn sums_sliced_avx2(
         i += SLICE;
     }
     i
+}
+
+/// 16 column indices from `p`, widened to 32 bits (`vpmovzxwd` for `u16`).
+#[inline(always)]
+unsafe fn load16<C: Col>(p: *const C) -> __m512i {
+    if C::BYTES == 4 {
+        _mm512_loadu_si512(p as *const _)
+    } else {
+        _mm512_cvtepu16_epi32(_mm256_loadu_si256(p as *const __m256i))
+    }
 }
 
 /// The per-row factors of learning, [`crate::equations::learn_row`]:
@@ -525,6 +542,149 @@ pub(super) unsafe fn learn_avx2<C: Col>(
         l += 8;
     }
     nan != 0
+}
+
+/// Learning of the full slices of rows `r0..r0 + post.len()` in the
+/// class' sliced copy ([`super::sliced`]): one row per lane, link `j` of
+/// 16 rows one contiguous load of columns and weights, one gather of the
+/// presynaptic outputs and one masked store; per link what
+/// [`learn_avx512`] does, lane for lane (lanes past their row's end are
+/// masked off). Returns the first row not done and whether a NaN was
+/// written. `r0` must start a slice.
+///
+/// # Safety
+/// AVX-512F must be present; `v` must view the sliced copy (columns `C`,
+/// weights of its own) of the class with row pointers `rp`; `pre` must
+/// hold the source's nodes; these slices must be this thread's.
+#[target_feature(enable = "avx512f")]
+pub(super) unsafe fn learn_sliced_avx512<C: Col>(
+    lp: &LearnParams,
+    rp: *const u32,
+    v: SliceView<C>,
+    pre: *const f32,
+    post: &[f32],
+    r0: usize,
+) -> (usize, bool) {
+    let r1 = r0 + post.len();
+    let rate = _mm512_set1_ps(lp.rate);
+    let tpre = _mm512_set1_ps(lp.theta_pre);
+    let two = _mm512_set1_ps(2.0);
+    let one = _mm512_set1_ps(1.0);
+    let zero = _mm512_setzero_ps();
+    let mut nan: __mmask16 = 0;
+    let mut i = r0;
+    while i + SLICE <= r1 {
+        let e0 = *v.start.add(i / SLICE);
+        let steps = (*v.start.add(i / SLICE + 1) - e0) / SLICE;
+        let len = _mm512_sub_epi32(
+            _mm512_loadu_si512(rp.add(i + 1) as *const _),
+            _mm512_loadu_si512(rp.add(i) as *const _),
+        );
+        let [pa, ra, rb] = slice_factors(lp, &post[i - r0..i - r0 + SLICE]);
+        let (pa, ra, rb) = (
+            _mm512_loadu_ps(pa.as_ptr()),
+            _mm512_loadu_ps(ra.as_ptr()),
+            _mm512_loadu_ps(rb.as_ptr()),
+        );
+        let cp = v.cols.add(e0);
+        let wp = v.weights.add(e0);
+        for j in 0..steps {
+            let ok = _mm512_cmpgt_epi32_mask(len, _mm512_set1_epi32(j as i32));
+            let ci = load16(cp.add(j * SLICE));
+            let c = _mm512_maskz_loadu_ps(ok, wp.add(j * SLICE));
+            let o = _mm512_mask_i32gather_ps::<4>(zero, ok, ci, pre);
+            let above = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(o, tpre);
+            let r = _mm512_mask_blend_ps(above, rb, ra);
+            let x = _mm512_sub_ps(_mm512_mul_ps(two, c), one);
+            let y = _mm512_sub_ps(one, _mm512_mul_ps(x, x));
+            let phi = _mm512_mul_ps(y, y);
+            let d = _mm512_abs_ps(_mm512_sub_ps(o, tpre));
+            let dc = _mm512_mul_ps(
+                _mm512_mul_ps(_mm512_mul_ps(_mm512_mul_ps(rate, phi), pa), d),
+                r,
+            );
+            let c2 = _mm512_min_ps(one, _mm512_max_ps(zero, _mm512_add_ps(c, dc)));
+            nan |= _mm512_mask_cmp_ps_mask::<_CMP_UNORD_Q>(ok, c2, c2);
+            _mm512_mask_storeu_ps(wp.add(j * SLICE), ok, c2);
+        }
+        i += SLICE;
+    }
+    (i, nan != 0)
+}
+
+/// [`learn_sliced_avx512`] with AVX2: each slice as two halves of 8
+/// lanes, per link what [`learn_avx2`] does.
+///
+/// # Safety
+/// As for [`learn_sliced_avx512`], with AVX2.
+#[target_feature(enable = "avx2")]
+pub(super) unsafe fn learn_sliced_avx2<C: Col>(
+    lp: &LearnParams,
+    rp: *const u32,
+    v: SliceView<C>,
+    pre: *const f32,
+    post: &[f32],
+    r0: usize,
+) -> (usize, bool) {
+    let r1 = r0 + post.len();
+    let rate = _mm256_set1_ps(lp.rate);
+    let tpre = _mm256_set1_ps(lp.theta_pre);
+    let two = _mm256_set1_ps(2.0);
+    let one = _mm256_set1_ps(1.0);
+    let zero = _mm256_setzero_ps();
+    let abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fff_ffff));
+    let mut nan = 0;
+    let mut i = r0;
+    while i + SLICE <= r1 {
+        let e0 = *v.start.add(i / SLICE);
+        let steps = (*v.start.add(i / SLICE + 1) - e0) / SLICE;
+        let factors = slice_factors(lp, &post[i - r0..i - r0 + SLICE]);
+        for half in 0..2 {
+            let h = i + 8 * half;
+            let len = _mm256_sub_epi32(
+                _mm256_loadu_si256(rp.add(h + 1) as *const __m256i),
+                _mm256_loadu_si256(rp.add(h) as *const __m256i),
+            );
+            let [pa, ra, rb] = factors.map(|f| _mm256_loadu_ps(f.as_ptr().add(8 * half)));
+            let cp = v.cols.add(e0 + 8 * half);
+            let wp = v.weights.add(e0 + 8 * half);
+            for j in 0..steps {
+                let ok = _mm256_cmpgt_epi32(len, _mm256_set1_epi32(j as i32));
+                let okf = _mm256_castsi256_ps(ok);
+                let ci = load8(cp.add(j * SLICE));
+                let c = _mm256_maskload_ps(wp.add(j * SLICE), ok);
+                let o = _mm256_mask_i32gather_ps::<4>(zero, pre, ci, okf);
+                let above = _mm256_cmp_ps::<_CMP_GT_OQ>(o, tpre);
+                let r = _mm256_blendv_ps(rb, ra, above);
+                let x = _mm256_sub_ps(_mm256_mul_ps(two, c), one);
+                let y = _mm256_sub_ps(one, _mm256_mul_ps(x, x));
+                let phi = _mm256_mul_ps(y, y);
+                let d = _mm256_and_ps(_mm256_sub_ps(o, tpre), abs_mask);
+                let dc = _mm256_mul_ps(
+                    _mm256_mul_ps(_mm256_mul_ps(_mm256_mul_ps(rate, phi), pa), d),
+                    r,
+                );
+                let c2 = _mm256_min_ps(one, _mm256_max_ps(zero, _mm256_add_ps(c, dc)));
+                let bad = _mm256_and_ps(_mm256_cmp_ps::<_CMP_UNORD_Q>(c2, c2), okf);
+                nan |= _mm256_movemask_ps(bad);
+                _mm256_maskstore_ps(wp.add(j * SLICE), ok, c2);
+            }
+        }
+        i += SLICE;
+    }
+    (i, nan != 0)
+}
+
+/// [`row_factors`] of one slice's rows (`post`: their 16 s*), by factor:
+/// `|post - theta_post|`, the rule above and below `theta_pre`.
+#[inline(always)]
+fn slice_factors(lp: &LearnParams, post: &[f32]) -> [[f32; 16]; 3] {
+    let mut f = [[0.0f32; 16]; 3];
+    for (lane, &p) in post.iter().enumerate().take(16) {
+        let (a, b, c) = row_factors(lp, p);
+        (f[0][lane], f[1][lane], f[2][lane]) = (a, b, c);
+    }
+    f
 }
 
 /// 8 column indices from `p`, widened to 32 bits (`vpmovzxwd` for `u16`).
