@@ -62,7 +62,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .iter_mut()
         .map(|(_, e, _)| e.state())
         .collect::<Result<_, _>>()?;
-    let same = states.windows(2).all(|w| w[0] == w[1]);
+    // Debug text tells -0.0 from +0.0 and shows NaNs (`==` would not).
+    let text: Vec<String> = states.iter().map(|s| format!("{s:?}")).collect();
+    let same = text.windows(2).all(|w| w[0] == w[1]);
     println!("same final state on every layout: {same}");
     for (name, _, times) in &mut engines {
         times.sort_by(f64::total_cmp);

@@ -172,7 +172,7 @@ fn run_fills_every_field_of_a_row() {
     assert_eq!(r.bytes, bytes.round() as usize);
     // Neurobot II's areas are small: with a vector kernel every class with
     // a whole slice of rows reads 2-byte columns from its sliced copy, and
-    // no weights where they are all one value; the sender (8 rows) reads
+    // no weights where they are all one value; the sender (6 rows) reads
     // its CSR arrays.
     if Kernel::Auto.resolve() != Kernel::Scalar {
         for (k, c) in net.classes.iter().enumerate() {

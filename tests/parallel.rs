@@ -77,6 +77,15 @@ fn splits() -> Vec<ParallelOptions> {
             narrow_slices: false,
             ..ParallelOptions::default()
         });
+        // Small chunks on slice boundaries: learning classes learn in their
+        // sliced copies, several chunks an area.
+        v.push(ParallelOptions {
+            kernel,
+            chunk_links: 400,
+            chunk_rows: 32,
+            sequential_below: 0,
+            ..ParallelOptions::default()
+        });
         // Chunks that cut slices: the sliced kernel's scalar head and tail.
         v.push(ParallelOptions {
             kernel,
@@ -870,4 +879,111 @@ fn a_reset_to_the_first_weights_reaches_learning_classes() {
             }
         }
     }
+}
+
+/// Neurobot II's network, an input pattern on every input area of both
+/// engines for cycles `from..to`, stepped.
+fn step_both(net: &Network, r: &mut CpuEngine, p: &mut ParallelEngine, from: u64, to: u64) {
+    for t in from..to {
+        for (a, area) in net.areas.iter().enumerate() {
+            if area.kind == AreaKind::Input {
+                let v = input_pattern(area.nodes(), a, t);
+                r.set_output(a, &v).unwrap();
+                p.set_output(a, &v).unwrap();
+            }
+        }
+        r.step(t).unwrap();
+        p.step(t).unwrap();
+    }
+}
+
+#[test]
+fn weights_read_after_learning_are_the_learnt_ones() {
+    // `read_weights` alone (no `state` before it) writes a learning
+    // class' sliced weights back.
+    let model = Model::from_json(nsp::model::NEUROBOT2_JSON).unwrap();
+    let net = nsp::growth::grow(&model).unwrap();
+    for opts in splits() {
+        let mut reference = CpuEngine::new(net.clone());
+        let mut p = ParallelEngine::try_new(net.clone(), opts).unwrap();
+        step_both(&net, &mut reference, &mut p, 0, 24);
+        for (k, c) in net.classes.iter().enumerate() {
+            let want = reference.read_weights(k).unwrap();
+            if c.learn.is_some() {
+                assert_ne!(want, c.csr.weights, "{} learns in 24 cycles", c.name);
+            }
+            assert_eq!(p.read_weights(k).unwrap(), want, "{}, {opts:?}", c.name);
+        }
+    }
+}
+
+#[test]
+fn a_class_that_starts_learning_learns_in_its_own_weights() {
+    // A class whose weights are all one value is multiplied by that one
+    // value and keeps no weights of its own; given a learning rule by
+    // `set_parameters`, it must get them (and learn as the reference).
+    let model = Model::from_json(nsp::model::NEUROBOT2_JSON).unwrap();
+    let net = nsp::growth::grow(&model).unwrap();
+    let shared = |c: &ClassNet| {
+        let w = &c.csr.weights;
+        c.learn.is_none() && c.csr.rows >= 16 && w.iter().all(|x| x.to_bits() == w[0].to_bits())
+    };
+    let k = net
+        .classes
+        .iter()
+        .position(shared)
+        .expect("a class with one weight");
+    let rule = net
+        .classes
+        .iter()
+        .find_map(|c| c.learn.clone())
+        .expect("a rule");
+    for opts in splits() {
+        let mut reference = CpuEngine::new(net.clone());
+        let mut p = ParallelEngine::try_new(net.clone(), opts).unwrap();
+        step_both(&net, &mut reference, &mut p, 0, 4);
+        let mut params = reference.parameters();
+        params.classes[k].learn = Some(rule.clone());
+        params.classes[k].learning = true;
+        reference.set_parameters(&params).unwrap();
+        p.set_parameters(&params).unwrap();
+        step_both(&net, &mut reference, &mut p, 4, 24);
+        let w = reference.read_weights(k).unwrap();
+        assert!(w.iter().any(|x| x.to_bits() != w[0].to_bits()), "it learnt");
+        assert_same(
+            &mut reference,
+            &mut p,
+            &format!("{}, {opts:?}", net.classes[k].name),
+        );
+    }
+}
+
+#[test]
+fn the_kernel_choice_takes_the_widest_unless_another_is_clearly_faster() {
+    use nsp::engine::parallel::choose_kernel;
+    assert_eq!(
+        choose_kernel(&[(Kernel::Avx512, 1.0), (Kernel::Avx2, 0.97)]),
+        Kernel::Avx512
+    );
+    assert_eq!(
+        choose_kernel(&[(Kernel::Avx512, 1.0), (Kernel::Avx2, 0.90)]),
+        Kernel::Avx2
+    );
+    assert_eq!(
+        choose_kernel(&[(Kernel::Avx512, 0.5), (Kernel::Avx2, 1.0)]),
+        Kernel::Avx512
+    );
+    assert_eq!(choose_kernel(&[]), Kernel::Scalar);
+    // An engine left to choose runs a kernel this CPU has and, where there
+    // were two to choose between, says what it measured.
+    let net = nsp::growth::grow(&Model::load(None).unwrap()).unwrap();
+    let e = ParallelEngine::new(net);
+    let name = e.device_name();
+    let both = Kernel::Avx512.available() && Kernel::Avx2.available();
+    assert_eq!(name.contains("measured: avx512"), both, "{name}");
+    let chosen = [Kernel::Scalar, Kernel::Avx2, Kernel::Avx512]
+        .into_iter()
+        .find(|k| name.contains(&format!(" {} kernel", k.name())))
+        .expect("the kernel is named");
+    assert!(chosen.available(), "{name}");
 }

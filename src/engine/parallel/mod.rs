@@ -25,9 +25,10 @@
 //!   16 rows in the lanes of AVX-512 gathers, 8 with AVX2, 8 interleaved
 //!   scalar rows elsewhere ([`Kernel`], chosen at run time; every kernel is
 //!   tested against the reference), with software prefetch of the links
-//!   ahead; classes whose weights no cycle writes are read from a sliced
-//!   copy (`sliced.rs`: 16 rows' `j`-th links side by side), so that only
-//!   `t_j` is gathered;
+//!   ahead; with the vector kernels classes are read (and learning ones
+//!   learn) from a sliced copy (`sliced.rs`: 16 rows' `j`-th links side by
+//!   side, 16-bit columns where the source allows, no weights where they
+//!   are all one value), so that only `t_j` is gathered;
 //! - learning, whose links are independent, runs 16 (or 8) links at a
 //!   time straight through a chunk's rows;
 //! - one pass per cycle: a chunk of rows gets its input, its node update and
@@ -59,6 +60,7 @@ use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::time::Instant;
 
+mod calibrate;
 mod pass;
 mod plan;
 mod profile;
@@ -67,6 +69,7 @@ mod sliced;
 #[cfg(target_arch = "x86_64")]
 mod x86;
 
+pub use calibrate::{choose as choose_kernel, Calibration};
 use plan::*;
 use profile::*;
 pub use profile::{AreaProfile, ClassProfile, Profile};
@@ -133,7 +136,9 @@ impl Default for ParallelOptions {
 /// speed only.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Kernel {
-    /// The widest this CPU has.
+    /// The engine: the fastest vector kernel this CPU has, measured on the
+    /// network when the first engine for it is built (the widest unless
+    /// another is clearly faster; see [`Calibration`]).
     Auto,
     /// Portable Rust.
     Scalar,
@@ -161,7 +166,9 @@ impl Kernel {
         }
     }
 
-    /// `Auto` resolved for this CPU.
+    /// `Auto` resolved by the feature flags alone: the widest this CPU
+    /// has. (AVX2 and AVX-512 read the same link layouts; which of them an
+    /// engine runs it measures: [`Calibration`].)
     pub fn resolve(self) -> Kernel {
         match self {
             Kernel::Auto if Kernel::Avx512.available() => Kernel::Avx512,
@@ -182,12 +189,15 @@ impl Kernel {
 }
 
 /// The multi-core engine. It owns the network; learning updates the CSR
-/// weights in place.
+/// weights in place, or a class' sliced copy (written back into the CSR
+/// weights before they are read).
 pub struct ParallelEngine {
     net: Network,
     opts: ParallelOptions,
     /// The resolved kernel.
     kernel: Kernel,
+    /// What `Kernel::Auto` measured, if it was asked for.
+    calibration: Option<Calibration>,
     /// Per class: whether the gather kernels can index it (links and
     /// source nodes below 2^31); otherwise it takes the scalar loops.
     gatherable: Vec<bool>,
@@ -229,8 +239,8 @@ pub struct ParallelEngine {
     snap_needed: Vec<bool>,
     area_ptrs: Vec<AreaPtrs>,
     weight_ptrs: Vec<WeightPtr>,
-    /// Per class the weights of its sliced copy (null: none), made per
-    /// cycle.
+    /// Per class the weights of its sliced copy (null: no copy, or one
+    /// shared weight), made per cycle.
     sliced_w: Vec<WeightPtr>,
     /// Per area its ring of past snapshots (section 11).
     rings: Vec<Vec<Vec<f32>>>,
@@ -259,8 +269,24 @@ impl ParallelEngine {
         Self::try_new(net, ParallelOptions::default()).expect("a consistent network")
     }
 
-    /// Builds the engine, checking the network's CSR arrays.
-    pub fn try_new(mut net: Network, opts: ParallelOptions) -> Result<Self, EngineError> {
+    /// Builds the engine, checking the network's CSR arrays; with
+    /// [`Kernel::Auto`] it first measures which vector kernel runs this
+    /// network fastest ([`Calibration`]).
+    pub fn try_new(net: Network, opts: ParallelOptions) -> Result<Self, EngineError> {
+        let (kernel, calibration) = match opts.kernel {
+            Kernel::Auto => {
+                let c = calibrate::calibrate(&net, &opts)?;
+                (c.chosen, Some(c))
+            }
+            k => (k, None),
+        };
+        let mut e = Self::build(net, opts, kernel)?;
+        e.calibration = calibration;
+        Ok(e)
+    }
+
+    /// Builds the engine with `kernel` (not `Auto`).
+    fn build(mut net: Network, opts: ParallelOptions, kernel: Kernel) -> Result<Self, EngineError> {
         check_network(&net)?;
         // Growth builds the weights by appending, which can leave half as
         // much again unused; the engine holds them for the whole run. (The
@@ -268,7 +294,6 @@ impl ParallelEngine {
         for c in &mut net.classes {
             c.csr.weights.shrink_to_fit();
         }
-        let kernel = opts.kernel.resolve();
         if !kernel.available() {
             return Err(EngineError::BadState(format!(
                 "the {} kernel needs CPU features this machine lacks",
@@ -323,6 +348,7 @@ impl ParallelEngine {
         Ok(ParallelEngine {
             opts,
             kernel,
+            calibration: None,
             gatherable,
             transpose,
             narrow_cols,
@@ -357,10 +383,11 @@ impl ParallelEngine {
         })
     }
 
-    /// The network: its links and parameters, and its weights as of the
-    /// last [`Engine::read_weights`] or [`Engine::state`] (learning
-    /// classes learn in their sliced copies and write their weights back
-    /// when these read them).
+    /// The network: its links and parameters; the weights of a learning
+    /// class with a sliced copy may lag (it learns in the copy and writes
+    /// them back when something reads or replaces them: its
+    /// [`Engine::read_weights`], [`Engine::state`], `set_state`,
+    /// `set_class_links`, or a NaN).
     pub fn network(&self) -> &Network {
         &self.net
     }
@@ -454,8 +481,19 @@ impl Engine for ParallelEngine {
         if narrow > 0 {
             layout += &format!(", {narrow} with 16-bit columns");
         }
+        let measured = match &self.calibration {
+            Some(c) if !c.s_per_cycle.is_empty() => {
+                let each: Vec<String> = c
+                    .s_per_cycle
+                    .iter()
+                    .map(|(k, s)| format!("{} {:.3}", k.name(), s * 1e3))
+                    .collect();
+                format!(" (measured: {} ms a cycle)", each.join(", "))
+            }
+            _ => String::new(),
+        };
         format!(
-            "cpu parallel ({} threads, {} kernel{layout})",
+            "cpu parallel ({} threads, {} kernel{measured}{layout})",
             rayon::current_num_threads(),
             self.kernel.name()
         )
@@ -692,7 +730,7 @@ fn sliced_copies(
             wants_sliced(net, opts, kernel, k, finite[k], gatherable[k])
                 .then(|| {
                     Sliced::of(
-                        &net.classes[k],
+                        &net.classes[k].csr,
                         opts.narrow_slices,
                         net.classes[k].learn.is_none(),
                     )
@@ -719,12 +757,16 @@ impl ParallelEngine {
                 self.finite[k],
                 self.gatherable[k],
             );
+            // A copy that multiplies by one shared weight has none of its
+            // own to learn in: built again when the class starts learning.
+            let learns = self.net.classes[k].learn.is_some();
+            let shared = self.sliced[k].as_ref().is_some_and(|s| s.uniform.is_some());
             if !want {
                 self.store_sliced(k);
                 self.sliced[k] = None;
-            } else if changed_k || self.sliced[k].is_none() {
+            } else if changed_k || self.sliced[k].is_none() || (learns && shared) {
                 let c = &self.net.classes[k];
-                self.sliced[k] = Sliced::of(c, self.opts.narrow_slices, c.learn.is_none());
+                self.sliced[k] = Sliced::of(&c.csr, self.opts.narrow_slices, c.learn.is_none());
                 self.stale[k] = false;
             }
         }
@@ -764,7 +806,7 @@ pub fn copy_bytes(net: &Network, opts: &ParallelOptions) -> usize {
             };
             let finite = all_finite(&c.csr.weights);
             let sliced = if wants_sliced(net, opts, kernel, k, finite, gatherable(c)) {
-                sliced::copy_bytes(c, opts.narrow_slices, c.learn.is_none())
+                sliced::copy_bytes(&c.csr, opts.narrow_slices, c.learn.is_none())
             } else {
                 0
             };
@@ -806,9 +848,9 @@ pub fn link_bytes_with(net: &Network, k: usize, opts: &ParallelOptions) -> LinkB
     let kernel = opts.kernel.resolve();
     let finite = all_finite(&c.csr.weights);
     if wants_sliced(net, opts, kernel, k, finite, gatherable(c))
-        && sliced::slice_starts(c).is_some()
+        && sliced::slice_starts(&c.csr).is_some()
     {
-        let narrow = opts.narrow_slices && sliced::narrow_slices(c);
+        let narrow = opts.narrow_slices && sliced::narrow_slices(&c.csr);
         let uniform = c.learn.is_none() && sliced::uniform_weight(&c.csr.weights).is_some();
         return LinkBytes {
             column: if narrow { 2 } else { 4 },

@@ -223,7 +223,7 @@ impl ParallelEngine {
         if let (Some(sl), Kernel::Avx512 | Kernel::Avx2) = (&self.sliced[k], self.kernel) {
             // Whole slices in the copy; the area's last rows (no whole
             // slice) in CSR, below.
-            debug_assert!(r0.is_multiple_of(SLICE));
+            debug_assert!(r0.is_multiple_of(SLICE) && sl.uniform.is_none());
             let sw = self.sliced_w[k].0;
             let avx512 = self.kernel == Kernel::Avx512;
             let (done, nan) = match (&sl.cols, avx512) {

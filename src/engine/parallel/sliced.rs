@@ -13,8 +13,9 @@
 //! Classes with finite weights into an area that does not sleep get a
 //! copy. Where the class does not learn, the copy is exact until the
 //! weights or links are set from outside, and the engine builds it again
-//! then ([`super::ParallelEngine`]'s `set_state`, `set_class_links`,
-//! `set_parameters`). Where it learns, learning writes the copy (lane for
+//! then ([`super::ParallelEngine`]'s `set_state` for classes whose weights
+//! changed, `set_class_links`; `set_parameters` where a class starts
+//! learning and its copy held one shared weight). Where it learns, learning writes the copy (lane for
 //! lane the arithmetic of the CSR kernels) and the copy holds the current
 //! weights of the rows in whole slices; the network's CSR weights of those
 //! rows lag until the engine writes them back ([`Sliced::store_into`])
@@ -24,7 +25,8 @@
 //! boundary, so no chunk shares a slice with another.
 
 use super::scalar::Col;
-use crate::network::{ClassNet, Network};
+use crate::csr::Csr;
+use crate::network::Network;
 
 /// Rows per slice: the lanes of one AVX-512 register (two AVX2 halves).
 pub(super) const SLICE: usize = 16;
@@ -73,9 +75,8 @@ impl Sliced {
     /// allows), or `None` where padding would exceed [`MAX_PADDING`] or the
     /// class has no full slice. `uniform_ok`: the class' weights are never
     /// written by a cycle, so one shared weight may stand for all.
-    pub(super) fn of(class: &ClassNet, narrow: bool, uniform_ok: bool) -> Option<Sliced> {
-        let csr = &class.csr;
-        let start = slice_starts(class)?;
+    pub(super) fn of(csr: &Csr, narrow: bool, uniform_ok: bool) -> Option<Sliced> {
+        let start = slice_starts(csr)?;
         let total = *start.last()?;
         let uniform = if uniform_ok {
             uniform_weight(&csr.weights)
@@ -94,7 +95,7 @@ impl Sliced {
                 }
             }
         }
-        let cols = if narrow && narrow_slices(class) {
+        let cols = if narrow && narrow_slices(csr) {
             SlicedCols::Narrow(cols.iter().map(|&j| j as u16).collect())
         } else {
             SlicedCols::Wide(cols)
@@ -145,7 +146,7 @@ impl Sliced {
     /// Writes the copy's weights back into `csr` (the class it was made
     /// of), whose rows in whole slices a learning class' cycles left
     /// behind.
-    pub(super) fn store_into(&self, csr: &mut crate::csr::Csr) {
+    pub(super) fn store_into(&self, csr: &mut Csr) {
         if self.uniform.is_some() {
             return;
         }
@@ -190,27 +191,26 @@ pub(super) fn uniform_weight(w: &[f32]) -> Option<f32> {
 
 /// Whether a sliced copy of `class` may keep 16-bit columns: its source
 /// area has at most 65536 nodes.
-pub(super) fn narrow_slices(class: &ClassNet) -> bool {
-    class.csr.cols <= 1 << 16
+pub(super) fn narrow_slices(csr: &Csr) -> bool {
+    csr.cols <= 1 << 16
 }
 
 /// Bytes a sliced copy of `class` holds, computed without building it
 /// (0 where it would not be built).
-pub(super) fn copy_bytes(class: &ClassNet, narrow: bool, uniform_ok: bool) -> usize {
-    let Some(start) = slice_starts(class) else {
+pub(super) fn copy_bytes(csr: &Csr, narrow: bool, uniform_ok: bool) -> usize {
+    let Some(start) = slice_starts(csr) else {
         return 0;
     };
     let total = start[start.len() - 1];
-    let col = if narrow && narrow_slices(class) { 2 } else { 4 };
-    let uniform = uniform_ok && uniform_weight(&class.csr.weights).is_some();
+    let col = if narrow && narrow_slices(csr) { 2 } else { 4 };
+    let uniform = uniform_ok && uniform_weight(&csr.weights).is_some();
     8 * start.len() + total * (col + if uniform { 0 } else { 4 })
 }
 
 /// Per slice of `class` the index of its first entry, and the total last
 /// (what [`Sliced::start`] holds); `None` where the class would not get a
 /// copy (no full slice, or more padding than [`MAX_PADDING`] allows).
-pub(super) fn slice_starts(class: &ClassNet) -> Option<Vec<usize>> {
-    let csr = &class.csr;
+pub(super) fn slice_starts(csr: &Csr) -> Option<Vec<usize>> {
     let slices = csr.rows / SLICE;
     if slices == 0 {
         return None;
