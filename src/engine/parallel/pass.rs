@@ -201,7 +201,8 @@ impl ParallelEngine {
     }
 
     /// Learning of class `k`'s rows `r0..r0 + post.len()` with columns
-    /// `cols`; returns whether a weight became NaN.
+    /// `cols`: the whole slices in its sliced copy where it has one, the
+    /// other rows in CSR; returns whether a weight became NaN.
     ///
     /// # Safety
     /// As for [`ParallelEngine::class_sums`]; `w` is the class' weights,
@@ -217,16 +218,45 @@ impl ParallelEngine {
         post: &[f32],
         r0: usize,
     ) -> bool {
+        let (done, nan) = self.learn_slices(k, l, pre, post, r0);
+        let rest = &post[done - r0..];
+        if rest.is_empty() {
+            return nan;
+        }
         let csr = &self.net.classes[k].csr;
         let rp = csr.row_ptr.as_ptr();
+        nan | match self.kernel {
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx512 if self.gatherable[k] => {
+                x86::learn_avx512(l, rp, cols, w, pre, rest, done)
+            }
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2 if self.gatherable[k] => x86::learn_avx2(l, rp, cols, w, pre, rest, done),
+            _ => learn_rows(l, &csr.row_ptr, cols, w, pre, rest, done),
+        }
+    }
+
+    /// The part of [`ParallelEngine::class_learn`] in class `k`'s sliced
+    /// copy: its whole slices from `r0` (the area's last rows, in no whole
+    /// slice, are left to the CSR kernels). Returns the first row not done
+    /// (`r0` without a copy) and whether a weight became NaN.
+    ///
+    /// # Safety
+    /// As for [`ParallelEngine::class_learn`].
+    unsafe fn learn_slices(
+        &self,
+        k: usize,
+        l: &LearnParams,
+        pre: *const f32,
+        post: &[f32],
+        r0: usize,
+    ) -> (usize, bool) {
         #[cfg(target_arch = "x86_64")]
         if let (Some(sl), Kernel::Avx512 | Kernel::Avx2) = (&self.sliced[k], self.kernel) {
-            // Whole slices in the copy; the area's last rows (no whole
-            // slice) in CSR, below.
             debug_assert!(r0.is_multiple_of(SLICE) && sl.uniform.is_none());
+            let rp = self.net.classes[k].csr.row_ptr.as_ptr();
             let sw = self.sliced_w[k].0;
-            let avx512 = self.kernel == Kernel::Avx512;
-            let (done, nan) = match (&sl.cols, avx512) {
+            return match (&sl.cols, self.kernel == Kernel::Avx512) {
                 (SlicedCols::Wide(_), true) => {
                     x86::learn_sliced_avx512::<u32>(l, rp, sl.view(sw), pre, post, r0)
                 }
@@ -240,41 +270,9 @@ impl ParallelEngine {
                     x86::learn_sliced_avx2::<u16>(l, rp, sl.view(sw), pre, post, r0)
                 }
             };
-            let rest = &post[done - r0..];
-            if rest.is_empty() {
-                return nan;
-            }
-            return nan | self.class_learn_csr(k, l, cols, w, pre, rest, done);
         }
-        self.class_learn_csr(k, l, cols, w, pre, post, r0)
-    }
-
-    /// [`ParallelEngine::class_learn`] in the CSR arrays.
-    ///
-    /// # Safety
-    /// As for [`ParallelEngine::class_learn`].
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn class_learn_csr<C: Col>(
-        &self,
-        k: usize,
-        l: &LearnParams,
-        cols: *const C,
-        w: *mut f32,
-        pre: *const f32,
-        post: &[f32],
-        r0: usize,
-    ) -> bool {
-        let csr = &self.net.classes[k].csr;
-        let rp = csr.row_ptr.as_ptr();
-        match self.kernel {
-            #[cfg(target_arch = "x86_64")]
-            Kernel::Avx512 if self.gatherable[k] => {
-                x86::learn_avx512(l, rp, cols, w, pre, post, r0)
-            }
-            #[cfg(target_arch = "x86_64")]
-            Kernel::Avx2 if self.gatherable[k] => x86::learn_avx2(l, rp, cols, w, pre, post, r0),
-            _ => learn_rows(l, &csr.row_ptr, cols, w, pre, post, r0),
-        }
+        let _ = (k, l, pre, post);
+        (r0, false)
     }
 
     /// Section 10 for rows `r0..r1` of area `a`: `u_m,i = x_m,i + omega_m
