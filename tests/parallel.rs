@@ -987,3 +987,38 @@ fn the_kernel_choice_takes_the_widest_unless_another_is_clearly_faster() {
         .expect("the kernel is named");
     assert!(chosen.available(), "{name}");
 }
+
+#[test]
+fn learning_sees_negative_and_nan_inputs_as_the_reference() {
+    // A learning class with threshold 0 may read back the `t_j` its input
+    // kernel gathered instead of its presynaptic outputs, which is exact
+    // only while no output is below 0: an input area set to negative
+    // values, -0.0 or a NaN must take the outputs themselves.
+    let model = Model::from_json(nsp::model::NEUROBOT2_JSON).unwrap();
+    let net = nsp::growth::grow(&model).unwrap();
+    assert!(net.classes.iter().any(|c| {
+        c.learn.is_some() && c.threshold == 0.0 && net.areas[c.from].kind == AreaKind::Input
+    }));
+    for bad in [-0.25, -0.0, f32::NAN] {
+        for opts in splits() {
+            let mut reference = CpuEngine::new(net.clone());
+            let mut p = ParallelEngine::try_new(net.clone(), opts).unwrap();
+            for t in 0..12 {
+                for (a, area) in net.areas.iter().enumerate() {
+                    if area.kind == AreaKind::Input {
+                        let mut v = input_pattern(area.nodes(), a, t);
+                        // From cycle 4 on, every 7th value.
+                        if t >= 4 {
+                            v.iter_mut().step_by(7).for_each(|x| *x = bad);
+                        }
+                        reference.set_output(a, &v).unwrap();
+                        p.set_output(a, &v).unwrap();
+                    }
+                }
+                reference.step(t).unwrap();
+                p.step(t).unwrap();
+            }
+            assert_same(&mut reference, &mut p, &format!("inputs {bad}, {opts:?}"));
+        }
+    }
+}

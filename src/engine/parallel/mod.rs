@@ -242,6 +242,9 @@ pub struct ParallelEngine {
     /// Per class the weights of its sliced copy (null: no copy, or one
     /// shared weight), made per cycle.
     sliced_w: Vec<WeightPtr>,
+    /// Per class its copy's `kept` scratch where this cycle's input kernel
+    /// keeps `t_j` for learning to read back (null: not this cycle).
+    sliced_kept: Vec<WeightPtr>,
     /// Per area its ring of past snapshots (section 11).
     rings: Vec<Vec<Vec<f32>>>,
     /// Per area the eps its outputs are watched with (section 12).
@@ -370,6 +373,7 @@ impl ParallelEngine {
             area_ptrs: vec![AreaPtrs::NULL; n_areas],
             weight_ptrs: vec![WeightPtr(std::ptr::null_mut()); n_classes],
             sliced_w: vec![WeightPtr(std::ptr::null_mut()); n_classes],
+            sliced_kept: vec![WeightPtr(std::ptr::null_mut()); n_classes],
             stale: vec![false; n_classes],
             counters: None,
             pre_keys,
@@ -732,7 +736,7 @@ fn sliced_copies(
                     Sliced::of(
                         &net.classes[k].csr,
                         opts.narrow_slices,
-                        net.classes[k].learn.is_none(),
+                        net.classes[k].learn.is_some(),
                     )
                 })
                 .flatten()
@@ -766,7 +770,7 @@ impl ParallelEngine {
                 self.sliced[k] = None;
             } else if changed_k || self.sliced[k].is_none() || (learns && shared) {
                 let c = &self.net.classes[k];
-                self.sliced[k] = Sliced::of(&c.csr, self.opts.narrow_slices, c.learn.is_none());
+                self.sliced[k] = Sliced::of(&c.csr, self.opts.narrow_slices, c.learn.is_some());
                 self.stale[k] = false;
             }
         }
@@ -806,7 +810,7 @@ pub fn copy_bytes(net: &Network, opts: &ParallelOptions) -> usize {
             };
             let finite = all_finite(&c.csr.weights);
             let sliced = if wants_sliced(net, opts, kernel, k, finite, gatherable(c)) {
-                sliced::copy_bytes(&c.csr, opts.narrow_slices, c.learn.is_none())
+                sliced::copy_bytes(&c.csr, opts.narrow_slices, c.learn.is_some())
             } else {
                 0
             };

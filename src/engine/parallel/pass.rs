@@ -185,18 +185,32 @@ impl ParallelEngine {
         scale: f32,
     ) -> usize {
         use x86::{sums_sliced_avx2 as avx2, sums_sliced_avx512 as avx512};
-        let sw = self.sliced_w[k].0;
+        let (sw, kept) = (self.sliced_w[k].0, self.sliced_kept[k].0);
         let uniform = sl.uniform.is_some();
         let narrow = matches!(sl.cols, SlicedCols::Narrow(_));
         match (self.kernel == Kernel::Avx512, narrow, uniform) {
-            (true, false, false) => avx512::<u32, false>(rp, sl.view(sw), tj, r0, r1, acc, scale),
-            (true, false, true) => avx512::<u32, true>(rp, sl.view(sw), tj, r0, r1, acc, scale),
-            (true, true, false) => avx512::<u16, false>(rp, sl.view(sw), tj, r0, r1, acc, scale),
-            (true, true, true) => avx512::<u16, true>(rp, sl.view(sw), tj, r0, r1, acc, scale),
-            (false, false, false) => avx2::<u32, false>(rp, sl.view(sw), tj, r0, r1, acc, scale),
-            (false, false, true) => avx2::<u32, true>(rp, sl.view(sw), tj, r0, r1, acc, scale),
-            (false, true, false) => avx2::<u16, false>(rp, sl.view(sw), tj, r0, r1, acc, scale),
-            (false, true, true) => avx2::<u16, true>(rp, sl.view(sw), tj, r0, r1, acc, scale),
+            (true, false, false) => {
+                avx512::<u32, false>(rp, sl.view(sw, kept), tj, r0, r1, acc, scale)
+            }
+            (true, false, true) => {
+                avx512::<u32, true>(rp, sl.view(sw, kept), tj, r0, r1, acc, scale)
+            }
+            (true, true, false) => {
+                avx512::<u16, false>(rp, sl.view(sw, kept), tj, r0, r1, acc, scale)
+            }
+            (true, true, true) => {
+                avx512::<u16, true>(rp, sl.view(sw, kept), tj, r0, r1, acc, scale)
+            }
+            (false, false, false) => {
+                avx2::<u32, false>(rp, sl.view(sw, kept), tj, r0, r1, acc, scale)
+            }
+            (false, false, true) => {
+                avx2::<u32, true>(rp, sl.view(sw, kept), tj, r0, r1, acc, scale)
+            }
+            (false, true, false) => {
+                avx2::<u16, false>(rp, sl.view(sw, kept), tj, r0, r1, acc, scale)
+            }
+            (false, true, true) => avx2::<u16, true>(rp, sl.view(sw, kept), tj, r0, r1, acc, scale),
         }
     }
 
@@ -255,19 +269,19 @@ impl ParallelEngine {
         if let (Some(sl), Kernel::Avx512 | Kernel::Avx2) = (&self.sliced[k], self.kernel) {
             debug_assert!(r0.is_multiple_of(SLICE) && sl.uniform.is_none());
             let rp = self.net.classes[k].csr.row_ptr.as_ptr();
-            let sw = self.sliced_w[k].0;
+            let (sw, kept) = (self.sliced_w[k].0, self.sliced_kept[k].0);
             return match (&sl.cols, self.kernel == Kernel::Avx512) {
                 (SlicedCols::Wide(_), true) => {
-                    x86::learn_sliced_avx512::<u32>(l, rp, sl.view(sw), pre, post, r0)
+                    x86::learn_sliced_avx512::<u32>(l, rp, sl.view(sw, kept), pre, post, r0)
                 }
                 (SlicedCols::Wide(_), false) => {
-                    x86::learn_sliced_avx2::<u32>(l, rp, sl.view(sw), pre, post, r0)
+                    x86::learn_sliced_avx2::<u32>(l, rp, sl.view(sw, kept), pre, post, r0)
                 }
                 (SlicedCols::Narrow(_), true) => {
-                    x86::learn_sliced_avx512::<u16>(l, rp, sl.view(sw), pre, post, r0)
+                    x86::learn_sliced_avx512::<u16>(l, rp, sl.view(sw, kept), pre, post, r0)
                 }
                 (SlicedCols::Narrow(_), false) => {
-                    x86::learn_sliced_avx2::<u16>(l, rp, sl.view(sw), pre, post, r0)
+                    x86::learn_sliced_avx2::<u16>(l, rp, sl.view(sw, kept), pre, post, r0)
                 }
             };
         }

@@ -336,6 +336,47 @@ impl ParallelEngine {
                     .map_or(std::ptr::null_mut(), |s| s.weights_ptr()),
             );
         }
+        self.keep_t_for_learning();
         work
     }
+
+    /// Which learning classes read back the `t_j` their input kernel
+    /// gathered this cycle instead of gathering their presynaptic outputs
+    /// again ([`super::sliced::Sliced::kept`]): those that learn in their
+    /// sliced copy this cycle, whose input pass runs this cycle, and whose
+    /// `t_j` equal the outputs learning reads: threshold 0 and no output
+    /// below 0 (then `t = o - 0 = o` above 0, and a `+0` for a `-0` gives
+    /// the same update; a NaN output fails the test). Both are the
+    /// start-of-phase outputs (or the same ring row).
+    fn keep_t_for_learning(&mut self) {
+        let mut nonnegative: Vec<Option<bool>> = vec![None; self.pre_keys.len()];
+        for (k, c) in self.net.classes.iter().enumerate() {
+            let p = self.class_pre[k];
+            let key = self.pre_keys[p];
+            let sl = self.sliced[k].as_mut().filter(|s| !s.kept.is_empty());
+            let mut keep = self.learn_fires[k]
+                && self.area_fires[c.to]
+                && f32::from_bits(key.threshold_bits) == 0.0
+                && sl.is_some();
+            if keep {
+                let o = if key.delay == 0 {
+                    &self.areas[key.from].output
+                } else {
+                    &self.rings[key.from][key.delay as usize]
+                };
+                keep = *nonnegative[p].get_or_insert_with(|| all_nonnegative(o));
+            }
+            self.sliced_kept[k] = WeightPtr(match sl {
+                Some(s) if keep => s.kept.as_mut_ptr(),
+                _ => std::ptr::null_mut(),
+            });
+        }
+    }
+}
+
+/// Whether no value of `v` is below 0 or NaN, without a branch per value
+/// (so that it vectorises).
+fn all_nonnegative(v: &[f32]) -> bool {
+    v.chunks(1024)
+        .all(|c| c.iter().fold(true, |ok, &x| ok & (x >= 0.0)))
 }

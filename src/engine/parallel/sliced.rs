@@ -56,6 +56,12 @@ pub(super) struct Sliced {
     /// and stream no weights.
     pub(super) weights: Vec<f32>,
     pub(super) uniform: Option<f32>,
+    /// A learning class' scratch, one value per entry: the `t_j` the input
+    /// kernel gathered, which learning reads back where they equal its
+    /// presynaptic outputs (threshold 0, no output below 0: see the
+    /// engine's `prepare`) instead of gathering those again. Empty for a
+    /// class that does not learn.
+    pub(super) kept: Vec<f32>,
 }
 
 /// What a kernel reads of a [`Sliced`] copy: slice starts, columns and
@@ -68,17 +74,21 @@ pub(super) struct SliceView<C> {
     pub(super) cols: *const C,
     pub(super) weights: *mut f32,
     pub(super) uniform: f32,
+    /// [`Sliced::kept`] where this cycle's input kernel keeps its `t_j`
+    /// for learning to read; null where it does not.
+    pub(super) kept: *mut f32,
 }
 
 impl Sliced {
     /// The copy of `class` (16-bit columns if `narrow` and the source
     /// allows), or `None` where padding would exceed [`MAX_PADDING`] or the
-    /// class has no full slice. `uniform_ok`: the class' weights are never
-    /// written by a cycle, so one shared weight may stand for all.
-    pub(super) fn of(csr: &Csr, narrow: bool, uniform_ok: bool) -> Option<Sliced> {
+    /// class has no full slice. Where the class does not `learn`, no cycle
+    /// writes its weights, so one shared weight may stand for all; where it
+    /// does, the copy gets its [`Sliced::kept`] scratch.
+    pub(super) fn of(csr: &Csr, narrow: bool, learns: bool) -> Option<Sliced> {
         let start = slice_starts(csr)?;
         let total = *start.last()?;
-        let uniform = if uniform_ok {
+        let uniform = if !learns {
             uniform_weight(&csr.weights)
         } else {
             None
@@ -105,6 +115,7 @@ impl Sliced {
             cols,
             weights,
             uniform,
+            kept: vec![0.0; if learns { total } else { 0 }],
         })
     }
 
@@ -112,7 +123,7 @@ impl Sliced {
     /// be the copy's) and `weights` its weights (null where uniform): the
     /// engine's pointer, made in `prepare` from `&mut self`, which the
     /// learning kernels write through.
-    pub(super) fn view<C: Col>(&self, weights: *mut f32) -> SliceView<C> {
+    pub(super) fn view<C: Col>(&self, weights: *mut f32, kept: *mut f32) -> SliceView<C> {
         let cols = match &self.cols {
             SlicedCols::Wide(c) => c.as_ptr() as *const C,
             SlicedCols::Narrow(c) => c.as_ptr() as *const C,
@@ -123,6 +134,7 @@ impl Sliced {
             cols,
             weights,
             uniform: self.uniform.unwrap_or(0.0),
+            kept,
         }
     }
 
@@ -165,7 +177,7 @@ impl Sliced {
             SlicedCols::Wide(c) => c.capacity() * 4,
             SlicedCols::Narrow(c) => c.capacity() * 2,
         };
-        self.start.capacity() * 8 + cols + self.weights.capacity() * 4
+        self.start.capacity() * 8 + cols + (self.weights.capacity() + self.kept.capacity()) * 4
     }
 }
 
@@ -197,14 +209,15 @@ pub(super) fn narrow_slices(csr: &Csr) -> bool {
 
 /// Bytes a sliced copy of `class` holds, computed without building it
 /// (0 where it would not be built).
-pub(super) fn copy_bytes(csr: &Csr, narrow: bool, uniform_ok: bool) -> usize {
+pub(super) fn copy_bytes(csr: &Csr, narrow: bool, learns: bool) -> usize {
     let Some(start) = slice_starts(csr) else {
         return 0;
     };
     let total = start[start.len() - 1];
     let col = if narrow && narrow_slices(csr) { 2 } else { 4 };
-    let uniform = uniform_ok && uniform_weight(&csr.weights).is_some();
-    8 * start.len() + total * (col + if uniform { 0 } else { 4 })
+    let uniform = !learns && uniform_weight(&csr.weights).is_some();
+    let kept = if learns { 4 } else { 0 };
+    8 * start.len() + total * (col + kept + if uniform { 0 } else { 4 })
 }
 
 /// Per slice of `class` the index of its first entry, and the total last

@@ -274,6 +274,7 @@ pub(super) unsafe fn sums_sliced_avx512<C: Col, const UNIFORM: bool>(
 ) -> usize {
     let sc = _mm512_set1_ps(scale);
     let uniform = _mm512_set1_ps(v.uniform);
+    let keep = !v.kept.is_null();
     let mut i = r0;
     while i + SLICE <= r1 {
         let e0 = *v.start.add(i / SLICE);
@@ -294,6 +295,9 @@ pub(super) unsafe fn sums_sliced_avx512<C: Col, const UNIFORM: bool>(
                 _mm512_maskz_loadu_ps(ok, wp.add(j * SLICE))
             };
             let tv = _mm512_mask_i32gather_ps::<4>(_mm512_setzero_ps(), ok, c, t);
+            if keep {
+                _mm512_storeu_ps(v.kept.add(e0 + j * SLICE), tv);
+            }
             s = _mm512_add_ps(s, _mm512_mul_ps(wv, tv));
         }
         let ap = acc.add(i - r0);
@@ -320,6 +324,7 @@ pub(super) unsafe fn sums_sliced_avx2<C: Col, const UNIFORM: bool>(
     let sc = _mm256_set1_ps(scale);
     let zero = _mm256_setzero_ps();
     let uniform = _mm256_set1_ps(v.uniform);
+    let keep = !v.kept.is_null();
     let mut i = r0;
     while i + SLICE <= r1 {
         let e0 = *v.start.add(i / SLICE);
@@ -342,6 +347,9 @@ pub(super) unsafe fn sums_sliced_avx2<C: Col, const UNIFORM: bool>(
                     _mm256_maskload_ps(wp.add(j * SLICE), ok)
                 };
                 let tv = _mm256_mask_i32gather_ps::<4>(zero, t, c, _mm256_castsi256_ps(ok));
+                if keep {
+                    _mm256_storeu_ps(v.kept.add(e0 + 8 * half + j * SLICE), tv);
+                }
                 s = _mm256_add_ps(s, _mm256_mul_ps(wv, tv));
             }
             let ap = acc.add(h - r0);
@@ -571,6 +579,7 @@ pub(super) unsafe fn learn_sliced_avx512<C: Col>(
     let two = _mm512_set1_ps(2.0);
     let one = _mm512_set1_ps(1.0);
     let zero = _mm512_setzero_ps();
+    let keep = !v.kept.is_null();
     let mut nan: __mmask16 = 0;
     let mut i = r0;
     while i + SLICE <= r1 {
@@ -590,9 +599,12 @@ pub(super) unsafe fn learn_sliced_avx512<C: Col>(
         let wp = v.weights.add(e0);
         for j in 0..steps {
             let ok = _mm512_cmpgt_epi32_mask(len, _mm512_set1_epi32(j as i32));
-            let ci = load16(cp.add(j * SLICE));
             let c = _mm512_maskz_loadu_ps(ok, wp.add(j * SLICE));
-            let o = _mm512_mask_i32gather_ps::<4>(zero, ok, ci, pre);
+            let o = if keep {
+                _mm512_maskz_loadu_ps(ok, v.kept.add(e0 + j * SLICE))
+            } else {
+                _mm512_mask_i32gather_ps::<4>(zero, ok, load16(cp.add(j * SLICE)), pre)
+            };
             let above = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(o, tpre);
             let r = _mm512_mask_blend_ps(above, rb, ra);
             let x = _mm512_sub_ps(_mm512_mul_ps(two, c), one);
@@ -633,6 +645,7 @@ pub(super) unsafe fn learn_sliced_avx2<C: Col>(
     let one = _mm256_set1_ps(1.0);
     let zero = _mm256_setzero_ps();
     let abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fff_ffff));
+    let keep = !v.kept.is_null();
     let mut nan = 0;
     let mut i = r0;
     while i + SLICE <= r1 {
@@ -651,9 +664,12 @@ pub(super) unsafe fn learn_sliced_avx2<C: Col>(
             for j in 0..steps {
                 let ok = _mm256_cmpgt_epi32(len, _mm256_set1_epi32(j as i32));
                 let okf = _mm256_castsi256_ps(ok);
-                let ci = load8(cp.add(j * SLICE));
                 let c = _mm256_maskload_ps(wp.add(j * SLICE), ok);
-                let o = _mm256_mask_i32gather_ps::<4>(zero, pre, ci, okf);
+                let o = if keep {
+                    _mm256_maskload_ps(v.kept.add(e0 + 8 * half + j * SLICE), ok)
+                } else {
+                    _mm256_mask_i32gather_ps::<4>(zero, pre, load8(cp.add(j * SLICE)), okf)
+                };
                 let above = _mm256_cmp_ps::<_CMP_GT_OQ>(o, tpre);
                 let r = _mm256_blendv_ps(rb, ra, above);
                 let x = _mm256_sub_ps(_mm256_mul_ps(two, c), one);
