@@ -405,10 +405,6 @@ pub(super) unsafe fn learn_avx512<C: Col>(
 ) -> bool {
     let r1 = r0 + post.len();
     let (mut l, end) = (*rp.add(r0) as usize, *rp.add(r1) as usize);
-    let rate = _mm512_set1_ps(lp.rate);
-    let tpre = _mm512_set1_ps(lp.theta_pre);
-    let two = _mm512_set1_ps(2.0);
-    let one = _mm512_set1_ps(1.0);
     let zero = _mm512_setzero_ps();
     let mut nan: __mmask16 = 0;
     let mut row = r0;
@@ -444,17 +440,7 @@ pub(super) unsafe fn learn_avx512<C: Col>(
         };
         let c = _mm512_maskz_loadu_ps(m, w.add(l));
         let o = _mm512_mask_i32gather_ps::<4>(zero, m, ci, pre);
-        let above = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(o, tpre);
-        let r = _mm512_mask_blend_ps(above, rb, ra);
-        let x = _mm512_sub_ps(_mm512_mul_ps(two, c), one);
-        let y = _mm512_sub_ps(one, _mm512_mul_ps(x, x));
-        let phi = _mm512_mul_ps(y, y);
-        let d = _mm512_abs_ps(_mm512_sub_ps(o, tpre));
-        let dc = _mm512_mul_ps(
-            _mm512_mul_ps(_mm512_mul_ps(_mm512_mul_ps(rate, phi), pa), d),
-            r,
-        );
-        let c2 = _mm512_min_ps(one, _mm512_max_ps(zero, _mm512_add_ps(c, dc)));
+        let c2 = learn_lanes_avx512(lp, c, o, pa, ra, rb);
         nan |= _mm512_mask_cmp_ps_mask::<_CMP_UNORD_Q>(m, c2, c2);
         if n == 16 {
             _mm512_storeu_ps(w.add(l), c2);
@@ -482,12 +468,7 @@ pub(super) unsafe fn learn_avx2<C: Col>(
 ) -> bool {
     let r1 = r0 + post.len();
     let (mut l, end) = (*rp.add(r0) as usize, *rp.add(r1) as usize);
-    let rate = _mm256_set1_ps(lp.rate);
-    let tpre = _mm256_set1_ps(lp.theta_pre);
-    let two = _mm256_set1_ps(2.0);
-    let one = _mm256_set1_ps(1.0);
     let zero = _mm256_setzero_ps();
-    let abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fff_ffff));
     let lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
     let mut nan = 0;
     let mut row = r0;
@@ -529,17 +510,7 @@ pub(super) unsafe fn learn_avx2<C: Col>(
             (load8(cols.add(l)), _mm256_maskload_ps(w.add(l), m))
         };
         let o = _mm256_mask_i32gather_ps::<4>(zero, pre, ci, mf);
-        let above = _mm256_cmp_ps::<_CMP_GT_OQ>(o, tpre);
-        let r = _mm256_blendv_ps(rb, ra, above);
-        let x = _mm256_sub_ps(_mm256_mul_ps(two, c), one);
-        let y = _mm256_sub_ps(one, _mm256_mul_ps(x, x));
-        let phi = _mm256_mul_ps(y, y);
-        let d = _mm256_and_ps(_mm256_sub_ps(o, tpre), abs_mask);
-        let dc = _mm256_mul_ps(
-            _mm256_mul_ps(_mm256_mul_ps(_mm256_mul_ps(rate, phi), pa), d),
-            r,
-        );
-        let c2 = _mm256_min_ps(one, _mm256_max_ps(zero, _mm256_add_ps(c, dc)));
+        let c2 = learn_lanes_avx2(lp, c, o, pa, ra, rb);
         let bad = _mm256_and_ps(_mm256_cmp_ps::<_CMP_UNORD_Q>(c2, c2), mf);
         nan |= _mm256_movemask_ps(bad);
         if n == 8 {
@@ -574,10 +545,6 @@ pub(super) unsafe fn learn_sliced_avx512<C: Col>(
     r0: usize,
 ) -> (usize, bool) {
     let r1 = r0 + post.len();
-    let rate = _mm512_set1_ps(lp.rate);
-    let tpre = _mm512_set1_ps(lp.theta_pre);
-    let two = _mm512_set1_ps(2.0);
-    let one = _mm512_set1_ps(1.0);
     let zero = _mm512_setzero_ps();
     let keep = !v.kept.is_null();
     let mut nan: __mmask16 = 0;
@@ -605,17 +572,7 @@ pub(super) unsafe fn learn_sliced_avx512<C: Col>(
             } else {
                 _mm512_mask_i32gather_ps::<4>(zero, ok, load16(cp.add(j * SLICE)), pre)
             };
-            let above = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(o, tpre);
-            let r = _mm512_mask_blend_ps(above, rb, ra);
-            let x = _mm512_sub_ps(_mm512_mul_ps(two, c), one);
-            let y = _mm512_sub_ps(one, _mm512_mul_ps(x, x));
-            let phi = _mm512_mul_ps(y, y);
-            let d = _mm512_abs_ps(_mm512_sub_ps(o, tpre));
-            let dc = _mm512_mul_ps(
-                _mm512_mul_ps(_mm512_mul_ps(_mm512_mul_ps(rate, phi), pa), d),
-                r,
-            );
-            let c2 = _mm512_min_ps(one, _mm512_max_ps(zero, _mm512_add_ps(c, dc)));
+            let c2 = learn_lanes_avx512(lp, c, o, pa, ra, rb);
             nan |= _mm512_mask_cmp_ps_mask::<_CMP_UNORD_Q>(ok, c2, c2);
             _mm512_mask_storeu_ps(wp.add(j * SLICE), ok, c2);
         }
@@ -639,12 +596,7 @@ pub(super) unsafe fn learn_sliced_avx2<C: Col>(
     r0: usize,
 ) -> (usize, bool) {
     let r1 = r0 + post.len();
-    let rate = _mm256_set1_ps(lp.rate);
-    let tpre = _mm256_set1_ps(lp.theta_pre);
-    let two = _mm256_set1_ps(2.0);
-    let one = _mm256_set1_ps(1.0);
     let zero = _mm256_setzero_ps();
-    let abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fff_ffff));
     let keep = !v.kept.is_null();
     let mut nan = 0;
     let mut i = r0;
@@ -670,17 +622,7 @@ pub(super) unsafe fn learn_sliced_avx2<C: Col>(
                 } else {
                     _mm256_mask_i32gather_ps::<4>(zero, pre, load8(cp.add(j * SLICE)), okf)
                 };
-                let above = _mm256_cmp_ps::<_CMP_GT_OQ>(o, tpre);
-                let r = _mm256_blendv_ps(rb, ra, above);
-                let x = _mm256_sub_ps(_mm256_mul_ps(two, c), one);
-                let y = _mm256_sub_ps(one, _mm256_mul_ps(x, x));
-                let phi = _mm256_mul_ps(y, y);
-                let d = _mm256_and_ps(_mm256_sub_ps(o, tpre), abs_mask);
-                let dc = _mm256_mul_ps(
-                    _mm256_mul_ps(_mm256_mul_ps(_mm256_mul_ps(rate, phi), pa), d),
-                    r,
-                );
-                let c2 = _mm256_min_ps(one, _mm256_max_ps(zero, _mm256_add_ps(c, dc)));
+                let c2 = learn_lanes_avx2(lp, c, o, pa, ra, rb);
                 let bad = _mm256_and_ps(_mm256_cmp_ps::<_CMP_UNORD_Q>(c2, c2), okf);
                 nan |= _mm256_movemask_ps(bad);
                 _mm256_maskstore_ps(wp.add(j * SLICE), ok, c2);
@@ -701,6 +643,80 @@ fn slice_factors(lp: &LearnParams, post: &[f32]) -> [[f32; 16]; 3] {
         (f[0][lane], f[1][lane], f[2][lane]) = (a, b, c);
     }
     f
+}
+
+/// One vector of links' new weights, lane for lane what
+/// [`crate::equations::learn_link`] does: `R = o > theta_pre ? rule(above)
+/// : rule(below)`, `x = 2c - 1`, `phi2 = (1 - x x)^2`, `dc = rate phi2
+/// |post - theta_post| |o - theta_pre| R` (left to right), `c' = min(1,
+/// max(0, c + dc))` (NaN stays NaN, as with `clamp`); `pa`, `ra`, `rb`
+/// each lane's row factors ([`row_factors`]). The one copy of this
+/// arithmetic for AVX-512 (the CSR and sliced learning kernels).
+///
+/// # Safety
+/// AVX-512F must be present.
+#[inline]
+#[target_feature(enable = "avx512f")]
+unsafe fn learn_lanes_avx512(
+    lp: &LearnParams,
+    c: __m512,
+    o: __m512,
+    pa: __m512,
+    ra: __m512,
+    rb: __m512,
+) -> __m512 {
+    let (one, two) = (_mm512_set1_ps(1.0), _mm512_set1_ps(2.0));
+    let tpre = _mm512_set1_ps(lp.theta_pre);
+    let above = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(o, tpre);
+    let r = _mm512_mask_blend_ps(above, rb, ra);
+    let x = _mm512_sub_ps(_mm512_mul_ps(two, c), one);
+    let y = _mm512_sub_ps(one, _mm512_mul_ps(x, x));
+    let phi = _mm512_mul_ps(y, y);
+    let d = _mm512_abs_ps(_mm512_sub_ps(o, tpre));
+    let rate = _mm512_set1_ps(lp.rate);
+    let dc = _mm512_mul_ps(
+        _mm512_mul_ps(_mm512_mul_ps(_mm512_mul_ps(rate, phi), pa), d),
+        r,
+    );
+    _mm512_min_ps(
+        one,
+        _mm512_max_ps(_mm512_setzero_ps(), _mm512_add_ps(c, dc)),
+    )
+}
+
+/// [`learn_lanes_avx512`] for 8 lanes with AVX2: the one copy of the
+/// learning arithmetic for AVX2.
+///
+/// # Safety
+/// AVX2 must be present.
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn learn_lanes_avx2(
+    lp: &LearnParams,
+    c: __m256,
+    o: __m256,
+    pa: __m256,
+    ra: __m256,
+    rb: __m256,
+) -> __m256 {
+    let (one, two) = (_mm256_set1_ps(1.0), _mm256_set1_ps(2.0));
+    let tpre = _mm256_set1_ps(lp.theta_pre);
+    let abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fff_ffff));
+    let above = _mm256_cmp_ps::<_CMP_GT_OQ>(o, tpre);
+    let r = _mm256_blendv_ps(rb, ra, above);
+    let x = _mm256_sub_ps(_mm256_mul_ps(two, c), one);
+    let y = _mm256_sub_ps(one, _mm256_mul_ps(x, x));
+    let phi = _mm256_mul_ps(y, y);
+    let d = _mm256_and_ps(_mm256_sub_ps(o, tpre), abs_mask);
+    let rate = _mm256_set1_ps(lp.rate);
+    let dc = _mm256_mul_ps(
+        _mm256_mul_ps(_mm256_mul_ps(_mm256_mul_ps(rate, phi), pa), d),
+        r,
+    );
+    _mm256_min_ps(
+        one,
+        _mm256_max_ps(_mm256_setzero_ps(), _mm256_add_ps(c, dc)),
+    )
 }
 
 /// 8 column indices from `p`, widened to 32 bits (`vpmovzxwd` for `u16`).
