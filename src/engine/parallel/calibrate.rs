@@ -12,7 +12,8 @@
 //! A micro-benchmark of the input kernel alone was tried first and found
 //! the two tied on a Zen 4 core where whole darwin3 cycles are 30 %
 //! faster with AVX-512. The result is kept per network shape for the
-//! process, so a sweep's instances measure once.
+//! process, so a sweep's instances measure once. Networks above
+//! [`MAX_LINKS`] links are not measured (memory).
 
 use super::{Engine, EngineError, Kernel, ParallelEngine, ParallelOptions};
 use crate::network::Network;
@@ -23,6 +24,11 @@ use std::time::Instant;
 const REPEATS: usize = 3;
 /// Cycles in a block.
 const BLOCK: u64 = 2;
+/// Networks with more links than this take the widest kernel unmeasured:
+/// the scratch engine would hold a second copy of every weight while the
+/// real engine is built (on sheet1024, 45 million links, some 700 MB more
+/// at the peak than `nsp inspect` estimates).
+const MAX_LINKS: usize = 1 << 24;
 /// How much faster than the widest kernel another must be to be taken:
 /// below this the measurement cannot tell them apart.
 const MARGIN: f64 = 0.05;
@@ -33,7 +39,8 @@ pub struct Calibration {
     /// The kernel [`Kernel::Auto`] resolves to for this network.
     pub chosen: Kernel,
     /// Per kernel timed (widest first) its fastest block in seconds a
-    /// cycle; empty where there was nothing to choose between.
+    /// cycle; empty where there was nothing to choose between or the
+    /// network was too large to measure on a scratch copy.
     pub s_per_cycle: Vec<(Kernel, f64)>,
 }
 
@@ -63,7 +70,7 @@ pub fn choose(times: &[(Kernel, f64)]) -> Kernel {
 /// The kernel an engine with `opts.kernel == Auto` runs `net` with.
 pub(super) fn calibrate(net: &Network, opts: &ParallelOptions) -> Result<Calibration, EngineError> {
     let widest = Kernel::Auto.resolve();
-    if widest != Kernel::Avx512 || !Kernel::Avx2.available() {
+    if widest != Kernel::Avx512 || !Kernel::Avx2.available() || net.synapses() > MAX_LINKS {
         return Ok(Calibration {
             chosen: widest,
             s_per_cycle: Vec::new(),
