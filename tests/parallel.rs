@@ -848,17 +848,7 @@ fn a_reset_to_the_first_weights_reaches_learning_classes() {
         let mut p = ParallelEngine::try_new(net.clone(), opts).unwrap();
         let first = reference.state().unwrap();
         for round in 0..2u64 {
-            for t in 0..24 {
-                for (a, area) in net.areas.iter().enumerate() {
-                    if area.kind == AreaKind::Input {
-                        let v = input_pattern(area.nodes(), a, t + 100 * round);
-                        reference.set_output(a, &v).unwrap();
-                        p.set_output(a, &v).unwrap();
-                    }
-                }
-                reference.step(t).unwrap();
-                p.step(t).unwrap();
-            }
+            step_both(&net, &mut reference, &mut p, 100 * round, 100 * round + 24);
             let learnt = reference.state().unwrap();
             assert!(
                 learning

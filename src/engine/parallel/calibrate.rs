@@ -11,8 +11,8 @@
 //! whole cycle, input, node update and learning, in this network's mix).
 //! A micro-benchmark of the input kernel alone was tried first and found
 //! the two tied on a Zen 4 core where whole darwin3 cycles are 30 %
-//! faster with AVX-512. The result is kept per network shape for the
-//! process, so a sweep's instances measure once. Networks above
+//! faster with AVX-512. The result is kept per network shape and options
+//! for the process, so a sweep's instances measure once. Networks above
 //! [`MAX_LINKS`] links are not measured (memory).
 
 use super::{Engine, EngineError, Kernel, ParallelEngine, ParallelOptions};
@@ -44,8 +44,9 @@ pub struct Calibration {
     pub s_per_cycle: Vec<(Kernel, f64)>,
 }
 
-/// Networks measured in this process: (areas, classes, nodes, links).
-type Shape = (usize, usize, usize, usize);
+/// Networks measured in this process: (areas, classes, nodes, links) and
+/// the engine's options (the layout changes what is timed).
+type Shape = (usize, usize, usize, usize, ParallelOptions);
 static MEASURED: Mutex<Vec<(Shape, Calibration)>> = Mutex::new(Vec::new());
 
 /// The kernel to take given each candidate's time (widest first): the
@@ -81,6 +82,7 @@ pub(super) fn calibrate(net: &Network, opts: &ParallelOptions) -> Result<Calibra
         net.classes.len(),
         net.nodes(),
         net.synapses(),
+        *opts,
     );
     let known =
         |m: &Vec<(Shape, Calibration)>| m.iter().find(|(s, _)| *s == shape).map(|(_, c)| c.clone());

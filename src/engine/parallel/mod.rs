@@ -747,10 +747,11 @@ fn sliced_copies(
 impl ParallelEngine {
     /// Makes the sliced copies match the network again: dropped (its
     /// weights written back) where a class may no longer have one, built
-    /// where it may
-    /// and has none, and built again for the classes in `changed` (their
-    /// weights were set). Others are kept: the homeostatic controller
-    /// sets parameters every few cycles, and that touches no link.
+    /// where it may and has none, built again for the classes in `changed`
+    /// (their weights were set) and for a class that now learns but whose
+    /// copy held one shared weight. Others are kept: the homeostatic
+    /// controller sets parameters every few cycles, and that touches no
+    /// link.
     fn refresh_sliced(&mut self, changed: &[bool]) {
         for (k, &changed_k) in changed.iter().enumerate() {
             let want = wants_sliced(
@@ -810,7 +811,8 @@ pub fn copy_bytes(net: &Network, opts: &ParallelOptions) -> usize {
             };
             let finite = all_finite(&c.csr.weights);
             let sliced = if wants_sliced(net, opts, kernel, k, finite, gatherable(c)) {
-                sliced::copy_bytes(&c.csr, opts.narrow_slices, c.learn.is_some())
+                sliced::Layout::of(&c.csr, opts.narrow_slices, c.learn.is_some())
+                    .map_or(0, |l| l.bytes())
             } else {
                 0
             };
@@ -851,14 +853,13 @@ pub fn link_bytes_with(net: &Network, k: usize, opts: &ParallelOptions) -> LinkB
     let c = &net.classes[k];
     let kernel = opts.kernel.resolve();
     let finite = all_finite(&c.csr.weights);
-    if wants_sliced(net, opts, kernel, k, finite, gatherable(c))
-        && sliced::slice_starts(&c.csr).is_some()
-    {
-        let narrow = opts.narrow_slices && sliced::narrow_slices(&c.csr);
-        let uniform = c.learn.is_none() && sliced::uniform_weight(&c.csr.weights).is_some();
+    let layout = wants_sliced(net, opts, kernel, k, finite, gatherable(c))
+        .then(|| sliced::Layout::of(&c.csr, opts.narrow_slices, c.learn.is_some()))
+        .flatten();
+    if let Some(l) = layout {
         return LinkBytes {
-            column: if narrow { 2 } else { 4 },
-            weight: if uniform { 0 } else { 4 },
+            column: l.column_bytes(),
+            weight: l.weight_bytes(),
         };
     }
     let narrow = opts.narrow_columns && narrow_columns(net, k);

@@ -285,6 +285,7 @@ impl ParallelEngine {
                 }
             };
         }
+        #[cfg(not(target_arch = "x86_64"))]
         let _ = (k, l, pre, post);
         (r0, false)
     }

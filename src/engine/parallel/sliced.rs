@@ -4,10 +4,10 @@
 //!
 //! Why: the CSR kernels put 16 rows in the lanes and gather each lane's
 //! column and weight from its own row: three gathers per 16 links, which
-//! on every machine measured cost more than the arithmetic (docs/
-//! benchmarks.md, "Issue 18 on a Zen 4 guest: sliced links"). Laid out by slice, the columns and
-//! weights of 16 rows' `j`-th links are one contiguous load each, and only
-//! `t_j` is gathered. Each row is still summed from `+0.0` in CSR order,
+//! on every machine measured cost more than the arithmetic
+//! (docs/benchmarks.md, "Issue 18 on a Zen 4 guest: sliced links"). Laid
+//! out by slice, the columns and weights of 16 rows' `j`-th links are one
+//! contiguous load each, and only `t_j` is gathered. Each row is still summed from `+0.0` in CSR order,
 //! one row per lane, so the sums are the reference's bit for bit.
 //!
 //! Classes with finite weights into an area that does not sleep get a
@@ -15,9 +15,10 @@
 //! weights or links are set from outside, and the engine builds it again
 //! then ([`super::ParallelEngine`]'s `set_state` for classes whose weights
 //! changed, `set_class_links`; `set_parameters` where a class starts
-//! learning and its copy held one shared weight). Where it learns, learning writes the copy (lane for
-//! lane the arithmetic of the CSR kernels) and the copy holds the current
-//! weights of the rows in whole slices; the network's CSR weights of those
+//! learning and its copy held one shared weight). Where it learns,
+//! learning writes the copy (lane for lane the arithmetic of the CSR
+//! kernels) and the copy holds the current weights of the rows in whole
+//! slices; the network's CSR weights of those
 //! rows lag until the engine writes them back ([`Sliced::store_into`])
 //! before anything reads or replaces them. The rows after the last whole
 //! slice have no copy: they are summed and learnt in CSR, as before.
@@ -79,20 +80,75 @@ pub(super) struct SliceView<C> {
     pub(super) kept: *mut f32,
 }
 
-impl Sliced {
-    /// The copy of `class` (16-bit columns if `narrow` and the source
-    /// allows), or `None` where padding would exceed [`MAX_PADDING`] or the
-    /// class has no full slice. Where the class does not `learn`, no cycle
-    /// writes its weights, so one shared weight may stand for all; where it
-    /// does, the copy gets its [`Sliced::kept`] scratch.
-    pub(super) fn of(csr: &Csr, narrow: bool, learns: bool) -> Option<Sliced> {
-        let start = slice_starts(csr)?;
-        let total = *start.last()?;
-        let uniform = if !learns {
-            uniform_weight(&csr.weights)
+/// How a class' sliced copy is laid out: decided once here for building
+/// it ([`Sliced::of`]), for counting its bytes without building it and for
+/// the traffic model (`link_bytes_with`).
+pub(super) struct Layout {
+    /// What [`Sliced::start`] holds.
+    start: Vec<usize>,
+    /// 16-bit columns: asked for, and the source has at most 65536 nodes.
+    narrow: bool,
+    /// The one weight of a class that does not learn and whose weights all
+    /// have the same bits (a cycle never writes them, so one value may
+    /// stand for all).
+    uniform: Option<f32>,
+    /// The class learns: the copy gets its [`Sliced::kept`] scratch.
+    learns: bool,
+}
+
+impl Layout {
+    /// The layout of `csr`'s copy (16-bit columns if `narrow` and the
+    /// source allows), or `None` where padding would exceed
+    /// [`MAX_PADDING`] or the class has no full slice.
+    pub(super) fn of(csr: &Csr, narrow: bool, learns: bool) -> Option<Layout> {
+        Some(Layout {
+            start: slice_starts(csr)?,
+            narrow: narrow && csr.cols <= 1 << 16,
+            uniform: if learns {
+                None
+            } else {
+                uniform_weight(&csr.weights)
+            },
+            learns,
+        })
+    }
+
+    /// Bytes of one column index.
+    pub(super) fn column_bytes(&self) -> usize {
+        if self.narrow {
+            2
         } else {
-            None
-        };
+            4
+        }
+    }
+
+    /// Bytes of one entry's weight (0: one shared weight).
+    pub(super) fn weight_bytes(&self) -> usize {
+        if self.uniform.is_some() {
+            0
+        } else {
+            4
+        }
+    }
+
+    /// Bytes the copy holds.
+    pub(super) fn bytes(&self) -> usize {
+        let total = self.start[self.start.len() - 1];
+        let kept = if self.learns { 4 } else { 0 };
+        8 * self.start.len() + total * (self.column_bytes() + self.weight_bytes() + kept)
+    }
+}
+
+impl Sliced {
+    /// The copy of `csr`: see [`Layout::of`].
+    pub(super) fn of(csr: &Csr, narrow: bool, learns: bool) -> Option<Sliced> {
+        let Layout {
+            start,
+            narrow,
+            uniform,
+            learns,
+        } = Layout::of(csr, narrow, learns)?;
+        let total = *start.last()?;
         let mut cols = vec![0u32; total];
         let mut weights = vec![0.0f32; if uniform.is_some() { 0 } else { total }];
         for (i, a, b, first) in slice_rows(&start, &csr.row_ptr) {
@@ -105,7 +161,7 @@ impl Sliced {
                 }
             }
         }
-        let cols = if narrow && narrow_slices(csr) {
+        let cols = if narrow {
             SlicedCols::Narrow(cols.iter().map(|&j| j as u16).collect())
         } else {
             SlicedCols::Wide(cols)
@@ -194,36 +250,17 @@ fn slice_rows<'a>(
 }
 
 /// The one weight every link of a class has (the same bits), if any.
-pub(super) fn uniform_weight(w: &[f32]) -> Option<f32> {
+fn uniform_weight(w: &[f32]) -> Option<f32> {
     let first = *w.first()?;
     w.iter()
         .all(|x| x.to_bits() == first.to_bits())
         .then_some(first)
 }
 
-/// Whether a sliced copy of `class` may keep 16-bit columns: its source
-/// area has at most 65536 nodes.
-pub(super) fn narrow_slices(csr: &Csr) -> bool {
-    csr.cols <= 1 << 16
-}
-
-/// Bytes a sliced copy of `class` holds, computed without building it
-/// (0 where it would not be built).
-pub(super) fn copy_bytes(csr: &Csr, narrow: bool, learns: bool) -> usize {
-    let Some(start) = slice_starts(csr) else {
-        return 0;
-    };
-    let total = start[start.len() - 1];
-    let col = if narrow && narrow_slices(csr) { 2 } else { 4 };
-    let uniform = !learns && uniform_weight(&csr.weights).is_some();
-    let kept = if learns { 4 } else { 0 };
-    8 * start.len() + total * (col + kept + if uniform { 0 } else { 4 })
-}
-
-/// Per slice of `class` the index of its first entry, and the total last
+/// Per slice of `csr` the index of its first entry, and the total last
 /// (what [`Sliced::start`] holds); `None` where the class would not get a
 /// copy (no full slice, or more padding than [`MAX_PADDING`] allows).
-pub(super) fn slice_starts(csr: &Csr) -> Option<Vec<usize>> {
+fn slice_starts(csr: &Csr) -> Option<Vec<usize>> {
     let slices = csr.rows / SLICE;
     if slices == 0 {
         return None;
@@ -256,4 +293,52 @@ pub(super) fn sliceable(
         && finite
         && gatherable
         && net.areas[c.to].stable_difference.is_none()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Arc;
+
+    /// 16 rows of one link each, to the last of `cols` sources.
+    fn to_last_source(cols: usize) -> Csr {
+        Csr {
+            rows: SLICE,
+            cols,
+            row_ptr: Arc::from((0..=SLICE as u32).collect::<Vec<_>>()),
+            col_idx: Arc::from(vec![cols as u32 - 1; SLICE]),
+            weights: (0..SLICE).map(|i| i as f32).collect(),
+        }
+    }
+
+    #[test]
+    fn columns_are_16_bit_only_where_every_source_fits() {
+        for (cols, narrow) in [(1 << 16, true), ((1 << 16) + 1, false)] {
+            let csr = to_last_source(cols);
+            let l = Layout::of(&csr, true, false).unwrap();
+            assert_eq!(l.column_bytes(), if narrow { 2 } else { 4 }, "{cols}");
+            let sl = Sliced::of(&csr, true, false).unwrap();
+            let last = match &sl.cols {
+                SlicedCols::Narrow(c) => c[0] as usize,
+                SlicedCols::Wide(c) => c[0] as usize,
+            };
+            assert_eq!(last, cols - 1, "{cols} sources keep their last column");
+        }
+        // Asked for 32 bits, 32 bits.
+        let l = Layout::of(&to_last_source(100), false, false).unwrap();
+        assert_eq!(l.column_bytes(), 4);
+    }
+
+    #[test]
+    fn one_shared_weight_only_for_a_class_that_does_not_learn() {
+        let mut csr = to_last_source(100);
+        assert_eq!(Layout::of(&csr, true, false).unwrap().weight_bytes(), 4);
+        csr.weights.fill(0.3);
+        assert_eq!(Layout::of(&csr, true, false).unwrap().weight_bytes(), 0);
+        assert_eq!(Layout::of(&csr, true, true).unwrap().weight_bytes(), 4);
+        // -0.0 and +0.0 are two values.
+        csr.weights.fill(0.0);
+        csr.weights[3] = -0.0;
+        assert_eq!(Layout::of(&csr, true, false).unwrap().weight_bytes(), 4);
+    }
 }

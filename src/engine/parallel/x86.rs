@@ -258,10 +258,13 @@ pub(super) unsafe fn sums_avx2<C: Col>(
 /// first row not done. `r0` must start a slice. Equals
 /// [`super::scalar::row_sums`] bit for bit.
 ///
+/// Where `v.kept` is not null the gathered `t_j` are stored there too,
+/// entry for entry, for learning to read back.
+///
 /// # Safety
 /// AVX-512F must be present; `v` must view the sliced copy (columns `C`)
-/// of the class with row pointers `rp`, `t` its presynaptic buffer, `acc`
-/// `r1 - r0` floats.
+/// of the class with row pointers `rp` (`v.kept` null or the copy's
+/// scratch), `t` its presynaptic buffer, `acc` `r1 - r0` floats.
 #[target_feature(enable = "avx512f")]
 pub(super) unsafe fn sums_sliced_avx512<C: Col, const UNIFORM: bool>(
     rp: *const u32,
@@ -382,12 +385,9 @@ pub(super) fn row_factors(lp: &LearnParams, post: f32) -> (f32, f32, f32) {
 /// Learning of rows `r0..r0 + post.len()`, 16 links at a time straight
 /// through the rows' links (a block may span several rows: its lanes
 /// take their row's factors), so stores never hold up the next loads.
-/// Per link, lane for lane what [`crate::equations::learn_link`] does
-/// (the scalar twin is [`super::scalar::learn_rows`]):
-/// `R = o > theta_pre ? rule(above) : rule(below)`, `x = 2c - 1`,
-/// `phi2 = (1 - x x)^2`, `dc = rate phi2 |post - theta_post|
-/// |o - theta_pre| R` (left to right), `c' = min(1, max(0, c + dc))`
-/// (NaN stays NaN, as with `clamp`). Returns whether a NaN was written.
+/// Per link [`learn_lanes_avx512`], lane for lane what
+/// [`crate::equations::learn_link`] does (the scalar twin is
+/// [`super::scalar::learn_rows`]). Returns whether a NaN was written.
 ///
 /// # Safety
 /// AVX-512F must be present; the class must be consistent and
@@ -526,9 +526,10 @@ pub(super) unsafe fn learn_avx2<C: Col>(
 /// Learning of the full slices of rows `r0..r0 + post.len()` in the
 /// class' sliced copy ([`super::sliced`]): one row per lane, link `j` of
 /// 16 rows one contiguous load of columns and weights, one gather of the
-/// presynaptic outputs and one masked store; per link what
-/// [`learn_avx512`] does, lane for lane (lanes past their row's end are
-/// masked off). Returns the first row not done and whether a NaN was
+/// presynaptic outputs (or, where `v.kept` is not null, one load of the
+/// values the input kernel kept) and one masked store; per link
+/// [`learn_lanes_avx512`], as [`learn_avx512`] (lanes past their row's
+/// end are masked off). Returns the first row not done and whether a NaN was
 /// written. `r0` must start a slice.
 ///
 /// # Safety
