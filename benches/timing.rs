@@ -104,12 +104,12 @@ fn profile_parts() {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(300);
-    let kernel = match std::env::var("NSP_KERNEL").as_deref() {
-        Ok("scalar") => Kernel::Scalar,
-        Ok("avx2") => Kernel::Avx2,
-        Ok("avx512") => Kernel::Avx512,
-        _ => Kernel::Auto,
-    };
+    let named = std::env::var("NSP_KERNEL").unwrap_or_default();
+    let kernel = [Kernel::Scalar]
+        .into_iter()
+        .chain(Kernel::VECTOR)
+        .find(|k| k.name() == named)
+        .unwrap_or(Kernel::Auto);
     let mut opts = ParallelOptions {
         kernel,
         ..ParallelOptions::default()

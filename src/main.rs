@@ -181,8 +181,11 @@ struct BenchArgs {
     /// sweep batch runs them (one row per model, instance-cycles/s).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=100_000))]
     batch: Option<u64>,
-    /// The cpu engine's link kernels (auto: the widest this CPU has); a
-    /// kernel this CPU lacks is refused. No choice changes a result.
+    /// The cpu engine's link kernels (auto: the fastest of the vector
+    /// kernels this CPU has, measured on the model; `-loads`: the sliced
+    /// copies' presynaptic values by scalar loads instead of the gather
+    /// instruction); a kernel this CPU lacks is refused. No choice changes
+    /// a result.
     #[arg(long, value_enum, default_value = "auto")]
     kernel: KernelArg,
     /// The cpu engine's links: `sliced` (the default) gives classes a
@@ -202,7 +205,9 @@ enum KernelArg {
     Auto,
     Scalar,
     Avx2,
+    Avx2Loads,
     Avx512,
+    Avx512Loads,
 }
 
 /// `nsp bench --layout`.

@@ -293,6 +293,42 @@ fn profile_splits_the_cycles_and_changes_no_result() {
 }
 
 #[test]
+fn the_profile_names_the_loads_kernels() {
+    // Each sliced class' kernel name says how its `t_j` are fetched.
+    let model = Model::load(None).unwrap();
+    let net = nsp::growth::grow(&model).unwrap();
+    for kernel in Kernel::VECTOR {
+        if !kernel.available() {
+            continue;
+        }
+        let opts = ParallelOptions {
+            kernel,
+            ..ParallelOptions::default()
+        };
+        let mut e = ParallelEngine::try_new(net.clone(), opts).unwrap();
+        e.set_profiling(true);
+        e.run(0, 4).unwrap();
+        let p = e.profile().unwrap();
+        let sliced: Vec<&str> = p
+            .classes
+            .iter()
+            .map(|c| c.kernel.as_str())
+            .filter(|k| k.starts_with("sliced"))
+            .collect();
+        assert!(!sliced.is_empty(), "{kernel:?}");
+        let width = if kernel.isa() == Kernel::Avx512 {
+            "sliced512"
+        } else {
+            "sliced256"
+        };
+        for k in sliced {
+            assert!(k.starts_with(width), "{kernel:?}: {k}");
+            assert_eq!(k.ends_with("/ld"), kernel.loads(), "{kernel:?}: {k}");
+        }
+    }
+}
+
+#[test]
 fn bench_profile_rows_carry_a_profile_in_json() {
     let out = assert_cmd::Command::cargo_bin("nsp")
         .unwrap()
@@ -440,7 +476,7 @@ fn the_cpu_engine_is_built_as_the_bench_options_say() {
         narrow.bytes,
         csr.bytes
     );
-    for kernel in [Kernel::Avx2, Kernel::Avx512] {
+    for kernel in Kernel::VECTOR {
         if kernel.available() {
             let r = row(ParallelOptions {
                 kernel,

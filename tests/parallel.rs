@@ -49,29 +49,39 @@ fn splits() -> Vec<ParallelOptions> {
             ..ParallelOptions::default()
         },
     ];
-    for kernel in [Kernel::Avx2, Kernel::Avx512] {
+    for kernel in Kernel::VECTOR {
         if !kernel.available() {
             continue;
         }
-        // The transposing kernel for every class, and for none; 16-bit
-        // columns (the default) and 32-bit ones.
-        for transpose_min_fan_in in [0, usize::MAX] {
-            for narrow_columns in [true, false] {
-                v.push(ParallelOptions {
-                    kernel,
-                    transpose_min_fan_in,
-                    narrow_columns,
-                    ..ParallelOptions::default()
-                });
+        // The `-loads` kernels differ only in the sliced copies' fetch of
+        // `t_j`: the CSR and transposing kernels are their instruction
+        // set's.
+        if kernel.loads() {
+            v.push(ParallelOptions {
+                kernel,
+                ..ParallelOptions::default()
+            });
+        } else {
+            // The transposing kernel for every class, and for none; 16-bit
+            // columns (the default) and 32-bit ones.
+            for transpose_min_fan_in in [0, usize::MAX] {
+                for narrow_columns in [true, false] {
+                    v.push(ParallelOptions {
+                        kernel,
+                        transpose_min_fan_in,
+                        narrow_columns,
+                        ..ParallelOptions::default()
+                    });
+                }
             }
+            // The CSR kernels for the classes that have a sliced copy too.
+            v.push(ParallelOptions {
+                kernel,
+                sliced: false,
+                ..ParallelOptions::default()
+            });
         }
-        // The CSR kernels for the classes that have a sliced copy too, and
-        // sliced copies with 32-bit columns.
-        v.push(ParallelOptions {
-            kernel,
-            sliced: false,
-            ..ParallelOptions::default()
-        });
+        // Sliced copies with 32-bit columns.
         v.push(ParallelOptions {
             kernel,
             narrow_slices: false,
@@ -969,10 +979,27 @@ fn the_kernel_choice_takes_the_widest_unless_another_is_clearly_faster() {
     let net = nsp::growth::grow(&Model::load(None).unwrap()).unwrap();
     let e = ParallelEngine::new(net);
     let name = e.device_name();
-    let both = Kernel::Avx512.available() && Kernel::Avx2.available();
-    assert_eq!(name.contains("measured: avx512"), both, "{name}");
-    let chosen = [Kernel::Scalar, Kernel::Avx2, Kernel::Avx512]
+    let vector = Kernel::VECTOR.iter().filter(|k| k.available()).count();
+    assert_eq!(name.contains("(measured: "), vector >= 2, "{name}");
+    // Every vector kernel this CPU has is timed, and no other.
+    let timed: Vec<&str> = name
+        .split_once("(measured: ")
+        .and_then(|(_, rest)| rest.split_once(" ms a cycle"))
+        .map(|(list, _)| {
+            list.split(", ")
+                .filter_map(|e| e.split(' ').next())
+                .collect()
+        })
+        .unwrap_or_default();
+    let expected: Vec<&str> = Kernel::VECTOR
+        .iter()
+        .filter(|k| k.available() && vector >= 2)
+        .map(|k| k.name())
+        .collect();
+    assert_eq!(timed, expected, "{name}");
+    let chosen = [Kernel::Scalar]
         .into_iter()
+        .chain(Kernel::VECTOR)
         .find(|k| name.contains(&format!(" {} kernel", k.name())))
         .expect("the kernel is named");
     assert!(chosen.available(), "{name}");

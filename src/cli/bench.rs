@@ -22,7 +22,9 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
         crate::KernelArg::Auto => Kernel::Auto,
         crate::KernelArg::Scalar => Kernel::Scalar,
         crate::KernelArg::Avx2 => Kernel::Avx2,
+        crate::KernelArg::Avx2Loads => Kernel::Avx2Loads,
         crate::KernelArg::Avx512 => Kernel::Avx512,
+        crate::KernelArg::Avx512Loads => Kernel::Avx512Loads,
     };
     if !kernel.available() {
         return Err(InputError(format!(

@@ -3,12 +3,15 @@
 //! feature flags.
 //!
 //! Why: a wider instruction set is not always faster (gathers, 512-bit
-//! units and their clocks differ from core to core), and every kernel
+//! units and their clocks differ from core to core: on Zen 4 the gather
+//! instruction is slower than 16 scalar loads), and every kernel
 //! computes the same bits, so the engine may take whichever is fastest
-//! here. AVX2 and AVX-512 read the same link layouts, so the choice is
-//! made on a scratch engine built once with the network: a few cycles
-//! with each kernel, alternating, the fastest block of each counting (the
-//! whole cycle, input, node update and learning, in this network's mix).
+//! here. The vector kernels ([`Kernel::VECTOR`]: AVX-512 and AVX2, each
+//! with the gather instruction or scalar loads) read the same link
+//! layouts, so the choice is made on a scratch engine built once with the
+//! network: a few cycles with each kernel, alternating, the fastest block
+//! of each counting (the whole cycle, input, node update and learning, in
+//! this network's mix).
 //! A micro-benchmark of the input kernel alone was tried first and found
 //! the two tied on a Zen 4 core where whole darwin3 cycles are 30 %
 //! faster with AVX-512. The result is kept per network shape and options
@@ -49,9 +52,9 @@ pub struct Calibration {
 type Shape = (usize, usize, usize, usize, ParallelOptions);
 static MEASURED: Mutex<Vec<(Shape, Calibration)>> = Mutex::new(Vec::new());
 
-/// The kernel to take given each candidate's time (widest first): the
-/// widest, unless another is faster by more than 5 % (`MARGIN`); then the
-/// fastest.
+/// The kernel to take given each candidate's time (widest first, as
+/// [`Kernel::VECTOR`]): the first, unless another is faster by more than
+/// 5 % (`MARGIN`); then the fastest.
 pub fn choose(times: &[(Kernel, f64)]) -> Kernel {
     let Some(&(widest, t0)) = times.first() else {
         return Kernel::Scalar;
@@ -71,7 +74,11 @@ pub fn choose(times: &[(Kernel, f64)]) -> Kernel {
 /// The kernel an engine with `opts.kernel == Auto` runs `net` with.
 pub(super) fn calibrate(net: &Network, opts: &ParallelOptions) -> Result<Calibration, EngineError> {
     let widest = Kernel::Auto.resolve();
-    if widest != Kernel::Avx512 || !Kernel::Avx2.available() || net.synapses() > MAX_LINKS {
+    let kernels: Vec<Kernel> = Kernel::VECTOR
+        .into_iter()
+        .filter(|k| k.available())
+        .collect();
+    if kernels.len() < 2 || net.synapses() > MAX_LINKS {
         return Ok(Calibration {
             chosen: widest,
             s_per_cycle: Vec::new(),
@@ -92,8 +99,7 @@ pub(super) fn calibrate(net: &Network, opts: &ParallelOptions) -> Result<Calibra
     let mut scratch = ParallelEngine::build(net.clone(), *opts, widest)?;
     // Untimed: the first cycles fault the state's pages in.
     scratch.run(0, BLOCK)?;
-    let kernels = [Kernel::Avx512, Kernel::Avx2];
-    let mut best = [f64::INFINITY; 2];
+    let mut best = vec![f64::INFINITY; kernels.len()];
     let mut t = BLOCK;
     for _ in 0..REPEATS {
         for (b, &k) in best.iter_mut().zip(&kernels) {

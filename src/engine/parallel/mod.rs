@@ -145,14 +145,30 @@ pub enum Kernel {
     /// x86-64 AVX2 (with FMA) gathers, 8 rows (input) or 8 links
     /// (learning) at once.
     Avx2,
+    /// [`Kernel::Avx2`], the sliced copies' `t_j` fetched by one scalar
+    /// load each instead of the gather instruction.
+    Avx2Loads,
     /// x86-64 AVX-512F gathers, 16 at once.
     Avx512,
+    /// [`Kernel::Avx512`], the sliced copies' `t_j` fetched by one scalar
+    /// load each instead of the gather instruction: faster where the
+    /// gather is microcoded (Zen 4: about a fifth off edelman's cycle).
+    Avx512Loads,
 }
 
 impl Kernel {
+    /// The vector kernels, widest first (the calibration's candidates, in
+    /// the order it prefers them).
+    pub const VECTOR: [Kernel; 4] = [
+        Kernel::Avx512,
+        Kernel::Avx512Loads,
+        Kernel::Avx2,
+        Kernel::Avx2Loads,
+    ];
+
     /// Whether this CPU can run the kernel.
     pub fn available(self) -> bool {
-        match self {
+        match self.isa() {
             Kernel::Auto | Kernel::Scalar => true,
             #[cfg(target_arch = "x86_64")]
             // The node kernel's exponential fuses its multiply-adds.
@@ -161,14 +177,13 @@ impl Kernel {
             }
             #[cfg(target_arch = "x86_64")]
             Kernel::Avx512 => std::is_x86_feature_detected!("avx512f"),
-            #[cfg(not(target_arch = "x86_64"))]
             _ => false,
         }
     }
 
     /// `Auto` resolved by the feature flags alone: the widest this CPU
-    /// has. (AVX2 and AVX-512 read the same link layouts; which of them an
-    /// engine runs it measures: [`Calibration`].)
+    /// has. (The vector kernels read the same link layouts; which of them
+    /// an engine runs it measures: [`Calibration`].)
     pub fn resolve(self) -> Kernel {
         match self {
             Kernel::Auto if Kernel::Avx512.available() => Kernel::Avx512,
@@ -178,12 +193,30 @@ impl Kernel {
         }
     }
 
+    /// The instruction set: the kernel with the gather instruction
+    /// (`Avx512Loads` -> `Avx512`); every loop but the sliced copies'
+    /// fetch of `t_j` runs this one.
+    pub fn isa(self) -> Kernel {
+        match self {
+            Kernel::Avx2Loads => Kernel::Avx2,
+            Kernel::Avx512Loads => Kernel::Avx512,
+            k => k,
+        }
+    }
+
+    /// Whether the sliced copies' `t_j` are fetched by scalar loads.
+    pub fn loads(self) -> bool {
+        matches!(self, Kernel::Avx2Loads | Kernel::Avx512Loads)
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             Kernel::Auto => "auto",
             Kernel::Scalar => "scalar",
             Kernel::Avx2 => "avx2",
+            Kernel::Avx2Loads => "avx2-loads",
             Kernel::Avx512 => "avx512",
+            Kernel::Avx512Loads => "avx512-loads",
         }
     }
 }
@@ -717,7 +750,7 @@ fn wants_sliced(
 ) -> bool {
     let aligned = opts.chunk_rows.is_multiple_of(SLICE);
     opts.sliced
-        && matches!(kernel, Kernel::Avx512 | Kernel::Avx2)
+        && matches!(kernel.isa(), Kernel::Avx512 | Kernel::Avx2)
         && sliced::sliceable(net, k, finite, gatherable, aligned)
 }
 

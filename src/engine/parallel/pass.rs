@@ -97,6 +97,42 @@ impl ParallelEngine {
     }
 }
 
+/// [`ParallelEngine::sums_sliced`] for one instruction set `K` and way of
+/// fetching `t_j`: the kernel monomorphised for the copy's column type
+/// and for own or one shared weight.
+///
+/// # Safety
+/// As for [`ParallelEngine::sums_sliced`]; `w` and `kept` are the copy's
+/// weights and read-back scratch.
+#[cfg(target_arch = "x86_64")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn sums_by_layout<K: x86::SlicedSums, const LOADS: bool>(
+    sl: &Sliced,
+    w: *mut f32,
+    kept: *mut f32,
+    rp: *const u32,
+    tj: *const f32,
+    r0: usize,
+    r1: usize,
+    acc: *mut f32,
+    scale: f32,
+) -> usize {
+    match (&sl.cols, sl.uniform.is_some()) {
+        (SlicedCols::Wide(_), false) => {
+            K::sums::<u32, false, LOADS>(rp, sl.view(w, kept), tj, r0, r1, acc, scale)
+        }
+        (SlicedCols::Wide(_), true) => {
+            K::sums::<u32, true, LOADS>(rp, sl.view(w, kept), tj, r0, r1, acc, scale)
+        }
+        (SlicedCols::Narrow(_), false) => {
+            K::sums::<u16, false, LOADS>(rp, sl.view(w, kept), tj, r0, r1, acc, scale)
+        }
+        (SlicedCols::Narrow(_), true) => {
+            K::sums::<u16, true, LOADS>(rp, sl.view(w, kept), tj, r0, r1, acc, scale)
+        }
+    }
+}
+
 impl ParallelEngine {
     /// Adds class `k`'s `w_k S_k,i` for rows `r0..r1` into `acc` (row `r0`
     /// first), its columns `cols` (the network's or the engine's 16-bit
@@ -128,7 +164,7 @@ impl ParallelEngine {
         #[cfg_attr(not(target_arch = "x86_64"), allow(unused_mut))]
         let mut sliced = false;
         #[cfg(target_arch = "x86_64")]
-        if let (Some(sl), Kernel::Avx512 | Kernel::Avx2) = (&self.sliced[k], self.kernel) {
+        if let (Some(sl), Kernel::Avx512 | Kernel::Avx2) = (&self.sliced[k], self.kernel.isa()) {
             // The slices begin on a slice boundary: the rows before it
             // first, in the scalar loop (none for a learning class, whose
             // chunks begin on one: those rows' CSR weights may lag).
@@ -141,7 +177,7 @@ impl ParallelEngine {
         }
         if !sliced && self.finite[k] && self.gatherable[k] {
             let accp = acc.as_mut_ptr();
-            done = match self.kernel {
+            done = match self.kernel.isa() {
                 #[cfg(target_arch = "x86_64")]
                 Kernel::Avx512 | Kernel::Avx2 if self.transpose[k] => {
                     x86::sums_transposed(rp, cols, w, tj, r0, r1, accp, scale)
@@ -184,33 +220,17 @@ impl ParallelEngine {
         acc: *mut f32,
         scale: f32,
     ) -> usize {
-        use x86::{sums_sliced_avx2 as avx2, sums_sliced_avx512 as avx512};
-        let (sw, kept) = (self.sliced_w[k].0, self.sliced_kept[k].0);
-        let uniform = sl.uniform.is_some();
-        let narrow = matches!(sl.cols, SlicedCols::Narrow(_));
-        match (self.kernel == Kernel::Avx512, narrow, uniform) {
-            (true, false, false) => {
-                avx512::<u32, false>(rp, sl.view(sw, kept), tj, r0, r1, acc, scale)
+        use x86::{Avx2, Avx512};
+        let (w, kept) = (self.sliced_w[k].0, self.sliced_kept[k].0);
+        match (self.kernel.isa() == Kernel::Avx512, self.kernel.loads()) {
+            (true, false) => {
+                sums_by_layout::<Avx512, false>(sl, w, kept, rp, tj, r0, r1, acc, scale)
             }
-            (true, false, true) => {
-                avx512::<u32, true>(rp, sl.view(sw, kept), tj, r0, r1, acc, scale)
+            (true, true) => sums_by_layout::<Avx512, true>(sl, w, kept, rp, tj, r0, r1, acc, scale),
+            (false, false) => {
+                sums_by_layout::<Avx2, false>(sl, w, kept, rp, tj, r0, r1, acc, scale)
             }
-            (true, true, false) => {
-                avx512::<u16, false>(rp, sl.view(sw, kept), tj, r0, r1, acc, scale)
-            }
-            (true, true, true) => {
-                avx512::<u16, true>(rp, sl.view(sw, kept), tj, r0, r1, acc, scale)
-            }
-            (false, false, false) => {
-                avx2::<u32, false>(rp, sl.view(sw, kept), tj, r0, r1, acc, scale)
-            }
-            (false, false, true) => {
-                avx2::<u32, true>(rp, sl.view(sw, kept), tj, r0, r1, acc, scale)
-            }
-            (false, true, false) => {
-                avx2::<u16, false>(rp, sl.view(sw, kept), tj, r0, r1, acc, scale)
-            }
-            (false, true, true) => avx2::<u16, true>(rp, sl.view(sw, kept), tj, r0, r1, acc, scale),
+            (false, true) => sums_by_layout::<Avx2, true>(sl, w, kept, rp, tj, r0, r1, acc, scale),
         }
     }
 
@@ -239,7 +259,7 @@ impl ParallelEngine {
         }
         let csr = &self.net.classes[k].csr;
         let rp = csr.row_ptr.as_ptr();
-        nan | match self.kernel {
+        nan | match self.kernel.isa() {
             #[cfg(target_arch = "x86_64")]
             Kernel::Avx512 if self.gatherable[k] => {
                 x86::learn_avx512(l, rp, cols, w, pre, rest, done)
@@ -266,11 +286,11 @@ impl ParallelEngine {
         r0: usize,
     ) -> (usize, bool) {
         #[cfg(target_arch = "x86_64")]
-        if let (Some(sl), Kernel::Avx512 | Kernel::Avx2) = (&self.sliced[k], self.kernel) {
+        if let (Some(sl), Kernel::Avx512 | Kernel::Avx2) = (&self.sliced[k], self.kernel.isa()) {
             debug_assert!(r0.is_multiple_of(SLICE) && sl.uniform.is_none());
             let rp = self.net.classes[k].csr.row_ptr.as_ptr();
             let (sw, kept) = (self.sliced_w[k].0, self.sliced_kept[k].0);
-            return match (&sl.cols, self.kernel == Kernel::Avx512) {
+            return match (&sl.cols, self.kernel.isa() == Kernel::Avx512) {
                 (SlicedCols::Wide(_), true) => {
                     x86::learn_sliced_avx512::<u32>(l, rp, sl.view(sw, kept), pre, post, r0)
                 }

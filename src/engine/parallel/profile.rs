@@ -59,7 +59,7 @@ pub struct ClassProfile {
     /// sliced copy; `/16`: 16-bit columns, `/1w`: one weight for all),
     /// `transposed`, `avx512`, `avx2`, `scalar`, or `exact` (non-finite
     /// weights: the reference's branch).
-    pub kernel: &'static str,
+    pub kernel: String,
     pub input_s: f64,
     pub learn_s: f64,
 }
@@ -185,33 +185,33 @@ impl ParallelEngine {
         })
     }
 
-    /// The name of the input kernel class `k` takes now.
-    pub(super) fn input_kernel(&self, k: usize) -> &'static str {
+    /// The name of the input kernel class `k` takes now: for a sliced
+    /// copy `sliced512` or `sliced256`, then `/16` for 16-bit columns,
+    /// `/1w` for one shared weight and `/ld` for `t_j` by scalar loads.
+    pub(super) fn input_kernel(&self, k: usize) -> String {
         if !self.finite[k] {
-            return "exact";
+            return "exact".into();
         }
         if !self.gatherable[k] {
-            return "scalar";
+            return "scalar".into();
         }
         if let Some(sl) = &self.sliced[k] {
-            // The vector width, then 16-bit columns and one shared weight.
-            let wide = sl.column_bytes() == 4;
-            return match (self.kernel == Kernel::Avx512, wide, sl.uniform.is_some()) {
-                (true, true, false) => "sliced512",
-                (true, true, true) => "sliced512/1w",
-                (true, false, false) => "sliced512/16",
-                (true, false, true) => "sliced512/16/1w",
-                (false, true, false) => "sliced256",
-                (false, true, true) => "sliced256/1w",
-                (false, false, false) => "sliced256/16",
-                (false, false, true) => "sliced256/16/1w",
+            let width = if self.kernel.isa() == Kernel::Avx512 {
+                "512"
+            } else {
+                "256"
             };
+            let narrow = if sl.column_bytes() == 4 { "" } else { "/16" };
+            let shared = if sl.uniform.is_some() { "/1w" } else { "" };
+            let loads = if self.kernel.loads() { "/ld" } else { "" };
+            return format!("sliced{width}{narrow}{shared}{loads}");
         }
-        match self.kernel {
+        match self.kernel.isa() {
             Kernel::Avx512 | Kernel::Avx2 if self.transpose[k] => "transposed",
             Kernel::Avx512 => "avx512",
             Kernel::Avx2 => "avx2",
             _ => "scalar",
         }
+        .into()
     }
 }

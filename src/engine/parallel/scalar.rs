@@ -136,7 +136,7 @@ pub(super) unsafe fn update_nodes(
 ) {
     let mut i = r0;
     #[cfg(target_arch = "x86_64")]
-    match kernel {
+    match kernel.isa() {
         Kernel::Avx512 => i = update_blocks_avx512(net, a, p, r0, r1, t),
         Kernel::Avx2 => i = update_blocks_avx2(net, a, p, r0, r1, t),
         _ => {}

@@ -259,14 +259,16 @@ pub(super) unsafe fn sums_avx2<C: Col>(
 /// [`super::scalar::row_sums`] bit for bit.
 ///
 /// Where `v.kept` is not null the gathered `t_j` are stored there too,
-/// entry for entry, for learning to read back.
+/// entry for entry, for learning to read back. With `LOADS` the `t_j` are
+/// fetched by 16 scalar loads ([`fetch16`]) instead of the gather
+/// instruction: the same values, sooner where the gather is microcoded.
 ///
 /// # Safety
 /// AVX-512F must be present; `v` must view the sliced copy (columns `C`)
 /// of the class with row pointers `rp` (`v.kept` null or the copy's
 /// scratch), `t` its presynaptic buffer, `acc` `r1 - r0` floats.
 #[target_feature(enable = "avx512f")]
-pub(super) unsafe fn sums_sliced_avx512<C: Col, const UNIFORM: bool>(
+pub(super) unsafe fn sums_sliced_avx512<C: Col, const UNIFORM: bool, const LOADS: bool>(
     rp: *const u32,
     v: SliceView<C>,
     t: *const f32,
@@ -291,13 +293,16 @@ pub(super) unsafe fn sums_sliced_avx512<C: Col, const UNIFORM: bool>(
         let mut s = _mm512_setzero_ps();
         for j in 0..steps {
             let ok = _mm512_cmpgt_epi32_mask(len, _mm512_set1_epi32(j as i32));
-            let c = load16(cp.add(j * SLICE));
             let wv = if UNIFORM {
                 uniform
             } else {
                 _mm512_maskz_loadu_ps(ok, wp.add(j * SLICE))
             };
-            let tv = _mm512_mask_i32gather_ps::<4>(_mm512_setzero_ps(), ok, c, t);
+            let tv = if LOADS {
+                fetch16(ok, cp.add(j * SLICE), t)
+            } else {
+                _mm512_mask_i32gather_ps::<4>(_mm512_setzero_ps(), ok, load16(cp.add(j * SLICE)), t)
+            };
             if keep {
                 _mm512_storeu_ps(v.kept.add(e0 + j * SLICE), tv);
             }
@@ -310,12 +315,13 @@ pub(super) unsafe fn sums_sliced_avx512<C: Col, const UNIFORM: bool>(
     i
 }
 
-/// [`sums_sliced_avx512`] with AVX2: each slice as two halves of 8 lanes.
+/// [`sums_sliced_avx512`] with AVX2: each slice as two halves of 8 lanes
+/// (with `LOADS`, [`fetch8`]).
 ///
 /// # Safety
 /// As for [`sums_sliced_avx512`], with AVX2.
 #[target_feature(enable = "avx2")]
-pub(super) unsafe fn sums_sliced_avx2<C: Col, const UNIFORM: bool>(
+pub(super) unsafe fn sums_sliced_avx2<C: Col, const UNIFORM: bool, const LOADS: bool>(
     rp: *const u32,
     v: SliceView<C>,
     t: *const f32,
@@ -343,13 +349,17 @@ pub(super) unsafe fn sums_sliced_avx2<C: Col, const UNIFORM: bool>(
             let mut s = zero;
             for j in 0..steps {
                 let ok = _mm256_cmpgt_epi32(len, _mm256_set1_epi32(j as i32));
-                let c = load8(cp.add(j * SLICE));
                 let wv = if UNIFORM {
                     uniform
                 } else {
                     _mm256_maskload_ps(wp.add(j * SLICE), ok)
                 };
-                let tv = _mm256_mask_i32gather_ps::<4>(zero, t, c, _mm256_castsi256_ps(ok));
+                let tv = if LOADS {
+                    fetch8(ok, cp.add(j * SLICE), t)
+                } else {
+                    let c = load8(cp.add(j * SLICE));
+                    _mm256_mask_i32gather_ps::<4>(zero, t, c, _mm256_castsi256_ps(ok))
+                };
                 if keep {
                     _mm256_storeu_ps(v.kept.add(e0 + 8 * half + j * SLICE), tv);
                 }
@@ -361,6 +371,96 @@ pub(super) unsafe fn sums_sliced_avx2<C: Col, const UNIFORM: bool>(
         i += SLICE;
     }
     i
+}
+
+/// The sliced input kernels of one instruction set, for
+/// [`super::pass`]'s dispatch over column types, weights and fetches.
+pub(super) trait SlicedSums {
+    /// [`sums_sliced_avx512`] or [`sums_sliced_avx2`].
+    ///
+    /// # Safety
+    /// As for the kernel, whose instruction set must be present.
+    unsafe fn sums<C: Col, const UNIFORM: bool, const LOADS: bool>(
+        rp: *const u32,
+        v: SliceView<C>,
+        t: *const f32,
+        r0: usize,
+        r1: usize,
+        acc: *mut f32,
+        scale: f32,
+    ) -> usize;
+}
+
+/// AVX-512F.
+pub(super) struct Avx512;
+/// AVX2.
+pub(super) struct Avx2;
+
+impl SlicedSums for Avx512 {
+    unsafe fn sums<C: Col, const UNIFORM: bool, const LOADS: bool>(
+        rp: *const u32,
+        v: SliceView<C>,
+        t: *const f32,
+        r0: usize,
+        r1: usize,
+        acc: *mut f32,
+        scale: f32,
+    ) -> usize {
+        sums_sliced_avx512::<C, UNIFORM, LOADS>(rp, v, t, r0, r1, acc, scale)
+    }
+}
+
+impl SlicedSums for Avx2 {
+    unsafe fn sums<C: Col, const UNIFORM: bool, const LOADS: bool>(
+        rp: *const u32,
+        v: SliceView<C>,
+        t: *const f32,
+        r0: usize,
+        r1: usize,
+        acc: *mut f32,
+        scale: f32,
+    ) -> usize {
+        sums_sliced_avx2::<C, UNIFORM, LOADS>(rp, v, t, r0, r1, acc, scale)
+    }
+}
+
+/// `t[cp[r]]` for `r` in `0..N`, one scalar load each, into `out`. A
+/// `u16` column is taken four at a time from one 64-bit load (shifts
+/// instead of a load per index: the load ports are what this loop waits
+/// on). Every index must be in `t` (a copy's padding has column 0).
+#[inline(always)]
+unsafe fn fetch<C: Col, const N: usize>(cp: *const C, t: *const f32, out: &mut [f32; N]) {
+    if C::BYTES == 2 {
+        let words = cp as *const u64;
+        for q in 0..N / 4 {
+            let word = std::ptr::read_unaligned(words.add(q));
+            for r in 0..4 {
+                out[q * 4 + r] = *t.add(((word >> (16 * r)) & 0xffff) as usize);
+            }
+        }
+    } else {
+        for (r, o) in out.iter_mut().enumerate() {
+            *o = *t.add((*cp.add(r)).at());
+        }
+    }
+}
+
+/// The masked gather of `t_j` done by scalar loads: lanes not in `ok`
+/// are `+0.0`, as the gather leaves them (a padding lane reads `t[0]`,
+/// which may be infinite, and must not reach the sum).
+#[inline(always)]
+unsafe fn fetch16<C: Col>(ok: __mmask16, cp: *const C, t: *const f32) -> __m512 {
+    let mut buf = [0f32; 16];
+    fetch(cp, t, &mut buf);
+    _mm512_maskz_loadu_ps(ok, buf.as_ptr())
+}
+
+/// [`fetch16`] for 8 lanes with an AVX2 mask (all ones or zero per lane).
+#[inline(always)]
+unsafe fn fetch8<C: Col>(ok: __m256i, cp: *const C, t: *const f32) -> __m256 {
+    let mut buf = [0f32; 8];
+    fetch(cp, t, &mut buf);
+    _mm256_and_ps(_mm256_loadu_ps(buf.as_ptr()), _mm256_castsi256_ps(ok))
 }
 
 /// 16 column indices from `p`, widened to 32 bits (`vpmovzxwd` for `u16`).
