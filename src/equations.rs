@@ -261,16 +261,19 @@ pub fn update_node_block_with<const L: usize>(
     for k in 0..L {
         gate[k] = 1.0 / (1.0 + e[k]);
     }
-    // 3. Depression and the refractory counter.
+    // 3. Depression and the refractory counter. The parameters are read
+    // once: read under the condition, the vectoriser gathers them.
     let g_ref = p.refractory_gain();
+    let (growth, decay_d) = (p.depression_growth, p.depression_decay);
+    let (threshold_d, cycles) = (p.depression_threshold, p.refractory_cycles);
     let mut d = [0.0f32; L];
     let mut r = [0u32; L];
     let mut phi = [0.0f32; L];
     for k in 0..L {
-        let mut dk = p.depression_growth * b.activation[k] + p.depression_decay * b.depression[k];
+        let mut dk = growth * b.activation[k] + decay_d * b.depression[k];
         let mut rk = b.refractory[k];
-        if rk == 0 && dk > p.depression_threshold {
-            rk = p.refractory_cycles;
+        if rk == 0 && dk > threshold_d {
+            rk = cycles;
         }
         let refr = rk > 0;
         if refr {
@@ -279,19 +282,27 @@ pub fn update_node_block_with<const L: usize>(
         if refr && rk == 0 {
             dk = 0.0;
         }
-        phi[k] = if refr { g_ref } else { 1.0 };
+        // The select by bits: as a plain `if` the vectoriser loads the
+        // two constants by a gather.
+        let pick = (refr as u32).wrapping_neg();
+        phi[k] = f32::from_bits((g_ref.to_bits() & pick) | (1.0f32.to_bits() & !pick));
         d[k] = dk;
         r[k] = rk;
     }
     // 4. Activation, rectified: for x != -0.0, max(x, 0.0) is x if x > 0
     // and 0.0 otherwise (NaN included).
     let mut x = [0.0f32; L];
-    let mut neg_zero = false;
     for k in 0..L {
         x[k] = b.net_input[k] * gate[k] * phi[k] + p.decay * b.activation[k] + b.noise[k];
-        neg_zero |= x[k].to_bits() == 0x8000_0000;
     }
-    if neg_zero {
+    // A `-0.0` is a lane whose bits xor `0x8000_0000` are 0: a minimum
+    // over the lanes, which stays in vectors (an `any` the compiler takes
+    // apart into one test and branch per lane).
+    let mut least = u32::MAX;
+    for k in 0..L {
+        least = least.min(x[k].to_bits() ^ 0x8000_0000);
+    }
+    if least == 0 {
         return None;
     }
     let mut s = [0.0f32; L];
@@ -470,6 +481,64 @@ pub fn standard_normal(seed: u64, cycle: u64, area: u32, node: u32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A block of 64 nodes with varied stages (refractory ones, some at
+    /// the depression threshold).
+    fn node_block() -> NodeBlock<64> {
+        let f = |k: usize, m: f32| ((k * 37 % 64) as f32 / 64.0) * m;
+        NodeBlock {
+            net_input: std::array::from_fn(|k| f(k, 3.0)),
+            inhibition: std::array::from_fn(|k| f(k + 5, 2.0)),
+            noise: std::array::from_fn(|k| f(k + 9, 0.1) - 0.05),
+            activation: std::array::from_fn(|k| f(k + 3, 1.5)),
+            depression: std::array::from_fn(|k| f(k + 7, 1.0)),
+            average: std::array::from_fn(|k| f(k + 1, 1.0)),
+            refractory: std::array::from_fn(|k| (k % 4) as u32),
+        }
+    }
+
+    #[test]
+    fn the_node_block_is_update_node_lane_by_lane_and_declines_a_negative_zero() {
+        let p = NeuronParams {
+            decay: 0.5,
+            depression_threshold: 0.4,
+            refractory_cycles: 3,
+            ..NeuronParams::default()
+        };
+        let b = node_block();
+        let next = update_node_block(&p, &b).expect("no -0.0 in this block");
+        let mut refractory = 0;
+        for k in 0..64 {
+            let prev = NodePrev {
+                activation: b.activation[k],
+                depression: b.depression[k],
+                average: b.average[k],
+                refractory: b.refractory[k],
+            };
+            let one = update_node(&p, prev, b.net_input[k], b.inhibition[k], b.noise[k]);
+            let lane = [
+                next.activation[k],
+                next.output[k],
+                next.depression[k],
+                next.average[k],
+            ];
+            let want = [one.activation, one.output, one.depression, one.average];
+            assert_eq!(lane.map(f32::to_bits), want.map(f32::to_bits), "lane {k}");
+            assert_eq!(next.refractory[k], one.refractory, "lane {k}");
+            refractory += (one.refractory > 0) as usize;
+        }
+        assert!(refractory > 0 && refractory < 64, "{refractory}");
+        // A lane whose activation before rectifying is -0.0 (every term
+        // -0.0) anywhere in the block: the caller must go node by node.
+        for k in [0, 17, 63] {
+            let mut z = b;
+            z.net_input[k] = -0.0;
+            z.activation[k] = -0.0;
+            z.noise[k] = -0.0;
+            z.refractory[k] = 0;
+            assert!(update_node_block(&p, &z).is_none(), "lane {k}");
+        }
+    }
 
     /// Inputs `i * step` (as bits, wrapping) for `i` in `0..n` on which `f`
     /// and the platform's `f32::exp` differ by their bits, counted over

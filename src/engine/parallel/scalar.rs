@@ -192,8 +192,13 @@ pub(super) unsafe fn update_one_by_one(
     }
 }
 
-/// Nodes per block of [`update_block`].
-pub(super) const NODE_LANES: usize = 16;
+/// Nodes per block of [`update_block`]. A block's update is one long
+/// chain of dependent steps (two divisions, an exponential, two more
+/// divisions, another exponential); 64 lanes give the core four vectors'
+/// worth of independent work in each step. Measured on the Zen 4 guest
+/// (darwin3, node update thread time): 16 lanes 313 µs a cycle, 32 lanes
+/// 224, 64 lanes 180, 128 no better than 64.
+pub(super) const NODE_LANES: usize = 64;
 
 /// [`equations::update_node_block_with`] for the [`NODE_LANES`] nodes from
 /// `i`, `exp` its exponential (a vector twin of [`equations::expf`]):

@@ -938,10 +938,10 @@ pub(super) unsafe fn expf_avx512(e: &mut [f32; NODE_LANES]) {
         let y = _mm512_fmadd_pd(z, r2, y);
         _mm512_cvtpd_ps(_mm512_mul_pd(y, s))
     };
-    let lo = half(_mm256_loadu_ps(x.as_ptr()));
-    let hi = half(_mm256_loadu_ps(x.as_ptr().add(8)));
-    _mm256_storeu_ps(e.as_mut_ptr(), lo);
-    _mm256_storeu_ps(e.as_mut_ptr().add(8), hi);
+    for q in 0..NODE_LANES / 8 {
+        let y = half(_mm256_loadu_ps(x.as_ptr().add(8 * q)));
+        _mm256_storeu_ps(e.as_mut_ptr().add(8 * q), y);
+    }
     expf_specials(&x, e);
 }
 
