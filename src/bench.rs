@@ -627,7 +627,7 @@ pub fn profile_table(model: &str, p: &Profile) -> String {
         );
     }
     s += &format!(
-        "  {:<22} {:>10} {:>16} {:>10} {:>10} {:>9}\n",
+        "  {:<22} {:>10} {:>18} {:>10} {:>10} {:>9}\n",
         "class", "links", "kernel", "input", "learn", "ns/link"
     );
     for c in &p.classes {
@@ -640,7 +640,7 @@ pub fn profile_table(model: &str, p: &Profile) -> String {
             0.0
         };
         s += &format!(
-            "  {:<22} {:>10} {:>16} {:>10.1} {:>10.1} {:>9.2}\n",
+            "  {:<22} {:>10} {:>18} {:>10.1} {:>10.1} {:>9.2}\n",
             c.name,
             c.links,
             c.kernel,

@@ -182,7 +182,9 @@ struct BenchArgs {
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=100_000))]
     batch: Option<u64>,
     /// The cpu engine's link kernels (auto: the fastest of the vector
-    /// kernels this CPU has, measured on the model; `-loads`: the sliced
+    /// kernels this CPU has, measured on the model where it has two or
+    /// more and the model has at most 2^24 links, else the widest;
+    /// `-loads`: the sliced
     /// copies' presynaptic values by scalar loads instead of the gather
     /// instruction); a kernel this CPU lacks is refused. No choice changes
     /// a result.

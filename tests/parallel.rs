@@ -474,8 +474,8 @@ fn negative_zero_activations_match_the_reference() {
         seed: 11,
         areas: vec![AreaNet {
             name: "z".into(),
-            width: 40,
-            height: 3,
+            width: 64,
+            height: 2,
             kind: AreaKind::Cortical,
             schedule: Schedule::every_cycle(),
             neuron,
@@ -488,7 +488,8 @@ fn negative_zero_activations_match_the_reference() {
     // At cycle 0 every node is refractory (phi = -0.5), so its sum is
     // (+0 * gate * -0.5) + (-0.5 * +0) + noise = -0.0 + noise, and the noise
     // is -0.0 + 1e-45 n = -0.0 wherever -0.5 < n < 0.
-    let hits = (0..120u32)
+    // Two whole blocks of the vector node update, no tail.
+    let hits = (0..128u32)
         .filter(|&i| {
             let n = nsp::equations::standard_normal(11, 0, 0, i);
             (-0.5..0.0).contains(&n)
@@ -1010,13 +1011,15 @@ fn learning_sees_negative_and_nan_inputs_as_the_reference() {
     // A learning class with threshold 0 may read back the `t_j` its input
     // kernel gathered instead of its presynaptic outputs, which is exact
     // only while no output is below 0: an input area set to negative
-    // values, -0.0 or a NaN must take the outputs themselves.
+    // values, -0.0 or a NaN must take the outputs themselves. An infinite
+    // output at node 0 also reaches the padding lanes of the `-loads`
+    // kernels (column 0), which must zero them as the masked gather does.
     let model = Model::from_json(nsp::model::NEUROBOT2_JSON).unwrap();
     let net = nsp::growth::grow(&model).unwrap();
     assert!(net.classes.iter().any(|c| {
         c.learn.is_some() && c.threshold == 0.0 && net.areas[c.from].kind == AreaKind::Input
     }));
-    for bad in [-0.25, -0.0, f32::NAN] {
+    for bad in [-0.25, -0.0, f32::NAN, f32::INFINITY] {
         for opts in splits() {
             let mut reference = CpuEngine::new(net.clone());
             let mut p = ParallelEngine::try_new(net.clone(), opts).unwrap();

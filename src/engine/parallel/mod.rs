@@ -104,8 +104,8 @@ pub struct ParallelOptions {
     /// measured faster (docs/benchmarks.md, "16-bit columns").
     pub narrow_columns: bool,
     /// With AVX2 or AVX-512: classes are summed (and learning ones learn)
-    /// from a sliced copy of their links (`sliced.rs`), one gather per 16
-    /// links instead of three; learning classes only where `chunk_rows`
+    /// from a sliced copy of their links (`sliced.rs`), one gather (or 16
+    /// scalar loads) per 16 links instead of three gathers; learning classes only where `chunk_rows`
     /// is a whole number of slices. `false`: the CSR kernels only (for A/B
     /// measurements and tests of both paths).
     pub sliced: bool,
@@ -145,14 +145,16 @@ pub enum Kernel {
     /// x86-64 AVX2 (with FMA) gathers, 8 rows (input) or 8 links
     /// (learning) at once.
     Avx2,
-    /// [`Kernel::Avx2`], the sliced copies' `t_j` fetched by one scalar
-    /// load each instead of the gather instruction.
+    /// [`Kernel::Avx2`], the sliced copies' presynaptic values (the input
+    /// pass' `t_j`, learning's outputs) fetched by one scalar load each
+    /// instead of the gather instruction.
     Avx2Loads,
     /// x86-64 AVX-512F gathers, 16 at once.
     Avx512,
-    /// [`Kernel::Avx512`], the sliced copies' `t_j` fetched by one scalar
-    /// load each instead of the gather instruction: faster where the
-    /// gather is microcoded (Zen 4: about a fifth off edelman's cycle).
+    /// [`Kernel::Avx512`], the sliced copies' presynaptic values (the
+    /// input pass' `t_j`, learning's outputs) fetched by one scalar load
+    /// each instead of the gather instruction: faster where the gather is
+    /// microcoded (Zen 4: about a fifth off edelman's cycle).
     Avx512Loads,
 }
 
@@ -204,7 +206,8 @@ impl Kernel {
         }
     }
 
-    /// Whether the sliced copies' `t_j` are fetched by scalar loads.
+    /// Whether the sliced copies' presynaptic values are fetched by scalar
+    /// loads.
     pub fn loads(self) -> bool {
         matches!(self, Kernel::Avx2Loads | Kernel::Avx512Loads)
     }

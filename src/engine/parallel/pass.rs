@@ -97,6 +97,28 @@ impl ParallelEngine {
     }
 }
 
+/// [`ParallelEngine::learn_slices`] for one instruction set `K` and way of
+/// fetching the presynaptic outputs, monomorphised for the copy's column
+/// type; `(w, kept)` are the copy's weights and read-back scratch.
+///
+/// # Safety
+/// As for [`ParallelEngine::learn_slices`].
+#[cfg(target_arch = "x86_64")]
+unsafe fn learn_by_layout<K: x86::SlicedKernels, const LOADS: bool>(
+    l: &LearnParams,
+    sl: &Sliced,
+    (w, kept): (*mut f32, *mut f32),
+    rp: *const u32,
+    pre: *const f32,
+    post: &[f32],
+    r0: usize,
+) -> (usize, bool) {
+    match &sl.cols {
+        SlicedCols::Wide(_) => K::learn::<u32, LOADS>(l, rp, sl.view(w, kept), pre, post, r0),
+        SlicedCols::Narrow(_) => K::learn::<u16, LOADS>(l, rp, sl.view(w, kept), pre, post, r0),
+    }
+}
+
 /// [`ParallelEngine::sums_sliced`] for one instruction set `K` and way of
 /// fetching `t_j`: the kernel monomorphised for the copy's column type
 /// and for own or one shared weight.
@@ -106,7 +128,7 @@ impl ParallelEngine {
 /// weights and read-back scratch.
 #[cfg(target_arch = "x86_64")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn sums_by_layout<K: x86::SlicedSums, const LOADS: bool>(
+unsafe fn sums_by_layout<K: x86::SlicedKernels, const LOADS: bool>(
     sl: &Sliced,
     w: *mut f32,
     kept: *mut f32,
@@ -290,19 +312,13 @@ impl ParallelEngine {
             debug_assert!(r0.is_multiple_of(SLICE) && sl.uniform.is_none());
             let rp = self.net.classes[k].csr.row_ptr.as_ptr();
             let (sw, kept) = (self.sliced_w[k].0, self.sliced_kept[k].0);
-            return match (&sl.cols, self.kernel.isa() == Kernel::Avx512) {
-                (SlicedCols::Wide(_), true) => {
-                    x86::learn_sliced_avx512::<u32>(l, rp, sl.view(sw, kept), pre, post, r0)
-                }
-                (SlicedCols::Wide(_), false) => {
-                    x86::learn_sliced_avx2::<u32>(l, rp, sl.view(sw, kept), pre, post, r0)
-                }
-                (SlicedCols::Narrow(_), true) => {
-                    x86::learn_sliced_avx512::<u16>(l, rp, sl.view(sw, kept), pre, post, r0)
-                }
-                (SlicedCols::Narrow(_), false) => {
-                    x86::learn_sliced_avx2::<u16>(l, rp, sl.view(sw, kept), pre, post, r0)
-                }
+            let v = (sw, kept);
+            use x86::{Avx2, Avx512};
+            return match (self.kernel.isa() == Kernel::Avx512, self.kernel.loads()) {
+                (true, false) => learn_by_layout::<Avx512, false>(l, sl, v, rp, pre, post, r0),
+                (true, true) => learn_by_layout::<Avx512, true>(l, sl, v, rp, pre, post, r0),
+                (false, false) => learn_by_layout::<Avx2, false>(l, sl, v, rp, pre, post, r0),
+                (false, true) => learn_by_layout::<Avx2, true>(l, sl, v, rp, pre, post, r0),
             };
         }
         #[cfg(not(target_arch = "x86_64"))]

@@ -56,7 +56,8 @@ pub struct ClassProfile {
     pub name: String,
     pub links: usize,
     /// The input kernel the class takes: `sliced512` or `sliced256` (the
-    /// sliced copy; `/16`: 16-bit columns, `/1w`: one weight for all),
+    /// sliced copy; `/16`: 16-bit columns, `/1w`: one weight for all,
+    /// `/ld`: `t_j` by scalar loads),
     /// `transposed`, `avx512`, `avx2`, `scalar`, or `exact` (non-finite
     /// weights: the reference's branch).
     pub kernel: String,

@@ -193,8 +193,8 @@ pub(super) unsafe fn update_one_by_one(
 }
 
 /// Nodes per block of [`update_block`]. A block's update is one long
-/// chain of dependent steps (two divisions, an exponential, two more
-/// divisions, another exponential); 64 lanes give the core four vectors'
+/// chain of dependent steps (a division, an exponential, two divisions,
+/// an exponential, a division); 64 lanes give the core four vectors'
 /// worth of independent work in each step. Measured on the Zen 4 guest
 /// (darwin3, node update thread time): 16 lanes 313 µs a cycle, 32 lanes
 /// 224, 64 lanes 180, 128 no better than 64.

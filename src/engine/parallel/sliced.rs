@@ -46,7 +46,9 @@ pub(super) enum SlicedCols {
 }
 
 /// One class' links by slice. Padding entries have column 0 and weight
-/// `0.0` and are masked off by the kernels (they read no `t_j`).
+/// `0.0` and are masked off by the kernels. Column 0 must stay a valid
+/// index: the `-loads` kernels read `t[0]` for a padding lane before
+/// zeroing it.
 pub(super) struct Sliced {
     /// Per slice the index of its first entry; `slices + 1` long. Entries
     /// of slice `s` are `start[s]..start[s + 1]`, `SLICE` per link step.

@@ -1,8 +1,9 @@
 //! The x86-64 kernels (AVX2, AVX-512F). Each does what the scalar loops
 //! of `scalar.rs` do, lane for lane: the same products and sums in the
 //! same order per row (input), the same expression per link (learning);
-//! a lane with nothing to do is masked off, so it reads nothing and adds
-//! `+0.0` or stores nothing.
+//! a lane with nothing to do is masked off, so it adds `+0.0` or stores
+//! nothing. (The `LOADS` kernels read a padding lane's `t[0]` and then
+//! zero the lane, as the masked gather leaves it.)
 
 use super::*;
 use crate::equations::{
@@ -254,7 +255,7 @@ pub(super) unsafe fn sums_avx2<C: Col>(
 /// copy ([`super::sliced`]): `acc[i - r0] += scale * S_i`, one row per
 /// lane, link `j` of 16 rows one contiguous load of columns (and weights,
 /// unless `UNIFORM`: one weight for all) and one gather of `t_j`; lanes
-/// past their row's end are masked (read nothing, add `+0.0`). Returns the
+/// past their row's end are masked (add `+0.0`). Returns the
 /// first row not done. `r0` must start a slice. Equals
 /// [`super::scalar::row_sums`] bit for bit.
 ///
@@ -373,9 +374,9 @@ pub(super) unsafe fn sums_sliced_avx2<C: Col, const UNIFORM: bool, const LOADS: 
     i
 }
 
-/// The sliced input kernels of one instruction set, for
-/// [`super::pass`]'s dispatch over column types, weights and fetches.
-pub(super) trait SlicedSums {
+/// The sliced kernels of one instruction set, for [`super::pass`]'s
+/// dispatch over column types, weights and fetches.
+pub(super) trait SlicedKernels {
     /// [`sums_sliced_avx512`] or [`sums_sliced_avx2`].
     ///
     /// # Safety
@@ -389,6 +390,19 @@ pub(super) trait SlicedSums {
         acc: *mut f32,
         scale: f32,
     ) -> usize;
+
+    /// [`learn_sliced_avx512`] or [`learn_sliced_avx2`].
+    ///
+    /// # Safety
+    /// As for the kernel, whose instruction set must be present.
+    unsafe fn learn<C: Col, const LOADS: bool>(
+        lp: &LearnParams,
+        rp: *const u32,
+        v: SliceView<C>,
+        pre: *const f32,
+        post: &[f32],
+        r0: usize,
+    ) -> (usize, bool);
 }
 
 /// AVX-512F.
@@ -396,7 +410,7 @@ pub(super) struct Avx512;
 /// AVX2.
 pub(super) struct Avx2;
 
-impl SlicedSums for Avx512 {
+impl SlicedKernels for Avx512 {
     unsafe fn sums<C: Col, const UNIFORM: bool, const LOADS: bool>(
         rp: *const u32,
         v: SliceView<C>,
@@ -408,9 +422,20 @@ impl SlicedSums for Avx512 {
     ) -> usize {
         sums_sliced_avx512::<C, UNIFORM, LOADS>(rp, v, t, r0, r1, acc, scale)
     }
+
+    unsafe fn learn<C: Col, const LOADS: bool>(
+        lp: &LearnParams,
+        rp: *const u32,
+        v: SliceView<C>,
+        pre: *const f32,
+        post: &[f32],
+        r0: usize,
+    ) -> (usize, bool) {
+        learn_sliced_avx512::<C, LOADS>(lp, rp, v, pre, post, r0)
+    }
 }
 
-impl SlicedSums for Avx2 {
+impl SlicedKernels for Avx2 {
     unsafe fn sums<C: Col, const UNIFORM: bool, const LOADS: bool>(
         rp: *const u32,
         v: SliceView<C>,
@@ -422,14 +447,31 @@ impl SlicedSums for Avx2 {
     ) -> usize {
         sums_sliced_avx2::<C, UNIFORM, LOADS>(rp, v, t, r0, r1, acc, scale)
     }
+
+    unsafe fn learn<C: Col, const LOADS: bool>(
+        lp: &LearnParams,
+        rp: *const u32,
+        v: SliceView<C>,
+        pre: *const f32,
+        post: &[f32],
+        r0: usize,
+    ) -> (usize, bool) {
+        learn_sliced_avx2::<C, LOADS>(lp, rp, v, pre, post, r0)
+    }
 }
 
 /// `t[cp[r]]` for `r` in `0..N`, one scalar load each, into `out`. A
 /// `u16` column is taken four at a time from one 64-bit load (shifts
 /// instead of a load per index: the load ports are what this loop waits
 /// on). Every index must be in `t` (a copy's padding has column 0).
+///
+/// `out` is inlined away: the compiler builds the vector from the loads
+/// with inserts (checked with objdump: `vinsertps` from memory). Were it
+/// stored and loaded back, store forwarding would fail and a thread take
+/// a third longer (docs/benchmarks.md, session 10).
 #[inline(always)]
 unsafe fn fetch<C: Col, const N: usize>(cp: *const C, t: *const f32, out: &mut [f32; N]) {
+    const { assert!(N.is_multiple_of(4)) };
     if C::BYTES == 2 {
         let words = cp as *const u64;
         for q in 0..N / 4 {
@@ -626,8 +668,9 @@ pub(super) unsafe fn learn_avx2<C: Col>(
 /// Learning of the full slices of rows `r0..r0 + post.len()` in the
 /// class' sliced copy ([`super::sliced`]): one row per lane, link `j` of
 /// 16 rows one contiguous load of columns and weights, one gather of the
-/// presynaptic outputs (or, where `v.kept` is not null, one load of the
-/// values the input kernel kept) and one masked store; per link
+/// presynaptic outputs (16 scalar loads with `LOADS`; or, where `v.kept`
+/// is not null, one load of the values the input kernel kept) and one
+/// masked store; per link
 /// [`learn_lanes_avx512`], as [`learn_avx512`] (lanes past their row's
 /// end are masked off). Returns the first row not done and whether a NaN was
 /// written. `r0` must start a slice.
@@ -637,7 +680,7 @@ pub(super) unsafe fn learn_avx2<C: Col>(
 /// weights of its own) of the class with row pointers `rp`; `pre` must
 /// hold the source's nodes; these slices must be this thread's.
 #[target_feature(enable = "avx512f")]
-pub(super) unsafe fn learn_sliced_avx512<C: Col>(
+pub(super) unsafe fn learn_sliced_avx512<C: Col, const LOADS: bool>(
     lp: &LearnParams,
     rp: *const u32,
     v: SliceView<C>,
@@ -670,6 +713,8 @@ pub(super) unsafe fn learn_sliced_avx512<C: Col>(
             let c = _mm512_maskz_loadu_ps(ok, wp.add(j * SLICE));
             let o = if keep {
                 _mm512_maskz_loadu_ps(ok, v.kept.add(e0 + j * SLICE))
+            } else if LOADS {
+                fetch16(ok, cp.add(j * SLICE), pre)
             } else {
                 _mm512_mask_i32gather_ps::<4>(zero, ok, load16(cp.add(j * SLICE)), pre)
             };
@@ -688,7 +733,7 @@ pub(super) unsafe fn learn_sliced_avx512<C: Col>(
 /// # Safety
 /// As for [`learn_sliced_avx512`], with AVX2.
 #[target_feature(enable = "avx2")]
-pub(super) unsafe fn learn_sliced_avx2<C: Col>(
+pub(super) unsafe fn learn_sliced_avx2<C: Col, const LOADS: bool>(
     lp: &LearnParams,
     rp: *const u32,
     v: SliceView<C>,
@@ -720,6 +765,8 @@ pub(super) unsafe fn learn_sliced_avx2<C: Col>(
                 let c = _mm256_maskload_ps(wp.add(j * SLICE), ok);
                 let o = if keep {
                     _mm256_maskload_ps(v.kept.add(e0 + 8 * half + j * SLICE), ok)
+                } else if LOADS {
+                    fetch8(ok, cp.add(j * SLICE), pre)
                 } else {
                     _mm256_mask_i32gather_ps::<4>(zero, pre, load8(cp.add(j * SLICE)), okf)
                 };
