@@ -410,55 +410,38 @@ pub(super) struct Avx512;
 /// AVX2.
 pub(super) struct Avx2;
 
-impl SlicedKernels for Avx512 {
-    unsafe fn sums<C: Col, const UNIFORM: bool, const LOADS: bool>(
-        rp: *const u32,
-        v: SliceView<C>,
-        t: *const f32,
-        r0: usize,
-        r1: usize,
-        acc: *mut f32,
-        scale: f32,
-    ) -> usize {
-        sums_sliced_avx512::<C, UNIFORM, LOADS>(rp, v, t, r0, r1, acc, scale)
-    }
+/// `impl SlicedKernels for $isa` by its input and learning kernels.
+macro_rules! sliced_kernels {
+    ($isa:ident, $sums:ident, $learn:ident) => {
+        impl SlicedKernels for $isa {
+            unsafe fn sums<C: Col, const UNIFORM: bool, const LOADS: bool>(
+                rp: *const u32,
+                v: SliceView<C>,
+                t: *const f32,
+                r0: usize,
+                r1: usize,
+                acc: *mut f32,
+                scale: f32,
+            ) -> usize {
+                $sums::<C, UNIFORM, LOADS>(rp, v, t, r0, r1, acc, scale)
+            }
 
-    unsafe fn learn<C: Col, const LOADS: bool>(
-        lp: &LearnParams,
-        rp: *const u32,
-        v: SliceView<C>,
-        pre: *const f32,
-        post: &[f32],
-        r0: usize,
-    ) -> (usize, bool) {
-        learn_sliced_avx512::<C, LOADS>(lp, rp, v, pre, post, r0)
-    }
+            unsafe fn learn<C: Col, const LOADS: bool>(
+                lp: &LearnParams,
+                rp: *const u32,
+                v: SliceView<C>,
+                pre: *const f32,
+                post: &[f32],
+                r0: usize,
+            ) -> (usize, bool) {
+                $learn::<C, LOADS>(lp, rp, v, pre, post, r0)
+            }
+        }
+    };
 }
 
-impl SlicedKernels for Avx2 {
-    unsafe fn sums<C: Col, const UNIFORM: bool, const LOADS: bool>(
-        rp: *const u32,
-        v: SliceView<C>,
-        t: *const f32,
-        r0: usize,
-        r1: usize,
-        acc: *mut f32,
-        scale: f32,
-    ) -> usize {
-        sums_sliced_avx2::<C, UNIFORM, LOADS>(rp, v, t, r0, r1, acc, scale)
-    }
-
-    unsafe fn learn<C: Col, const LOADS: bool>(
-        lp: &LearnParams,
-        rp: *const u32,
-        v: SliceView<C>,
-        pre: *const f32,
-        post: &[f32],
-        r0: usize,
-    ) -> (usize, bool) {
-        learn_sliced_avx2::<C, LOADS>(lp, rp, v, pre, post, r0)
-    }
-}
+sliced_kernels!(Avx512, sums_sliced_avx512, learn_sliced_avx512);
+sliced_kernels!(Avx2, sums_sliced_avx2, learn_sliced_avx2);
 
 /// `t[cp[r]]` for `r` in `0..N`, one scalar load each, into `out`. A
 /// `u16` column is taken four at a time from one 64-bit load (shifts
