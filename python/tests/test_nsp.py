@@ -245,11 +245,18 @@ def test_a_run_releases_the_gil():
 
 def test_ctrl_c_stops_a_run_cleanly():
     sim = nsp.Simulation(nsp.Model.builtin(), backend="cpu")
-    timer = threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT))
-    timer.start()
-    with pytest.raises(KeyboardInterrupt):
-        sim.run(1_000_000, record="visual.output", every=10, progress=False)
-    timer.join()
+    # Python's own handler, whatever this process inherited: a shell that
+    # starts a job in the background without job control makes it ignore
+    # SIGINT, and Python then leaves SIGINT ignored.
+    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        timer = threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT))
+        timer.start()
+        with pytest.raises(KeyboardInterrupt):
+            sim.run(1_000_000, record="visual.output", every=10, progress=False)
+        timer.join()
+    finally:
+        signal.signal(signal.SIGINT, inherited)
     rec = sim.last_recording
     frames = len(rec["cycles"])
     assert 0 < frames == rec["visual.output"].shape[0] == rec["arm.angles"].shape[0]
