@@ -311,8 +311,8 @@ impl ParallelEngine {
         if let (Some(sl), Kernel::Avx512 | Kernel::Avx2) = (&self.sliced[k], self.kernel.isa()) {
             debug_assert!(r0.is_multiple_of(SLICE) && sl.uniform.is_none());
             let rp = self.net.classes[k].csr.row_ptr.as_ptr();
-            let (sw, kept) = (self.sliced_w[k].0, self.sliced_kept[k].0);
-            let v = (sw, kept);
+            // The copy's weights and read-back scratch.
+            let v = (self.sliced_w[k].0, self.sliced_kept[k].0);
             use x86::{Avx2, Avx512};
             return match (self.kernel.isa() == Kernel::Avx512, self.kernel.loads()) {
                 (true, false) => learn_by_layout::<Avx512, false>(l, sl, v, rp, pre, post, r0),
