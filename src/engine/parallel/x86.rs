@@ -28,6 +28,25 @@ pub(super) unsafe fn prefetch<C: Col>(cols: *const C, w: *const f32, next: &mut 
     }
 }
 
+/// How far ahead the sliced kernels prefetch, in entries of the copy (32
+/// link steps of 16 rows). Measured on the Zen 4 guest, edelman on one
+/// thread, alternating binaries: none 5.1-5.6 ms a cycle, 256 entries
+/// 4.8-5.2, 512 4.4-4.7, 1024 no better than 512.
+const SLICED_PREFETCH: usize = 512;
+
+/// Prefetches the columns and (unless `UNIFORM`) weights of a sliced
+/// copy [`SLICED_PREFETCH`] entries after entry `at`: the hardware
+/// prefetcher alone leaves the streams late. Past the copy's end the
+/// address is not dereferenced (a prefetch never faults), hence
+/// `wrapping_add`.
+#[inline(always)]
+unsafe fn prefetch_slices<C: Col, const UNIFORM: bool>(cp: *const C, wp: *const f32, at: usize) {
+    if !UNIFORM {
+        _mm_prefetch::<_MM_HINT_T0>(wp.wrapping_add(at + SLICED_PREFETCH) as *const i8);
+    }
+    _mm_prefetch::<_MM_HINT_T0>(cp.wrapping_add(at + SLICED_PREFETCH) as *const i8);
+}
+
 /// Input sums of rows `r0..` in groups of 16, `acc[i - r0] += scale *
 /// S_i`; returns the first row not done (fewer than 16 left). Must equal
 /// its scalar twin [`super::scalar::row_sums`] bit for bit (each row
@@ -294,6 +313,7 @@ pub(super) unsafe fn sums_sliced_avx512<C: Col, const UNIFORM: bool, const LOADS
         let mut s = _mm512_setzero_ps();
         for j in 0..steps {
             let ok = _mm512_cmpgt_epi32_mask(len, _mm512_set1_epi32(j as i32));
+            prefetch_slices::<C, UNIFORM>(cp, wp, j * SLICE);
             let wv = if UNIFORM {
                 uniform
             } else {
@@ -350,6 +370,7 @@ pub(super) unsafe fn sums_sliced_avx2<C: Col, const UNIFORM: bool, const LOADS: 
             let mut s = zero;
             for j in 0..steps {
                 let ok = _mm256_cmpgt_epi32(len, _mm256_set1_epi32(j as i32));
+                prefetch_slices::<C, UNIFORM>(cp, wp, j * SLICE);
                 let wv = if UNIFORM {
                     uniform
                 } else {
