@@ -646,6 +646,36 @@ fn samples() {
 }
 
 #[test]
+fn weight_figures_too_large_to_draw_are_left_out() {
+    // a2b's mesh-of-meshes would be 200 x (100 + 1) cells wide, more than
+    // render::MAX_PICTURE_SIDE: drawn, a model like edelman (lgn -> v1,
+    // 33031 x 33053 pixels) took a run past the machine's memory.
+    let model = nsp::model::Model::from_json(
+        r#"{"name": "wide", "seed": 1,
+            "areas": [{"name": "a", "size": [100, 1], "kind": "input"},
+                      {"name": "b", "size": [200, 1], "kind": "cortical"},
+                      {"name": "c", "size": [10, 1], "kind": "cortical"}],
+            "links": [{"name": "a2b", "from": "a", "to": "b", "growth": "weighted",
+                       "connectivity": {"type": "gaussian", "range": 2.0, "sigma": 1.0, "peak": 1.0},
+                       "classes": [{"name": "exc", "sign": "excitatory", "weight": {"constant": 1.0}}]},
+                      {"name": "a2c", "from": "a", "to": "c", "growth": "weighted",
+                       "connectivity": {"type": "gaussian", "range": 2.0, "sigma": 1.0, "peak": 1.0},
+                       "classes": [{"name": "exc", "sign": "excitatory", "weight": {"constant": 1.0}}]}]}"#,
+    )
+    .unwrap();
+    let net = nsp::growth::grow(&model).unwrap();
+    let d = scratch("figures-too-large");
+    let written = write_weight_figures(&net, None, &d, "initial").unwrap();
+    assert_eq!(written, vec![d.join("a2c.exc.initial.png")]);
+    assert!(!d.join("a2b.exc.initial.png").exists());
+    let (w, h) = image::image_dimensions(&written[0]).unwrap();
+    assert!(
+        w as u64 <= nsp::render::MAX_PICTURE_SIDE && h > 0,
+        "{w} x {h}"
+    );
+}
+
+#[test]
 fn default_model_weight_figures_show_lateral_inhibition() {
     let model = nsp::model::Model::load(None).unwrap();
     let net = nsp::growth::grow(&model).unwrap();

@@ -6,7 +6,7 @@
 use super::save_png;
 use crate::csr::Csr;
 use crate::model::Sign;
-use crate::network::Network;
+use crate::network::{AreaNet, Network};
 use crate::render::weights::{
     connectivity_matrix_styled, mesh_of_meshes_styled, mesh_picture_size, square_sheet, WeightStyle,
 };
@@ -180,7 +180,11 @@ pub fn render_weights_file(
 /// `DIR/LINK.TAG.png`, the classes drawn together as signed weights, for
 /// every gross-link with both an excitatory and an inhibitory class).
 /// `weights[k]` replaces class `k`'s grown weights when present. Returns the
-/// files written.
+/// files written. A mesh-of-meshes larger than
+/// [`render::MAX_PICTURE_SIDE`] on a side is left out (edelman's lgn ->
+/// v1 would be 33031 x 33053 pixels, 3.3 GB in memory, and a run drawing
+/// them all was killed for memory). `nsp weights` on such a class'
+/// `.npz` refuses with the size.
 pub fn write_weight_figures(
     net: &Network,
     weights: Option<&[Vec<f32>]>,
@@ -201,9 +205,16 @@ pub fn write_weight_figures(
         }
         mats.push(m);
     }
+    let fits = |src: &AreaNet, sink: &AreaNet, style: &WeightStyle| {
+        let (w, h) = mesh_picture_size(src.width, src.height, sink.width, sink.height, style);
+        w <= render::MAX_PICTURE_SIDE && h <= render::MAX_PICTURE_SIDE
+    };
     for (k, c) in net.classes.iter().enumerate() {
         let (src, sink) = (&net.areas[c.from], &net.areas[c.to]);
         let title = format!("{} {tag}", c.name);
+        if !fits(src, sink, &WeightStyle::titled(title.clone())) {
+            continue;
+        }
         let img = mesh_of_meshes_styled(
             &[(&mats[k], c.sign)],
             src.width,
@@ -229,6 +240,9 @@ pub fn write_weight_figures(
         let c0 = &net.classes[members[0]];
         let name = c0.name.split('.').next().unwrap_or(&c0.name).to_string();
         let (src, sink) = (&net.areas[c0.from], &net.areas[c0.to]);
+        if !fits(src, sink, &WeightStyle::titled(format!("{name} {tag}"))) {
+            continue;
+        }
         let classes: Vec<(&Csr, Sign)> = members
             .iter()
             .map(|&k| (&mats[k], net.classes[k].sign))
