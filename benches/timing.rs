@@ -105,11 +105,7 @@ fn profile_parts() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(300);
     let named = std::env::var("NSP_KERNEL").unwrap_or_default();
-    let kernel = [Kernel::Scalar]
-        .into_iter()
-        .chain(Kernel::VECTOR)
-        .find(|k| k.name() == named)
-        .unwrap_or(Kernel::Auto);
+    let kernel = Kernel::named(&named).unwrap_or(Kernel::Auto);
     let mut opts = ParallelOptions {
         kernel,
         ..ParallelOptions::default()

@@ -184,12 +184,11 @@ struct BenchArgs {
     /// The cpu engine's link kernels (auto: the fastest of the vector
     /// kernels this CPU has, measured on the model where it has two or
     /// more and the model has at most 2^24 links, else the widest;
-    /// `-loads`: the sliced
-    /// copies' presynaptic values by scalar loads instead of the gather
-    /// instruction); a kernel this CPU lacks is refused. No choice changes
-    /// a result.
-    #[arg(long, value_enum, default_value = "auto")]
-    kernel: KernelArg,
+    /// `-loads`: the sliced copies' presynaptic values by scalar loads
+    /// instead of the gather instruction); a kernel this CPU lacks is
+    /// refused. No choice changes a result.
+    #[arg(long, default_value = "auto", value_parser = kernel_names())]
+    kernel: nsp::engine::parallel::Kernel,
     /// The cpu engine's links: `sliced` (the default) gives classes a
     /// sliced copy for the vector kernels, with 16-bit columns where the
     /// source has at most 65536 nodes; `sliced-wide` the same with 32-bit
@@ -201,15 +200,14 @@ struct BenchArgs {
     narrow_columns: bool,
 }
 
-/// `nsp bench --kernel`.
-#[derive(Clone, Copy, clap::ValueEnum)]
-enum KernelArg {
-    Auto,
-    Scalar,
-    Avx2,
-    Avx2Loads,
-    Avx512,
-    Avx512Loads,
+/// `nsp bench --kernel`: the library's kernel names
+/// ([`nsp::engine::parallel::Kernel::name`]).
+fn kernel_names() -> impl clap::builder::TypedValueParser<Value = nsp::engine::parallel::Kernel> {
+    use clap::builder::TypedValueParser;
+    use nsp::engine::parallel::Kernel;
+    clap::builder::PossibleValuesParser::new(Kernel::ALL.map(Kernel::name))
+        // Only the names offered get here.
+        .map(|name| Kernel::named(&name).unwrap_or(Kernel::Auto))
 }
 
 /// `nsp bench --layout`.

@@ -998,9 +998,8 @@ fn the_kernel_choice_takes_the_widest_unless_another_is_clearly_faster() {
         .map(|k| k.name())
         .collect();
     assert_eq!(timed, expected, "{name}");
-    let chosen = [Kernel::Scalar]
+    let chosen = Kernel::ALL
         .into_iter()
-        .chain(Kernel::VECTOR)
         .find(|k| name.contains(&format!(" {} kernel", k.name())))
         .expect("the kernel is named");
     assert!(chosen.available(), "{name}");

@@ -17,15 +17,7 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
         layout,
         narrow_columns,
     } = a;
-    use nsp::engine::parallel::{Kernel, ParallelOptions};
-    let kernel = match kernel {
-        crate::KernelArg::Auto => Kernel::Auto,
-        crate::KernelArg::Scalar => Kernel::Scalar,
-        crate::KernelArg::Avx2 => Kernel::Avx2,
-        crate::KernelArg::Avx2Loads => Kernel::Avx2Loads,
-        crate::KernelArg::Avx512 => Kernel::Avx512,
-        crate::KernelArg::Avx512Loads => Kernel::Avx512Loads,
-    };
+    use nsp::engine::parallel::ParallelOptions;
     if !kernel.available() {
         return Err(InputError(format!(
             "--kernel {}: this CPU lacks the features it needs",

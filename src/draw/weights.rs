@@ -207,12 +207,12 @@ pub fn write_weight_figures(
     }
     let fits = |src: &AreaNet, sink: &AreaNet, style: &WeightStyle| {
         let (w, h) = mesh_picture_size(src.width, src.height, sink.width, sink.height, style);
-        w <= render::MAX_PICTURE_SIDE && h <= render::MAX_PICTURE_SIDE
+        render::check_picture_size("", w, h).is_ok()
     };
     for (k, c) in net.classes.iter().enumerate() {
         let (src, sink) = (&net.areas[c.from], &net.areas[c.to]);
-        let title = format!("{} {tag}", c.name);
-        if !fits(src, sink, &WeightStyle::titled(title.clone())) {
+        let style = WeightStyle::titled(format!("{} {tag}", c.name));
+        if !fits(src, sink, &style) {
             continue;
         }
         let img = mesh_of_meshes_styled(
@@ -221,7 +221,7 @@ pub fn write_weight_figures(
             src.height,
             sink.width,
             sink.height,
-            &WeightStyle::titled(title),
+            &style,
         );
         let p = dir.join(format!("{}.{tag}.png", c.name));
         save_png(&img, &p)?;
@@ -240,7 +240,8 @@ pub fn write_weight_figures(
         let c0 = &net.classes[members[0]];
         let name = c0.name.split('.').next().unwrap_or(&c0.name).to_string();
         let (src, sink) = (&net.areas[c0.from], &net.areas[c0.to]);
-        if !fits(src, sink, &WeightStyle::titled(format!("{name} {tag}"))) {
+        let style = WeightStyle::titled(format!("{name} {tag}"));
+        if !fits(src, sink, &style) {
             continue;
         }
         let classes: Vec<(&Csr, Sign)> = members
@@ -253,7 +254,7 @@ pub fn write_weight_figures(
             src.height,
             sink.width,
             sink.height,
-            &WeightStyle::titled(format!("{name} {tag}")),
+            &style,
         );
         let p = dir.join(format!("{name}.{tag}.png"));
         save_png(&img, &p)?;

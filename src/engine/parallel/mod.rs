@@ -105,8 +105,8 @@ pub struct ParallelOptions {
     pub narrow_columns: bool,
     /// With AVX2 or AVX-512: classes are summed (and learning ones learn)
     /// from a sliced copy of their links (`sliced.rs`), one gather (or 16
-    /// scalar loads) per 16 links instead of three gathers; learning classes only where `chunk_rows`
-    /// is a whole number of slices. `false`: the CSR kernels only (for A/B
+    /// scalar loads) per 16 links instead of three gathers; learning
+    /// classes only where `chunk_rows` is a whole number of slices. `false`: the CSR kernels only (for A/B
     /// measurements and tests of both paths).
     pub sliced: bool,
     /// Sliced copies keep 16-bit columns where the source area has at
@@ -204,6 +204,21 @@ impl Kernel {
             Kernel::Avx512Loads => Kernel::Avx512,
             k => k,
         }
+    }
+
+    /// Every kernel, `Auto` first: what [`Kernel::named`] looks among.
+    pub const ALL: [Kernel; 6] = [
+        Kernel::Auto,
+        Kernel::Scalar,
+        Kernel::Avx512,
+        Kernel::Avx512Loads,
+        Kernel::Avx2,
+        Kernel::Avx2Loads,
+    ];
+
+    /// The kernel whose [`Kernel::name`] is `name`.
+    pub fn named(name: &str) -> Option<Kernel> {
+        Kernel::ALL.into_iter().find(|k| k.name() == name)
     }
 
     /// Whether the sliced copies' presynaptic values are fetched by scalar

@@ -124,14 +124,13 @@ unsafe fn learn_by_layout<K: x86::SlicedKernels, const LOADS: bool>(
 /// and for own or one shared weight.
 ///
 /// # Safety
-/// As for [`ParallelEngine::sums_sliced`]; `w` and `kept` are the copy's
+/// As for [`ParallelEngine::sums_sliced`]; `(w, kept)` are the copy's
 /// weights and read-back scratch.
 #[cfg(target_arch = "x86_64")]
 #[allow(clippy::too_many_arguments)]
 unsafe fn sums_by_layout<K: x86::SlicedKernels, const LOADS: bool>(
     sl: &Sliced,
-    w: *mut f32,
-    kept: *mut f32,
+    (w, kept): (*mut f32, *mut f32),
     rp: *const u32,
     tj: *const f32,
     r0: usize,
@@ -243,16 +242,12 @@ impl ParallelEngine {
         scale: f32,
     ) -> usize {
         use x86::{Avx2, Avx512};
-        let (w, kept) = (self.sliced_w[k].0, self.sliced_kept[k].0);
+        let v = (self.sliced_w[k].0, self.sliced_kept[k].0);
         match (self.kernel.isa() == Kernel::Avx512, self.kernel.loads()) {
-            (true, false) => {
-                sums_by_layout::<Avx512, false>(sl, w, kept, rp, tj, r0, r1, acc, scale)
-            }
-            (true, true) => sums_by_layout::<Avx512, true>(sl, w, kept, rp, tj, r0, r1, acc, scale),
-            (false, false) => {
-                sums_by_layout::<Avx2, false>(sl, w, kept, rp, tj, r0, r1, acc, scale)
-            }
-            (false, true) => sums_by_layout::<Avx2, true>(sl, w, kept, rp, tj, r0, r1, acc, scale),
+            (true, false) => sums_by_layout::<Avx512, false>(sl, v, rp, tj, r0, r1, acc, scale),
+            (true, true) => sums_by_layout::<Avx512, true>(sl, v, rp, tj, r0, r1, acc, scale),
+            (false, false) => sums_by_layout::<Avx2, false>(sl, v, rp, tj, r0, r1, acc, scale),
+            (false, true) => sums_by_layout::<Avx2, true>(sl, v, rp, tj, r0, r1, acc, scale),
         }
     }
 
