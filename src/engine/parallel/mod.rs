@@ -788,6 +788,7 @@ fn sliced_copies(
                         &net.classes[k].csr,
                         opts.narrow_slices,
                         net.classes[k].learn.is_some(),
+                        sliced::window(opts.chunk_rows),
                     )
                 })
                 .flatten()
@@ -822,7 +823,9 @@ impl ParallelEngine {
                 self.sliced[k] = None;
             } else if changed_k || self.sliced[k].is_none() || (learns && shared) {
                 let c = &self.net.classes[k];
-                self.sliced[k] = Sliced::of(&c.csr, self.opts.narrow_slices, c.learn.is_some());
+                let window = sliced::window(self.opts.chunk_rows);
+                let learns = c.learn.is_some();
+                self.sliced[k] = Sliced::of(&c.csr, self.opts.narrow_slices, learns, window);
                 self.stale[k] = false;
             }
         }
@@ -862,8 +865,13 @@ pub fn copy_bytes(net: &Network, opts: &ParallelOptions) -> usize {
             };
             let finite = all_finite(&c.csr.weights);
             let sliced = if wants_sliced(net, opts, kernel, k, finite, gatherable(c)) {
-                sliced::Layout::of(&c.csr, opts.narrow_slices, c.learn.is_some())
-                    .map_or(0, |l| l.bytes())
+                sliced::Layout::of(
+                    &c.csr,
+                    opts.narrow_slices,
+                    c.learn.is_some(),
+                    sliced::window(opts.chunk_rows),
+                )
+                .map_or(0, |l| l.bytes())
             } else {
                 0
             };
@@ -905,7 +913,14 @@ pub fn link_bytes_with(net: &Network, k: usize, opts: &ParallelOptions) -> LinkB
     let kernel = opts.kernel.resolve();
     let finite = all_finite(&c.csr.weights);
     let layout = wants_sliced(net, opts, kernel, k, finite, gatherable(c))
-        .then(|| sliced::Layout::of(&c.csr, opts.narrow_slices, c.learn.is_some()))
+        .then(|| {
+            sliced::Layout::of(
+                &c.csr,
+                opts.narrow_slices,
+                c.learn.is_some(),
+                sliced::window(opts.chunk_rows),
+            )
+        })
         .flatten();
     if let Some(l) = layout {
         return LinkBytes {

@@ -2,6 +2,7 @@
 //! of its rows, and the one-by-one rows of a sleeping area.
 
 use super::*;
+use std::ops::Range;
 
 impl ParallelEngine {
     /// One chunk of cycle `t`: input, node update and learning of its rows.
@@ -108,14 +109,14 @@ unsafe fn learn_by_layout<K: x86::SlicedKernels, const LOADS: bool>(
     l: &LearnParams,
     sl: &Sliced,
     (w, kept): (*mut f32, *mut f32),
-    rp: *const u32,
     pre: *const f32,
     post: &[f32],
     r0: usize,
-) -> (usize, bool) {
+    slices: Range<usize>,
+) -> bool {
     match &sl.cols {
-        SlicedCols::Wide(_) => K::learn::<u32, LOADS>(l, rp, sl.view(w, kept), pre, post, r0),
-        SlicedCols::Narrow(_) => K::learn::<u16, LOADS>(l, rp, sl.view(w, kept), pre, post, r0),
+        SlicedCols::Wide(_) => K::learn::<u32, LOADS>(l, sl.view(w, kept), pre, post, r0, slices),
+        SlicedCols::Narrow(_) => K::learn::<u16, LOADS>(l, sl.view(w, kept), pre, post, r0, slices),
     }
 }
 
@@ -127,29 +128,26 @@ unsafe fn learn_by_layout<K: x86::SlicedKernels, const LOADS: bool>(
 /// As for [`ParallelEngine::sums_sliced`]; `(w, kept)` are the copy's
 /// weights and read-back scratch.
 #[cfg(target_arch = "x86_64")]
-#[allow(clippy::too_many_arguments)]
 unsafe fn sums_by_layout<K: x86::SlicedKernels, const LOADS: bool>(
     sl: &Sliced,
     (w, kept): (*mut f32, *mut f32),
-    rp: *const u32,
     tj: *const f32,
-    r0: usize,
-    r1: usize,
+    (slices, r0): (Range<usize>, usize),
     acc: *mut f32,
     scale: f32,
-) -> usize {
+) {
     match (&sl.cols, sl.uniform.is_some()) {
         (SlicedCols::Wide(_), false) => {
-            K::sums::<u32, false, LOADS>(rp, sl.view(w, kept), tj, r0, r1, acc, scale)
+            K::sums::<u32, false, LOADS>(sl.view(w, kept), tj, slices, r0, acc, scale)
         }
         (SlicedCols::Wide(_), true) => {
-            K::sums::<u32, true, LOADS>(rp, sl.view(w, kept), tj, r0, r1, acc, scale)
+            K::sums::<u32, true, LOADS>(sl.view(w, kept), tj, slices, r0, acc, scale)
         }
         (SlicedCols::Narrow(_), false) => {
-            K::sums::<u16, false, LOADS>(rp, sl.view(w, kept), tj, r0, r1, acc, scale)
+            K::sums::<u16, false, LOADS>(sl.view(w, kept), tj, slices, r0, acc, scale)
         }
         (SlicedCols::Narrow(_), true) => {
-            K::sums::<u16, true, LOADS>(rp, sl.view(w, kept), tj, r0, r1, acc, scale)
+            K::sums::<u16, true, LOADS>(sl.view(w, kept), tj, slices, r0, acc, scale)
         }
     }
 }
@@ -190,11 +188,12 @@ impl ParallelEngine {
             // first, in the scalar loop (none for a learning class, whose
             // chunks begin on one: those rows' CSR weights may lag).
             sliced = true;
-            let head = r0.next_multiple_of(SLICE).min(r1);
+            let (head, end) = sl.whole_windows(r0, r1);
             let emit = |i: usize, s: f32| *acc.get_unchecked_mut(i - r0) += scale * s;
             row_sums::<false, C>(&csr.row_ptr, cols, w, tj, r0, head, emit);
-            let accp = acc.as_mut_ptr().add(head - r0);
-            done = self.sums_sliced(k, sl, rp, tj, head, r1, accp, scale);
+            let slices = head / SLICE..end / SLICE;
+            self.sums_sliced(k, sl, tj, (slices, r0), acc.as_mut_ptr(), scale);
+            done = end;
         }
         if !sliced && self.finite[k] && self.gatherable[k] {
             let accp = acc.as_mut_ptr();
@@ -222,32 +221,29 @@ impl ParallelEngine {
     }
 
     /// The sliced input kernel for class `k`'s copy `sl` (its column type,
-    /// uniform or own weights, AVX-512 or AVX2) over the whole slices of
-    /// rows `r0..r1`; returns the first row not done.
+    /// uniform or own weights, AVX-512 or AVX2) over its `slices`, into
+    /// `acc` from row `r0`.
     ///
     /// # Safety
-    /// As for [`ParallelEngine::class_sums`]; `r0` starts a slice, `acc`
-    /// holds rows `r0..r1`.
+    /// As for [`ParallelEngine::class_sums`]; `acc` from row `r0` holds
+    /// every row of `slices`.
     #[cfg(target_arch = "x86_64")]
-    #[allow(clippy::too_many_arguments)]
     unsafe fn sums_sliced(
         &self,
         k: usize,
         sl: &Sliced,
-        rp: *const u32,
         tj: *const f32,
-        r0: usize,
-        r1: usize,
+        at: (Range<usize>, usize),
         acc: *mut f32,
         scale: f32,
-    ) -> usize {
+    ) {
         use x86::{Avx2, Avx512};
         let v = (self.sliced_w[k].0, self.sliced_kept[k].0);
         match (self.kernel.isa() == Kernel::Avx512, self.kernel.loads()) {
-            (true, false) => sums_by_layout::<Avx512, false>(sl, v, rp, tj, r0, r1, acc, scale),
-            (true, true) => sums_by_layout::<Avx512, true>(sl, v, rp, tj, r0, r1, acc, scale),
-            (false, false) => sums_by_layout::<Avx2, false>(sl, v, rp, tj, r0, r1, acc, scale),
-            (false, true) => sums_by_layout::<Avx2, true>(sl, v, rp, tj, r0, r1, acc, scale),
+            (true, false) => sums_by_layout::<Avx512, false>(sl, v, tj, at, acc, scale),
+            (true, true) => sums_by_layout::<Avx512, true>(sl, v, tj, at, acc, scale),
+            (false, false) => sums_by_layout::<Avx2, false>(sl, v, tj, at, acc, scale),
+            (false, true) => sums_by_layout::<Avx2, true>(sl, v, tj, at, acc, scale),
         }
     }
 
@@ -288,7 +284,7 @@ impl ParallelEngine {
     }
 
     /// The part of [`ParallelEngine::class_learn`] in class `k`'s sliced
-    /// copy: its whole slices from `r0` (the area's last rows, in no whole
+    /// copy: its whole windows from `r0` (the area's last rows, in no whole
     /// slice, are left to the CSR kernels). Returns the first row not done
     /// (`r0` without a copy) and whether a weight became NaN.
     ///
@@ -304,17 +300,21 @@ impl ParallelEngine {
     ) -> (usize, bool) {
         #[cfg(target_arch = "x86_64")]
         if let (Some(sl), Kernel::Avx512 | Kernel::Avx2) = (&self.sliced[k], self.kernel.isa()) {
-            debug_assert!(r0.is_multiple_of(SLICE) && sl.uniform.is_none());
-            let rp = self.net.classes[k].csr.row_ptr.as_ptr();
+            // A learning class' chunks begin on windows, so none learns
+            // in CSR a row whose weights are in the copy.
+            let (head, end) = sl.whole_windows(r0, r0 + post.len());
+            debug_assert!(head == r0 && sl.uniform.is_none());
+            let slices = head / SLICE..end / SLICE;
             // The copy's weights and read-back scratch.
             let v = (self.sliced_w[k].0, self.sliced_kept[k].0);
             use x86::{Avx2, Avx512};
-            return match (self.kernel.isa() == Kernel::Avx512, self.kernel.loads()) {
-                (true, false) => learn_by_layout::<Avx512, false>(l, sl, v, rp, pre, post, r0),
-                (true, true) => learn_by_layout::<Avx512, true>(l, sl, v, rp, pre, post, r0),
-                (false, false) => learn_by_layout::<Avx2, false>(l, sl, v, rp, pre, post, r0),
-                (false, true) => learn_by_layout::<Avx2, true>(l, sl, v, rp, pre, post, r0),
+            let nan = match (self.kernel.isa() == Kernel::Avx512, self.kernel.loads()) {
+                (true, false) => learn_by_layout::<Avx512, false>(l, sl, v, pre, post, r0, slices),
+                (true, true) => learn_by_layout::<Avx512, true>(l, sl, v, pre, post, r0, slices),
+                (false, false) => learn_by_layout::<Avx2, false>(l, sl, v, pre, post, r0, slices),
+                (false, true) => learn_by_layout::<Avx2, true>(l, sl, v, pre, post, r0, slices),
             };
+            return (end, nan);
         }
         #[cfg(not(target_arch = "x86_64"))]
         let _ = (k, l, pre, post);

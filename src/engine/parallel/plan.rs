@@ -171,11 +171,12 @@ impl Tables {
                     .sum()
             };
             // Where `chunk_rows` is a whole number of slices (the default),
-            // chunks end on slice boundaries, so the sliced input kernels
-            // take all their rows but the area's last few; other splits
-            // (tests) cut slices, whose rows go to the scalar loop.
+            // chunks end on the sliced copies' window boundaries, so the
+            // sliced kernels take all their rows but the area's last few;
+            // other splits (tests) cut slices, whose rows go to the scalar
+            // loop.
             let align = if opts.chunk_rows.is_multiple_of(super::SLICE) {
-                super::SLICE
+                super::sliced::window(opts.chunk_rows)
             } else {
                 1
             };

@@ -10,6 +10,7 @@ use crate::equations::{
     self, LearnParams, EXPF_ABSTOP_SPECIAL, EXPF_INVLN2_SCALED, EXPF_POLY, EXPF_SHIFT, EXPF_TABLE,
 };
 use std::arch::x86_64::*;
+use std::ops::Range;
 
 /// How far ahead of the group being summed the input kernels prefetch
 /// columns and weights, in links. Measured on this project's 2-core
@@ -270,12 +271,11 @@ pub(super) unsafe fn sums_avx2<C: Col>(
     i
 }
 
-/// Input sums of the full slices of rows `r0..r1` from the class' sliced
-/// copy ([`super::sliced`]): `acc[i - r0] += scale * S_i`, one row per
+/// Input sums of the class' sliced copy's `slices` ([`super::sliced`]):
+/// `acc[i - r0] += scale * S_i` for each row `i` they hold, one row per
 /// lane, link `j` of 16 rows one contiguous load of columns (and weights,
 /// unless `UNIFORM`: one weight for all) and one gather of `t_j`; lanes
-/// past their row's end are masked (add `+0.0`). Returns the
-/// first row not done. `r0` must start a slice. Equals
+/// past their row's end are masked (add `+0.0`). Equals
 /// [`super::scalar::row_sums`] bit for bit.
 ///
 /// Where `v.kept` is not null the gathered `t_j` are stored there too,
@@ -284,30 +284,25 @@ pub(super) unsafe fn sums_avx2<C: Col>(
 /// instruction: the same values, sooner where the gather is microcoded.
 ///
 /// # Safety
-/// AVX-512F must be present; `v` must view the sliced copy (columns `C`)
-/// of the class with row pointers `rp` (`v.kept` null or the copy's
-/// scratch), `t` its presynaptic buffer, `acc` `r1 - r0` floats.
+/// AVX-512F must be present; `v` must view the sliced copy (columns `C`;
+/// `v.kept` null or the copy's scratch), `t` its presynaptic buffer;
+/// `acc` from row `r0` must hold every row of `slices`.
 #[target_feature(enable = "avx512f")]
 pub(super) unsafe fn sums_sliced_avx512<C: Col, const UNIFORM: bool, const LOADS: bool>(
-    rp: *const u32,
     v: SliceView<C>,
     t: *const f32,
+    slices: Range<usize>,
     r0: usize,
-    r1: usize,
     acc: *mut f32,
     scale: f32,
-) -> usize {
+) {
     let sc = _mm512_set1_ps(scale);
     let uniform = _mm512_set1_ps(v.uniform);
     let keep = !v.kept.is_null();
-    let mut i = r0;
-    while i + SLICE <= r1 {
-        let e0 = *v.start.add(i / SLICE);
-        let steps = (*v.start.add(i / SLICE + 1) - e0) / SLICE;
-        let len = _mm512_sub_epi32(
-            _mm512_loadu_si512(rp.add(i + 1) as *const _),
-            _mm512_loadu_si512(rp.add(i) as *const _),
-        );
+    for sl in slices {
+        let e0 = *v.start.add(sl);
+        let steps = (*v.start.add(sl + 1) - e0) / SLICE;
+        let len = _mm512_loadu_si512(v.lens.add(sl * SLICE) as *const _);
         let cp = v.cols.add(e0);
         let wp = v.weights.add(if UNIFORM { 0 } else { e0 });
         let mut s = _mm512_setzero_ps();
@@ -329,11 +324,20 @@ pub(super) unsafe fn sums_sliced_avx512<C: Col, const UNIFORM: bool, const LOADS
             }
             s = _mm512_add_ps(s, _mm512_mul_ps(wv, tv));
         }
-        let ap = acc.add(i - r0);
-        _mm512_storeu_ps(ap, _mm512_add_ps(_mm512_loadu_ps(ap), _mm512_mul_ps(sc, s)));
-        i += SLICE;
+        let mut out = [0.0f32; SLICE];
+        _mm512_storeu_ps(out.as_mut_ptr(), _mm512_mul_ps(sc, s));
+        add_to_rows(v.rows.add(sl * SLICE), &out, acc, r0);
     }
-    i
+}
+
+/// Adds each lane's `w S` (`out`) into its row's `acc` (`acc[0]` is row
+/// `r0`'s): `acc + (scale s)` lane for lane, as the vector add would.
+/// The rows of one slice differ, so the order of the adds is free.
+#[inline(always)]
+unsafe fn add_to_rows<const N: usize>(rows: *const u32, out: &[f32; N], acc: *mut f32, r0: usize) {
+    for (lane, &x) in out.iter().enumerate() {
+        *acc.add(*rows.add(lane) as usize - r0) += x;
+    }
 }
 
 /// [`sums_sliced_avx512`] with AVX2: each slice as two halves of 8 lanes
@@ -343,28 +347,23 @@ pub(super) unsafe fn sums_sliced_avx512<C: Col, const UNIFORM: bool, const LOADS
 /// As for [`sums_sliced_avx512`], with AVX2.
 #[target_feature(enable = "avx2")]
 pub(super) unsafe fn sums_sliced_avx2<C: Col, const UNIFORM: bool, const LOADS: bool>(
-    rp: *const u32,
     v: SliceView<C>,
     t: *const f32,
+    slices: Range<usize>,
     r0: usize,
-    r1: usize,
     acc: *mut f32,
     scale: f32,
-) -> usize {
+) {
     let sc = _mm256_set1_ps(scale);
     let zero = _mm256_setzero_ps();
     let uniform = _mm256_set1_ps(v.uniform);
     let keep = !v.kept.is_null();
-    let mut i = r0;
-    while i + SLICE <= r1 {
-        let e0 = *v.start.add(i / SLICE);
-        let steps = (*v.start.add(i / SLICE + 1) - e0) / SLICE;
+    for sl in slices {
+        let e0 = *v.start.add(sl);
+        let steps = (*v.start.add(sl + 1) - e0) / SLICE;
         for half in 0..2 {
-            let h = i + 8 * half;
-            let len = _mm256_sub_epi32(
-                _mm256_loadu_si256(rp.add(h + 1) as *const __m256i),
-                _mm256_loadu_si256(rp.add(h) as *const __m256i),
-            );
+            let lanes = sl * SLICE + 8 * half;
+            let len = _mm256_loadu_si256(v.lens.add(lanes) as *const __m256i);
             let cp = v.cols.add(e0 + 8 * half);
             let wp = v.weights.add(if UNIFORM { 0 } else { e0 + 8 * half });
             let mut s = zero;
@@ -387,12 +386,11 @@ pub(super) unsafe fn sums_sliced_avx2<C: Col, const UNIFORM: bool, const LOADS: 
                 }
                 s = _mm256_add_ps(s, _mm256_mul_ps(wv, tv));
             }
-            let ap = acc.add(h - r0);
-            _mm256_storeu_ps(ap, _mm256_add_ps(_mm256_loadu_ps(ap), _mm256_mul_ps(sc, s)));
+            let mut out = [0.0f32; 8];
+            _mm256_storeu_ps(out.as_mut_ptr(), _mm256_mul_ps(sc, s));
+            add_to_rows(v.rows.add(lanes), &out, acc, r0);
         }
-        i += SLICE;
     }
-    i
 }
 
 /// The sliced kernels of one instruction set, for [`super::pass`]'s
@@ -403,14 +401,13 @@ pub(super) trait SlicedKernels {
     /// # Safety
     /// As for the kernel, whose instruction set must be present.
     unsafe fn sums<C: Col, const UNIFORM: bool, const LOADS: bool>(
-        rp: *const u32,
         v: SliceView<C>,
         t: *const f32,
+        slices: Range<usize>,
         r0: usize,
-        r1: usize,
         acc: *mut f32,
         scale: f32,
-    ) -> usize;
+    );
 
     /// [`learn_sliced_avx512`] or [`learn_sliced_avx2`].
     ///
@@ -418,12 +415,12 @@ pub(super) trait SlicedKernels {
     /// As for the kernel, whose instruction set must be present.
     unsafe fn learn<C: Col, const LOADS: bool>(
         lp: &LearnParams,
-        rp: *const u32,
         v: SliceView<C>,
         pre: *const f32,
         post: &[f32],
         r0: usize,
-    ) -> (usize, bool);
+        slices: Range<usize>,
+    ) -> bool;
 }
 
 /// AVX-512F.
@@ -436,26 +433,25 @@ macro_rules! sliced_kernels {
     ($isa:ident, $sums:ident, $learn:ident) => {
         impl SlicedKernels for $isa {
             unsafe fn sums<C: Col, const UNIFORM: bool, const LOADS: bool>(
-                rp: *const u32,
                 v: SliceView<C>,
                 t: *const f32,
+                slices: Range<usize>,
                 r0: usize,
-                r1: usize,
                 acc: *mut f32,
                 scale: f32,
-            ) -> usize {
-                $sums::<C, UNIFORM, LOADS>(rp, v, t, r0, r1, acc, scale)
+            ) {
+                $sums::<C, UNIFORM, LOADS>(v, t, slices, r0, acc, scale)
             }
 
             unsafe fn learn<C: Col, const LOADS: bool>(
                 lp: &LearnParams,
-                rp: *const u32,
                 v: SliceView<C>,
                 pre: *const f32,
                 post: &[f32],
                 r0: usize,
-            ) -> (usize, bool) {
-                $learn::<C, LOADS>(lp, rp, v, pre, post, r0)
+                slices: Range<usize>,
+            ) -> bool {
+                $learn::<C, LOADS>(lp, v, pre, post, r0, slices)
             }
         }
     };
@@ -669,42 +665,36 @@ pub(super) unsafe fn learn_avx2<C: Col>(
     nan != 0
 }
 
-/// Learning of the full slices of rows `r0..r0 + post.len()` in the
-/// class' sliced copy ([`super::sliced`]): one row per lane, link `j` of
+/// Learning of the class' sliced copy's `slices` ([`super::sliced`]),
+/// whose rows lie in `r0..r0 + post.len()`: one row per lane, link `j` of
 /// 16 rows one contiguous load of columns and weights, one gather of the
 /// presynaptic outputs (16 scalar loads with `LOADS`; or, where `v.kept`
 /// is not null, one load of the values the input kernel kept) and one
 /// masked store; per link
 /// [`learn_lanes_avx512`], as [`learn_avx512`] (lanes past their row's
-/// end are masked off). Returns the first row not done and whether a NaN was
-/// written. `r0` must start a slice.
+/// end are masked off). Returns whether a NaN was written.
 ///
 /// # Safety
 /// AVX-512F must be present; `v` must view the sliced copy (columns `C`,
-/// weights of its own) of the class with row pointers `rp`; `pre` must
-/// hold the source's nodes; these slices must be this thread's.
+/// weights of its own) of the class; `pre` must hold the source's nodes;
+/// these slices must be this thread's.
 #[target_feature(enable = "avx512f")]
 pub(super) unsafe fn learn_sliced_avx512<C: Col, const LOADS: bool>(
     lp: &LearnParams,
-    rp: *const u32,
     v: SliceView<C>,
     pre: *const f32,
     post: &[f32],
     r0: usize,
-) -> (usize, bool) {
-    let r1 = r0 + post.len();
+    slices: Range<usize>,
+) -> bool {
     let zero = _mm512_setzero_ps();
     let keep = !v.kept.is_null();
     let mut nan: __mmask16 = 0;
-    let mut i = r0;
-    while i + SLICE <= r1 {
-        let e0 = *v.start.add(i / SLICE);
-        let steps = (*v.start.add(i / SLICE + 1) - e0) / SLICE;
-        let len = _mm512_sub_epi32(
-            _mm512_loadu_si512(rp.add(i + 1) as *const _),
-            _mm512_loadu_si512(rp.add(i) as *const _),
-        );
-        let [pa, ra, rb] = slice_factors(lp, &post[i - r0..i - r0 + SLICE]);
+    for sl in slices {
+        let e0 = *v.start.add(sl);
+        let steps = (*v.start.add(sl + 1) - e0) / SLICE;
+        let len = _mm512_loadu_si512(v.lens.add(sl * SLICE) as *const _);
+        let [pa, ra, rb] = slice_factors(lp, v.rows.add(sl * SLICE), post, r0);
         let (pa, ra, rb) = (
             _mm512_loadu_ps(pa.as_ptr()),
             _mm512_loadu_ps(ra.as_ptr()),
@@ -726,9 +716,8 @@ pub(super) unsafe fn learn_sliced_avx512<C: Col, const LOADS: bool>(
             nan |= _mm512_mask_cmp_ps_mask::<_CMP_UNORD_Q>(ok, c2, c2);
             _mm512_mask_storeu_ps(wp.add(j * SLICE), ok, c2);
         }
-        i += SLICE;
     }
-    (i, nan != 0)
+    nan != 0
 }
 
 /// [`learn_sliced_avx512`] with AVX2: each slice as two halves of 8
@@ -739,27 +728,21 @@ pub(super) unsafe fn learn_sliced_avx512<C: Col, const LOADS: bool>(
 #[target_feature(enable = "avx2")]
 pub(super) unsafe fn learn_sliced_avx2<C: Col, const LOADS: bool>(
     lp: &LearnParams,
-    rp: *const u32,
     v: SliceView<C>,
     pre: *const f32,
     post: &[f32],
     r0: usize,
-) -> (usize, bool) {
-    let r1 = r0 + post.len();
+    slices: Range<usize>,
+) -> bool {
     let zero = _mm256_setzero_ps();
     let keep = !v.kept.is_null();
     let mut nan = 0;
-    let mut i = r0;
-    while i + SLICE <= r1 {
-        let e0 = *v.start.add(i / SLICE);
-        let steps = (*v.start.add(i / SLICE + 1) - e0) / SLICE;
-        let factors = slice_factors(lp, &post[i - r0..i - r0 + SLICE]);
+    for sl in slices {
+        let e0 = *v.start.add(sl);
+        let steps = (*v.start.add(sl + 1) - e0) / SLICE;
+        let factors = slice_factors(lp, v.rows.add(sl * SLICE), post, r0);
         for half in 0..2 {
-            let h = i + 8 * half;
-            let len = _mm256_sub_epi32(
-                _mm256_loadu_si256(rp.add(h + 1) as *const __m256i),
-                _mm256_loadu_si256(rp.add(h) as *const __m256i),
-            );
+            let len = _mm256_loadu_si256(v.lens.add(sl * SLICE + 8 * half) as *const __m256i);
             let [pa, ra, rb] = factors.map(|f| _mm256_loadu_ps(f.as_ptr().add(8 * half)));
             let cp = v.cols.add(e0 + 8 * half);
             let wp = v.weights.add(e0 + 8 * half);
@@ -780,17 +763,23 @@ pub(super) unsafe fn learn_sliced_avx2<C: Col, const LOADS: bool>(
                 _mm256_maskstore_ps(wp.add(j * SLICE), ok, c2);
             }
         }
-        i += SLICE;
     }
-    (i, nan != 0)
+    nan != 0
 }
 
-/// [`row_factors`] of one slice's rows (`post`: their 16 s*), by factor:
-/// `|post - theta_post|`, the rule above and below `theta_pre`.
+/// [`row_factors`] of one slice's rows (`rows`, its 16 lanes; `post`
+/// the chunk's s* from row `r0`), by factor: `|post - theta_post|`, the
+/// rule above and below `theta_pre`.
 #[inline(always)]
-fn slice_factors(lp: &LearnParams, post: &[f32]) -> [[f32; 16]; 3] {
+unsafe fn slice_factors(
+    lp: &LearnParams,
+    rows: *const u32,
+    post: &[f32],
+    r0: usize,
+) -> [[f32; 16]; 3] {
     let mut f = [[0.0f32; 16]; 3];
-    for (lane, &p) in post.iter().enumerate().take(16) {
+    for lane in 0..SLICE {
+        let p = post[*rows.add(lane) as usize - r0];
         let (a, b, c) = row_factors(lp, p);
         (f[0][lane], f[1][lane], f[2][lane]) = (a, b, c);
     }
