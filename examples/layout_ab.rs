@@ -12,6 +12,13 @@ use nsp::engine::parallel::{ParallelEngine, ParallelOptions};
 use nsp::engine::Engine;
 use std::time::Instant;
 
+fn with_chunk_rows(chunk_rows: usize) -> ParallelOptions {
+    ParallelOptions {
+        chunk_rows,
+        ..ParallelOptions::default()
+    }
+}
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let path = args
@@ -37,6 +44,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 ..ParallelOptions::default()
             },
         ),
+        // The sliced copies' window follows the chunk size (the largest
+        // power of two up to 128 that divides it): 2064 rows give
+        // windows of 16 (each slice's rows in their own order), 2080 of
+        // 32, 2112 of 64, the default 2048 of 128.
+        ("sliced-w16", with_chunk_rows(2064)),
+        ("sliced-w32", with_chunk_rows(2080)),
+        ("sliced-w64", with_chunk_rows(2112)),
         ("sliced", ParallelOptions::default()),
     ];
     let mut engines = Vec::new();
