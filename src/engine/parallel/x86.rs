@@ -760,7 +760,11 @@ pub(super) unsafe fn learn_sliced_avx2<C: Col, const LOADS: bool>(
                 let c2 = learn_lanes_avx2(lp, c, o, pa, ra, rb);
                 let bad = _mm256_and_ps(_mm256_cmp_ps::<_CMP_UNORD_Q>(c2, c2), okf);
                 nan |= _mm256_movemask_ps(bad);
-                _mm256_maskstore_ps(wp.add(j * SLICE), ok, c2);
+                // A padding entry (weight 0.0, loaded as 0.0 into `c`)
+                // gets its 0.0 back: a whole store, where `vmaskmovps`
+                // to memory is microcoded on AMD cores. The entries are
+                // the copy's own and the slice this thread's.
+                _mm256_storeu_ps(wp.add(j * SLICE), _mm256_blendv_ps(c, c2, okf));
             }
         }
     }
