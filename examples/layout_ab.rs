@@ -46,8 +46,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ),
         // The sliced copies' window follows the chunk size (the largest
         // power of two up to 128 that divides it): 2064 rows give
-        // windows of 16 (each slice's rows in their own order), 2080 of
-        // 32, 2112 of 64, the default 2048 of 128.
+        // windows of 16 (each slice keeps its own 16 rows, so it pads as
+        // the copies did before windows; only the lanes' order differs),
+        // 2080 of 32, 2112 of 64, the default 2048 of 128.
         ("sliced-w16", with_chunk_rows(2064)),
         ("sliced-w32", with_chunk_rows(2080)),
         ("sliced-w64", with_chunk_rows(2112)),

@@ -87,8 +87,8 @@ fn splits() -> Vec<ParallelOptions> {
             narrow_slices: false,
             ..ParallelOptions::default()
         });
-        // Small chunks on slice boundaries: learning classes learn in their
-        // sliced copies, several chunks an area.
+        // Small chunks on slice boundaries (windows of 32 rows): learning
+        // classes learn in their sliced copies, several chunks an area.
         v.push(ParallelOptions {
             kernel,
             chunk_links: 400,
@@ -96,6 +96,17 @@ fn splits() -> Vec<ParallelOptions> {
             sequential_below: 0,
             ..ParallelOptions::default()
         });
+        // Windows of 16 rows (48 is no multiple of 32) and of 128 (256),
+        // several chunks an area: learning classes learn in their copies.
+        for chunk_rows in [48, 256] {
+            v.push(ParallelOptions {
+                kernel,
+                chunk_links: 400,
+                chunk_rows,
+                sequential_below: 0,
+                ..ParallelOptions::default()
+            });
+        }
         // Chunks that cut slices: the sliced kernel's scalar head and tail.
         v.push(ParallelOptions {
             kernel,

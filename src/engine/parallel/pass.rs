@@ -184,9 +184,10 @@ impl ParallelEngine {
         let mut sliced = false;
         #[cfg(target_arch = "x86_64")]
         if let (Some(sl), Kernel::Avx512 | Kernel::Avx2) = (&self.sliced[k], self.kernel.isa()) {
-            // The slices begin on a slice boundary: the rows before it
-            // first, in the scalar loop (none for a learning class, whose
-            // chunks begin on one: those rows' CSR weights may lag).
+            // The copy's whole windows in these rows; the rows before and
+            // after them in the scalar loop (none before for a learning
+            // class, whose chunks begin on a window: the CSR weights of
+            // the copy's rows may lag).
             sliced = true;
             let (head, end) = sl.whole_windows(r0, r1);
             let emit = |i: usize, s: f32| *acc.get_unchecked_mut(i - r0) += scale * s;
@@ -248,7 +249,7 @@ impl ParallelEngine {
     }
 
     /// Learning of class `k`'s rows `r0..r0 + post.len()` with columns
-    /// `cols`: the whole slices in its sliced copy where it has one, the
+    /// `cols`: the whole windows in its sliced copy where it has one, the
     /// other rows in CSR; returns whether a weight became NaN.
     ///
     /// # Safety

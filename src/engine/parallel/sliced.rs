@@ -39,10 +39,12 @@ use crate::network::Network;
 /// Rows per slice: the lanes of one AVX-512 register (two AVX2 halves).
 pub(super) const SLICE: usize = 16;
 
-/// The most rows a copy orders by length together. A window never
-/// straddles two threads' chunks (the engine's chunks end on window
-/// boundaries, [`window`]), so a slice's rows are one thread's, and
-/// its rows' outputs stay within 512 bytes.
+/// The most rows a copy orders by length together. Where the engine's
+/// chunks are a whole number of slices they end on window boundaries
+/// ([`window`]), so a window's rows are one thread's; other chunks cut
+/// windows, whose rows the kernels then leave to the scalar loop (and
+/// such an engine gives learning classes no copy). A window's rows'
+/// outputs lie within 512 bytes.
 pub(super) const WINDOW: usize = 128;
 
 /// The window of copies made for chunks of `chunk_rows` rows: the
@@ -340,7 +342,7 @@ fn slice_order(csr: &Csr, window: usize) -> Option<Vec<u32>> {
     if sliced == 0 {
         return None;
     }
-    let mut rows: Vec<u32> = (0..sliced as u32).collect();
+    let mut rows: Vec<u32> = (0..u32::try_from(sliced).ok()?).collect();
     for w in rows.chunks_mut(window.max(SLICE)) {
         w.sort_by_key(|&i| std::cmp::Reverse(csr.row(i as usize).len()));
     }

@@ -721,7 +721,8 @@ pub(super) unsafe fn learn_sliced_avx512<C: Col, const LOADS: bool>(
 }
 
 /// [`learn_sliced_avx512`] with AVX2: each slice as two halves of 8
-/// lanes, per link what [`learn_avx2`] does.
+/// lanes, per link what [`learn_avx2`] does; the new weights are stored
+/// as whole vectors, padding lanes writing back their 0.0.
 ///
 /// # Safety
 /// As for [`learn_sliced_avx512`], with AVX2.
