@@ -340,8 +340,8 @@ unsafe fn add_to_rows<const N: usize>(rows: *const u32, out: &[f32; N], acc: *mu
     }
 }
 
-/// [`sums_sliced_avx512`] with AVX2: each slice as two halves of 8 lanes
-/// (with `LOADS`, [`fetch8`]).
+/// [`sums_sliced_avx512`] with AVX2: each slice as two halves of 8 lanes,
+/// summed side by side (with `LOADS`, [`fetch8`]).
 ///
 /// # Safety
 /// As for [`sums_sliced_avx512`], with AVX2.
@@ -361,35 +361,40 @@ pub(super) unsafe fn sums_sliced_avx2<C: Col, const UNIFORM: bool, const LOADS: 
     for sl in slices {
         let e0 = *v.start.add(sl);
         let steps = (*v.start.add(sl + 1) - e0) / SLICE;
-        for half in 0..2 {
-            let lanes = sl * SLICE + 8 * half;
-            let len = _mm256_loadu_si256(v.lens.add(lanes) as *const __m256i);
-            let cp = v.cols.add(e0 + 8 * half);
-            let wp = v.weights.add(if UNIFORM { 0 } else { e0 + 8 * half });
-            let mut s = zero;
-            for j in 0..steps {
-                let ok = _mm256_cmpgt_epi32(len, _mm256_set1_epi32(j as i32));
-                prefetch_slices::<C, UNIFORM>(cp, wp, j * SLICE);
+        let lanes = v.lens.add(sl * SLICE);
+        let len = [0, 8].map(|h| _mm256_loadu_si256(lanes.add(h) as *const __m256i));
+        let cp = v.cols.add(e0);
+        let wp = v.weights.add(if UNIFORM { 0 } else { e0 });
+        // The two halves' sums side by side: two chains of dependent
+        // adds, each row's still in its own order (one chain left the
+        // core waiting on the add's latency).
+        let mut s = [zero; 2];
+        for j in 0..steps {
+            prefetch_slices::<C, UNIFORM>(cp, wp, j * SLICE);
+            for (h, sh) in s.iter_mut().enumerate() {
+                let at = j * SLICE + 8 * h;
+                let ok = _mm256_cmpgt_epi32(len[h], _mm256_set1_epi32(j as i32));
                 let wv = if UNIFORM {
                     uniform
                 } else {
-                    _mm256_maskload_ps(wp.add(j * SLICE), ok)
+                    _mm256_maskload_ps(wp.add(at), ok)
                 };
                 let tv = if LOADS {
-                    fetch8(ok, cp.add(j * SLICE), t)
+                    fetch8(ok, cp.add(at), t)
                 } else {
-                    let c = load8(cp.add(j * SLICE));
+                    let c = load8(cp.add(at));
                     _mm256_mask_i32gather_ps::<4>(zero, t, c, _mm256_castsi256_ps(ok))
                 };
                 if keep {
-                    _mm256_storeu_ps(v.kept.add(e0 + 8 * half + j * SLICE), tv);
+                    _mm256_storeu_ps(v.kept.add(e0 + at), tv);
                 }
-                s = _mm256_add_ps(s, _mm256_mul_ps(wv, tv));
+                *sh = _mm256_add_ps(*sh, _mm256_mul_ps(wv, tv));
             }
-            let mut out = [0.0f32; 8];
-            _mm256_storeu_ps(out.as_mut_ptr(), _mm256_mul_ps(sc, s));
-            add_to_rows(v.rows.add(lanes), &out, acc, r0);
         }
+        let mut out = [0.0f32; SLICE];
+        _mm256_storeu_ps(out.as_mut_ptr(), _mm256_mul_ps(sc, s[0]));
+        _mm256_storeu_ps(out.as_mut_ptr().add(8), _mm256_mul_ps(sc, s[1]));
+        add_to_rows(v.rows.add(sl * SLICE), &out, acc, r0);
     }
 }
 
