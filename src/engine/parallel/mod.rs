@@ -772,6 +772,20 @@ fn wants_sliced(
         && sliced::sliceable(net, k, finite, gatherable, aligned)
 }
 
+/// The layout of class `c`'s sliced copy in an engine built with `opts`
+/// (16-bit columns if asked, rows ordered in the windows its chunks end
+/// on), for counting its bytes; [`copy_of`] builds it.
+fn layout_of(c: &crate::network::ClassNet, opts: &ParallelOptions) -> Option<sliced::Layout> {
+    let window = sliced::window(opts.chunk_rows);
+    sliced::Layout::of(&c.csr, opts.narrow_slices, c.learn.is_some(), window)
+}
+
+/// Class `c`'s sliced copy as [`layout_of`] lays it out.
+fn copy_of(c: &crate::network::ClassNet, opts: &ParallelOptions) -> Option<Sliced> {
+    let window = sliced::window(opts.chunk_rows);
+    Sliced::of(&c.csr, opts.narrow_slices, c.learn.is_some(), window)
+}
+
 /// The sliced copies of the classes that may have one.
 fn sliced_copies(
     net: &Network,
@@ -783,14 +797,7 @@ fn sliced_copies(
     (0..net.classes.len())
         .map(|k| {
             wants_sliced(net, opts, kernel, k, finite[k], gatherable[k])
-                .then(|| {
-                    Sliced::of(
-                        &net.classes[k].csr,
-                        opts.narrow_slices,
-                        net.classes[k].learn.is_some(),
-                        sliced::window(opts.chunk_rows),
-                    )
-                })
+                .then(|| copy_of(&net.classes[k], opts))
                 .flatten()
         })
         .collect()
@@ -822,10 +829,7 @@ impl ParallelEngine {
                 self.store_sliced(k);
                 self.sliced[k] = None;
             } else if changed_k || self.sliced[k].is_none() || (learns && shared) {
-                let c = &self.net.classes[k];
-                let window = sliced::window(self.opts.chunk_rows);
-                let learns = c.learn.is_some();
-                self.sliced[k] = Sliced::of(&c.csr, self.opts.narrow_slices, learns, window);
+                self.sliced[k] = copy_of(&self.net.classes[k], &self.opts);
                 self.stale[k] = false;
             }
         }
@@ -865,13 +869,7 @@ pub fn copy_bytes(net: &Network, opts: &ParallelOptions) -> usize {
             };
             let finite = all_finite(&c.csr.weights);
             let sliced = if wants_sliced(net, opts, kernel, k, finite, gatherable(c)) {
-                sliced::Layout::of(
-                    &c.csr,
-                    opts.narrow_slices,
-                    c.learn.is_some(),
-                    sliced::window(opts.chunk_rows),
-                )
-                .map_or(0, |l| l.bytes())
+                layout_of(c, opts).map_or(0, |l| l.bytes())
             } else {
                 0
             };
@@ -913,14 +911,7 @@ pub fn link_bytes_with(net: &Network, k: usize, opts: &ParallelOptions) -> LinkB
     let kernel = opts.kernel.resolve();
     let finite = all_finite(&c.csr.weights);
     let layout = wants_sliced(net, opts, kernel, k, finite, gatherable(c))
-        .then(|| {
-            sliced::Layout::of(
-                &c.csr,
-                opts.narrow_slices,
-                c.learn.is_some(),
-                sliced::window(opts.chunk_rows),
-            )
-        })
+        .then(|| layout_of(c, opts))
         .flatten();
     if let Some(l) = layout {
         return LinkBytes {
