@@ -206,3 +206,30 @@ fn a_sheet_wide_region_is_no_winner() {
     assert_eq!((w.bubbles, w.size), (1, 32 * 32));
     assert_eq!(w.contrast, 0.0);
 }
+
+/// The Kohonen-style network of the asset (Search 5 in
+/// docs/experiments.md) after 800 cycles on seed 7, which the search did
+/// not choose on: the uniform input leaves one clean winner. The same
+/// network with its neighbourhood's presynaptic threshold at 0 (losers
+/// excite each other again) keeps one winner but not a silent rest, and
+/// with inhibition sampled at 5 % instead of from every node it breaks
+/// into many bubbles: the contrast mark and the count can each fail.
+#[test]
+fn the_kohonen_network_leaves_one_clean_winner_and_needs_both_changes() {
+    let mut cfg = Config::builtin();
+    cfg.protocol.lattice_cycles = 800;
+    let (w, _) = uniform::kohonen(&cfg, 7, Backend::Cpu).unwrap();
+    assert_eq!(w.bubbles, 1, "{w:?}");
+    assert!(w.contrast >= 0.9, "{w:?}");
+
+    let mut leaky = cfg.clone();
+    leaky.kohonen["links"][1]["classes"][0]["threshold"] = serde_json::json!(0.0);
+    let (w, _) = uniform::kohonen(&leaky, 7, Backend::Cpu).unwrap();
+    assert!(w.contrast < 0.9, "no neighbourhood threshold: {w:?}");
+
+    let mut sampled = cfg.clone();
+    sampled.kohonen["links"][2]["growth"] = serde_json::json!("probabilistic");
+    sampled.kohonen["links"][2]["connectivity"]["probability"] = serde_json::json!(0.05);
+    let (w, _) = uniform::kohonen(&sampled, 7, Backend::Cpu).unwrap();
+    assert!(w.bubbles > 1, "inhibition sampled at 5 %: {w:?}");
+}

@@ -164,12 +164,22 @@ fn bubbles_form_an_even_lattice_and_kohonen_gives_one() {
         r["stationary_drift_per_100"]
     );
     assert!(u["weighted"]["bubbles"].as_u64().unwrap() >= 7);
-    // The probabilistic and Kohonen keys are there (their marks are
-    // measured by the full run, docs/experiments.md).
+    // The probabilistic keys are there (their mark is measured by the
+    // full run, docs/experiments.md).
     assert!(r["probabilistic_seeds_ok"].as_u64().unwrap() <= 1);
-    assert!(r["kohonen_bubbles"].is_u64());
+    // The Kohonen-style network: one clean winner, where the thesis'
+    // network on the same input forms a lattice.
+    assert_eq!(r["kohonen_bubbles"], 1);
     let c = num(&r, "kohonen_contrast");
-    assert!((0.0..=1.0).contains(&c), "kohonen_contrast {c}");
+    assert!(c >= 0.9, "kohonen_contrast {c}");
+    assert!(r["lattice_bubbles"].as_u64().unwrap() >= 7);
+    for k in [
+        "kohonen_network_bubbles_is_1",
+        "kohonen_contrast_at_least_0.9",
+        "lattice_bubbles_at_least_7",
+    ] {
+        assert_eq!(t[k], true, "{k}");
+    }
     assert_eq!(r["lattice_bubbles"], u["weighted"]["bubbles"]);
     figures_exist(&r, &out);
 }
