@@ -236,6 +236,11 @@ pub struct Variant {
     /// `None`: the built-in 20.
     #[serde(default)]
     pub oscillator_priority: Option<f32>,
+    /// vc2mc from every visual node to every motor node (`full`) instead
+    /// of the built-in Gaussian, so that learning, not the map's
+    /// geometry, decides which posture drives which stripe.
+    #[serde(default)]
+    pub vc2mc_full: bool,
 }
 
 /// The thesis' estimated calibration the homeostatic variants start from.
@@ -259,6 +264,7 @@ impl Variant {
         arm_gain: None,
         oscillator_amplitude: None,
         oscillator_priority: None,
+        vc2mc_full: false,
     };
     /// The variant chosen on seeds 1-3 by the rule written down before
     /// the runs (docs/experiments.md, "neurobot2 controls"): the rule
@@ -284,6 +290,7 @@ impl Variant {
         arm_gain: None,
         oscillator_amplitude: None,
         oscillator_priority: None,
+        vc2mc_full: false,
     };
     /// N1 of the second search (docs/experiments.md): vc2mc learns the
     /// thesis' rule at the motor s* median, a quarter period late (a
@@ -405,6 +412,9 @@ pub fn control_model(seed: u64, v: &Variant) -> Result<Model, ExperimentError> {
         r
     });
     for l in m.links.iter_mut() {
+        if v.vc2mc_full && l.name == "vc2mc" {
+            l.connectivity = crate::model::Connectivity::Full { probability: 1.0 };
+        }
         for c in l.classes.iter_mut() {
             if l.name == "vc2mc" {
                 c.delay = v.vc2mc_delay;
