@@ -233,3 +233,15 @@ fn the_kohonen_network_leaves_one_clean_winner_and_needs_both_changes() {
     let (w, _) = uniform::kohonen(&sampled, 7, Backend::Cpu).unwrap();
     assert!(w.bubbles > 1, "inhibition sampled at 5 %: {w:?}");
 }
+
+#[test]
+fn the_density_spacing_is_a_perfect_lattice_s() {
+    use nsp::experiments::bubbles::stability::density_spacing;
+    // A 7 x 8 triangular lattice of spacing 9 fills 7 * 9 by 8 * 9 sqrt(3) / 2.
+    let area = (7.0 * 9.0) * (8.0 * 9.0 * 3f64.sqrt() / 2.0);
+    let d = density_spacing(56, area).unwrap();
+    assert!((d - 9.0).abs() < 1e-9, "{d}");
+    // One spot too many is a shorter spacing; none is no spacing.
+    assert!(density_spacing(57, area).unwrap() < 8.95);
+    assert_eq!(density_spacing(0, area), None);
+}

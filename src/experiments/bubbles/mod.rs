@@ -326,6 +326,8 @@ pub const MARKS: &[&str] = &[
     "spacing",
     "spacing_hex_predicted",
     "spacing_hex_relative_error",
+    "spacing_from_density",
+    "spacing_from_density_relative_error",
     "psi6",
     "stationary_drift_per_100",
     "probabilistic_cv",
@@ -423,6 +425,9 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
     let ul = &uni.report.weighted;
     let onset_err = rel(uni.onset_measured, uni.onset_predicted);
     let hex_err = rel(ul.spacing, uni.spacing_hex_predicted);
+    let [sw, sh] = uni.report.sheet;
+    let from_density = stability::density_spacing(ul.bubbles, (sw * sh) as f64);
+    let density_err = rel(from_density, uni.spacing_hex_predicted);
     let prob_ok = probabilistic_ok(&uni.report.probabilistic);
 
     let last = main.last();
@@ -443,6 +448,8 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
         spacing: ul.spacing.map(|s| round_to(s, 4)),
         spacing_hex_predicted: uni.spacing_hex_predicted.map(|s| round_to(s, 4)),
         spacing_hex_relative_error: hex_err,
+        spacing_from_density: from_density.map(|s| round_to(s, 4)),
+        spacing_from_density_relative_error: density_err,
         psi6: ul.psi6.map(|p| round_to(p, 4)),
         stationary_drift_per_100: ul.drift_per_100.map(|d| round_to(d, 5)),
         probabilistic_cv: uni.report.probabilistic.spacing_cv.map(|c| round_to(c, 4)),

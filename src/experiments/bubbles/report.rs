@@ -15,6 +15,12 @@ pub struct Report {
     pub spacing: Option<f64>,
     pub spacing_hex_predicted: Option<f64>,
     pub spacing_hex_relative_error: Option<f64>,
+    /// Diagnostic, not a mark: the spacing of a perfect triangular lattice
+    /// with the lattice's bubble count on the sheet
+    /// ([`super::stability::density_spacing`]), and its relative error
+    /// from the hexagonal prediction.
+    pub spacing_from_density: Option<f64>,
+    pub spacing_from_density_relative_error: Option<f64>,
     pub psi6: Option<f64>,
     pub stationary_drift_per_100: Option<f64>,
     pub probabilistic_cv: Option<f64>,

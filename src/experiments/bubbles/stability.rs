@@ -289,3 +289,12 @@ fn mode_vector(m: usize, n: usize, width: usize, height: usize) -> (f64, f64) {
 pub fn hexagonal_spacing(k: f64) -> f64 {
     4.0 * std::f64::consts::PI / (3f64.sqrt() * k)
 }
+
+/// The nearest-neighbour distance of a perfect triangular lattice with
+/// `spots` spots on an area of `area` nodes (each spot owns a rhombus of
+/// `sqrt 3 / 2 d^2`): what the bubbles' density alone says the spacing is,
+/// whatever the lattice's distortions do to the nearest-neighbour mean.
+/// `None` without spots.
+pub fn density_spacing(spots: usize, area: f64) -> Option<f64> {
+    (spots > 0).then(|| (2.0 * area / (3f64.sqrt() * spots as f64)).sqrt())
+}
