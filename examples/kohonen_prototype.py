@@ -13,13 +13,16 @@ candidates it suggests are then run in nsp (examples/bubbles_search.rs).
 
     python3 examples/kohonen_prototype.py "[[20], [200], [0.3], [0.3], [0.2]]" "[1, 2]" 1000
 
-Arguments: the grid as lists of a_E, a_I, theta_I, p_ff, theta_E; the
-seeds; the cycles. Prints per configuration and seed the bubbles (regions
-above half the maximum, wrapped), the largest one's size, the contrast
-1 - mean(rest) / mean(winner) and the output range.
+Arguments (JSON): the grid as lists of a_E, a_I, theta_I, p_ff, theta_E;
+the seeds; the cycles. Prints per configuration and seed the bubbles
+(regions above half the maximum, wrapped), the largest one's size, the
+contrast 1 - mean(rest) / mean(winner) and the output range. Needs NumPy
+and SciPy (the Brian2 virtual environment of benches/ has both). The runs
+docs/experiments.md quotes are in docs/data/kohonen_prototype_runs.txt.
 """
 
 import itertools
+import json
 import sys
 
 import numpy as np
@@ -87,18 +90,21 @@ def torus_regions(o):
 
 
 def winner(o, limit=0.25):
-    """(bubbles, winner size, contrast) as nsp's `winner_of` counts them."""
+    """(bubbles, winner size, contrast) as nsp's `winner_of` counts them
+    (of equally large regions this takes the first, nsp the last)."""
     if o.max() - o.min() <= limit:
         return 0, 0, 0.0
     lab, ids = torus_regions(o)
     sizes = {i: int((lab == i).sum()) for i in ids}
     best = max(sizes, key=sizes.get)
+    if sizes[best] == o.size:
+        return len(ids), sizes[best], 0.0  # no rest to contrast with
     return len(ids), sizes[best], 1 - o[lab != best].mean() / o[lab == best].mean()
 
 
 def main():
-    grid = eval(sys.argv[1])
-    seeds = eval(sys.argv[2])
+    grid = json.loads(sys.argv[1])
+    seeds = json.loads(sys.argv[2])
     cycles = int(sys.argv[3])
     for a_e, a_i, theta_i, p_ff, theta_e in itertools.product(*grid):
         cells = []

@@ -207,6 +207,17 @@ fn a_sheet_wide_region_is_no_winner() {
     assert_eq!(w.contrast, 0.0);
 }
 
+/// The gross-link `name` of the Kohonen-style network, by name so that a
+/// reordered asset cannot edit the wrong one.
+fn kohonen_link<'a>(cfg: &'a mut Config, name: &str) -> &'a mut serde_json::Value {
+    cfg.kohonen["links"]
+        .as_array_mut()
+        .unwrap()
+        .iter_mut()
+        .find(|l| l["name"] == name)
+        .unwrap_or_else(|| panic!("the Kohonen network has no link {name}"))
+}
+
 /// The Kohonen-style network of the asset (Search 5 in
 /// docs/experiments.md) after 800 cycles on seed 7, which the search did
 /// not choose on: the uniform input leaves one clean winner. The same
@@ -223,19 +234,21 @@ fn the_kohonen_network_leaves_one_clean_winner_and_needs_both_changes() {
     assert!(w.contrast >= 0.9, "{w:?}");
 
     let mut leaky = cfg.clone();
-    leaky.kohonen["links"][1]["classes"][0]["threshold"] = serde_json::json!(0.0);
+    kohonen_link(&mut leaky, "neighbourhood")["classes"][0]["threshold"] = serde_json::json!(0.0);
     let (w, _) = uniform::kohonen(&leaky, 7, Backend::Cpu).unwrap();
+    assert_eq!(w.bubbles, 1, "no neighbourhood threshold: {w:?}");
     assert!(w.contrast < 0.9, "no neighbourhood threshold: {w:?}");
 
     let mut sampled = cfg.clone();
-    sampled.kohonen["links"][2]["growth"] = serde_json::json!("probabilistic");
-    sampled.kohonen["links"][2]["connectivity"]["probability"] = serde_json::json!(0.05);
+    let competition = kohonen_link(&mut sampled, "competition");
+    competition["growth"] = serde_json::json!("probabilistic");
+    competition["connectivity"]["probability"] = serde_json::json!(0.05);
     let (w, _) = uniform::kohonen(&sampled, 7, Backend::Cpu).unwrap();
     assert!(w.bubbles > 1, "inhibition sampled at 5 %: {w:?}");
 }
 
 #[test]
-fn the_density_spacing_is_a_perfect_lattice_s() {
+fn density_spacing_recovers_a_perfect_lattices_spacing() {
     use nsp::experiments::bubbles::stability::density_spacing;
     // A 7 x 8 triangular lattice of spacing 9 fills 7 * 9 by 8 * 9 sqrt(3) / 2.
     let area = (7.0 * 9.0) * (8.0 * 9.0 * 3f64.sqrt() / 2.0);
@@ -244,4 +257,14 @@ fn the_density_spacing_is_a_perfect_lattice_s() {
     // One spot too many is a shorter spacing; none is no spacing.
     assert!(density_spacing(57, area).unwrap() < 8.95);
     assert_eq!(density_spacing(0, area), None);
+}
+
+#[test]
+fn a_protocol_without_lattice_cycles_is_refused() {
+    let mut cfg = Config::builtin();
+    cfg.protocol.lattice_cycles = 0;
+    let Err(e) = uniform::kohonen(&cfg, 1, Backend::Cpu) else {
+        panic!("a protocol of 0 lattice cycles ran");
+    };
+    assert!(e.to_string().contains("lattice_cycles"), "{e}");
 }

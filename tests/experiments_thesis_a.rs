@@ -181,6 +181,15 @@ fn bubbles_form_an_even_lattice_and_kohonen_gives_one() {
         assert_eq!(t[k], true, "{k}");
     }
     assert_eq!(r["lattice_bubbles"], u["weighted"]["bubbles"]);
+    // The spacing the bubble count implies, recomputed from the count and
+    // the sheet: a perfect triangular lattice's d with n d^2 sqrt(3) / 2 = W H.
+    let sheet = u["sheet"].as_array().unwrap();
+    let area = sheet[0].as_f64().unwrap() * sheet[1].as_f64().unwrap();
+    let n = r["lattice_bubbles"].as_f64().unwrap();
+    let d = (2.0 * area / (3f64.sqrt() * n)).sqrt();
+    assert!((num(&r, "spacing_from_density") - d).abs() < 1e-3, "{d}");
+    let e = d / num(&r, "spacing_hex_predicted") - 1.0;
+    assert!((num(&r, "spacing_from_density_relative_error") - e).abs() < 1e-3);
     figures_exist(&r, &out);
 }
 

@@ -156,6 +156,30 @@ fn candidates_are_the_documented_model_edits() {
     let fixed = controls::control_model(5, &Variant::N1.no_learning()).unwrap();
     assert_eq!(class(&fixed, "vc2mc").delay, 50);
     assert!(class(&fixed, "vc2mc").learn.is_none());
+    // The probe's knob makes vc2mc full and touches no other link.
+    let link =
+        |m: &nsp::Model, name: &str| m.links.iter().find(|l| l.name == name).unwrap().clone();
+    let full = Variant {
+        vc2mc_full: true,
+        ..Variant::N1
+    };
+    let probe = controls::control_model(5, &full).unwrap();
+    assert_eq!(
+        link(&probe, "vc2mc").connectivity,
+        nsp::model::Connectivity::Full { probability: 1.0 }
+    );
+    assert_ne!(
+        link(&n1, "vc2mc").connectivity,
+        link(&probe, "vc2mc").connectivity
+    );
+    for l in probe.links.iter().filter(|l| l.name != "vc2mc") {
+        assert_eq!(
+            l.connectivity,
+            link(&n1, &l.name).connectivity,
+            "{}",
+            l.name
+        );
+    }
 }
 
 /// The oscillator's share recomputed here from the grown weights and

@@ -15,11 +15,11 @@ pub struct Report {
     pub spacing: Option<f64>,
     pub spacing_hex_predicted: Option<f64>,
     pub spacing_hex_relative_error: Option<f64>,
-    /// Diagnostic, not a mark: the spacing of a perfect triangular lattice
-    /// with the lattice's bubble count on the sheet
-    /// ([`super::stability::density_spacing`]), and its relative error
-    /// from the hexagonal prediction.
+    /// A diagnostic without a target: the spacing of a perfect triangular
+    /// lattice with the lattice's bubble count on the sheet
+    /// ([`super::stability::density_spacing`]).
     pub spacing_from_density: Option<f64>,
+    /// `spacing_from_density` over the hexagonal prediction, minus 1.
     pub spacing_from_density_relative_error: Option<f64>,
     pub psi6: Option<f64>,
     pub stationary_drift_per_100: Option<f64>,

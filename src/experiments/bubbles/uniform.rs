@@ -68,6 +68,16 @@ pub struct Protocol {
     pub commensurate: bool,
 }
 
+impl Protocol {
+    /// The cycle after which the lattice (and the Kohonen-style network)
+    /// is read: the last of `lattice_cycles`, which must be at least 1.
+    pub fn last_lattice_cycle(&self) -> Result<u64, ExperimentError> {
+        self.lattice_cycles
+            .checked_sub(1)
+            .ok_or_else(|| failed("protocol.lattice_cycles must be at least 1"))
+    }
+}
+
 /// The hexagonal lattice that fits the sheet, and the kernel scale that
 /// makes the prediction match it.
 #[derive(Clone, Copy, Debug, Serialize)]
@@ -479,7 +489,7 @@ pub fn lattice(
 ) -> Result<(Lattice, SheetRun), ExperimentError> {
     let p = &cfg.protocol;
     let a = m.areas[visual_of(m)?].calibration.excitatory as f64;
-    let t1 = p.lattice_cycles - 1;
+    let t1 = p.last_lattice_cycle()?;
     let t2 = t1 + p.drift_cycles;
     let r = run_sheet(m, p.input, backend, &[t1, t2])?;
     let (w, h) = (r.width, r.height);
@@ -565,7 +575,7 @@ pub fn kohonen(
         &m,
         cfg.protocol.input,
         backend,
-        &[cfg.protocol.lattice_cycles - 1],
+        &[cfg.protocol.last_lattice_cycle()?],
     )?;
     let w = winner_of(
         &r.samples[0].1,
