@@ -146,4 +146,10 @@ for m in models:
                 rs.append(x[0] / b[0])
         if rs:
             print(f"{m:<10} {e + ' / nsp bench, per round':<36} " + " ".join(f"{x:.2f}" for x in rs))
+    # The traffic model's bytes a second against the copy probe that the
+    # same `nsp bench` row measured (issue 18's 50 % mark).
+    probe = [r["gb_per_s"] / r["probe_gb_per_s"] for r in timed
+             if r["model"] == m and r["engine"] == "cpu" and r.get("probe_gb_per_s")]
+    if probe:
+        print(f"{m:<10} {'of the copy probe, per round':<36} " + " ".join(f"{100 * x:.0f}%" for x in probe))
 EOF
