@@ -310,6 +310,51 @@ fn malformed_oversized_and_foreign_requests_are_refused() {
     assert_eq!(state(p)["running"], false, "still answering");
 }
 
+/// The status of the answer to `request`, read up to the end of its head
+/// (the server may keep the connection open).
+fn status_of(port: u16, request: &[u8]) -> u16 {
+    let mut s = TcpStream::connect(("127.0.0.1", port)).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    s.write_all(request).unwrap();
+    let mut head = Vec::new();
+    let mut byte = [0u8; 1];
+    while !head.ends_with(b"\r\n\r\n") && s.read(&mut byte).is_ok_and(|n| n == 1) {
+        head.push(byte[0]);
+    }
+    let text = String::from_utf8_lossy(&head).into_owned();
+    text.split_whitespace()
+        .nth(1)
+        .and_then(|c| c.parse().ok())
+        .unwrap_or(0)
+}
+
+#[test]
+fn a_declared_body_too_large_for_memory_is_refused_and_the_server_lives() {
+    let s = start(&["--paused"]);
+    let p = s.port;
+    // More of them than the server has threads, with and without a good
+    // Host: each is answered 413 and none costs the server its life.
+    for k in 0..12 {
+        let host = if k % 3 == 2 {
+            "evil.example"
+        } else {
+            "127.0.0.1"
+        };
+        let length = if k % 2 == 0 {
+            "1000000000000"
+        } else {
+            "18446744073709551615"
+        };
+        let req = format!(
+            "POST /api/control HTTP/1.1\r\nHost: {host}\r\nContent-Type: application/json\r\nContent-Length: {length}\r\n\r\n{{}}"
+        );
+        assert_eq!(status_of(p, req.as_bytes()), 413, "request {k}");
+    }
+    assert_eq!(state(p)["running"], false, "still answering");
+    let (code, _) = request(p, "POST", "/api/control", &[], r#"{"action":"pause"}"#);
+    assert_eq!(code, 200, "and acting");
+}
+
 #[test]
 fn beyond_loopback_every_request_needs_the_token() {
     let s = start(&["--paused", "--listen", "0.0.0.0"]);

@@ -350,17 +350,29 @@ fn force_removes_only_what_nsp_wrote() {
         "links/final/README",
         "checkpoints/keep/checkpoint.json",
         "subdir/manifest.json",
+        // Hidden names like nsp's temporary ones (`.NAME.tmpPID`), but a
+        // user's: no process id, nothing before `.tmp`, or a target nsp
+        // never writes.
+        ".notes.tmp",
+        ".tmp",
+        "record/.x.tmp",
+        "figures/.draft.tmp",
+        "record/.analysis.csv.tmp123",
     ];
     for (k, f) in mine.iter().enumerate() {
         let p = out.join(f);
         std::fs::create_dir_all(p.parent().unwrap()).unwrap();
         std::fs::write(&p, format!("user data {k}")).unwrap();
     }
+    // A temporary file an interrupted nsp left beside one of its files.
+    let leftover = out.join("record/.visual.output.npy.tmp99999");
+    std::fs::write(&leftover, "half-written").unwrap();
     let mut force = args.to_vec();
     force.push("--force");
     force[2] = "30";
     let (code, err) = nsp_in(&dir, &force);
     assert_eq!(code, 0, "{err}");
+    assert!(!leftover.exists(), "nsp's own temporary file stayed");
     for (k, f) in mine.iter().enumerate() {
         assert_eq!(
             std::fs::read_to_string(out.join(f)).unwrap_or_default(),

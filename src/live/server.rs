@@ -194,6 +194,10 @@ impl Server {
     }
 
     fn handle(self: Arc<Self>, mut req: tiny_http::Request) {
+        if req.body_length().is_some_and(|n| n > MAX_BODY) {
+            refuse_oversized(req);
+            return;
+        }
         if let Err(e) = self.gate.check(&req) {
             let _ = req.respond(error_resp(&e));
             return;
@@ -420,6 +424,23 @@ fn frame_json(
     json!({"type": "frame", "cycle": f.cycle, "running": f.running,
            "cycles_per_second": f.cycles_per_second, "world": f.world, "areas": areas})
     .to_string()
+}
+
+/// Answers a request that declares a body longer than [`MAX_BODY`]
+/// with 413, and never drops its body reader. tiny_http 0.12 drains an
+/// unread body when the request is dropped, into a buffer the size of
+/// the declared `Content-Length` (`EqualReader::drop`; tiny-http/tiny-http
+/// PR 290): a request declaring a terabyte would abort the whole process
+/// whatever the answer, and one declaring 2^64 - 1 bytes panics a server
+/// thread. So the answer goes out through `upgrade` (the only way to
+/// write it and keep the reader) and the connection is leaked: its socket
+/// stays open until the client closes it, and tiny_http's thread for
+/// that connection waits for good. A client can cost the server a thread
+/// and a socket this way, not the session.
+fn refuse_oversized(req: tiny_http::Request) {
+    let e = ApiError::new(413, format!("a body may be at most {MAX_BODY} bytes"));
+    let stream = req.upgrade("close", error_resp(&e));
+    std::mem::forget(stream);
 }
 
 /// A request's body, refused past [`MAX_BODY`] bytes.

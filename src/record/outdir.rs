@@ -277,11 +277,18 @@ fn numbered(n: &str, prefix: &str, suffix: &str) -> bool {
         .is_some_and(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit()))
 }
 
+/// The target `NAME` of a temporary file nsp writes beside it
+/// (`.NAME.tmpPID`: a name and a process id, neither empty); `None` for
+/// any other name, such as a user's `.notes.tmp`.
+pub fn temp_file_target(n: &str) -> Option<&str> {
+    let (name, pid) = n.strip_prefix('.')?.rsplit_once(".tmp")?;
+    let numbered = !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit());
+    (numbered && !name.is_empty()).then_some(name)
+}
+
 /// A temporary file nsp writes beside a target (`.NAME.tmpPID`).
 pub fn is_temp_file(n: &str) -> bool {
-    n.starts_with('.')
-        && n.rsplit_once(".tmp")
-            .is_some_and(|(_, pid)| pid.bytes().all(|b| b.is_ascii_digit()))
+    temp_file_target(n).is_some()
 }
 
 /// Removes earlier nsp output from `dir` (creating it if absent): the
@@ -302,14 +309,15 @@ pub fn clear(dir: &Path) -> Result<(), OutDirError> {
 }
 
 /// Removes the files in `dir` that `owns` names (and nsp's temporary
-/// files); leaves sub-folders and everything else.
+/// files of those names); leaves sub-folders and everything else.
 fn remove_owned_files(dir: &Path, owns: NameTest) -> Result<(), OutDirError> {
     if is_symlink(dir) {
         return Ok(()); // a folder elsewhere: not nsp's to clear
     }
     for (name, entry) in named_entries(dir)? {
         let is_file = entry.file_type().is_ok_and(|t| t.is_file());
-        if is_file && (owns(&name) || is_temp_file(&name)) {
+        let ours = owns(&name) || temp_file_target(&name).is_some_and(owns);
+        if is_file && ours {
             let p = entry.path();
             std::fs::remove_file(&p).map_err(io_err(&p))?;
         }
@@ -438,6 +446,14 @@ mod tests {
         assert!(is_temp_file(".visual.output.npy.tmp1234"));
         assert!(!is_temp_file("visual.output.npy.tmp1234"));
         assert!(!is_temp_file(".notes.tmpfile"));
+        // A user's names: no process id, or nothing before `.tmp`.
+        assert!(!is_temp_file(".notes.tmp"));
+        assert!(!is_temp_file(".tmp"));
+        assert!(!is_temp_file("..tmp12"));
+        assert_eq!(
+            temp_file_target(".manifest.json.tmp77"),
+            Some("manifest.json")
+        );
         assert!(top_level_file("manifest.json"));
         assert!(top_level_file("bubbles_drift.gif"));
         assert!(!top_level_file("notes.txt"));
