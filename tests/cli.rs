@@ -301,6 +301,38 @@ fn inspect_of_a_device_exits_2_with_one_line() {
     );
 }
 
+/// A full disk on standard output (`> /dev/full`): exit 1 with one line,
+/// never the panic of `println!`.
+#[test]
+fn a_stdout_that_cannot_take_the_output_exits_1_with_one_line() {
+    let Ok(full) = std::fs::OpenOptions::new().write(true).open("/dev/full") else {
+        eprintln!("no /dev/full here: skipped");
+        return;
+    };
+    let dir = scratch("cli-full");
+    for args in [
+        &["model", "dump"][..],
+        &["inspect", "--json"],
+        &["inspect"],
+        &["bench", "--cycles", "1", "--warmup", "0"],
+    ] {
+        let out = std::process::Command::new(assert_cmd::cargo::cargo_bin("nsp"))
+            .args(args)
+            .current_dir(dir.path())
+            .stdout(full.try_clone().unwrap())
+            .output()
+            .expect("run nsp");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert!(
+            err.contains("cannot write to standard output"),
+            "{args:?}: {err}"
+        );
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
+    }
+}
+
 #[test]
 fn help_and_version_exit_0() {
     let dir = scratch("help");

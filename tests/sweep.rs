@@ -605,6 +605,33 @@ fn bad_specs_exit_2_with_their_path() {
             r#"{"parameters": {"neuron.decay": ["fast"]}, "cycles": 5}"#,
             "parameters.neuron.decay",
         ),
+        // More runs than a sweep may have: refused before any allocation.
+        (
+            r#"{"parameters": {"neuron.decay": {"from": 0.1, "to": 0.5, "steps": 18446744073709551615}}, "cycles": 3}"#,
+            "parameters.neuron.decay.steps",
+        ),
+        (
+            r#"{"parameters": {"neuron.decay": {"from": 0.1, "to": 0.5, "steps": 1000000000}}, "cycles": 3}"#,
+            "parameters.neuron.decay.steps",
+        ),
+        (
+            r#"{"parameters": {"neuron.decay": {"from": 0.1, "to": 0.5, "steps": 1000}, "neuron.theta_output": {"from": 0.1, "to": 0.5, "steps": 1000}, "neuron.eps_output": {"from": 0.1, "to": 0.5, "steps": 1000}}, "cycles": 3}"#,
+            "steps",
+        ),
+        (
+            r#"{"mode": "random", "samples": 18446744073709551615, "parameters": {"neuron.decay": {"uniform": [0.1, 0.5]}}, "cycles": 3}"#,
+            "samples",
+        ),
+        // A draw over a range wider than a double holds.
+        (
+            r#"{"mode": "random", "samples": 2, "parameters": {"neuron.decay": {"uniform": [-1e308, 1e308]}}, "cycles": 3}"#,
+            "parameters.neuron.decay",
+        ),
+        // A value the model refuses: nothing written.
+        (
+            r#"{"parameters": {"neuron.decay": [2.0]}, "cycles": 3}"#,
+            "parameters.neuron.decay",
+        ),
     ];
     for (k, (text, path)) in cases.iter().enumerate() {
         let p = dir.join(format!("bad{k}.json"));
@@ -624,6 +651,7 @@ fn bad_specs_exit_2_with_their_path() {
         assert_eq!(code, 2, "{text}: {err}");
         assert!(err.contains(path), "{text}: {err}");
         assert!(!err.contains("panicked"), "{err}");
+        assert!(!out.exists(), "{text}: a refused spec wrote {out:?}");
     }
     // A folder that is not nsp's is left alone.
     let mine = dir.join("mine");

@@ -1,6 +1,6 @@
 //! `nsp bench`: engine timings as a table or JSON rows.
 
-use super::InputError;
+use super::{out, InputError};
 use crate::BenchArgs;
 
 /// Times the models on the engines and prints the table or JSON rows.
@@ -56,13 +56,13 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
     })?;
     if json {
         for r in &rows {
-            println!("{}", serde_json::to_string(r)?);
+            out(&format!("{}\n", serde_json::to_string(r)?))?;
         }
     } else {
-        print!("{}", nsp::bench::table(&rows));
+        out(&nsp::bench::table(&rows))?;
         for r in &rows {
             if let Some(p) = &r.profile {
-                print!("{}", nsp::bench::profile_table(&r.model, p));
+                out(&nsp::bench::profile_table(&r.model, p))?;
             }
         }
     }

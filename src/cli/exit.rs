@@ -13,6 +13,17 @@ pub struct Stopped(pub u8);
 #[error("{0}")]
 pub struct InputError(pub String);
 
+/// Writes `text` to standard output and flushes it. `println!` panics
+/// when stdout cannot take the text (a full disk: `> /dev/full`); this
+/// returns the error, which exits 1 with one line like any other fault.
+pub fn out(text: &str) -> anyhow::Result<()> {
+    use std::io::Write;
+    let mut o = std::io::stdout().lock();
+    o.write_all(text.as_bytes())
+        .and_then(|()| o.flush())
+        .map_err(|e| anyhow::anyhow!("cannot write to standard output: {e}"))
+}
+
 /// A bad command line: its one-line message, exit 2.
 pub fn clap_failure(e: &clap::Error) -> ExitCode {
     eprintln!("error: {}", one_line(&clap_message(e)));

@@ -71,7 +71,7 @@ pub fn experiment(a: ExperimentArgs) -> anyhow::Result<()> {
     let text = serde_json::to_string_pretty(&report)?;
     outdir::write_whole(&out.join("report.json"), text.as_bytes())?;
     manifest("completed")?;
-    println!("{text}");
+    super::out(&format!("{text}\n"))?;
     if !quiet {
         eprintln!(
             "nsp: experiment {name} -> {}",

@@ -1,14 +1,17 @@
 //! `nsp inspect` and `nsp model dump`: what a model grows into, and the
 //! model with every default filled in.
 
-use super::InputError;
+use super::{out, InputError};
 use crate::InspectArgs;
 use std::path::PathBuf;
 
 /// Prints the resolved model as JSON.
 pub fn model_dump(model: Option<PathBuf>) -> anyhow::Result<()> {
     let m = nsp::model::Model::load(model.as_deref()).map_err(|e| InputError(e.to_string()))?;
-    println!("{}", serde_json::to_string_pretty(&m.resolved())?);
+    out(&format!(
+        "{}\n",
+        serde_json::to_string_pretty(&m.resolved())?
+    ))?;
     Ok(())
 }
 
@@ -33,11 +36,11 @@ pub fn inspect(a: InspectArgs) -> anyhow::Result<()> {
         if let Some(b) = batch {
             v["batch"] = nsp::inspect::batch_json(&net, b as usize);
         }
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        out(&format!("{}\n", serde_json::to_string_pretty(&v)?))?;
     } else {
-        print!("{}", nsp::inspect::describe(&m, &net));
+        out(&nsp::inspect::describe(&m, &net))?;
         if let Some(b) = batch {
-            print!("{}", nsp::inspect::describe_batch(&net, b as usize));
+            out(&nsp::inspect::describe_batch(&net, b as usize))?;
         }
     }
     Ok(())

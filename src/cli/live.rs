@@ -1,7 +1,7 @@
 //! `nsp live` (a run with a browser view) and `nsp view` (the page of a
 //! finished run).
 
-use super::InputError;
+use super::{out, InputError};
 use crate::LiveArgs;
 use std::path::PathBuf;
 
@@ -24,12 +24,10 @@ pub fn live(a: LiveArgs) -> anyhow::Result<()> {
         }
     })?;
     // The first line is the URL (scripts and tests read it).
-    println!("{}", live.url);
+    out(&format!("{}\n", live.url))?;
     if let Some(t) = &live.token {
-        println!("token: {t}");
+        out(&format!("token: {t}\n"))?;
     }
-    use std::io::Write;
-    std::io::stdout().flush()?;
     live.serve();
     Ok(())
 }
@@ -38,7 +36,7 @@ pub fn live(a: LiveArgs) -> anyhow::Result<()> {
 pub fn view(dir: PathBuf) -> anyhow::Result<()> {
     match nsp::live::view::write(&dir) {
         Ok(path) => {
-            println!("{}", path.display());
+            out(&format!("{}\n", path.display()))?;
             Ok(())
         }
         Err(e) if e.is_input() => Err(InputError(e.to_string()).into()),

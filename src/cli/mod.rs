@@ -13,7 +13,7 @@ pub mod render;
 pub mod run;
 pub mod sweep;
 
-pub use exit::{InputError, Stopped};
+pub use exit::{out, InputError, Stopped};
 
 /// Refuses an input that is not a regular file (a FIFO would block the
 /// read, a device never end).

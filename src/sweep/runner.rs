@@ -154,6 +154,12 @@ fn only_ours(run: &Path) -> bool {
 pub fn run(c: Checked, opts: &SweepOptions) -> Result<SweepSummary, SweepError> {
     let t0 = Instant::now();
     let cols = columns(&c);
+    let mine = points::shard(points::points(&c), opts.shard.index, opts.shard.count);
+    // Every run's model is checked before anything is written: a value
+    // the model refuses leaves no sweep folder behind.
+    for p in &mine {
+        model_of(&c, p)?;
+    }
     outdir::check(&opts.out, true).or_else(|e| match e {
         // A sweep's folder is not `nsp run` output; prepare_out decides.
         outdir::OutDirError::NotNspOutput(_) | outdir::OutDirError::NotEmpty(_) => Ok(()),
@@ -161,7 +167,6 @@ pub fn run(c: Checked, opts: &SweepOptions) -> Result<SweepSummary, SweepError> 
     })?;
     let _lock = OutputLock::acquire(&opts.out)?;
     let done = prepare_out(&c, opts, &cols)?;
-    let mine = points::shard(points::points(&c), opts.shard.index, opts.shard.count);
     let by_key: HashMap<String, &Point> = mine
         .iter()
         .map(|p| (table::run_key(&p.values, p.seed), p))

@@ -209,6 +209,7 @@ impl Spec {
         if sorted.windows(2).any(|w| w[0] == w[1]) {
             return Err(bad("seeds", "a seed is listed twice"));
         }
+        self.check_run_count(&params, seeds.len())?;
         let cycles = self.cycles.unwrap_or(base.cycles);
         if cycles == 0 {
             return Err(bad("cycles", "must be at least 1"));
@@ -344,6 +345,50 @@ fn resolve_measure(at: &str, m: &Measure, base: &Model, cycles: u64) -> Result<T
     })
 }
 
+/// The most runs (points times seeds) one sweep may have: a sweep's
+/// points, its table and its `runs/` folders are built whole, so a spec
+/// asking for more (a typo'd `steps`, a grid of many parameters) is
+/// refused before anything is allocated or written.
+pub const MAX_RUNS: usize = 1_000_000;
+
+impl Spec {
+    /// Refuses a sweep of more than [`MAX_RUNS`] runs, naming the key that
+    /// takes it there.
+    fn check_run_count(&self, params: &[(String, Values)], seeds: usize) -> Result<(), SweepError> {
+        let too_many = |at: String, runs: Option<usize>| {
+            let runs = runs.map_or("more than 2^64".to_string(), |n| n.to_string());
+            bad(
+                at,
+                format!("{runs} runs, more than the {MAX_RUNS} a sweep may have"),
+            )
+        };
+        let mut runs = Some(seeds);
+        if let (Mode::Random, Some(samples)) = (self.mode, self.samples) {
+            runs = runs.and_then(|r| r.checked_mul(samples));
+            if runs.is_none_or(|r| r > MAX_RUNS) {
+                return Err(too_many("samples".into(), runs));
+            }
+            return Ok(());
+        }
+        for (path, v) in params {
+            let count = match v {
+                Values::List(items) => items.len(),
+                Values::Range { steps, .. } => *steps,
+                Values::Uniform { .. } => 1,
+            };
+            runs = runs.and_then(|r| r.checked_mul(count));
+            if runs.is_none_or(|r| r > MAX_RUNS) {
+                let key = match v {
+                    Values::Range { .. } => format!("parameters.{path}.steps"),
+                    _ => format!("parameters.{path}"),
+                };
+                return Err(too_many(key, runs));
+            }
+        }
+        Ok(())
+    }
+}
+
 fn check_values(at: &str, v: &Values, mode: Mode) -> Result<(), SweepError> {
     match v {
         Values::List(items) if items.is_empty() => Err(bad(at, "an empty list")),
@@ -357,8 +402,7 @@ fn check_values(at: &str, v: &Values, mode: Mode) -> Result<(), SweepError> {
         }
         Values::Range { from, to, steps } => {
             if *steps == 0
-                || !from.is_finite()
-                || !to.is_finite()
+                || !(to - from).is_finite()
                 || (*steps == 1 && from != to)
                 || (*steps > 1 && from == to)
             {
@@ -370,8 +414,12 @@ fn check_values(at: &str, v: &Values, mode: Mode) -> Result<(), SweepError> {
         Values::Uniform { uniform: [lo, hi] } => {
             if mode != Mode::Random {
                 Err(bad(at, "uniform draws are for random mode"))
-            } else if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-                Err(bad(at, "uniform needs finite lo < hi"))
+            } else if !((hi - lo).is_finite() && lo < hi) {
+                // `hi - lo` finite: the draw scales by it.
+                Err(bad(
+                    at,
+                    "uniform needs finite lo < hi, less than 1.7e308 apart",
+                ))
             } else {
                 Ok(())
             }
