@@ -182,7 +182,12 @@ pub fn prepare(opts: &RunOptions) -> Result<Prepared, RunError> {
     )?;
     // The model's `cycles` is where this run ends, so that resuming one of
     // its checkpoints finishes it.
-    model.cycles = start + cycles;
+    model.cycles = start.checked_add(cycles).ok_or_else(|| {
+        ModelError::new(
+            "--cycles",
+            format!("{cycles} cycles from cycle {start} would end past cycle 2^64 - 1"),
+        )
+    })?;
     if opts.checkpoint_every == Some(0) {
         return Err(ModelError::new("--checkpoint-every", "must be at least 1 (got 0)").into());
     }

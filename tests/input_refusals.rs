@@ -481,6 +481,24 @@ fn corrupt_checkpoint_files_are_exit_2_naming_the_file() {
             let ok = Command::new("mkfifo").arg(p).status().unwrap().success();
             assert!(ok, "mkfifo {}", p.display());
         }),
+        // Values nsp never checkpoints: a NaN, an infinite weight, and a
+        // stage of the right size in the wrong shape.
+        ("npy_nan", "areas/visual.output.npy", |p| {
+            let a = nsp::record::npy::read_npy::<f32>(p).unwrap();
+            let mut v = a.data.clone();
+            v[3] = f32::NAN;
+            nsp::record::npy::write_f32(p, &a.shape, &v).unwrap();
+        }),
+        ("npy_shape", "areas/visual.activation.npy", |p| {
+            let a = nsp::record::npy::read_npy::<f32>(p).unwrap();
+            nsp::record::npy::write_f32(p, &[a.data.len()], &a.data).unwrap();
+        }),
+        ("npz_inf", "links/r2v.exc.npz", |p| {
+            let m = nsp::record::npz::read_csr_npz(p).unwrap();
+            let mut w = m.data.clone();
+            w[0] = f32::INFINITY;
+            nsp::record::npz::write_csr_npz(p, m.rows, m.cols, &m.indptr, &m.indices, &w).unwrap();
+        }),
         ("model_bad", "checkpoint.json", |p| {
             let mut v: serde_json::Value =
                 serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();

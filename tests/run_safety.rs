@@ -286,6 +286,22 @@ fn resuming_the_last_checkpoint_without_cycles_says_what_to_do() {
         "{err}"
     );
     assert_eq!(contents(&dir), before);
+    // Cycles past 2^64 - 1: refused, not wrapped round to a run of none.
+    let (code, err) = nsp_in(
+        &dir,
+        &[
+            "resume",
+            "run/checkpoints/cycle_000100",
+            "--cycles",
+            "18446744073709551615",
+            "-q",
+            "--out",
+            "past",
+        ],
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--cycles") && err.contains("2^64"), "{err}");
+    assert_eq!(contents(&dir), before);
     // With --cycles it continues, and its own end is where the next resume
     // of its checkpoints finishes.
     let (code, err) = nsp_in(

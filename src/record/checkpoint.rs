@@ -521,8 +521,13 @@ pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
             format!("network: \"{name}\" is not an area or class name"),
         ));
     }
+    // Each stage file is `[height, width]`, as `write` puts it.
+    let shape_of = |name: &str| {
+        let a = model.areas.iter().find(|a| a.name == name)?;
+        Some([a.size[1] as usize, a.size[0] as usize])
+    };
     let areas = (header.network.areas.iter())
-        .map(|(name, nodes)| read_area(&dir, name, *nodes))
+        .map(|(name, nodes)| read_area(&dir, name, *nodes, shape_of(name)))
         .collect::<Result<Vec<_>, _>>()?;
     let mut weights = Vec::with_capacity(header.network.classes.len());
     let mut structure = Vec::with_capacity(header.network.classes.len());
@@ -589,9 +594,16 @@ fn read_checked_header(hpath: &Path) -> Result<Header, CheckpointError> {
     serde_json::from_value(raw).map_err(|e| invalid(hpath, e.to_string()))
 }
 
-/// Area `name`'s stages (`areas/NAME.STAGE.npy`, `nodes` values each) and
-/// its added parts.
-fn read_area(dir: &Path, name: &str, nodes: usize) -> Result<AreaState, CheckpointError> {
+/// Area `name`'s stages (`areas/NAME.STAGE.npy`, `nodes` values each, of
+/// `shape` where the model names the area) and its added parts. A
+/// non-finite value is corruption: nsp never checkpoints one (the run's
+/// guard and the library refuse to).
+fn read_area(
+    dir: &Path,
+    name: &str,
+    nodes: usize,
+    shape: Option<[usize; 2]>,
+) -> Result<AreaState, CheckpointError> {
     let mut s = AreaState::new(nodes, 0.0);
     for stage in Stage::FLOAT {
         let p = dir.join(format!("areas/{name}.{stage}.npy"));
@@ -601,6 +613,15 @@ fn read_area(dir: &Path, name: &str, nodes: usize) -> Result<AreaState, Checkpoi
                 &p,
                 format!("{} values, area has {nodes} nodes", a.data.len()),
             ));
+        }
+        if let Some(hw) = shape.filter(|hw| a.shape != hw[..]) {
+            return Err(invalid(
+                &p,
+                format!("shape {:?}, the area is {hw:?} (height, width)", a.shape),
+            ));
+        }
+        if let Some(k) = a.data.iter().position(|x| !x.is_finite()) {
+            return Err(invalid(&p, format!("value {k} is {}", a.data[k])));
         }
         if let Some(slot) = s.float_stage_mut(stage) {
             *slot = a.data;
@@ -634,6 +655,9 @@ fn read_class(dir: &Path, name: &str, nnz: usize) -> Result<npz::CsrFile, Checkp
             &p,
             format!("{} links, checkpoint says {nnz}", m.nnz()),
         ));
+    }
+    if let Some(k) = m.data.iter().position(|w| !w.is_finite()) {
+        return Err(invalid(&p, format!("weight {k} is {}", m.data[k])));
     }
     Ok(m)
 }
