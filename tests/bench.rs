@@ -382,6 +382,26 @@ fn bench_profile_rows_carry_a_profile_in_json() {
     );
 }
 
+/// A batch far past the memory (edelman x 100000: terabytes by the
+/// estimate) is exit 2 before any instance is built.
+#[test]
+fn a_batch_that_cannot_fit_is_refused_before_it_is_built() {
+    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/bench/edelman.json");
+    let out = assert_cmd::Command::cargo_bin("nsp")
+        .unwrap()
+        .args(["bench", model, "--cycles", "1", "--warmup", "0"])
+        .args(["--batch", "100000"])
+        .timeout(std::time::Duration::from_secs(60))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--batch 100000") && err.contains("memory"),
+        "{err}"
+    );
+}
+
 #[test]
 fn a_model_that_cannot_be_read_is_an_error() {
     let opts = BenchOptions {
