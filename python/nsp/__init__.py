@@ -23,6 +23,7 @@ recorded so far is in ``sim.last_recording``).
 import time as _time
 
 from . import _nsp
+from ._args import fspath as _fspath, node_values as _node_values
 from .errors import CheckpointError, InternalError, ModelError, NspError, SimulationError
 
 from .sweep import sweep
@@ -127,8 +128,9 @@ class Simulation:
     @classmethod
     def resume(cls, path, backend="auto"):
         """Continue from a checkpoint directory (``nsp run
-        --checkpoint-every`` or :meth:`checkpoint`), bit for bit."""
-        return cls(None, _core=_nsp.Simulation.resume(str(path), backend))
+        --checkpoint-every`` or :meth:`checkpoint`), bit for bit. ``path``
+        is a ``str`` or ``os.PathLike``."""
+        return cls(None, _core=_nsp.Simulation.resume(_fspath("path", path), backend))
 
     # -- state -------------------------------------------------------------
     @property
@@ -173,17 +175,25 @@ class Simulation:
 
     # -- changing it ----------------------------------------------------------
     def set_output(self, area, values):
-        """Sets an area's output now (an array of its node count). A neural
-        area's next update replaces it; use :meth:`clamp` to hold it."""
-        import numpy as np
-
-        self._core.set_output(area, np.ascontiguousarray(values, dtype=np.float32))
+        """Sets an area's output now. ``values`` has the area's shape
+        ``(height, width)`` or is flat, ``(height * width,)`` in C order;
+        any other shape raises ``nsp.ModelError``. Its dtype must be an
+        integer or floating-point one (stored as float32, every value
+        finite); ``None``, booleans, complex numbers, structured or object
+        arrays and masked arrays raise ``TypeError``. A neural area's next
+        update replaces it; use :meth:`clamp` to hold it."""
+        self._core.set_output(area, _node_values(values))
 
     def clamp(self, area, value, nodes=None, rect=None):
         """Holds outputs at ``value`` from now on: the whole area,
         ``nodes=[(x, y), ...]`` or ``rect=(x0, y0, x1, y1)`` (inclusive).
         The next cycle's links, the arm and the recorded ``output`` stage
-        see the clamped value."""
+        see the clamped value. ``value`` is a real number (not a string or
+        a bool)."""
+        import numbers
+
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
+            raise TypeError(f"value must be a real number (got {type(value).__name__})")
         self._core.clamp(area, float(value), nodes, rect)
 
     def release(self, area=None):
@@ -191,8 +201,9 @@ class Simulation:
         self._core.release(area)
 
     def checkpoint(self, path):
-        """Writes a checkpoint directory at ``path`` (must not exist)."""
-        self._core.checkpoint(str(path))
+        """Writes a checkpoint directory at ``path`` (a ``str`` or
+        ``os.PathLike``, not empty; it must not exist)."""
+        self._core.checkpoint(_fspath("path", path))
 
     # -- running ---------------------------------------------------------------
     def run(self, cycles, record=None, every=1, progress=None, output="dict", max_bytes=4 << 30):
@@ -203,7 +214,8 @@ class Simulation:
         cycle 0 (as ``nsp run --record-every``). Returns a dict of NumPy
         arrays: ``"AREA.STAGE"`` float32 ``[frames, height, width]``,
         ``"cycles"`` int64 ``[frames]`` and, with an arm, ``"arm.angles"``
-        float32 ``[frames, joints]``; ``output="xarray"`` gives an
+        float32 ``[frames, joints]`` (``[0, joints]`` when no frame falls
+        in the run); ``output="xarray"`` gives an
         ``xarray.Dataset`` instead. ``progress``: ``None`` shows a tqdm bar
         in terminals and notebooks when tqdm is installed, ``False`` never.
         A recording larger than ``max_bytes`` is refused before running.
@@ -282,7 +294,7 @@ def load_run(path):
 
     import numpy as np
 
-    path = os.fspath(path)
+    path = _fspath("path", path)
     with open(os.path.join(path, "manifest.json"), encoding="utf-8") as f:
         manifest = json.load(f)
     record = {}

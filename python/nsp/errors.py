@@ -1,6 +1,9 @@
 """The exceptions nsp raises. Every fault of a call's input is a
 ``ModelError`` (a ``ValueError``) naming the JSON path or argument at
-fault; nothing nsp does crashes the interpreter."""
+fault, except an argument of the wrong type (``None`` or a number for a
+path, a masked or complex array for node values, a float for ``shards``),
+which raises ``TypeError`` naming the argument; nothing nsp does crashes
+the interpreter."""
 
 
 class NspError(Exception):

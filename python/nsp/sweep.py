@@ -9,15 +9,26 @@ submitted as one task writing ``OUT.shards/shard_I``; the shards are then
 merged into ``OUT`` exactly as ``nsp sweep merge`` does (no run missing or
 twice). Either way a rerun into the same folders skips finished runs.
 
+``out`` must be a new or empty directory, or hold an earlier run of the
+same sweep (which is resumed); a folder holding another sweep is refused
+(``nsp.ModelError``): choose another ``out`` or remove it (there is no
+``force``). Paths (``spec`` as a file, ``out``) are ``str`` or
+``os.PathLike`` and not empty. ``shards`` is an ``int`` from 1 to the
+number of runs of the sweep (default: 4, or fewer for a smaller sweep); it
+is used only with an executor.
+
 Returns the table as a ``pandas.DataFrame`` (or a list of dicts without
 pandas), with the output folder in ``.attrs["out"]`` for a DataFrame.
 """
 
 import csv as _csv
 import json as _json
+import operator as _operator
 import os as _os
 
 from . import _nsp
+from ._args import fspath as _fspath
+from .errors import ModelError
 
 
 def _spec_json(spec):
@@ -25,7 +36,9 @@ def _spec_json(spec):
     beside it when it names a file there (as ``nsp sweep`` does)."""
     if isinstance(spec, dict):
         return _json.dumps(spec)
-    path = _os.fspath(spec)
+    if isinstance(spec, (list, tuple)) or spec is None:
+        raise TypeError(f"spec must be a dict or the path of a spec file (got {type(spec).__name__})")
+    path = _fspath("spec", spec)
     with open(path) as f:
         value = _json.load(f)
     model = value.get("model") if isinstance(value, dict) else None
@@ -53,17 +66,43 @@ def _table(out):
     return df
 
 
+def _shards(shards, text):
+    """The shard count: an int (not a bool) from 1 to the sweep's runs."""
+    if shards is not None:
+        try:
+            if isinstance(shards, bool):
+                raise TypeError
+            shards = _operator.index(shards)  # an int or numpy integer; not 2.7, "2" or np.bool_
+        except TypeError:
+            raise TypeError(f"shards must be an int (got {type(shards).__name__} {shards!r})") from None
+        if shards < 1:
+            raise ModelError(f"shards must be at least 1 (got {shards})", "shards")
+    runs = _nsp.sweep_runs(text)
+    if shards is None:
+        return max(1, min(4, runs))
+    if shards > max(runs, 1):
+        raise ModelError(
+            f"shards must be at most the sweep's number of runs, {runs} (got {shards}); "
+            "a shard holds at least one run",
+            "shards",
+        )
+    return shards
+
+
 def sweep(spec, out, executor=None, shards=None, backend="cpu"):
     """Runs a sweep into ``out`` and returns its table (see the module)."""
     text = _spec_json(spec)
-    out = _os.fspath(out)
+    out = _fspath("out", out)
+    n = _shards(shards, text)
     if executor is None:
         _nsp.sweep_shard(text, out, 0, 1, backend)
         return _table(out)
-    n = int(shards) if shards is not None else 4
-    if n < 1:
-        raise ValueError(f"shards: expected at least 1, got {n}")
-    base = out + ".shards"
+    if not callable(getattr(executor, "submit", None)):
+        raise TypeError(
+            f"executor must be a concurrent.futures.Executor (with submit), got {type(executor).__name__}"
+        )
+    # Beside OUT, also for "res/" (not the hidden "res/.shards" inside it).
+    base = _os.path.normpath(out) + ".shards"
     dirs = [_os.path.join(base, f"shard_{i}") for i in range(n)]
     futures = [executor.submit(_run_shard, text, d, i, n, backend) for i, d in enumerate(dirs)]
     for f in futures:

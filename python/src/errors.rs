@@ -72,3 +72,16 @@ pub fn detached<T: Send, F: FnOnce() -> T + Send>(py: Python<'_>, f: F) -> PyRes
         )
     })
 }
+
+/// A path argument, checked by `nsp._args.fspath` (the Python layer's own
+/// check): a `str` or an `os.PathLike` giving one, not empty, no NUL;
+/// `TypeError` or `nsp.ModelError` naming `name` otherwise.
+pub fn path_arg(
+    py: Python<'_>,
+    name: &str,
+    value: &Bound<'_, PyAny>,
+) -> PyResult<std::path::PathBuf> {
+    py.import("nsp._args")?
+        .call_method1("fspath", (name, value))?
+        .extract()
+}

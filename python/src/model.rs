@@ -1,9 +1,8 @@
 //! `nsp.Model`: load, inspect and change a model with the CLI's validation.
 
-use crate::errors::{guarded, model_error};
+use crate::errors::{guarded, model_error, path_arg};
 use pyo3::prelude::*;
 use serde_json::Value;
-use std::path::PathBuf;
 
 /// A validated model. Changes go through :meth:`set`, which validates the
 /// whole model again and raises ``nsp.ModelError`` (with ``.path``) on a
@@ -44,8 +43,9 @@ fn to_python(py: Python<'_>, value: &Value) -> PyResult<Py<PyAny>> {
 impl PyModel {
     /// A model file (JSON), or a run's ``manifest.json``.
     #[staticmethod]
-    fn load(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
+    fn load(py: Python<'_>, path: &Bound<'_, PyAny>) -> PyResult<Self> {
         guarded(py, || {
+            let path = path_arg(py, "path", path)?;
             nsp::Model::load(Some(&path))
                 .map(|inner| PyModel { inner })
                 .map_err(|e| model_error(py, &e))

@@ -2,7 +2,7 @@
 //! world; the Python layer drives it in chunks of cycles.
 
 use crate::errors::{
-    bad_input, checkpoint_error, detached, guarded, model_error, simulation_error,
+    bad_input, checkpoint_error, detached, guarded, model_error, path_arg, simulation_error,
 };
 use crate::model::PyModel;
 use nsp::record::checkpoint;
@@ -10,7 +10,6 @@ use nsp::{Backend, Clamp, MemoryRecorder, Model, Network, Schedule, Simulation, 
 use numpy::{IntoPyArray, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use std::path::PathBuf;
 
 /// Bytes a run may record in memory before it is refused (the caller can
 /// raise it with ``max_bytes``).
@@ -146,8 +145,9 @@ impl PySimulation {
     /// or :meth:`checkpoint`), bit for bit where it was taken.
     #[staticmethod]
     #[pyo3(signature = (path, backend = "auto"))]
-    fn resume(py: Python<'_>, path: PathBuf, backend: &str) -> PyResult<Self> {
+    fn resume(py: Python<'_>, path: &Bound<'_, PyAny>, backend: &str) -> PyResult<Self> {
         guarded(py, || {
+            let path = path_arg(py, "path", path)?;
             let b = self::backend(py, backend)?;
             let ck = checkpoint::read(&path).map_err(|e| checkpoint_error(py, e))?;
             let (net, mut sim, note) = build(py, &ck.model, b)?;
@@ -281,7 +281,9 @@ impl PySimulation {
                 out.set_item(format!("{}.{}", a.name, item.stage), arr)?;
             }
             if let Some(angles) = rec.angles {
-                let joints = angles.len().checked_div(frames).unwrap_or(0);
+                // From the arm, not from angles.len() / frames: a recording
+                // of no frame is still [0, joints].
+                let joints = self.sim.world.arm().map_or(0, |arm| arm.angles().len());
                 out.set_item(
                     "arm.angles",
                     angles.into_pyarray(py).reshape([frames, joints])?,
@@ -339,7 +341,8 @@ impl PySimulation {
         })
     }
 
-    /// Sets an area's output (any array of its node count, C order).
+    /// Sets an area's output: float32 ``[height, width]`` or ``[nodes]``
+    /// (C order); any other shape is refused.
     fn set_output(
         &mut self,
         py: Python<'_>,
@@ -348,12 +351,21 @@ impl PySimulation {
     ) -> PyResult<()> {
         guarded(py, || {
             let a = self.area(py, area)?;
+            let (h, w) = (self.net.areas[a].height, self.net.areas[a].width);
             let n = self.net.areas[a].nodes();
-            if values.len() != n {
+            let shape = values.shape();
+            if shape != [h, w] && shape != [n] {
+                let got: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
+                let got = match got.len() {
+                    1 => format!("({},)", got[0]),
+                    _ => format!("({})", got.join(", ")),
+                };
                 return Err(bad_input(
                     py,
                     "values",
-                    format!("{} values for area {area} of {n} nodes", values.len()),
+                    format!(
+                        "values for area {area} ({h}x{w}) must have shape ({h}, {w}) or ({n},) (got shape {got})"
+                    ),
                 ));
             }
             let v: Vec<f32> = values.as_array().iter().copied().collect();
@@ -408,8 +420,9 @@ impl PySimulation {
     }
 
     /// Writes a checkpoint directory at ``path`` (which must not exist).
-    fn checkpoint(&mut self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+    fn checkpoint(&mut self, py: Python<'_>, path: &Bound<'_, PyAny>) -> PyResult<()> {
         guarded(py, || {
+            let path = path_arg(py, "path", path)?;
             let state = self
                 .sim
                 .engine

@@ -4,18 +4,56 @@
 //! while a shard runs, so threads of one process (a Dask cluster with
 //! `processes=False`) run shards side by side.
 
-use crate::errors::{bad_input, detached, simulation_error};
+use crate::errors::{bad_input, detached, guarded, path_arg, simulation_error};
+use nsp::record::outdir::OutDirError;
 use nsp::sweep::{Shard, Spec, SweepError, SweepOptions};
 use pyo3::prelude::*;
+use pyo3::types::{PyByteArray, PyBytes, PyString};
 use std::path::PathBuf;
+
+/// The message of a fault for a Python caller: the shared Rust code words
+/// some faults for the CLI (`--force`, `--out`), which `nsp.sweep` does not
+/// have; those say what a Python caller can do instead.
+fn python_message(e: &SweepError) -> String {
+    match e {
+        SweepError::OutDir(OutDirError::NotEmpty(p)) => format!(
+            "output directory {} is not empty and holds no sweep: nsp.sweep writes into a new or \
+             empty directory, or resumes the same sweep (same spec and shard) there; choose another \
+             output directory",
+            p.display()
+        ),
+        SweepError::OutDir(OutDirError::Busy { path, holder }) => format!(
+            "output directory {} is in use by {holder}; wait for it to finish or choose another \
+             output directory",
+            path.display()
+        ),
+        SweepError::OutDir(OutDirError::NotNspOutput(p)) => format!(
+            "{} does not look like nsp output (no manifest.json) and is not empty: choose another \
+             output directory",
+            p.display()
+        ),
+        SweepError::Input(m) if m.contains("holds another sweep or shard") => {
+            let dir = m.split(" holds another sweep or shard").next().unwrap_or("");
+            format!(
+                "{dir} holds another sweep or shard (its sweep.json differs): nsp.sweep resumes only \
+                 the same sweep (same spec and shard) and never replaces another one; choose another \
+                 output directory, or remove that one first"
+            )
+        }
+        e => e
+            .to_string()
+            .replace("use --force to replace it, or choose another --out", "choose another output directory")
+            .replace("choose another --out", "choose another output directory"),
+    }
+}
 
 /// A spec or shard fault as `nsp.ModelError` with its JSON path; anything
 /// else as `nsp.SimulationError`.
 fn to_py(py: Python<'_>, e: SweepError) -> PyErr {
     match &e {
         SweepError::Spec { path, message } => bad_input(py, path, message.clone()),
-        e if e.is_input() => bad_input(py, "", e.to_string()),
-        e => simulation_error(py, e),
+        e if e.is_input() => bad_input(py, "", python_message(e)),
+        e => simulation_error(py, python_message(e)),
     }
 }
 
@@ -32,6 +70,17 @@ fn backend(py: Python<'_>, name: &str) -> PyResult<nsp::Backend> {
     }
 }
 
+/// The number of runs the sweep `spec_json` makes (all shards together),
+/// after the checks `nsp sweep` does; for `nsp.sweep` to bound `shards`.
+#[pyfunction]
+pub fn sweep_runs(py: Python<'_>, spec_json: &str) -> PyResult<usize> {
+    guarded(py, || {
+        let spec = Spec::from_json(spec_json).map_err(|e| to_py(py, e))?;
+        let checked = spec.check().map_err(|e| to_py(py, e))?;
+        Ok(nsp::sweep::points::points(&checked).len())
+    })
+}
+
 /// Runs shard `index` of `count` of the sweep `spec_json` into `out`
 /// (resuming an earlier run of it there). Returns the number of runs.
 #[pyfunction]
@@ -39,11 +88,12 @@ fn backend(py: Python<'_>, name: &str) -> PyResult<nsp::Backend> {
 pub fn sweep_shard(
     py: Python<'_>,
     spec_json: &str,
-    out: PathBuf,
+    out: &Bound<'_, PyAny>,
     index: usize,
     count: usize,
     backend_name: &str,
 ) -> PyResult<usize> {
+    let out = path_arg(py, "out", out)?;
     let spec = Spec::from_json(spec_json).map_err(|e| to_py(py, e))?;
     let shard = Shard::new(index, count).ok_or_else(|| {
         bad_input(
@@ -65,9 +115,28 @@ pub fn sweep_shard(
 }
 
 /// Merges shard folders into `out` (replacing an earlier merge there);
-/// returns the number of runs.
+/// returns the number of runs. `dirs` is a list (any iterable but a
+/// string) of paths.
 #[pyfunction]
-pub fn sweep_merge(py: Python<'_>, dirs: Vec<PathBuf>, out: PathBuf) -> PyResult<usize> {
-    let r = detached(py, || nsp::sweep::merge::merge(&dirs, &out, true))?;
+pub fn sweep_merge(
+    py: Python<'_>,
+    dirs: &Bound<'_, PyAny>,
+    out: &Bound<'_, PyAny>,
+) -> PyResult<usize> {
+    if dirs.is_instance_of::<PyString>()
+        || dirs.is_instance_of::<PyBytes>()
+        || dirs.is_instance_of::<PyByteArray>()
+        || dirs.hasattr("__fspath__")?
+    {
+        return Err(pyo3::exceptions::PyTypeError::new_err(
+            "dirs must be a list of shard folders, not one path",
+        ));
+    }
+    let mut paths: Vec<PathBuf> = Vec::new();
+    for (i, d) in dirs.try_iter()?.enumerate() {
+        paths.push(path_arg(py, &format!("dirs[{i}]"), &d?)?);
+    }
+    let out = path_arg(py, "out", out)?;
+    let r = detached(py, || nsp::sweep::merge::merge(&paths, &out, true))?;
     Ok(r.map_err(|e| to_py(py, e))?.runs)
 }
