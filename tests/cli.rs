@@ -301,6 +301,31 @@ fn inspect_of_a_device_exits_2_with_one_line() {
     );
 }
 
+/// Seeds past 2^64 - 1: exit 2 before the experiment's folder is made.
+#[test]
+fn experiment_seeds_past_the_last_are_refused_before_anything_is_written() {
+    let dir = scratch("cli-seeds");
+    let (code, _, err) = nsp_in(
+        dir.path(),
+        &[
+            "experiment",
+            "node",
+            "--quick",
+            "--backend",
+            "cpu",
+            "--seed",
+            "18446744073709551615",
+            "--seeds",
+            "2",
+            "--out",
+            "eo",
+        ],
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--seeds 2") && err.contains("2^64"), "{err}");
+    assert!(!dir.path().join("eo").exists(), "the refused run wrote eo/");
+}
+
 /// A full disk on standard output (`> /dev/full`): exit 1 with one line,
 /// never the panic of `println!`.
 #[test]

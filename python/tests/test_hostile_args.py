@@ -240,19 +240,16 @@ def test_arm_angles_keep_their_joints_with_no_frame(sim):
 # -- 5. shards --------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("bad", [2.7, 2.0, True, "2", [2]])
-def test_shards_must_be_an_int(tmp_path, bad):
+# Not an int: TypeError; an int outside 1..runs: ValueError (2**64:
+# test_huge_shards_answer_at_once).
+@pytest.mark.parametrize(
+    "bad, error",
+    [(b, TypeError) for b in [2.7, 2.0, True, "2", [2]]]
+    + [(b, ValueError) for b in [0, -1, 3, 100]],
+)
+def test_shards_must_be_an_int_from_one_to_the_runs(tmp_path, bad, error):
     with concurrent.futures.ThreadPoolExecutor(2) as ex:
-        with pytest.raises(TypeError) as e:
-            nsp.sweep(node_spec(), tmp_path / "out", executor=ex, shards=bad)
-    assert "shards" in str(e.value)
-    assert not (tmp_path / "out.shards").exists()
-
-
-@pytest.mark.parametrize("bad", [0, -1, 3, 100])  # 2**64: test_huge_shards_answer_at_once
-def test_shards_must_be_from_one_to_the_runs(tmp_path, bad):
-    with concurrent.futures.ThreadPoolExecutor(2) as ex:
-        with pytest.raises(ValueError) as e:
+        with pytest.raises(error) as e:
             nsp.sweep(node_spec(), tmp_path / "out", executor=ex, shards=bad)
     assert "shards" in str(e.value)
     assert not (tmp_path / "out.shards").exists()

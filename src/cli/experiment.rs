@@ -29,6 +29,15 @@ pub fn experiment(a: ExperimentArgs) -> anyhow::Result<()> {
         ))
         .into());
     }
+    // Seeds S .. S + N - 1 must all exist, before anything is written.
+    if let (Some(s), Some(n)) = (seed, seeds) {
+        if n > 0 && s.checked_add(n - 1).is_none() {
+            return Err(InputError(format!(
+                "--seed {s} --seeds {n}: the last seed would be past 2^64 - 1"
+            ))
+            .into());
+        }
+    }
     let explicit = out.is_some();
     let out = out.unwrap_or_else(|| PathBuf::from("nsp-out/experiments").join(&name));
     use nsp::record::outdir;
