@@ -652,16 +652,6 @@ pub fn profile_table(model: &str, p: &Profile) -> String {
     s
 }
 
-/// `nsp bench --batch B`: B instances of each model grown once (as
-/// `nsp sweep` runs a topology), fed the bench inputs, one row per model
-/// and engine asked for: on `cpu` each instance on its own multi-core CPU
-/// engine, run side by side over rayon's threads; on `gpu` all of them in
-/// one batched GPU engine ([`crate::engine::gpu::batch`]), with a row for
-/// the single instance on the GPU before it (the ratio is the
-/// batch's instance-cycles/s over the single instance's cycles/s). `auto`
-/// is the GPU where `nsp run` would pick it, else the CPU. `s_per_cycle`
-/// is wall time per instance-cycle (so `cycles/s` is instance-cycles per
-/// second over the batch).
 /// Whether `b` instances of `net` fit the memory available, by the
 /// estimate `nsp inspect --batch` prints (one instance's fit is checked
 /// before growth): refused before any instance is built.
@@ -683,6 +673,16 @@ fn batch_fits(net: &Network, b: usize) -> Result<(), String> {
     ))
 }
 
+/// `nsp bench --batch B`: B instances of each model grown once (as
+/// `nsp sweep` runs a topology), fed the bench inputs, one row per model
+/// and engine asked for: on `cpu` each instance on its own multi-core CPU
+/// engine, run side by side over rayon's threads; on `gpu` all of them in
+/// one batched GPU engine ([`crate::engine::gpu::batch`]), with a row for
+/// the single instance on the GPU before it (the ratio is the
+/// batch's instance-cycles/s over the single instance's cycles/s). `auto`
+/// is the GPU where `nsp run` would pick it, else the CPU. `s_per_cycle`
+/// is wall time per instance-cycle (so `cycles/s` is instance-cycles per
+/// second over the batch).
 pub fn run_batch(opts: &BenchOptions, b: usize) -> Result<Vec<BenchRow>, BenchError> {
     let paths: Vec<Option<&std::path::Path>> = if opts.models.is_empty() {
         vec![None]

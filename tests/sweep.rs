@@ -616,11 +616,24 @@ fn bad_specs_exit_2_with_their_path() {
         ),
         (
             r#"{"parameters": {"neuron.decay": {"from": 0.1, "to": 0.5, "steps": 1000}, "neuron.theta_output": {"from": 0.1, "to": 0.5, "steps": 1000}, "neuron.eps_output": {"from": 0.1, "to": 0.5, "steps": 1000}}, "cycles": 3}"#,
-            "steps",
+            "parameters.neuron.theta_output.steps",
         ),
         (
             r#"{"mode": "random", "samples": 18446744073709551615, "parameters": {"neuron.decay": {"uniform": [0.1, 0.5]}}, "cycles": 3}"#,
             "samples",
+        ),
+        (
+            r#"{"mode": "random", "samples": 1, "parameters": {"neuron.decay": {"from": 0.1, "to": 0.5, "steps": 18446744073709551615}}, "cycles": 3}"#,
+            "parameters.neuron.decay.steps",
+        ),
+        (
+            r#"{"parameters": {}, "seeds": [SEEDS], "cycles": 3}"#,
+            "seeds",
+        ),
+        // Each value finite, but a step's product overflows.
+        (
+            r#"{"parameters": {"neuron.decay": {"from": 0, "to": 1e308, "steps": 3}}, "cycles": 3}"#,
+            "parameters.neuron.decay",
         ),
         // A draw over a range wider than a double holds.
         (
@@ -633,9 +646,12 @@ fn bad_specs_exit_2_with_their_path() {
             "parameters.neuron.decay",
         ),
     ];
+    // 1,000,001 seeds, one run each.
+    let seeds: Vec<String> = (0..1_000_001).map(|s| s.to_string()).collect();
+    let seeds = seeds.join(",");
     for (k, (text, path)) in cases.iter().enumerate() {
         let p = dir.join(format!("bad{k}.json"));
-        std::fs::write(&p, text).unwrap();
+        std::fs::write(&p, text.replace("SEEDS", &seeds)).unwrap();
         let out = dir.join(format!("out{k}"));
         let (code, err) = nsp(
             &[

@@ -93,10 +93,11 @@ def sweep(spec, out, executor=None, shards=None, backend="cpu"):
     """Runs a sweep into ``out`` and returns its table (see the module)."""
     text = _spec_json(spec)
     out = _fspath("out", out)
-    n = _shards(shards, text)
     if executor is None:
+        # ``shards`` is only for an executor (checked there).
         _nsp.sweep_shard(text, out, 0, 1, backend)
         return _table(out)
+    n = _shards(shards, text)
     if not callable(getattr(executor, "submit", None)):
         raise TypeError(
             f"executor must be a concurrent.futures.Executor (with submit), got {type(executor).__name__}"

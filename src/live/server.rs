@@ -194,7 +194,7 @@ impl Server {
     }
 
     fn handle(self: Arc<Self>, mut req: tiny_http::Request) {
-        if req.body_length().is_some_and(|n| n > MAX_BODY) {
+        if req.body_length().is_some_and(|n| n > DRAIN_AT_MOST) {
             refuse_oversized(req);
             return;
         }
@@ -426,17 +426,23 @@ fn frame_json(
     .to_string()
 }
 
-/// Answers a request that declares a body longer than [`MAX_BODY`]
-/// with 413, and never drops its body reader. tiny_http 0.12 drains an
-/// unread body when the request is dropped, into a buffer the size of
-/// the declared `Content-Length` (`EqualReader::drop`; tiny-http/tiny-http
-/// PR 290): a request declaring a terabyte would abort the whole process
-/// whatever the answer, and one declaring 2^64 - 1 bytes panics a server
-/// thread. So the answer goes out through `upgrade` (the only way to
-/// write it and keep the reader) and the connection is leaked: its socket
-/// stays open until the client closes it, and tiny_http's thread for
-/// that connection waits for good. A client can cost the server a thread
-/// and a socket this way, not the session.
+/// The longest declared body a dropped request may leave to tiny_http,
+/// which drains it into one buffer of the declared size. Longer ones
+/// are [`refuse_oversized`]; those up to this are answered as usual
+/// (413 past [`MAX_BODY`]).
+const DRAIN_AT_MOST: usize = 16 << 20;
+
+/// Answers a request that declares a body longer than
+/// [`DRAIN_AT_MOST`] with 413, and never drops its body reader.
+/// tiny_http 0.12 drains an unread body when the request is dropped, into
+/// a buffer the size of the declared `Content-Length` (`EqualReader::drop`;
+/// tiny-http/tiny-http PR 290): a request declaring a terabyte would
+/// abort the whole process whatever the answer, and one declaring 2^64 - 1
+/// bytes panics a server thread. So the answer goes out through `upgrade`
+/// (the only way to write it and keep the reader) and the connection is
+/// leaked for the life of the server: its socket stays open and
+/// tiny_http's thread for that connection waits for good. Each such
+/// request costs a thread and a file descriptor, not the session.
 fn refuse_oversized(req: tiny_http::Request) {
     let e = ApiError::new(413, format!("a body may be at most {MAX_BODY} bytes"));
     let stream = req.upgrade("close", error_resp(&e));

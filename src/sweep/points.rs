@@ -18,19 +18,22 @@ pub struct Point {
 /// The key of random draws: fixed, so a spec always draws the same points.
 const DRAW_KEY: u64 = 0x6e73_705f_7377_6565;
 
+/// Value `i` of a range of `steps` values from `from` to `to`.
+fn range_value(from: f64, to: f64, steps: usize, i: usize) -> Value {
+    let x = if steps == 1 {
+        from
+    } else {
+        from + (to - from) * i as f64 / (steps - 1) as f64
+    };
+    Value::from(x)
+}
+
 /// The values of a list or range.
 fn listed(v: &Values) -> Vec<Value> {
     match v {
         Values::List(items) => items.clone(),
         Values::Range { from, to, steps } => (0..*steps)
-            .map(|i| {
-                let x = if *steps == 1 {
-                    *from
-                } else {
-                    from + (to - from) * i as f64 / (*steps - 1) as f64
-                };
-                Value::from(x)
-            })
+            .map(|i| range_value(*from, *to, *steps, i))
             .collect(),
         Values::Uniform { .. } => unreachable!("uniform is checked to be random mode only"),
     }
@@ -66,10 +69,12 @@ pub fn points(c: &Checked) -> Vec<Point> {
                             Values::Uniform { uniform: [lo, hi] } => {
                                 Value::from(rng.random_range(*lo..*hi))
                             }
-                            other => {
-                                let vals = listed(other);
-                                vals[rng.random_range(0..vals.len())].clone()
+                            // The same draw as an index into the values
+                            // listed, without building them per sample.
+                            Values::Range { from, to, steps } => {
+                                range_value(*from, *to, *steps, rng.random_range(0..*steps))
                             }
+                            Values::List(items) => items[rng.random_range(0..items.len())].clone(),
                         })
                         .collect()
                 })

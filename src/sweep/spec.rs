@@ -362,6 +362,22 @@ impl Spec {
                 format!("{runs} runs, more than the {MAX_RUNS} a sweep may have"),
             )
         };
+        if seeds > MAX_RUNS {
+            return Err(too_many("seeds".into(), Some(seeds)));
+        }
+        // A range's values are built whole in either mode (a random draw
+        // picks one of them).
+        for (path, v) in params {
+            if let Values::Range { steps, .. } = v {
+                if *steps > MAX_RUNS {
+                    let at = format!("parameters.{path}.steps");
+                    return Err(bad(
+                        at,
+                        format!("{steps} steps, more than the {MAX_RUNS} a sweep may have"),
+                    ));
+                }
+            }
+        }
         let mut runs = Some(seeds);
         if let (Mode::Random, Some(samples)) = (self.mode, self.samples) {
             runs = runs.and_then(|r| r.checked_mul(samples));
@@ -401,8 +417,10 @@ fn check_values(at: &str, v: &Values, mode: Mode) -> Result<(), SweepError> {
             Ok(())
         }
         Values::Range { from, to, steps } => {
+            // `(to - from) * (steps - 1)` finite: no step's value overflows
+            // (they are `from + (to - from) * i / (steps - 1)`).
             if *steps == 0
-                || !(to - from).is_finite()
+                || !((to - from) * steps.saturating_sub(1).max(1) as f64).is_finite()
                 || (*steps == 1 && from != to)
                 || (*steps > 1 && from == to)
             {
