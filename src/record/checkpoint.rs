@@ -521,13 +521,16 @@ pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
             format!("network: \"{name}\" is not an area or class name"),
         ));
     }
-    // Each stage file is `[height, width]`, as `write` puts it.
-    let shape_of = |name: &str| {
+    // Each stage file is `[height, width]`, as `write` puts it. Where the
+    // model's area has another node count the checkpoint is of another
+    // model, which the resume's network check reports (saying what differs).
+    let shape_of = |name: &str, nodes: usize| {
         let a = model.areas.iter().find(|a| a.name == name)?;
-        Some([a.size[1] as usize, a.size[0] as usize])
+        let hw = [a.size[1] as usize, a.size[0] as usize];
+        (hw[0].checked_mul(hw[1]) == Some(nodes)).then_some(hw)
     };
     let areas = (header.network.areas.iter())
-        .map(|(name, nodes)| read_area(&dir, name, *nodes, shape_of(name)))
+        .map(|(name, nodes)| read_area(&dir, name, *nodes, shape_of(name, *nodes)))
         .collect::<Result<Vec<_>, _>>()?;
     let mut weights = Vec::with_capacity(header.network.classes.len());
     let mut structure = Vec::with_capacity(header.network.classes.len());
