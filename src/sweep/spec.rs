@@ -365,8 +365,8 @@ impl Spec {
         if seeds > MAX_RUNS {
             return Err(too_many("seeds".into(), Some(seeds)));
         }
-        // A range's values are built whole in either mode (a random draw
-        // picks one of them).
+        // A range's steps are capped in either mode: the grid lists its
+        // values, and a draw's index goes up to it.
         for (path, v) in params {
             if let Values::Range { steps, .. } = v {
                 if *steps > MAX_RUNS {
