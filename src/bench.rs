@@ -652,27 +652,6 @@ pub fn profile_table(model: &str, p: &Profile) -> String {
     s
 }
 
-/// Whether `b` instances of `net` fit the memory available, by the
-/// estimate `nsp inspect --batch` prints (one instance's fit is checked
-/// before growth): refused before any instance is built.
-fn batch_fits(net: &Network, b: usize) -> Result<(), String> {
-    let Some(avail) = crate::resources::available_memory() else {
-        return Ok(());
-    };
-    let per = crate::sweep::batch::instance_bytes(net);
-    let shared = net.memory_estimate().saturating_sub(per);
-    let total = per.saturating_mul(b).saturating_add(shared) as f64;
-    if total <= avail {
-        return Ok(());
-    }
-    let gib = |x: f64| format!("{:.1} GiB", x / (1u64 << 30) as f64);
-    Err(format!(
-        "--batch {b}: the batch may need up to {} of memory, more than the {} available",
-        gib(total),
-        gib(avail)
-    ))
-}
-
 /// `nsp bench --batch B`: B instances of each model grown once (as
 /// `nsp sweep` runs a topology), fed the bench inputs, one row per model
 /// and engine asked for: on `cpu` each instance on its own multi-core CPU
@@ -699,7 +678,7 @@ pub fn run_batch(opts: &BenchOptions, b: usize) -> Result<Vec<BenchRow>, BenchEr
         let t0 = Instant::now();
         let net = growth::grow(&model).map_err(|e| input(&e))?;
         let growth_s = t0.elapsed().as_secs_f64();
-        batch_fits(&net, b).map_err(|e| input(&e))?;
+        crate::resources::check_batch_fits(&net, b).map_err(|e| input(&e))?;
         let inputs = bench_inputs(&model, &net);
         let row = |instances: usize, engine: &str, adapter: String, s: f64, probe: (f64, &str)| {
             let (bytes, updates) = engine_traffic(&net, engine == "cpu", opts);

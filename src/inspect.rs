@@ -87,7 +87,7 @@ pub fn describe(model: &Model, net: &Network) -> String {
 pub fn describe_batch(net: &Network, b: usize) -> String {
     let per = crate::sweep::batch::instance_bytes(net);
     let shared = net.memory_estimate().saturating_sub(per);
-    let total = shared + per * b;
+    let total = crate::sweep::batch::batch_bytes(net, b);
     let gpu = crate::engine::gpu::batch::memory(net, b);
     format!(
         "batch of {b}: {} per instance (node stages and weights), {} shared topology, {} in all ({} bytes; {} as {b} separate runs)\n\

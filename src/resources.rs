@@ -17,6 +17,24 @@ fn gib(b: f64) -> String {
     format!("{:.2} GiB", b / (1u64 << 30) as f64)
 }
 
+/// Whether `b` instances of `net` in one CPU batch fit the memory
+/// available, by [`crate::sweep::batch::batch_bytes`] (the estimate `nsp
+/// inspect --batch` prints): checked before any instance is built.
+pub fn check_batch_fits(net: &crate::network::Network, b: usize) -> Result<(), String> {
+    let Some(avail) = available_memory() else {
+        return Ok(());
+    };
+    let total = crate::sweep::batch::batch_bytes(net, b) as f64;
+    if total <= avail {
+        return Ok(());
+    }
+    Err(format!(
+        "--batch {b}: the batch may need up to {} of memory, more than the {} available",
+        gib(total),
+        gib(avail)
+    ))
+}
+
 /// Checks a model against `available` bytes (the host's when `None`).
 pub fn check_fits(model: &Model, available: Option<f64>) -> Result<(), ModelError> {
     let Some(avail) = available.or_else(available_memory) else {

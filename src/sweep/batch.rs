@@ -91,6 +91,14 @@ pub fn instance_bytes(net: &Network) -> usize {
     net.nodes() * 4 * 8 + links * 4
 }
 
+/// Bytes of `b` instances of `net` in one CPU batch: the topology once and
+/// [`instance_bytes`] per instance (`nsp inspect --batch B`).
+pub fn batch_bytes(net: &Network, b: usize) -> usize {
+    let per = instance_bytes(net);
+    let shared = net.memory_estimate().saturating_sub(per);
+    per.saturating_mul(b).saturating_add(shared)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -155,11 +155,12 @@ pub fn run(c: Checked, opts: &SweepOptions) -> Result<SweepSummary, SweepError> 
     let t0 = Instant::now();
     let cols = columns(&c);
     let mine = points::shard(points::points(&c), opts.shard.index, opts.shard.count);
-    // Every run's model is checked before anything is written: a value
-    // the model refuses leaves no sweep folder behind.
-    for p in &mine {
-        model_of(&c, p)?;
-    }
+    // Every run's model is built before anything is written: a value the
+    // model refuses leaves no sweep folder behind.
+    let models = mine
+        .iter()
+        .map(|p| model_of(&c, p))
+        .collect::<Result<Vec<_>, _>>()?;
     outdir::check(&opts.out, true).or_else(|e| match e {
         // A sweep's folder is not `nsp run` output; prepare_out decides.
         outdir::OutDirError::NotNspOutput(_) | outdir::OutDirError::NotEmpty(_) => Ok(()),
@@ -189,12 +190,13 @@ pub fn run(c: Checked, opts: &SweepOptions) -> Result<SweepSummary, SweepError> 
     }
     let resumed = rows.len();
     write_manifest(&opts.out, &c, opts.shard, "running")?;
-    let todo: Vec<&Point> = mine
+    let (todo, models): (Vec<&Point>, Vec<Model>) = mine
         .iter()
-        .filter(|p| !rows.contains_key(&p.index))
-        .collect();
+        .zip(models)
+        .filter(|(p, _)| !rows.contains_key(&p.index))
+        .unzip();
     let table = Mutex::new(rows);
-    let (growths, engine) = run_points(&c, &todo, opts, &cols, &table)?;
+    let (growths, engine) = run_points(&c, &todo, models, opts, &cols, &table)?;
     let rows: Vec<Row> = table
         .into_inner()
         .expect("no panic holds the table")
@@ -241,19 +243,16 @@ pub(super) fn write_manifest(
 
 /// Grows each topology once and runs its instances: on the CPU spread over
 /// rayon's threads, one whole run per task; on a GPU as batches in one
-/// engine ([`run_gpu_batches`]). Returns the growths done and the first
-/// engine note.
+/// engine ([`run_gpu_batches`]); `models[k]` is `todo[k]`'s. Returns the
+/// growths done and the first engine note.
 fn run_points(
     c: &Checked,
     todo: &[&Point],
+    models: Vec<Model>,
     opts: &SweepOptions,
     cols: &Columns,
     table: &Mutex<BTreeMap<usize, Row>>,
 ) -> Result<(usize, String), SweepError> {
-    let mut models = Vec::with_capacity(todo.len());
-    for p in todo {
-        models.push(model_of(c, p)?);
-    }
     let mut groups: BTreeMap<String, Vec<usize>> = BTreeMap::new();
     for (k, m) in models.iter().enumerate() {
         groups.entry(batch::topology_key(m)).or_default().push(k);
