@@ -180,6 +180,18 @@ fn candidates_are_the_documented_model_edits() {
             l.name
         );
     }
+    // The covariance probe's theta_pre is vc2mc's alone; r2vc keeps 0.1.
+    let covariance = Variant {
+        vc2mc_theta_pre: Some(0.15),
+        ..Variant::N1
+    };
+    let probe = controls::control_model(5, &covariance).unwrap();
+    let theta_pre = |m: &nsp::Model, name: &str| {
+        class(m, name).learn.as_ref().unwrap().theta_pre
+    };
+    assert_eq!(theta_pre(&probe, "vc2mc"), 0.15);
+    assert_eq!(theta_pre(&probe, "r2vc"), theta_pre(&n1, "r2vc"));
+    assert_eq!(theta_pre(&n1, "vc2mc"), theta_pre(&n1, "r2vc"));
 }
 
 /// The oscillator's share recomputed here from the grown weights and

@@ -241,6 +241,11 @@ pub struct Variant {
     /// geometry, decides which posture drives which stripe.
     #[serde(default)]
     pub vc2mc_full: bool,
+    /// theta_pre of vc2mc (output units); `None`: r2vc's (the thesis'
+    /// 0.1). At the visual output's typical value a link also learns when
+    /// its visual node is below it, so the rule's last two branches apply.
+    #[serde(default)]
+    pub vc2mc_theta_pre: Option<f32>,
 }
 
 /// The thesis' estimated calibration the homeostatic variants start from.
@@ -265,6 +270,7 @@ impl Variant {
         oscillator_amplitude: None,
         oscillator_priority: None,
         vc2mc_full: false,
+        vc2mc_theta_pre: None,
     };
     /// The variant chosen on seeds 1-3 by the rule written down before
     /// the runs (docs/experiments.md, "neurobot2 controls"): the rule
@@ -291,6 +297,7 @@ impl Variant {
         oscillator_amplitude: None,
         oscillator_priority: None,
         vc2mc_full: false,
+        vc2mc_theta_pre: None,
     };
     /// N1 of the second search (docs/experiments.md): vc2mc learns the
     /// thesis' rule at the motor s* median, a quarter period late (a
@@ -409,6 +416,7 @@ pub fn control_model(seed: u64, v: &Variant) -> Result<Model, ExperimentError> {
     let r2vc = rule(v.theta_post[0]);
     let vc2mc = rule(v.theta_post[1]).map(|mut r| {
         r.rule = v.vc2mc_rule.unwrap_or(v.rule);
+        r.theta_pre = v.vc2mc_theta_pre.unwrap_or(r.theta_pre);
         r
     });
     for l in m.links.iter_mut() {
