@@ -186,9 +186,7 @@ fn candidates_are_the_documented_model_edits() {
         ..Variant::N1
     };
     let probe = controls::control_model(5, &covariance).unwrap();
-    let theta_pre = |m: &nsp::Model, name: &str| {
-        class(m, name).learn.as_ref().unwrap().theta_pre
-    };
+    let theta_pre = |m: &nsp::Model, name: &str| class(m, name).learn.as_ref().unwrap().theta_pre;
     assert_eq!(theta_pre(&probe, "vc2mc"), 0.15);
     assert_eq!(theta_pre(&probe, "r2vc"), theta_pre(&n1, "r2vc"));
     assert_eq!(theta_pre(&n1, "vc2mc"), theta_pre(&n1, "r2vc"));
