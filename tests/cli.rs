@@ -301,10 +301,30 @@ fn inspect_of_a_device_exits_2_with_one_line() {
     );
 }
 
-/// Seeds past 2^64 - 1: exit 2 before the experiment's folder is made.
+/// Seeds past 2^64 - 1: exit 2 before the experiment's folder is made,
+/// whether the count is given (`--seeds 2`) or the experiment's default
+/// (5, or its quick count under `--quick`).
 #[test]
 fn experiment_seeds_past_the_last_are_refused_before_anything_is_written() {
     let dir = scratch("cli-seeds");
+    let last = "18446744073709551615";
+    for (extra, count) in [
+        (&["--quick", "--seeds", "2"][..], "2 seeds"),
+        (&["--quick"], "seeds"),
+        (&[], "5 seeds"),
+    ] {
+        let mut args = vec!["experiment", "node", "--backend", "cpu", "--seed", last];
+        args.extend_from_slice(extra);
+        args.extend_from_slice(&["--out", "eo"]);
+        let (code, _, err) = nsp_in(dir.path(), &args);
+        assert_eq!(code, 2, "{extra:?}: {err}");
+        assert!(err.contains(count) && err.contains("2^64"), "{err}");
+        assert!(
+            !dir.path().join("eo").exists(),
+            "{extra:?}: the refused run wrote eo/"
+        );
+    }
+    // One seed, the last there is, runs.
     let (code, _, err) = nsp_in(
         dir.path(),
         &[
@@ -314,16 +334,14 @@ fn experiment_seeds_past_the_last_are_refused_before_anything_is_written() {
             "--backend",
             "cpu",
             "--seed",
-            "18446744073709551615",
+            last,
             "--seeds",
-            "2",
+            "1",
             "--out",
             "eo",
         ],
     );
-    assert_eq!(code, 2, "{err}");
-    assert!(err.contains("--seeds 2") && err.contains("2^64"), "{err}");
-    assert!(!dir.path().join("eo").exists(), "the refused run wrote eo/");
+    assert_eq!(code, 0, "{err}");
 }
 
 /// A full disk on standard output (`> /dev/full`): exit 1 with one line,

@@ -129,3 +129,50 @@ fn view_of_a_directory_that_is_not_a_run_is_exit_2() {
     assert!(!d.join("view.html").exists());
     nsp().arg("view").arg(d.join("missing")).assert().code(2);
 }
+
+/// A corrupt or truncated recording is exit 2 naming its file, whichever
+/// way it is broken, and no page is written.
+#[test]
+fn view_of_a_run_with_a_broken_recording_names_the_file() {
+    let d = scratch("view-broken");
+    let out = d.join("run");
+    nsp()
+        .args([
+            "run",
+            "--cycles",
+            "8",
+            "--backend",
+            "cpu",
+            "--record",
+            "visual.output",
+        ])
+        .args(["--no-frames", "-q", "--out"])
+        .arg(&out)
+        .assert()
+        .success();
+    let file = out.join("record/visual.output.npy");
+    let good = std::fs::read(&file).unwrap();
+    for (what, bytes) in [
+        ("not a .npy", b"garbage".to_vec()),
+        ("truncated", good[..good.len() - 5].to_vec()),
+        ("unknown type", {
+            let mut b = good.clone();
+            let at = b.windows(3).position(|w| w == b"<f4").unwrap();
+            b[at..at + 3].copy_from_slice(b"<c8");
+            b
+        }),
+    ] {
+        std::fs::write(&file, bytes).unwrap();
+        nsp()
+            .arg("view")
+            .arg(&out)
+            .assert()
+            .code(2)
+            .stderr(predicate::str::contains(file.display().to_string()))
+            .stderr(predicate::function(|e: &str| e.lines().count() == 1));
+        assert!(
+            !out.join("view.html").exists(),
+            "{what}: a page was written"
+        );
+    }
+}

@@ -228,20 +228,8 @@ class Simulation:
         if spec:
             self._core.start_recording(spec, every, cycles, _count("max_bytes", max_bytes))
         bar = _progress_bar(cycles, progress)
-        done, chunk = 0, 1
         try:
-            while done < cycles:
-                n = min(chunk, cycles - done)
-                t0 = _time.perf_counter()
-                self._core.advance(n)
-                elapsed = _time.perf_counter() - t0
-                done += n
-                bar.update(n)
-                # Aim at ~0.1 s between returns: Ctrl-C and the bar stay live.
-                if elapsed < _CHUNK_SECONDS / 2:
-                    chunk = min(chunk * 2, 1 << 20)
-                elif elapsed > _CHUNK_SECONDS * 2 and chunk > 1:
-                    chunk //= 2
+            self._advance(cycles, bar.update)
         finally:
             bar.close()
             self.last_recording = self._core.take_recording() if spec else {}
@@ -250,8 +238,26 @@ class Simulation:
         return self.last_recording
 
     def step(self, n=1):
-        """Runs ``n`` cycles (no recording)."""
-        self._core.advance(_count("n", n))
+        """Runs ``n`` cycles (no recording); Ctrl-C stops it between two
+        cycles, as it does :meth:`run`."""
+        self._advance(_count("n", n), lambda done: None)
+
+    def _advance(self, cycles, on_chunk):
+        """Runs ``cycles`` cycles in chunks of about 0.1 s, so that Ctrl-C
+        (checked between chunks) and a progress bar stay live; calls
+        ``on_chunk(n)`` after each chunk of ``n`` cycles."""
+        done, chunk = 0, 1
+        while done < cycles:
+            n = min(chunk, cycles - done)
+            t0 = _time.perf_counter()
+            self._core.advance(n)
+            elapsed = _time.perf_counter() - t0
+            done += n
+            on_chunk(n)
+            if elapsed < _CHUNK_SECONDS / 2:
+                chunk = min(chunk * 2, 1 << 20)
+            elif elapsed > _CHUNK_SECONDS * 2 and chunk > 1:
+                chunk //= 2
 
     # -- pictures --------------------------------------------------------------
     def frame(self):

@@ -106,7 +106,14 @@ def sweep(spec, out, executor=None, shards=None, backend="cpu"):
     base = _os.path.normpath(out) + ".shards"
     dirs = [_os.path.join(base, f"shard_{i}") for i in range(n)]
     futures = [executor.submit(_run_shard, text, d, i, n, backend) for i, d in enumerate(dirs)]
-    for f in futures:
-        f.result()
+    try:
+        for f in futures:
+            f.result()
+    except BaseException:
+        # Ctrl-C (or a failed shard): the shards not yet started never
+        # start; running ones finish, and the same call resumes the rest.
+        for f in futures:
+            f.cancel()
+        raise
     _nsp.sweep_merge(dirs, out)
     return _table(out)

@@ -85,3 +85,48 @@ pub fn path_arg(
         .call_method1("fspath", (name, value))?
         .extract()
 }
+
+/// How often a long call polls for Ctrl-C while its work runs.
+const SIGNAL_POLL: std::time::Duration = std::time::Duration::from_millis(20);
+
+/// Runs `f` on a worker thread with the GIL released, like [`detached`],
+/// while this thread checks for Ctrl-C (Python's signal handlers run only
+/// here, on the main thread). On `KeyboardInterrupt` it raises `stop`, which
+/// `f` must read, waits for `f` to end and returns the interrupt: a sweep
+/// ends its current runs, keeps every finished one and can be resumed.
+pub fn interruptible<T: Send, F: FnOnce() -> T + Send>(
+    py: Python<'_>,
+    stop: &nsp::interrupt::StopFlag,
+    f: F,
+) -> PyResult<T> {
+    let (result, interrupt) = std::thread::scope(|s| {
+        let worker = s.spawn(move || catch_unwind(AssertUnwindSafe(f)));
+        let mut interrupt = None;
+        while !worker.is_finished() {
+            py.detach(|| std::thread::sleep(SIGNAL_POLL));
+            if interrupt.is_none() {
+                if let Err(e) = py.check_signals() {
+                    stop.request();
+                    interrupt = Some(e);
+                }
+            }
+        }
+        // The worker caught its own panic, so join sees one only if the
+        // catch itself failed.
+        let result = worker.join().unwrap_or_else(Err);
+        (result, interrupt)
+    });
+    if let Some(e) = interrupt {
+        return Err(e);
+    }
+    result.map_err(|p| {
+        raise(
+            py,
+            "InternalError",
+            (format!(
+                "nsp internal error (please report): {}",
+                panic_text(&*p)
+            ),),
+        )
+    })
+}

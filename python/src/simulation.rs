@@ -15,7 +15,7 @@ use pyo3::types::PyDict;
 /// raise it with ``max_bytes``).
 const DEFAULT_MAX_RECORD_BYTES: u64 = 4 << 30;
 
-#[pyclass(name = "Simulation", module = "nsp._nsp", unsendable)]
+#[pyclass(name = "Simulation", module = "nsp._nsp")]
 pub struct PySimulation {
     model: Model,
     net: Network,

@@ -4,7 +4,7 @@
 //! while a shard runs, so threads of one process (a Dask cluster with
 //! `processes=False`) run shards side by side.
 
-use crate::errors::{bad_input, detached, guarded, path_arg, simulation_error};
+use crate::errors::{bad_input, detached, guarded, interruptible, path_arg, simulation_error};
 use nsp::record::outdir::OutDirError;
 use nsp::sweep::{Shard, Spec, SweepError, SweepOptions};
 use pyo3::prelude::*;
@@ -102,15 +102,18 @@ pub fn sweep_shard(
             format!("shard {index} of {count}: expected 0 <= index < count"),
         )
     })?;
+    // Ctrl-C stops the shard after its current runs; what finished is kept
+    // and a second call resumes it.
+    let stop = nsp::interrupt::StopFlag::new();
     let opts = SweepOptions {
         out,
         backend: backend(py, backend_name)?,
         shard,
         force: false,
         quiet: true,
-        stop: None,
+        stop: Some(stop.clone()),
     };
-    let r = detached(py, || nsp::sweep::run(spec, &opts))?;
+    let r = interruptible(py, &stop, || nsp::sweep::run(spec, &opts))?;
     Ok(r.map_err(|e| to_py(py, e))?.runs)
 }
 

@@ -267,6 +267,91 @@ def test_ctrl_c_stops_a_run_cleanly():
     assert sim.cycle == before + 2
 
 
+def _interrupt_after(seconds, call):
+    """Runs ``call`` with SIGINT sent to this process after ``seconds``;
+    returns how long ``call`` took to raise KeyboardInterrupt."""
+    # Python's own handler, whatever this process inherited (see above).
+    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        timer = threading.Timer(seconds, lambda: os.kill(os.getpid(), signal.SIGINT))
+        t0 = time.perf_counter()
+        timer.start()
+        with pytest.raises(KeyboardInterrupt):
+            call()
+        took = time.perf_counter() - t0
+        timer.join()
+    finally:
+        signal.signal(signal.SIGINT, inherited)
+    return took
+
+
+def test_ctrl_c_stops_a_step():
+    sim = nsp.Simulation(nsp.Model.builtin(), backend="cpu")
+    # A billion cycles would take hours; the interrupt ends it within a chunk.
+    took = _interrupt_after(0.5, lambda: sim.step(10**9))
+    assert took < 5, took
+    before = sim.cycle
+    assert 0 < before < 10**9
+    sim.step(2)
+    assert sim.cycle == before + 2
+
+
+def test_a_simulation_moves_between_threads():
+    model = nsp.Model.builtin()
+    here = nsp.Simulation(model, backend="cpu", seed=3)
+    there = nsp.Simulation(model, backend="cpu", seed=3)
+    here.step(40)
+    # Made in this thread, run in another (an unsendable class raised
+    # pyo3's PanicException here).
+    errors = []
+
+    def work():
+        try:
+            there.step(40)
+        except BaseException as e:  # reported below, not lost in the thread
+            errors.append(e)
+
+    t = threading.Thread(target=work)
+    t.start()
+    t.join()
+    assert errors == []
+    assert there.cycle == here.cycle == 40
+    assert (there.stage("visual", "output") == here.stage("visual", "output")).all()
+    # The comparison catches another state.
+    here.step(1)
+    assert not (there.stage("visual", "output") == here.stage("visual", "output")).all()
+
+
+def test_one_simulation_from_two_threads_at_once():
+    sim = nsp.Simulation(nsp.Model.builtin(), backend="cpu", seed=4)
+    ref = nsp.Simulation(nsp.Model.builtin(), backend="cpu", seed=4)
+    ref.step(20000)
+    errors = []
+
+    def work():
+        try:
+            sim.step(20000)
+        except BaseException as e:
+            errors.append(e)
+
+    t = threading.Thread(target=work)
+    t.start()
+    # While the other thread runs, a call either waits its turn between two
+    # chunks or is refused with RuntimeError ("already borrowed"): never a
+    # panic, never a torn state.
+    while t.is_alive():
+        try:
+            sim.cycle
+            sim.stage("motor", "output")
+        except RuntimeError:
+            pass
+        time.sleep(0.001)
+    t.join()
+    assert errors == []
+    assert sim.cycle == 20000
+    assert (sim.stage("visual", "output") == ref.stage("visual", "output")).all()
+
+
 def test_xarray_output_and_a_progress_bar():
     pytest.importorskip("xarray")
     sim = nsp.Simulation(nsp.Model.builtin(), backend="cpu")

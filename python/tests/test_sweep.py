@@ -5,7 +5,10 @@ ModelError with the JSON path."""
 import concurrent.futures
 import os
 import shutil
+import signal
 import subprocess
+import threading
+import time
 
 import pytest
 
@@ -91,3 +94,25 @@ def test_bad_spec_raises_model_error_with_path(tmp_path):
     with pytest.raises(nsp.ModelError) as e:
         nsp.sweep(bad, tmp_path / "bad")
     assert "parameters.areas.nowhere.size" in str(e.value)
+
+
+def test_ctrl_c_stops_a_sweep_which_then_resumes(tmp_path):
+    spec = dict(SPEC, seeds=list(range(1, 41)), cycles=2000)
+    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        timer = threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT))
+        t0 = time.perf_counter()
+        timer.start()
+        with pytest.raises(KeyboardInterrupt):
+            nsp.sweep(spec, tmp_path / "s")
+        took = time.perf_counter() - t0
+        timer.join()
+    finally:
+        signal.signal(signal.SIGINT, inherited)
+    # The 240 runs take about 10 s on two cores; the interrupt ends the
+    # current runs only.
+    assert took < 20, took
+    done = len(list((tmp_path / "s" / "runs").glob("*/manifest.json")))
+    assert done < 240
+    table = nsp.sweep(spec, tmp_path / "s")
+    assert len(table) == 240 and (table["status"] == "ok").all()

@@ -29,17 +29,19 @@ pub fn experiment(a: ExperimentArgs) -> anyhow::Result<()> {
         ))
         .into());
     }
-    // Seeds S .. S + N - 1 must all exist, before anything is written.
-    if let (Some(s), Some(n)) = (seed, seeds) {
-        if n > 0 && s.checked_add(n - 1).is_none() {
-            return Err(InputError(format!(
-                "--seed {s} --seeds {n}: the last seed would be past 2^64 - 1"
-            ))
-            .into());
-        }
-    }
     let explicit = out.is_some();
     let out = out.unwrap_or_else(|| PathBuf::from("nsp-out/experiments").join(&name));
+    let opts = nsp::experiments::ExperimentOptions {
+        out: out.clone(),
+        backend: backend.into(),
+        quick,
+        quiet,
+        seed,
+        seeds: seeds.map(|n| usize::try_from(n).unwrap_or(usize::MAX)),
+        calibration: calibration
+            .map(|CalibrationArg::Homeostatic| nsp::model::CalibrationMode::Homeostatic),
+    };
+    check_seeds(&name, &opts)?;
     use nsp::record::outdir;
     let replace = force || !explicit;
     let input = |e: outdir::OutDirError| -> anyhow::Error {
@@ -60,16 +62,6 @@ pub fn experiment(a: ExperimentArgs) -> anyhow::Result<()> {
         outdir::write_whole(&out.join(outdir::MANIFEST), m.to_string().as_bytes())
     };
     manifest("running")?;
-    let opts = nsp::experiments::ExperimentOptions {
-        out: out.clone(),
-        backend: backend.into(),
-        quick,
-        quiet,
-        seed,
-        seeds: seeds.map(|n| n as usize),
-        calibration: calibration
-            .map(|CalibrationArg::Homeostatic| nsp::model::CalibrationMode::Homeostatic),
-    };
     let report = match nsp::experiments::run(&name, &opts) {
         Ok(r) => r,
         Err(e) => {
@@ -86,6 +78,24 @@ pub fn experiment(a: ExperimentArgs) -> anyhow::Result<()> {
             "nsp: experiment {name} -> {}",
             out.join("report.json").display()
         );
+    }
+    Ok(())
+}
+
+/// Seeds S .. S + N - 1, as the experiment will run them (its defaults
+/// where a flag is absent), must all exist: checked before anything is
+/// written.
+fn check_seeds(name: &str, opts: &nsp::experiments::ExperimentOptions) -> Result<(), InputError> {
+    let spec = nsp::experiments::spec_for(name, opts).map_err(|e| InputError(e.to_string()))?;
+    let (first, n) = nsp::experiments::seeds_of(&spec, opts);
+    if n == 0 {
+        return Err(InputError("--seeds: must be at least 1".into()));
+    }
+    if first.checked_add(n as u64 - 1).is_none() {
+        return Err(InputError(format!(
+            "--seed {first} with {n} seeds: the last seed would be past 2^64 - 1 \
+             (give a smaller --seed, or fewer --seeds)"
+        )));
     }
     Ok(())
 }

@@ -34,7 +34,11 @@ pub enum Backend {
 
 /// The contract every engine implements. Area and class indices are those
 /// of the [`crate::network::Network`] the engine was built from.
-pub trait Engine: Send {
+///
+/// `Sync` as well as `Send`: a Python `nsp.Simulation` may be handed from
+/// one Python thread to another (pyo3 requires its class to be `Sync`);
+/// every change of an engine goes through `&mut self`.
+pub trait Engine: Send + Sync {
     /// `"cpu"` or `"gpu"`.
     fn kind(&self) -> &'static str;
     /// A description of the device (the adapter's name on the GPU).

@@ -55,12 +55,21 @@ pub fn write(dir: &Path) -> Result<PathBuf, ViewError> {
     Ok(out)
 }
 
+/// One recording; a fault names its file (I/O and truncation errors
+/// already do).
+fn read<T: npy::NpyElement>(path: &Path) -> Result<npy::NpyArray<T>, ViewError> {
+    npy::read_npy::<T>(path).map_err(|e| match e {
+        NpyError::Io { .. } | NpyError::Truncated(_) => ViewError::Npy(e),
+        e => ViewError::Input(format!("{}: {e}", path.display())),
+    })
+}
+
 /// Everything the page shows, as one JSON value.
 pub fn collect(dir: &Path, m: &Manifest) -> Result<Value, ViewError> {
     let rec = dir.join("record");
     let cycles_path = rec.join("cycles.npy");
     let cycles: Vec<i64> = if cycles_path.is_file() {
-        npy::read_npy::<i64>(&cycles_path)?.data
+        read(&cycles_path)?.data
     } else {
         Vec::new()
     };
@@ -81,7 +90,7 @@ pub fn collect(dir: &Path, m: &Manifest) -> Result<Value, ViewError> {
         if !path.is_file() {
             continue;
         }
-        let a = npy::read_npy::<f32>(&path)?;
+        let a = read::<f32>(&path)?;
         let frame = a.shape.iter().skip(1).product::<usize>().max(1);
         let rows: Vec<Value> = picked
             .iter()
