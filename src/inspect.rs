@@ -79,24 +79,25 @@ pub fn describe(model: &Model, net: &Network) -> String {
 
 /// Memory of `b` instances of `net` run as one batch (`nsp inspect
 /// --batch B`, `nsp sweep`): on the CPU the topology (`row_ptr`,
-/// `col_idx`) once, node stages and weights per instance
+/// `col_idx`) once, node stages, weights and the engine's link copies per
+/// instance
 /// ([`crate::sweep::batch`]); on the GPU the links' structure and the
 /// weights of classes into areas where nothing learns once, node stages,
 /// parameter records and learned weights per instance
 /// ([`crate::engine::gpu::batch::memory`]).
 pub fn describe_batch(net: &Network, b: usize) -> String {
     let per = crate::sweep::batch::instance_bytes(net);
-    let shared = net.memory_estimate().saturating_sub(per);
+    let shared = crate::sweep::batch::shared_bytes(net);
     let total = crate::sweep::batch::batch_bytes(net, b);
     let gpu = crate::engine::gpu::batch::memory(net, b);
     format!(
-        "batch of {b}: {} per instance (node stages and weights), {} shared topology, {} in all ({} bytes; {} as {b} separate runs)\n\
+        "batch of {b}: {} per instance (node stages, weights, link copies), {} shared topology, {} in all ({} bytes; {} as {b} separate runs)\n\
          gpu batch of {b}: {} per instance (node stages, records, learned weights), {} shared (links, unlearned weights), {} in all ({} bytes)\n",
         human_bytes(per),
         human_bytes(shared),
         human_bytes(total),
         total,
-        human_bytes(net.memory_estimate() * b),
+        human_bytes((per + shared).saturating_mul(b)),
         human_bytes(gpu.per_instance),
         human_bytes(gpu.shared),
         human_bytes(gpu.total(b)),

@@ -70,13 +70,18 @@ pub fn instance(grown: &Network, model: &Model) -> Network {
 pub fn cpu_engine(
     net: Network,
 ) -> Result<Box<dyn crate::engine::Engine>, crate::engine::EngineError> {
-    let opts = crate::engine::parallel::ParallelOptions {
+    Ok(Box::new(crate::engine::parallel::ParallelEngine::try_new(
+        net,
+        engine_options(),
+    )?))
+}
+
+/// The options of [`cpu_engine`].
+fn engine_options() -> crate::engine::parallel::ParallelOptions {
+    crate::engine::parallel::ParallelOptions {
         sequential_below: usize::MAX,
         ..Default::default()
-    };
-    Ok(Box::new(crate::engine::parallel::ParallelEngine::try_new(
-        net, opts,
-    )?))
+    }
 }
 
 /// Grows `model` (the first instance of a topology).
@@ -84,19 +89,33 @@ pub fn grow(model: &Model) -> Result<Network, growth::GrowthError> {
     growth::grow(model)
 }
 
-/// Bytes one more instance of `net` adds in a batch: its node stages and
-/// its weights (the topology is shared).
+/// Bytes one more instance of `net` adds in a batch: its node stages, the
+/// state of its subnodes, delays and sleeping nodes, its weights, and its
+/// engine's copies of the links (sliced copies, 16-bit columns: made per
+/// engine, so per instance). Only the CSR topology is shared.
 pub fn instance_bytes(net: &Network) -> usize {
     let links: usize = net.classes.iter().map(|c| c.csr.nnz()).sum();
-    net.nodes() * 4 * 8 + links * 4
+    net.nodes() * 4 * 8
+        + net.extras_bytes()
+        + links * 4
+        + crate::engine::parallel::copy_bytes(net, &engine_options())
 }
 
 /// Bytes of `b` instances of `net` in one CPU batch: the topology once and
 /// [`instance_bytes`] per instance (`nsp inspect --batch B`).
 pub fn batch_bytes(net: &Network, b: usize) -> usize {
-    let per = instance_bytes(net);
-    let shared = net.memory_estimate().saturating_sub(per);
-    per.saturating_mul(b).saturating_add(shared)
+    instance_bytes(net)
+        .saturating_mul(b)
+        .saturating_add(shared_bytes(net))
+}
+
+/// Bytes the instances of a batch share: the CSR topology (`row_ptr`,
+/// `col_idx`), once.
+pub fn shared_bytes(net: &Network) -> usize {
+    net.classes
+        .iter()
+        .map(|c| 4 * (c.csr.rows + 1) + 4 * c.csr.nnz())
+        .sum()
 }
 
 #[cfg(test)]
@@ -150,5 +169,34 @@ mod tests {
         let mut s = base.clone();
         s.seed += 1;
         assert_ne!(topology_key(&s), topology_key(&base));
+    }
+
+    /// What one more instance holds, measured on its engine (its buffers'
+    /// capacities less the shared topology), is what `instance_bytes`
+    /// says, within 10 %, on a model with sliced copies (Neurobot II) and
+    /// on darwin3; the old count of node stages and weights alone was
+    /// 2.5x short on Neurobot II.
+    #[test]
+    fn an_instance_holds_what_instance_bytes_says() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let darwin3 = dir.join("assets/bench/darwin3.json");
+        for m in [
+            Model::load(None).unwrap(),
+            Model::load(Some(&darwin3)).unwrap(),
+        ] {
+            let grown = grow(&m).unwrap();
+            let est = instance_bytes(&grown) as f64;
+            let engine = crate::engine::parallel::ParallelEngine::try_new(
+                instance(&grown, &m),
+                engine_options(),
+            )
+            .unwrap();
+            let held = (engine.allocated_bytes() - shared_bytes(&grown)) as f64;
+            assert!(
+                (est / held - 1.0).abs() <= 0.10,
+                "{}: instance_bytes {est}, an instance's engine holds {held}",
+                m.name
+            );
+        }
     }
 }
