@@ -516,6 +516,55 @@ fn checkpoints_and_set_state_carry_subnodes_and_delay_rings() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A NaN or infinity in a checkpoint's subnode states or delay ring is
+/// refused naming the file, as in its stages: nsp never writes one.
+#[test]
+fn a_checkpoint_with_a_non_finite_subnode_or_ring_value_is_refused() {
+    let model = Model::from_json(GROWN).unwrap();
+    let net = nsp::growth::grow(&model).unwrap();
+    let mut a = ParallelEngine::new(net.clone());
+    for t in 0..9 {
+        a.set_output(0, &pattern(63, 0, t)).unwrap();
+        a.step(t).unwrap();
+    }
+    let dir = common::cli::scratch("subnodes_checkpoint_nan");
+    let world = nsp::world::World::new(&model).state();
+    let path =
+        nsp::record::checkpoint::write(&dir, &model, &net, (9, 20), &a.state().unwrap(), &world)
+            .unwrap();
+    let mut spoiled = 0;
+    for e in std::fs::read_dir(path.join("areas")).unwrap() {
+        let file = e.unwrap().path();
+        let name = file.file_name().unwrap().to_string_lossy().to_string();
+        if !(name.ends_with(".subnode.npy") || name.ends_with(".history.npy")) {
+            continue;
+        }
+        let good = std::fs::read(&file).unwrap();
+        let arr = nsp::record::npy::read_npy::<f32>(&file).unwrap();
+        for bad in [f32::NAN, f32::INFINITY] {
+            let mut v = arr.data.clone();
+            let mid = v.len() / 2;
+            v[mid] = bad;
+            nsp::record::npy::write_f32(&file, &arr.shape, &v).unwrap();
+            let err = nsp::record::checkpoint::read(&path).err();
+            let text = err.map(|e| e.to_string()).unwrap_or_default();
+            assert!(
+                text.contains(&name) && text.contains(&format!("{bad}")),
+                "{name}: {text:?}"
+            );
+        }
+        std::fs::write(&file, good).unwrap();
+        spoiled += 1;
+    }
+    assert!(
+        spoiled >= 2,
+        "the model's checkpoint has {spoiled} subnode or ring files"
+    );
+    // Mended, it reads again.
+    assert!(nsp::record::checkpoint::read(&path).is_ok());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// A model with one key changed, its error path and message.
 fn refusal(edit: impl Fn(&mut serde_json::Value)) -> nsp::ModelError {
     let mut v: serde_json::Value = serde_json::from_str(SUBNODES).unwrap();

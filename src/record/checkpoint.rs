@@ -439,6 +439,7 @@ fn read_extras(
                 format!("{} values, area has {nodes} nodes", a.data.len()),
             ));
         }
+        finite(p, &a.data)?;
         Ok(a.data.chunks(nodes).map(|c| c.to_vec()).collect())
     };
     let counters = |p: &Path| -> Result<Vec<u64>, CheckpointError> {
@@ -463,9 +464,19 @@ fn read_extras(
         if a.data.len() != nodes {
             return Err(invalid(&path("rho"), "references of the wrong size"));
         }
+        finite(&path("rho"), &a.data)?;
         s.rho = a.data;
     }
     Ok(())
+}
+
+/// Refuses a NaN or infinity in a checkpoint's values (nsp never writes
+/// one), naming the file and the first such value.
+fn finite(p: &Path, values: &[f32]) -> Result<(), CheckpointError> {
+    match values.iter().position(|x| !x.is_finite()) {
+        Some(k) => Err(invalid(p, format!("value {k} is {}", values[k]))),
+        None => Ok(()),
+    }
 }
 
 /// Refuses what is not a regular file (reading a FIFO would wait for a
@@ -623,9 +634,7 @@ fn read_area(
                 format!("shape {:?}, the area is {hw:?} (height, width)", a.shape),
             ));
         }
-        if let Some(k) = a.data.iter().position(|x| !x.is_finite()) {
-            return Err(invalid(&p, format!("value {k} is {}", a.data[k])));
-        }
+        finite(&p, &a.data)?;
         if let Some(slot) = s.float_stage_mut(stage) {
             *slot = a.data;
         }
