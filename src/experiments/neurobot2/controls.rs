@@ -246,6 +246,11 @@ pub struct Variant {
     /// its visual node is below it, so the rule's last two branches apply.
     #[serde(default)]
     pub vc2mc_theta_pre: Option<f32>,
+    /// At the switch, vc2mc's scale is also multiplied by this (after
+    /// the share, if any): how strong the visual drive must be to steer
+    /// the motor cortex. `None`: 1.
+    #[serde(default)]
+    pub vc2mc_gain_at_switch: Option<f32>,
 }
 
 /// The thesis' estimated calibration the homeostatic variants start from.
@@ -271,6 +276,7 @@ impl Variant {
         oscillator_priority: None,
         vc2mc_full: false,
         vc2mc_theta_pre: None,
+        vc2mc_gain_at_switch: None,
     };
     /// The variant chosen on seeds 1-3 by the rule written down before
     /// the runs (docs/experiments.md, "neurobot2 controls"): the rule
@@ -298,6 +304,7 @@ impl Variant {
         oscillator_priority: None,
         vc2mc_full: false,
         vc2mc_theta_pre: None,
+        vc2mc_gain_at_switch: None,
     };
     /// N1 of the second search (docs/experiments.md): vc2mc learns the
     /// thesis' rule at the motor s* median, a quarter period late (a
@@ -608,9 +615,11 @@ fn at_switch(
     vc2mc: usize,
     share: f64,
 ) -> Result<(), ExperimentError> {
-    if v.rescale_at_switch {
+    let share = if v.rescale_at_switch { share } else { 1.0 };
+    let factor = share * v.vc2mc_gain_at_switch.unwrap_or(1.0) as f64;
+    if factor != 1.0 {
         let mut p = sim.engine.parameters();
-        p.classes[vc2mc].scale = (p.classes[vc2mc].scale as f64 * share) as f32;
+        p.classes[vc2mc].scale = (p.classes[vc2mc].scale as f64 * factor) as f32;
         sim.engine.set_parameters(&p)?;
     }
     if v.homeostatic_after_switch {
