@@ -421,6 +421,52 @@ fn built_in_measures_equal_their_recorded_definitions() {
     }
 }
 
+/// A swept area size is measured at each run's own size: the bubble count
+/// of a 10x10 or a 20x14 visual cortex (the base model's is 16x16) equals
+/// the count over that run's recorded frames (a run smaller than the base
+/// panicked; a larger one was counted on its first 256 nodes).
+#[test]
+fn a_swept_area_size_is_measured_at_each_runs_size() {
+    let dir = scratch("sweep-sizes");
+    let spec = serde_json::json!({
+        "parameters": {"areas.visual.size": [[10, 10], [20, 14]]},
+        "seeds": [3],
+        "cycles": 60,
+        "measures": [{"name": "b", "area": "visual", "stat": "bubbles", "from": 20}],
+        "record": "visual.output"
+    });
+    let p = dir.join("spec.json");
+    std::fs::write(&p, spec.to_string()).unwrap();
+    let out = dir.join("sweep");
+    let args = [
+        "sweep",
+        p.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--backend",
+        "cpu",
+    ];
+    let (code, err) = nsp(&args, &[]);
+    assert_eq!(code, 0, "{err}");
+    let rows = table(&out);
+    let k = rows[0].iter().position(|c| c == "b").unwrap();
+    for (run, row) in rows[1..].iter().enumerate() {
+        let rec = out.join(format!("runs/{run:06}/record/visual.output.npy"));
+        let a = nsp::record::npy::read_npy::<f32>(&rec).unwrap();
+        let (h, w) = (a.shape[1], a.shape[2]);
+        assert_ne!((w, h), (16, 16));
+        let counts: Vec<f64> = (20..60)
+            .map(|t| regions_above_half_max(&a.data[t * w * h..(t + 1) * w * h], w, h) as f64)
+            .collect();
+        let expected = counts.iter().sum::<f64>() / counts.len() as f64;
+        assert_eq!(
+            row[k].parse::<f64>().unwrap(),
+            expected,
+            "run {run} ({w}x{h})"
+        );
+    }
+}
+
 #[test]
 fn shards_merge_to_one_process_and_a_killed_shard_resumes() {
     let dir = scratch("sweep-shards");

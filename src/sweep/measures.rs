@@ -111,6 +111,22 @@ pub struct Target {
 }
 
 impl Target {
+    /// The measure as it reads `model`, one run's model: a sweep may set an
+    /// area's size, so a stage measure takes the run's width and height,
+    /// not the base model's the spec was checked against.
+    pub fn in_model(self, model: &crate::model::Model) -> Target {
+        let reads = match self.reads {
+            Reads::Stage { area, stage, .. } if area < model.areas.len() => Reads::Stage {
+                area,
+                stage,
+                width: model.areas[area].width(),
+                height: model.areas[area].height(),
+            },
+            r => r,
+        };
+        Target { reads, ..self }
+    }
+
     /// Whether the measure reads anything after cycle `t`.
     fn reads_at(&self, t: u64) -> bool {
         match self.reads {

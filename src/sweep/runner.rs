@@ -440,7 +440,7 @@ fn run_one(
 ) -> Result<Option<(Row, String)>, SweepError> {
     let Run { c, p, model, shape } = run;
     let t0 = Instant::now();
-    let mut measures = Measures::new(c.measures.iter().map(|(_, t)| *t).collect());
+    let mut measures = Measures::new(c.measures.iter().map(|(_, t)| t.in_model(model)).collect());
     let run_dir = out.join(RUNS).join(format!("{:06}", p.index));
     let mut sim = Simulation::new(model, engine);
     let mut recorder = match &c.spec.record {
