@@ -511,3 +511,35 @@ fn run_inspect_and_resume_work() {
     assert_eq!(listing(&b), before);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// An `--out` whose name is not UTF-8 runs (the lock file's record of the
+/// command line panicked on it).
+#[cfg(unix)]
+#[test]
+fn an_output_folder_whose_name_is_not_utf8_works() {
+    use std::os::unix::ffi::OsStrExt;
+    let dir = scratch("cli-non-utf8");
+    let out = dir
+        .path()
+        .join(std::ffi::OsStr::from_bytes(b"run-\xff\xfe"));
+    let st = std::process::Command::new(assert_cmd::cargo::cargo_bin("nsp"))
+        .args([
+            "run",
+            "--cycles",
+            "3",
+            "--backend",
+            "cpu",
+            "--no-frames",
+            "-q",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    assert!(out.join("manifest.json").is_file());
+}

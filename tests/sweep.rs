@@ -792,3 +792,88 @@ fn slurm_script_runs_shards_from_the_array_variables() {
     assert_eq!(code, 0, "{err}");
     assert_eq!(table(&merged).len(), 1 + 4);
 }
+
+/// Whatever bytes the output folder's name holds (a newline, quotes, `$()`,
+/// backticks, a byte that is not UTF-8), the Slurm script passes it to
+/// nsp exactly and runs nothing else; a second `--slurm` into the folder
+/// needs `--force`, and an `--out` that is a file is exit 2.
+#[cfg(unix)]
+#[test]
+fn a_slurm_script_carries_any_folder_name_exactly() {
+    use std::ffi::OsStr;
+    use std::os::unix::ffi::OsStrExt;
+    let dir = scratch("sweep-slurm-names");
+    let spec = spec(&dir, 12, &[1]);
+    let marker = dir.join("pwned");
+    let name = format!(
+        "o ut'\"\n touch {m}\n$(touch {m})`touch {m}`;touch {m} %j \\x41",
+        m = marker.display()
+    );
+    let mut bytes = name.into_bytes();
+    bytes.push(0xff);
+    let out = dir.join(OsStr::from_bytes(&bytes));
+    let run = |force: bool| {
+        let mut cmd = assert_cmd::Command::cargo_bin("nsp").unwrap();
+        cmd.arg("sweep").arg(&spec).arg("--out").arg(&out);
+        cmd.args(["--slurm", "--tasks", "1", "--backend", "cpu"]);
+        if force {
+            cmd.arg("--force");
+        }
+        cmd.output().unwrap()
+    };
+    let first = run(false);
+    assert!(
+        first.status.success(),
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
+    let script = out.join("sweep.sbatch");
+    let syntax = Command::new("bash")
+        .arg("-n")
+        .arg(&script)
+        .status()
+        .unwrap();
+    assert!(syntax.success());
+    let st = Command::new("bash")
+        .arg(&script)
+        .env("SLURM_ARRAY_TASK_ID", "0")
+        .env("SLURM_ARRAY_TASK_COUNT", "1")
+        .status()
+        .unwrap();
+    assert!(st.success());
+    assert!(
+        !marker.exists(),
+        "the script ran a command from the folder's name"
+    );
+    assert!(
+        out.join("shard_0/results.csv").is_file(),
+        "the shard went elsewhere"
+    );
+    // No #SBATCH line holds the odd name (sbatch parses those itself).
+    let text = String::from_utf8_lossy(&std::fs::read(&script).unwrap()).into_owned();
+    assert!(
+        !text.lines().any(|l| l.starts_with("#SBATCH --output")),
+        "{text}"
+    );
+    // Again: refused without --force, replaced with it.
+    let again = run(false);
+    assert_eq!(again.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&again.stderr).contains("--force"));
+    assert!(run(true).status.success());
+    // An --out that is a file.
+    let file = dir.join("a-file");
+    std::fs::write(&file, "mine").unwrap();
+    let (code, err) = nsp(
+        &[
+            "sweep",
+            spec.to_str().unwrap(),
+            "--out",
+            file.to_str().unwrap(),
+            "--slurm",
+        ],
+        &[],
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--out"), "{err}");
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "mine");
+}

@@ -41,7 +41,7 @@ pub fn sweep(a: SweepArgs) -> anyhow::Result<()> {
         let tasks = (a.tasks as usize).min(runs.max(1));
         let exe = std::env::current_exe()?;
         let spec_abs = std::fs::canonicalize(&spec_path)?;
-        std::fs::create_dir_all(&out)?;
+        let file = slurm_folder(&out, a.force)?;
         let out_abs = std::fs::canonicalize(&out)?;
         let backend = match a.backend {
             BackendArg::Auto => "auto",
@@ -49,7 +49,6 @@ pub fn sweep(a: SweepArgs) -> anyhow::Result<()> {
             BackendArg::Cpu => "cpu",
         };
         let text = nsp::sweep::slurm::script(&exe, &spec_abs, &out_abs, tasks, backend);
-        let file = out.join("sweep.sbatch");
         nsp::record::outdir::write_whole(&file, text.as_bytes())?;
         eprintln!(
             "nsp: {runs} runs in {tasks} array tasks: sbatch {}",
@@ -85,4 +84,22 @@ pub fn sweep(a: SweepArgs) -> anyhow::Result<()> {
         return Err(Stopped(130).into());
     }
     Ok(())
+}
+
+/// Makes `out` for `--slurm` and returns its `sweep.sbatch`: an `--out`
+/// that is no folder, or a script already there (without `--force`), is
+/// bad input.
+fn slurm_folder(out: &std::path::Path, force: bool) -> Result<PathBuf, InputError> {
+    let bad = |why: String| InputError(format!("--out {}: {why}", out.display()));
+    std::fs::create_dir_all(out).map_err(|e| bad(format!("cannot be made a folder ({e})")))?;
+    if !out.is_dir() {
+        return Err(bad("is not a folder".into()));
+    }
+    let file = out.join("sweep.sbatch");
+    if file.symlink_metadata().is_ok() && !force {
+        return Err(bad(
+            "already holds sweep.sbatch: use --force to replace it, or choose another --out".into(),
+        ));
+    }
+    Ok(file)
 }

@@ -152,7 +152,10 @@ fn same_file(file: &File, path: &Path) -> bool {
 }
 
 fn command_line() -> String {
-    let args: Vec<String> = std::env::args().collect();
+    // `args_os`: `args` panics on an argument that is not UTF-8 (a path).
+    let args: Vec<String> = std::env::args_os()
+        .map(|a| a.to_string_lossy().into_owned())
+        .collect();
     let mut line = args.join(" ");
     if line.len() > 200 {
         let cut = (0..=200)
