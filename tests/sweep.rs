@@ -877,3 +877,117 @@ fn a_slurm_script_carries_any_folder_name_exactly() {
     assert!(err.contains("--out"), "{err}");
     assert_eq!(std::fs::read_to_string(&file).unwrap(), "mine");
 }
+
+/// The files of a folder, name and bytes, sorted.
+fn files_of(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.is_file())
+        .map(|p| {
+            (
+                p.file_name().unwrap().to_string_lossy().into(),
+                std::fs::read(&p).unwrap(),
+            )
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+/// `--force` replaces only a sweep nsp wrote: a folder holding the user's
+/// own spec named `sweep.json`, a web app's `manifest.json`, a figure and
+/// a table of theirs is refused by `sweep --force` and by `sweep merge
+/// --force`, and nothing in it is removed; a merge into one of its own
+/// shards is refused; a shard table that is a FIFO is refused, not waited
+/// on.
+#[cfg(unix)]
+#[test]
+fn force_never_takes_a_users_folder_for_a_sweeps() {
+    let dir = scratch("sweep-force-users");
+    let proj = dir.join("proj");
+    std::fs::create_dir_all(&proj).unwrap();
+    let spec_text = std::fs::read(spec(&dir, 12, &[1])).unwrap();
+    std::fs::write(proj.join("sweep.json"), &spec_text).unwrap();
+    std::fs::write(proj.join("manifest.json"), r#"{"name": "my web app"}"#).unwrap();
+    std::fs::write(proj.join("figure_notes.png"), b"mine").unwrap();
+    std::fs::write(proj.join("results.csv"), b"a,b\n1,2\n").unwrap();
+    let before = files_of(&proj);
+    let p = proj.to_str().unwrap();
+    let spec_in = proj.join("sweep.json");
+    let (code, err) = nsp(
+        &[
+            "sweep",
+            spec_in.to_str().unwrap(),
+            "--out",
+            p,
+            "--force",
+            "-q",
+        ],
+        &[],
+    );
+    assert_eq!(code, 2, "{err}");
+    assert_eq!(
+        files_of(&proj),
+        before,
+        "sweep --force removed the user's files"
+    );
+    // Two real shards, merged --force into the user's folder: refused.
+    let shard = |i: usize| dir.join(format!("sh{i}"));
+    for i in 0..2 {
+        let spec_path = dir.join("spec.json");
+        let which = format!("{i}/2");
+        let out = shard(i);
+        let args = [
+            "sweep",
+            spec_path.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--shard",
+            &which,
+            "--backend",
+            "cpu",
+            "-q",
+        ];
+        assert_eq!(nsp(&args, &[]).0, 0);
+    }
+    let (s0, s1) = (shard(0), shard(1));
+    let merge = |out: &Path| {
+        nsp(
+            &[
+                "sweep",
+                "merge",
+                s0.to_str().unwrap(),
+                s1.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--force",
+            ],
+            &[],
+        )
+    };
+    let (code, err) = merge(&proj);
+    assert_eq!(code, 2, "{err}");
+    assert_eq!(
+        files_of(&proj),
+        before,
+        "merge --force removed the user's files"
+    );
+    // Into one of its own shards: refused, the shard's runs kept.
+    let runs = std::fs::read_dir(s0.join("runs")).unwrap().count();
+    let (code, err) = merge(&s0);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("shard"), "{err}");
+    assert_eq!(std::fs::read_dir(s0.join("runs")).unwrap().count(), runs);
+    // The merge itself works into a fresh folder.
+    assert_eq!(merge(&dir.join("merged")).0, 0);
+    // A shard whose results.csv is a FIFO: exit 2 at once.
+    let csv = s1.join("results.csv");
+    std::fs::remove_file(&csv).unwrap();
+    assert!(Command::new("mkfifo").arg(&csv).status().unwrap().success());
+    let t0 = Instant::now();
+    let (code, err) = merge(&dir.join("merged2"));
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("results.csv"), "{err}");
+    assert!(t0.elapsed() < Duration::from_secs(20));
+}

@@ -193,7 +193,7 @@ pub fn identity(path: &Path) -> Option<(u64, u64)> {
 
 /// Whether `dir/MANIFEST` is one nsp wrote: a JSON object with an
 /// `nsp_version` (a web app's `manifest.json` is not).
-fn is_nsp_manifest(dir: &Path) -> bool {
+pub fn is_nsp_manifest(dir: &Path) -> bool {
     let path = dir.join(MANIFEST);
     let small = std::fs::symlink_metadata(&path)
         .is_ok_and(|m| m.is_file() && m.len() <= super::manifest::MAX_BYTES);

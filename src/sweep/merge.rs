@@ -17,14 +17,14 @@ use std::path::{Path, PathBuf};
 /// The spec a shard folder was run with.
 fn spec_of(dir: &Path) -> Result<Value, SweepError> {
     let p = dir.join(SWEEP_FILE);
-    let text = std::fs::read_to_string(&p).map_err(|e| {
-        SweepError::Input(format!("{}: {e} (not an nsp sweep folder?)", p.display()))
+    // Only a regular sweep.json nsp wrote: a FIFO would wait for a writer.
+    let v = runner::nsp_sweep_file(dir).ok_or_else(|| {
+        SweepError::Input(format!(
+            "{}: no sweep.json that nsp wrote (not an nsp sweep folder?)",
+            p.display()
+        ))
     })?;
-    let v: Value = serde_json::from_str(&text)
-        .map_err(|e| SweepError::Input(format!("{}: {e}", p.display())))?;
-    v.get("spec")
-        .cloned()
-        .ok_or_else(|| SweepError::Input(format!("{}: no \"spec\"", p.display())))
+    Ok(v["spec"].clone())
 }
 
 /// What a merge did.
@@ -42,6 +42,18 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<MergeSummary, 
             "merge needs at least one shard folder".into(),
         ));
     };
+    // Merging into one of the shards would clear the rows it reads.
+    let same = |a: &Path, b: &Path| match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    if let Some(d) = dirs.iter().find(|d| same(d, out)) {
+        return Err(SweepError::Input(format!(
+            "--out {} is the shard folder {}: merge into another folder",
+            out.display(),
+            d.display()
+        )));
+    }
     let spec_value = spec_of(first)?;
     for d in &dirs[1..] {
         if spec_of(d)? != spec_value {
@@ -118,7 +130,7 @@ fn write_out(
     cols: &table::Columns,
     rows: &[Row],
 ) -> Result<(), SweepError> {
-    if outdir::is_non_empty(out) && !(force && out.join(SWEEP_FILE).is_file()) {
+    if outdir::is_non_empty(out) && !(force && runner::nsp_sweep_file(out).is_some()) {
         return Err(outdir::OutDirError::NotEmpty(out.to_path_buf()).into());
     }
     let _lock = OutputLock::acquire(out)?;

@@ -69,9 +69,7 @@ fn prepare_out(
     let out = &opts.out;
     let id = identity(c, opts.shard);
     let sweep_file = out.join(SWEEP_FILE);
-    let earlier: Option<Value> = std::fs::read_to_string(&sweep_file)
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok());
+    let earlier = nsp_sweep_file(out);
     let same = |e: &Value| e.get("spec") == id.get("spec") && e.get("shard") == id.get("shard");
     match earlier {
         Some(e) if same(&e) && !opts.force => {
@@ -91,6 +89,23 @@ fn prepare_out(
     let text = serde_json::to_string_pretty(&id).expect("json");
     outdir::write_whole(&sweep_file, text.as_bytes())?;
     Ok(Vec::new())
+}
+
+/// `dir/sweep.json` when nsp wrote it: a regular file (not a FIFO, not
+/// larger than a manifest may be) holding an object with `nsp_version`,
+/// `spec` and `shard`. A user's spec that happens to be named `sweep.json`
+/// is not, so `--force` never takes its folder for a sweep's.
+pub(super) fn nsp_sweep_file(dir: &Path) -> Option<Value> {
+    let path = dir.join(SWEEP_FILE);
+    let meta = std::fs::symlink_metadata(&path).ok()?;
+    if !meta.is_file() || meta.len() > crate::record::manifest::MAX_BYTES {
+        return None;
+    }
+    let v: Value = serde_json::from_slice(&std::fs::read(&path).ok()?).ok()?;
+    let ours = v.get("nsp_version").is_some_and(Value::is_string)
+        && v.get("spec").is_some()
+        && v.get("shard").is_some();
+    ours.then_some(v)
 }
 
 /// Removes what `nsp sweep` wrote in `dir`, and nothing else: its tables,
@@ -113,7 +128,12 @@ pub(super) fn clear(dir: &Path) -> Result<(), SweepError> {
         }
         std::fs::remove_dir_all(&runs).map_err(|e| SweepError::io(&runs, e))?;
     }
-    for f in [SWEEP_FILE, RESULTS_CSV, RESULTS_PARQUET, outdir::MANIFEST] {
+    // A manifest.json only when it is nsp's (a web app's stays).
+    let manifest = outdir::is_nsp_manifest(dir).then_some(outdir::MANIFEST);
+    for f in [SWEEP_FILE, RESULTS_CSV, RESULTS_PARQUET]
+        .into_iter()
+        .chain(manifest)
+    {
         let p = dir.join(f);
         if p.is_file() {
             std::fs::remove_file(&p).map_err(|e| SweepError::io(&p, e))?;

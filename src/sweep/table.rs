@@ -129,6 +129,13 @@ pub struct ReadRow {
 
 /// Reads `results.csv`; a fault names the file and line.
 pub fn read_csv(path: &Path, cols: &Columns) -> Result<Vec<ReadRow>, SweepError> {
+    // A FIFO or a device would wait or read for ever: only a regular file.
+    if std::fs::metadata(path).is_ok_and(|m| !m.is_file()) {
+        return Err(SweepError::Input(format!(
+            "{}: is not a regular file",
+            path.display()
+        )));
+    }
     let text = std::fs::read_to_string(path).map_err(|e| SweepError::io(path, e))?;
     let records = parse_csv(&text);
     let bad = |line: usize, m: String| SweepError::Table {
