@@ -237,4 +237,54 @@ fn the_cli_saves_and_animates() {
     assert_eq!(r.status.code(), Some(2));
     let r = nsp(&["render", "weights", o, "--class", "r2v.exc"]);
     assert_eq!(r.status.code(), Some(2));
+    // A saved cycle that no longer reads, after the first frames: exit 2
+    // naming it, and no half-written GIF or temporary file anywhere.
+    let r = nsp(&[
+        "run",
+        m,
+        "--cycles",
+        "12",
+        "--backend",
+        "cpu",
+        "--out",
+        o,
+        "--force",
+        "--no-frames",
+        "-q",
+        "--weights-every",
+        "4",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let bad = out.join("links/cycle_000008/r2v.exc.npz");
+    std::fs::write(&bad, b"not a zip").unwrap();
+    let listing = |d: &Path| -> Vec<String> {
+        let mut v: Vec<String> = walk(d).iter().map(|p| p.display().to_string()).collect();
+        v.sort();
+        v
+    };
+    let before = listing(&dir);
+    for _ in 0..2 {
+        let r = nsp(&["render", "weights", o, "--animate"]);
+        assert_eq!(r.status.code(), Some(2));
+        assert!(String::from_utf8_lossy(&r.stderr).contains("cycle_000008"));
+    }
+    assert_eq!(
+        listing(&dir),
+        before,
+        "a failed flip-book left files behind"
+    );
+}
+
+/// Every file below `d`.
+fn walk(d: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(d).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            out.extend(walk(&p));
+        } else {
+            out.push(p);
+        }
+    }
+    out
 }

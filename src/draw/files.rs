@@ -94,8 +94,32 @@ pub fn check_output(input: &Path, out: &Path) -> Result<(), RenderError> {
 /// into place by [`GifWriter::finish`].
 pub struct GifWriter {
     enc: GifEncoder<BufWriter<File>>,
-    tmp: PathBuf,
+    tmp: TempFile,
     out: PathBuf,
+}
+
+/// A temporary file removed when dropped, unless [`TempFile::keep`] was
+/// called: a writer that fails or is dropped half-way (a bad frame, an
+/// error in the loop that feeds it) leaves nothing behind.
+struct TempFile(Option<PathBuf>);
+
+impl TempFile {
+    fn path(&self) -> &Path {
+        self.0.as_deref().unwrap_or(Path::new(""))
+    }
+
+    /// The file stays (it was renamed into place).
+    fn keep(mut self) {
+        self.0 = None;
+    }
+}
+
+impl Drop for TempFile {
+    fn drop(&mut self) {
+        if let Some(p) = self.0.take() {
+            let _ = std::fs::remove_file(p);
+        }
+    }
 }
 
 impl GifWriter {
@@ -103,15 +127,10 @@ impl GifWriter {
     /// `delay_ms` (rounded to GIF's hundredths of a second, at least 20 ms).
     pub fn create(out: &Path, width: u32, height: u32, delay_ms: u32) -> Result<Self, RenderError> {
         crate::render::gif::check_size(width, height)?;
-        let tmp = crate::record::npy::temp_path(out);
-        let file = File::create(&tmp).map_err(|e| RenderError::io(&tmp, e))?;
-        let enc = match GifEncoder::new(BufWriter::new(file), width, height, delay_ms) {
-            Ok(enc) => enc,
-            Err(e) => {
-                let _ = std::fs::remove_file(&tmp);
-                return Err(e);
-            }
-        };
+        let path = crate::record::npy::temp_path(out);
+        let file = File::create(&path).map_err(|e| RenderError::io(&path, e))?;
+        let tmp = TempFile(Some(path));
+        let enc = GifEncoder::new(BufWriter::new(file), width, height, delay_ms)?;
         Ok(GifWriter {
             enc,
             tmp,
@@ -132,16 +151,12 @@ impl GifWriter {
     /// Ends the file and moves it into place; returns the frame count.
     pub fn finish(self) -> Result<usize, RenderError> {
         let GifWriter { enc, tmp, out } = self;
-        let result = enc.finish().and_then(|(w, frames)| {
-            w.into_inner()
-                .map_err(|e| RenderError::io(&tmp, e.into_error()))?;
-            std::fs::rename(&tmp, &out).map_err(|e| RenderError::io(&out, e))?;
-            Ok(frames)
-        });
-        if result.is_err() {
-            let _ = std::fs::remove_file(&tmp);
-        }
-        result
+        let (w, frames) = enc.finish()?;
+        w.into_inner()
+            .map_err(|e| RenderError::io(tmp.path(), e.into_error()))?;
+        std::fs::rename(tmp.path(), &out).map_err(|e| RenderError::io(&out, e))?;
+        tmp.keep();
+        Ok(frames)
     }
 }
 
