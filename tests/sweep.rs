@@ -635,6 +635,12 @@ fn bad_specs_exit_2_with_their_path() {
             "parameters.areas.nowhere.size",
         ),
         (r#"{"parameters": {}, "cycles": 5, "colour": 1}"#, "colour"),
+        // The seed is swept by `seeds`: as a parameter it made two `seed`
+        // columns, and the rows never resumed or merged.
+        (
+            r#"{"parameters": {"seed": [1, 2]}, "cycles": 5}"#,
+            "parameters.seed",
+        ),
         (
             r#"{"parameters": {"neuron.decay": [0.1, 0.1]}, "cycles": 5}"#,
             "parameters.neuron.decay",
@@ -979,6 +985,13 @@ fn force_never_takes_a_users_folder_for_a_sweeps() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("shard"), "{err}");
     assert_eq!(std::fs::read_dir(s0.join("runs")).unwrap().count(), runs);
+    // Into a file: exit 2 naming --out, the file kept.
+    let file = dir.join("a-file");
+    std::fs::write(&file, "mine").unwrap();
+    let (code, err) = merge(&file);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--out"), "{err}");
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "mine");
     // The merge itself works into a fresh folder.
     assert_eq!(merge(&dir.join("merged")).0, 0);
     // A shard whose results.csv is a FIFO: exit 2 at once.
@@ -990,4 +1003,72 @@ fn force_never_takes_a_users_folder_for_a_sweeps() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("results.csv"), "{err}");
     assert!(t0.elapsed() < Duration::from_secs(20));
+}
+
+/// A spec given by a relative path whose `model` is a file beside it: its
+/// shards merge from any working directory (the spec kept the model's
+/// path relative to where the shards ran).
+#[test]
+fn a_relative_model_path_merges_from_anywhere() {
+    let dir = scratch("sweep-relative");
+    let work = dir.join("work");
+    std::fs::create_dir_all(work.join("specs")).unwrap();
+    let model = Model::load(None).unwrap();
+    std::fs::write(
+        work.join("specs/model.json"),
+        serde_json::to_string(&model).unwrap(),
+    )
+    .unwrap();
+    let spec = serde_json::json!({
+        "model": "model.json",
+        "parameters": {"neuron.decay": [0.4, 0.5]},
+        "cycles": 12,
+        "measures": [{"name": "m", "area": "visual", "stat": "mean"}]
+    });
+    std::fs::write(work.join("specs/s.json"), spec.to_string()).unwrap();
+    let run = |cwd: &Path, args: &[&str]| {
+        let out = assert_cmd::Command::cargo_bin("nsp")
+            .unwrap()
+            .current_dir(cwd)
+            .args(args)
+            .env_remove("SLURM_ARRAY_TASK_ID")
+            .env_remove("SLURM_ARRAY_TASK_COUNT")
+            .output()
+            .unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    for i in 0..2 {
+        let (code, err) = run(
+            &work,
+            &[
+                "sweep",
+                "specs/s.json",
+                "--out",
+                &format!("sh{i}"),
+                "--shard",
+                &format!("{i}/2"),
+                "--backend",
+                "cpu",
+                "-q",
+            ],
+        );
+        assert_eq!(code, Some(0), "{err}");
+    }
+    let (s0, s1, merged) = (work.join("sh0"), work.join("sh1"), dir.join("merged"));
+    let (code, err) = run(
+        &dir,
+        &[
+            "sweep",
+            "merge",
+            s0.to_str().unwrap(),
+            s1.to_str().unwrap(),
+            "--out",
+            merged.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(table(&merged).len(), 1 + 2);
 }

@@ -42,6 +42,12 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<MergeSummary, 
             "merge needs at least one shard folder".into(),
         ));
     };
+    if out.symlink_metadata().is_ok() && !out.is_dir() {
+        return Err(SweepError::Input(format!(
+            "--out {}: is not a folder",
+            out.display()
+        )));
+    }
     // Merging into one of the shards would clear the rows it reads.
     let same = |a: &Path, b: &Path| match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
         (Ok(a), Ok(b)) => a == b,

@@ -171,6 +171,13 @@ impl Spec {
                 spec.model = Some(beside);
             }
         }
+        // Absolute, as shards, merges and Slurm tasks may run elsewhere
+        // (their sweep.json keeps this path).
+        if let Some(m) = spec.model.as_mut() {
+            if let Ok(abs) = std::path::absolute(&*m) {
+                *m = abs;
+            }
+        }
         Ok(spec)
     }
 
@@ -182,6 +189,13 @@ impl Spec {
         let mut params = Vec::new();
         for (path, v) in &self.parameters {
             let at = format!("parameters.{path}");
+            if path == "seed" {
+                // The table's own `seed` column comes from `seeds`.
+                return Err(bad(
+                    at,
+                    "the seed is swept by `seeds` (a list), not as a parameter",
+                ));
+            }
             let values: Values = serde_json::from_value(v.clone()).map_err(|_| {
                 bad(&at, "expected a list of values, {\"from\", \"to\", \"steps\"} or {\"uniform\": [lo, hi]}")
             })?;
