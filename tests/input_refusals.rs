@@ -499,6 +499,19 @@ fn corrupt_checkpoint_files_are_exit_2_naming_the_file() {
             w[0] = f32::INFINITY;
             nsp::record::npz::write_csr_npz(p, m.rows, m.cols, &m.indptr, &m.indices, &w).unwrap();
         }),
+        // Header fields of the wrong type: the message names their path.
+        ("cycle_text", "checkpoint.json", |p| {
+            let mut v: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
+            v["cycle"] = serde_json::json!("5");
+            std::fs::write(p, v.to_string()).unwrap();
+        }),
+        ("object_bad", "checkpoint.json", |p| {
+            let mut v: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
+            v["world"]["objects"][0] = serde_json::json!({"radius": 1});
+            std::fs::write(p, v.to_string()).unwrap();
+        }),
         ("model_bad", "checkpoint.json", |p| {
             let mut v: serde_json::Value =
                 serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
@@ -513,8 +526,11 @@ fn corrupt_checkpoint_files_are_exit_2_naming_the_file() {
         spoil(&copy.join(file));
         let base = Path::new(file).file_name().unwrap().to_str().unwrap();
         let mut needles = vec![name.to_string(), base.to_string()];
-        if *name == "model_bad" {
-            needles.push("model.neuron.decay".into());
+        match *name {
+            "model_bad" => needles.push("model.neuron.decay".into()),
+            "cycle_text" => needles.push("cycle: invalid type".into()),
+            "object_bad" => needles.push("world.objects[0]".into()),
+            _ => {}
         }
         cases.push((
             strings(&["resume", name, "--out", &format!("out_{name}"), "-q"]),

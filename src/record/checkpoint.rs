@@ -605,7 +605,19 @@ fn read_checked_header(hpath: &Path) -> Result<Header, CheckpointError> {
             ))
         }
     }
-    serde_json::from_value(raw).map_err(|e| invalid(hpath, e.to_string()))
+    // With the JSON path of the fault (`cycle`, `world.objects[0]`).
+    serde_path_to_error::deserialize(&raw).map_err(|e| {
+        let path = e.path().to_string();
+        let inner = e.inner().to_string();
+        invalid(
+            hpath,
+            if path == "." {
+                inner
+            } else {
+                format!("{path}: {inner}")
+            },
+        )
+    })
 }
 
 /// Area `name`'s stages (`areas/NAME.STAGE.npy`, `nodes` values each, of
