@@ -464,8 +464,17 @@ fn the_bit_comparator_catches_one_ulp_in_every_added_part() {
     assert!(bit_difference(&s, &b).is_some());
 }
 
-#[test]
-fn checkpoints_and_set_state_carry_subnodes_and_delay_rings() {
+/// `GROWN` on the multi-core engine after 9 cycles of input, and its
+/// checkpoint (cycle 9 of 20) in a scratch folder named `tag`: the
+/// network, the engine, the folder and the checkpoint's path.
+fn checkpointed_at_nine(
+    tag: &str,
+) -> (
+    nsp::Network,
+    ParallelEngine,
+    common::cli::Scratch,
+    std::path::PathBuf,
+) {
     let model = Model::from_json(GROWN).unwrap();
     let net = nsp::growth::grow(&model).unwrap();
     let mut a = ParallelEngine::new(net.clone());
@@ -473,11 +482,17 @@ fn checkpoints_and_set_state_carry_subnodes_and_delay_rings() {
         a.set_output(0, &pattern(63, 0, t)).unwrap();
         a.step(t).unwrap();
     }
-    let dir = common::cli::scratch("subnodes_checkpoint");
+    let dir = common::cli::scratch(tag);
     let world = nsp::world::World::new(&model).state();
     let path =
         nsp::record::checkpoint::write(&dir, &model, &net, (9, 20), &a.state().unwrap(), &world)
             .unwrap();
+    (net, a, dir, path)
+}
+
+#[test]
+fn checkpoints_and_set_state_carry_subnodes_and_delay_rings() {
+    let (net, mut a, dir, path) = checkpointed_at_nine("subnodes_checkpoint");
     let ck = nsp::record::checkpoint::read(&path).unwrap();
     assert_eq!(bit_difference(&a.state().unwrap(), &ck.state), None);
     // A reference engine continued from the checkpoint runs as the
@@ -520,18 +535,7 @@ fn checkpoints_and_set_state_carry_subnodes_and_delay_rings() {
 /// refused naming the file, as in its stages: nsp never writes one.
 #[test]
 fn a_checkpoint_with_a_non_finite_subnode_or_ring_value_is_refused() {
-    let model = Model::from_json(GROWN).unwrap();
-    let net = nsp::growth::grow(&model).unwrap();
-    let mut a = ParallelEngine::new(net.clone());
-    for t in 0..9 {
-        a.set_output(0, &pattern(63, 0, t)).unwrap();
-        a.step(t).unwrap();
-    }
-    let dir = common::cli::scratch("subnodes_checkpoint_nan");
-    let world = nsp::world::World::new(&model).state();
-    let path =
-        nsp::record::checkpoint::write(&dir, &model, &net, (9, 20), &a.state().unwrap(), &world)
-            .unwrap();
+    let (_, _, dir, path) = checkpointed_at_nine("subnodes_checkpoint_nan");
     let mut spoiled = 0;
     for e in std::fs::read_dir(path.join("areas")).unwrap() {
         let file = e.unwrap().path();

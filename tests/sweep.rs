@@ -52,6 +52,25 @@ fn spec(dir: &Path, cycles: u64, seeds: &[u64]) -> PathBuf {
     p
 }
 
+/// Writes `spec` to `dir/spec.json` and sweeps it on the CPU into
+/// `dir/sweep`, asserting exit 0; returns the output folder.
+fn run_spec(dir: &Path, spec: &serde_json::Value) -> PathBuf {
+    let p = dir.join("spec.json");
+    std::fs::write(&p, spec.to_string()).unwrap();
+    let out = dir.join("sweep");
+    let args = [
+        "sweep",
+        p.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--backend",
+        "cpu",
+    ];
+    let (code, err) = nsp(&args, &[]);
+    assert_eq!(code, 0, "{err}");
+    out
+}
+
 /// A results.csv as records, without the `seconds` column (timing).
 fn table(dir: &Path) -> Vec<Vec<String>> {
     let text = std::fs::read_to_string(dir.join("results.csv")).unwrap();
@@ -258,19 +277,7 @@ fn built_in_measures_equal_their_recorded_definitions() {
             {"name": "joint0", "joint": 0, "stat": "coverage", "from": 5}
         ]
     });
-    let p = dir.join("spec.json");
-    std::fs::write(&p, spec.to_string()).unwrap();
-    let out = dir.join("sweep");
-    let args = [
-        "sweep",
-        p.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--backend",
-        "cpu",
-    ];
-    let (code, err) = nsp(&args, &[]);
-    assert_eq!(code, 0, "{err}");
+    let out = run_spec(&dir, &spec);
     let rows = table(&out);
     let col = |name: &str| -> f64 {
         let k = rows[0].iter().position(|c| c == name).unwrap();
@@ -435,19 +442,7 @@ fn a_swept_area_size_is_measured_at_each_runs_size() {
         "measures": [{"name": "b", "area": "visual", "stat": "bubbles", "from": 20}],
         "record": "visual.output"
     });
-    let p = dir.join("spec.json");
-    std::fs::write(&p, spec.to_string()).unwrap();
-    let out = dir.join("sweep");
-    let args = [
-        "sweep",
-        p.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--backend",
-        "cpu",
-    ];
-    let (code, err) = nsp(&args, &[]);
-    assert_eq!(code, 0, "{err}");
+    let out = run_spec(&dir, &spec);
     let rows = table(&out);
     let k = rows[0].iter().position(|c| c == "b").unwrap();
     for (run, row) in rows[1..].iter().enumerate() {

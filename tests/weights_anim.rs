@@ -257,34 +257,15 @@ fn the_cli_saves_and_animates() {
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let bad = out.join("links/cycle_000008/r2v.exc.npz");
     std::fs::write(&bad, b"not a zip").unwrap();
-    let listing = |d: &Path| -> Vec<String> {
-        let mut v: Vec<String> = walk(d).iter().map(|p| p.display().to_string()).collect();
-        v.sort();
-        v
-    };
-    let before = listing(&dir);
+    let before = common::cli::listing(&dir);
     for _ in 0..2 {
         let r = nsp(&["render", "weights", o, "--animate"]);
         assert_eq!(r.status.code(), Some(2));
         assert!(String::from_utf8_lossy(&r.stderr).contains("cycle_000008"));
     }
     assert_eq!(
-        listing(&dir),
+        common::cli::listing(&dir),
         before,
         "a failed flip-book left files behind"
     );
-}
-
-/// Every file below `d`.
-fn walk(d: &Path) -> Vec<PathBuf> {
-    let mut out = Vec::new();
-    for e in std::fs::read_dir(d).unwrap() {
-        let p = e.unwrap().path();
-        if p.is_dir() {
-            out.extend(walk(&p));
-        } else {
-            out.push(p);
-        }
-    }
-    out
 }

@@ -131,12 +131,40 @@ fn animate_class(
     };
     let (pw, ph) = mesh_picture_size(src.0, src.1, sink.0, sink.1, &style(last));
     crate::render::check_picture_size(&format!("the flip-book of {class}"), pw, ph)?;
-    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+    // A folder made here for the GIF goes again if the GIF fails (when
+    // nothing else was put in it meanwhile).
+    let made = out
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty() && !d.exists());
+    if let Some(dir) = made {
         std::fs::create_dir_all(dir).map_err(|e| RenderError::io(dir, e))?;
     }
+    let written = write_frames(out, &frames, src, sink, sign, class, &style);
+    if let (Err(_), Some(dir)) = (&written, made) {
+        let _ = std::fs::remove_dir(dir);
+    }
+    written?;
+    Ok(Animation {
+        class: class.to_string(),
+        gif: out.to_path_buf(),
+        cycles: frames.iter().map(|f| f.0).collect(),
+    })
+}
+
+/// Draws each saved cycle of `class` into the GIF `out`, whole or not at
+/// all.
+fn write_frames(
+    out: &Path,
+    frames: &[(u64, PathBuf)],
+    src: (usize, usize),
+    sink: (usize, usize),
+    sign: crate::model::Sign,
+    class: &str,
+    style: &dyn Fn(u64) -> WeightStyle,
+) -> Result<(), RenderError> {
     let mut gif = LazyGif::new(out, FRAME_MS);
     let mut size = None;
-    for (cycle, file) in &frames {
+    for (cycle, file) in frames {
         let csr = crate::record::npz::read_csr_npz_limited(file, 1 << 30)?.into_csr();
         if csr.rows != sink.0 * sink.1 || csr.cols != src.0 * src.1 {
             return Err(invalid(format!(
@@ -160,11 +188,7 @@ fn animate_class(
         gif.push(&fit(img, fw, fh))?;
     }
     gif.finish()?;
-    Ok(Animation {
-        class: class.to_string(),
-        gif: out.to_path_buf(),
-        cycles: frames.iter().map(|f| f.0).collect(),
-    })
+    Ok(())
 }
 
 /// `nsp render weights RUN --animate`: the flip-book of every class that
