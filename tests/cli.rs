@@ -310,7 +310,7 @@ fn experiment_seeds_past_the_last_are_refused_before_anything_is_written() {
     let last = "18446744073709551615";
     for (extra, count) in [
         (&["--quick", "--seeds", "2"][..], "2 seeds"),
-        (&["--quick"], "seeds"),
+        (&["--quick"], "with 2 seeds"),
         (&[], "5 seeds"),
     ] {
         let mut args = vec!["experiment", "node", "--backend", "cpu", "--seed", last];

@@ -1001,8 +1001,8 @@ fn force_never_takes_a_users_folder_for_a_sweeps() {
 }
 
 /// A spec given by a relative path whose `model` is a file beside it: its
-/// shards merge from any working directory (the spec kept the model's
-/// path relative to where the shards ran).
+/// shards merge from any working directory (an earlier nsp kept that path
+/// relative to where the shards ran, and a merge elsewhere failed).
 #[test]
 fn a_relative_model_path_merges_from_anywhere() {
     let dir = scratch("sweep-relative");
@@ -1066,4 +1066,62 @@ fn a_relative_model_path_merges_from_anywhere() {
     );
     assert_eq!(code, Some(0), "{err}");
     assert_eq!(table(&merged).len(), 1 + 2);
+}
+
+/// A sweep folder holding a `manifest.json` nsp did not write is refused
+/// on a resume and with `--force` (the sweep would write its own over
+/// it); a folder whose `sweep.json` an earlier nsp wrote with the model's
+/// path relative resumes (the same file, another spelling).
+#[test]
+fn a_sweep_folder_keeps_a_foreign_manifest_and_resumes_an_older_spelling() {
+    let dir = scratch("sweep-foreign");
+    let model = Model::load(None).unwrap();
+    std::fs::write(dir.join("m.json"), serde_json::to_string(&model).unwrap()).unwrap();
+    let spec = serde_json::json!({
+        "model": "m.json",
+        "parameters": {"neuron.decay": [0.4, 0.5]},
+        "cycles": 12,
+        "measures": [{"name": "m", "area": "visual", "stat": "mean"}]
+    });
+    std::fs::write(dir.join("s.json"), spec.to_string()).unwrap();
+    let sweep = |args: &[&str]| {
+        let out = assert_cmd::Command::cargo_bin("nsp")
+            .unwrap()
+            .current_dir(&dir)
+            .args(["sweep", "s.json", "--out", "out", "--backend", "cpu"])
+            .args(args)
+            .env_remove("SLURM_ARRAY_TASK_ID")
+            .env_remove("SLURM_ARRAY_TASK_COUNT")
+            .output()
+            .unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    assert_eq!(sweep(&[]).0, Some(0));
+    let done = table(&dir.join("out"));
+    // The spelling of an earlier nsp: the model path as the spec gave it.
+    let sj = dir.join("out/sweep.json");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&sj).unwrap()).unwrap();
+    assert_ne!(v["spec"]["model"], "m.json");
+    v["spec"]["model"] = "m.json".into();
+    std::fs::write(&sj, v.to_string()).unwrap();
+    let (code, err) = sweep(&[]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains("2 from an earlier run"), "{err}");
+    assert_eq!(table(&dir.join("out")), done);
+    // A manifest.json of the user's in the sweep's folder.
+    let mine = r#"{"name": "my web app"}"#;
+    std::fs::write(dir.join("out/manifest.json"), mine).unwrap();
+    for args in [&[][..], &["--force"]] {
+        let (code, err) = sweep(args);
+        assert_eq!(code, Some(2), "{args:?}: {err}");
+        assert!(err.contains("manifest.json"), "{err}");
+        assert_eq!(
+            std::fs::read_to_string(dir.join("out/manifest.json")).unwrap(),
+            mine
+        );
+    }
 }

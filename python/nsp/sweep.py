@@ -32,20 +32,23 @@ from .errors import ModelError
 
 
 def _spec_json(spec):
-    """The spec as JSON text; a relative model path of a spec file is taken
-    beside it when it names a file there (as ``nsp sweep`` does)."""
+    """The spec as JSON text, its relative model path made absolute (as
+    ``nsp sweep`` does): beside a spec file when it names a file there,
+    else from the working directory, so that shards and merges may run
+    anywhere."""
     if isinstance(spec, dict):
-        return _json.dumps(spec)
-    if isinstance(spec, (list, tuple)) or spec is None:
+        value, base = dict(spec), None
+    elif isinstance(spec, (list, tuple)) or spec is None:
         raise TypeError(f"spec must be a dict or the path of a spec file (got {type(spec).__name__})")
-    path = _fspath("spec", spec)
-    with open(path) as f:
-        value = _json.load(f)
+    else:
+        path = _fspath("spec", spec)
+        with open(path) as f:
+            value = _json.load(f)
+        base = _os.path.dirname(_os.path.abspath(path))
     model = value.get("model") if isinstance(value, dict) else None
-    if isinstance(model, str) and not _os.path.isabs(model):
-        beside = _os.path.join(_os.path.dirname(_os.path.abspath(path)), model)
-        if _os.path.isfile(beside):
-            value["model"] = beside
+    if isinstance(model, str) and model and not _os.path.isabs(model):
+        beside = _os.path.join(base, model) if base is not None else None
+        value["model"] = beside if beside and _os.path.isfile(beside) else _os.path.abspath(model)
     return _json.dumps(value)
 
 

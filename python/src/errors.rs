@@ -91,9 +91,12 @@ const SIGNAL_POLL: std::time::Duration = std::time::Duration::from_millis(20);
 
 /// Runs `f` on a worker thread with the GIL released, like [`detached`],
 /// while this thread checks for Ctrl-C (Python's signal handlers run only
-/// here, on the main thread). On `KeyboardInterrupt` it raises `stop`, which
-/// `f` must read, waits for `f` to end and returns the interrupt: a sweep
-/// ends its current runs, keeps every finished one and can be resumed.
+/// here, on the main thread). On an exception from a signal handler
+/// (`KeyboardInterrupt` for Ctrl-C) it raises `stop`, which `f` must read,
+/// waits for `f` to end and returns that exception: a sweep stops its runs
+/// under way without a row, keeps every finished one and can be resumed.
+/// (A panic of `f` after the interrupt is dropped: the interrupt is what
+/// the caller asked about.)
 pub fn interruptible<T: Send, F: FnOnce() -> T + Send>(
     py: Python<'_>,
     stop: &nsp::interrupt::StopFlag,

@@ -102,8 +102,8 @@ pub fn sweep_shard(
             format!("shard {index} of {count}: expected 0 <= index < count"),
         )
     })?;
-    // Ctrl-C stops the shard after its current runs; what finished is kept
-    // and a second call resumes it.
+    // Ctrl-C stops the shard's runs under way (without a row); what finished
+    // is kept and a second call resumes it.
     let stop = nsp::interrupt::StopFlag::new();
     let opts = SweepOptions {
         out,

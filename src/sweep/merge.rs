@@ -27,21 +27,9 @@ fn spec_of(dir: &Path) -> Result<Value, SweepError> {
     Ok(v["spec"].clone())
 }
 
-/// What a merge did.
-#[derive(Clone, Debug)]
-pub struct MergeSummary {
-    pub out: PathBuf,
-    pub runs: usize,
-    pub shards: usize,
-}
-
-/// Merges the tables of `dirs` into `out`.
-pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<MergeSummary, SweepError> {
-    let Some(first) = dirs.first() else {
-        return Err(SweepError::Input(
-            "merge needs at least one shard folder".into(),
-        ));
-    };
+/// An `--out` a merge may write: a folder (or none yet), and none of the
+/// shard folders it reads.
+fn check_out(dirs: &[PathBuf], out: &Path) -> Result<(), SweepError> {
     if out.symlink_metadata().is_ok() && !out.is_dir() {
         return Err(SweepError::Input(format!(
             "--out {}: is not a folder",
@@ -60,9 +48,28 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<MergeSummary, 
             d.display()
         )));
     }
+    Ok(())
+}
+
+/// What a merge did.
+#[derive(Clone, Debug)]
+pub struct MergeSummary {
+    pub out: PathBuf,
+    pub runs: usize,
+    pub shards: usize,
+}
+
+/// Merges the tables of `dirs` into `out`.
+pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<MergeSummary, SweepError> {
+    let Some(first) = dirs.first() else {
+        return Err(SweepError::Input(
+            "merge needs at least one shard folder".into(),
+        ));
+    };
+    check_out(dirs, out)?;
     let spec_value = spec_of(first)?;
     for d in &dirs[1..] {
-        if spec_of(d)? != spec_value {
+        if !runner::same_spec(&spec_of(d)?, &spec_value) {
             return Err(SweepError::Input(format!(
                 "{} and {} hold shards of different sweeps",
                 first.display(),
@@ -139,6 +146,7 @@ fn write_out(
     if outdir::is_non_empty(out) && !(force && runner::nsp_sweep_file(out).is_some()) {
         return Err(outdir::OutDirError::NotEmpty(out.to_path_buf()).into());
     }
+    runner::foreign_manifest(out)?;
     let _lock = OutputLock::acquire(out)?;
     if force {
         runner::clear(out)?;

@@ -70,7 +70,10 @@ fn prepare_out(
     let id = identity(c, opts.shard);
     let sweep_file = out.join(SWEEP_FILE);
     let earlier = nsp_sweep_file(out);
-    let same = |e: &Value| e.get("spec") == id.get("spec") && e.get("shard") == id.get("shard");
+    if earlier.is_some() {
+        foreign_manifest(out)?;
+    }
+    let same = |e: &Value| same_spec(&e["spec"], &id["spec"]) && e.get("shard") == id.get("shard");
     match earlier {
         Some(e) if same(&e) && !opts.force => {
             let csv = out.join(RESULTS_CSV);
@@ -89,6 +92,43 @@ fn prepare_out(
     let text = serde_json::to_string_pretty(&id).expect("json");
     outdir::write_whole(&sweep_file, text.as_bytes())?;
     Ok(Vec::new())
+}
+
+/// Refuses a `manifest.json` nsp did not write in a sweep's folder: the
+/// sweep would write its own over it.
+pub(super) fn foreign_manifest(dir: &Path) -> Result<(), SweepError> {
+    let m = dir.join(outdir::MANIFEST);
+    if m.symlink_metadata().is_ok() && !outdir::is_nsp_manifest(dir) {
+        return Err(SweepError::Input(format!(
+            "{} is not nsp's (no nsp_version) and a sweep writes its own manifest.json there: \
+             move it out first, or choose another --out",
+            m.display()
+        )));
+    }
+    Ok(())
+}
+
+/// Whether two specs (as `sweep.json` keeps them) are one sweep: equal, or
+/// equal but for a `model` path that names the same file (an earlier nsp
+/// kept a spec's relative model path as it was; Python makes it absolute
+/// its own way).
+pub(super) fn same_spec(a: &Value, b: &Value) -> bool {
+    if a == b {
+        return true;
+    }
+    let file = |v: &Value| {
+        v.get("model")
+            .and_then(Value::as_str)
+            .and_then(|m| std::fs::canonicalize(m).ok())
+    };
+    let without = |v: &Value| {
+        let mut v = v.clone();
+        if let Some(o) = v.as_object_mut() {
+            o.remove("model");
+        }
+        v
+    };
+    matches!((file(a), file(b)), (Some(x), Some(y)) if x == y) && without(a) == without(b)
 }
 
 /// `dir/sweep.json` when nsp wrote it: a regular file (not a FIFO, not
