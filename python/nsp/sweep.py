@@ -114,9 +114,11 @@ def sweep(spec, out, executor=None, shards=None, backend="cpu"):
             f.result()
     except BaseException:
         # Ctrl-C (or a failed shard): the shards not yet started never
-        # start; running ones finish, and the same call resumes the rest.
+        # start, those running on this process' threads stop (Ctrl-C
+        # reaches only the main thread), and the same call resumes the rest.
         for f in futures:
             f.cancel()
+        _nsp.stop_sweeps()
         raise
     _nsp.sweep_merge(dirs, out)
     return _table(out)

@@ -20,6 +20,7 @@ fn _nsp(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sweep::sweep_shard, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::sweep_merge, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::sweep_runs, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::stop_sweeps, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("STAGES", nsp::state::Stage::names())?;
     Ok(())

@@ -105,6 +105,7 @@ pub fn sweep_shard(
     // Ctrl-C stops the shard's runs under way (without a row); what finished
     // is kept and a second call resumes it.
     let stop = nsp::interrupt::StopFlag::new();
+    let _running = Running::register(&stop);
     let opts = SweepOptions {
         out,
         backend: backend(py, backend_name)?,
@@ -115,6 +116,44 @@ pub fn sweep_shard(
     };
     let r = interruptible(py, &stop, || nsp::sweep::run(spec, &opts))?;
     Ok(r.map_err(|e| to_py(py, e))?.runs)
+}
+
+/// The stop flags of the shards running in this process, by id: Ctrl-C
+/// reaches only Python's main thread, so `nsp.sweep` stops the shards its
+/// executor runs on other threads through [`stop_sweeps`].
+static RUNNING: std::sync::Mutex<Vec<(u64, nsp::interrupt::StopFlag)>> =
+    std::sync::Mutex::new(Vec::new());
+
+/// A shard's entry in [`RUNNING`], removed when the shard ends.
+struct Running(u64);
+
+impl Running {
+    fn register(stop: &nsp::interrupt::StopFlag) -> Running {
+        static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+        let id = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        running().push((id, stop.clone()));
+        Running(id)
+    }
+}
+
+impl Drop for Running {
+    fn drop(&mut self) {
+        running().retain(|(id, _)| *id != self.0);
+    }
+}
+
+/// [`RUNNING`], also after a panic elsewhere held its lock.
+fn running() -> std::sync::MutexGuard<'static, Vec<(u64, nsp::interrupt::StopFlag)>> {
+    RUNNING.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// Asks every shard running in this process to stop (its runs under way
+/// end without a row); returns how many were asked.
+#[pyfunction]
+pub fn stop_sweeps() -> usize {
+    let all = running();
+    all.iter().for_each(|(_, s)| s.request());
+    all.len()
 }
 
 /// Merges shard folders into `out` (replacing an earlier merge there);

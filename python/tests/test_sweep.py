@@ -116,3 +116,25 @@ def test_ctrl_c_stops_a_sweep_which_then_resumes(tmp_path):
     assert done < 240
     table = nsp.sweep(spec, tmp_path / "s")
     assert len(table) == 240 and (table["status"] == "ok").all()
+
+
+def test_ctrl_c_stops_the_shards_a_thread_pool_runs(tmp_path):
+    spec = dict(SPEC, seeds=list(range(1, 81)), cycles=2000)
+    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        timer = threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT))
+        t0 = time.perf_counter()
+        timer.start()
+        with pytest.raises(KeyboardInterrupt):
+            with concurrent.futures.ThreadPoolExecutor(2) as ex:
+                nsp.sweep(spec, tmp_path / "s", executor=ex, shards=2)
+        # Leaving the pool waits for its threads: they stopped their shards.
+        took = time.perf_counter() - t0
+        timer.join()
+    finally:
+        signal.signal(signal.SIGINT, inherited)
+    # The 480 runs take about 20 s on two cores.
+    assert took < 8, took
+    shards = sorted((tmp_path / "s.shards").glob("shard_*"))
+    done = sum(len(list(d.glob("runs/*/manifest.json"))) for d in shards)
+    assert len(shards) == 2 and done < 480
