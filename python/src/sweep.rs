@@ -144,7 +144,9 @@ impl Drop for Running {
 
 /// [`RUNNING`], also after a panic elsewhere held its lock.
 fn running() -> std::sync::MutexGuard<'static, Vec<(u64, nsp::interrupt::StopFlag)>> {
-    RUNNING.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+    RUNNING
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
 /// Asks every shard running in this process to stop (its runs under way
