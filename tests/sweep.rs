@@ -14,8 +14,14 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 fn nsp(args: &[&str], env: &[(&str, &str)]) -> (i32, String) {
+    nsp_in(Path::new("."), args, env)
+}
+
+/// `nsp` run in the working directory `cwd`.
+fn nsp_in(cwd: &Path, args: &[&str], env: &[(&str, &str)]) -> (i32, String) {
     let mut cmd = assert_cmd::Command::cargo_bin("nsp").unwrap();
-    cmd.args(args)
+    cmd.current_dir(cwd)
+        .args(args)
         .env_remove("SLURM_ARRAY_TASK_ID")
         .env_remove("SLURM_ARRAY_TASK_COUNT");
     for (k, v) in env {
@@ -1021,20 +1027,7 @@ fn a_relative_model_path_merges_from_anywhere() {
         "measures": [{"name": "m", "area": "visual", "stat": "mean"}]
     });
     std::fs::write(work.join("specs/s.json"), spec.to_string()).unwrap();
-    let run = |cwd: &Path, args: &[&str]| {
-        let out = assert_cmd::Command::cargo_bin("nsp")
-            .unwrap()
-            .current_dir(cwd)
-            .args(args)
-            .env_remove("SLURM_ARRAY_TASK_ID")
-            .env_remove("SLURM_ARRAY_TASK_COUNT")
-            .output()
-            .unwrap();
-        (
-            out.status.code(),
-            String::from_utf8_lossy(&out.stderr).into_owned(),
-        )
-    };
+    let run = |cwd: &Path, args: &[&str]| nsp_in(cwd, args, &[]);
     for i in 0..2 {
         let (code, err) = run(
             &work,
@@ -1050,7 +1043,7 @@ fn a_relative_model_path_merges_from_anywhere() {
                 "-q",
             ],
         );
-        assert_eq!(code, Some(0), "{err}");
+        assert_eq!(code, 0, "{err}");
     }
     let (s0, s1, merged) = (work.join("sh0"), work.join("sh1"), dir.join("merged"));
     let (code, err) = run(
@@ -1064,7 +1057,7 @@ fn a_relative_model_path_merges_from_anywhere() {
             merged.to_str().unwrap(),
         ],
     );
-    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(code, 0, "{err}");
     assert_eq!(table(&merged).len(), 1 + 2);
 }
 
@@ -1085,21 +1078,13 @@ fn a_sweep_folder_keeps_a_foreign_manifest_and_resumes_an_older_spelling() {
     });
     std::fs::write(dir.join("s.json"), spec.to_string()).unwrap();
     let sweep = |args: &[&str]| {
-        let out = assert_cmd::Command::cargo_bin("nsp")
-            .unwrap()
-            .current_dir(&dir)
-            .args(["sweep", "s.json", "--out", "out", "--backend", "cpu"])
-            .args(args)
-            .env_remove("SLURM_ARRAY_TASK_ID")
-            .env_remove("SLURM_ARRAY_TASK_COUNT")
-            .output()
-            .unwrap();
-        (
-            out.status.code(),
-            String::from_utf8_lossy(&out.stderr).into_owned(),
-        )
+        let all: Vec<&str> = ["sweep", "s.json", "--out", "out", "--backend", "cpu"]
+            .into_iter()
+            .chain(args.iter().copied())
+            .collect();
+        nsp_in(&dir, &all, &[])
     };
-    assert_eq!(sweep(&[]).0, Some(0));
+    assert_eq!(sweep(&[]).0, 0);
     let done = table(&dir.join("out"));
     // The spelling of an earlier nsp: the model path as the spec gave it.
     let sj = dir.join("out/sweep.json");
@@ -1109,7 +1094,7 @@ fn a_sweep_folder_keeps_a_foreign_manifest_and_resumes_an_older_spelling() {
     v["spec"]["model"] = "m.json".into();
     std::fs::write(&sj, v.to_string()).unwrap();
     let (code, err) = sweep(&[]);
-    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(code, 0, "{err}");
     assert!(err.contains("2 from an earlier run"), "{err}");
     assert_eq!(table(&dir.join("out")), done);
     // A manifest.json of the user's in the sweep's folder.
@@ -1117,7 +1102,7 @@ fn a_sweep_folder_keeps_a_foreign_manifest_and_resumes_an_older_spelling() {
     std::fs::write(dir.join("out/manifest.json"), mine).unwrap();
     for args in [&[][..], &["--force"]] {
         let (code, err) = sweep(args);
-        assert_eq!(code, Some(2), "{args:?}: {err}");
+        assert_eq!(code, 2, "{args:?}: {err}");
         assert!(err.contains("manifest.json"), "{err}");
         assert_eq!(
             std::fs::read_to_string(dir.join("out/manifest.json")).unwrap(),

@@ -49,28 +49,27 @@ fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
 pub fn guarded<T>(py: Python<'_>, f: impl FnOnce() -> PyResult<T>) -> PyResult<T> {
     match catch_unwind(AssertUnwindSafe(f)) {
         Ok(r) => r,
-        Err(payload) => Err(raise(
-            py,
-            "InternalError",
-            (format!(
-                "nsp internal error (please report): {}",
-                panic_text(&*payload)
-            ),),
-        )),
+        Err(payload) => Err(internal_error(py, &*payload)),
     }
+}
+
+/// `nsp.InternalError` for a caught panic.
+fn internal_error(py: Python<'_>, payload: &(dyn std::any::Any + Send)) -> PyErr {
+    raise(
+        py,
+        "InternalError",
+        (format!(
+            "nsp internal error (please report): {}",
+            panic_text(payload)
+        ),),
+    )
 }
 
 /// Runs `f` with the GIL released (other Python threads run meanwhile),
 /// catching a panic inside it.
 pub fn detached<T: Send, F: FnOnce() -> T + Send>(py: Python<'_>, f: F) -> PyResult<T> {
-    let r = py.detach(move || catch_unwind(AssertUnwindSafe(f)).map_err(|p| panic_text(&*p)));
-    r.map_err(|text| {
-        raise(
-            py,
-            "InternalError",
-            (format!("nsp internal error (please report): {text}"),),
-        )
-    })
+    let r = py.detach(move || catch_unwind(AssertUnwindSafe(f)));
+    r.map_err(|p| internal_error(py, &*p))
 }
 
 /// A path argument, checked by `nsp._args.fspath` (the Python layer's own
@@ -122,14 +121,5 @@ pub fn interruptible<T: Send, F: FnOnce() -> T + Send>(
     if let Some(e) = interrupt {
         return Err(e);
     }
-    result.map_err(|p| {
-        raise(
-            py,
-            "InternalError",
-            (format!(
-                "nsp internal error (please report): {}",
-                panic_text(&*p)
-            ),),
-        )
-    })
+    result.map_err(|p| internal_error(py, &*p))
 }

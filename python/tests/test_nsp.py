@@ -2,7 +2,6 @@
 checkpoints, pictures, and the same numbers as `nsp run`."""
 
 import os
-import signal
 import subprocess
 import threading
 import time
@@ -243,20 +242,9 @@ def test_a_run_releases_the_gil():
     assert busy_rate > 0.2 * idle_rate, (busy_rate, idle_rate)
 
 
-def test_ctrl_c_stops_a_run_cleanly():
+def test_ctrl_c_stops_a_run_cleanly(interrupt_after):
     sim = nsp.Simulation(nsp.Model.builtin(), backend="cpu")
-    # Python's own handler, whatever this process inherited: a shell that
-    # starts a job in the background without job control makes it ignore
-    # SIGINT, and Python then leaves SIGINT ignored.
-    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)
-    try:
-        timer = threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT))
-        timer.start()
-        with pytest.raises(KeyboardInterrupt):
-            sim.run(1_000_000, record="visual.output", every=10, progress=False)
-        timer.join()
-    finally:
-        signal.signal(signal.SIGINT, inherited)
+    interrupt_after(0.5, lambda: sim.run(1_000_000, record="visual.output", every=10, progress=False))
     rec = sim.last_recording
     frames = len(rec["cycles"])
     assert 0 < frames == rec["visual.output"].shape[0] == rec["arm.angles"].shape[0]
@@ -267,28 +255,10 @@ def test_ctrl_c_stops_a_run_cleanly():
     assert sim.cycle == before + 2
 
 
-def _interrupt_after(seconds, call):
-    """Runs ``call`` with SIGINT sent to this process after ``seconds``;
-    returns how long ``call`` took to raise KeyboardInterrupt."""
-    # Python's own handler, whatever this process inherited (see above).
-    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)
-    try:
-        timer = threading.Timer(seconds, lambda: os.kill(os.getpid(), signal.SIGINT))
-        t0 = time.perf_counter()
-        timer.start()
-        with pytest.raises(KeyboardInterrupt):
-            call()
-        took = time.perf_counter() - t0
-        timer.join()
-    finally:
-        signal.signal(signal.SIGINT, inherited)
-    return took
-
-
-def test_ctrl_c_stops_a_step():
+def test_ctrl_c_stops_a_step(interrupt_after):
     sim = nsp.Simulation(nsp.Model.builtin(), backend="cpu")
     # A billion cycles would take hours; the interrupt ends it within a chunk.
-    took = _interrupt_after(0.5, lambda: sim.step(10**9))
+    took = interrupt_after(0.5, lambda: sim.step(10**9))
     assert took < 5, took
     before = sim.cycle
     assert 0 < before < 10**9

@@ -5,10 +5,7 @@ ModelError with the JSON path."""
 import concurrent.futures
 import os
 import shutil
-import signal
 import subprocess
-import threading
-import time
 
 import pytest
 
@@ -96,19 +93,9 @@ def test_bad_spec_raises_model_error_with_path(tmp_path):
     assert "parameters.areas.nowhere.size" in str(e.value)
 
 
-def test_ctrl_c_stops_a_sweep_which_then_resumes(tmp_path):
+def test_ctrl_c_stops_a_sweep_which_then_resumes(tmp_path, interrupt_after):
     spec = dict(SPEC, seeds=list(range(1, 41)), cycles=2000)
-    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)
-    try:
-        timer = threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT))
-        t0 = time.perf_counter()
-        timer.start()
-        with pytest.raises(KeyboardInterrupt):
-            nsp.sweep(spec, tmp_path / "s")
-        took = time.perf_counter() - t0
-        timer.join()
-    finally:
-        signal.signal(signal.SIGINT, inherited)
+    took = interrupt_after(0.5, lambda: nsp.sweep(spec, tmp_path / "s"))
     # The 240 runs take about 10 s on two cores; the interrupt ends the
     # current runs only.
     assert took < 20, took
@@ -118,21 +105,15 @@ def test_ctrl_c_stops_a_sweep_which_then_resumes(tmp_path):
     assert len(table) == 240 and (table["status"] == "ok").all()
 
 
-def test_ctrl_c_stops_the_shards_a_thread_pool_runs(tmp_path):
+def test_ctrl_c_stops_the_shards_a_thread_pool_runs(tmp_path, interrupt_after):
     spec = dict(SPEC, seeds=list(range(1, 81)), cycles=2000)
-    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)
-    try:
-        timer = threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT))
-        t0 = time.perf_counter()
-        timer.start()
-        with pytest.raises(KeyboardInterrupt):
-            with concurrent.futures.ThreadPoolExecutor(2) as ex:
-                nsp.sweep(spec, tmp_path / "s", executor=ex, shards=2)
-        # Leaving the pool waits for its threads: they stopped their shards.
-        took = time.perf_counter() - t0
-        timer.join()
-    finally:
-        signal.signal(signal.SIGINT, inherited)
+
+    def pooled():
+        # Leaving the pool waits for its threads: they stop their shards.
+        with concurrent.futures.ThreadPoolExecutor(2) as ex:
+            nsp.sweep(spec, tmp_path / "s", executor=ex, shards=2)
+
+    took = interrupt_after(0.5, pooled)
     # The 480 runs take about 20 s on two cores.
     assert took < 8, took
     shards = sorted((tmp_path / "s.shards").glob("shard_*"))
