@@ -867,6 +867,15 @@ fn a_slurm_script_carries_any_folder_name_exactly() {
     assert_eq!(again.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&again.stderr).contains("--force"));
     assert!(run(true).status.success());
+    // A sweep.sbatch of the user's own stays, even with --force.
+    std::fs::write(&script, "#!/bin/bash\n# mine\n").unwrap();
+    let theirs = run(true);
+    assert_eq!(theirs.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&theirs.stderr).contains("did not write"));
+    assert_eq!(
+        std::fs::read_to_string(&script).unwrap(),
+        "#!/bin/bash\n# mine\n"
+    );
     // An --out that is a file.
     let file = dir.join("a-file");
     std::fs::write(&file, "mine").unwrap();

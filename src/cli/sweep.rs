@@ -96,10 +96,23 @@ fn slurm_folder(out: &std::path::Path, force: bool) -> Result<PathBuf, InputErro
         return Err(bad("is not a folder".into()));
     }
     let file = out.join("sweep.sbatch");
-    if file.symlink_metadata().is_ok() && !force {
-        return Err(bad(
-            "already holds sweep.sbatch: use --force to replace it, or choose another --out".into(),
-        ));
+    if file.symlink_metadata().is_ok() {
+        // --force replaces only a script nsp wrote (a regular file with its
+        // header), never a user's own sweep.sbatch.
+        let ours =
+            file.symlink_metadata().is_ok_and(|m| m.is_file()) && nsp::sweep::slurm::is_ours(&file);
+        if !ours {
+            return Err(bad(
+                "holds a sweep.sbatch nsp did not write: move it out, or choose another --out"
+                    .into(),
+            ));
+        }
+        if !force {
+            return Err(bad(
+                "already holds sweep.sbatch: use --force to replace it, or choose another --out"
+                    .into(),
+            ));
+        }
     }
     Ok(file)
 }

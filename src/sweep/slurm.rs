@@ -9,6 +9,19 @@
 
 use std::path::Path;
 
+/// The first two lines of every script nsp writes: how `--force` knows a
+/// `sweep.sbatch` for nsp's own.
+const HEADER: &str = "#!/bin/bash\n# Written by nsp sweep --slurm.";
+
+/// Whether the file at `path` is a script nsp wrote (by its header).
+pub fn is_ours(path: &Path) -> bool {
+    use std::io::Read;
+    let mut head = [0u8; HEADER.len()];
+    std::fs::File::open(path)
+        .and_then(|mut f| f.read_exact(&mut head))
+        .is_ok_and(|()| head == HEADER.as_bytes())
+}
+
 /// The script for `shards` tasks writing `out/shard_I`.
 pub fn script(nsp: &Path, spec: &Path, out: &Path, shards: usize, backend: &str) -> String {
     let last = shards.saturating_sub(1);
@@ -22,8 +35,7 @@ pub fn script(nsp: &Path, spec: &Path, out: &Path, shards: usize, backend: &str)
             .to_string(),
     };
     format!(
-        "#!/bin/bash\n\
-         # Written by nsp sweep --slurm. Submit: sbatch THIS_FILE\n\
+        "{HEADER} Submit: sbatch THIS_FILE\n\
          # Each task runs one shard; a task that is requeued or rerun skips its finished rows.\n\
          # After the array: {nsp} sweep merge {out}/shard_* --out {out}/merged\n\
          #SBATCH --job-name=nsp-sweep\n\
