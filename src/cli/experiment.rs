@@ -40,6 +40,7 @@ pub fn experiment(a: ExperimentArgs) -> anyhow::Result<()> {
         seeds: seeds.map(|n| usize::try_from(n).unwrap_or(usize::MAX)),
         calibration: calibration
             .map(|CalibrationArg::Homeostatic| nsp::model::CalibrationMode::Homeostatic),
+        data: None,
     };
     check_seeds(&name, &opts)?;
     use nsp::record::outdir;

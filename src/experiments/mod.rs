@@ -37,6 +37,7 @@ use thiserror::Error;
 pub mod bubbles;
 pub mod calibration;
 pub use crate::metrics;
+pub mod data;
 pub mod development;
 pub mod neurobot1;
 pub mod neurobot2;
@@ -67,6 +68,9 @@ pub struct ExperimentOptions {
     /// `--calibration`: a calibration mode the experiment runs its model
     /// in (neurobot2 takes `homeostatic`); `None`: the model's own.
     pub calibration: Option<crate::model::CalibrationMode>,
+    /// The folder for this seed's measurement data ([`data`]); [`run`]
+    /// sets it to `OUT/data/seed_S` for every seed. `None`: none written.
+    pub data: Option<PathBuf>,
 }
 
 impl ExperimentOptions {
@@ -81,6 +85,7 @@ impl ExperimentOptions {
             seed: None,
             seeds: None,
             calibration: None,
+            data: None,
         }
     }
 
@@ -269,6 +274,7 @@ pub fn run(name: &str, opts: &ExperimentOptions) -> Result<Value, ExperimentErro
         let mut o = opts.clone();
         o.seed = Some(seed);
         o.seeds = Some(1);
+        o.data = Some(opts.out.join(data::seed_folder(seed)));
         if k == 0 {
             reports.push((seed, (spec.run)(&o)?));
         } else {

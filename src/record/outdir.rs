@@ -298,6 +298,7 @@ pub fn clear(dir: &Path) -> Result<(), OutDirError> {
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     clear_checkpoints(&dir.join("checkpoints"))?;
     clear_weights_over_time(&dir.join("links"))?;
+    clear_measurement_data(&dir.join("data"))?;
     for folder in FOLDERS {
         let d = dir.join(folder.path);
         remove_owned_files(&d, folder.owns)?;
@@ -381,6 +382,23 @@ fn clear_checkpoints(dir: &Path) -> Result<(), OutDirError> {
         }
     }
     remove_if_empty(dir)
+}
+
+/// Removes an experiment's measurement data, `data/seed_S/*.npy`, and
+/// those folders when they are left empty.
+fn clear_measurement_data(data: &Path) -> Result<(), OutDirError> {
+    if is_symlink(data) {
+        return Ok(());
+    }
+    for (name, entry) in named_entries(data)? {
+        let is_dir = entry.file_type().is_ok_and(|t| t.is_dir());
+        if is_dir && numbered(&name, "seed_", "") {
+            let d = entry.path();
+            remove_owned_files(&d, |n| n.ends_with(".npy"))?;
+            remove_if_empty(&d)?;
+        }
+    }
+    remove_if_empty(data)
 }
 
 /// Removes the weights `--weights-every` saved, `links/cycle_N/*.npz` (and

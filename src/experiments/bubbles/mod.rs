@@ -496,6 +496,7 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
             kohonen_contrast_at_least_0_9: uni.report.kohonen.contrast >= 0.9,
             lattice_bubbles_at_least_7: ul.bubbles >= 7,
         },
+        data: uni.data,
         uniform: uni.report,
         figures,
     })

@@ -59,6 +59,9 @@ pub struct Report {
     pub targets: Targets,
     pub uniform: super::UniformReport,
     pub figures: Vec<String>,
+    /// The uniform sheet's arrays (see [`crate::experiments::data`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub data: Option<crate::experiments::data::DataIndex>,
 }
 
 /// One growth mode's sheet at the last sample.

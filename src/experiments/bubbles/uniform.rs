@@ -413,6 +413,10 @@ pub struct MeasuredOnset {
     pub bracket: Option<[f64; 2]>,
     /// `[a, contrast]` of every run, in the order run.
     pub runs: Vec<[f64; 2]>,
+    /// The visual output at the end of every run, in the same order (for
+    /// the measurement data; not in the report).
+    #[serde(skip)]
+    pub outputs: Vec<Vec<f32>>,
 }
 
 /// Scans the protocol's calibration range (weighted growth, seed `seed`)
@@ -424,11 +428,14 @@ pub fn measure_onset(
 ) -> Result<MeasuredOnset, ExperimentError> {
     let p = &cfg.protocol;
     let mut runs = Vec::new();
+    let mut outputs = Vec::new();
     let mut patterns = |a: f64| -> Result<bool, ExperimentError> {
         let m = cfg.sheet(seed, a, GrowthMode::Weighted)?;
-        let r = run_sheet(&m, p.input, backend, &[p.onset_cycles - 1])?;
-        let c = r.samples.last().map_or(0.0, |s| contrast(&s.1));
+        let mut r = run_sheet(&m, p.input, backend, &[p.onset_cycles - 1])?;
+        let out = r.samples.pop().map(|s| s.1).unwrap_or_default();
+        let c = contrast(&out);
         runs.push([a, c as f64]);
+        outputs.push(out);
         Ok(c > p.pattern_contrast)
     };
     let (lo, hi) = (p.search[0], p.search[1]);
@@ -460,6 +467,7 @@ pub fn measure_onset(
         onset: bracket.map(|[a, b]| 0.5 * (a + b)),
         bracket,
         runs,
+        outputs,
     })
 }
 

@@ -4,6 +4,7 @@
 
 use super::marked_torus_plot;
 use super::uniform::{self, Config, Fit, Lattice, MeasuredOnset, Winner};
+use crate::experiments::data::{DataIndex, MeasurementData};
 use crate::experiments::round_to;
 use crate::experiments::{ExperimentError, ExperimentOptions};
 use crate::model::GrowthMode;
@@ -50,6 +51,7 @@ pub struct UniformOutcome {
     pub spacing_hex_predicted: Option<f64>,
     pub report: UniformReport,
     pub figure: String,
+    pub data: Option<DataIndex>,
 }
 
 /// The protocol of a `--quick` run: the onset bracketed at 0.9 and 1.1
@@ -155,6 +157,7 @@ pub fn run(opts: &ExperimentOptions, default_seed: u64) -> Result<UniformOutcome
     );
     let figure = "bubbles_uniform.png".to_string();
     crate::draw::save_png(&fig, &opts.out.join(&figure)).map_err(ExperimentError::failed)?;
+    let data = write_data(opts, &measured, [&w_run, &p_run, &k_run])?;
     let report = UniformReport {
         protocol: cfg.protocol.clone(),
         sheet: [w, h],
@@ -181,7 +184,61 @@ pub fn run(opts: &ExperimentOptions, default_seed: u64) -> Result<UniformOutcome
         spacing_hex_predicted: onset.as_ref().map(uniform::hex_spacing),
         report,
         figure,
+        data,
     })
+}
+
+/// The sheets the uniform marks are computed from, as `.npy` (see
+/// [`crate::experiments::data`]): the onset runs' last outputs, the
+/// weighted lattice and its probabilistic twin at the end of formation and
+/// of the drift control, and the Kohonen-style network's sheet.
+fn write_data(
+    opts: &ExperimentOptions,
+    measured: &MeasuredOnset,
+    [weighted, twin, kohonen]: [&uniform::SheetRun; 3],
+) -> Result<Option<DataIndex>, ExperimentError> {
+    let mut d = MeasurementData::new(opts);
+    if !d.enabled() {
+        return Ok(None);
+    }
+    let (w, h) = (weighted.width, weighted.height);
+    let sheets = |r: &uniform::SheetRun| -> Vec<f32> {
+        r.samples.iter().flat_map(|s| s.1.iter().copied()).collect()
+    };
+    let runs: Vec<f64> = measured.runs.iter().flatten().copied().collect();
+    d.array(
+        "onset_runs.npy",
+        &[measured.runs.len(), 2],
+        &runs,
+        "onset run (in the order run) x [excitatory calibration a_E, max - min of the visual output]",
+    )?;
+    let outs: Vec<f32> = measured.outputs.iter().flatten().copied().collect();
+    d.array(
+        "onset_outputs.npy",
+        &[measured.outputs.len(), h, w],
+        &outs,
+        "onset run x row x column: the visual output after the run's last cycle",
+    )?;
+    let lattice = "[end of formation, end of the drift control] x row x column: the visual output (wrap-bordered sheet)";
+    d.array(
+        "lattice.npy",
+        &[weighted.samples.len(), h, w],
+        &sheets(weighted),
+        &format!("weighted growth, {lattice}"),
+    )?;
+    d.array(
+        "probabilistic.npy",
+        &[twin.samples.len(), h, w],
+        &sheets(twin),
+        &format!("the probabilistic twin, {lattice}"),
+    )?;
+    d.array(
+        "kohonen.npy",
+        &[kohonen.samples.len(), h, w],
+        &sheets(kohonen),
+        "[end of the lattice cycles] x row x column: the Kohonen-style network's output",
+    )?;
+    Ok(d.finish())
 }
 
 /// Whether a probabilistic lattice passes (cv <= 0.3 of at least seven

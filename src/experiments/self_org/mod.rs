@@ -45,6 +45,7 @@
 //! the same seed and protocol, and their numbers reported under
 //! `failures`.
 
+use super::data::{DataIndex, MeasurementData};
 use super::{ExperimentError, ExperimentOptions};
 use crate::model;
 use crate::world::{ArmState, Eye, Shape};
@@ -463,11 +464,66 @@ pub fn report_with(opts: &ExperimentOptions, cfg: &Config) -> Result<Report, Exp
         files.push(name.into());
     }
     let mut r = report_of(cfg, &o, files);
+    r.data = write_data(opts, &o)?;
     r.failures = cases
         .iter()
         .map(|(c, o)| (c.name.clone(), FailureReport::of(c, o)))
         .collect();
     Ok(r)
+}
+
+/// The tests' stages and the weights, as `.npy` (see
+/// [`crate::experiments::data`]): every count mark follows from them.
+fn write_data(opts: &ExperimentOptions, o: &Outcome) -> Result<Option<DataIndex>, ExperimentError> {
+    let mut d = MeasurementData::new(opts);
+    if !d.enabled() {
+        return Ok(None);
+    }
+    let (w, h) = o.cortex_size;
+    let n = o.images.len();
+    let stack = |sets: &[Vec<Response>; 2], part: fn(&Response) -> Vec<f32>| -> Vec<f32> {
+        sets.iter().flatten().flat_map(part).collect()
+    };
+    let shape = [2, n, w * h];
+    let tests = "the two compared epoch-sets x image x cortex node (row-major, width first)";
+    d.rows(
+        "images.npy",
+        &o.images,
+        "image x retina cell: the clamped retina of each test",
+    )?;
+    d.array(
+        "net_input.npy",
+        &shape,
+        &stack(&o.responses, |r| r.net_input.clone()),
+        &format!("{tests}: the cortex' net input at the end of each test (the response)"),
+    )?;
+    d.array(
+        "feedforward.npy",
+        &shape,
+        &stack(&o.responses, |r| r.feedforward.clone()),
+        &format!("{tests}: the retina->cortex part of that net input"),
+    )?;
+    d.array(
+        "output.npy",
+        &shape,
+        &stack(&o.responses, |r| r.output.clone()),
+        &format!("{tests}: the cortex output at the end of each test"),
+    )?;
+    d.array(
+        "shuffled_net_input.npy",
+        &shape,
+        &stack(&o.shuffled, |r| r.net_input.clone()),
+        &format!("{tests}: the net input with the trained weights permuted within each row"),
+    )?;
+    let links = o.weights[0].len();
+    let weights: Vec<f32> = o.weights.iter().flatten().copied().collect();
+    d.array(
+        "weights.npy",
+        &[3, links],
+        &weights,
+        "after growth, after the first and after the second compared epoch-set x retina->cortex link (CSR order: cortex node major, retina cell minor)",
+    )?;
+    Ok(d.finish())
 }
 
 /// How far each image's own response stands above its nearest rival.
@@ -569,6 +625,7 @@ fn report_of(cfg: &Config, o: &Outcome, figures: Vec<String>) -> Report {
             peak_over_half_at_least_14: peak_over_half >= 14,
         },
         figures,
+        data: None,
         failures: Default::default(),
     }
 }

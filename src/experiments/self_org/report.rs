@@ -40,6 +40,9 @@ pub struct Report {
     pub final_weights: FinalWeights,
     pub criteria: Criteria,
     pub figures: Vec<String>,
+    /// The arrays the marks are computed from (see [`crate::experiments::data`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub data: Option<crate::experiments::data::DataIndex>,
     /// Figure 43's failure cases by name (the same seed and protocol).
     pub failures: std::collections::BTreeMap<String, super::FailureReport>,
 }
