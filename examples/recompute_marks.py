@@ -215,6 +215,79 @@ def bubbles(d, report):
     return {k: v for k, v in got.items() if v is not None}
 
 
+# ---------------------------------------------------------------- tracing
+
+HOLD = 40  # cycles a probe's cell stays uncovered (docs/experiments.md, tracing)
+
+
+def probes(retina, act):
+    """(trace length, half-life or None) of every probe: a node whose
+    coverage reached 0.5 and then fell to exactly 0 at t0, staying 0 for
+    HOLD cycles; length = sum_{d=0}^{HOLD} a(t0+d) / a(t0)."""
+    cycles, nodes = retina.shape
+    out = []
+    for i in range(nodes):
+        covered = False
+        for t in range(cycles):
+            c = retina[t, i]
+            if c >= 0.5:
+                covered = True
+            elif covered and c == 0.0:
+                covered = False
+                if t + HOLD >= cycles:
+                    break
+                if np.all(retina[t : t + HOLD + 1, i] == 0.0):
+                    trace = act[t : t + HOLD + 1, i].astype(np.float64)
+                    a0 = trace[0]
+                    length = float((trace / a0).sum()) if a0 > 0 else 0.0
+                    life = None
+                    if a0 > 0:
+                        below = np.nonzero(trace[1:] <= 0.5 * a0)[0]
+                        life = int(below[0]) + 1 if len(below) else None
+                    out.append((length, life))
+    return out
+
+
+def condition(d, name):
+    p = probes(d[f"{name}_retina.npy"], d[f"{name}_activation.npy"])
+    lengths = [x for x, _ in p]
+    lives = sorted(y for _, y in p if y is not None)
+    length = float(np.median(lengths)) if lengths else float("nan")
+    life = lives[int(round((len(lives) - 1) * 0.5))] if lives else None
+    return length, life
+
+
+def share(x, base):
+    if x > 0 and math.isfinite(x) and math.isfinite(base):
+        return min(max((x - base) / x, 0.0), 1.0)
+    return 0.0
+
+
+def tracing(d, report):
+    fb, fb_life = condition(d, "feedback")
+    dec, dec_life = condition(d, "decay_only")
+    nei, nei_life = condition(d, "neither")
+    both, both_life = condition(d, "both")
+    fb1, _ = condition(d, "feedback_at_drive_1")
+    nei1, _ = condition(d, "neither_at_drive_1")
+    with_decay = min(max((both - dec) / (both - nei1), 0.0), 1.0) if both - nei1 > 0 else 0.0
+    got = {
+        "feedback_share": share(fb, nei),
+        "decay_share": share(dec, nei),
+        "feedback_share_with_decay": with_decay,
+        "feedback_share_at_drive_1": share(fb1, nei1),
+        "trace_length": fb,
+        "decay_only_trace_length": dec,
+        "neither_trace_length": nei,
+        "both_trace_length": both,
+        "trace_half_life": fb_life,
+        "decay_only_half_life": dec_life,
+        "neither_half_life": nei_life,
+        "both_half_life": both_life,
+    }
+    return {k: v for k, v in got.items() if v is not None and not (isinstance(v, float) and math.isnan(v))}
+
+
 COUNTS = {
     "nn_accuracy",
     "shuffled_accuracy",
@@ -225,6 +298,10 @@ COUNTS = {
     "probabilistic_seeds_ok",
     "kohonen_bubbles",
     "kohonen_winner_size",
+    "trace_half_life",
+    "decay_only_half_life",
+    "neither_half_life",
+    "both_half_life",
 }
 
 # Keys report.json rounds, and to how many decimal places.
@@ -235,6 +312,14 @@ ROUNDED = {
     "probabilistic_cv": 4,
     "kohonen_contrast": 4,
     "onset_measured": 5,
+    "feedback_share": 4,
+    "decay_share": 4,
+    "feedback_share_with_decay": 4,
+    "feedback_share_at_drive_1": 4,
+    "trace_length": 4,
+    "decay_only_trace_length": 4,
+    "neither_trace_length": 4,
+    "both_trace_length": 4,
 }
 
 
@@ -280,6 +365,7 @@ def main():
 EXPERIMENTS = {
     "self_org": self_org,
     "bubbles": bubbles,
+    "tracing": tracing,
 }
 
 if __name__ == "__main__":

@@ -53,6 +53,7 @@
 //! share that feedback adds on top of decay. Shares are clamped to [0, 1]
 //! (the raw trace lengths are in the report).
 
+use super::data::{DataIndex, MeasurementData};
 use super::metrics;
 use super::observers::{FrameGrabber, Panel};
 use super::round_to;
@@ -648,6 +649,7 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
     };
     let sweep = gain_sweep(&base, opts, cycles, drive, l_nei)?;
     let figures = figures(opts, &runs, &plan.cycles, phi, drive)?;
+    let data = write_data(opts, &runs)?;
     Ok(Report {
         experiment: "tracing",
         thesis: "Section 5.2.1, Figure 41",
@@ -697,5 +699,42 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
         arm: arm_summary(&main.rec.angles),
         frame_cycles: plan.cycles,
         figures,
+        data,
     })
+}
+
+/// Every condition's recorded stages, as `.npy` (see
+/// [`crate::experiments::data`]): the probes, trace lengths and shares
+/// follow from them.
+fn write_data(opts: &ExperimentOptions, runs: &Runs) -> Result<Option<DataIndex>, ExperimentError> {
+    let mut d = MeasurementData::new(opts);
+    if !d.enabled() {
+        return Ok(None);
+    }
+    let conditions = [
+        ("feedback", &runs.main),
+        ("decay_only", &runs.decay_only),
+        ("neither", &runs.neither),
+        ("both", &runs.both),
+        ("feedback_at_drive_1", &runs.feedback_1),
+        ("neither_at_drive_1", &runs.neither_1),
+    ];
+    for (name, m) in conditions {
+        let c = m.condition;
+        let what = format!(
+            "cycle x node, after every cycle of the {name} run (visual decay {}, feedback gain {}, retinal drive {})",
+            c.decay, c.feedback, c.drive
+        );
+        d.rows(
+            &format!("{name}_retina.npy"),
+            &m.rec.retina,
+            &format!("{what}: the retina's output (the arm's coverage of each cell)"),
+        )?;
+        d.rows(
+            &format!("{name}_activation.npy"),
+            &m.rec.act,
+            &format!("{what}: the visual activation"),
+        )?;
+    }
+    Ok(d.finish())
 }

@@ -37,6 +37,9 @@ pub struct Report {
     pub arm: ArmSummary,
     pub frame_cycles: Vec<u64>,
     pub figures: Vec<String>,
+    /// Every condition's stages (see [`crate::experiments::data`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub data: Option<crate::experiments::data::DataIndex>,
 }
 
 /// What the shares measure.
