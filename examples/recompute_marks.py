@@ -288,6 +288,117 @@ def tracing(d, report):
     return {k: v for k, v in got.items() if v is not None and not (isinstance(v, float) and math.isnan(v))}
 
 
+# ---------------------------------------------------------------- neurobot2
+
+FOLDS, RIDGE, GAP, MIN_SD = 5, 1e-2, 100, 1e-3  # the readout (docs/experiments.md)
+
+
+def unexplained_by_period(signals, cycles, period):
+    """Share of the pooled variance of the signals (one column per node)
+    that a least-squares fit on [1, sin, cos] of the period's phase leaves."""
+    ph = 2 * np.pi * (cycles % period) / period
+    basis = np.stack([np.ones_like(ph), np.sin(ph), np.cos(ph)], axis=1)
+    sse = sst = 0.0
+    for k in range(signals.shape[1]):
+        y = signals[:, k]
+        tot = float(((y - y.mean()) ** 2).sum())
+        w = np.linalg.lstsq(basis, y, rcond=None)[0]
+        sse += min(float(((y - basis @ w) ** 2).sum()), tot)
+        sst += tot
+    return min(max(sse / sst, 0.0), 1.0) if sst > 0 else 1.0
+
+
+def readout_r2(x, angles):
+    """Mean over joints of the out-of-fold R^2 of a ridge readout: FOLDS
+    contiguous folds, each fitted on the samples more than GAP away,
+    features standardised on the training samples (population sd; those
+    below MIN_SD left out), penalty RIDGE per training sample, SST about the
+    mean of all samples."""
+    n = len(x)
+    r2 = []
+    for j in range(angles.shape[1]):
+        y = angles[:, j]
+        ym_all = y.mean()
+        sse = sst = 0.0
+        for f in range(FOLDS):
+            lo, hi = f * n // FOLDS, (f + 1) * n // FOLDS
+            i = np.arange(n)
+            train = i[(i + GAP < lo) | (i >= hi + GAP)]
+            xt = x[train]
+            mu = xt.mean(axis=0)
+            sd = np.sqrt(((xt - mu) ** 2).mean(axis=0))
+            keep = sd >= MIN_SD
+            z = (xt[:, keep] - mu[keep]) / sd[keep]
+            ym = y[train].mean()
+            a = z.T @ z + RIDGE * len(train) * np.eye(keep.sum())
+            w = np.linalg.solve(a, z.T @ (y[train] - ym))
+            pred = ym + ((x[lo:hi, keep] - mu[keep]) / sd[keep]) @ w
+            sse += float(((y[lo:hi] - pred) ** 2).sum())
+            sst += float(((y[lo:hi] - ym_all) ** 2).sum())
+        r2.append(1 - sse / sst if sst > 0 else 0.0)
+    return float(np.mean(r2))
+
+
+def control_arm(d, p):
+    """One control arm's marks from its files (prefix p)."""
+    cycles = d[f"{p}cycles.npy"]
+    sender = d[f"{p}sender.npy"].astype(np.float64)
+    angles = d[f"{p}angles.npy"].astype(np.float64)
+    (on_lo, on_hi), (off_lo, off_hi), (cut_lo, cut_hi) = d[f"{p}windows.npy"]
+    train, period = on_hi, off_lo - on_hi
+
+    def window(lo, hi):
+        return (cycles >= lo) & (cycles < hi)
+
+    def motion(m):
+        sd = sender[m].std(axis=0).mean()
+        rng = (angles[m].max(axis=0) - angles[m].min(axis=0)).max()
+        return float(sd), float(max(rng, 0.0))
+
+    on, off, cut = window(on_lo, on_hi), window(off_lo, off_hi), window(cut_lo, cut_hi)
+    sd_on, range_on = motion(on)
+    sd_off, range_off = motion(off)
+    sd_cut, range_cut = motion(cut)
+    start = int(d[f"{p}readout_start.npy"][0])
+    x = d[f"{p}readout_visual.npy"].astype(np.float64)
+    read_angles = angles[start : start + len(x)]
+    order = d[f"{p}readout_shuffled_order.npy"]
+    r2 = readout_r2(x, read_angles)
+    r2_shuffled = readout_r2(x, read_angles[order])
+    w = d[f"{p}r2vc_weights.npy"]
+    assert int(cycles[start + len(x) - 1]) < train
+    return {
+        "oscillator_off_unexplained": unexplained_by_period(sender[off], cycles[off], period),
+        "oscillator_on_unexplained": unexplained_by_period(sender[on], cycles[on], period),
+        "sender_sd_oscillator_on": sd_on,
+        "sender_sd_oscillator_off": sd_off,
+        "sender_sd_vc2mc_cut": sd_cut,
+        "angle_range_oscillator_on": range_on,
+        "angle_range_oscillator_off": range_off,
+        "angle_range_vc2mc_cut": range_cut,
+        "moves_under_visual_control": int(sd_off >= 0.5 * sd_on and range_off >= 2 * range_cut and range_off > 0),
+        "readout_r2": min(max(r2, 0.0), 1.0),
+        "readout_r2_raw": r2,
+        "readout_r2_shuffled": min(max(r2_shuffled, 0.0), 1.0),
+        "weights_above_095_at_20k": float((w[1] > np.float32(0.95)).mean()),
+        "mean_weight_final": float(w[1].astype(np.float64).mean()),
+    }
+
+
+def neurobot2(d, report):
+    got = {}
+    for p in ("", "no_learning_", "built_in_rule_"):
+        got.update({p + k: v for k, v in control_arm(d, p).items()})
+    means = d["area_means.npy"]  # retina, visual, motor, sender, oscillator
+    neural = means[1:4]
+    got["areas_visual_mean"] = float(means[1].mean())
+    got["areas_motor_mean"] = float(means[2].mean())
+    got["areas_sender_mean"] = float(means[3].mean())
+    got["fraction_saturated"] = float((neural > 0.9).any(axis=0).mean())
+    got["fraction_dead"] = float((neural < 0.02).any(axis=0).mean())
+    return got
+
+
 COUNTS = {
     "nn_accuracy",
     "shuffled_accuracy",
@@ -302,6 +413,9 @@ COUNTS = {
     "decay_only_half_life",
     "neither_half_life",
     "both_half_life",
+    "moves_under_visual_control",
+    "no_learning_moves_under_visual_control",
+    "built_in_rule_moves_under_visual_control",
 }
 
 # Keys report.json rounds, and to how many decimal places.
@@ -321,6 +435,18 @@ ROUNDED = {
     "neither_trace_length": 4,
     "both_trace_length": 4,
 }
+
+
+def flatten(report, prefix=""):
+    """The report's numbers and booleans with nested keys joined by "_"
+    (for the first seed, whose non-mark keys the report holds)."""
+    out = {}
+    for k, v in report.items():
+        if isinstance(v, dict):
+            out.update(flatten(v, f"{prefix}{k}_"))
+        elif isinstance(v, (bool, int, float)):
+            out.setdefault(f"{prefix}{k}", v)
+    return out
 
 
 def main():
@@ -348,10 +474,12 @@ def main():
             return 2
         d = {n: np.load(os.path.join(folder, n)) for n in os.listdir(folder) if n.endswith(".npy")}
         got = recompute(d, report)
+        first = flatten(report) if seed == report["per_seed"][0]["seed"] else {}
         for key, value in got.items():
-            if key not in row or row[key] is None:
+            want = row.get(key, first.get(key))
+            if want is None:
                 continue
-            want = row[key]
+            want = float(want)
             tol = 0 if key in COUNTS else args.tolerance * max(1.0, abs(want))
             if key in ROUNDED:
                 tol = max(tol, 0.5 * 10.0 ** -ROUNDED[key] + 1e-12)
@@ -366,6 +494,7 @@ EXPERIMENTS = {
     "self_org": self_org,
     "bubbles": bubbles,
     "tracing": tracing,
+    "neurobot2": neurobot2,
 }
 
 if __name__ == "__main__":

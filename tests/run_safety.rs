@@ -411,6 +411,86 @@ fn force_removes_only_what_nsp_wrote() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+#[test]
+fn an_experiment_writes_every_seeds_data_and_force_replaces_only_that() {
+    let dir = scratch("experiment-data");
+    let args = [
+        "experiment",
+        "tracing",
+        "--quick",
+        "--seeds",
+        "2",
+        "--backend",
+        "cpu",
+        "--out",
+        "out",
+    ];
+    let (code, err) = nsp_in(&dir, &args);
+    assert_eq!(code, 0, "{err}");
+    let out = dir.join("out");
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["data"]["dir"], "data/seed_1991");
+    let files: Vec<String> = report["data"]["files"]
+        .as_object()
+        .unwrap()
+        .keys()
+        .cloned()
+        .collect();
+    assert_eq!(files.len(), 12, "{files:?}");
+    for seed in ["seed_1991", "seed_1992"] {
+        for f in &files {
+            let a = nsp::record::npy::read_npy::<f32>(&out.join("data").join(seed).join(f));
+            assert!(a.is_ok_and(|a| a.shape.len() == 2), "{seed}/{f}");
+        }
+    }
+    let mine = ["data/notes.txt", "data/seed_1991/mine.csv"];
+    for f in mine {
+        std::fs::write(out.join(f), "user data").unwrap();
+    }
+    let again = [
+        "experiment",
+        "tracing",
+        "--quick",
+        "--seed",
+        "5",
+        "--seeds",
+        "1",
+        "--backend",
+        "cpu",
+        "--out",
+        "out",
+        "--force",
+    ];
+    let (code, err) = nsp_in(&dir, &again);
+    assert_eq!(code, 0, "{err}");
+    for f in mine {
+        assert_eq!(
+            std::fs::read_to_string(out.join(f)).unwrap(),
+            "user data",
+            "{f}"
+        );
+    }
+    // The earlier run's arrays are gone, the new seed's are there.
+    assert!(!out.join("data/seed_1992").exists());
+    assert!(!out.join("data/seed_1991").join(&files[0]).exists());
+    assert!(out.join("data/seed_5").join(&files[0]).exists());
+    // A seed folder that links elsewhere: refused, nothing removed there.
+    let elsewhere = dir.join("elsewhere");
+    std::fs::create_dir_all(&elsewhere).unwrap();
+    std::fs::write(elsewhere.join(&files[0]), "user data").unwrap();
+    std::fs::remove_dir_all(out.join("data/seed_5")).unwrap();
+    std::os::unix::fs::symlink(&elsewhere, out.join("data/seed_5")).unwrap();
+    let (code, err) = nsp_in(&dir, &again);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("symbolic link"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(elsewhere.join(&files[0])).unwrap(),
+        "user data"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// A working directory `a/b` under `dir` whose parent holds a manifest, a
 /// "home" that looks like nsp output, and a user's directory with a GIF.
 fn force_fixtures(dir: &Path) -> (PathBuf, PathBuf, PathBuf) {

@@ -26,6 +26,7 @@ use super::{ExperimentError, ExperimentOptions};
 use crate::draw::line_plot;
 use crate::draw::save_png;
 use crate::engine;
+use crate::experiments::data::MeasurementData;
 use crate::model::{CalibrationMode, Model};
 use crate::render::frame::FrameStyle;
 use crate::simulation::{Observer, Simulation};
@@ -364,9 +365,14 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
     figures.extend(run.frames.iter().cloned());
     let arm = &run.arm;
     let chosen = controls::Variant::CHOSEN;
-    let learning = controls::run_controls(opts, model.seed, &chosen)?;
-    let no_learning = controls::run_controls(opts, model.seed, &chosen.no_learning())?;
-    let built_in_rule = controls::run_controls(opts, model.seed, &controls::Variant::BUILT_IN)?;
+    let mut data = MeasurementData::new(opts);
+    write_area_means(&mut data, &run)?;
+    let mut control_arm = |v: &controls::Variant, prefix: &str| {
+        controls::run_controls_recorded(opts, model.seed, v, Some((&mut data, prefix)))
+    };
+    let learning = control_arm(&chosen, "")?;
+    let no_learning = control_arm(&chosen.no_learning(), "no_learning_")?;
+    let built_in_rule = control_arm(&controls::Variant::BUILT_IN, "built_in_rule_")?;
     Ok(Report {
         experiment: "neurobot2",
         model: "built-in neurobot2 (assets/neurobot2.json)",
@@ -395,7 +401,25 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
         built_in_rule,
         homeostatic: study,
         figures,
+        data: data.finish(),
     })
+}
+
+/// The closed loop's per-cycle area means, for the measurement data.
+fn write_area_means(d: &mut MeasurementData, run: &Run) -> Result<(), ExperimentError> {
+    let names: Vec<String> = run
+        .areas
+        .iter()
+        .map(|(n, neural)| format!("{n}{}", if *neural { " (neural)" } else { "" }))
+        .collect();
+    d.rows(
+        "area_means.npy",
+        &run.means.means,
+        &format!(
+            "area ({}) x cycle of the closed-loop run: the area's mean output",
+            names.join(", ")
+        ),
+    )
 }
 
 /// The area means and the joint angles over time.

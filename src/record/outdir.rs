@@ -76,8 +76,18 @@ pub fn check_held(dir: &Path, replace: bool) -> Result<(), OutDirError> {
     }
     // nsp clears and writes its folders in place; one that is a link to
     // somewhere else would make it delete and write there.
-    let folders = FOLDERS.iter().map(|f| f.path).chain(["checkpoints"]);
-    for folder in folders.filter(|f| !f.is_empty()) {
+    let seeds = named_entries(&dir.join("data"))
+        .unwrap_or_default()
+        .into_iter()
+        .filter(|(n, _)| numbered(n, "seed_", ""))
+        .map(|(n, _)| format!("data/{n}"));
+    let folders: Vec<String> = FOLDERS
+        .iter()
+        .map(|f| f.path.to_string())
+        .chain(["checkpoints".into(), "data".into()])
+        .chain(seeds)
+        .collect();
+    for folder in folders.iter().filter(|f| !f.is_empty()) {
         let mut sub = dir.to_path_buf();
         for part in folder.split('/') {
             sub.push(part);

@@ -30,6 +30,7 @@
 
 use super::readout::{folds, unexplained_by_period};
 use crate::engine;
+use crate::experiments::data::MeasurementData;
 use crate::experiments::{ExperimentError, ExperimentOptions};
 use crate::model::{CalibrationMode, Model};
 use crate::simulation::{Clamp, Observer, Simulation};
@@ -485,6 +486,85 @@ pub struct Readout {
     pub fold_outside: Vec<f64>,
 }
 
+/// The samples whose angles a readout of the samples `idx` fits: `idx`
+/// itself, or shuffled in time by `shuffle`'s seed (the control).
+fn readout_order(idx: &[usize], shuffle: Option<u64>) -> Vec<usize> {
+    let mut order: Vec<usize> = idx.to_vec();
+    if let Some(seed) = shuffle {
+        order.shuffle(&mut ChaCha8Rng::seed_from_u64(seed));
+    }
+    order
+}
+
+/// What one arm recorded, for its measurement data.
+struct Recorded<'a> {
+    samples: &'a Samples,
+    initial: &'a [f32],
+    trained: &'a [f32],
+    read_ix: &'a [usize],
+    shuffle_seed: u64,
+    /// `[lo, hi)` cycles of the oscillator-on, oscillator-off and
+    /// vc2mc-cut windows the motion and variance marks read.
+    windows: [[u64; 2]; 3],
+}
+
+/// One arm's samples as `.npy` (see [`crate::experiments::data`]): the
+/// sender, the joint angles, the readout's visual outputs and its
+/// shuffled order, the r2vc weights, the windows. Every mark but
+/// `negative_change_fraction` (which counts changes between every learn
+/// cycle) follows from them.
+fn write_data(d: &mut MeasurementData, p: &str, r: &Recorded) -> Result<(), ExperimentError> {
+    let s = r.samples;
+    let cycles: Vec<i64> = s.cycles.iter().map(|&c| c as i64).collect();
+    let every =
+        "sample (every visual update, even cycles, through training, oscillator off and vc2mc cut)";
+    d.array(
+        &format!("{p}cycles.npy"),
+        &[cycles.len()],
+        &cycles,
+        &format!("{every}: its cycle"),
+    )?;
+    d.rows(
+        &format!("{p}sender.npy"),
+        &s.send,
+        &format!("{every} x sender node (agonist 2j, antagonist 2j+1): output"),
+    )?;
+    d.rows(
+        &format!("{p}angles.npy"),
+        &s.angles,
+        &format!("{every} x joint: angle, rad"),
+    )?;
+    let visual: Vec<Vec<f32>> = r.read_ix.iter().map(|&i| s.vis[i].clone()).collect();
+    d.rows(&format!("{p}readout_visual.npy"), &visual, "readout sample (the last samples before the switch, in time order) x visual node: output; the readout's angles are angles.npy at the same samples")?;
+    let start = r.read_ix.first().copied().unwrap_or(0);
+    let order: Vec<i64> = readout_order(r.read_ix, Some(r.shuffle_seed))
+        .iter()
+        .map(|&i| (i - start) as i64)
+        .collect();
+    d.array(
+        &format!("{p}readout_shuffled_order.npy"),
+        &[order.len()],
+        &order,
+        "readout sample: which readout sample's angles the time-shuffled control fits to it",
+    )?;
+    d.array(
+        &format!("{p}readout_start.npy"),
+        &[1],
+        &[start as i64],
+        "the sample index (into cycles.npy) of the first readout sample",
+    )?;
+    let w: Vec<f32> = r.initial.iter().chain(r.trained).copied().collect();
+    d.array(
+        &format!("{p}r2vc_weights.npy"),
+        &[2, r.initial.len()],
+        &w,
+        "[grown, after training] x r2vc link (CSR order)",
+    )?;
+    let win: Vec<i64> = r.windows.iter().flatten().map(|&c| c as i64).collect();
+    d.array(&format!("{p}windows.npy"), &[3, 2], &win, "[oscillator on, oscillator off, vc2mc cut] x [first cycle, end cycle): the samples each motion mark reads")?;
+    Ok(())
+}
+
 /// The readout of the angles at `idx` from the features `feat` (the
 /// visual output, or the retina as a control).
 fn readout(s: &Samples, feat: &[Vec<f32>], idx: &[usize], shuffle: Option<u64>) -> Readout {
@@ -492,10 +572,7 @@ fn readout(s: &Samples, feat: &[Vec<f32>], idx: &[usize], shuffle: Option<u64>) 
         .iter()
         .map(|&i| feat[i].iter().map(|&v| v as f64).collect())
         .collect();
-    let mut order: Vec<usize> = idx.to_vec();
-    if let Some(seed) = shuffle {
-        order.shuffle(&mut ChaCha8Rng::seed_from_u64(seed));
-    }
+    let order = readout_order(idx, shuffle);
     let joints = s.angles.first().map_or(0, |a| a.len());
     let per_joint: Vec<Vec<super::readout::Fold>> = (0..joints)
         .map(|j| {
@@ -652,6 +729,17 @@ pub fn run_controls(
     seed: u64,
     variant: &Variant,
 ) -> Result<Controls, ExperimentError> {
+    run_controls_recorded(opts, seed, variant, None)
+}
+
+/// [`run_controls`], also writing the arm's measurement data to `data`
+/// under file names that start with `prefix` (the sender, angles, readout samples, r2vc weights and windows).
+pub fn run_controls_recorded(
+    opts: &ExperimentOptions,
+    seed: u64,
+    variant: &Variant,
+    data: Option<(&mut MeasurementData, &str)>,
+) -> Result<Controls, ExperimentError> {
     let (train, off) = if opts.quick {
         (QUICK_TRAIN, QUICK_OFF)
     } else {
@@ -731,6 +819,21 @@ pub fn run_controls(
     let r2 = visual_readout.r2;
     let r2_shuffled = readout(&samples, &samples.vis, &read_ix, Some(seed)).r2;
     let retina_readout = readout(&samples, &samples.ret, &read_ix, None);
+    if let Some((d, prefix)) = data {
+        let recorded = Recorded {
+            samples: &samples,
+            initial: &initial,
+            trained: &trained,
+            read_ix: &read_ix,
+            shuffle_seed: seed,
+            windows: [
+                [train / 2, train],
+                [train + period as u64, train + off],
+                [train + off + period as u64, train + 2 * off],
+            ],
+        };
+        write_data(d, prefix, &recorded)?;
+    }
     let (post_above, post_q) = post_averages(&samples.avg, &on, variant.theta_post[0]);
     let (motor_above, motor_q) = post_averages(&samples.motor_avg, &on, variant.theta_post[1]);
     let total = changes.negative + changes.positive;

@@ -35,6 +35,9 @@ pub struct Report {
     #[serde(flatten, skip_serializing_if = "Option::is_none")]
     pub homeostatic: Option<super::homeostatic::Study>,
     pub figures: Vec<String>,
+    /// The arrays the marks are computed from (see [`crate::experiments::data`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub data: Option<crate::experiments::data::DataIndex>,
 }
 
 /// One area's mean output over time.

@@ -1,0 +1,122 @@
+"""The experiments' measurement data as a judge would use it: run an
+experiment, recompute its marks from data/seed_S/*.npy with
+examples/recompute_marks.py (NumPy alone, not nsp's code), and check that
+the recomputation catches data that does not match the report."""
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+NSP_BIN = os.environ.get("NSP_BIN", str(REPO / "target" / "release" / "nsp"))
+SCRIPT = REPO / "examples" / "recompute_marks.py"
+
+# experiment -> (seeds, marks the recomputation must cover)
+EXPERIMENTS = {
+    "self_org": (2, ["nn_accuracy", "shuffled_accuracy", "feedforward_removed_accuracy", "peak_over_half"]),
+    "bubbles": (1, ["spacing", "psi6", "stationary_drift_per_100", "probabilistic_cv", "onset_measured", "kohonen_contrast"]),
+    "tracing": (2, ["feedback_share", "decay_share", "feedback_share_with_decay"]),
+    "neurobot2": (2, ["oscillator_off_unexplained", "readout_r2", "readout_r2_shuffled", "weights_above_095_at_20k"]),
+}
+
+
+@pytest.fixture(scope="module")
+def outputs(tmp_path_factory):
+    if not os.path.exists(NSP_BIN):
+        pytest.skip(f"no nsp binary at {NSP_BIN} (cargo build --release, or set NSP_BIN)")
+    base = tmp_path_factory.mktemp("experiments")
+    out = {}
+    for name, (seeds, _) in EXPERIMENTS.items():
+        d = base / name
+        p = subprocess.run(
+            [NSP_BIN, "experiment", name, "--quick", "--seeds", str(seeds), "--backend", "cpu", "--out", str(d)],
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
+        assert p.returncode == 0, p.stderr
+        out[name] = d
+    return out
+
+
+def recompute(folder):
+    return subprocess.run([sys.executable, str(SCRIPT), str(folder)], capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.parametrize("name", sorted(EXPERIMENTS))
+def test_marks_recompute_from_the_data(outputs, name):
+    p = recompute(outputs[name])
+    assert p.returncode == 0, p.stdout + p.stderr
+    seeds, marks = EXPERIMENTS[name]
+    for mark in marks:
+        lines = [l for l in p.stdout.splitlines() if f" {mark}: " in l]
+        assert len(lines) == seeds, (mark, p.stdout)
+        assert all(l.endswith(" ok") for l in lines), lines
+
+
+def tampered(outputs, name, tmp_path):
+    """A copy of an experiment's output whose first seed's data can be edited."""
+    d = tmp_path / name
+    shutil.copytree(outputs[name], d)
+    seed = sorted(os.listdir(d / "data"))[0]
+    return d, d / "data" / seed
+
+
+def edit(path, change):
+    a = np.load(path)
+    change(a)
+    np.save(path, a)
+
+
+def differs(p, mark):
+    return p.returncode == 1 and any(f" {mark}: " in l and l.endswith("DIFFERS") for l in p.stdout.splitlines())
+
+
+def test_swapped_responses_are_caught(outputs, tmp_path):
+    d, data = tampered(outputs, "self_org", tmp_path)
+
+    def swap(a):  # the epoch-35 responses of images 0 and 1 trade places
+        a[1, [0, 1]] = a[1, [1, 0]]
+
+    edit(data / "net_input.npy", swap)
+    assert differs(recompute(d), "nn_accuracy")
+
+
+def test_a_moved_lattice_is_caught(outputs, tmp_path):
+    d, data = tampered(outputs, "bubbles", tmp_path)
+    # The sheet after the drift control shifted by two nodes.
+    edit(data / "lattice.npy", lambda a: a.__setitem__(1, np.roll(a[1], 2, axis=1)))
+    assert differs(recompute(d), "stationary_drift_per_100")
+
+
+def test_a_longer_trace_is_caught(outputs, tmp_path):
+    d, data = tampered(outputs, "tracing", tmp_path)
+    # Activity that never fades: every probe's trace is longer.
+    edit(data / "feedback_activation.npy", lambda a: np.maximum.accumulate(a, axis=0, out=a))
+    assert differs(recompute(d), "feedback_share")
+
+
+def test_a_moving_sender_is_caught(outputs, tmp_path):
+    d, data = tampered(outputs, "neurobot2", tmp_path)
+    windows = np.load(data / "windows.npy")
+    cycles = np.load(data / "cycles.npy")
+    off = (cycles >= windows[1, 0]) & (cycles < windows[1, 1])
+
+    def oscillate(a):
+        a[off, 0] += 0.2 * np.sin(2 * np.pi * cycles[off] / 200.0)
+
+    edit(data / "sender.npy", oscillate)
+    assert differs(recompute(d), "oscillator_off_unexplained")
+
+
+def test_missing_data_is_exit_2(outputs, tmp_path):
+    d, data = tampered(outputs, "tracing", tmp_path)
+    shutil.rmtree(data)
+    p = recompute(d)
+    assert p.returncode == 2 and "missing" in p.stderr
+    assert recompute(tmp_path / "nowhere").returncode == 2
