@@ -120,7 +120,8 @@ enum Command {
 // `nsp experiment`'s flags (the variant's doc line is the command's help).
 #[derive(clap::Args)]
 struct ExperimentArgs {
-    /// node, bubbles, tracing, self_org, neurobot1, neurobot2 or thesis_calibration.
+    /// node, bubbles, tracing, self_org, neurobot1, neurobot2, thesis_calibration,
+    /// calibration or development.
     name: String,
     /// Output directory (default nsp-out/experiments/NAME).
     #[arg(long)]
@@ -147,6 +148,13 @@ struct ExperimentArgs {
     /// (equations.md section 14) and add the calibration study.
     #[arg(long, value_enum)]
     calibration: Option<CalibrationArg>,
+    /// [FILE:]PATH=VALUE: run on the experiment's configuration
+    /// (assets/experiments/FILE.json; FILE defaults to the experiment's
+    /// first) with the value at PATH replaced, e.g.
+    /// `--set model.areas.visual.size=[20,20]` for self_org (repeatable;
+    /// node, bubbles, tracing, self_org and thesis_calibration).
+    #[arg(long = "set", value_name = "[FILE:]PATH=VALUE")]
+    set: Vec<String>,
 }
 
 /// A calibration mode an experiment may be run in.

@@ -272,6 +272,13 @@ fn a_non_empty_out_without_force_is_refused_and_left_untouched() {
                 "--out",
                 "{F}/results",
             ], &["results", "--force"])]
+#[case(&["experiment", "self_org", "--set", "model.areas.nowhere.size=[20,20]", "--out", "{OUT}"], &["model.areas", "nowhere"])]
+#[case(&["experiment", "self_org", "--set", "model.areas.visual.size=big", "--out", "{OUT}"], &["model.areas[1].size", "big"])]
+#[case(&["experiment", "bubbles", "--set", "nope:protocol.input=1", "--out", "{OUT}"], &["nope", "bubbles_uniform"])]
+#[case(&["experiment", "bubbles", "--set", "bubbles_uniform:protocol.input=\"x\"", "--out", "{OUT}"], &["protocol.input"])]
+#[case(&["experiment", "neurobot2", "--set", "a=1", "--out", "{OUT}"], &["neurobot2", "takes no settings"])]
+#[case(&["experiment", "tracing", "--set", "seed=3", "--out", "{OUT}"], &["--seed"])]
+#[case(&["experiment", "node", "--set", "garbage", "--out", "{OUT}"], &["PATH=VALUE"])]
 #[case(&["bench", "--bogus"], &["--bogus"])]
 #[case(&["bench", "--cycles", "-1"], &["--cycles", "-1"])]
 #[case(&["bench", "--cycles", "0"], &["--cycles"])]
@@ -542,4 +549,45 @@ fn an_output_folder_whose_name_is_not_utf8_works() {
         String::from_utf8_lossy(&st.stderr)
     );
     assert!(out.join("manifest.json").is_file());
+}
+
+/// `--set` runs an experiment on a changed configuration: the change
+/// reaches the run (thesis_calibration's scale factor follows the sheet's
+/// fan-in; self_org's cortex has 20 x 20 nodes) and the report says what
+/// was run.
+#[test]
+fn experiment_set_changes_the_configuration_it_runs() {
+    let dir = scratch("experiment-set");
+    let run = |extra: &[&str], out: &str| -> serde_json::Value {
+        let mut args = vec!["experiment"];
+        args.extend_from_slice(extra);
+        args.extend_from_slice(&["--seeds", "1", "--backend", "cpu", "-q", "--out", out]);
+        let (code, _, err) = nsp_in(&dir, &args);
+        assert_eq!(code, 0, "{err}");
+        serde_json::from_slice(&std::fs::read(dir.join(out).join("report.json")).unwrap()).unwrap()
+    };
+    let base = run(&["thesis_calibration"], "tc");
+    let wide = run(
+        &[
+            "thesis_calibration",
+            "--set",
+            "links.r2vc.connectivity.range=3.0",
+        ],
+        "tc-wide",
+    );
+    let (a, b) = (
+        base["scale_factor"].as_f64().unwrap(),
+        wide["scale_factor"].as_f64().unwrap(),
+    );
+    assert!(a > 0.0 && b > 0.0 && (a - b).abs() > 1e-3 * a, "{a} {b}");
+    assert_eq!(
+        wide["settings"][0],
+        "thesis_calibration:links.r2vc.connectivity.range=3.0"
+    );
+    let so = run(
+        &["self_org", "--set", "model.areas.visual.size=[20,20]"],
+        "so",
+    );
+    let shape = so["data"]["files"]["net_input.npy"].as_str().unwrap();
+    assert!(shape.contains("[2, 16, 400]"), "{shape}");
 }

@@ -17,6 +17,7 @@ pub fn experiment(a: ExperimentArgs) -> anyhow::Result<()> {
         force,
         quiet,
         calibration,
+        set,
     } = a;
     if !nsp::experiments::NAMES.contains(&name.as_str()) {
         return Err(
@@ -41,8 +42,14 @@ pub fn experiment(a: ExperimentArgs) -> anyhow::Result<()> {
         calibration: calibration
             .map(|CalibrationArg::Homeostatic| nsp::model::CalibrationMode::Homeostatic),
         data: None,
+        set: set
+            .iter()
+            .map(|s| nsp::experiments::config::Setting::parse(s))
+            .collect::<Result<_, _>>()
+            .map_err(InputError)?,
     };
     check_seeds(&name, &opts)?;
+    nsp::experiments::config::check(&name, &opts.set).map_err(|e| InputError(e.to_string()))?;
     use nsp::record::outdir;
     let replace = force || !explicit;
     let input = |e: outdir::OutDirError| -> anyhow::Error {
@@ -67,7 +74,10 @@ pub fn experiment(a: ExperimentArgs) -> anyhow::Result<()> {
         Ok(r) => r,
         Err(e) => {
             let _ = manifest("failed");
-            return Err(e.into());
+            return Err(match e {
+                nsp::experiments::ExperimentError::Input(m) => InputError(m).into(),
+                other => other.into(),
+            });
         }
     };
     let text = serde_json::to_string_pretty(&report)?;

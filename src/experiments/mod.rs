@@ -37,6 +37,7 @@ use thiserror::Error;
 pub mod bubbles;
 pub mod calibration;
 pub use crate::metrics;
+pub mod config;
 pub mod data;
 pub mod development;
 pub mod neurobot1;
@@ -71,6 +72,9 @@ pub struct ExperimentOptions {
     /// The folder for this seed's measurement data ([`data`]); [`run`]
     /// sets it to `OUT/data/seed_S` for every seed. `None`: none written.
     pub data: Option<PathBuf>,
+    /// `--set`: values of the experiment's configuration files replaced
+    /// ([`config`]).
+    pub set: Vec<config::Setting>,
 }
 
 impl ExperimentOptions {
@@ -86,6 +90,7 @@ impl ExperimentOptions {
             seeds: None,
             calibration: None,
             data: None,
+            set: Vec::new(),
         }
     }
 
@@ -101,6 +106,9 @@ pub enum ExperimentError {
     Unknown(String),
     #[error("{0}")]
     Failed(String),
+    /// What the caller asked for is invalid (a bad `--set`): exit 2.
+    #[error("{0}")]
+    Input(String),
 }
 
 impl From<crate::engine::EngineError> for ExperimentError {
@@ -260,6 +268,7 @@ pub fn seeds_of(spec: &Spec, opts: &ExperimentOptions) -> (u64, usize) {
 /// `report.json`; see the module documentation).
 pub fn run(name: &str, opts: &ExperimentOptions) -> Result<Value, ExperimentError> {
     let spec = spec_for(name, opts)?;
+    config::check(name, &opts.set)?;
     let (first, n) = seeds_of(&spec, opts);
     if n == 0 {
         return Err(ExperimentError::Failed(
@@ -306,6 +315,9 @@ pub fn run(name: &str, opts: &ExperimentOptions) -> Result<Value, ExperimentErro
         None
     };
     let mut report = aggregate(reports, spec.marks, spec.seed_changes, note.as_deref());
+    if let (false, Value::Object(m)) = (opts.set.is_empty(), &mut report) {
+        m.insert("settings".into(), json!(config::describe(name, &opts.set)));
+    }
     if let (Some(f), Value::Object(m)) = (spec.finish, &mut report) {
         f(m);
     }

@@ -87,6 +87,14 @@ fn slot<'v>(root: &'v mut Value, path: &str, create: bool) -> Result<&'v mut Val
     Ok(here)
 }
 
+/// Replaces the value at `path` of any JSON document (a missing last key
+/// of an object is added): the same walker as the model's, for the
+/// experiments' configuration files.
+pub fn set_json_path(root: &mut Value, path: &str, value: Value) -> Result<(), ModelError> {
+    *slot(root, path, true)? = value;
+    Ok(())
+}
+
 impl Model {
     /// The model as JSON values, its f32 numbers in their shortest form
     /// (through text: `serde_json::to_value` would widen 0.1f32 to

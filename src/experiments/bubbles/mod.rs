@@ -391,7 +391,8 @@ impl Kohonen<'_> {
 
 /// One seed's run, as its typed report.
 pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
-    let mut model = Model::from_json(MODEL_JSON).map_err(ExperimentError::failed)?;
+    let model = super::config::load(opts, "bubbles", "bubbles")?;
+    let mut model = Model::from_value(model).map_err(ExperimentError::failed)?;
     model.seed = opts.seed_or(model.seed);
     let cycles: u64 = if opts.quick { 200 } else { model.cycles };
     let gif_every = if opts.quick { 25 } else { 6 };

@@ -82,7 +82,9 @@ fn commensurate(cfg: Config, seed: u64) -> Result<(Config, Option<Fit>), Experim
 /// documentation of [`super::uniform`]).
 pub fn run(opts: &ExperimentOptions, default_seed: u64) -> Result<UniformOutcome, ExperimentError> {
     let seed = opts.seed_or(default_seed);
-    let (mut cfg, fit) = commensurate(Config::builtin(), seed)?;
+    let cfg = crate::experiments::config::load(opts, "bubbles", "bubbles_uniform")?;
+    let cfg: Config = serde_json::from_value(cfg).map_err(ExperimentError::failed)?;
+    let (mut cfg, fit) = commensurate(cfg, seed)?;
     let (st, onset) = uniform::predict(&cfg, seed)?;
     let predicted = onset.map(|o| o.a);
     if opts.quick {
@@ -228,13 +230,13 @@ fn write_data(
     )?;
     d.array(
         "probabilistic.npy",
-        &[twin.samples.len(), h, w],
+        &[twin.samples.len(), twin.height, twin.width],
         &sheets(twin),
         &format!("the probabilistic twin, {lattice}"),
     )?;
     d.array(
         "kohonen.npy",
-        &[kohonen.samples.len(), h, w],
+        &[kohonen.samples.len(), kohonen.height, kohonen.width],
         &sheets(kohonen),
         "[end of the lattice cycles] x row x column: the Kohonen-style network's output",
     )?;

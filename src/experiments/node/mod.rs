@@ -525,10 +525,9 @@ pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentErro
 
 /// One seed's run, as its typed report.
 pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
-    let mut model = Model::from_json(MODEL_JSON).map_err(ExperimentError::failed)?;
+    let model_text = super::config::load(opts, "node", "node")?;
+    let mut model = Model::from_value(model_text.clone()).map_err(ExperimentError::failed)?;
     model.seed = opts.seed_or(model.seed);
-    let model_text: serde_json::Value =
-        serde_json::from_str(MODEL_JSON).map_err(ExperimentError::failed)?;
     let net = crate::growth::grow(&model).map_err(ExperimentError::failed)?;
     let (c, w, theta_e) = link_of(&net);
     let node = Node {

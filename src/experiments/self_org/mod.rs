@@ -435,7 +435,8 @@ pub fn run(opts: &ExperimentOptions) -> Result<serde_json::Value, ExperimentErro
 
 /// One seed's run of the shipped configuration, as its typed report.
 pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
-    let mut cfg = Config::builtin();
+    let cfg = super::config::load(opts, "self_org", "self_org")?;
+    let mut cfg: Config = serde_json::from_value(cfg).map_err(ExperimentError::failed)?;
     if let Some(s) = opts.seed {
         cfg.model["seed"] = json!(s);
     }

@@ -313,7 +313,7 @@ fn thesis_mode_factor(base: &Value, net: &Network, visual: usize) -> Result<f64,
 
 /// One seed's run, as its typed report.
 pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
-    let base: Value = serde_json::from_str(MODEL_JSON).map_err(ExperimentError::failed)?;
+    let base = super::config::load(opts, "thesis_calibration", "thesis_calibration")?;
     let seed = opts.seed_or(base["seed"].as_u64().unwrap_or(1991));
     let a = ESTIMATED_CALIBRATION;
     let (net, visual) = grow(&base, seed)?;

@@ -615,7 +615,7 @@ fn arm_summary(angles: &[f32]) -> ArmSummary {
 
 /// One seed's run, as its typed report.
 pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
-    let mut base: Value = serde_json::from_str(MODEL_JSON).map_err(ExperimentError::failed)?;
+    let mut base = super::config::load(opts, "tracing", "tracing")?;
     let seed = opts.seed_or(base["seed"].as_u64().unwrap_or(1991));
     base["seed"] = json!(seed);
     let model = Model::from_value(base.clone()).map_err(ExperimentError::failed)?;

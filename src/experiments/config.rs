@@ -1,0 +1,216 @@
+//! `--set`: an experiment run on its configuration with values replaced
+//! by path, so that it can be re-run on other sizes and parameters
+//! without editing and rebuilding its files in `assets/experiments/`.
+//!
+//! A setting is `[FILE:]PATH=VALUE`. `FILE` names one of the experiment's
+//! files by its stem (`bubbles_uniform` for
+//! `assets/experiments/bubbles_uniform.json`); without it, the
+//! experiment's first file. `PATH` walks the file's JSON as model paths do
+//! (`model.areas.visual.size`, `model.areas[1].size`: a list element by
+//! index or by its `name`). `VALUE` is JSON (`[20, 20]`, `0.3`, `true`);
+//! anything that is not JSON is taken as a string. Every setting is
+//! checked before the experiment runs: the path must exist (or be a new
+//! last key of an object) and the file must still be a valid configuration,
+//! or the error names the JSON path.
+
+use super::{ExperimentError, ExperimentOptions};
+use serde_json::Value;
+
+/// One of an experiment's configuration files.
+pub struct Document {
+    /// The file's stem in `assets/experiments/`.
+    pub name: &'static str,
+    pub json: &'static str,
+    /// Whether a (changed) file is still a valid configuration; the error
+    /// names the JSON path.
+    check: fn(&Value) -> Result<(), String>,
+}
+
+fn typed<T: serde::de::DeserializeOwned>(v: &Value) -> Result<(), String> {
+    serde_path_to_error::deserialize::<_, T>(v.clone())
+        .map(|_| ())
+        .map_err(|e| format!("{}: {}", e.path(), e.inner()))
+}
+
+fn model(v: &Value) -> Result<(), String> {
+    crate::model::Model::from_value(v.clone())
+        .map(|_| ())
+        .map_err(|e| e.to_string())
+}
+
+/// A model held at `key` of a configuration (its errors' paths start
+/// with the key).
+fn model_at(v: &Value, key: &str) -> Result<(), String> {
+    model(v.get(key).unwrap_or(&Value::Null)).map_err(|e| format!("{key}.{e}"))
+}
+
+fn self_org_config(v: &Value) -> Result<(), String> {
+    typed::<super::self_org::Config>(v)?;
+    model_at(v, "model")
+}
+
+fn uniform_config(v: &Value) -> Result<(), String> {
+    typed::<super::bubbles::uniform::Config>(v)?;
+    model_at(v, "model")?;
+    model_at(v, "kohonen")
+}
+
+/// The files an experiment's settings may change (none: it takes no
+/// `--set`).
+pub fn documents(experiment: &str) -> &'static [Document] {
+    use super::{bubbles, node, self_org, thesis_calibration, tracing};
+    match experiment {
+        "node" => &[Document {
+            name: "node",
+            json: node::MODEL_JSON,
+            check: model,
+        }],
+        "bubbles" => &[
+            Document {
+                name: "bubbles",
+                json: bubbles::MODEL_JSON,
+                check: model,
+            },
+            Document {
+                name: "bubbles_uniform",
+                json: bubbles::uniform::CONFIG_JSON,
+                check: uniform_config,
+            },
+        ],
+        "tracing" => &[Document {
+            name: "tracing",
+            json: tracing::MODEL_JSON,
+            check: model,
+        }],
+        "self_org" => &[Document {
+            name: "self_org",
+            json: self_org::CONFIG_JSON,
+            check: self_org_config,
+        }],
+        "thesis_calibration" => &[Document {
+            name: "thesis_calibration",
+            json: thesis_calibration::MODEL_JSON,
+            check: model,
+        }],
+        _ => &[],
+    }
+}
+
+/// One `--set`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Setting {
+    /// The file's stem; `None`: the experiment's first file.
+    pub document: Option<String>,
+    pub path: String,
+    pub value: Value,
+}
+
+impl Setting {
+    /// Reads `[FILE:]PATH=VALUE` (see the module documentation).
+    pub fn parse(text: &str) -> Result<Setting, String> {
+        let (target, value) = text
+            .split_once('=')
+            .ok_or_else(|| format!("--set {text}: expected [FILE:]PATH=VALUE"))?;
+        let (document, path) = match target.split_once(':') {
+            Some((d, p)) => (Some(d.trim().to_string()), p.trim()),
+            None => (None, target.trim()),
+        };
+        if path.is_empty() {
+            return Err(format!("--set {text}: the path is empty"));
+        }
+        let value =
+            serde_json::from_str(value.trim()).unwrap_or_else(|_| Value::String(value.to_string()));
+        Ok(Setting {
+            document,
+            path: path.to_string(),
+            value,
+        })
+    }
+
+    fn is_seed(&self) -> bool {
+        self.path == "seed" || self.path.ends_with(".seed")
+    }
+}
+
+fn input(e: impl std::fmt::Display) -> ExperimentError {
+    ExperimentError::Input(e.to_string())
+}
+
+/// The file `name` of `opts`'s experiment with its settings applied.
+fn apply(experiment: &str, doc: &Document, sets: &[Setting]) -> Result<Value, ExperimentError> {
+    let mut v: Value = serde_json::from_str(doc.json).map_err(ExperimentError::failed)?;
+    let first = documents(experiment).first().map(|d| d.name);
+    for s in sets {
+        let target = s.document.as_deref().or(first);
+        if target != Some(doc.name) {
+            continue;
+        }
+        let at = format!("--set {}:{}", doc.name, s.path);
+        crate::model::set_json_path(&mut v, &s.path, s.value.clone())
+            .map_err(|e| input(format!("{at}: {e}")))?;
+    }
+    Ok(v)
+}
+
+/// The settings as report.json's `settings` lists them,
+/// `FILE:PATH=VALUE` with the file named.
+pub fn describe(experiment: &str, sets: &[Setting]) -> Vec<String> {
+    let first = documents(experiment).first().map_or("", |d| d.name);
+    sets.iter()
+        .map(|s| {
+            let doc = s.document.as_deref().unwrap_or(first);
+            format!("{doc}:{}={}", s.path, s.value)
+        })
+        .collect()
+}
+
+/// Checks `sets` for `experiment` before anything runs (see the module
+/// documentation).
+pub fn check(experiment: &str, sets: &[Setting]) -> Result<(), ExperimentError> {
+    if sets.is_empty() {
+        return Ok(());
+    }
+    let docs = documents(experiment);
+    if docs.is_empty() {
+        return Err(input(format!(
+            "--set: experiment {experiment} takes no settings (node, bubbles, tracing, self_org and thesis_calibration do)"
+        )));
+    }
+    let names: Vec<&str> = docs.iter().map(|d| d.name).collect();
+    for s in sets {
+        if let Some(d) = &s.document {
+            if !names.contains(&d.as_str()) {
+                return Err(input(format!(
+                    "--set {d}:{}: {experiment} has no file {d} (its files: {})",
+                    s.path,
+                    names.join(", ")
+                )));
+            }
+        }
+        if s.is_seed() {
+            return Err(input(format!(
+                "--set {}: the seed is --seed's (and --seeds')",
+                s.path
+            )));
+        }
+    }
+    for doc in docs {
+        let v = apply(experiment, doc, sets)?;
+        (doc.check)(&v).map_err(|e| input(format!("--set, file {}: {e}", doc.name)))?;
+    }
+    Ok(())
+}
+
+/// The configuration file `name` as the experiment of `opts` runs it: its
+/// embedded JSON with `opts.set` applied.
+pub fn load(
+    opts: &ExperimentOptions,
+    experiment: &str,
+    name: &str,
+) -> Result<Value, ExperimentError> {
+    let doc = documents(experiment)
+        .iter()
+        .find(|d| d.name == name)
+        .ok_or_else(|| ExperimentError::Failed(format!("{experiment} has no file {name}")))?;
+    apply(experiment, doc, &opts.set)
+}
