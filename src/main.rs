@@ -152,7 +152,7 @@ struct ExperimentArgs {
     /// (assets/experiments/FILE.json; FILE defaults to the experiment's
     /// first) with the value at PATH replaced, e.g.
     /// `--set model.areas.visual.size=[20,20]` for self_org (repeatable;
-    /// node, bubbles, tracing, self_org and thesis_calibration).
+    /// node, bubbles, tracing, self_org, neurobot2 and thesis_calibration).
     #[arg(long = "set", value_name = "[FILE:]PATH=VALUE")]
     set: Vec<String>,
 }

@@ -87,6 +87,11 @@ pub fn documents(experiment: &str) -> &'static [Document] {
             json: self_org::CONFIG_JSON,
             check: self_org_config,
         }],
+        "neurobot2" => &[Document {
+            name: "neurobot2",
+            json: crate::model::NEUROBOT2_JSON,
+            check: model,
+        }],
         "thesis_calibration" => &[Document {
             name: "thesis_calibration",
             json: thesis_calibration::MODEL_JSON,
@@ -173,7 +178,7 @@ pub fn check(experiment: &str, sets: &[Setting]) -> Result<(), ExperimentError> 
     let docs = documents(experiment);
     if docs.is_empty() {
         return Err(input(format!(
-            "--set: experiment {experiment} takes no settings (node, bubbles, tracing, self_org and thesis_calibration do)"
+            "--set: experiment {experiment} takes no settings (node, bubbles, tracing, self_org, neurobot2 and thesis_calibration do)"
         )));
     }
     let names: Vec<&str> = docs.iter().map(|d| d.name).collect();

@@ -331,7 +331,8 @@ fn joint_reports(run: &Run) -> Vec<JointReport> {
 /// One seed's run, as its typed report.
 pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
     let cycles = if opts.quick { QUICK_CYCLES } else { CYCLES };
-    let mut model = Model::load(None).map_err(failed)?;
+    let model = super::config::load(opts, "neurobot2", "neurobot2")?;
+    let mut model = Model::from_value(model).map_err(failed)?;
     model.seed = opts.seed_or(model.seed);
     // Self-calibration: the closed loop runs from the thesis' estimated
     // calibration with every neural area homeostatic, and the calibration

@@ -406,9 +406,16 @@ impl Variant {
     }
 }
 
-/// The model of one control arm.
+/// The model of one control arm: the built-in model changed by `v`.
 pub fn control_model(seed: u64, v: &Variant) -> Result<Model, ExperimentError> {
-    let mut m = Model::load(None).map_err(ExperimentError::failed)?;
+    let built_in = Model::load(None).map_err(ExperimentError::failed)?;
+    control_model_of(built_in, seed, v)
+}
+
+/// The model of one control arm: `base` (the built-in model, or the one
+/// `--set` changed) changed by `v`.
+pub fn control_model_of(base: Model, seed: u64, v: &Variant) -> Result<Model, ExperimentError> {
+    let mut m = base;
     m.seed = seed;
     let rule = |theta_post: f32| {
         m.links
@@ -745,7 +752,9 @@ pub fn run_controls_recorded(
     } else {
         (TRAIN, OFF)
     };
-    let model = control_model(seed, variant)?;
+    let base = crate::experiments::config::load(opts, "neurobot2", "neurobot2")?;
+    let base = Model::from_value(base).map_err(ExperimentError::failed)?;
+    let model = control_model_of(base, seed, variant)?;
     let net = crate::growth::grow(&model).map_err(ExperimentError::failed)?;
     let area = |n: &str| {
         net.area_index(n)
