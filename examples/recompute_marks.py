@@ -54,6 +54,38 @@ def nn_accuracy(first, second):
     return hits
 
 
+def self_org_consistency(d):
+    """The controls' construction, checked from the data: the feed-forward
+    part is w_k sum_j c_ij (o_j - theta_E) [o_j > theta_E] of the clamped
+    image with the compared epoch-set's weights, and the shuffled control's
+    weights are each row of the trained weights permuted."""
+    images, w, ff = d["images.npy"], d["weights.npy"], d["feedforward.npy"]
+    tw = d["test_weights.npy"]
+    row_ptr, cols, theta = d["row_ptr.npy"], d["columns.npy"], d["threshold.npy"][0]
+    scale = d["scale.npy"]
+    rows = len(row_ptr) - 1
+    node = np.repeat(np.arange(rows), np.diff(row_ptr))
+    worst = 0.0
+    for k in range(2):
+        for i, img in enumerate(images):
+            o = img[cols]
+            drive = np.where(o > theta, tw[k, i].astype(np.float64) * (o - theta).astype(np.float64), 0.0)
+            part = (scale[k, i] * np.bincount(node, weights=drive, minlength=rows)).astype(np.float32)
+            worst = max(worst, float(np.abs(part - ff[k, i]).max() / max(1e-12, np.abs(ff[k, i]).max())))
+    shuffled = d["shuffled_weights.npy"]
+    permuted = all(
+        np.array_equal(np.sort(shuffled[k, a:b]), np.sort(w[k + 1, a:b]))
+        for k in range(2)
+        for a, b in zip(row_ptr[:-1], row_ptr[1:])
+    )
+    moved = float((shuffled != w[1:]).mean())
+    return [
+        ("feedforward part recomputed from image, weights and scale (max relative error)", worst, worst <= 1e-5),
+        ("shuffled weights are a permutation of each trained row", permuted, permuted),
+        ("shuffled weights moved from their trained place (share of links)", moved, moved > 0.5),
+    ]
+
+
 def self_org(d, report):
     net = d["net_input.npy"]
     ff = d["feedforward.npy"]
@@ -487,8 +519,17 @@ def main():
             worst = max(worst, bad)
             flag = "DIFFERS" if bad else "ok"
             print(f"seed {seed} {key}: recomputed {value:.6g}, report {want:.6g}  {flag}")
+        for what, value, holds in CONSISTENCY.get(name, lambda _: [])(d):
+            worst = max(worst, not holds)
+            print(f"seed {seed} check: {what}: {value}  {'ok' if holds else 'FAILS'}")
     return 1 if worst else 0
 
+
+# Checks of how the data was made (not marks): experiment -> function of
+# the data giving (what, value, holds).
+CONSISTENCY = {
+    "self_org": self_org_consistency,
+}
 
 EXPERIMENTS = {
     "self_org": self_org,

@@ -87,6 +87,20 @@ def test_swapped_responses_are_caught(outputs, tmp_path):
     assert differs(recompute(d), "nn_accuracy")
 
 
+def test_a_control_not_made_as_documented_is_caught(outputs, tmp_path):
+    d, data = tampered(outputs, "self_org", tmp_path)
+    p = recompute(d)
+    checks = [l for l in p.stdout.splitlines() if " check: " in l]
+    assert len(checks) == 3 * EXPERIMENTS["self_org"][0] and all(l.endswith(" ok") for l in checks), checks
+    # Shuffled weights that are not the trained row permuted.
+    edit(data / "shuffled_weights.npy", lambda a: a.__setitem__((0, slice(0, 10)), 0.5))
+    # A feed-forward part that is not the image through the weights.
+    edit(data / "feedforward.npy", lambda a: a.__imul__(1.01))
+    p = recompute(d)
+    failing = [l for l in p.stdout.splitlines() if l.endswith("FAILS")]
+    assert p.returncode == 1 and len(failing) == 2, p.stdout
+
+
 def test_a_moved_lattice_is_caught(outputs, tmp_path):
     d, data = tampered(outputs, "bubbles", tmp_path)
     # The sheet after the drift control shifted by two nodes.

@@ -280,8 +280,26 @@ pub use super::metrics::count_bubbles;
 pub struct Response {
     pub net_input: Vec<f32>,
     pub output: Vec<f32>,
+    /// The retina->cortex class' scale `w_k` in the test's last update.
+    pub scale: f32,
     /// The retina->cortex part of `net_input` (see [`feedforward_input`]).
     pub feedforward: Vec<f32>,
+    /// The retina->cortex weights of that update (a test learns as
+    /// training does; its changes are undone after it).
+    pub weights: Vec<f32>,
+}
+
+/// The retina->cortex links' layout and the shuffled control's row
+/// permutations (for the measurement data).
+#[derive(Clone, Debug)]
+pub struct FeedForwardLinks {
+    pub row_ptr: Vec<u32>,
+    pub col_idx: Vec<u32>,
+    /// The class' presynaptic threshold theta_E.
+    pub threshold: f32,
+    /// The shuffled control's weights at the two compared epoch-sets
+    /// (each row of the trained weights permuted, [`permute_rows`]).
+    pub shuffled_weights: [Vec<f32>; 2],
 }
 
 impl Response {
@@ -369,6 +387,7 @@ pub struct Outcome {
     pub shuffled: [Vec<Response>; 2],
     /// Learned retina->cortex weights after growth, `compare[0]`, `compare[1]`.
     pub weights: [Vec<f32>; 3],
+    pub links: FeedForwardLinks,
     pub comparison: Comparison,
     /// The comparison of the shuffled-weight responses.
     pub shuffled_comparison: Comparison,
@@ -522,7 +541,53 @@ fn write_data(opts: &ExperimentOptions, o: &Outcome) -> Result<Option<DataIndex>
         "weights.npy",
         &[3, links],
         &weights,
-        "after growth, after the first and after the second compared epoch-set x retina->cortex link (CSR order: cortex node major, retina cell minor)",
+        "after growth, after the first and after the second compared epoch-set x retina->cortex link (CSR order: by cortex node, see row_ptr.npy and columns.npy)",
+    )?;
+    let l = &o.links;
+    let shuffled: Vec<f32> = l.shuffled_weights.iter().flatten().copied().collect();
+    d.array(
+        "shuffled_weights.npy",
+        &[2, links],
+        &shuffled,
+        "the two compared epoch-sets x link: the shuffled control's weights (each cortex node's row of weights.npy permuted)",
+    )?;
+    let wide = |v: &[u32]| -> Vec<i64> { v.iter().map(|&x| x as i64).collect() };
+    d.array(
+        "row_ptr.npy",
+        &[l.row_ptr.len()],
+        &wide(&l.row_ptr),
+        "cortex node + 1: where each node's links start in the link arrays",
+    )?;
+    d.array(
+        "columns.npy",
+        &[links],
+        &wide(&l.col_idx),
+        "link: its retina cell",
+    )?;
+    d.array(
+        "threshold.npy",
+        &[1],
+        &[l.threshold],
+        "the retina->cortex class' presynaptic threshold theta_E",
+    )?;
+    let test_weights: Vec<f32> = o
+        .responses
+        .iter()
+        .flatten()
+        .flat_map(|r| r.weights.iter().copied())
+        .collect();
+    d.array(
+        "test_weights.npy",
+        &[2, n, links],
+        &test_weights,
+        &format!("{tests}: the retina->cortex weights of the test's last update (tests learn; their changes are undone after them)"),
+    )?;
+    let scales: Vec<f32> = o.responses.iter().flatten().map(|r| r.scale).collect();
+    d.array(
+        "scale.npy",
+        &[2, n],
+        &scales,
+        "the two compared epoch-sets x image: the class' scale w_k in the test's last update (feedforward = w_k sum_j c_ij (o_j - theta_E) [o_j > theta_E], o the image)",
     )?;
     Ok(d.finish())
 }

@@ -6,7 +6,7 @@
 
 use super::{
     compare_responses, count_bubbles, feedforward_input, permute_rows, row_permutations, Config,
-    Outcome, Protocol, Reset, Response,
+    FeedForwardLinks, Outcome, Protocol, Reset, Response,
 };
 use crate::engine::{self, Engine};
 use crate::equations::sigmoid;
@@ -127,7 +127,9 @@ impl Observer for ResponseProbe<'_> {
         self.response = Some(Response {
             net_input,
             output,
+            scale,
             feedforward: feedforward_input(&self.net.classes[self.ix.r2vc], scale, &w, &pre),
+            weights: w,
         });
         Ok(())
     }
@@ -221,6 +223,8 @@ struct Trainer<'a> {
     /// The shuffled control's permutations and its own random starts.
     shuffle_rng: ChaCha8Rng,
     perm: Vec<Vec<usize>>,
+    /// The shuffled control's weights at each compared epoch-set.
+    shuffled_weights: [Vec<f32>; 2],
     responses: [Vec<Response>; 2],
     shuffled: [Vec<Response>; 2],
     /// Grown, after `compare[0]`, after `compare[1]`.
@@ -274,7 +278,9 @@ impl Trainer<'_> {
             self.responses[k] = self.tester.test_all(sim, &mut self.rng)?;
             let mut start = sim.engine.state()?;
             let csr = &self.tester.net.classes[ix.r2vc].csr;
-            start.weights[ix.r2vc] = permute_rows(csr, &w, &self.perm);
+            let shuffled = permute_rows(csr, &w, &self.perm);
+            start.weights[ix.r2vc] = shuffled.clone();
+            self.shuffled_weights[k] = shuffled;
             self.shuffled[k] = self.tester.test_from(sim, &mut self.shuffle_rng, &start)?;
             self.weights[k + 1] = w;
         }
@@ -350,6 +356,7 @@ pub fn simulate(cfg: &Config, backend: engine::Backend) -> Result<Outcome, Exper
         perm,
         responses: [Vec::new(), Vec::new()],
         shuffled: [Vec::new(), Vec::new()],
+        shuffled_weights: [Vec::new(), Vec::new()],
         weights: [grown, Vec::new(), Vec::new()],
         weight_trace: Vec::new(),
     };
@@ -366,8 +373,16 @@ pub fn simulate(cfg: &Config, backend: engine::Backend) -> Result<Outcome, Exper
         shuffled,
         weights,
         weight_trace,
+        shuffled_weights,
         ..
     } = trainer;
+    let class = &net.classes[ix.r2vc];
+    let links = FeedForwardLinks {
+        row_ptr: class.csr.row_ptr.to_vec(),
+        col_idx: class.csr.col_idx.to_vec(),
+        threshold: class.threshold,
+        shuffled_weights,
+    };
     let net_of =
         |r: &[Response]| -> Vec<Vec<f32>> { r.iter().map(|r| r.net_input.clone()).collect() };
     let comparison = compare_responses(&net_of(&responses[0]), &net_of(&responses[1]));
@@ -390,6 +405,7 @@ pub fn simulate(cfg: &Config, backend: engine::Backend) -> Result<Outcome, Exper
         responses,
         shuffled,
         weights,
+        links,
         comparison,
         shuffled_comparison,
         feedforward_removed,
