@@ -291,7 +291,9 @@ fn peak_and_accuracy_scores_reject_wrong_responses() {
     let resp = |peak: f32| Response {
         net_input: vec![0.0; 4],
         output: vec![0.1, peak, 0.2, 0.0],
+        scale: 1.0,
         feedforward: vec![0.0; 4],
+        weights: Vec::new(),
     };
     let rs: Vec<Response> = [0.4, 0.5, 0.51, 0.9, f32::NAN]
         .iter()
