@@ -428,6 +428,34 @@ def neurobot2(d, report):
     got["areas_sender_mean"] = float(means[3].mean())
     got["fraction_saturated"] = float((neural > 0.9).any(axis=0).mean())
     got["fraction_dead"] = float((neural < 0.02).any(axis=0).mean())
+    if "calibration_area_means.npy" in d:
+        got.update(calibration_study(d["calibration_area_means.npy"]))
+    return got
+
+
+def calibration_study(means):
+    """--calibration homeostatic: each calibration's run scored on its
+    second half (areas retina, visual, motor, sender, oscillator)."""
+    got = {}
+    for m, group in enumerate(("per_calibration", "per_calibration_control")):
+        working = 0
+        for k, run in enumerate(means[m]):
+            second = run[:, run.shape[1] // 2 :]
+            v, mo, se = (float(second[a].mean()) for a in (1, 2, 3))
+            sat = float((second[1:4] > 0.9).any(axis=0).mean())
+            dead = float((second[1:4] < 0.02).any(axis=0).mean())
+            ok = 0.1 <= v <= 0.5 and 0.1 <= mo <= 0.5 and sat == 0 and dead == 0
+            working += ok
+            for key, value in (
+                ("visual_mean_output", v),
+                ("motor_mean_output", mo),
+                ("sender_mean_output", se),
+                ("fraction_saturated", sat),
+                ("fraction_dead", dead),
+                ("working", int(ok)),
+            ):
+                got[f"{group}_{k}_{key}"] = value
+        got["calibrations_working" if m == 0 else "control_calibrations_working"] = working
     return got
 
 
@@ -448,6 +476,8 @@ COUNTS = {
     "moves_under_visual_control",
     "no_learning_moves_under_visual_control",
     "built_in_rule_moves_under_visual_control",
+    "calibrations_working",
+    "control_calibrations_working",
 }
 
 # Keys report.json rounds, and to how many decimal places.
@@ -512,7 +542,8 @@ def main():
             if want is None:
                 continue
             want = float(want)
-            tol = 0 if key in COUNTS else args.tolerance * max(1.0, abs(want))
+            exact = key in COUNTS or key.endswith("_working")
+            tol = 0 if exact else args.tolerance * max(1.0, abs(want))
             if key in ROUNDED:
                 tol = max(tol, 0.5 * 10.0 ** -ROUNDED[key] + 1e-12)
             bad = not (abs(value - want) <= tol)

@@ -334,12 +334,13 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
     let model = super::config::load(opts, "neurobot2", "neurobot2")?;
     let mut model = Model::from_value(model).map_err(failed)?;
     model.seed = opts.seed_or(model.seed);
+    let mut data = MeasurementData::new(opts);
     // Self-calibration: the closed loop runs from the thesis' estimated
     // calibration with every neural area homeostatic, and the calibration
     // study goes beside it.
     let study = match opts.calibration {
         Some(CalibrationMode::Homeostatic) => {
-            let study = homeostatic::run(&model, opts, cycles)?;
+            let study = homeostatic::run(&model, opts, cycles, &mut data)?;
             model = homeostatic::calibrated(&model, CalibrationMode::Homeostatic, 0.1);
             Some(study)
         }
@@ -366,7 +367,6 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
     figures.extend(run.frames.iter().cloned());
     let arm = &run.arm;
     let chosen = controls::Variant::CHOSEN;
-    let mut data = MeasurementData::new(opts);
     write_area_means(&mut data, &run)?;
     let mut control_arm = |v: &controls::Variant, prefix: &str| {
         controls::run_controls_recorded(opts, model.seed, v, Some((&mut data, prefix)))

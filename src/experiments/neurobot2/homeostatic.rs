@@ -9,6 +9,7 @@
 
 use super::{fraction_any, mean_sd, AreaMeans, ArmLog, DEAD, SATURATED};
 use crate::engine;
+use crate::experiments::data::MeasurementData;
 use crate::experiments::{ExperimentError, ExperimentOptions};
 use crate::model::{AreaKind, CalibrationMode, Model};
 use crate::simulation::Simulation;
@@ -66,11 +67,12 @@ pub struct CalibrationRun {
     pub coverage: f64,
 }
 
+/// One calibration's run and its per-cycle area means (area x cycle).
 fn run_one(
     model: &Model,
     opts: &ExperimentOptions,
     cycles: u64,
-) -> Result<CalibrationRun, ExperimentError> {
+) -> Result<(CalibrationRun, Vec<Vec<f64>>), ExperimentError> {
     let net = crate::growth::grow(model).map_err(ExperimentError::failed)?;
     let neural: Vec<usize> = (0..net.areas.len())
         .filter(|&a| net.areas[a].is_neural())
@@ -107,7 +109,7 @@ fn run_one(
         .map(|([lo, hi], a)| crate::metrics::coverage(a, *lo, *hi))
         .sum::<f64>()
         / limits.len().max(1) as f64;
-    Ok(CalibrationRun {
+    let run = CalibrationRun {
         calibration: 0.0,
         mode: CalibrationMode::Homeostatic,
         visual_mean_output: v,
@@ -119,25 +121,28 @@ fn run_one(
         fraction_dead,
         working: inside(v) && inside(mo) && fraction_saturated == 0.0 && fraction_dead == 0.0,
         coverage,
-    })
+    };
+    Ok((run, means.means))
 }
 
-/// The three calibrations in `mode` for the seed of `base`.
+/// The three calibrations in `mode` for the seed of `base`, each with its
+/// per-cycle area means.
 pub fn study(
     base: &Model,
     mode: CalibrationMode,
     opts: &ExperimentOptions,
     cycles: u64,
-) -> Result<Vec<CalibrationRun>, ExperimentError> {
+) -> Result<Vec<(CalibrationRun, Vec<Vec<f64>>)>, ExperimentError> {
     CALIBRATIONS
         .iter()
         .map(|&a| {
-            let r = run_one(&calibrated(base, mode, a), opts, cycles)?;
-            Ok(CalibrationRun {
+            let (r, means) = run_one(&calibrated(base, mode, a), opts, cycles)?;
+            let r = CalibrationRun {
                 calibration: super::short(a),
                 mode,
                 ..r
-            })
+            };
+            Ok((r, means))
         })
         .collect()
 }
@@ -157,9 +162,39 @@ pub struct Study {
 
 /// The study for the seed of `base` (whose areas are as the model has
 /// them: the study sets their calibration itself).
-pub fn run(base: &Model, opts: &ExperimentOptions, cycles: u64) -> Result<Study, ExperimentError> {
-    let per_calibration = study(base, CalibrationMode::Homeostatic, opts, cycles)?;
-    let per_calibration_control = study(base, CalibrationMode::Thesis, opts, cycles)?;
+///
+/// Every run's per-cycle area means go to `data` (`calibration_area_means.npy`).
+pub fn run(
+    base: &Model,
+    opts: &ExperimentOptions,
+    cycles: u64,
+    data: &mut MeasurementData,
+) -> Result<Study, ExperimentError> {
+    let homeostatic = study(base, CalibrationMode::Homeostatic, opts, cycles)?;
+    let control = study(base, CalibrationMode::Thesis, opts, cycles)?;
+    if data.enabled() {
+        let runs: Vec<&Vec<Vec<f64>>> =
+            homeostatic.iter().chain(&control).map(|(_, m)| m).collect();
+        let (areas, len) = (runs[0].len(), runs[0].first().map_or(0, Vec::len));
+        let flat: Vec<f64> = runs
+            .iter()
+            .flat_map(|m| m.iter().flatten().copied())
+            .collect();
+        let names: Vec<&str> = base.areas.iter().map(|a| a.name.as_str()).collect();
+        data.array(
+            "calibration_area_means.npy",
+            &[2, CALIBRATIONS.len(), areas, len],
+            &flat,
+            &format!(
+                "[homeostatic, thesis (the control)] x calibration {CALIBRATIONS:?} x area ({}) x cycle: the area's mean output",
+                names.join(", ")
+            ),
+        )?;
+    }
+    let strip = |v: Vec<(CalibrationRun, Vec<Vec<f64>>)>| -> Vec<CalibrationRun> {
+        v.into_iter().map(|(r, _)| r).collect()
+    };
+    let (per_calibration, per_calibration_control) = (strip(homeostatic), strip(control));
     let working = |v: &[CalibrationRun]| v.iter().filter(|r| r.working).count() as f64;
     Ok(Study {
         calibration_mode: CalibrationMode::Homeostatic,
