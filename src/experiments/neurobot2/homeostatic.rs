@@ -72,7 +72,7 @@ fn run_one(
     model: &Model,
     opts: &ExperimentOptions,
     cycles: u64,
-) -> Result<(CalibrationRun, Vec<Vec<f64>>), ExperimentError> {
+) -> Result<ScoredRun, ExperimentError> {
     let net = crate::growth::grow(model).map_err(ExperimentError::failed)?;
     let neural: Vec<usize> = (0..net.areas.len())
         .filter(|&a| net.areas[a].is_neural())
@@ -125,6 +125,9 @@ fn run_one(
     Ok((run, means.means))
 }
 
+/// A calibration's run and its per-cycle area means (area x cycle).
+pub type ScoredRun = (CalibrationRun, Vec<Vec<f64>>);
+
 /// The three calibrations in `mode` for the seed of `base`, each with its
 /// per-cycle area means.
 pub fn study(
@@ -132,7 +135,7 @@ pub fn study(
     mode: CalibrationMode,
     opts: &ExperimentOptions,
     cycles: u64,
-) -> Result<Vec<(CalibrationRun, Vec<Vec<f64>>)>, ExperimentError> {
+) -> Result<Vec<ScoredRun>, ExperimentError> {
     CALIBRATIONS
         .iter()
         .map(|&a| {
@@ -191,9 +194,8 @@ pub fn run(
             ),
         )?;
     }
-    let strip = |v: Vec<(CalibrationRun, Vec<Vec<f64>>)>| -> Vec<CalibrationRun> {
-        v.into_iter().map(|(r, _)| r).collect()
-    };
+    let strip =
+        |v: Vec<ScoredRun>| -> Vec<CalibrationRun> { v.into_iter().map(|(r, _)| r).collect() };
     let (per_calibration, per_calibration_control) = (strip(homeostatic), strip(control));
     let working = |v: &[CalibrationRun]| v.iter().filter(|r| r.working).count() as f64;
     Ok(Study {
