@@ -22,6 +22,7 @@ EXPERIMENTS = {
     "bubbles": (1, ["spacing", "psi6", "stationary_drift_per_100", "probabilistic_cv", "onset_measured", "kohonen_contrast"]),
     "tracing": (2, ["feedback_share", "decay_share", "feedback_share_with_decay"]),
     "neurobot2": (2, ["oscillator_off_unexplained", "readout_r2", "readout_r2_shuffled", "weights_above_095_at_20k"]),
+    "neurobot2 --calibration homeostatic": (1, ["per_calibration_1_visual_mean_output", "per_calibration_1_motor_mean_output", "calibrations_working", "control_calibrations_working"]),
 }
 
 
@@ -32,9 +33,9 @@ def outputs(tmp_path_factory):
     base = tmp_path_factory.mktemp("experiments")
     out = {}
     for name, (seeds, _) in EXPERIMENTS.items():
-        d = base / name
+        d = base / name.replace(" ", "_")
         p = subprocess.run(
-            [NSP_BIN, "experiment", name, "--quick", "--seeds", str(seeds), "--backend", "cpu", "--out", str(d)],
+            [NSP_BIN, "experiment", *name.split(), "--quick", "--seeds", str(seeds), "--backend", "cpu", "--out", str(d)],
             capture_output=True,
             text=True,
             timeout=600,
