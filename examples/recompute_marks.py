@@ -281,7 +281,8 @@ def probes(retina, act):
 
 
 def condition(d, name):
-    p = probes(d[f"{name}_retina.npy"], d[f"{name}_activation.npy"])
+    retina = d.get(f"{name}_retina.npy", d.get("retina.npy"))
+    p = probes(retina, d[f"{name}_activation.npy"])
     lengths = [x for x, _ in p]
     lives = sorted(y for _, y in p if y is not None)
     length = float(np.median(lengths)) if lengths else float("nan")

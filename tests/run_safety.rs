@@ -437,7 +437,9 @@ fn an_experiment_writes_every_seeds_data_and_force_replaces_only_that() {
         .keys()
         .cloned()
         .collect();
-    assert_eq!(files.len(), 12, "{files:?}");
+    // One retina (the arm moves alike in every condition) and six
+    // conditions' activations.
+    assert_eq!(files.len(), 7, "{files:?}");
     for seed in ["seed_1991", "seed_1992"] {
         for f in &files {
             let a = nsp::record::npy::read_npy::<f32>(&out.join("data").join(seed).join(f));

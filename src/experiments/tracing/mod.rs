@@ -719,17 +719,32 @@ fn write_data(opts: &ExperimentOptions, runs: &Runs) -> Result<Option<DataIndex>
         ("feedback_at_drive_1", &runs.feedback_1),
         ("neither_at_drive_1", &runs.neither_1),
     ];
+    // The arm moves alike in every condition, so one retina serves them
+    // all unless one differs.
+    let shared = conditions
+        .iter()
+        .all(|(_, m)| m.rec.retina == runs.main.rec.retina);
+    let coverage = "the retina's output (the arm's coverage of each cell)";
+    if shared {
+        d.rows(
+            "retina.npy",
+            &runs.main.rec.retina,
+            &format!("cycle x node, after every cycle of every condition's run: {coverage}"),
+        )?;
+    }
     for (name, m) in conditions {
         let c = m.condition;
         let what = format!(
             "cycle x node, after every cycle of the {name} run (visual decay {}, feedback gain {}, retinal drive {})",
             c.decay, c.feedback, c.drive
         );
-        d.rows(
-            &format!("{name}_retina.npy"),
-            &m.rec.retina,
-            &format!("{what}: the retina's output (the arm's coverage of each cell)"),
-        )?;
+        if !shared {
+            d.rows(
+                &format!("{name}_retina.npy"),
+                &m.rec.retina,
+                &format!("{what}: {coverage}"),
+            )?;
+        }
         d.rows(
             &format!("{name}_activation.npy"),
             &m.rec.act,
