@@ -280,6 +280,10 @@ fn a_non_empty_out_without_force_is_refused_and_left_untouched() {
 #[case(&["experiment", "neurobot2", "--set", "areas.motor.size=[17]", "--out", "{OUT}"], &["areas[2].size"])]
 #[case(&["experiment", "tracing", "--set", "seed=3", "--out", "{OUT}"], &["--seed"])]
 #[case(&["experiment", "node", "--set", "garbage", "--out", "{OUT}"], &["PATH=VALUE"])]
+#[case(&["experiment", "node", "--set", "model[seed]=5", "--out", "{OUT}"], &["--seed"])]
+#[case(&["experiment", "self_org", "--set", "protocol.epoch_sets=0", "--out", "{OUT}"], &["protocol.compare"])]
+#[case(&["experiment", "bubbles", "--set", "bubbles_uniform:protocol.drift_cycles=0", "--out", "{OUT}"], &["drift_cycles"])]
+#[case(&["experiment", "tracing", "--set", "areas.visual.size=[16,16]", "--out", "{OUT}"], &["retina", "alike in size"])]
 #[case(&["bench", "--bogus"], &["--bogus"])]
 #[case(&["bench", "--cycles", "-1"], &["--cycles", "-1"])]
 #[case(&["bench", "--cycles", "0"], &["--cycles"])]
@@ -591,4 +595,22 @@ fn experiment_set_changes_the_configuration_it_runs() {
     );
     let shape = so["data"]["files"]["net_input.npy"].as_str().unwrap();
     assert!(shape.contains("[2, 16, 400]"), "{shape}");
+    // A setting only the run can find wrong (no link for the node to
+    // read) is the setting's fault: exit 2 and one error line, no panic.
+    let (code, _, err) = nsp_in(
+        &dir,
+        &[
+            "experiment",
+            "node",
+            "--set",
+            "links=[]",
+            "--quick",
+            "-q",
+            "--out",
+            "node",
+        ],
+    );
+    assert_eq!(code, 2, "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.starts_with("error: with --set node:links=[]"), "{err}");
 }

@@ -70,7 +70,19 @@ pub fn experiment(a: ExperimentArgs) -> anyhow::Result<()> {
         outdir::write_whole(&out.join(outdir::MANIFEST), m.to_string().as_bytes())
     };
     manifest("running")?;
-    let report = match nsp::experiments::run(&name, &opts) {
+    // With settings, a panic is the settings' fault and becomes one error
+    // line (experiments::run says so): the default hook's report is
+    // silenced meanwhile.
+    let hook = (!opts.set.is_empty()).then(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(|_| {}));
+        previous
+    });
+    let result = nsp::experiments::run(&name, &opts);
+    if let Some(previous) = hook {
+        std::panic::set_hook(previous);
+    }
+    let report = match result {
         Ok(r) => r,
         Err(e) => {
             let _ = manifest("failed");

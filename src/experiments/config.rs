@@ -46,13 +46,39 @@ fn model_at(v: &Value, key: &str) -> Result<(), String> {
 
 fn self_org_config(v: &Value) -> Result<(), String> {
     typed::<super::self_org::Config>(v)?;
+    let c: super::self_org::Config =
+        serde_json::from_value(v.clone()).map_err(|e| e.to_string())?;
+    c.protocol.check()?;
     model_at(v, "model")
 }
 
 fn uniform_config(v: &Value) -> Result<(), String> {
     typed::<super::bubbles::uniform::Config>(v)?;
+    let c: super::bubbles::uniform::Config =
+        serde_json::from_value(v.clone()).map_err(|e| e.to_string())?;
+    c.protocol.check()?;
     model_at(v, "model")?;
     model_at(v, "kohonen")
+}
+
+/// The tracing model: a valid model whose probes can pair each retinal
+/// cell with its visual node (the two sheets alike in size).
+fn tracing_model(v: &Value) -> Result<(), String> {
+    let m = crate::model::Model::from_value(v.clone()).map_err(|e| e.to_string())?;
+    let size = |name: &str| {
+        m.area_index(name)
+            .map(|i| (m.areas[i].width(), m.areas[i].height()))
+            .ok_or_else(|| format!("areas: the tracing model needs an area {name}"))
+    };
+    let (r, vis) = (size("retina")?, size("visual")?);
+    size("drive")?;
+    if r != vis {
+        return Err(format!(
+            "areas: the retina ({}x{}) and the visual area ({}x{}) must be alike in size: each probe pairs a retinal cell with its visual node",
+            r.0, r.1, vis.0, vis.1
+        ));
+    }
+    Ok(())
 }
 
 /// The files an experiment's settings may change (none: it takes no
@@ -80,7 +106,7 @@ pub fn documents(experiment: &str) -> &'static [Document] {
         "tracing" => &[Document {
             name: "tracing",
             json: tracing::MODEL_JSON,
-            check: model,
+            check: tracing_model,
         }],
         "self_org" => &[Document {
             name: "self_org",
@@ -132,8 +158,13 @@ impl Setting {
         })
     }
 
+    /// Whether the path's last segment is `seed` (however it is
+    /// spelled: `model.seed`, `model[seed]`, `seed.`).
     fn is_seed(&self) -> bool {
-        self.path == "seed" || self.path.ends_with(".seed")
+        crate::model::path_segments(&self.path)
+            .last()
+            .map(String::as_str)
+            == Some("seed")
     }
 }
 

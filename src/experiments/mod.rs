@@ -266,7 +266,38 @@ pub fn seeds_of(spec: &Spec, opts: &ExperimentOptions) -> (u64, usize) {
 
 /// Runs one experiment over its seeds and returns its report (the JSON of
 /// `report.json`; see the module documentation).
+///
+/// With `--set` settings, a run that fails, or an internal check that
+/// fails (a panic), is the settings' fault: an [`ExperimentError::Input`]
+/// naming them. (Their common faults are caught before any run by
+/// [`config::check`]; this covers what only the run finds out.)
 pub fn run(name: &str, opts: &ExperimentOptions) -> Result<Value, ExperimentError> {
+    if opts.set.is_empty() {
+        return run_seeds(name, opts);
+    }
+    config::check(name, &opts.set)?;
+    let settings = config::describe(name, &opts.set).join(" --set ");
+    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_seeds(name, opts)));
+    match outcome {
+        Ok(Err(ExperimentError::Failed(m))) => Err(ExperimentError::Input(format!(
+            "with --set {settings}: {m}"
+        ))),
+        Ok(other) => other,
+        Err(panic) => {
+            let what = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "an internal check failed".into());
+            Err(ExperimentError::Input(format!(
+                "with --set {settings}, the experiment cannot run: {what}"
+            )))
+        }
+    }
+}
+
+/// [`run`] without the settings' guard.
+fn run_seeds(name: &str, opts: &ExperimentOptions) -> Result<Value, ExperimentError> {
     let spec = spec_for(name, opts)?;
     config::check(name, &opts.set)?;
     let (first, n) = seeds_of(&spec, opts);

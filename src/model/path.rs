@@ -7,6 +7,11 @@
 use super::{Model, ModelError};
 use serde_json::Value;
 
+/// The segments of a path, as the walker reads them.
+pub fn path_segments(path: &str) -> Vec<String> {
+    segments(path)
+}
+
 /// The segments of a path.
 fn segments(path: &str) -> Vec<String> {
     path.replace('[', ".")

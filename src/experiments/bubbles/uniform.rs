@@ -69,6 +69,28 @@ pub struct Protocol {
 }
 
 impl Protocol {
+    /// Whether the protocol can run: every stretch of cycles at least one
+    /// long, at least one scan step, an increasing search range.
+    pub fn check(&self) -> Result<(), String> {
+        for (key, n) in [
+            ("onset_cycles", self.onset_cycles),
+            ("lattice_cycles", self.lattice_cycles),
+            ("drift_cycles", self.drift_cycles),
+            ("scan_steps", self.scan_steps as u64),
+        ] {
+            if n == 0 {
+                return Err(format!("protocol.{key} must be at least 1"));
+            }
+        }
+        let [lo, hi] = self.search;
+        if !(lo.is_finite() && hi.is_finite() && 0.0 < lo && lo < hi) {
+            return Err(format!(
+                "protocol.search [{lo}, {hi}] must be two increasing positive calibrations"
+            ));
+        }
+        Ok(())
+    }
+
     /// The cycle after which the lattice (and the Kohonen-style network)
     /// is read: the last of `lattice_cycles`, which must be at least 1.
     pub fn last_lattice_cycle(&self) -> Result<u64, ExperimentError> {

@@ -84,6 +84,7 @@ pub fn run(opts: &ExperimentOptions, default_seed: u64) -> Result<UniformOutcome
     let seed = opts.seed_or(default_seed);
     let cfg = crate::experiments::config::load(opts, "bubbles", "bubbles_uniform")?;
     let cfg: Config = serde_json::from_value(cfg).map_err(ExperimentError::failed)?;
+    cfg.protocol.check().map_err(ExperimentError::Failed)?;
     let (mut cfg, fit) = commensurate(cfg, seed)?;
     let (st, onset) = uniform::predict(&cfg, seed)?;
     let predicted = onset.map(|o| o.a);

@@ -159,6 +159,33 @@ pub struct Protocol {
     pub postures: Vec<Vec<f64>>,
 }
 
+impl Protocol {
+    /// Whether the protocol can run: two increasing compared epoch-sets
+    /// within the training, presentations of at least one cycle with
+    /// learning starting inside them, at least one posture.
+    pub fn check(&self) -> Result<(), String> {
+        let p = self;
+        if p.compare[0] == 0 || p.compare[0] >= p.compare[1] || p.compare[1] > p.epoch_sets {
+            return Err(format!(
+                "protocol.compare {:?} must be two increasing epoch-sets within 1..={}",
+                p.compare, p.epoch_sets
+            ));
+        }
+        if p.present_cycles == 0 || p.postures.is_empty() {
+            return Err(
+                "the protocol needs present_cycles of at least 1 and at least one posture".into(),
+            );
+        }
+        if p.learn_from >= p.present_cycles {
+            return Err(format!(
+                "protocol.learn_from {} must be below protocol.present_cycles {}",
+                p.learn_from, p.present_cycles
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// The retinal images of the postures, `width * height` each, row 0 at the
 /// top.
 pub fn arm_images(p: &Protocol, width: usize, height: usize) -> Vec<Vec<f32>> {

@@ -316,23 +316,7 @@ impl Observer for Trainer<'_> {
 /// Trains and tests (no figures). `backend` picks the engine.
 pub fn simulate(cfg: &Config, backend: engine::Backend) -> Result<Outcome, ExperimentError> {
     let p = &cfg.protocol;
-    if p.compare[0] == 0 || p.compare[0] >= p.compare[1] || p.compare[1] > p.epoch_sets {
-        return Err(ExperimentError::Failed(format!(
-            "compare {:?} must be two increasing epoch-sets within 1..={}",
-            p.compare, p.epoch_sets
-        )));
-    }
-    if p.present_cycles == 0 || p.postures.is_empty() {
-        return Err(ExperimentError::Failed(
-            "the protocol needs present_cycles of at least 1 and at least one posture".into(),
-        ));
-    }
-    if p.learn_from >= p.present_cycles {
-        return Err(ExperimentError::Failed(format!(
-            "protocol/learn_from {} must be below protocol/present_cycles {}",
-            p.learn_from, p.present_cycles
-        )));
-    }
+    p.check().map_err(ExperimentError::Failed)?;
     let model = Model::from_value(cfg.model.clone()).map_err(failed)?;
     let net = crate::growth::grow(&model).map_err(failed)?;
     let ix = parts(&net)?;
