@@ -286,7 +286,8 @@ def condition(d, name):
     lengths = [x for x, _ in p]
     lives = sorted(y for _, y in p if y is not None)
     length = float(np.median(lengths)) if lengths else float("nan")
-    life = lives[int(round((len(lives) - 1) * 0.5))] if lives else None
+    # The middle one, (n - 1) / 2 rounded half up (not Python's half-even).
+    life = lives[int(math.floor((len(lives) - 1) * 0.5 + 0.5))] if lives else None
     return length, life
 
 
@@ -329,6 +330,8 @@ FOLDS, RIDGE, GAP, MIN_SD = 5, 1e-2, 100, 1e-3  # the readout (docs/experiments.
 def unexplained_by_period(signals, cycles, period):
     """Share of the pooled variance of the signals (one column per node)
     that a least-squares fit on [1, sin, cos] of the period's phase leaves."""
+    if len(cycles) == 0:
+        return 1.0  # nothing varies: nothing for the reference to explain
     ph = 2 * np.pi * (cycles % period) / period
     basis = np.stack([np.ones_like(ph), np.sin(ph), np.cos(ph)], axis=1)
     sse = sst = 0.0
@@ -378,12 +381,15 @@ def control_arm(d, p):
     sender = d[f"{p}sender.npy"].astype(np.float64)
     angles = d[f"{p}angles.npy"].astype(np.float64)
     (on_lo, on_hi), (off_lo, off_hi), (cut_lo, cut_hi) = d[f"{p}windows.npy"]
-    train, period = on_hi, off_lo - on_hi
+    train = on_hi
+    period = float(d[f"{p}period.npy"][0]) if f"{p}period.npy" in d else float(off_lo - on_hi)
 
     def window(lo, hi):
         return (cycles >= lo) & (cycles < hi)
 
     def motion(m):
+        if not m.any():
+            return 0.0, 0.0
         sd = sender[m].std(axis=0).mean()
         rng = (angles[m].max(axis=0) - angles[m].min(axis=0)).max()
         return float(sd), float(max(rng, 0.0))
@@ -512,32 +518,62 @@ def flatten(report, prefix=""):
     return out
 
 
+class Unusable(Exception):
+    """The folder's report or data cannot be recomputed from (exit 2)."""
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("out", help="the experiment's output folder")
     ap.add_argument("--tolerance", type=float, default=1e-6)
     args = ap.parse_args()
     try:
+        return compare(args)
+    except Unusable as e:
+        print(f"{args.out}: {e}", file=sys.stderr)
+        return 2
+    except (OSError, ValueError, KeyError, TypeError, IndexError, AttributeError) as e:
+        print(f"{args.out}: cannot recompute from this data ({type(e).__name__}: {e})", file=sys.stderr)
+        return 2
+
+
+def load_seed(folder, names):
+    """The arrays named in report.json's data.files from one seed's folder."""
+    if not os.path.isdir(folder):
+        raise Unusable(f"{folder}: missing (run the experiment with this nsp)")
+    d = {}
+    for n in names:
+        path = os.path.join(folder, n)
+        if not os.path.isfile(path):
+            raise Unusable(f"{path}: missing")
+        d[n] = np.load(path, allow_pickle=False)
+    return d
+
+
+def compare(args):
+    try:
         with open(os.path.join(args.out, "report.json")) as f:
             report = json.load(f)
     except (OSError, ValueError) as e:
-        print(f"{args.out}: no readable report.json ({e})", file=sys.stderr)
-        return 2
+        raise Unusable(f"no readable report.json ({e})")
+    if not isinstance(report, dict):
+        raise Unusable("report.json is not an experiment's report")
     name = report.get("experiment")
     recompute = EXPERIMENTS.get(name)
     if recompute is None:
-        print(f"{args.out}: experiment {name!r} has no recomputation here", file=sys.stderr)
-        return 2
+        raise Unusable(f"experiment {name!r} has no recomputation here")
+    rows = report.get("per_seed")
+    names = (report.get("data") or {}).get("files")
+    if not rows or not isinstance(rows, list):
+        raise Unusable("report.json has no per_seed rows")
+    if not names:
+        raise Unusable("report.json lists no data files (an nsp before measurement data?)")
     worst = 0
-    for row in report.get("per_seed", []):
+    for row in rows:
         seed = row["seed"]
-        folder = os.path.join(args.out, "data", f"seed_{seed}")
-        if not os.path.isdir(folder):
-            print(f"{folder}: missing (run the experiment with this nsp)", file=sys.stderr)
-            return 2
-        d = {n: np.load(os.path.join(folder, n)) for n in os.listdir(folder) if n.endswith(".npy")}
+        d = load_seed(os.path.join(args.out, "data", f"seed_{seed}"), names)
         got = recompute(d, report)
-        first = flatten(report) if seed == report["per_seed"][0]["seed"] else {}
+        first = flatten(report) if seed == rows[0]["seed"] else {}
         for key, value in got.items():
             want = row.get(key, first.get(key))
             if want is None:

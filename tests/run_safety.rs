@@ -446,7 +446,11 @@ fn an_experiment_writes_every_seeds_data_and_force_replaces_only_that() {
             assert!(a.is_ok_and(|a| a.shape.len() == 2), "{seed}/{f}");
         }
     }
-    let mine = ["data/notes.txt", "data/seed_1991/mine.csv"];
+    let mine = [
+        "data/notes.txt",
+        "data/seed_1991/mine.csv",
+        "data/seed_1991/my_analysis.npy",
+    ];
     for f in mine {
         std::fs::write(out.join(f), "user data").unwrap();
     }

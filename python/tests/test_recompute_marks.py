@@ -3,6 +3,7 @@ experiment, recompute its marks from data/seed_S/*.npy with
 examples/recompute_marks.py (NumPy alone, not nsp's code), and check that
 the recomputation catches data that does not match the report."""
 
+import json
 import os
 import shutil
 import subprocess
@@ -135,3 +136,19 @@ def test_missing_data_is_exit_2(outputs, tmp_path):
     p = recompute(d)
     assert p.returncode == 2 and "missing" in p.stderr
     assert recompute(tmp_path / "nowhere").returncode == 2
+
+
+def test_damaged_data_or_report_is_exit_2_not_a_traceback(outputs, tmp_path):
+    d, data = tampered(outputs, "self_org", tmp_path)
+    net = data / "net_input.npy"
+    net.write_bytes(net.read_bytes()[:200])  # truncated
+    p = recompute(d)
+    assert p.returncode == 2 and "Traceback" not in p.stderr, p.stderr
+    d, data = tampered(outputs, "self_org", tmp_path / "b")
+    (data / "mine.npy").write_text("not an array")  # a user's file: not read
+    report = json.loads((d / "report.json").read_text())
+    assert recompute(d).returncode == 0
+    report["per_seed"] = []
+    (d / "report.json").write_text(json.dumps(report))
+    p = recompute(d)
+    assert p.returncode == 2 and "per_seed" in p.stderr, p.stderr

@@ -14,6 +14,68 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
+/// Every name an experiment's data may have: `--force` removes only these
+/// (a user's own `.npy` in a seed folder stays), and the writer refuses
+/// any other, so the list cannot fall behind.
+pub fn is_data_file(name: &str) -> bool {
+    const NAMES: &[&str] = &[
+        // self_org
+        "images",
+        "net_input",
+        "feedforward",
+        "output",
+        "shuffled_net_input",
+        "weights",
+        "shuffled_weights",
+        "test_weights",
+        "scale",
+        "row_ptr",
+        "columns",
+        "threshold",
+        // bubbles
+        "onset_runs",
+        "onset_outputs",
+        "lattice",
+        "probabilistic",
+        "kohonen",
+        // tracing
+        "retina",
+        // neurobot2
+        "area_means",
+        "calibration_area_means",
+    ];
+    const CONDITIONS: &[&str] = &[
+        "feedback_at_drive_1_",
+        "neither_at_drive_1_",
+        "feedback_",
+        "decay_only_",
+        "neither_",
+        "both_",
+    ];
+    const ARM: &[&str] = &[
+        "cycles",
+        "sender",
+        "angles",
+        "readout_visual",
+        "readout_shuffled_order",
+        "readout_start",
+        "r2vc_weights",
+        "windows",
+        "period",
+    ];
+    let Some(stem) = name.strip_suffix(".npy") else {
+        return false;
+    };
+    let condition = CONDITIONS.iter().any(|c| {
+        stem.strip_prefix(c)
+            .is_some_and(|s| s == "retina" || s == "activation")
+    });
+    let arm = ["", "no_learning_", "built_in_rule_"]
+        .iter()
+        .any(|p| stem.strip_prefix(p).is_some_and(|s| ARM.contains(&s)));
+    NAMES.contains(&stem) || condition || arm
+}
+
 /// The folder of one seed's data below the output directory.
 pub fn seed_folder(seed: u64) -> String {
     format!("data/seed_{seed}")
@@ -64,6 +126,11 @@ impl MeasurementData {
         let Some(dir) = &self.dir else {
             return Ok(());
         };
+        if !is_data_file(name) {
+            return Err(ExperimentError::Failed(format!(
+                "measurement data {name}: not a name data::is_data_file knows (add it there)"
+            )));
+        }
         std::fs::create_dir_all(dir)
             .map_err(|e| ExperimentError::Failed(format!("{}: {e}", dir.display())))?;
         npy::write_npy(&dir.join(name), shape, values)

@@ -404,7 +404,7 @@ fn clear_measurement_data(data: &Path) -> Result<(), OutDirError> {
         let is_dir = entry.file_type().is_ok_and(|t| t.is_dir());
         if is_dir && numbered(&name, "seed_", "") {
             let d = entry.path();
-            remove_owned_files(&d, |n| n.ends_with(".npy"))?;
+            remove_owned_files(&d, crate::experiments::data::is_data_file)?;
             remove_if_empty(&d)?;
         }
     }

@@ -513,6 +513,8 @@ struct Recorded<'a> {
     /// `[lo, hi)` cycles of the oscillator-on, oscillator-off and
     /// vc2mc-cut windows the motion and variance marks read.
     windows: [[u64; 2]; 3],
+    /// The oscillator's period, cycles (the phase the variance marks fit).
+    period: f64,
 }
 
 /// One arm's samples as `.npy` (see [`crate::experiments::data`]): the
@@ -569,6 +571,7 @@ fn write_data(d: &mut MeasurementData, p: &str, r: &Recorded) -> Result<(), Expe
     )?;
     let win: Vec<i64> = r.windows.iter().flatten().map(|&c| c as i64).collect();
     d.array(&format!("{p}windows.npy"), &[3, 2], &win, "[oscillator on, oscillator off, vc2mc cut] x [first cycle, end cycle): the samples each motion mark reads")?;
+    d.array(&format!("{p}period.npy"), &[1], &[r.period], "the oscillator's period, cycles: the phase 2 pi (t mod period) / period whose [1, sin, cos] the variance marks fit")?;
     Ok(())
 }
 
@@ -840,6 +843,7 @@ pub fn run_controls_recorded(
                 [train + period as u64, train + off],
                 [train + off + period as u64, train + 2 * off],
             ],
+            period,
         };
         write_data(d, prefix, &recorded)?;
     }
