@@ -532,7 +532,7 @@ fn write_data(opts: &ExperimentOptions, o: &Outcome) -> Result<Option<DataIndex>
         sets.iter().flatten().flat_map(part).collect()
     };
     let shape = [2, n, w * h];
-    let tests = "the two compared epoch-sets x image x cortex node (row-major, width first)";
+    let tests = "the two compared epoch-sets x image x cortex node (node y * width + x)";
     d.rows(
         "images.npy",
         &o.images,
