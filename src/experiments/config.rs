@@ -32,10 +32,12 @@ fn typed<T: serde::de::DeserializeOwned>(v: &Value) -> Result<(), String> {
         .map_err(|e| format!("{}: {}", e.path(), e.inner()))
 }
 
+/// A valid model that fits this host's memory (the same guard as `nsp
+/// run`'s, so a setting of a huge size is exit 2, not an out-of-memory
+/// kill).
 fn model(v: &Value) -> Result<(), String> {
-    crate::model::Model::from_value(v.clone())
-        .map(|_| ())
-        .map_err(|e| e.to_string())
+    let m = crate::model::Model::from_value(v.clone()).map_err(|e| e.to_string())?;
+    crate::resources::check_fits(&m, None).map_err(|e| e.to_string())
 }
 
 /// A model held at `key` of a configuration (its errors' paths start
@@ -64,6 +66,7 @@ fn uniform_config(v: &Value) -> Result<(), String> {
 /// The tracing model: a valid model whose probes can pair each retinal
 /// cell with its visual node (the two sheets alike in size).
 fn tracing_model(v: &Value) -> Result<(), String> {
+    model(v)?;
     let m = crate::model::Model::from_value(v.clone()).map_err(|e| e.to_string())?;
     let size = |name: &str| {
         m.area_index(name)
