@@ -244,7 +244,7 @@ def bubbles(d, report):
         "kohonen_contrast": contrast,
         "onset_measured": measured_onset(d["onset_runs.npy"], d["onset_outputs.npy"], pc),
     }
-    return {k: v for k, v in got.items() if v is not None}
+    return got
 
 
 # ---------------------------------------------------------------- tracing
@@ -319,7 +319,8 @@ def tracing(d, report):
         "neither_half_life": nei_life,
         "both_half_life": both_life,
     }
-    return {k: v for k, v in got.items() if v is not None and not (isinstance(v, float) and math.isnan(v))}
+    # No probes: no trace length (the report's null).
+    return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in got.items()}
 
 
 # ---------------------------------------------------------------- neurobot2
@@ -405,7 +406,8 @@ def control_arm(d, p):
     r2 = readout_r2(x, read_angles)
     r2_shuffled = readout_r2(x, read_angles[order])
     w = d[f"{p}r2vc_weights.npy"]
-    assert int(cycles[start + len(x) - 1]) < train
+    if len(x) and int(cycles[start + len(x) - 1]) >= train:
+        raise Unusable(f"{p}readout_start.npy: the readout samples reach past training")
     return {
         "oscillator_off_unexplained": unexplained_by_period(sender[off], cycles[off], period),
         "oscillator_on_unexplained": unexplained_by_period(sender[on], cycles[on], period),
@@ -513,7 +515,7 @@ def flatten(report, prefix=""):
     for k, v in report.items():
         if isinstance(v, dict):
             out.update(flatten(v, f"{prefix}{k}_"))
-        elif isinstance(v, (bool, int, float)):
+        elif v is None or isinstance(v, (bool, int, float)):
             out.setdefault(f"{prefix}{k}", v)
     return out
 
@@ -575,8 +577,17 @@ def compare(args):
         got = recompute(d, report)
         first = flatten(report) if seed == rows[0]["seed"] else {}
         for key, value in got.items():
-            want = row.get(key, first.get(key))
-            if want is None:
+            if key in row:
+                want = row[key]
+            elif key in first:
+                want = first[key]
+            else:
+                continue  # a key the report keeps for its first seed only
+            if want is None or value is None:
+                # Undefined on one side only (no probes, no bubbles, ...).
+                bad = (want is None) != (value is None)
+                worst = max(worst, bad)
+                print(f"seed {seed} {key}: recomputed {value}, report {want}  {'DIFFERS' if bad else 'ok'}")
                 continue
             want = float(want)
             exact = key in COUNTS or key.endswith("_working")

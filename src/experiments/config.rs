@@ -60,7 +60,13 @@ fn uniform_config(v: &Value) -> Result<(), String> {
         serde_json::from_value(v.clone()).map_err(|e| e.to_string())?;
     c.protocol.check()?;
     model_at(v, "model")?;
-    model_at(v, "kohonen")
+    model_at(v, "kohonen")?;
+    // The sheet and its probabilistic twin grown, and their kernels
+    // predicted, as the run will (a few milliseconds).
+    super::bubbles::uniform::predict(&c, 1).map_err(|e| format!("model: {e}"))?;
+    super::bubbles::uniform::predict_twin(&c, 1)
+        .map(|_| ())
+        .map_err(|e| format!("probabilistic_links: {e}"))
 }
 
 /// The tracing model: a valid model whose probes can pair each retinal
@@ -152,8 +158,9 @@ impl Setting {
         if path.is_empty() {
             return Err(format!("--set {text}: the path is empty"));
         }
+        let value = value.trim();
         let value =
-            serde_json::from_str(value.trim()).unwrap_or_else(|_| Value::String(value.to_string()));
+            serde_json::from_str(value).unwrap_or_else(|_| Value::String(value.to_string()));
         Ok(Setting {
             document,
             path: path.to_string(),

@@ -1,7 +1,7 @@
 //! Measurement data: the arrays an experiment's marks are computed from,
-//! written as `.npy` beside its report so that every mark can be
-//! recomputed without nsp (docs/experiments.md, "Measurement data";
-//! `examples/recompute_marks.py` does it with NumPy alone).
+//! written as `.npy` beside its report so that its issue marks can be
+//! recomputed without nsp (docs/experiments.md, "Measurement data", lists
+//! those it cannot; `examples/recompute_marks.py` does it with NumPy alone).
 //!
 //! [`super::run`] gives each seed its own folder, `OUT/data/seed_S/`, and
 //! the report lists the first seed's files under `data` (every seed's

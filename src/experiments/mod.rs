@@ -299,7 +299,6 @@ pub fn run(name: &str, opts: &ExperimentOptions) -> Result<Value, ExperimentErro
 /// [`run`] without the settings' guard.
 fn run_seeds(name: &str, opts: &ExperimentOptions) -> Result<Value, ExperimentError> {
     let spec = spec_for(name, opts)?;
-    config::check(name, &opts.set)?;
     let (first, n) = seeds_of(&spec, opts);
     if n == 0 {
         return Err(ExperimentError::Failed(

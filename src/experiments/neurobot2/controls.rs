@@ -816,9 +816,14 @@ pub fn run_controls_recorded(
             .filter(|&i| samples.cycles[i] >= lo && samples.cycles[i] < hi)
             .collect()
     };
-    let on = idx(train / 2, train);
-    let off_ix = idx(train + period as u64, train + off);
-    let cut_ix = idx(train + off + period as u64, train + 2 * off);
+    // The oscillator-on, oscillator-off and vc2mc-cut windows, `[lo, hi)`
+    // cycles (each switch's first period left out).
+    let windows = [
+        [train / 2, train],
+        [train + period as u64, train + off],
+        [train + off + period as u64, train + 2 * off],
+    ];
+    let [on, off_ix, cut_ix] = windows.map(|[lo, hi]| idx(lo, hi));
     let (s_on, t_on) = sender_series(&samples, &on);
     let (s_off, t_off) = sender_series(&samples, &off_ix);
     let (sd_off, range_off) = motion(&samples, &off_ix);
@@ -838,11 +843,7 @@ pub fn run_controls_recorded(
             trained: &trained,
             read_ix: &read_ix,
             shuffle_seed: seed,
-            windows: [
-                [train / 2, train],
-                [train + period as u64, train + off],
-                [train + off + period as u64, train + 2 * off],
-            ],
+            windows,
             period,
         };
         write_data(d, prefix, &recorded)?;
