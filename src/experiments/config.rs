@@ -24,6 +24,15 @@ pub struct Document {
     /// Whether a (changed) file is still a valid configuration; the error
     /// names the JSON path.
     check: fn(&Value) -> Result<(), String>,
+    /// Places the experiment sets itself (a `*` segment: any element), so
+    /// a setting there, or above or below one, would have no effect.
+    fixed: &'static [&'static str],
+}
+
+/// Whether one resolved path lies on the other (equal, above or below),
+/// a `*` matching any segment.
+fn overlaps(a: &[String], b: &[String]) -> bool {
+    a.iter().zip(b).all(|(x, y)| x == y || x == "*" || y == "*")
 }
 
 fn typed<T: serde::de::DeserializeOwned>(v: &Value) -> Result<(), String> {
@@ -99,38 +108,49 @@ pub fn documents(experiment: &str) -> &'static [Document] {
             name: "node",
             json: node::MODEL_JSON,
             check: model,
+            fixed: &[],
         }],
         "bubbles" => &[
             Document {
                 name: "bubbles",
                 json: bubbles::MODEL_JSON,
                 check: model,
+                fixed: &[],
             },
             Document {
                 name: "bubbles_uniform",
                 json: bubbles::uniform::CONFIG_JSON,
                 check: uniform_config,
+                fixed: &[],
             },
         ],
         "tracing" => &[Document {
             name: "tracing",
             json: tracing::MODEL_JSON,
             check: tracing_model,
+            fixed: &[
+                "areas.visual.neuron.decay",
+                "links.r2vc.classes.*.priority",
+                "links.vc2vc",
+            ],
         }],
         "self_org" => &[Document {
             name: "self_org",
             json: self_org::CONFIG_JSON,
             check: self_org_config,
+            fixed: &[],
         }],
         "neurobot2" => &[Document {
             name: "neurobot2",
             json: crate::model::NEUROBOT2_JSON,
             check: model,
+            fixed: &[],
         }],
         "thesis_calibration" => &[Document {
             name: "thesis_calibration",
             json: thesis_calibration::MODEL_JSON,
             check: model,
+            fixed: &[],
         }],
         _ => &[],
     }
@@ -240,7 +260,25 @@ pub fn check(experiment: &str, sets: &[Setting]) -> Result<(), ExperimentError> 
             )));
         }
     }
+    let first = docs[0].name;
     for doc in docs {
+        let original: Value = serde_json::from_str(doc.json).map_err(ExperimentError::failed)?;
+        for s in sets
+            .iter()
+            .filter(|s| s.document.as_deref().unwrap_or(first) == doc.name)
+        {
+            let at = crate::model::resolved_segments(&original, &s.path);
+            if let Some(f) = doc
+                .fixed
+                .iter()
+                .find(|f| overlaps(&at, &crate::model::resolved_segments(&original, f)))
+            {
+                return Err(input(format!(
+                    "--set {}:{}: {experiment} sets {f} itself (per condition), so this setting would have no effect",
+                    doc.name, s.path
+                )));
+            }
+        }
         let v = apply(experiment, doc, sets)?;
         (doc.check)(&v).map_err(|e| input(format!("--set, file {}: {e}", doc.name)))?;
     }

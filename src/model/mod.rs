@@ -3,7 +3,7 @@
 
 mod json;
 mod path;
-pub use path::{path_segments, set_json_path};
+pub use path::{path_segments, resolved_segments, set_json_path};
 mod types;
 mod validate;
 

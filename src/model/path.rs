@@ -92,6 +92,42 @@ fn slot<'v>(root: &'v mut Value, path: &str, create: bool) -> Result<&'v mut Val
     Ok(here)
 }
 
+/// The segments of `path` in `root` with every list element named by its
+/// index (`areas.visual.size` -> `["areas", "1", "size"]`), as far as
+/// the path exists; a `*` segment stays `*`. Two spellings of one place
+/// give the same segments.
+pub fn resolved_segments(root: &Value, path: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut here = Some(root);
+    for seg in segments(path) {
+        let next = match (here, seg.as_str()) {
+            (_, "*") => None,
+            (Some(Value::Array(items)), s) => {
+                let at = s.parse::<usize>().ok().or_else(|| {
+                    items
+                        .iter()
+                        .position(|v| v.get("name").and_then(Value::as_str) == Some(s))
+                });
+                out.push(at.map_or(seg.clone(), |i| i.to_string()));
+                at.and_then(|i| items.get(i))
+            }
+            (Some(Value::Object(map)), s) => {
+                out.push(seg.clone());
+                map.get(s)
+            }
+            _ => {
+                out.push(seg.clone());
+                None
+            }
+        };
+        if seg == "*" {
+            out.push(seg);
+        }
+        here = next;
+    }
+    out
+}
+
 /// Replaces the value at `path` of any JSON document (a missing last key
 /// of an object is added): the same walker as the model's, for the
 /// experiments' configuration files.
@@ -137,6 +173,33 @@ mod tests {
         assert_eq!(by_name, by_index);
         assert_eq!(by_name[0].as_u64(), Some(m.areas[i].width() as u64));
         assert!(m.get_path("areas.visual.nothing").is_err());
+    }
+
+    #[test]
+    fn resolved_segments_name_one_place_however_spelled() {
+        let v = Model::load(None).unwrap().to_value();
+        let i = v["areas"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .position(|a| a["name"] == "visual")
+            .unwrap()
+            .to_string();
+        let by_name = resolved_segments(&v, "areas.visual.calibration");
+        assert_eq!(by_name, ["areas", i.as_str(), "calibration"]);
+        assert_eq!(
+            resolved_segments(&v, &format!("areas[{i}].calibration")),
+            by_name
+        );
+        assert_eq!(
+            resolved_segments(&v, "areas.*.size"),
+            ["areas", "*", "size"]
+        );
+        // A name that is not there stays as written.
+        assert_eq!(
+            resolved_segments(&v, "areas.nowhere.size"),
+            ["areas", "nowhere", "size"]
+        );
     }
 
     #[test]
