@@ -435,14 +435,16 @@ def neurobot2(d, report):
     got["areas_visual_mean"] = float(means[1].mean())
     got["areas_motor_mean"] = float(means[2].mean())
     got["areas_sender_mean"] = float(means[3].mean())
-    got["fraction_saturated"] = float((neural > 0.9).any(axis=0).mean())
-    got["fraction_dead"] = float((neural < 0.02).any(axis=0).mean())
+    # The report's own limits of a saturated and a dead area's mean output.
+    high, low = float(report["saturated_above"]), float(report["dead_below"])
+    got["fraction_saturated"] = float((neural > high).any(axis=0).mean())
+    got["fraction_dead"] = float((neural < low).any(axis=0).mean())
     if "calibration_area_means.npy" in d:
-        got.update(calibration_study(d["calibration_area_means.npy"]))
+        got.update(calibration_study(d["calibration_area_means.npy"], high, low))
     return got
 
 
-def calibration_study(means):
+def calibration_study(means, high, low):
     """--calibration homeostatic: each calibration's run scored on its
     second half (areas retina, visual, motor, sender, oscillator)."""
     got = {}
@@ -451,8 +453,8 @@ def calibration_study(means):
         for k, run in enumerate(means[m]):
             second = run[:, run.shape[1] // 2 :]
             v, mo, se = (float(second[a].mean()) for a in (1, 2, 3))
-            sat = float((second[1:4] > 0.9).any(axis=0).mean())
-            dead = float((second[1:4] < 0.02).any(axis=0).mean())
+            sat = float((second[1:4] > high).any(axis=0).mean())
+            dead = float((second[1:4] < low).any(axis=0).mean())
             ok = 0.1 <= v <= 0.5 and 0.1 <= mo <= 0.5 and sat == 0 and dead == 0
             working += ok
             for key, value in (

@@ -35,38 +35,40 @@ fn overlaps(a: &[String], b: &[String]) -> bool {
     a.iter().zip(b).all(|(x, y)| x == y || x == "*" || y == "*")
 }
 
-fn typed<T: serde::de::DeserializeOwned>(v: &Value) -> Result<(), String> {
+/// The configuration as its type; the error names the JSON path.
+fn typed<T: serde::de::DeserializeOwned>(v: &Value) -> Result<T, String> {
     serde_path_to_error::deserialize::<_, T>(v.clone())
-        .map(|_| ())
         .map_err(|e| format!("{}: {}", e.path(), e.inner()))
 }
 
 /// A valid model that fits this host's memory (the same guard as `nsp
 /// run`'s, so a setting of a huge size is exit 2, not an out-of-memory
 /// kill).
-fn model(v: &Value) -> Result<(), String> {
+fn model(v: &Value) -> Result<crate::model::Model, String> {
     let m = crate::model::Model::from_value(v.clone()).map_err(|e| e.to_string())?;
-    crate::resources::check_fits(&m, None).map_err(|e| e.to_string())
+    crate::resources::check_fits(&m, None).map_err(|e| e.to_string())?;
+    Ok(m)
+}
+
+/// [`model`], as a [`Document`]'s check.
+fn valid_model(v: &Value) -> Result<(), String> {
+    model(v).map(|_| ())
 }
 
 /// A model held at `key` of a configuration (its errors' paths start
 /// with the key).
 fn model_at(v: &Value, key: &str) -> Result<(), String> {
-    model(v.get(key).unwrap_or(&Value::Null)).map_err(|e| format!("{key}.{e}"))
+    valid_model(v.get(key).unwrap_or(&Value::Null)).map_err(|e| format!("{key}.{e}"))
 }
 
 fn self_org_config(v: &Value) -> Result<(), String> {
-    typed::<super::self_org::Config>(v)?;
-    let c: super::self_org::Config =
-        serde_json::from_value(v.clone()).map_err(|e| e.to_string())?;
+    let c: super::self_org::Config = typed(v)?;
     c.protocol.check()?;
     model_at(v, "model")
 }
 
 fn uniform_config(v: &Value) -> Result<(), String> {
-    typed::<super::bubbles::uniform::Config>(v)?;
-    let c: super::bubbles::uniform::Config =
-        serde_json::from_value(v.clone()).map_err(|e| e.to_string())?;
+    let c: super::bubbles::uniform::Config = typed(v)?;
     c.protocol.check()?;
     model_at(v, "model")?;
     model_at(v, "kohonen")?;
@@ -81,8 +83,7 @@ fn uniform_config(v: &Value) -> Result<(), String> {
 /// The tracing model: a valid model whose probes can pair each retinal
 /// cell with its visual node (the two sheets alike in size).
 fn tracing_model(v: &Value) -> Result<(), String> {
-    model(v)?;
-    let m = crate::model::Model::from_value(v.clone()).map_err(|e| e.to_string())?;
+    let m = model(v)?;
     let size = |name: &str| {
         m.area_index(name)
             .map(|i| (m.areas[i].width(), m.areas[i].height()))
@@ -107,14 +108,14 @@ pub fn documents(experiment: &str) -> &'static [Document] {
         "node" => &[Document {
             name: "node",
             json: node::MODEL_JSON,
-            check: model,
+            check: valid_model,
             fixed: &[],
         }],
         "bubbles" => &[
             Document {
                 name: "bubbles",
                 json: bubbles::MODEL_JSON,
-                check: model,
+                check: valid_model,
                 fixed: &[],
             },
             Document {
@@ -143,13 +144,13 @@ pub fn documents(experiment: &str) -> &'static [Document] {
         "neurobot2" => &[Document {
             name: "neurobot2",
             json: crate::model::NEUROBOT2_JSON,
-            check: model,
+            check: valid_model,
             fixed: &[],
         }],
         "thesis_calibration" => &[Document {
             name: "thesis_calibration",
             json: thesis_calibration::MODEL_JSON,
-            check: model,
+            check: valid_model,
             fixed: &[],
         }],
         _ => &[],
@@ -238,8 +239,14 @@ pub fn check(experiment: &str, sets: &[Setting]) -> Result<(), ExperimentError> 
     }
     let docs = documents(experiment);
     if docs.is_empty() {
+        let takers: Vec<&str> = super::NAMES
+            .iter()
+            .copied()
+            .filter(|n| !documents(n).is_empty())
+            .collect();
         return Err(input(format!(
-            "--set: experiment {experiment} takes no settings (node, bubbles, tracing, self_org, neurobot2 and thesis_calibration do)"
+            "--set: experiment {experiment} takes no settings ({} do)",
+            takers.join(", ")
         )));
     }
     let names: Vec<&str> = docs.iter().map(|d| d.name).collect();
@@ -274,7 +281,7 @@ pub fn check(experiment: &str, sets: &[Setting]) -> Result<(), ExperimentError> 
                 .find(|f| overlaps(&at, &crate::model::resolved_segments(&original, f)))
             {
                 return Err(input(format!(
-                    "--set {}:{}: {experiment} sets {f} itself (per condition), so this setting would have no effect",
+                    "--set {}:{}: {experiment} sets {f} itself, so this setting would have no effect",
                     doc.name, s.path
                 )));
             }
