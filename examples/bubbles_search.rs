@@ -14,7 +14,11 @@
 //! `lattice_factor` x its *predicted* onset (the experiment uses the
 //! measured one, within 0.4 % of it on every seed so far: the search skips
 //! the 13 onset runs per seed) and prints its spacing, the hexagonal
-//! prediction, psi6 and the stationary drift; `kohonen` runs the
+//! prediction, psi6 and the stationary drift, then the torus' fastest
+//! growing lattice (`Stability::torus_lattices`: its bubbles and spacing)
+//! and the measured spacing's error against it; `predict` runs nothing and
+//! prints the onset, the hexagonal spacing and the torus' five fastest
+//! growing lattices; `kohonen` runs the
 //! Kohonen-style network and prints its bubbles, winner size and contrast.
 use nsp::engine::Backend;
 use nsp::experiments::bubbles::uniform::{self, Config};
@@ -33,9 +37,11 @@ fn one_seed(cfg: &Config, part: &str, seed: u64) -> Result<String, String> {
             } else {
                 (cfg.clone(), 1.0)
             };
-            let (_, onset) = uniform::predict(&cfg, seed).map_err(e)?;
+            let (st, onset) = uniform::predict(&cfg, seed).map_err(e)?;
             let o = onset.ok_or("no predicted onset")?;
             let a = cfg.protocol.lattice_factor * o.a;
+            let torus = st.torus_lattices(&st.uniform(a), 1);
+            let t = torus.first().ok_or("no torus lattice")?;
             let m = cfg.sheet(seed, a, GrowthMode::Weighted).map_err(e)?;
             let (l, _) = uniform::lattice(&cfg, &m, Backend::Cpu).map_err(e)?;
             let hex = uniform::hex_spacing(&o);
@@ -45,15 +51,42 @@ fn one_seed(cfg: &Config, part: &str, seed: u64) -> Result<String, String> {
                 && l.drift_per_100.is_some_and(|d| d <= 0.1);
             let f = |x: Option<f64>| x.map_or("-".into(), |v| format!("{v:.4}"));
             Ok(format!(
-                "{scale:.4}\t{:.4}\t{}\t{}\t{hex:.4}\t{}\t{}\t{}\t{}",
+                "{scale:.4}\t{:.4}\t{}\t{}\t{hex:.4}\t{}\t{}\t{}\t{}\t{}\t{:.4}\t{}",
                 o.a,
                 l.bubbles,
                 f(l.spacing),
                 f(err),
                 f(l.psi6),
                 f(l.drift_per_100),
-                u8::from(pass)
+                u8::from(pass),
+                t.bubbles,
+                t.spacing,
+                f(l.spacing.map(|s| s / t.spacing - 1.0)),
             ))
+        }
+        "predict" => {
+            // No simulation: the hexagonal prediction and the torus'
+            // five fastest growing lattices at the lattice's calibration.
+            let (st, onset) = uniform::predict(cfg, seed).map_err(e)?;
+            let o = onset.ok_or("no predicted onset")?;
+            let a = cfg.protocol.lattice_factor * o.a;
+            let hex = uniform::hex_spacing(&o);
+            let lattices: Vec<String> = st
+                .torus_lattices(&st.uniform(a), 5)
+                .iter()
+                .map(|t| {
+                    format!(
+                        "{} bubbles {:.4} ({:+.1} %) lambda {:.5} modes {:?} x{}",
+                        t.bubbles,
+                        t.spacing,
+                        100.0 * (t.spacing / hex - 1.0),
+                        t.mean_growth,
+                        t.modes,
+                        t.orientations
+                    )
+                })
+                .collect();
+            Ok(format!("{:.4}\t{hex:.4}\t{}", o.a, lattices.join("\t")))
         }
         "kohonen" => {
             let (w, _) = uniform::kohonen(cfg, seed, Backend::Cpu).map_err(e)?;

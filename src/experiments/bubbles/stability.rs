@@ -181,18 +181,13 @@ impl Stability {
         }
         let o = out(s);
         let (aa, ii) = drives(o);
-        let g = gate(ii);
-        let d_o = o * (1.0 - o) / self.eps_o;
-        let d_g = g * (1.0 - g) / self.eps_i;
-        let on_e = if o > self.theta_exc { f } else { 0.0 };
-        let on_i = if o > self.theta_inh { 1.0 } else { 0.0 };
+        let growth = self.growth(a, o, aa, ii);
         let (mut best, mut k_max, mut lmin) = (f64::NEG_INFINITY, 0.0, f64::INFINITY);
         let mut l0 = 0.0;
         for n in 0..self.height {
             for m in 0..self.width {
                 let i = n * self.width + m;
-                let l = self.omega
-                    + d_o * (g * on_e * self.ke_modes[i] + aa * d_g * on_i * self.ki_modes[i]);
+                let l = growth.at(self, i);
                 lmin = lmin.min(l);
                 if i == 0 {
                     l0 = l;
@@ -215,6 +210,86 @@ impl Stability {
             lambda_0: l0,
             lambda_min: lmin,
         }
+    }
+
+    /// `lambda(k)` of the uniform state with calibration `a`, output `o`,
+    /// excitatory net input `aa` and inhibition `ii`.
+    fn growth(&self, a: f64, o: f64, aa: f64, ii: f64) -> Growth {
+        let g = 1.0 / (1.0 + ((self.theta_i - ii) / self.eps_i).exp());
+        Growth {
+            omega: self.omega,
+            d_o: o * (1.0 - o) / self.eps_o,
+            g,
+            on_e: if o > self.theta_exc {
+                a / self.a_ref
+            } else {
+                0.0
+            },
+            aa,
+            d_g: g * (1.0 - g) / self.eps_i,
+            on_i: if o > self.theta_inh { 1.0 } else { 0.0 },
+        }
+    }
+
+    /// The triangular lattices of spots the torus allows near the uniform
+    /// state `u`'s most unstable modes, the `keep` fastest growing first
+    /// (see [`TorusLattice`]). A spot lattice on a `W x H` torus is made of
+    /// three of the sheet's modes with `k1 + k2 + k3 = 0`; its growth is
+    /// ranked by the mean of their `lambda`. The pairs searched are those of
+    /// the [`TRIAD_CANDIDATES`] modes with the largest `lambda` (the third
+    /// mode may be any).
+    pub fn torus_lattices(&self, u: &Uniform, keep: usize) -> Vec<TorusLattice> {
+        let growth = self.growth(u.a, u.output, u.net_input, u.inhibition);
+        let (w, h) = (self.width as i64, self.height as i64);
+        let index = |[m, n]: [i64; 2]| (n.rem_euclid(h) * w + m.rem_euclid(w)) as usize;
+        let lambda = |k: [i64; 2]| growth.at(self, index(k));
+        let mut modes: Vec<[i64; 2]> = (0..h)
+            .flat_map(|n| (0..w).map(move |m| [fold(m, w), fold(n, h)]))
+            .filter(|&k| k != [0, 0])
+            .collect();
+        modes.sort_by(|&a, &b| lambda(b).total_cmp(&lambda(a)).then(a.cmp(&b)));
+        modes.truncate(TRIAD_CANDIDATES);
+        let mut seen = std::collections::BTreeSet::new();
+        let mut found = Vec::new();
+        for &k1 in &modes {
+            for &k2 in &modes {
+                let k3 = [fold(-k1[0] - k2[0], w), fold(-k1[1] - k2[1], h)];
+                let det = k1[0] * k2[1] - k1[1] * k2[0];
+                if det == 0 || k3 == [0, 0] {
+                    continue;
+                }
+                let mut key = [sign_canonical(k1), sign_canonical(k2), sign_canonical(k3)];
+                key.sort();
+                if !seen.insert(key) {
+                    continue;
+                }
+                let growth = [lambda(k1), lambda(k2), lambda(k3)];
+                found.push(TorusLattice {
+                    modes: [k1, k2, k3],
+                    growth,
+                    mean_growth: growth.iter().sum::<f64>() / 3.0,
+                    bubbles: det.unsigned_abs(),
+                    spacing: triad_spacing(k1, k2, self.width, self.height),
+                    orientations: 1,
+                });
+            }
+        }
+        found.sort_by(|a, b| {
+            b.mean_growth
+                .total_cmp(&a.mean_growth)
+                .then(a.modes.cmp(&b.modes))
+        });
+        // A lattice and its mirror images or rotations (the same spots,
+        // spacing and growth) are one entry.
+        let mut kept: Vec<TorusLattice> = Vec::new();
+        for l in found {
+            match kept.iter().position(|k| k.same_but_orientation(&l)) {
+                Some(i) => kept[i].orientations += 1,
+                None if kept.len() < keep => kept.push(l),
+                None => {}
+            }
+        }
+        kept
     }
 
     /// The effective kernel `g f K_e(d) + A g' K_i(d)` of a uniform state:
@@ -270,6 +345,115 @@ impl Stability {
     }
 }
 
+/// `lambda(k) = omega + o' [g f K_e(k) + A g' K_i(k)]` of one uniform
+/// state (`f` and the inhibitory term zero where a class' threshold keeps
+/// it off).
+struct Growth {
+    omega: f64,
+    d_o: f64,
+    g: f64,
+    on_e: f64,
+    aa: f64,
+    d_g: f64,
+    on_i: f64,
+}
+
+impl Growth {
+    /// `lambda` at the sheet's mode of row-major index `i`.
+    fn at(&self, st: &Stability, i: usize) -> f64 {
+        self.omega
+            + self.d_o
+                * (self.g * self.on_e * st.ke_modes[i]
+                    + self.aa * self.d_g * self.on_i * st.ki_modes[i])
+    }
+}
+
+/// How many of the sheet's fastest growing modes
+/// [`Stability::torus_lattices`] pairs: a lattice whose modes all grow
+/// near the fastest has its first two among them.
+pub const TRIAD_CANDIDATES: usize = 400;
+
+/// A spot lattice that fits the torus: three of the sheet's modes
+/// `2 pi (m / W, n / H)` summing to zero (the integer `[m, n]` of each,
+/// folded to `(-W/2, W/2]`), their growth factors `lambda`, the number of
+/// spots it puts on the sheet (`|m1 n2 - m2 n1|`) and its nearest-neighbour
+/// distance (the shortest vector of the real-space lattice; every spot of
+/// the lattice has it).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct TorusLattice {
+    pub modes: [[i64; 2]; 3],
+    pub growth: [f64; 3],
+    pub mean_growth: f64,
+    pub bubbles: u64,
+    pub spacing: f64,
+    /// How many mirror images or rotations of it the torus holds (with the
+    /// same spots, spacing and growth).
+    pub orientations: usize,
+}
+
+impl TorusLattice {
+    fn same_but_orientation(&self, o: &TorusLattice) -> bool {
+        let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * x.abs().max(1.0);
+        self.bubbles == o.bubbles
+            && close(self.spacing, o.spacing)
+            && close(self.mean_growth, o.mean_growth)
+    }
+}
+
+/// `i` folded to `(-len/2, len/2]`.
+fn fold(i: i64, len: i64) -> i64 {
+    let r = i.rem_euclid(len);
+    if 2 * r > len {
+        r - len
+    } else {
+        r
+    }
+}
+
+/// `k` or `-k`, whichever is first in (m, n) order from the positive side:
+/// a real mode and its negative are one.
+fn sign_canonical(k: [i64; 2]) -> [i64; 2] {
+    if k[0] > 0 || (k[0] == 0 && k[1] > 0) {
+        k
+    } else {
+        [-k[0], -k[1]]
+    }
+}
+
+/// The nearest-neighbour distance of the spot lattice of modes `k1`, `k2`
+/// (integer mode coordinates) on a `width x height` torus: the real-space
+/// basis `a_i . k_j = 2 pi delta_ij`, Lagrange-reduced, its shorter vector.
+pub fn triad_spacing(k1: [i64; 2], k2: [i64; 2], width: usize, height: usize) -> f64 {
+    let (w, h) = (width as f64, height as f64);
+    // k = 2 pi (m / W, n / H); a_i . k_j = 2 pi delta_ij gives
+    // a = (K^T)^-1 with K's rows (m / W, n / H).
+    let (p, q) = (
+        [k1[0] as f64 / w, k1[1] as f64 / h],
+        [k2[0] as f64 / w, k2[1] as f64 / h],
+    );
+    let det = p[0] * q[1] - p[1] * q[0];
+    shortest_vector([q[1] / det, -q[0] / det], [-p[1] / det, p[0] / det])
+}
+
+/// The length of the shortest nonzero vector of the 2-D lattice with basis
+/// `a`, `b` (Lagrange's reduction).
+fn shortest_vector(mut a: [f64; 2], mut b: [f64; 2]) -> f64 {
+    let dot = |u: [f64; 2], v: [f64; 2]| u[0] * v[0] + u[1] * v[1];
+    if dot(b, b) < dot(a, a) {
+        std::mem::swap(&mut a, &mut b);
+    }
+    // Each turn shortens `a` strictly, so the loop ends (ties included).
+    loop {
+        let mu = (dot(a, b) / dot(a, a)).round();
+        b = [b[0] - mu * a[0], b[1] - mu * a[1]];
+        if dot(b, b) >= dot(a, a) {
+            break;
+        }
+        std::mem::swap(&mut a, &mut b);
+    }
+    dot(a, a).sqrt()
+}
+
 /// The wave vector of the sheet's mode `(m, n)`, each component folded to
 /// `(-pi, pi]`.
 fn mode_vector(m: usize, n: usize, width: usize, height: usize) -> (f64, f64) {
@@ -297,4 +481,63 @@ pub fn hexagonal_spacing(k: f64) -> f64 {
 /// `None` without spots.
 pub fn density_spacing(spots: usize, area: f64) -> Option<f64> {
     (spots > 0).then(|| (2.0 * area / (3f64.sqrt() * spots as f64)).sqrt())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_square_triad_spaces_its_spots_by_a_quarter_sheet() {
+        // Modes (4, 0) and (0, 4) on 64x64: a square lattice of 16 spots
+        // 16 nodes apart.
+        assert!((triad_spacing([4, 0], [0, 4], 64, 64) - 16.0).abs() < 1e-12);
+        // The basis need not be reduced: (4, 4) and (0, 4) span it too.
+        assert!((triad_spacing([4, 4], [0, 4], 64, 64) - 16.0).abs() < 1e-12);
+        // A wrong pairing is caught: (4, 0) and (0, 8) are 8 apart in y.
+        assert!((triad_spacing([4, 0], [0, 8], 64, 64) - 8.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_reduction_finds_the_shortest_vector_and_ends_on_ties() {
+        let r3 = 3f64.sqrt() / 2.0;
+        // A perfect hexagonal basis: a . b = |a|^2 / 2, a tie in every
+        // rounding (a reduction that swaps on ties never ends).
+        assert!((shortest_vector([1.0, 0.0], [0.5, r3]) - 1.0).abs() < 1e-12);
+        assert!((shortest_vector([0.5, r3], [1.0, 0.0]) - 1.0).abs() < 1e-12);
+        // Long, skewed bases of the same lattice.
+        assert!((shortest_vector([1.0, 0.0], [7.5, r3]) - 1.0).abs() < 1e-12);
+        assert!((shortest_vector([5.5, 5.0 * r3], [6.0, 6.0 * r3]) - 1.0).abs() < 1e-12);
+        // Not the first vector: (3, 1) and (4, 1) hold (1, 0).
+        assert!((shortest_vector([3.0, 1.0], [4.0, 1.0]) - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_tilted_triads_of_a_64_sheet_have_their_spacings() {
+        // Worked by hand (docs/experiments.md, the torus' lattices): the
+        // triads nearest k* = 2 pi 5.25 / 64 on 64x64.
+        for (k1, k2, spots, spacing) in [
+            ([-5, -1], [3, -4], 23, 13.91),
+            ([-5, 1], [1, -5], 24, 13.60),
+            ([-5, 0], [2, -5], 25, 12.80),
+        ] {
+            let det: i64 = k1[0] * k2[1] - k1[1] * k2[0];
+            assert_eq!(det.unsigned_abs(), spots);
+            let s = triad_spacing(k1, k2, 64, 64);
+            assert!((s - spacing).abs() < 0.01, "{k1:?} {k2:?}: {s}");
+        }
+        // On a rectangle the axes scale apart: (4, 0) on 64 wide, (0, 4)
+        // on 32 high: 16 across, 8 down, the shorter is 8.
+        assert!((triad_spacing([4, 0], [0, 4], 64, 32) - 8.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn folding_and_signs_name_each_mode_once() {
+        assert_eq!(fold(33, 64), -31);
+        assert_eq!(fold(32, 64), 32);
+        assert_eq!(fold(-1, 64), -1);
+        assert_eq!(sign_canonical([-3, 2]), [3, -2]);
+        assert_eq!(sign_canonical([0, -2]), [0, 2]);
+        assert_eq!(sign_canonical([3, -2]), [3, -2]);
+    }
 }
