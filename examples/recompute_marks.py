@@ -86,7 +86,7 @@ def self_org_consistency(d):
     ]
 
 
-def self_org(d, report):
+def self_org(d, report, row):
     net = d["net_input.npy"]
     ff = d["feedforward.npy"]
     out = d["output.npy"]
@@ -206,7 +206,7 @@ def measured_onset(runs, outputs, pattern_contrast):
     return 0.5 * (a0 + a1)
 
 
-def bubbles(d, report):
+def bubbles(d, report, row):
     p = report["uniform"]["protocol"]
     pc = p["pattern_contrast"]
     lat = d["lattice.npy"]
@@ -244,6 +244,11 @@ def bubbles(d, report):
         "kohonen_contrast": contrast,
         "onset_measured": measured_onset(d["onset_runs.npy"], d["onset_outputs.npy"], pc),
     }
+    # The torus' lattice is predicted from the kernel, not a stage: the
+    # seed's own prediction, with the spacing recomputed here.
+    torus = row.get("spacing_torus_predicted")
+    if torus:
+        got["spacing_torus_relative_error"] = sp / torus - 1 if sp is not None else None
     return got
 
 
@@ -297,7 +302,7 @@ def share(x, base):
     return 0.0
 
 
-def tracing(d, report):
+def tracing(d, report, row):
     fb, fb_life = condition(d, "feedback")
     dec, dec_life = condition(d, "decay_only")
     nei, nei_life = condition(d, "neither")
@@ -426,7 +431,7 @@ def control_arm(d, p):
     }
 
 
-def neurobot2(d, report):
+def neurobot2(d, report, row):
     got = {}
     for p in ("", "no_learning_", "built_in_rule_"):
         got.update({p + k: v for k, v in control_arm(d, p).items()})
@@ -494,6 +499,7 @@ COUNTS = {
 # Keys report.json rounds, and to how many decimal places.
 ROUNDED = {
     "spacing": 4,
+    "spacing_torus_relative_error": 4,
     "psi6": 4,
     "stationary_drift_per_100": 5,
     "probabilistic_cv": 4,
@@ -576,7 +582,7 @@ def compare(args):
     for row in rows:
         seed = row["seed"]
         d = load_seed(os.path.join(args.out, "data", f"seed_{seed}"), names)
-        got = recompute(d, report)
+        got = recompute(d, report, row)
         first = flatten(report) if seed == rows[0]["seed"] else {}
         for key, value in got.items():
             if key in row:

@@ -172,6 +172,45 @@ fn the_commensurate_kernel_predicts_the_fitting_spacing() {
     assert!(fit.scale > 0.5 && fit.scale < 0.8, "{}", fit.scale);
 }
 
+#[test]
+fn the_torus_lattices_are_triads_of_the_sheet_ranked_by_growth() {
+    let cfg = Config::builtin();
+    let (st, onset) = uniform::predict(&cfg, 1991).unwrap();
+    let a = cfg.protocol.lattice_factor * onset.unwrap().a;
+    let u = st.uniform(a);
+    let lattices = st.torus_lattices(&u, 5);
+    assert_eq!(lattices.len(), 5);
+    // The fastest on 64x64: 23 spots 13.91 apart (worked by hand in
+    // docs/experiments.md), then 24 at 13.60.
+    assert_eq!((lattices[0].bubbles, lattices[1].bubbles), (23, 24));
+    assert!((lattices[0].spacing - 13.913).abs() < 1e-3);
+    assert!((lattices[1].spacing - 13.597).abs() < 1e-3);
+    for (i, l) in lattices.iter().enumerate() {
+        // Three modes summing to zero on the sheet, each growing as stated.
+        for c in 0..2 {
+            let sum: i64 = l.modes.iter().map(|k| k[c]).sum();
+            assert_eq!(sum.rem_euclid(64), 0, "{l:?}");
+        }
+        let mean = l.growth.iter().sum::<f64>() / 3.0;
+        assert!((mean - l.mean_growth).abs() < 1e-12);
+        // Slower growing lattices come later, and none twice.
+        if i > 0 {
+            assert!(lattices[i - 1].mean_growth >= l.mean_growth);
+            assert!(lattices[..i]
+                .iter()
+                .all(|p| (p.bubbles, p.spacing) != (l.bubbles, l.spacing)));
+        }
+    }
+    // Its modes grow fastest near the sheet's most unstable one: the
+    // largest lambda of the fastest lattice is the sheet's lambda_max.
+    let top = lattices[0].growth.iter().cloned().fold(f64::MIN, f64::max);
+    assert!((top - u.lambda_max).abs() < 1e-12, "{top} {}", u.lambda_max);
+    // Below the onset every lattice decays: the ranking still holds, the
+    // growth says so.
+    let below = st.torus_lattices(&st.uniform(0.9 * a / 1.05), 1);
+    assert!(below[0].mean_growth < 1.0);
+}
+
 /// A 32x32 sheet at `rest` with one Gaussian bubble of peak 0.9.
 fn one_bubble(rest: f32) -> Vec<f32> {
     (0..32 * 32)

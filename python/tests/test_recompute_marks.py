@@ -20,7 +20,7 @@ SCRIPT = REPO / "examples" / "recompute_marks.py"
 # experiment -> (seeds, marks the recomputation must cover)
 EXPERIMENTS = {
     "self_org": (2, ["nn_accuracy", "shuffled_accuracy", "feedforward_removed_accuracy", "peak_over_half"]),
-    "bubbles": (1, ["spacing", "psi6", "stationary_drift_per_100", "probabilistic_cv", "onset_measured", "kohonen_contrast"]),
+    "bubbles": (1, ["spacing", "psi6", "stationary_drift_per_100", "probabilistic_cv", "onset_measured", "kohonen_contrast", "spacing_torus_relative_error"]),
     "tracing": (2, ["feedback_share", "decay_share", "feedback_share_with_decay"]),
     "neurobot2": (2, ["oscillator_off_unexplained", "readout_r2", "readout_r2_shuffled", "weights_above_095_at_20k"]),
     "neurobot2 --calibration homeostatic": (1, ["per_calibration_1_visual_mean_output", "per_calibration_1_motor_mean_output", "calibrations_working", "control_calibrations_working"]),
@@ -108,6 +108,16 @@ def test_a_moved_lattice_is_caught(outputs, tmp_path):
     # The sheet after the drift control shifted by two nodes.
     edit(data / "lattice.npy", lambda a: a.__setitem__(1, np.roll(a[1], 2, axis=1)))
     assert differs(recompute(d), "stationary_drift_per_100")
+
+
+def test_a_torus_error_against_another_prediction_is_caught(outputs, tmp_path):
+    d, _ = tampered(outputs, "bubbles", tmp_path)
+    # The report's torus prediction 2 % off what its relative error used.
+    path = d / "report.json"
+    report = json.loads(path.read_text())
+    report["per_seed"][0]["spacing_torus_predicted"] *= 1.02
+    path.write_text(json.dumps(report))
+    assert differs(recompute(d), "spacing_torus_relative_error")
 
 
 def test_a_longer_trace_is_caught(outputs, tmp_path):

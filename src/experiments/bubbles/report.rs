@@ -21,6 +21,13 @@ pub struct Report {
     pub spacing_from_density: Option<f64>,
     /// `spacing_from_density` over the hexagonal prediction, minus 1.
     pub spacing_from_density_relative_error: Option<f64>,
+    /// The spacing and bubbles of the torus' fastest growing lattice at
+    /// the lattice's calibration ([`super::stability::TorusLattice`]): the
+    /// linear prediction on the sheet's discrete modes.
+    pub spacing_torus_predicted: Option<f64>,
+    pub lattice_bubbles_torus_predicted: Option<u64>,
+    /// `spacing` over `spacing_torus_predicted`, minus 1.
+    pub spacing_torus_relative_error: Option<f64>,
     pub psi6: Option<f64>,
     pub stationary_drift_per_100: Option<f64>,
     pub probabilistic_cv: Option<f64>,

@@ -3,6 +3,7 @@
 //! (see [`super::uniform`]), with its figure.
 
 use super::marked_torus_plot;
+use super::stability::TorusLattice;
 use super::uniform::{self, Config, Fit, Lattice, MeasuredOnset, Winner};
 use crate::experiments::data::{DataIndex, MeasurementData};
 use crate::experiments::round_to;
@@ -42,6 +43,10 @@ pub struct UniformReport {
     pub fit: Option<Fit>,
     /// `[a, lambda_max]` of the prediction over the search range.
     pub lambda_curve: Vec<[f64; 2]>,
+    /// The torus' five fastest growing lattices at the lattice's
+    /// calibration, fastest first
+    /// ([`super::stability::Stability::torus_lattices`]).
+    pub torus_lattices: Vec<TorusLattice>,
 }
 
 /// The keys of the uniform part, and the part itself.
@@ -49,6 +54,8 @@ pub struct UniformOutcome {
     pub onset_predicted: Option<f64>,
     pub onset_measured: Option<f64>,
     pub spacing_hex_predicted: Option<f64>,
+    /// The torus' fastest growing lattice at the lattice's calibration.
+    pub torus: Option<TorusLattice>,
     pub report: UniformReport,
     pub figure: String,
     pub data: Option<DataIndex>,
@@ -99,6 +106,16 @@ pub fn run(opts: &ExperimentOptions, default_seed: u64) -> Result<UniformOutcome
         .or(predicted)
         .unwrap_or(cfg.protocol.search[1]);
     let a = cfg.protocol.lattice_factor * base;
+    let torus_lattices: Vec<TorusLattice> = st
+        .torus_lattices(&st.uniform(a), 5)
+        .into_iter()
+        .map(|t| TorusLattice {
+            growth: t.growth.map(|g| round_to(g, 6)),
+            mean_growth: round_to(t.mean_growth, 6),
+            spacing: round_to(t.spacing, 4),
+            ..t
+        })
+        .collect();
     let m = cfg.sheet(seed, a, GrowthMode::Weighted)?;
     let (weighted, w_run) = uniform::lattice(&cfg, &m, opts.backend)?;
     // The twin sits as far above its own predicted onset.
@@ -180,11 +197,13 @@ pub fn run(opts: &ExperimentOptions, default_seed: u64) -> Result<UniformOutcome
         kohonen_engine: k_run.engine.clone(),
         lambda_curve,
         fit,
+        torus_lattices,
     };
     Ok(UniformOutcome {
         onset_predicted: predicted,
         onset_measured: report.measured.onset,
         spacing_hex_predicted: onset.as_ref().map(uniform::hex_spacing),
+        torus: report.torus_lattices.first().copied(),
         report,
         figure,
         data,
