@@ -21,6 +21,7 @@ import argparse
 import json
 import math
 import os
+import re
 import sys
 
 import numpy as np
@@ -431,35 +432,55 @@ def control_arm(d, p):
     }
 
 
+def area_order(report):
+    """The rows of area_means.npy by area name, as its description in
+    report.json's data.files lists them ("area (retina, visual (neural),
+    ...) x cycle ...")."""
+    text = ((report.get("data") or {}).get("files") or {}).get("area_means.npy", "")
+    m = re.search(r"area \((.*)\) x cycle", text)
+    if not m:
+        raise Unusable("report.json does not say which area each row of area_means.npy is")
+    names = [n.replace(" (neural)", "").strip() for n in m.group(1).split(", ")]
+    missing = {"visual", "motor", "sender"} - set(names)
+    if missing:
+        raise Unusable(f"area_means.npy has no row for {sorted(missing)}")
+    return {n: i for i, n in enumerate(names)}
+
+
 def neurobot2(d, report, row):
     got = {}
     for p in ("", "no_learning_", "built_in_rule_"):
         got.update({p + k: v for k, v in control_arm(d, p).items()})
-    means = d["area_means.npy"]  # retina, visual, motor, sender, oscillator
-    neural = means[1:4]
-    got["areas_visual_mean"] = float(means[1].mean())
-    got["areas_motor_mean"] = float(means[2].mean())
-    got["areas_sender_mean"] = float(means[3].mean())
+    means = d["area_means.npy"]
+    at = area_order(report)
+    rows = [at["visual"], at["motor"], at["sender"]]
+    if means.shape[0] != len(at):
+        raise Unusable("area_means.npy's rows are not the areas its description lists")
+    neural = means[rows]
+    got["areas_visual_mean"] = float(means[at["visual"]].mean())
+    got["areas_motor_mean"] = float(means[at["motor"]].mean())
+    got["areas_sender_mean"] = float(means[at["sender"]].mean())
     # The report's own limits of a saturated and a dead area's mean output.
     high, low = float(report["saturated_above"]), float(report["dead_below"])
     got["fraction_saturated"] = float((neural > high).any(axis=0).mean())
     got["fraction_dead"] = float((neural < low).any(axis=0).mean())
     if "calibration_area_means.npy" in d:
-        got.update(calibration_study(d["calibration_area_means.npy"], high, low))
+        got.update(calibration_study(d["calibration_area_means.npy"], high, low, rows))
     return got
 
 
-def calibration_study(means, high, low):
+def calibration_study(means, high, low, rows):
     """--calibration homeostatic: each calibration's run scored on its
-    second half (areas retina, visual, motor, sender, oscillator)."""
+    second half; `rows` are the visual, motor and sender areas' rows (the
+    model's areas, as in area_means.npy)."""
     got = {}
     for m, group in enumerate(("per_calibration", "per_calibration_control")):
         working = 0
         for k, run in enumerate(means[m]):
             second = run[:, run.shape[1] // 2 :]
-            v, mo, se = (float(second[a].mean()) for a in (1, 2, 3))
-            sat = float((second[1:4] > high).any(axis=0).mean())
-            dead = float((second[1:4] < low).any(axis=0).mean())
+            v, mo, se = (float(second[a].mean()) for a in rows)
+            sat = float((second[rows] > high).any(axis=0).mean())
+            dead = float((second[rows] < low).any(axis=0).mean())
             ok = 0.1 <= v <= 0.5 and 0.1 <= mo <= 0.5 and sat == 0 and dead == 0
             working += ok
             for key, value in (

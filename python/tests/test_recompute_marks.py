@@ -120,6 +120,27 @@ def test_a_torus_error_against_another_prediction_is_caught(outputs, tmp_path):
     assert differs(recompute(d), "spacing_torus_relative_error")
 
 
+def test_areas_in_another_order_are_read_by_name(tmp_path):
+    if not os.path.exists(NSP_BIN):
+        pytest.skip(f"no nsp binary at {NSP_BIN}")
+    # neurobot2 with its areas listed in another order (--set areas=...):
+    # the rows of area_means.npy follow the model, and the recomputation
+    # must find each area by its name, not by its place.
+    model = json.loads((REPO / "assets" / "neurobot2.json").read_text())
+    a = model["areas"]
+    reordered = json.dumps([a[4], a[3], a[0], a[2], a[1]], separators=(",", ":"))
+    d = tmp_path / "reordered"
+    p = subprocess.run(
+        [NSP_BIN, "experiment", "neurobot2", "--quick", "--seeds", "1", "--backend", "cpu",
+         "--out", str(d), "--set", f"areas={reordered}"],
+        capture_output=True, text=True, timeout=600,
+    )
+    assert p.returncode == 0, p.stderr
+    r = recompute(d)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert any(" areas_visual_mean: " in l and l.endswith(" ok") for l in r.stdout.splitlines())
+
+
 def test_a_longer_trace_is_caught(outputs, tmp_path):
     d, data = tampered(outputs, "tracing", tmp_path)
     # Activity that never fades: every probe's trace is longer.
