@@ -616,3 +616,34 @@ fn experiment_set_changes_the_configuration_it_runs() {
     assert_eq!(err.lines().count(), 1, "{err}");
     assert!(err.starts_with("error: with --set node:links=[]"), "{err}");
 }
+
+/// Later seeds draw their figures in a scratch folder under the system's
+/// temporary folder: none is left once the run ends.
+#[test]
+fn later_seeds_leave_no_scratch_folder() {
+    let dir = scratch("cli-scratch");
+    let tmp = dir.path().join("tmp");
+    std::fs::create_dir(&tmp).unwrap();
+    let out = nsp_cmd(dir.path())
+        .env("TMPDIR", &tmp)
+        .args([
+            "experiment",
+            "node",
+            "--quick",
+            "--backend",
+            "cpu",
+            "--seeds",
+            "2",
+            "--out",
+            "eo",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let left: Vec<_> = std::fs::read_dir(&tmp).unwrap().collect();
+    assert!(left.is_empty(), "left in TMPDIR: {left:?}");
+}

@@ -296,6 +296,17 @@ pub fn run(name: &str, opts: &ExperimentOptions) -> Result<Value, ExperimentErro
     }
 }
 
+/// A later seed's scratch folder (named by this process and seed, so only
+/// nsp's), removed when the seed ends: returning, failing or unwinding
+/// from a panic that [`run`] catches.
+struct Scratch(std::path::PathBuf);
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
 /// [`run`] without the settings' guard.
 fn run_seeds(name: &str, opts: &ExperimentOptions) -> Result<Value, ExperimentError> {
     let spec = spec_for(name, opts)?;
@@ -324,10 +335,9 @@ fn run_seeds(name: &str, opts: &ExperimentOptions) -> Result<Value, ExperimentEr
             ));
             let _ = std::fs::remove_dir_all(&scratch);
             std::fs::create_dir_all(&scratch).map_err(ExperimentError::failed)?;
-            o.out = scratch.clone();
-            let r = (spec.run)(&o);
-            let _ = std::fs::remove_dir_all(&scratch);
-            reports.push((seed, r?));
+            let _scratch = Scratch(scratch.clone());
+            o.out = scratch;
+            reports.push((seed, (spec.run)(&o)?));
         }
     }
     let default_n = DEFAULT_SEEDS;
