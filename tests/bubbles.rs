@@ -176,7 +176,8 @@ fn the_commensurate_kernel_predicts_the_fitting_spacing() {
 fn the_torus_lattices_are_triads_of_the_sheet_ranked_by_growth() {
     let cfg = Config::builtin();
     let (st, onset) = uniform::predict(&cfg, 1991).unwrap();
-    let a = cfg.protocol.lattice_factor * onset.unwrap().a;
+    let onset = onset.unwrap().a;
+    let a = cfg.protocol.lattice_factor * onset;
     let u = st.uniform(a);
     let lattices = st.torus_lattices(&u, 5);
     assert_eq!(lattices.len(), 5);
@@ -207,7 +208,7 @@ fn the_torus_lattices_are_triads_of_the_sheet_ranked_by_growth() {
     assert!((top - u.lambda_max).abs() < 1e-12, "{top} {}", u.lambda_max);
     // Below the onset every lattice decays: the ranking still holds, the
     // growth says so.
-    let below = st.torus_lattices(&st.uniform(0.9 * a / 1.05), 1);
+    let below = st.torus_lattices(&st.uniform(0.9 * onset), 1);
     assert!(below[0].mean_growth < 1.0);
 }
 

@@ -71,7 +71,7 @@ fn quick(cfg: &mut Config, predicted: Option<f64>) {
     p.scan_steps = 1;
     p.bisect_steps = 0;
     p.onset_cycles = p.onset_cycles.min(800);
-    p.lattice_cycles = p.lattice_cycles.min(800);
+    p.lattice_cycles = p.lattice_cycles.min(1600);
     p.drift_cycles = p.drift_cycles.min(400);
 }
 
