@@ -7,7 +7,7 @@
 //!     cargo run --release --example bubbles_search -- 1 5
 //! ```
 //!
-//! stdin: one JSON object a line, `{"name": ..., "part": "lattice" |
+//! stdin: one JSON object a line, `{"name": ..., "part": "lattice" | "predict" |
 //! "kohonen", "set": {"a/b/0/c": value}}` (paths into
 //! `assets/experiments/bubbles_uniform.json`); arguments: the first seed
 //! and the number of seeds. `lattice` runs the weighted sheet at
@@ -76,7 +76,7 @@ fn one_seed(cfg: &Config, part: &str, seed: u64) -> Result<String, String> {
                 .iter()
                 .map(|t| {
                     format!(
-                        "{} bubbles {:.4} ({:+.1} %) lambda {:.5} modes {:?} x{}",
+                        "{} bubbles {:.4} ({:+.1} %) mean lambda {:.5} modes {:?} x{}",
                         t.bubbles,
                         t.spacing,
                         100.0 * (t.spacing / hex - 1.0),

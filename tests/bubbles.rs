@@ -181,8 +181,9 @@ fn the_torus_lattices_are_triads_of_the_sheet_ranked_by_growth() {
     let u = st.uniform(a);
     let lattices = st.torus_lattices(&u, 5);
     assert_eq!(lattices.len(), 5);
-    // The fastest on 64x64: 23 spots 13.91 apart (worked by hand in
-    // docs/experiments.md), then 24 at 13.60.
+    // The fastest on 64x64 at the asset's factor: 23 spots 13.91 apart,
+    // then 24 at 13.60 (the triads docs/experiments.md works by hand at
+    // 1.05 x the onset; the ranking is the same at 1.02 x).
     assert_eq!((lattices[0].bubbles, lattices[1].bubbles), (23, 24));
     assert!((lattices[0].spacing - 13.913).abs() < 1e-3);
     assert!((lattices[1].spacing - 13.597).abs() < 1e-3);
@@ -197,9 +198,9 @@ fn the_torus_lattices_are_triads_of_the_sheet_ranked_by_growth() {
         // Slower growing lattices come later, and none twice.
         if i > 0 {
             assert!(lattices[i - 1].mean_growth >= l.mean_growth);
-            assert!(lattices[..i]
-                .iter()
-                .all(|p| (p.bubbles, p.spacing) != (l.bubbles, l.spacing)));
+            assert!(lattices[..i].iter().all(|p| p.bubbles != l.bubbles
+                || (p.spacing - l.spacing).abs() > 1e-6
+                || (p.mean_growth - l.mean_growth).abs() > 1e-9));
         }
     }
     // Its modes grow fastest near the sheet's most unstable one: the

@@ -525,4 +525,18 @@ mod tests {
             (Some(5.0), Some(0.0))
         );
     }
+
+    #[test]
+    fn a_scratch_folder_goes_when_its_seed_panics() {
+        let dir = std::env::temp_dir().join(format!("nsp-scratch-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("figure.png"), b"x").unwrap();
+        let d = dir.clone();
+        let caught = std::panic::catch_unwind(move || {
+            let _scratch = Scratch(d);
+            panic!("a seed's internal check");
+        });
+        assert!(caught.is_err());
+        assert!(!dir.exists(), "the scratch folder outlived the panic");
+    }
 }

@@ -231,21 +231,25 @@ impl Stability {
         }
     }
 
-    /// The triangular lattices of spots the torus allows near the uniform
-    /// state `u`'s most unstable modes, the `keep` fastest growing first
-    /// (see [`TorusLattice`]). A spot lattice on a `W x H` torus is made of
-    /// three of the sheet's modes with `k1 + k2 + k3 = 0`; its growth is
-    /// ranked by the mean of their `lambda`. The pairs searched are those of
-    /// the [`TRIAD_CANDIDATES`] modes with the largest `lambda` (the third
-    /// mode may be any).
+    /// The lattices of spots the torus allows near the uniform state `u`'s
+    /// most unstable modes, the `keep` fastest growing first (see
+    /// [`TorusLattice`]). A spot lattice on a `W x H` torus is made of three
+    /// of the sheet's modes with `k1 + k2 + k3 = 0`; its growth is ranked by
+    /// the mean of their `lambda`. The pairs searched are those of the
+    /// [`TRIAD_CANDIDATES`] modes with the largest `lambda` (the third mode
+    /// may be any). Triads that close only modulo the grid (`k1 + k2`
+    /// outside the folded range) or hold a Nyquist mode (`m = W / 2` or
+    /// `n = H / 2`, its own negative on the grid) are left out: their spots
+    /// are not the lattice the integer modes describe.
     pub fn torus_lattices(&self, u: &Uniform, keep: usize) -> Vec<TorusLattice> {
         let growth = self.growth(u.a, u.output, u.net_input, u.inhibition);
         let (w, h) = (self.width as i64, self.height as i64);
         let index = |[m, n]: [i64; 2]| (n.rem_euclid(h) * w + m.rem_euclid(w)) as usize;
         let lambda = |k: [i64; 2]| growth.at(self, index(k));
+        let nyquist = |k: [i64; 2]| (w % 2 == 0 && k[0] == w / 2) || (h % 2 == 0 && k[1] == h / 2);
         let mut modes: Vec<[i64; 2]> = (0..h)
             .flat_map(|n| (0..w).map(move |m| [fold(m, w), fold(n, h)]))
-            .filter(|&k| k != [0, 0])
+            .filter(|&k| k != [0, 0] && !nyquist(k))
             .collect();
         modes.sort_by(|&a, &b| lambda(b).total_cmp(&lambda(a)).then(a.cmp(&b)));
         modes.truncate(TRIAD_CANDIDATES);
@@ -253,9 +257,10 @@ impl Stability {
         let mut found = Vec::new();
         for &k1 in &modes {
             for &k2 in &modes {
-                let k3 = [fold(-k1[0] - k2[0], w), fold(-k1[1] - k2[1], h)];
+                let k3 = [-k1[0] - k2[0], -k1[1] - k2[1]];
                 let det = k1[0] * k2[1] - k1[1] * k2[0];
-                if det == 0 || k3 == [0, 0] {
+                let folded = [fold(k3[0], w), fold(k3[1], h)];
+                if det == 0 || folded != k3 || nyquist(k3) {
                     continue;
                 }
                 let mut key = [sign_canonical(k1), sign_canonical(k2), sign_canonical(k3)];
@@ -274,22 +279,7 @@ impl Stability {
                 });
             }
         }
-        found.sort_by(|a, b| {
-            b.mean_growth
-                .total_cmp(&a.mean_growth)
-                .then(a.modes.cmp(&b.modes))
-        });
-        // A lattice and its mirror images or rotations (the same spots,
-        // spacing and growth) are one entry.
-        let mut kept: Vec<TorusLattice> = Vec::new();
-        for l in found {
-            match kept.iter().position(|k| k.same_but_orientation(&l)) {
-                Some(i) => kept[i].orientations += 1,
-                None if kept.len() < keep => kept.push(l),
-                None => {}
-            }
-        }
-        kept
+        fastest_distinct(found, keep)
     }
 
     /// The effective kernel `g f K_e(d) + A g' K_i(d)` of a uniform state:
@@ -373,7 +363,8 @@ impl Growth {
 /// near the fastest has its first two among them.
 pub const TRIAD_CANDIDATES: usize = 400;
 
-/// A spot lattice that fits the torus: three of the sheet's modes
+/// A spot lattice that fits the torus (oblique in general, triangular
+/// when the three modes are equally long): three of the sheet's modes
 /// `2 pi (m / W, n / H)` summing to zero (the integer `[m, n]` of each,
 /// folded to `(-W/2, W/2]`), their growth factors `lambda`, the number of
 /// spots it puts on the sheet (`|m1 n2 - m2 n1|`) and its nearest-neighbour
@@ -388,16 +379,38 @@ pub struct TorusLattice {
     pub spacing: f64,
     /// How many mirror images or rotations of it the torus holds (with the
     /// same spots, spacing and growth).
-    pub orientations: usize,
+    pub orientations: u64,
 }
 
 impl TorusLattice {
+    /// Whether `o` has the same spots, spacing and growth (to 1e-9): what
+    /// a mirror image or rotation of the lattice has. Equal numbers are
+    /// taken for such a copy, not checked as a symmetry.
     fn same_but_orientation(&self, o: &TorusLattice) -> bool {
         let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * x.abs().max(1.0);
         self.bubbles == o.bubbles
             && close(self.spacing, o.spacing)
             && close(self.mean_growth, o.mean_growth)
     }
+}
+
+/// The `keep` fastest growing of `found`, a lattice's copies merged into
+/// its first (counted in `orientations`); ties in growth by mode order.
+fn fastest_distinct(mut found: Vec<TorusLattice>, keep: usize) -> Vec<TorusLattice> {
+    found.sort_by(|a, b| {
+        b.mean_growth
+            .total_cmp(&a.mean_growth)
+            .then(a.modes.cmp(&b.modes))
+    });
+    let mut kept: Vec<TorusLattice> = Vec::new();
+    for l in found {
+        match kept.iter().position(|k| k.same_but_orientation(&l)) {
+            Some(i) => kept[i].orientations += 1,
+            None if kept.len() < keep => kept.push(l),
+            None => {}
+        }
+    }
+    kept
 }
 
 /// `i` folded to `(-len/2, len/2]`.
@@ -526,9 +539,81 @@ mod tests {
             let s = triad_spacing(k1, k2, 64, 64);
             assert!((s - spacing).abs() < 0.01, "{k1:?} {k2:?}: {s}");
         }
-        // On a rectangle the axes scale apart: (4, 0) on 64 wide, (0, 4)
-        // on 32 high: 16 across, 8 down, the shorter is 8.
-        assert!((triad_spacing([4, 0], [0, 4], 64, 32) - 8.0).abs() < 1e-12);
+        // On a rectangle the axes scale apart: (4, 0) on 64 wide, (0, 2)
+        // on 32 high: 16 across and 16 down (with the sides swapped, 8).
+        assert!((triad_spacing([4, 0], [0, 2], 64, 32) - 16.0).abs() < 1e-12);
+        // The 64x80 sheet's fastest lattice (docs/data): 14.2857 (swapped
+        // sides would give 11.78).
+        let s = triad_spacing([-5, -1], [2, 6], 64, 80);
+        assert!((s - 14.2857).abs() < 1e-4, "{s}");
+    }
+
+    /// A small sheet's lattices: every triad closes without folding and
+    /// holds no Nyquist mode, and its count and spacing are its modes'.
+    #[test]
+    fn small_sheets_list_only_triads_that_close_on_the_integers() {
+        let (w, h) = (8usize, 6usize);
+        let n = w * h;
+        // A made-up kernel whose transform peaks at |k| ~ 2 pi 2 / 8.
+        let ring: Vec<f64> = (0..n)
+            .map(|i| {
+                let (kx, ky) = mode_vector(i % w, i / w, w, h);
+                (-(kx.hypot(ky) - 1.5).powi(2)).exp()
+            })
+            .collect();
+        let st = Stability {
+            a_ref: 1.0,
+            feed: 0.0,
+            exc: MeanKernel {
+                radius: 0,
+                sinks: 1,
+                values: vec![0.0],
+            },
+            inh: MeanKernel {
+                radius: 0,
+                sinks: 1,
+                values: vec![0.0],
+            },
+            theta_exc: 0.0,
+            theta_inh: 0.0,
+            omega: 0.5,
+            theta_o: 0.0,
+            eps_o: 1.0,
+            theta_i: 0.0,
+            eps_i: -1.0,
+            width: w,
+            height: h,
+            ke_modes: ring,
+            ki_modes: vec![0.0; n],
+        };
+        let u = Uniform {
+            a: 1.0,
+            activation: 0.0,
+            output: 0.5,
+            net_input: 0.0,
+            inhibition: 0.0,
+            settled: true,
+            lambda_max: 0.0,
+            k_max: 0.0,
+            lambda_0: 0.0,
+            lambda_min: 0.0,
+        };
+        let all = st.torus_lattices(&u, usize::MAX);
+        assert!(!all.is_empty());
+        for l in &all {
+            let [k1, k2, k3] = l.modes;
+            assert_eq!([k1[0] + k2[0] + k3[0], k1[1] + k2[1] + k3[1]], [0, 0]);
+            for k in l.modes {
+                assert!(k[0] != 4 && k[1] != 3, "a Nyquist mode: {l:?}");
+                assert!((-3..=3).contains(&k[0]) && (-2..=2).contains(&k[1]));
+            }
+            let det: i64 = k1[0] * k2[1] - k1[1] * k2[0];
+            assert_eq!(l.bubbles, det.unsigned_abs());
+            assert!(l.spacing > 0.0 && l.spacing <= (w.max(h)) as f64);
+        }
+        for (i, a) in all.iter().enumerate() {
+            assert!(all[i + 1..].iter().all(|b| !a.same_but_orientation(b)));
+        }
     }
 
     #[test]
