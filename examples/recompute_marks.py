@@ -246,10 +246,15 @@ def bubbles(d, report, row):
         "onset_measured": measured_onset(d["onset_runs.npy"], d["onset_outputs.npy"], pc),
     }
     # The torus' lattice is predicted from the kernel, not a stage: the
-    # seed's own prediction, with the spacing recomputed here.
-    torus = row.get("spacing_torus_predicted")
-    if torus:
-        got["spacing_torus_relative_error"] = sp / torus - 1 if sp is not None else None
+    # seed's own prediction, with the spacing recomputed here. Without a
+    # usable prediction the error is undefined here (DIFFERS if the report
+    # gives one).
+    if "spacing_torus_relative_error" in row:
+        torus = row.get("spacing_torus_predicted")
+        usable = isinstance(torus, (int, float)) and not isinstance(torus, bool)
+        usable = usable and math.isfinite(float(torus)) and float(torus) > 0
+        ok = usable and sp is not None
+        got["spacing_torus_relative_error"] = sp / float(torus) - 1 if ok else None
     return got
 
 
@@ -560,6 +565,9 @@ def main():
     args = ap.parse_args()
     try:
         return compare(args)
+    except OverflowError as e:
+        print(f"{args.out}: a number in report.json is out of range ({e})", file=sys.stderr)
+        return 2
     except Unusable as e:
         print(f"{args.out}: {e}", file=sys.stderr)
         return 2

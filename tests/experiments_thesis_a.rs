@@ -193,6 +193,41 @@ fn bubbles_form_an_even_lattice_and_kohonen_gives_one() {
     figures_exist(&r, &out);
 }
 
+/// The uniform sheet set larger than its file's Kohonen-style network
+/// (66x66 against 64x64): each panel of the figure is drawn at its own
+/// sheet's size (the Kohonen panel drawn at the thesis' sheet's size read
+/// past its 4096 nodes), and the torus' lattices are those of 66x66.
+#[test]
+fn a_uniform_sheet_larger_than_the_kohonen_network_runs() {
+    let out = TempOut::new("bubbles-66");
+    let set = ["retina", "visual"]
+        .iter()
+        .map(|a| {
+            nsp::experiments::config::Setting::parse(&format!(
+                "bubbles_uniform:model.areas.{a}.size=[66,66]"
+            ))
+            .unwrap()
+        })
+        .collect();
+    let o = ExperimentOptions {
+        seeds: Some(1),
+        set,
+        ..opts(&out, Backend::Cpu)
+    };
+    let r = nsp::experiments::run("bubbles", &o).unwrap();
+    assert_eq!(r["uniform"]["sheet"], serde_json::json!([66, 66]));
+    assert!(out.0.join("bubbles_uniform.png").is_file());
+    let t = &r["uniform"]["torus_lattices"][0];
+    let [k1, k2] = [&t["modes"][0], &t["modes"][1]];
+    let m = |v: &serde_json::Value, i: usize| v[i].as_i64().unwrap();
+    let det = m(k1, 0) * m(k2, 1) - m(k1, 1) * m(k2, 0);
+    assert_eq!(t["bubbles"].as_i64().unwrap(), det.abs());
+    assert_eq!(
+        r["lattice_bubbles_torus_predicted"].as_f64(),
+        t["bubbles"].as_f64()
+    );
+}
+
 /// A sheet with Gaussian blobs of radius `sigma` at `centres`.
 fn blobs(w: usize, h: usize, centres: &[[f64; 2]], sigma: f64) -> Vec<f32> {
     (0..w * h)

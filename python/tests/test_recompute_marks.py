@@ -110,14 +110,33 @@ def test_a_moved_lattice_is_caught(outputs, tmp_path):
     assert differs(recompute(d), "stationary_drift_per_100")
 
 
-def test_a_torus_error_against_another_prediction_is_caught(outputs, tmp_path):
+@pytest.mark.parametrize("forged", ["scaled", 0, None, "missing", {}])
+def test_a_torus_error_against_another_prediction_is_caught(outputs, tmp_path, forged):
     d, _ = tampered(outputs, "bubbles", tmp_path)
-    # The report's torus prediction 2 % off what its relative error used.
+    # The report's torus prediction 2 % off what its relative error used,
+    # or gone while the error stays.
     path = d / "report.json"
     report = json.loads(path.read_text())
-    report["per_seed"][0]["spacing_torus_predicted"] *= 1.02
+    row = report["per_seed"][0]
+    if forged == "scaled":
+        row["spacing_torus_predicted"] *= 1.02
+    elif forged == "missing":
+        del row["spacing_torus_predicted"]
+    else:
+        row["spacing_torus_predicted"] = forged
     path.write_text(json.dumps(report))
     assert differs(recompute(d), "spacing_torus_relative_error")
+
+
+def test_a_number_out_of_range_is_exit_2(outputs, tmp_path):
+    d, _ = tampered(outputs, "bubbles", tmp_path)
+    path = d / "report.json"
+    text = path.read_text()
+    report = json.loads(text)
+    report["per_seed"][0]["spacing_torus_predicted"] = 10**400
+    path.write_text(json.dumps(report))
+    p = recompute(d)
+    assert p.returncode == 2 and "Traceback" not in p.stderr, p.stderr
 
 
 def test_areas_in_another_order_are_read_by_name(tmp_path):

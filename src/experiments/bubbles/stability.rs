@@ -240,8 +240,14 @@ impl Stability {
     /// may be any). Triads that close only modulo the grid (`k1 + k2`
     /// outside the folded range) or hold a Nyquist mode (`m = W / 2` or
     /// `n = H / 2`, its own negative on the grid) are left out: their spots
-    /// are not the lattice the integer modes describe.
+    /// are not the lattice the integer modes describe. Empty when no mode
+    /// grows faster than the uniform one (`lambda_max <= lambda_0`): the
+    /// kernels then single out no wave number, and a ranking by the modes'
+    /// order would mean nothing.
     pub fn torus_lattices(&self, u: &Uniform, keep: usize) -> Vec<TorusLattice> {
+        if u.lambda_max.is_nan() || u.lambda_max <= u.lambda_0 {
+            return Vec::new();
+        }
         let growth = self.growth(u.a, u.output, u.net_input, u.inhibition);
         let (w, h) = (self.width as i64, self.height as i64);
         let index = |[m, n]: [i64; 2]| (n.rem_euclid(h) * w + m.rem_euclid(w)) as usize;
@@ -593,11 +599,17 @@ mod tests {
             net_input: 0.0,
             inhibition: 0.0,
             settled: true,
-            lambda_max: 0.0,
+            lambda_max: 1.0,
             k_max: 0.0,
-            lambda_0: 0.0,
+            lambda_0: 0.5,
             lambda_min: 0.0,
         };
+        // A flat spectrum (no mode above the uniform one) predicts nothing.
+        let flat = Uniform {
+            lambda_max: 0.5,
+            ..u
+        };
+        assert!(st.torus_lattices(&flat, 5).is_empty());
         let all = st.torus_lattices(&u, usize::MAX);
         assert!(!all.is_empty());
         for l in &all {

@@ -106,8 +106,10 @@ pub fn run(opts: &ExperimentOptions, default_seed: u64) -> Result<UniformOutcome
         .or(predicted)
         .unwrap_or(cfg.protocol.search[1]);
     let a = cfg.protocol.lattice_factor * base;
-    let torus_lattices: Vec<TorusLattice> = st
-        .torus_lattices(&st.uniform(a), 5)
+    // Without a predicted onset the kernels single out no mode, and no
+    // lattice is predicted.
+    let torus_lattices: Vec<TorusLattice> = onset
+        .map_or_else(Vec::new, |_| st.torus_lattices(&st.uniform(a), 5))
         .into_iter()
         .map(|t| TorusLattice {
             growth: t.growth.map(|g| round_to(g, 6)),
@@ -133,9 +135,21 @@ pub fn run(opts: &ExperimentOptions, default_seed: u64) -> Result<UniformOutcome
     let (w, h) = (w_run.width, w_run.height);
     let last = |r: &uniform::SheetRun| r.samples.first().map(|s| s.1.clone()).unwrap_or_default();
     let panels = vec![
+        // Each sheet at its own size: the Kohonen-style network keeps its
+        // file's sheet when the thesis' sheet is set to another.
         marked_torus_plot(&last(&w_run), w, h, "weighted growth"),
-        marked_torus_plot(&last(&p_run), w, h, "probabilistic growth"),
-        marked_torus_plot(&last(&k_run), w, h, "Kohonen-style network"),
+        marked_torus_plot(
+            &last(&p_run),
+            p_run.width,
+            p_run.height,
+            "probabilistic growth",
+        ),
+        marked_torus_plot(
+            &last(&k_run),
+            k_run.width,
+            k_run.height,
+            "Kohonen-style network",
+        ),
     ];
     let curve = plot::line_plot_image(
         &format!(
