@@ -427,6 +427,7 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
         _ => None,
     };
     let ul = &uni.report.weighted;
+    let torus = uni.report.torus_lattices.first();
     let onset_err = rel(uni.onset_measured, uni.onset_predicted);
     let hex_err = rel(ul.spacing, uni.spacing_hex_predicted);
     let [sw, sh] = uni.report.sheet;
@@ -454,9 +455,9 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
         spacing_hex_relative_error: hex_err,
         spacing_from_density: from_density.map(|s| round_to(s, 4)),
         spacing_from_density_relative_error: density_err,
-        spacing_torus_predicted: uni.torus.map(|t| round_to(t.spacing, 4)),
-        lattice_bubbles_torus_predicted: uni.torus.map(|t| t.bubbles),
-        spacing_torus_relative_error: rel(ul.spacing, uni.torus.map(|t| t.spacing)),
+        spacing_torus_predicted: torus.map(|t| round_to(t.spacing, 4)),
+        lattice_bubbles_torus_predicted: torus.map(|t| t.bubbles),
+        spacing_torus_relative_error: rel(ul.spacing, torus.map(|t| t.spacing)),
         psi6: ul.psi6.map(|p| round_to(p, 4)),
         stationary_drift_per_100: ul.drift_per_100.map(|d| round_to(d, 5)),
         probabilistic_cv: uni.report.probabilistic.spacing_cv.map(|c| round_to(c, 4)),

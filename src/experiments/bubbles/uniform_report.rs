@@ -3,7 +3,7 @@
 //! (see [`super::uniform`]), with its figure.
 
 use super::marked_torus_plot;
-use super::stability::TorusLattice;
+use super::stability::{Stability, TorusLattice};
 use super::uniform::{self, Config, Fit, Lattice, MeasuredOnset, Winner};
 use crate::experiments::data::{DataIndex, MeasurementData};
 use crate::experiments::round_to;
@@ -54,8 +54,6 @@ pub struct UniformOutcome {
     pub onset_predicted: Option<f64>,
     pub onset_measured: Option<f64>,
     pub spacing_hex_predicted: Option<f64>,
-    /// The torus' fastest growing lattice at the lattice's calibration.
-    pub torus: Option<TorusLattice>,
     pub report: UniformReport,
     pub figure: String,
     pub data: Option<DataIndex>,
@@ -106,18 +104,7 @@ pub fn run(opts: &ExperimentOptions, default_seed: u64) -> Result<UniformOutcome
         .or(predicted)
         .unwrap_or(cfg.protocol.search[1]);
     let a = cfg.protocol.lattice_factor * base;
-    // Without a predicted onset the kernels single out no mode, and no
-    // lattice is predicted.
-    let torus_lattices: Vec<TorusLattice> = onset
-        .map_or_else(Vec::new, |_| st.torus_lattices(&st.uniform(a), 5))
-        .into_iter()
-        .map(|t| TorusLattice {
-            growth: t.growth.map(|g| round_to(g, 6)),
-            mean_growth: round_to(t.mean_growth, 6),
-            spacing: round_to(t.spacing, 4),
-            ..t
-        })
-        .collect();
+    let torus_lattices = torus_prediction(&st, onset.is_some(), a);
     let m = cfg.sheet(seed, a, GrowthMode::Weighted)?;
     let (weighted, w_run) = uniform::lattice(&cfg, &m, opts.backend)?;
     // The twin sits as far above its own predicted onset.
@@ -217,11 +204,28 @@ pub fn run(opts: &ExperimentOptions, default_seed: u64) -> Result<UniformOutcome
         onset_predicted: predicted,
         onset_measured: report.measured.onset,
         spacing_hex_predicted: onset.as_ref().map(uniform::hex_spacing),
-        torus: report.torus_lattices.first().copied(),
         report,
         figure,
         data,
     })
+}
+
+/// The torus' five fastest growing lattices at calibration `a`, rounded
+/// for the report; none without a predicted onset (the kernels then single
+/// out no mode).
+fn torus_prediction(st: &Stability, onset: bool, a: f64) -> Vec<TorusLattice> {
+    if !onset {
+        return Vec::new();
+    }
+    st.torus_lattices(&st.uniform(a), 5)
+        .into_iter()
+        .map(|t| TorusLattice {
+            growth: t.growth.map(|g| round_to(g, 6)),
+            mean_growth: round_to(t.mean_growth, 6),
+            spacing: round_to(t.spacing, 4),
+            ..t
+        })
+        .collect()
 }
 
 /// The sheets the uniform marks are computed from, as `.npy` (see
