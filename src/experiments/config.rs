@@ -109,7 +109,7 @@ pub fn documents(experiment: &str) -> &'static [Document] {
             name: "node",
             json: node::MODEL_JSON,
             check: valid_model,
-            fixed: &[],
+            fixed: &["cycles"],
         }],
         "bubbles" => &[
             Document {
@@ -122,7 +122,7 @@ pub fn documents(experiment: &str) -> &'static [Document] {
                 name: "bubbles_uniform",
                 json: bubbles::uniform::CONFIG_JSON,
                 check: uniform_config,
-                fixed: &[],
+                fixed: &["model.cycles", "kohonen.cycles"],
             },
         ],
         "tracing" => &[Document {
@@ -139,19 +139,19 @@ pub fn documents(experiment: &str) -> &'static [Document] {
             name: "self_org",
             json: self_org::CONFIG_JSON,
             check: self_org_config,
-            fixed: &[],
+            fixed: &["model.cycles"],
         }],
         "neurobot2" => &[Document {
             name: "neurobot2",
             json: crate::model::NEUROBOT2_JSON,
             check: valid_model,
-            fixed: &[],
+            fixed: &["cycles"],
         }],
         "thesis_calibration" => &[Document {
             name: "thesis_calibration",
             json: thesis_calibration::MODEL_JSON,
             check: valid_model,
-            fixed: &[],
+            fixed: &["cycles"],
         }],
         _ => &[],
     }
