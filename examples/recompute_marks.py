@@ -438,14 +438,22 @@ def control_arm(d, p):
 
 
 def area_order(report):
-    """The rows of area_means.npy by area name, as its description in
-    report.json's data.files lists them ("area (retina, visual (neural),
-    ...) x cycle ...")."""
+    """The rows of area_means.npy by area name: report.json's `area_order`
+    (the model's areas in its order); a report without it (older nsp) by
+    the description in data.files ("area (retina, visual (neural), ...) x
+    cycle ..."). Where both are there they must agree."""
     text = ((report.get("data") or {}).get("files") or {}).get("area_means.npy", "")
     m = re.search(r"area \((.*)\) x cycle", text)
-    if not m:
+    described = [n.replace(" (neural)", "").strip() for n in m.group(1).split(", ")] if m else None
+    names = report.get("area_order")
+    if names is None:
+        names = described
+    elif not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        raise Unusable("report.json's area_order is not a list of area names")
+    elif described is not None and described != names:
+        raise Unusable("report.json's area_order and area_means.npy's description list other areas")
+    if names is None:
         raise Unusable("report.json does not say which area each row of area_means.npy is")
-    names = [n.replace(" (neural)", "").strip() for n in m.group(1).split(", ")]
     missing = {"visual", "motor", "sender"} - set(names)
     if missing:
         raise Unusable(f"area_means.npy has no row for {sorted(missing)}")

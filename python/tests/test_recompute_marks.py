@@ -160,6 +160,38 @@ def test_areas_in_another_order_are_read_by_name(tmp_path):
     assert any(" areas_visual_mean: " in l and l.endswith(" ok") for l in r.stdout.splitlines())
 
 
+@pytest.mark.parametrize("form", ["both", "order_only", "description_only", "not_a_list"])
+def test_the_area_order_is_read_from_the_report(outputs, tmp_path, form):
+    # report.json's area_order names area_means.npy's rows. Swapping visual
+    # and motor in it must not pass: against the description it is exit 2,
+    # alone it moves the recomputed means (DIFFERS); a report without it
+    # (an older nsp) is read by the description.
+    d, _ = tampered(outputs, "neurobot2", tmp_path)
+    path = d / "report.json"
+    report = json.loads(path.read_text())
+    order = report["area_order"]
+    assert {"visual", "motor", "sender"} <= set(order)
+    i, j = order.index("visual"), order.index("motor")
+    swapped = list(order)
+    swapped[i], swapped[j] = swapped[j], swapped[i]
+    if form == "description_only":
+        del report["area_order"]
+    elif form == "not_a_list":
+        report["area_order"] = "visual"
+    else:
+        report["area_order"] = swapped
+    if form == "order_only":
+        report["data"]["files"]["area_means.npy"] = "the areas' mean outputs"
+    path.write_text(json.dumps(report))
+    p = recompute(d)
+    if form == "description_only":
+        assert p.returncode == 0, p.stdout + p.stderr
+    elif form == "order_only":
+        assert differs(p, "areas_visual_mean"), p.stdout
+    else:
+        assert p.returncode == 2 and "area_order" in p.stderr, p.stderr
+
+
 def test_a_longer_trace_is_caught(outputs, tmp_path):
     d, data = tampered(outputs, "tracing", tmp_path)
     # Activity that never fades: every probe's trace is longer.

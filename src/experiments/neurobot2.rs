@@ -382,6 +382,7 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
         saturated_above: SATURATED,
         dead_below: DEAD,
         areas: area_reports(&run, half),
+        area_order: run.areas.iter().map(|(name, _)| name.clone()).collect(),
         fraction_saturated: sat(&neural),
         fraction_dead: dead(&neural),
         second_half: Fractions {

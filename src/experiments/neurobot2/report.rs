@@ -14,6 +14,10 @@ pub struct Report {
     pub dead_below: f32,
     /// Per area, by name.
     pub areas: BTreeMap<String, AreaReport>,
+    /// The model's areas in its order: the rows of `area_means.npy` (and
+    /// the area axis of `calibration_area_means.npy`), for scripts that
+    /// read the data by area.
+    pub area_order: Vec<String>,
     pub fraction_saturated: f64,
     pub fraction_dead: f64,
     pub second_half: Fractions,
