@@ -19,7 +19,10 @@ fn diagnose() {
     o.quick = quick;
     o.quiet = true;
     // Variants as JSON objects, or by their names in docs/experiments.md.
-    let named = Variant::CANDIDATES.iter().chain(&Variant::GENTLE);
+    let named = Variant::CANDIDATES
+        .iter()
+        .chain(&Variant::GENTLE)
+        .chain(&Variant::THRESHOLDED);
     let mut variants: Vec<(String, Variant)> = named
         .filter(|(n, _)| {
             spec["names"]

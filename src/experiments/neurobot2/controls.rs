@@ -252,6 +252,12 @@ pub struct Variant {
     /// the motor cortex. `None`: 1.
     #[serde(default)]
     pub vc2mc_gain_at_switch: Option<f32>,
+    /// vc2mc's presynaptic threshold theta_E (equations.md, link
+    /// classes; output units); `None`: the built-in 0. Above the visual
+    /// output's typical value only the visual nodes a posture drives
+    /// strongly reach the motor cortex (the fourth search).
+    #[serde(default)]
+    pub vc2mc_threshold: Option<f32>,
 }
 
 /// The thesis' estimated calibration the homeostatic variants start from.
@@ -278,6 +284,7 @@ impl Variant {
         vc2mc_full: false,
         vc2mc_theta_pre: None,
         vc2mc_gain_at_switch: None,
+        vc2mc_threshold: None,
     };
     /// The variant chosen on seeds 1-3 by the rule written down before
     /// the runs (docs/experiments.md, "neurobot2 controls"): the rule
@@ -306,6 +313,7 @@ impl Variant {
         vc2mc_full: false,
         vc2mc_theta_pre: None,
         vc2mc_gain_at_switch: None,
+        vc2mc_threshold: None,
     };
     /// N1 of the second search (docs/experiments.md): vc2mc learns the
     /// thesis' rule at the motor s* median, a quarter period late (a
@@ -394,6 +402,49 @@ impl Variant {
             },
         ),
     ];
+    /// `base` with vc2mc's presynaptic threshold at `threshold`, its
+    /// theta_pre at `theta_pre` (`None`: r2vc's), and at the switch its
+    /// scale times `gain` (the fourth search).
+    const fn thresholded(
+        base: Variant,
+        threshold: f32,
+        theta_pre: Option<f32>,
+        gain: f32,
+    ) -> Variant {
+        Variant {
+            vc2mc_threshold: Some(threshold),
+            vc2mc_theta_pre: theta_pre,
+            vc2mc_gain_at_switch: Some(gain),
+            ..base
+        }
+    }
+    /// The fourth search's candidates, by their names in
+    /// docs/experiments.md ("fourth search"). The gains are the built-in
+    /// model's mean visual output over its mean part above the threshold
+    /// (cycles 1,000-4,000 of `nsp run`): 5.5 at 0.3, 14.1 at 0.5.
+    pub const THRESHOLDED: [(&'static str, Variant); 6] = [
+        ("P1", Variant::thresholded(Variant::N2, 0.3, None, 5.5)),
+        ("P2", Variant::thresholded(Variant::N2, 0.5, None, 14.1)),
+        ("P3", Variant::P3),
+        ("P4", Variant::thresholded(Variant::N2, 0.5, Some(0.5), 14.1)),
+        (
+            "P5",
+            Variant {
+                mc2vc_priority: Some(0.0),
+                ..Variant::P3
+            },
+        ),
+        (
+            "P6",
+            Variant {
+                vc2mc_delay: 0,
+                ..Variant::P3
+            },
+        ),
+    ];
+    /// P3: N2 with vc2mc's threshold and theta_pre at 0.3, its scale
+    /// times 5.5 at the switch.
+    pub const P3: Variant = Variant::thresholded(Variant::N2, 0.3, Some(0.3), 5.5);
     /// N11: N1 with the arm at a quarter of its gain (0.05), so that the
     /// oscillator moves it a quarter as far per half period.
     pub const N11: Variant = Variant::gentle(Variant::N1, Some(0.05), None, None);
@@ -441,6 +492,7 @@ pub fn control_model_of(base: Model, seed: u64, v: &Variant) -> Result<Model, Ex
         for c in l.classes.iter_mut() {
             if l.name == "vc2mc" {
                 c.delay = v.vc2mc_delay;
+                c.threshold = v.vc2mc_threshold.unwrap_or(c.threshold);
             }
             if let (Some(p), "mc2vc") = (v.mc2vc_priority, l.name.as_str()) {
                 c.priority = p;
