@@ -426,7 +426,10 @@ impl Variant {
         ("P1", Variant::thresholded(Variant::N2, 0.3, None, 5.5)),
         ("P2", Variant::thresholded(Variant::N2, 0.5, None, 14.1)),
         ("P3", Variant::P3),
-        ("P4", Variant::thresholded(Variant::N2, 0.5, Some(0.5), 14.1)),
+        (
+            "P4",
+            Variant::thresholded(Variant::N2, 0.5, Some(0.5), 14.1),
+        ),
         (
             "P5",
             Variant {
