@@ -22,7 +22,8 @@ fn diagnose() {
     let named = Variant::CANDIDATES
         .iter()
         .chain(&Variant::GENTLE)
-        .chain(&Variant::THRESHOLDED);
+        .chain(&Variant::THRESHOLDED)
+        .chain(&Variant::HIGHER_THRESHOLDS);
     let mut variants: Vec<(String, Variant)> = named
         .filter(|(n, _)| {
             spec["names"]

@@ -445,6 +445,17 @@ impl Variant {
             },
         ),
     ];
+    /// The fifth search's candidates (docs/experiments.md, "fifth
+    /// search"): higher thresholds on P2's form, and P2's gain doubled and
+    /// halved. The gains as for [`Variant::THRESHOLDED`]: 24.9 at 0.6,
+    /// 49.8 at 0.7, 127.4 at 0.8.
+    pub const HIGHER_THRESHOLDS: [(&'static str, Variant); 5] = [
+        ("P7", Variant::thresholded(Variant::N2, 0.6, None, 24.9)),
+        ("P8", Variant::thresholded(Variant::N2, 0.7, None, 49.8)),
+        ("P9", Variant::thresholded(Variant::N2, 0.8, None, 127.4)),
+        ("P10", Variant::thresholded(Variant::N2, 0.5, None, 28.2)),
+        ("P11", Variant::thresholded(Variant::N2, 0.5, None, 7.05)),
+    ];
     /// P3: N2 with vc2mc's threshold and theta_pre at 0.3, its scale
     /// times 5.5 at the switch.
     pub const P3: Variant = Variant::thresholded(Variant::N2, 0.3, Some(0.3), 5.5);
