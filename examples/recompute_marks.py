@@ -597,10 +597,16 @@ def load_seed(folder, names):
     return d
 
 
+def not_json(name):
+    """NaN and Infinity, which Python's json reads but JSON has not (nsp
+    never writes them): a damaged report, not a number to compare."""
+    raise ValueError(f"{name} is not a JSON number")
+
+
 def compare(args):
     try:
         with open(os.path.join(args.out, "report.json")) as f:
-            report = json.load(f)
+            report = json.load(f, parse_constant=not_json)
     except (OSError, ValueError) as e:
         raise Unusable(f"no readable report.json ({e})")
     if not isinstance(report, dict):

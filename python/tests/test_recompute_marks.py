@@ -128,12 +128,15 @@ def test_a_torus_error_against_another_prediction_is_caught(outputs, tmp_path, f
     assert differs(recompute(d), "spacing_torus_relative_error")
 
 
-def test_a_number_out_of_range_is_exit_2(outputs, tmp_path):
+@pytest.mark.parametrize("forged", [10**400, float("nan"), float("-inf")])
+def test_a_number_out_of_range_is_exit_2(outputs, tmp_path, forged):
+    # A 400-digit number, or NaN / -Infinity (which JSON has not; Python's
+    # json writes and reads them): a damaged report, exit 2.
     d, _ = tampered(outputs, "bubbles", tmp_path)
     path = d / "report.json"
     text = path.read_text()
     report = json.loads(text)
-    report["per_seed"][0]["spacing_torus_predicted"] = 10**400
+    report["per_seed"][0]["spacing_torus_predicted"] = forged
     path.write_text(json.dumps(report))
     p = recompute(d)
     assert p.returncode == 2 and "Traceback" not in p.stderr, p.stderr
