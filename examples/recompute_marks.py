@@ -445,15 +445,18 @@ def area_order(report):
     text = ((report.get("data") or {}).get("files") or {}).get("area_means.npy", "")
     m = re.search(r"area \((.*)\) x cycle", text)
     described = [n.replace(" (neural)", "").strip() for n in m.group(1).split(", ")] if m else None
-    names = report.get("area_order")
-    if names is None:
+    if "area_order" not in report:
         names = described
-    elif not isinstance(names, list) or not all(isinstance(n, str) for n in names):
-        raise Unusable("report.json's area_order is not a list of area names")
-    elif described is not None and described != names:
-        raise Unusable("report.json's area_order and area_means.npy's description list other areas")
+    else:
+        names = report["area_order"]
+        if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+            raise Unusable("report.json's area_order is not a list of area names")
+        if described is not None and described != names:
+            raise Unusable("report.json's area_order and area_means.npy's description differ")
     if names is None:
         raise Unusable("report.json does not say which area each row of area_means.npy is")
+    if len(set(names)) != len(names):
+        raise Unusable("report.json names an area of area_means.npy twice")
     missing = {"visual", "motor", "sender"} - set(names)
     if missing:
         raise Unusable(f"area_means.npy has no row for {sorted(missing)}")
@@ -468,7 +471,7 @@ def neurobot2(d, report, row):
     at = area_order(report)
     rows = [at["visual"], at["motor"], at["sender"]]
     if means.shape[0] != len(at):
-        raise Unusable("area_means.npy's rows are not the areas its description lists")
+        raise Unusable("area_means.npy's rows are not the areas report.json names")
     neural = means[rows]
     got["areas_visual_mean"] = float(means[at["visual"]].mean())
     got["areas_motor_mean"] = float(means[at["motor"]].mean())
@@ -478,7 +481,10 @@ def neurobot2(d, report, row):
     got["fraction_saturated"] = float((neural > high).any(axis=0).mean())
     got["fraction_dead"] = float((neural < low).any(axis=0).mean())
     if "calibration_area_means.npy" in d:
-        got.update(calibration_study(d["calibration_area_means.npy"], high, low, rows))
+        study = d["calibration_area_means.npy"]
+        if study.ndim != 4 or study.shape[2] != len(at):
+            raise Unusable("calibration_area_means.npy's area axis is not the areas report.json names")
+        got.update(calibration_study(study, high, low, rows))
     return got
 
 

@@ -163,7 +163,7 @@ def test_areas_in_another_order_are_read_by_name(tmp_path):
     assert any(" areas_visual_mean: " in l and l.endswith(" ok") for l in r.stdout.splitlines())
 
 
-@pytest.mark.parametrize("form", ["both", "order_only", "description_only", "not_a_list"])
+@pytest.mark.parametrize("form", ["both", "order_only", "description_only", "not_a_list", "twice", "null"])
 def test_the_area_order_is_read_from_the_report(outputs, tmp_path, form):
     # report.json's area_order names area_means.npy's rows. Swapping visual
     # and motor in it must not pass: against the description it is exit 2,
@@ -181,6 +181,13 @@ def test_the_area_order_is_read_from_the_report(outputs, tmp_path, form):
         del report["area_order"]
     elif form == "not_a_list":
         report["area_order"] = "visual"
+    elif form == "null":
+        report["area_order"] = None
+    elif form == "twice":
+        # A name twice and one more row named: the rows counted by name
+        # would still match, with visual read from another row.
+        report["area_order"] = ["visual"] + order
+        report["data"]["files"]["area_means.npy"] = "the areas' mean outputs"
     else:
         report["area_order"] = swapped
     if form == "order_only":
@@ -192,7 +199,8 @@ def test_the_area_order_is_read_from_the_report(outputs, tmp_path, form):
     elif form == "order_only":
         assert differs(p, "areas_visual_mean"), p.stdout
     else:
-        assert p.returncode == 2 and "area_order" in p.stderr, p.stderr
+        needle = "twice" if form == "twice" else "area_order"
+        assert p.returncode == 2 and needle in p.stderr, p.stderr
 
 
 def test_a_longer_trace_is_caught(outputs, tmp_path):

@@ -27,6 +27,11 @@ pub struct Document {
     /// Places the experiment sets itself (a `*` segment: any element), so
     /// a setting there, or above or below one, would have no effect.
     fixed: &'static [&'static str],
+    /// Keys the experiment never reads (a file's `cycles`, where the
+    /// protocol decides how long it runs): a setting there or below is
+    /// refused; one above (a whole model replaced) has its other effects
+    /// and is taken.
+    unused: &'static [&'static str],
 }
 
 /// Whether one resolved path lies on the other (equal, above or below),
@@ -109,7 +114,8 @@ pub fn documents(experiment: &str) -> &'static [Document] {
             name: "node",
             json: node::MODEL_JSON,
             check: valid_model,
-            fixed: &["cycles"],
+            fixed: &[],
+            unused: &["cycles"],
         }],
         "bubbles" => &[
             Document {
@@ -117,12 +123,14 @@ pub fn documents(experiment: &str) -> &'static [Document] {
                 json: bubbles::MODEL_JSON,
                 check: valid_model,
                 fixed: &[],
+                unused: &[],
             },
             Document {
                 name: "bubbles_uniform",
                 json: bubbles::uniform::CONFIG_JSON,
                 check: uniform_config,
-                fixed: &["model.cycles", "kohonen.cycles"],
+                fixed: &[],
+                unused: &["model.cycles", "kohonen.cycles"],
             },
         ],
         "tracing" => &[Document {
@@ -134,24 +142,28 @@ pub fn documents(experiment: &str) -> &'static [Document] {
                 "links.r2vc.classes.*.priority",
                 "links.vc2vc",
             ],
+            unused: &[],
         }],
         "self_org" => &[Document {
             name: "self_org",
             json: self_org::CONFIG_JSON,
             check: self_org_config,
-            fixed: &["model.cycles"],
+            fixed: &[],
+            unused: &["model.cycles"],
         }],
         "neurobot2" => &[Document {
             name: "neurobot2",
             json: crate::model::NEUROBOT2_JSON,
             check: valid_model,
-            fixed: &["cycles"],
+            fixed: &[],
+            unused: &["cycles"],
         }],
         "thesis_calibration" => &[Document {
             name: "thesis_calibration",
             json: thesis_calibration::MODEL_JSON,
             check: valid_model,
-            fixed: &["cycles"],
+            fixed: &[],
+            unused: &["cycles"],
         }],
         _ => &[],
     }
@@ -275,6 +287,15 @@ pub fn check(experiment: &str, sets: &[Setting]) -> Result<(), ExperimentError> 
             .filter(|s| s.document.as_deref().unwrap_or(first) == doc.name)
         {
             let at = crate::model::resolved_segments(&original, &s.path);
+            if let Some(u) = doc.unused.iter().find(|u| {
+                let u = crate::model::resolved_segments(&original, u);
+                at.len() >= u.len() && overlaps(&at, &u)
+            }) {
+                return Err(input(format!(
+                    "--set {}:{}: {experiment} does not read {u}, so this setting would have no effect",
+                    doc.name, s.path
+                )));
+            }
             if let Some(f) = doc
                 .fixed
                 .iter()
@@ -304,4 +325,32 @@ pub fn load(
         .find(|d| d.name == name)
         .ok_or_else(|| ExperimentError::Failed(format!("{experiment} has no file {name}")))?;
     apply(experiment, doc, &opts.set)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn set(text: &str) -> Setting {
+        Setting::parse(text).unwrap()
+    }
+
+    /// A file's unused `cycles` is refused where it is set, and a whole
+    /// model replaced around it is taken (its other keys have effect).
+    #[test]
+    fn unused_cycles_refused_at_the_key_not_above() {
+        let err = check("self_org", &[set("model.cycles=50")]).unwrap_err();
+        assert!(
+            err.to_string().contains("does not read model.cycles"),
+            "{err}"
+        );
+        let whole: Value = serde_json::from_str(super::super::self_org::CONFIG_JSON).unwrap();
+        let model = serde_json::to_string(&whole["model"]).unwrap();
+        check("self_org", &[set(&format!("model={model}"))]).unwrap();
+        let err = check("bubbles", &[set("bubbles_uniform:kohonen.cycles=9")]).unwrap_err();
+        assert!(err.to_string().contains("kohonen.cycles"), "{err}");
+        // The drifting disc's file reads its cycles: taken.
+        check("bubbles", &[set("cycles=300")]).unwrap();
+        check("thesis_calibration", &[set("cycles=1")]).unwrap_err();
+    }
 }
