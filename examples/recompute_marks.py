@@ -468,6 +468,8 @@ def neurobot2(d, report, row):
     for p in ("", "no_learning_", "built_in_rule_"):
         got.update({p + k: v for k, v in control_arm(d, p).items()})
     means = d["area_means.npy"]
+    if means.ndim != 2 or means.shape[1] == 0:
+        raise Unusable("area_means.npy is not areas x cycles")
     at = area_order(report)
     rows = [at["visual"], at["motor"], at["sender"]]
     if means.shape[0] != len(at):
@@ -482,9 +484,15 @@ def neurobot2(d, report, row):
     got["fraction_dead"] = float((neural < low).any(axis=0).mean())
     if "calibration_area_means.npy" in d:
         study = d["calibration_area_means.npy"]
-        if study.ndim != 4 or study.shape[2] != len(at):
-            raise Unusable("calibration_area_means.npy's area axis is not the areas report.json names")
+        runs = len(report.get("per_calibration") or [])
+        if study.ndim != 4 or study.shape[:3] != (2, runs, len(at)) or study.shape[3] == 0:
+            raise Unusable(
+                "calibration_area_means.npy is not [homeostatic, thesis] x calibration x area x cycle"
+                " for the calibrations and areas report.json names"
+            )
         got.update(calibration_study(study, high, low, rows))
+    elif "per_calibration" in report:
+        raise Unusable("report.json has a calibration study but its data lists no calibration_area_means.npy")
     return got
 
 
@@ -585,7 +593,7 @@ def main():
     except Unusable as e:
         print(f"{args.out}: {e}", file=sys.stderr)
         return 2
-    except (OSError, ValueError, KeyError, TypeError, IndexError, AttributeError) as e:
+    except (OSError, ValueError, KeyError, TypeError, IndexError, AttributeError, EOFError, MemoryError, RecursionError) as e:
         print(f"{args.out}: cannot recompute from this data ({type(e).__name__}: {e})", file=sys.stderr)
         return 2
 
@@ -599,7 +607,10 @@ def load_seed(folder, names):
         path = os.path.join(folder, n)
         if not os.path.isfile(path):
             raise Unusable(f"{path}: missing")
-        d[n] = np.load(path, allow_pickle=False)
+        a = np.load(path, allow_pickle=False)
+        if a.dtype.kind not in "biuf":
+            raise Unusable(f"{path}: {a.dtype} is not a real number type")
+        d[n] = a
     return d
 
 
@@ -609,10 +620,19 @@ def not_json(name):
     raise ValueError(f"{name} is not a JSON number")
 
 
+def finite_float(text):
+    """A JSON number as a float; one beyond a double's range (1e400, which
+    Python reads as inf) is a damaged report, as NaN and Infinity are."""
+    x = float(text)
+    if not math.isfinite(x):
+        raise ValueError(f"{text} is out of a double's range")
+    return x
+
+
 def compare(args):
     try:
         with open(os.path.join(args.out, "report.json")) as f:
-            report = json.load(f, parse_constant=not_json)
+            report = json.load(f, parse_constant=not_json, parse_float=finite_float)
     except (OSError, ValueError) as e:
         raise Unusable(f"no readable report.json ({e})")
     if not isinstance(report, dict):
@@ -627,8 +647,14 @@ def compare(args):
         raise Unusable("report.json has no per_seed rows")
     if not names:
         raise Unusable("report.json lists no data files (an nsp before measurement data?)")
+    marks = report.get("marks") or []
     worst = 0
     for row in rows:
+        if not isinstance(row, dict):
+            raise Unusable("a per_seed row is not an object")
+        lacking = [m for m in marks if m not in row]
+        if lacking:
+            raise Unusable(f"per_seed row of seed {row.get('seed')} lacks {', '.join(lacking[:3])}")
         seed = row["seed"]
         d = load_seed(os.path.join(args.out, "data", f"seed_{seed}"), names)
         got = recompute(d, report, row)
@@ -646,6 +672,8 @@ def compare(args):
                 worst = max(worst, bad)
                 print(f"seed {seed} {key}: recomputed {value}, report {want}  {'DIFFERS' if bad else 'ok'}")
                 continue
+            if not isinstance(want, (int, float)):  # a bool counts as 0 or 1
+                raise Unusable(f"report.json's {key} is not a number")
             want = float(want)
             exact = key in COUNTS or key.endswith("_working")
             tol = 0 if exact else args.tolerance * max(1.0, abs(want))

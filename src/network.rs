@@ -98,6 +98,12 @@ impl Parameters {
                     c.name
                 )));
             }
+            if !(0.0..=1.0).contains(&q.threshold) {
+                return Err(EngineError::BadState(format!(
+                    "class {}: threshold must be in [0, 1] (the output's range), got {}",
+                    c.name, q.threshold
+                )));
+            }
         }
         Ok(())
     }

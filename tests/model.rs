@@ -90,6 +90,8 @@ fn area_overrides_replace_only_what_they_name() {
             })]
 #[case::peak_above_one("links[0].connectivity.peak", |v: &mut Value| v["links"][0]["connectivity"]["peak"] = json!(1.5))]
 #[case::uniform_reversed("links[0].classes[0].weight.uniform", |v: &mut Value| v["links"][0]["classes"][0]["weight"] = json!({"uniform": [0.8, 0.2]}))]
+#[case::threshold_negative("links[0].classes[0].threshold", |v: &mut Value| v["links"][0]["classes"][0]["threshold"] = json!(-0.5))]
+#[case::threshold_above_one("links[0].classes[0].threshold", |v: &mut Value| v["links"][0]["classes"][0]["threshold"] = json!(2.0))]
 #[case::decay_huge("neuron.decay", |v: &mut Value| v["neuron"] = json!({"decay": 1e300}))]
 #[case::misspelt_connectivity_type("links[0].connectivity", |v: &mut Value| v["links"][0]["connectivity"]["type"] = json!("gausian"))]
 #[case::misspelt_record_stage("record.spec", |v: &mut Value| v["record"] = json!({"spec": "visual.outptu"}))]

@@ -274,6 +274,11 @@ fn bad_parameters_are_refused_and_change_nothing() {
         let mut inf = p.clone();
         inf.classes[0].scale = f32::INFINITY;
         assert!(e.set_parameters(&inf).is_err());
+        for t in [-0.1, 1.5] {
+            let mut outside = p.clone();
+            outside.classes[0].threshold = t;
+            assert!(e.set_parameters(&outside).is_err(), "threshold {t}");
+        }
         assert_eq!(e.parameters(), p, "{}", e.device_name());
     }
 }

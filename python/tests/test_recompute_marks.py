@@ -125,7 +125,41 @@ def test_a_torus_error_against_another_prediction_is_caught(outputs, tmp_path, f
     else:
         row["spacing_torus_predicted"] = forged
     path.write_text(json.dumps(report))
-    assert differs(recompute(d), "spacing_torus_relative_error")
+    p = recompute(d)
+    if forged == "missing":  # a row without one of the report's marks: damaged
+        assert p.returncode == 2 and "lacks spacing_torus_predicted" in p.stderr, p.stderr
+    else:
+        assert differs(p, "spacing_torus_relative_error")
+
+
+@pytest.mark.parametrize("damage", ["mark_lacking", "mark_a_string", "huge_literal", "empty_npy", "complex_npy", "three_axes", "study_unlisted"])
+def test_damaged_neurobot2_output_is_exit_2(outputs, tmp_path, damage):
+    # What a hostile battery found passing (exit 0) or failing with a
+    # traceback: each is a damaged report or data, exit 2, no traceback.
+    name = "neurobot2 --calibration homeostatic" if damage == "study_unlisted" else "neurobot2"
+    d, data = tampered(outputs, name, tmp_path)
+    path = d / "report.json"
+    report = json.loads(path.read_text())
+    row = report["per_seed"][0]
+    if damage == "mark_lacking":
+        del row["readout_r2"]
+    elif damage == "mark_a_string":
+        row["readout_r2"] = str(row["readout_r2"])
+    elif damage == "empty_npy":
+        (data / "area_means.npy").write_bytes(b"")
+    elif damage == "complex_npy":
+        edit(data / "sender.npy", lambda a: None)
+        np.save(data / "sender.npy", np.load(data / "sender.npy").astype(np.complex128))
+    elif damage == "three_axes":
+        np.save(data / "area_means.npy", np.load(data / "area_means.npy")[:, :, None])
+    elif damage == "study_unlisted":
+        del report["data"]["files"]["calibration_area_means.npy"]
+    text = json.dumps(report)
+    if damage == "huge_literal":
+        text = text.replace(json.dumps(row["readout_r2"]), "1e400", 1)
+    path.write_text(text)
+    p = recompute(d)
+    assert p.returncode == 2 and "Traceback" not in p.stderr, (p.returncode, p.stdout[-300:], p.stderr)
 
 
 @pytest.mark.parametrize("forged", [10**400, float("nan"), float("-inf")])

@@ -69,7 +69,33 @@ fn model_at(v: &Value, key: &str) -> Result<(), String> {
 fn self_org_config(v: &Value) -> Result<(), String> {
     let c: super::self_org::Config = typed(v)?;
     c.protocol.check()?;
-    model_at(v, "model")
+    model_at(v, "model")?;
+    // Each failure case is the configuration with its own changes, run on
+    // --seed: the changed configuration must be valid too, and its changes
+    // may not set what a setting may not.
+    for (i, f) in c.failures.iter().enumerate() {
+        let at = |key: &str| format!("failures[{i}].set.{key}");
+        for key in f.set.keys() {
+            if key.rsplit('/').next() == Some("seed") {
+                return Err(format!("{}: the seed is --seed's", at(key)));
+            }
+            if key == "model/cycles" {
+                return Err(format!(
+                    "{}: self_org does not read model.cycles, so this setting would have no effect",
+                    at(key)
+                ));
+            }
+        }
+        let changed = super::self_org::with_changes(&c, &f.set)
+            .map_err(|e| format!("failures[{i}].set: {e}"))?;
+        changed
+            .protocol
+            .check()
+            .map_err(|e| format!("failures[{i}].set: {e}"))?;
+        let value = serde_json::to_value(&changed).map_err(|e| e.to_string())?;
+        model_at(&value, "model").map_err(|e| format!("failures[{i}].set: {e}"))?;
+    }
+    Ok(())
 }
 
 fn uniform_config(v: &Value) -> Result<(), String> {
@@ -352,5 +378,28 @@ mod tests {
         // The drifting disc's file reads its cycles: taken.
         check("bubbles", &[set("cycles=300")]).unwrap();
         check("thesis_calibration", &[set("cycles=1")]).unwrap_err();
+    }
+
+    /// A failure case's changes are checked as a setting is: no seed, no
+    /// unused cycles, and a valid configuration after them.
+    #[test]
+    fn failure_cases_changes_are_checked() {
+        for (text, needle) in [
+            ("failures[0].set.model/seed=7", "--seed"),
+            (
+                "failures.strong_lateral.set.model/cycles=50",
+                "model.cycles",
+            ),
+            ("failures[0].set.model/nowhere=7", "failures[0].set"),
+            ("failures[1].set.protocol/epoch_sets=0", "failures[1].set"),
+        ] {
+            let err = check("self_org", &[set(text)]).unwrap_err().to_string();
+            assert!(err.contains(needle), "{text}: {err}");
+        }
+        check(
+            "self_org",
+            &[set("failures[0].set.model/links/1/classes/0/priority=16")],
+        )
+        .unwrap();
     }
 }

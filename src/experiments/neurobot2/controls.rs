@@ -420,8 +420,9 @@ impl Variant {
     }
     /// The fourth search's candidates, by their names in
     /// docs/experiments.md ("fourth search"). The gains are the built-in
-    /// model's mean visual output over its mean part above the threshold
-    /// (cycles 1,000-4,000 of `nsp run`): 5.5 at 0.3, 14.1 at 0.5.
+    /// model's `mean(o) / mean(max(o - threshold, 0))` over the visual
+    /// nodes and cycles 1,000-3,999 of `nsp run --cycles 4000`: 5.5 at
+    /// 0.3, 14.1 at 0.5.
     pub const THRESHOLDED: [(&'static str, Variant); 6] = [
         ("P1", Variant::thresholded(Variant::N2, 0.3, None, 5.5)),
         ("P2", Variant::thresholded(Variant::N2, 0.5, None, 14.1)),

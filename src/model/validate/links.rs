@@ -137,6 +137,9 @@ fn check_class(path: &str, c: &LinkClass) -> R {
         }
         WeightInit::Constant(w) => check_range(&format!("{path}.weight.constant"), w, 0.0, 1.0)?,
     }
+    // Outputs lie in (0, 1): a threshold below 0 would pass more than the
+    // output, one above 1 nothing at all.
+    check_range(&format!("{path}.threshold"), c.threshold, 0.0, 1.0)?;
     if c.priority < 0.0 {
         return err(
             format!("{path}.priority"),
