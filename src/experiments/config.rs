@@ -113,6 +113,21 @@ fn uniform_config(v: &Value) -> Result<(), String> {
 
 /// The tracing model: a valid model whose probes can pair each retinal
 /// cell with its visual node (the two sheets alike in size).
+/// The drifting disc's model: it tracks the sheet from cycle
+/// [`super::bubbles::SETTLE`] / 2 on and draws its frames from `SETTLE`
+/// on, so it must run at least `SETTLE` cycles (0 left it no sample).
+fn bubbles_model(v: &Value) -> Result<(), String> {
+    let m = model(v)?;
+    let least = super::bubbles::SETTLE;
+    if m.cycles < least {
+        return Err(format!(
+            "cycles: the drifting disc runs at least {least} cycles (it tracks the sheet after it settles), got {}",
+            m.cycles
+        ));
+    }
+    Ok(())
+}
+
 fn tracing_model(v: &Value) -> Result<(), String> {
     let m = model(v)?;
     let size = |name: &str| {
@@ -147,7 +162,7 @@ pub fn documents(experiment: &str) -> &'static [Document] {
             Document {
                 name: "bubbles",
                 json: bubbles::MODEL_JSON,
-                check: valid_model,
+                check: bubbles_model,
                 fixed: &[],
                 unused: &[],
             },
@@ -375,8 +390,11 @@ mod tests {
         check("self_org", &[set(&format!("model={model}"))]).unwrap();
         let err = check("bubbles", &[set("bubbles_uniform:kohonen.cycles=9")]).unwrap_err();
         assert!(err.to_string().contains("kohonen.cycles"), "{err}");
-        // The drifting disc's file reads its cycles: taken.
+        // The drifting disc's file reads its cycles: taken, if it runs
+        // long enough to settle.
         check("bubbles", &[set("cycles=300")]).unwrap();
+        let err = check("bubbles", &[set("cycles=0")]).unwrap_err();
+        assert!(err.to_string().contains("at least 100"), "{err}");
         check("thesis_calibration", &[set("cycles=1")]).unwrap_err();
     }
 

@@ -55,7 +55,7 @@ pub const MODEL_JSON: &str = include_str!("../../../assets/experiments/bubbles.j
 /// Cycles between tracked samples.
 const TRACK_EVERY: u64 = 5;
 /// Cycles before bubbles are tracked and frames are drawn.
-const SETTLE: u64 = 100;
+pub(super) const SETTLE: u64 = 100;
 
 /// The name of an area's gross-link by role, from the model.
 const FEED: &str = "r2vc";
