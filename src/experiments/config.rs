@@ -108,7 +108,11 @@ fn uniform_config(v: &Value) -> Result<(), String> {
     super::bubbles::uniform::predict(&c, 1).map_err(|e| format!("model: {e}"))?;
     super::bubbles::uniform::predict_twin(&c, 1)
         .map(|_| ())
-        .map_err(|e| format!("probabilistic_links: {e}"))
+        .map_err(|e| match e.to_string() {
+            // A link's fault already names its place in probabilistic_links.
+            m if m.starts_with("probabilistic_links[") => m,
+            m => format!("probabilistic_links: {m}"),
+        })
 }
 
 /// The tracing model: a valid model whose probes can pair each retinal
@@ -396,6 +400,20 @@ mod tests {
         let err = check("bubbles", &[set("cycles=0")]).unwrap_err();
         assert!(err.to_string().contains("at least 100"), "{err}");
         check("thesis_calibration", &[set("cycles=1")]).unwrap_err();
+    }
+
+    /// A fault in the probabilistic twin's links names the file's own
+    /// path, not the index the twin model gives that link.
+    #[test]
+    fn twin_faults_name_probabilistic_links() {
+        for i in 0..2 {
+            let text = format!("bubbles_uniform:probabilistic_links[{i}].classes[0].priority=-1");
+            let err = check("bubbles", &[set(&text)]).unwrap_err().to_string();
+            assert!(
+                err.contains(&format!("probabilistic_links[{i}].classes[0].priority")),
+                "{err}"
+            );
+        }
     }
 
     /// A failure case's changes are checked as a setting is: no seed, no

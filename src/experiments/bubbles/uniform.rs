@@ -169,6 +169,7 @@ impl Config {
             .into_iter()
             .filter(|l| !(l["from"] == "visual" && l["to"] == "visual"))
             .collect();
+        let own = kept.len();
         kept.extend(
             self.probabilistic_links
                 .as_array()
@@ -177,6 +178,7 @@ impl Config {
         );
         v["links"] = Value::Array(kept);
         self.sheet_of(v, seed, a, GrowthMode::Probabilistic)
+            .map_err(|e| failed(twin_path(&e.to_string(), own)))
     }
 
     /// The sheet with the lengths of its lateral links (`range`, `sigma`,
@@ -268,6 +270,20 @@ impl Config {
             l.growth = mode;
         }
         Ok(m)
+    }
+}
+
+/// A fault of the twin model named by the configuration's path: the
+/// twin's `links[N]` from `own` on are `probabilistic_links[N - own]`
+/// (the model's own links keep their place, less its lateral ones).
+fn twin_path(message: &str, own: usize) -> String {
+    let index = message
+        .strip_prefix("links[")
+        .and_then(|rest| rest.split_once(']'))
+        .and_then(|(n, rest)| Some((n.parse::<usize>().ok()?, rest)));
+    match index {
+        Some((n, rest)) if n >= own => format!("probabilistic_links[{}]{rest}", n - own),
+        _ => message.to_string(),
     }
 }
 
