@@ -251,8 +251,8 @@ def bubbles(d, report, row):
     # gives one).
     if "spacing_torus_relative_error" in row:
         torus = row.get("spacing_torus_predicted")
-        usable = isinstance(torus, (int, float)) and not isinstance(torus, bool)
-        usable = usable and math.isfinite(float(torus)) and float(torus) > 0
+        # Numbers are finite here: the report was read with finite_float.
+        usable = isinstance(torus, (int, float)) and not isinstance(torus, bool) and torus > 0
         ok = usable and sp is not None
         got["spacing_torus_relative_error"] = sp / float(torus) - 1 if ok else None
     return got

@@ -66,6 +66,10 @@ fn model_at(v: &Value, key: &str) -> Result<(), String> {
     valid_model(v.get(key).unwrap_or(&Value::Null)).map_err(|e| format!("{key}.{e}"))
 }
 
+/// The self_org file's keys the experiment never reads (its protocol
+/// decides how long it runs): refused as settings and in failure cases.
+const SELF_ORG_UNUSED: &[&str] = &["model.cycles"];
+
 fn self_org_config(v: &Value) -> Result<(), String> {
     let c: super::self_org::Config = typed(v)?;
     c.protocol.check()?;
@@ -79,9 +83,11 @@ fn self_org_config(v: &Value) -> Result<(), String> {
             if key.rsplit('/').next() == Some("seed") {
                 return Err(format!("{}: the seed is --seed's", at(key)));
             }
-            if key == "model/cycles" {
+            let dotted = key.replace('/', ".");
+            let at_or_below = |u: &&&str| dotted == **u || dotted.starts_with(&format!("{u}."));
+            if let Some(u) = SELF_ORG_UNUSED.iter().find(at_or_below) {
                 return Err(format!(
-                    "{}: self_org does not read model.cycles, so this setting would have no effect",
+                    "{}: self_org does not read {u}, so this setting would have no effect",
                     at(key)
                 ));
             }
@@ -115,8 +121,6 @@ fn uniform_config(v: &Value) -> Result<(), String> {
         })
 }
 
-/// The tracing model: a valid model whose probes can pair each retinal
-/// cell with its visual node (the two sheets alike in size).
 /// The drifting disc's model: it tracks the sheet from cycle
 /// [`super::bubbles::SETTLE`] / 2 on and draws its frames from `SETTLE`
 /// on, so it must run at least `SETTLE` cycles (0 left it no sample).
@@ -132,6 +136,8 @@ fn bubbles_model(v: &Value) -> Result<(), String> {
     Ok(())
 }
 
+/// The tracing model: a valid model whose probes can pair each retinal
+/// cell with its visual node (the two sheets alike in size).
 fn tracing_model(v: &Value) -> Result<(), String> {
     let m = model(v)?;
     let size = |name: &str| {
@@ -194,7 +200,7 @@ pub fn documents(experiment: &str) -> &'static [Document] {
             json: self_org::CONFIG_JSON,
             check: self_org_config,
             fixed: &[],
-            unused: &["model.cycles"],
+            unused: SELF_ORG_UNUSED,
         }],
         "neurobot2" => &[Document {
             name: "neurobot2",
