@@ -385,7 +385,9 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
     // run may have filled the directory since `prepare`).
     let _lock = OutputLock::acquire(&out)?;
     outdir::check_held(&out, replace)?;
-    outdir::clear(&out)?;
+    // The earlier output stays (set aside) until this run has ended with
+    // its own.
+    let previous = crate::record::previous::set_aside(&out)?;
     let job = Job {
         opts,
         model: &model,
@@ -410,12 +412,16 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
     match simulate(&job, &mut sim) {
         Ok(ending) => {
             write_manifest(&job, &ending)?;
+            previous.discard_after_success();
             Ok(job.summary(&ending))
         }
         Err(e) => {
             // Whatever failed, the directory says so; a manifest that cannot
             // be written (a full disk) leaves the "running" one.
             let _ = write_manifest(&job, &Ending::Failed(e.to_string()));
+            if let Some(kept) = previous.kept() {
+                eprintln!("nsp: the earlier output is kept in {}", kept.display());
+            }
             Err(e)
         }
     }

@@ -497,6 +497,158 @@ fn an_experiment_writes_every_seeds_data_and_force_replaces_only_that() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Every file below `dir` (its relative path) with its bytes, leaving out
+/// the folder `skip` and nsp's lock file.
+fn files_below(dir: &Path, skip: &str) -> BTreeMap<PathBuf, Vec<u8>> {
+    contents(dir)
+        .into_iter()
+        .filter_map(|(p, bytes)| {
+            let rel = p.strip_prefix(dir).unwrap().to_path_buf();
+            let skipped = rel.starts_with(skip) || rel.ends_with(".nsp.lock");
+            (!skipped && p.is_file()).then_some((rel, bytes))
+        })
+        .collect()
+}
+
+#[test]
+fn a_run_that_fails_or_is_killed_keeps_the_output_it_replaces() {
+    let dir = scratch("previous");
+    let out = dir.join("out");
+    let first = [
+        "run",
+        "--cycles",
+        "40",
+        "--checkpoint-every",
+        "20",
+        "--record",
+        "visual",
+        "--backend",
+        "cpu",
+        "-q",
+        "--no-frames",
+        "--out",
+        "out",
+    ];
+    let (code, err) = nsp_in(&dir, &first);
+    assert_eq!(code, 0, "{err}");
+    let earlier = files_below(&out, ".nsp-previous");
+    assert!(earlier.len() > 20, "{}", earlier.len());
+    let kept = out.join(".nsp-previous");
+    // A run that fails (the numeric guard) under --force: the earlier
+    // output is kept, byte for byte, and stderr says where.
+    let bad = dir.join("overflow.json");
+    let text = OVERFLOW.replace("GAIN", "1e37").replace("PERIOD", "20");
+    std::fs::write(&bad, text).unwrap();
+    let failing = [
+        "run",
+        bad.to_str().unwrap(),
+        "--cycles",
+        "200",
+        "--backend",
+        "cpu",
+        "-q",
+        "--no-frames",
+        "--force",
+        "--out",
+        "out",
+    ];
+    let (code, err) = nsp_in(&dir, &failing);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains(".nsp-previous"), "{err}");
+    assert_eq!(manifest(&out)["status"], "failed");
+    assert_eq!(files_below(&kept, "-"), earlier);
+    // A run killed outright (SIGKILL) under --force: still kept; the
+    // failed run's partial output is what it replaced.
+    let mut long = LONG.to_vec();
+    long.extend(["--force", "--out", "out"]);
+    let child = spawn_in(&dir, &long);
+    let cycles = out.join("record/cycles.npy");
+    wait_for("the run to start recording", || {
+        read_npy::<i64>(&cycles).is_ok_and(|c| c.shape[0] > 10)
+    });
+    signal(&child, "-KILL");
+    let _ = finish(child);
+    assert_eq!(manifest(&out)["status"], "running");
+    assert_eq!(files_below(&kept, "-"), earlier);
+    // A run that ends: the earlier output goes, and the killed run's too.
+    let (code, err) = nsp_in(
+        &dir,
+        &[
+            "run",
+            "--cycles",
+            "10",
+            "--backend",
+            "cpu",
+            "-q",
+            "--no-frames",
+            "--force",
+            "--out",
+            "out",
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        !kept.exists(),
+        "the earlier output stayed after a completed run"
+    );
+    assert_eq!(manifest(&out)["cycles"], 10);
+    assert!(!out.join("record").exists() && !out.join("checkpoints").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn an_experiment_killed_under_force_keeps_the_output_it_replaces() {
+    let dir = scratch("previous-experiment");
+    let out = dir.join("out");
+    let quick = [
+        "experiment",
+        "tracing",
+        "--quick",
+        "--seeds",
+        "1",
+        "--backend",
+        "cpu",
+        "-q",
+        "--out",
+        "out",
+    ];
+    let (code, err) = nsp_in(&dir, &quick);
+    assert_eq!(code, 0, "{err}");
+    let earlier = files_below(&out, ".nsp-previous");
+    assert!(earlier.contains_key(Path::new("report.json")));
+    let full = [
+        "experiment",
+        "tracing",
+        "--seeds",
+        "5",
+        "--backend",
+        "cpu",
+        "-q",
+        "--out",
+        "out",
+    ];
+    let child = spawn_in(&dir, &[&full[..], &["--force"]].concat());
+    wait_for("the experiment to start", || {
+        out.join(".nsp-previous/report.json").exists()
+            && std::fs::read_to_string(out.join("manifest.json"))
+                .is_ok_and(|m| m.contains("running"))
+    });
+    signal(&child, "-KILL");
+    let _ = finish(child);
+    let kept = out.join(".nsp-previous");
+    assert_eq!(files_below(&kept, "-"), earlier);
+    // Without --force, a folder holding an earlier output set aside is
+    // still refused.
+    let (code, err) = nsp_in(&dir, &full);
+    assert_eq!(code, 2, "{err}");
+    assert_eq!(files_below(&kept, "-"), earlier);
+    let (code, err) = nsp_in(&dir, &[&quick[..], &["--seed", "7", "--force"]].concat());
+    assert_eq!(code, 0, "{err}");
+    assert!(!kept.exists());
+    assert!(out.join("data/seed_7").is_dir() && !out.join("data/seed_1991").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// A working directory `a/b` under `dir` whose parent holds a manifest, a
 /// "home" that looks like nsp output, and a user's directory with a GIF.
 fn force_fixtures(dir: &Path) -> (PathBuf, PathBuf, PathBuf) {
@@ -920,6 +1072,27 @@ fn force_never_follows_links_or_trusts_a_foreign_manifest() {
         "files behind the link were touched"
     );
     std::fs::remove_file(out.join("record")).unwrap();
+    // The folder an earlier output is set aside in, or one of its own
+    // folders, as a link: nsp would move files behind it.
+    for link in [".nsp-previous", ".nsp-previous/record"] {
+        std::fs::create_dir_all(out.join(".nsp-previous")).unwrap();
+        if link != ".nsp-previous" {
+            std::fs::write(
+                out.join(".nsp-previous/manifest.json"),
+                r#"{"nsp_version": "0"}"#,
+            )
+            .unwrap();
+        } else {
+            std::fs::remove_dir_all(out.join(link)).unwrap();
+        }
+        std::os::unix::fs::symlink(&elsewhere, out.join(link)).unwrap();
+        let (code, err) = nsp_in(&dir, &args);
+        assert_eq!(code, 2, "{link}: {err}");
+        assert!(err.contains("symbolic link"), "{link}: {err}");
+        assert_eq!(contents(&elsewhere), before, "{link}: behind the link");
+        std::fs::remove_file(out.join(link)).unwrap();
+        let _ = std::fs::remove_dir_all(out.join(".nsp-previous"));
+    }
     // A lock file that is a link (opening it would overwrite the target)
     // or a FIFO (opening it would block).
     std::os::unix::fs::symlink(elsewhere.join("precious.txt"), out.join(".nsp.lock")).unwrap();

@@ -62,7 +62,8 @@ pub fn experiment(a: ExperimentArgs) -> anyhow::Result<()> {
     outdir::check(&out, replace).map_err(input)?;
     let _lock = nsp::record::lock::OutputLock::acquire(&out).map_err(input)?;
     outdir::check_held(&out, replace).map_err(input)?;
-    outdir::clear(&out)?;
+    // The earlier output stays (set aside) until this run has ended.
+    let previous = nsp::record::previous::set_aside(&out)?;
     // The manifest marks the directory as nsp output from the start.
     let manifest = |status: &str| {
         let m = serde_json::json!({"nsp_version": env!("CARGO_PKG_VERSION"),
@@ -86,6 +87,9 @@ pub fn experiment(a: ExperimentArgs) -> anyhow::Result<()> {
         Ok(r) => r,
         Err(e) => {
             let _ = manifest("failed");
+            if let Some(kept) = previous.kept() {
+                eprintln!("nsp: the earlier output is kept in {}", kept.display());
+            }
             return Err(match e {
                 nsp::experiments::ExperimentError::Input(m) => InputError(m).into(),
                 other => other.into(),
@@ -95,6 +99,7 @@ pub fn experiment(a: ExperimentArgs) -> anyhow::Result<()> {
     let text = serde_json::to_string_pretty(&report)?;
     outdir::write_whole(&out.join("report.json"), text.as_bytes())?;
     manifest("completed")?;
+    previous.discard_after_success();
     super::out(&format!("{text}\n"))?;
     if !quiet {
         eprintln!(

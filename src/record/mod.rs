@@ -8,6 +8,7 @@ pub mod memory;
 pub mod npy;
 pub mod npz;
 pub mod outdir;
+pub mod previous;
 pub mod recorder;
 
 /// Digits of cycle numbers in the names of a run's files (frames,

@@ -87,6 +87,20 @@ pub fn check_held(dir: &Path, replace: bool) -> Result<(), OutDirError> {
         .chain(["checkpoints".into(), "data".into()])
         .chain(seeds)
         .collect();
+    // The earlier output set aside (super::previous) is written the same
+    // way, below its own folder.
+    let previous = super::previous::PREVIOUS;
+    let set_aside = folders.iter().map(|f| match f.as_str() {
+        "" => previous.to_string(),
+        f => format!("{previous}/{f}"),
+    });
+    let folders: Vec<String> = folders.iter().cloned().chain(set_aside).collect();
+    if dir.join(previous).exists() && !dir.join(previous).is_dir() {
+        return Err(OutDirError::Unsafe {
+            path: dir.to_path_buf(),
+            reason: format!("{previous} is not a folder; nsp keeps an earlier output there"),
+        });
+    }
     for folder in folders.iter().filter(|f| !f.is_empty()) {
         let mut sub = dir.to_path_buf();
         for part in folder.split('/') {
@@ -103,7 +117,7 @@ pub fn check_held(dir: &Path, replace: bool) -> Result<(), OutDirError> {
         }
     }
     refuse_protected(dir)?;
-    if !is_nsp_manifest(dir) {
+    if !is_nsp_manifest(dir) && !super::previous::only_previous_output(dir) {
         return Err(OutDirError::NotNspOutput(dir.to_path_buf()));
     }
     // A checkpoint folder with a user's file in it would stay, and a new
@@ -301,36 +315,77 @@ pub fn is_temp_file(n: &str) -> bool {
     temp_file_target(n).is_some()
 }
 
+/// What becomes of a file an earlier nsp run left: removed, or moved to
+/// the same place below another folder (see [`super::previous`]).
+#[derive(Clone, Copy)]
+pub(super) enum Disposal<'a> {
+    Remove,
+    /// From below `from` to the same path below `to`.
+    Move {
+        from: &'a Path,
+        to: &'a Path,
+    },
+}
+
+impl Disposal<'_> {
+    fn apply(self, file: &Path) -> Result<(), OutDirError> {
+        let Disposal::Move { from, to } = self else {
+            return std::fs::remove_file(file).map_err(io_err(file));
+        };
+        let below = file.strip_prefix(from).map_err(|_| OutDirError::Io {
+            path: file.to_path_buf(),
+            source: io::Error::other(format!("not below {}", from.display())),
+        })?;
+        let target = to.join(below);
+        if let Some(parent) = target.parent() {
+            std::fs::create_dir_all(parent).map_err(io_err(parent))?;
+        }
+        std::fs::rename(file, &target).map_err(io_err(file))
+    }
+}
+
 /// Removes earlier nsp output from `dir` (creating it if absent): the
 /// files nsp writes, by name, in the folders nsp writes, and those folders
 /// when they are left empty. Anything else stays where it is.
 pub fn clear(dir: &Path) -> Result<(), OutDirError> {
+    dispose(dir, Disposal::Remove)
+}
+
+/// [`clear`], with each file removed or moved as `how` says. The manifest
+/// goes last, so that a process killed half-way leaves a directory still
+/// marked as nsp output.
+pub(super) fn dispose(dir: &Path, how: Disposal) -> Result<(), OutDirError> {
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
-    clear_checkpoints(&dir.join("checkpoints"))?;
-    clear_weights_over_time(&dir.join("links"))?;
-    clear_measurement_data(&dir.join("data"))?;
+    clear_checkpoints(&dir.join("checkpoints"), how)?;
+    clear_weights_over_time(&dir.join("links"), how)?;
+    clear_measurement_data(&dir.join("data"), how)?;
     for folder in FOLDERS {
         let d = dir.join(folder.path);
-        remove_owned_files(&d, folder.owns)?;
-        if !folder.path.is_empty() {
+        if folder.path.is_empty() {
+            remove_owned_files(&d, |n| top_level_file(n) && n != MANIFEST, how)?;
+        } else {
+            remove_owned_files(&d, folder.owns, how)?;
             remove_if_empty(&d)?;
         }
     }
-    Ok(())
+    remove_owned_files(dir, |n| n == MANIFEST, how)
 }
 
-/// Removes the files in `dir` that `owns` names (and nsp's temporary
-/// files of those names); leaves sub-folders and everything else.
-fn remove_owned_files(dir: &Path, owns: NameTest) -> Result<(), OutDirError> {
+/// Removes (or moves, as `how` says) the files in `dir` that `owns`
+/// names; nsp's temporary files of those names are removed. Leaves
+/// sub-folders and everything else.
+fn remove_owned_files(dir: &Path, owns: NameTest, how: Disposal) -> Result<(), OutDirError> {
     if is_symlink(dir) {
         return Ok(()); // a folder elsewhere: not nsp's to clear
     }
     for (name, entry) in named_entries(dir)? {
-        let is_file = entry.file_type().is_ok_and(|t| t.is_file());
-        let ours = owns(&name) || temp_file_target(&name).is_some_and(owns);
-        if is_file && ours {
-            let p = entry.path();
-            std::fs::remove_file(&p).map_err(io_err(&p))?;
+        if !entry.file_type().is_ok_and(|t| t.is_file()) {
+            continue;
+        }
+        if owns(&name) {
+            how.apply(&entry.path())?;
+        } else if temp_file_target(&name).is_some_and(owns) {
+            Disposal::Remove.apply(&entry.path())?;
         }
     }
     Ok(())
@@ -360,7 +415,7 @@ fn is_symlink(path: &Path) -> bool {
 }
 
 /// Removes `dir` if it exists and is empty.
-fn remove_if_empty(dir: &Path) -> Result<(), OutDirError> {
+pub(super) fn remove_if_empty(dir: &Path) -> Result<(), OutDirError> {
     if !is_symlink(dir) && dir.is_dir() && !is_non_empty(dir) && std::fs::read_dir(dir).is_ok() {
         match std::fs::remove_dir(dir) {
             Ok(()) => {}
@@ -372,20 +427,23 @@ fn remove_if_empty(dir: &Path) -> Result<(), OutDirError> {
     Ok(())
 }
 
-/// Removes the checkpoints nsp wrote (`cycle_N/` and the `.cycle_N.tmp/`
-/// of a killed run): their known files, then the folders if empty.
-fn clear_checkpoints(dir: &Path) -> Result<(), OutDirError> {
+/// Removes (or moves) the checkpoints nsp wrote (`cycle_N/`; the
+/// `.cycle_N.tmp/` of a killed run is removed): their known files, then
+/// the folders if empty.
+fn clear_checkpoints(dir: &Path, how: Disposal) -> Result<(), OutDirError> {
     if is_symlink(dir) {
         return Ok(());
     }
     for (name, entry) in named_entries(dir)? {
         let is_dir = entry.file_type().is_ok_and(|t| t.is_dir());
-        let ours = numbered(&name, "cycle_", "") || numbered(&name, ".cycle_", ".tmp");
-        if is_dir && ours {
+        let whole = numbered(&name, "cycle_", "");
+        if is_dir && (whole || numbered(&name, ".cycle_", ".tmp")) {
+            // A checkpoint left half-written is of no use: removed.
+            let how = if whole { how } else { Disposal::Remove };
             let ck = entry.path();
-            remove_owned_files(&ck.join("areas"), |n| n.ends_with(".npy"))?;
-            remove_owned_files(&ck.join("links"), |n| n.ends_with(".npz"))?;
-            remove_owned_files(&ck, |n| n == "checkpoint.json")?;
+            remove_owned_files(&ck.join("areas"), |n| n.ends_with(".npy"), how)?;
+            remove_owned_files(&ck.join("links"), |n| n.ends_with(".npz"), how)?;
+            remove_owned_files(&ck, |n| n == "checkpoint.json", how)?;
             remove_if_empty(&ck.join("areas"))?;
             remove_if_empty(&ck.join("links"))?;
             remove_if_empty(&ck)?;
@@ -396,7 +454,7 @@ fn clear_checkpoints(dir: &Path) -> Result<(), OutDirError> {
 
 /// Removes an experiment's measurement data, `data/seed_S/*.npy`, and
 /// those folders when they are left empty.
-fn clear_measurement_data(data: &Path) -> Result<(), OutDirError> {
+fn clear_measurement_data(data: &Path, how: Disposal) -> Result<(), OutDirError> {
     if is_symlink(data) {
         return Ok(());
     }
@@ -404,7 +462,7 @@ fn clear_measurement_data(data: &Path) -> Result<(), OutDirError> {
         let is_dir = entry.file_type().is_ok_and(|t| t.is_dir());
         if is_dir && numbered(&name, "seed_", "") {
             let d = entry.path();
-            remove_owned_files(&d, crate::experiments::data::is_data_file)?;
+            remove_owned_files(&d, crate::experiments::data::is_data_file, how)?;
             remove_if_empty(&d)?;
         }
     }
@@ -414,14 +472,16 @@ fn clear_measurement_data(data: &Path) -> Result<(), OutDirError> {
 /// Removes the weights `--weights-every` saved, `links/cycle_N/*.npz` (and
 /// a folder left half-written, `links/.cycle_N.tmp/`), and those folders
 /// when they are left empty.
-fn clear_weights_over_time(links: &Path) -> Result<(), OutDirError> {
+fn clear_weights_over_time(links: &Path, how: Disposal) -> Result<(), OutDirError> {
     if is_symlink(links) {
         return Ok(());
     }
     for (name, entry) in named_entries(links)? {
         let is_dir = entry.file_type().is_ok_and(|t| t.is_dir());
-        if is_dir && (numbered(&name, "cycle_", "") || numbered(&name, ".cycle_", ".tmp")) {
-            remove_owned_files(&entry.path(), |n| n.ends_with(".npz"))?;
+        let whole = numbered(&name, "cycle_", "");
+        if is_dir && (whole || numbered(&name, ".cycle_", ".tmp")) {
+            let how = if whole { how } else { Disposal::Remove };
+            remove_owned_files(&entry.path(), |n| n.ends_with(".npz"), how)?;
             remove_if_empty(&entry.path())?;
         }
     }
