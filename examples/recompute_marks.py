@@ -598,8 +598,19 @@ def main():
         return 2
 
 
-def load_seed(folder, names):
-    """The arrays named in report.json's data.files from one seed's folder."""
+def described_shape(text):
+    """The shape report.json's data.files gives a file ("<f4 [200, 1024]:
+    ..."), or None where the description gives none."""
+    m = re.match(r"\S+ \[([0-9, ]*)\]", text) if isinstance(text, str) else None
+    if m is None:
+        return None
+    return tuple(int(n) for n in m.group(1).replace(" ", "").split(",") if n)
+
+
+def load_seed(folder, names, first):
+    """The arrays named in report.json's data.files from one seed's folder,
+    each with as many axes as its description gives (and, for the `first`
+    seed, whose files the report describes, that very shape)."""
     if not os.path.isdir(folder):
         raise Unusable(f"{folder}: missing (run the experiment with this nsp)")
     d = {}
@@ -610,6 +621,9 @@ def load_seed(folder, names):
         a = np.load(path, allow_pickle=False)
         if a.dtype.kind not in "biuf":
             raise Unusable(f"{path}: {a.dtype} is not a real number type")
+        shape = described_shape(names[n])
+        if shape is not None and (a.ndim != len(shape) or (first and a.shape != shape)):
+            raise Unusable(f"{path}: shape {list(a.shape)}, report.json describes {list(shape)}")
         d[n] = a
     return d
 
@@ -656,7 +670,9 @@ def compare(args):
         if lacking:
             raise Unusable(f"per_seed row of seed {row.get('seed')} lacks {', '.join(lacking[:3])}")
         seed = row["seed"]
-        d = load_seed(os.path.join(args.out, "data", f"seed_{seed}"), names)
+        if not isinstance(names, dict):
+            raise Unusable("report.json's data.files is not an object")
+        d = load_seed(os.path.join(args.out, "data", f"seed_{seed}"), names, seed == rows[0]["seed"])
         got = recompute(d, report, row)
         first = flatten(report) if seed == rows[0]["seed"] else {}
         for key, value in got.items():

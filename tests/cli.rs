@@ -284,6 +284,7 @@ fn a_non_empty_out_without_force_is_refused_and_left_untouched() {
 #[case(&["experiment", "self_org", "--set", "protocol.epoch_sets=0", "--out", "{OUT}"], &["protocol.compare"])]
 #[case(&["experiment", "bubbles", "--set", "bubbles_uniform:protocol.drift_cycles=0", "--out", "{OUT}"], &["drift_cycles"])]
 #[case(&["experiment", "tracing", "--set", "areas.visual.size=[16,16]", "--out", "{OUT}"], &["retina", "alike in size"])]
+#[case(&["experiment", "tracing", "--set", "cycles=0", "--out", "{OUT}"], &["cycles", "Figure 41"])]
 #[case(&["experiment", "tracing", "--set", "areas[3].neuron.decay=0.5", "--out", "{OUT}"], &["areas.visual.neuron.decay", "no effect"])]
 #[case(&["experiment", "tracing", "--set", "links.r2vc.classes.exc.priority=2", "--out", "{OUT}"], &["priority", "no effect"])]
 #[case(&["experiment", "node", "--set", "cycles=50", "--out", "{OUT}"], &["node:cycles", "no effect"])]

@@ -132,7 +132,7 @@ def test_a_torus_error_against_another_prediction_is_caught(outputs, tmp_path, f
         assert differs(p, "spacing_torus_relative_error")
 
 
-@pytest.mark.parametrize("damage", ["mark_lacking", "mark_a_string", "huge_literal", "empty_npy", "complex_npy", "three_axes", "study_unlisted"])
+@pytest.mark.parametrize("damage", ["mark_lacking", "mark_a_string", "huge_literal", "empty_npy", "complex_npy", "three_axes", "sender_three_axes", "means_cut_short", "study_unlisted"])
 def test_damaged_neurobot2_output_is_exit_2(outputs, tmp_path, damage):
     # What a hostile battery found passing (exit 0) or failing with a
     # traceback: each is a damaged report or data, exit 2, no traceback.
@@ -152,6 +152,10 @@ def test_damaged_neurobot2_output_is_exit_2(outputs, tmp_path, damage):
         np.save(data / "sender.npy", np.load(data / "sender.npy").astype(np.complex128))
     elif damage == "three_axes":
         np.save(data / "area_means.npy", np.load(data / "area_means.npy")[:, :, None])
+    elif damage == "sender_three_axes":
+        np.save(data / "sender.npy", np.load(data / "sender.npy")[:, :, None])
+    elif damage == "means_cut_short":
+        np.save(data / "area_means.npy", np.load(data / "area_means.npy")[:, :-1])
     elif damage == "study_unlisted":
         del report["data"]["files"]["calibration_area_means.npy"]
     text = json.dumps(report)

@@ -145,6 +145,14 @@ fn tracing_model(v: &Value) -> Result<(), String> {
             .map(|i| (m.areas[i].width(), m.areas[i].height()))
             .ok_or_else(|| format!("areas: the tracing model needs an area {name}"))
     };
+    let least = super::tracing::least_cycles();
+    if m.cycles < least {
+        return Err(format!(
+            "cycles: tracing draws Figure 41's frames up to cycle {}, so it runs at least {least} cycles, got {}",
+            least - 1,
+            m.cycles
+        ));
+    }
     let (r, vis) = (size("retina")?, size("visual")?);
     size("drive")?;
     if r != vis {
@@ -406,6 +414,13 @@ mod tests {
         let err = check("bubbles", &[set("cycles=0")]).unwrap_err();
         assert!(err.to_string().contains("at least 100"), "{err}");
         check("thesis_calibration", &[set("cycles=1")]).unwrap_err();
+        // Tracing reads its cycles too: taken, if they cover its figure.
+        let least = super::super::tracing::least_cycles();
+        check("tracing", &[set(&format!("cycles={least}"))]).unwrap();
+        for short in [0, least - 1] {
+            let err = check("tracing", &[set(&format!("cycles={short}"))]).unwrap_err();
+            assert!(err.to_string().contains("Figure 41"), "{err}");
+        }
     }
 
     /// A fault in the probabilistic twin's links names the file's own

@@ -508,6 +508,24 @@ struct FramePlan {
     gif_every: u64,
 }
 
+impl FramePlan {
+    /// Four sequential frames as in Figure 41, after the arm is up to
+    /// speed; the flip-book's spacing.
+    fn of(quick: bool) -> FramePlan {
+        let first = if quick { 60 } else { 90 };
+        FramePlan {
+            cycles: (0..4).map(|k| first + 6 * k).collect(),
+            gif_every: if quick { 8 } else { 2 },
+        }
+    }
+}
+
+/// The fewest cycles a full run may be set to: its Figure 41 frames all
+/// drawn (fewer left the figure out, and 0 every trace undefined).
+pub(crate) fn least_cycles() -> u64 {
+    FramePlan::of(false).cycles.last().map_or(0, |c| c + 1)
+}
+
 fn run_conditions(
     base: &Value,
     opts: &ExperimentOptions,
@@ -626,12 +644,7 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
     let p = model.areas[visual].neuron.apply(&model.neuron);
     let phi = feedback_gain(&p);
     let drive = matched_drive();
-    // Four sequential frames as in Figure 41, after the arm is up to speed.
-    let first = if opts.quick { 60 } else { 90 };
-    let plan = FramePlan {
-        cycles: (0..4).map(|k| first + 6 * k).collect(),
-        gif_every: if opts.quick { 8 } else { 2 },
-    };
+    let plan = FramePlan::of(opts.quick);
     let runs = run_conditions(&base, opts, cycles, phi, drive, &plan)?;
     let (main, decay_only, neither, both) =
         (&runs.main, &runs.decay_only, &runs.neither, &runs.both);
