@@ -285,7 +285,7 @@ impl Stability {
                 });
             }
         }
-        fastest_distinct(found, keep)
+        fastest_distinct(found, keep, self.width == self.height)
     }
 
     /// The effective kernel `g f K_e(d) + A g' K_i(d)` of a uniform state:
@@ -383,26 +383,51 @@ pub struct TorusLattice {
     pub mean_growth: f64,
     pub bubbles: u64,
     pub spacing: f64,
-    /// How many mirror images or rotations of it the torus holds (with the
-    /// same spots, spacing and growth).
+    /// How many mirror images or rotations of it the torus holds (its
+    /// images under the sheet's symmetries, with the same growth).
     pub orientations: u64,
 }
 
+/// A map of the sheet's modes onto its modes (a mirror image or rotation).
+type ModeMap = fn([i64; 2]) -> [i64; 2];
+
 impl TorusLattice {
-    /// Whether `o` has the same spots, spacing and growth (to 1e-9): what
-    /// a mirror image or rotation of the lattice has. Equal numbers are
-    /// taken for such a copy, not checked as a symmetry.
-    fn same_but_orientation(&self, o: &TorusLattice) -> bool {
+    /// Its three modes as a set: each as `k` or `-k` (one real mode), in
+    /// order.
+    fn mode_set(&self) -> [[i64; 2]; 3] {
+        let mut key = self.modes.map(sign_canonical);
+        key.sort();
+        key
+    }
+
+    /// Whether `o` is one of its mirror images or rotations on a `W x H`
+    /// torus (`square`: `W == H`, so that the axes may swap), with the same
+    /// growth (to 1e-9; the grown kernel need not share the grid's
+    /// symmetry, and then a mirror image is another lattice).
+    fn same_but_orientation(&self, o: &TorusLattice, square: bool) -> bool {
         let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * x.abs().max(1.0);
-        self.bubbles == o.bubbles
-            && close(self.spacing, o.spacing)
-            && close(self.mean_growth, o.mean_growth)
+        let images: &[ModeMap] = &[
+            |[m, n]| [m, n],
+            |[m, n]| [-m, n],
+            |[m, n]| [m, -n],
+            |[m, n]| [n, m],
+            |[m, n]| [-n, m],
+            |[m, n]| [n, -m],
+            |[m, n]| [-n, -m],
+        ];
+        let turns = if square { images.len() } else { 3 };
+        let mirrored = images[..turns].iter().any(|s| {
+            let mut key = self.modes.map(|k| sign_canonical(s(k)));
+            key.sort();
+            key == o.mode_set()
+        });
+        mirrored && close(self.mean_growth, o.mean_growth)
     }
 }
 
 /// The `keep` fastest growing of `found`, a lattice's copies merged into
 /// its first (counted in `orientations`); ties in growth by mode order.
-fn fastest_distinct(mut found: Vec<TorusLattice>, keep: usize) -> Vec<TorusLattice> {
+fn fastest_distinct(mut found: Vec<TorusLattice>, keep: usize, square: bool) -> Vec<TorusLattice> {
     found.sort_by(|a, b| {
         b.mean_growth
             .total_cmp(&a.mean_growth)
@@ -410,7 +435,7 @@ fn fastest_distinct(mut found: Vec<TorusLattice>, keep: usize) -> Vec<TorusLatti
     });
     let mut kept: Vec<TorusLattice> = Vec::new();
     for l in found {
-        match kept.iter().position(|k| k.same_but_orientation(&l)) {
+        match kept.iter().position(|k| k.same_but_orientation(&l, square)) {
             Some(i) => kept[i].orientations += 1,
             None if kept.len() < keep => kept.push(l),
             None => {}
@@ -624,8 +649,46 @@ mod tests {
             assert!(l.spacing > 0.0 && l.spacing <= (w.max(h)) as f64);
         }
         for (i, a) in all.iter().enumerate() {
-            assert!(all[i + 1..].iter().all(|b| !a.same_but_orientation(b)));
+            assert!(all[i + 1..]
+                .iter()
+                .all(|b| !a.same_but_orientation(b, w == h)));
         }
+    }
+
+    /// Copies of a lattice are merged by its symmetry images, not by equal
+    /// numbers: a lattice with the same bubbles, spacing and growth but
+    /// other modes is another lattice, and the axes swap only on a square.
+    #[test]
+    fn only_mirror_images_and_rotations_are_merged() {
+        let lattice = |modes: [[i64; 2]; 3]| TorusLattice {
+            modes,
+            growth: [1.0; 3],
+            mean_growth: 1.0,
+            bubbles: 1,
+            spacing: 10.0,
+            orientations: 1,
+        };
+        let a = lattice([[1, 0], [0, 1], [-1, -1]]);
+        let mirrored = lattice([[1, 0], [0, -1], [-1, 1]]);
+        let swapped = lattice([[2, 1], [0, 1], [-2, -2]]);
+        let turned = lattice([[1, 2], [1, 0], [-2, -2]]);
+        let other = lattice([[2, 0], [0, 1], [-2, -1]]);
+        let all = || vec![a, mirrored, turned, other, swapped];
+        let square = fastest_distinct(all(), 9, true);
+        assert_eq!(square.len(), 3, "{square:?}");
+        assert_eq!(square[0].orientations, 2);
+        assert_eq!(square[1].modes, turned.modes);
+        assert_eq!(
+            square[1].orientations, 2,
+            "the swapped copy of the turned one"
+        );
+        let oblong = fastest_distinct(all(), 9, false);
+        assert_eq!(oblong.len(), 4, "{oblong:?}");
+        let faster = TorusLattice {
+            mean_growth: 1.5,
+            ..mirrored
+        };
+        assert!(!a.same_but_orientation(&faster, true));
     }
 
     #[test]
