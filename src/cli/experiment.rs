@@ -50,8 +50,29 @@ pub fn experiment(a: ExperimentArgs) -> anyhow::Result<()> {
     };
     check_seeds(&name, &opts)?;
     nsp::experiments::config::check(&name, &opts.set).map_err(|e| InputError(e.to_string()))?;
+    let text = run_into(&name, &opts, force || !explicit)?;
+    super::out(&format!("{text}\n"))?;
+    if !quiet {
+        eprintln!(
+            "nsp: experiment {name} -> {}",
+            out.join("report.json").display()
+        );
+    }
+    Ok(())
+}
+
+/// Runs experiment `name` into `opts.out` (an earlier output there
+/// replaced only if `replace`): the folder checked and locked, its earlier
+/// output set aside, the manifest first, then the experiment, then
+/// report.json (its text returned); the earlier output removed once the
+/// report is written.
+fn run_into(
+    name: &str,
+    opts: &nsp::experiments::ExperimentOptions,
+    replace: bool,
+) -> anyhow::Result<String> {
     use nsp::record::outdir;
-    let replace = force || !explicit;
+    let out = &opts.out;
     let input = |e: outdir::OutDirError| -> anyhow::Error {
         if e.is_input() {
             InputError(e.to_string()).into()
@@ -59,31 +80,19 @@ pub fn experiment(a: ExperimentArgs) -> anyhow::Result<()> {
             e.into()
         }
     };
-    outdir::check(&out, replace).map_err(input)?;
-    let _lock = nsp::record::lock::OutputLock::acquire(&out).map_err(input)?;
-    outdir::check_held(&out, replace).map_err(input)?;
+    outdir::check(out, replace).map_err(input)?;
+    let _lock = nsp::record::lock::OutputLock::acquire(out).map_err(input)?;
+    outdir::check_held(out, replace).map_err(input)?;
     // The earlier output stays (set aside) until this run has ended.
-    let previous = nsp::record::previous::set_aside(&out)?;
+    let previous = nsp::record::previous::set_aside(out)?;
     // The manifest marks the directory as nsp output from the start.
     let manifest = |status: &str| {
         let m = serde_json::json!({"nsp_version": env!("CARGO_PKG_VERSION"),
-                                   "experiment": name, "quick": quick, "status": status});
+                                   "experiment": name, "quick": opts.quick, "status": status});
         outdir::write_whole(&out.join(outdir::MANIFEST), m.to_string().as_bytes())
     };
     manifest("running")?;
-    // With settings, a panic is the settings' fault and becomes one error
-    // line (experiments::run says so): the default hook's report is
-    // silenced meanwhile.
-    let hook = (!opts.set.is_empty()).then(|| {
-        let previous = std::panic::take_hook();
-        std::panic::set_hook(Box::new(|_| {}));
-        previous
-    });
-    let result = nsp::experiments::run(&name, &opts);
-    if let Some(previous) = hook {
-        std::panic::set_hook(previous);
-    }
-    let report = match result {
+    let report = match run_quietly_under_settings(name, opts) {
         Ok(r) => r,
         Err(e) => {
             let _ = manifest("failed");
@@ -100,14 +109,26 @@ pub fn experiment(a: ExperimentArgs) -> anyhow::Result<()> {
     outdir::write_whole(&out.join("report.json"), text.as_bytes())?;
     manifest("completed")?;
     previous.discard_after_success();
-    super::out(&format!("{text}\n"))?;
-    if !quiet {
-        eprintln!(
-            "nsp: experiment {name} -> {}",
-            out.join("report.json").display()
-        );
+    Ok(text)
+}
+
+/// [`nsp::experiments::run`]; with settings, a panic is the settings'
+/// fault and becomes one error line (experiments::run says so), so the
+/// default hook's report is silenced meanwhile.
+fn run_quietly_under_settings(
+    name: &str,
+    opts: &nsp::experiments::ExperimentOptions,
+) -> Result<serde_json::Value, nsp::experiments::ExperimentError> {
+    let hook = (!opts.set.is_empty()).then(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(|_| {}));
+        previous
+    });
+    let result = nsp::experiments::run(name, opts);
+    if let Some(previous) = hook {
+        std::panic::set_hook(previous);
     }
-    Ok(())
+    result
 }
 
 /// Seeds S .. S + N - 1, as the experiment will run them (its defaults

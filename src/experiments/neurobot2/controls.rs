@@ -822,6 +822,80 @@ pub fn run_controls_recorded(
     } else {
         (TRAIN, OFF)
     };
+    let run = run_phases(opts, seed, variant, train, off)?;
+    let windows = run.windows(train, off);
+    let on = run.samples.indices(windows[0]);
+    let read_ix: Vec<usize> = on[on.len().saturating_sub(READOUT_SAMPLES)..].to_vec();
+    if let Some((d, prefix)) = data {
+        let recorded = Recorded {
+            samples: &run.samples,
+            initial: &run.initial,
+            trained: &run.trained,
+            read_ix: &read_ix,
+            shuffle_seed: seed,
+            windows,
+            period: run.period,
+        };
+        write_data(d, prefix, &recorded)?;
+    }
+    Ok(measure(
+        &run,
+        variant,
+        seed,
+        windows,
+        &read_ix,
+        [train, off],
+    ))
+}
+
+/// What a control arm's three phases leave for its measures.
+struct Phases {
+    samples: Samples,
+    changes: WeightChanges,
+    /// r2vc's weights as grown and after training; vc2mc's after training.
+    initial: Vec<f32>,
+    trained: Vec<f32>,
+    vc2mc_trained: Vec<f32>,
+    /// vc2mc's share of the motor drive the oscillator gives.
+    share: f64,
+    /// The oscillator's period, cycles.
+    period: f64,
+    /// The arm's joint limits.
+    limits: Vec<[f32; 2]>,
+}
+
+impl Phases {
+    /// The oscillator-on, oscillator-off and vc2mc-cut windows, `[lo, hi)`
+    /// cycles (each switch's first period left out).
+    fn windows(&self, train: u64, off: u64) -> [[u64; 2]; 3] {
+        let period = self.period as u64;
+        [
+            [train / 2, train],
+            [train + period, train + off],
+            [train + off + period, train + 2 * off],
+        ]
+    }
+}
+
+impl Samples {
+    /// The samples taken at cycles `[lo, hi)`.
+    fn indices(&self, [lo, hi]: [u64; 2]) -> Vec<usize> {
+        (0..self.cycles.len())
+            .filter(|&i| self.cycles[i] >= lo && self.cycles[i] < hi)
+            .collect()
+    }
+}
+
+/// One control arm's run: `train` cycles with the oscillator, `off` with
+/// it clamped to 0, `off` more with vc2mc's scale also 0, each phase one
+/// `Simulation::run_until`, sampled throughout.
+fn run_phases(
+    opts: &ExperimentOptions,
+    seed: u64,
+    variant: &Variant,
+    train: u64,
+    off: u64,
+) -> Result<Phases, ExperimentError> {
     let base = crate::experiments::config::load(opts, "neurobot2", "neurobot2")?;
     let base = Model::from_value(base).map_err(ExperimentError::failed)?;
     let model = control_model_of(base, seed, variant)?;
@@ -878,47 +952,48 @@ pub fn run_controls_recorded(
     p.classes[vc2mc].scale = 0.0;
     sim.engine.set_parameters(&p)?;
     sim.run_until(train + 2 * off, &mut [&mut samples], |_| true)?;
-    let idx = |lo: u64, hi: u64| -> Vec<usize> {
-        (0..samples.cycles.len())
-            .filter(|&i| samples.cycles[i] >= lo && samples.cycles[i] < hi)
-            .collect()
-    };
-    // The oscillator-on, oscillator-off and vc2mc-cut windows, `[lo, hi)`
-    // cycles (each switch's first period left out).
-    let windows = [
-        [train / 2, train],
-        [train + period as u64, train + off],
-        [train + off + period as u64, train + 2 * off],
-    ];
-    let [on, off_ix, cut_ix] = windows.map(|[lo, hi]| idx(lo, hi));
-    let (s_on, t_on) = sender_series(&samples, &on);
-    let (s_off, t_off) = sender_series(&samples, &off_ix);
-    let (sd_off, range_off) = motion(&samples, &off_ix);
-    let (sd_cut, range_cut) = motion(&samples, &cut_ix);
-    let (sd_on, range_on) = motion(&samples, &on);
     let limits = sim.world.arm().map_or(Vec::new(), |a| a.limits().to_vec());
-    let limit_by_joint = limit_shares(&samples.angles, &on, &limits);
-    let read_ix: Vec<usize> = on[on.len().saturating_sub(READOUT_SAMPLES)..].to_vec();
-    let visual_readout = readout(&samples, &samples.vis, &read_ix, None);
+    Ok(Phases {
+        samples,
+        changes,
+        initial,
+        trained,
+        vc2mc_trained,
+        share,
+        period,
+        limits,
+    })
+}
+
+/// The control arm's measures from its run: motion and variance in the
+/// three `windows`, the readout over the samples `read_ix`, the weights and
+/// their changes, the postsynaptic averages.
+fn measure(
+    run: &Phases,
+    variant: &Variant,
+    seed: u64,
+    windows: [[u64; 2]; 3],
+    read_ix: &[usize],
+    [train, off]: [u64; 2],
+) -> Controls {
+    let samples = &run.samples;
+    let [on, off_ix, cut_ix] = windows.map(|w| samples.indices(w));
+    let (s_on, t_on) = sender_series(samples, &on);
+    let (s_off, t_off) = sender_series(samples, &off_ix);
+    let (sd_off, range_off) = motion(samples, &off_ix);
+    let (sd_cut, range_cut) = motion(samples, &cut_ix);
+    let (sd_on, range_on) = motion(samples, &on);
+    let limit_by_joint = limit_shares(&samples.angles, &on, &run.limits);
+    let visual_readout = readout(samples, &samples.vis, read_ix, None);
     let r2 = visual_readout.r2;
-    let r2_shuffled = readout(&samples, &samples.vis, &read_ix, Some(seed)).r2;
-    let retina_readout = readout(&samples, &samples.ret, &read_ix, None);
-    if let Some((d, prefix)) = data {
-        let recorded = Recorded {
-            samples: &samples,
-            initial: &initial,
-            trained: &trained,
-            read_ix: &read_ix,
-            shuffle_seed: seed,
-            windows,
-            period,
-        };
-        write_data(d, prefix, &recorded)?;
-    }
+    let r2_shuffled = readout(samples, &samples.vis, read_ix, Some(seed)).r2;
+    let retina_readout = readout(samples, &samples.ret, read_ix, None);
     let (post_above, post_q) = post_averages(&samples.avg, &on, variant.theta_post[0]);
     let (motor_above, motor_q) = post_averages(&samples.motor_avg, &on, variant.theta_post[1]);
+    let changes = &run.changes;
     let total = changes.negative + changes.positive;
-    Ok(Controls {
+    let period = run.period;
+    Controls {
         variant: *variant,
         oscillator_off_unexplained: unexplained_by_period(&s_off, &t_off, period),
         oscillator_on_unexplained: unexplained_by_period(&s_on, &t_on, period),
@@ -938,23 +1013,23 @@ pub fn run_controls_recorded(
         readout_r2_retina_raw: retina_readout.r2,
         visual_readout,
         retina_readout,
-        weights_above_095_at_20k: trained.iter().filter(|&&w| w > HIGH_WEIGHT).count() as f64
-            / trained.len().max(1) as f64,
+        weights_above_095_at_20k: run.trained.iter().filter(|&&w| w > HIGH_WEIGHT).count() as f64
+            / run.trained.len().max(1) as f64,
         negative_change_fraction: if total > 0 {
             changes.negative as f64 / total as f64
         } else {
             0.0
         },
         weight_changes: total,
-        mean_weight_initial: mean(&initial),
-        mean_weight_final: mean(&trained),
-        vc2mc_mean_weight_final: mean(&vc2mc_trained),
-        vc2mc_share_of_oscillator: share,
+        mean_weight_initial: mean(&run.initial),
+        mean_weight_final: mean(&run.trained),
+        vc2mc_mean_weight_final: mean(&run.vc2mc_trained),
+        vc2mc_share_of_oscillator: run.share,
         post_above_theta_fraction: post_above,
         post_average_quantiles: post_q,
         motor_post_above_theta_fraction: motor_above,
         motor_post_average_quantiles: motor_q,
         train_cycles: train,
         off_cycles: off,
-    })
+    }
 }
