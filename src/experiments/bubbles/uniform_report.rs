@@ -120,63 +120,17 @@ pub fn run(opts: &ExperimentOptions, default_seed: u64) -> Result<UniformOutcome
         })
         .collect();
     let (w, h) = (w_run.width, w_run.height);
-    let last = |r: &uniform::SheetRun| r.samples.first().map(|s| s.1.clone()).unwrap_or_default();
-    let panels = vec![
-        // Each sheet at its own size: the Kohonen-style network keeps its
-        // file's sheet when the thesis' sheet is set to another.
-        marked_torus_plot(&last(&w_run), w, h, "weighted growth"),
-        marked_torus_plot(
-            &last(&p_run),
-            p_run.width,
-            p_run.height,
-            "probabilistic growth",
-        ),
-        marked_torus_plot(
-            &last(&k_run),
-            k_run.width,
-            k_run.height,
-            "Kohonen-style network",
-        ),
-    ];
-    let curve = plot::line_plot_image(
-        &format!(
-            "onset: predicted {} (lambda_max = 1), measured {}",
-            predicted.map_or("none".into(), |a| format!("{a:.3}")),
-            measured.onset.map_or("none".into(), |a| format!("{a:.3}"))
-        ),
-        "excitatory calibration a_E",
-        "lambda_max (line) / output contrast (points)",
-        &[
-            (
-                "lambda_max of the uniform state".to_string(),
-                lambda_curve.iter().map(|v| (v[0], v[1])).collect(),
-            ),
-            ("measured contrast (max - min output)".to_string(), {
-                let mut r: Vec<(f64, f64)> = measured.runs.iter().map(|v| (v[0], v[1])).collect();
-                r.sort_by(|a, b| a.0.total_cmp(&b.0));
-                r
-            }),
-        ],
-    )
-    .map_err(ExperimentError::failed)?;
-    let fig = image_grid(
-        &[
-            (
-                Some(format!(
-                    "uniform input {} on a wrap-bordered {w}x{h} sheet, a_E = {a:.3}{} (red: bubble centres)",
-                    p.input,
-                    fit.map_or(String::new(), |f| format!(
-                        ", kernel x {:.3} to fit {} x {} bubbles",
-                        f.scale, f.columns, f.rows
-                    ))
-                )),
-                panels,
-            ),
-            (None, vec![curve]),
-        ],
-        6,
+    let title = format!(
+        "uniform input {} on a wrap-bordered {w}x{h} sheet, a_E = {a:.3}{} (red: bubble centres)",
+        p.input,
+        fit.map_or(String::new(), |f| format!(
+            ", kernel x {:.3} to fit {} x {} bubbles",
+            f.scale, f.columns, f.rows
+        ))
     );
     let figure = "bubbles_uniform.png".to_string();
+    let runs = [&w_run, &p_run, &k_run];
+    let fig = draw(runs, &title, predicted, &measured, &lambda_curve)?;
     crate::draw::save_png(&fig, &opts.out.join(&figure)).map_err(ExperimentError::failed)?;
     let data = write_data(opts, &measured, [&w_run, &p_run, &k_run])?;
     let report = UniformReport {
@@ -208,6 +162,57 @@ pub fn run(opts: &ExperimentOptions, default_seed: u64) -> Result<UniformOutcome
         figure,
         data,
     })
+}
+
+/// The uniform sheet's figure: the three sheets at the end (weighted and
+/// probabilistic growth, the Kohonen-style network), bubble centres marked,
+/// under `title`; below them lambda_max against the calibration with the
+/// measured contrasts.
+fn draw(
+    runs: [&uniform::SheetRun; 3],
+    title: &str,
+    predicted: Option<f64>,
+    measured: &MeasuredOnset,
+    lambda_curve: &[[f64; 2]],
+) -> Result<image::RgbaImage, ExperimentError> {
+    let last = |r: &uniform::SheetRun| r.samples.first().map(|s| s.1.clone()).unwrap_or_default();
+    // Each sheet at its own size: the Kohonen-style network keeps its
+    // file's sheet when the thesis' sheet is set to another.
+    let names = [
+        "weighted growth",
+        "probabilistic growth",
+        "Kohonen-style network",
+    ];
+    let panels = runs
+        .iter()
+        .zip(names)
+        .map(|(r, name)| marked_torus_plot(&last(r), r.width, r.height, name))
+        .collect();
+    let curve = plot::line_plot_image(
+        &format!(
+            "onset: predicted {} (lambda_max = 1), measured {}",
+            predicted.map_or("none".into(), |a| format!("{a:.3}")),
+            measured.onset.map_or("none".into(), |a| format!("{a:.3}"))
+        ),
+        "excitatory calibration a_E",
+        "lambda_max (line) / output contrast (points)",
+        &[
+            (
+                "lambda_max of the uniform state".to_string(),
+                lambda_curve.iter().map(|v| (v[0], v[1])).collect(),
+            ),
+            ("measured contrast (max - min output)".to_string(), {
+                let mut r: Vec<(f64, f64)> = measured.runs.iter().map(|v| (v[0], v[1])).collect();
+                r.sort_by(|a, b| a.0.total_cmp(&b.0));
+                r
+            }),
+        ],
+    )
+    .map_err(ExperimentError::failed)?;
+    Ok(image_grid(
+        &[(Some(title.to_string()), panels), (None, vec![curve])],
+        6,
+    ))
 }
 
 /// The torus' five fastest growing lattices at calibration `a`, rounded
