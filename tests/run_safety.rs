@@ -514,23 +514,7 @@ fn files_below(dir: &Path, skip: &str) -> BTreeMap<PathBuf, Vec<u8>> {
 fn a_run_that_fails_or_is_killed_keeps_the_output_it_replaces() {
     let dir = scratch("previous");
     let out = dir.join("out");
-    let first = [
-        "run",
-        "--cycles",
-        "40",
-        "--checkpoint-every",
-        "20",
-        "--record",
-        "visual",
-        "--backend",
-        "cpu",
-        "-q",
-        "--no-frames",
-        "--out",
-        "out",
-    ];
-    let (code, err) = nsp_in(&dir, &first);
-    assert_eq!(code, 0, "{err}");
+    run_with_checkpoints(&dir, "out");
     let earlier = files_below(&out, ".nsp-previous");
     assert!(earlier.len() > 20, "{}", earlier.len());
     let kept = out.join(".nsp-previous");
