@@ -444,78 +444,105 @@ pub fn run(opts: &BenchOptions) -> Result<Vec<BenchRow>, BenchError> {
         } else {
             0.0
         };
+        let grown = Grown {
+            model: &model,
+            net: &net,
+            inputs: &inputs,
+            growth_s,
+            world_s,
+        };
         for &backend in &opts.engines {
-            let (mut engine, probe_gb_per_s, probe_kind) =
-                match engine_and_probe(backend, &net, probe, mib as u64, &opts.cpu) {
-                    Ok(e) => e,
-                    Err(e) => {
-                        eprintln!(
-                            "nsp bench: {} on {}: skipped ({e})",
-                            model.name,
-                            backend_name(backend)
-                        );
-                        continue;
-                    }
-                };
-            let fault = |e: EngineError| {
-                BenchError::Engine(format!("{} on {}: {e}", model.name, backend_name(backend)))
-            };
-            let (bytes, updates) = engine_traffic(&net, engine.kind() == "cpu", opts);
-            for (a, v) in &inputs {
-                engine.set_output(*a, v).map_err(fault)?;
+            match engine_and_probe(backend, &net, probe, mib as u64, &opts.cpu) {
+                Ok((engine, gb_per_s, kind)) => rows.push(bench_engine(
+                    &grown,
+                    backend,
+                    engine,
+                    (gb_per_s, kind),
+                    opts,
+                )?),
+                Err(e) => eprintln!(
+                    "nsp bench: {} on {}: skipped ({e})",
+                    model.name,
+                    backend_name(backend)
+                ),
             }
-            let s = time_cycles(engine.as_mut(), opts.warmup, opts.cycles).map_err(fault)?;
-            let sleeping = if backend == Backend::Cpu
-                && net.areas.iter().any(|a| a.stable_difference.is_some())
-            {
-                Some(
-                    sleeping_saves(engine.as_mut(), &net, &inputs, opts.warmup, opts.cycles)
-                        .map_err(fault)?,
-                )
-            } else {
-                None
-            };
-            let adapter = engine.device_name();
-            let kind = engine.kind().to_string();
-            let profile = if opts.profile && backend == Backend::Cpu {
-                // One engine at a time: the row's goes first.
-                drop(engine);
-                Some(
-                    profile_cpu(&net, &inputs, opts.warmup, opts.cycles, &opts.cpu)
-                        .map_err(fault)?,
-                )
-            } else {
-                if opts.profile {
-                    eprintln!(
-                        "nsp bench: {} on {}: --profile profiles the cpu engine only",
-                        model.name,
-                        backend_name(backend)
-                    );
-                }
-                None
-            };
-            rows.push(BenchRow {
-                model: model.name.clone(),
-                engine: kind,
-                adapter,
-                nodes: net.nodes(),
-                synapses: net.synapses(),
-                learning_synapses: net.learning_synapses(),
-                bytes: bytes.round() as usize,
-                growth_s,
-                s_per_cycle: s,
-                synapse_updates_per_s: updates / s,
-                gb_per_s: bytes / s / 1e9,
-                probe_gb_per_s,
-                probe: probe_kind.to_string(),
-                profile,
-                world_s_per_cycle: world_s,
-                batch: None,
-                sleeping,
-            });
         }
     }
     Ok(rows)
+}
+
+/// A grown model, ready for its engines' rows.
+struct Grown<'a> {
+    model: &'a Model,
+    net: &'a Network,
+    inputs: &'a [(usize, Vec<f32>)],
+    growth_s: f64,
+    world_s: f64,
+}
+
+/// One engine's row: its cycles timed on the bench's inputs, with the
+/// traffic model, the sleeping areas' savings and the profile (`--profile`,
+/// cpu only) beside; `probe` is the copy probe's GB/s and kind.
+fn bench_engine(
+    g: &Grown,
+    backend: Backend,
+    mut engine: Box<dyn Engine>,
+    (probe_gb_per_s, probe_kind): (f64, &str),
+    opts: &BenchOptions,
+) -> Result<BenchRow, BenchError> {
+    let (model, net, inputs) = (g.model, g.net, g.inputs);
+    let fault = |e: EngineError| {
+        BenchError::Engine(format!("{} on {}: {e}", model.name, backend_name(backend)))
+    };
+    let (bytes, updates) = engine_traffic(net, engine.kind() == "cpu", opts);
+    for (a, v) in inputs {
+        engine.set_output(*a, v).map_err(fault)?;
+    }
+    let s = time_cycles(engine.as_mut(), opts.warmup, opts.cycles).map_err(fault)?;
+    let sleeping =
+        if backend == Backend::Cpu && net.areas.iter().any(|a| a.stable_difference.is_some()) {
+            Some(
+                sleeping_saves(engine.as_mut(), net, inputs, opts.warmup, opts.cycles)
+                    .map_err(fault)?,
+            )
+        } else {
+            None
+        };
+    let adapter = engine.device_name();
+    let kind = engine.kind().to_string();
+    let profile = if opts.profile && backend == Backend::Cpu {
+        // One engine at a time: the row's goes first.
+        drop(engine);
+        Some(profile_cpu(net, inputs, opts.warmup, opts.cycles, &opts.cpu).map_err(fault)?)
+    } else {
+        if opts.profile {
+            eprintln!(
+                "nsp bench: {} on {}: --profile profiles the cpu engine only",
+                model.name,
+                backend_name(backend)
+            );
+        }
+        None
+    };
+    Ok(BenchRow {
+        model: model.name.clone(),
+        engine: kind,
+        adapter,
+        nodes: net.nodes(),
+        synapses: net.synapses(),
+        learning_synapses: net.learning_synapses(),
+        bytes: bytes.round() as usize,
+        growth_s: g.growth_s,
+        s_per_cycle: s,
+        synapse_updates_per_s: updates / s,
+        gb_per_s: bytes / s / 1e9,
+        probe_gb_per_s,
+        probe: probe_kind.to_string(),
+        profile,
+        world_s_per_cycle: g.world_s,
+        batch: None,
+        sleeping,
+    })
 }
 
 /// The rows as an aligned text table.
