@@ -385,8 +385,7 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
     // run may have filled the directory since `prepare`).
     let _lock = OutputLock::acquire(&out)?;
     outdir::check_held(&out, replace)?;
-    // The earlier output stays (set aside) until this run has ended with
-    // its own.
+    // The earlier output stays (set aside) until this run has completed.
     let previous = crate::record::previous::set_aside(&out)?;
     let job = Job {
         opts,
@@ -408,20 +407,33 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
         awake: RefCell::new(None),
         link_counts: RefCell::new(None),
     };
-    write_manifest(&job, &Ending::Running)?;
-    match simulate(&job, &mut sim) {
-        Ok(ending) => {
-            write_manifest(&job, &ending)?;
+    match write_manifest(&job, &Ending::Running).and_then(|()| simulate_and_say(&job, &mut sim)) {
+        Ok(ending @ Ending::Completed(_)) => {
             previous.discard_after_success();
             Ok(job.summary(&ending))
         }
+        Ok(ending) => {
+            previous.say_kept();
+            Ok(job.summary(&ending))
+        }
         Err(e) => {
-            // Whatever failed, the directory says so; a manifest that cannot
-            // be written (a full disk) leaves the "running" one.
-            let _ = write_manifest(&job, &Ending::Failed(e.to_string()));
-            if let Some(kept) = previous.kept() {
-                eprintln!("nsp: the earlier output is kept in {}", kept.display());
-            }
+            previous.say_kept();
+            Err(e)
+        }
+    }
+}
+
+/// Simulates the job and writes the manifest of how it ended. Whatever
+/// failed, the directory says so; a manifest that cannot be written (a
+/// full disk) leaves the "running" one.
+fn simulate_and_say(job: &Job, sim: &mut Simulation) -> Result<Ending, RunError> {
+    match simulate(job, sim) {
+        Ok(ending) => {
+            write_manifest(job, &ending)?;
+            Ok(ending)
+        }
+        Err(e) => {
+            let _ = write_manifest(job, &Ending::Failed(e.to_string()));
             Err(e)
         }
     }

@@ -545,16 +545,64 @@ fn a_run_that_fails_or_is_killed_keeps_the_output_it_replaces() {
     // failed run's partial output is what it replaced.
     let mut long = LONG.to_vec();
     long.extend(["--force", "--out", "out"]);
-    let child = spawn_in(&dir, &long);
-    let cycles = out.join("record/cycles.npy");
-    wait_for("the run to start recording", || {
-        read_npy::<i64>(&cycles).is_ok_and(|c| c.shape[0] > 10)
-    });
-    signal(&child, "-KILL");
-    let _ = finish(child);
+    let long_run_stopped_by = |sig: &str| {
+        let child = spawn_in(&dir, &long);
+        let cycles = out.join("record/cycles.npy");
+        // Its own recording, not one an earlier run left: it holds the
+        // lock and has written its manifest after setting that aside.
+        let holder = format!("pid {} ", child.id());
+        wait_for("the run to start recording", || {
+            let lock = std::fs::read_to_string(out.join(".nsp.lock")).unwrap_or_default();
+            let running = std::fs::read_to_string(out.join("manifest.json"))
+                .is_ok_and(|m| m.contains("\"running\""));
+            lock.starts_with(&holder)
+                && running
+                && read_npy::<i64>(&cycles).is_ok_and(|c| c.shape[0] > 10)
+        });
+        signal(&child, sig);
+        finish(child)
+    };
+    long_run_stopped_by("-KILL");
     assert_eq!(manifest(&out)["status"], "running");
     assert_eq!(files_below(&kept, "-"), earlier);
-    // A run that ends: the earlier output goes, and the killed run's too.
+    // Killed before it wrote its own manifest (or the disk was full): the
+    // directory is still nsp output by the one set aside, and a file of
+    // the user's at the top does not change that.
+    std::fs::remove_file(out.join("manifest.json")).unwrap();
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    // Interrupted (SIGINT): it ended with output of its own, to resume
+    // from, yet the earlier output is kept until a run completes.
+    let (code, err) = long_run_stopped_by("-INT");
+    assert_eq!(code, 130, "{err}");
+    assert!(err.contains(".nsp-previous"), "{err}");
+    assert_eq!(manifest(&out)["status"], "interrupted");
+    assert_eq!(files_below(&kept, "-"), earlier);
+    assert_eq!(
+        std::fs::read_to_string(out.join("notes.txt")).unwrap(),
+        "mine"
+    );
+    // A checkpoint of the earlier output resumes beside the directory, not
+    // inside the one a later run replaces.
+    let ck = kept.join("checkpoints/cycle_000050");
+    let (code, err) = nsp_in(
+        &dir,
+        &[
+            "resume",
+            ck.to_str().unwrap(),
+            "--cycles",
+            "5",
+            "-q",
+            "--no-frames",
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(
+        manifest(&dir.join("out-previous-resumed-000050"))["cycles"],
+        5
+    );
+    assert_eq!(files_below(&kept, "-"), earlier);
+    // A run that completes: the earlier output goes, and the interrupted
+    // run's too.
     let (code, err) = nsp_in(
         &dir,
         &[
@@ -1077,6 +1125,50 @@ fn force_never_follows_links_or_trusts_a_foreign_manifest() {
         std::fs::remove_file(out.join(link)).unwrap();
         let _ = std::fs::remove_dir_all(out.join(".nsp-previous"));
     }
+    // Links named like nsp's files or folders, which nsp would write
+    // through, at the top or below an earlier output set aside.
+    for link in [
+        "record/visual.output.npy",
+        "checkpoints/cycle_000050",
+        ".nsp-previous/checkpoints/cycle_000050",
+    ] {
+        let at = out.join(link);
+        std::fs::create_dir_all(at.parent().unwrap()).unwrap();
+        let _ = std::fs::remove_dir_all(&at);
+        let _ = std::fs::remove_file(&at);
+        if link.starts_with(".nsp-previous") {
+            std::fs::write(
+                out.join(".nsp-previous/manifest.json"),
+                r#"{"nsp_version": "0"}"#,
+            )
+            .unwrap();
+        }
+        let target = if link.ends_with(".npy") {
+            elsewhere.join("visual.output.npy")
+        } else {
+            elsewhere.clone()
+        };
+        std::os::unix::fs::symlink(&target, &at).unwrap();
+        let (code, err) = nsp_in(&dir, &args);
+        assert_eq!(code, 2, "{link}: {err}");
+        assert!(err.contains("symbolic link"), "{link}: {err}");
+        assert_eq!(contents(&elsewhere), before, "{link}: behind the link");
+        std::fs::remove_file(&at).unwrap();
+        let _ = std::fs::remove_dir_all(out.join(".nsp-previous"));
+    }
+    // A manifest in .nsp-previous that nsp did not write: a move would
+    // replace it.
+    std::fs::create_dir_all(out.join(".nsp-previous")).unwrap();
+    let web_manifest = r#"{"name": "my web app"}"#;
+    std::fs::write(out.join(".nsp-previous/manifest.json"), web_manifest).unwrap();
+    let (code, err) = nsp_in(&dir, &args);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("not nsp's"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(out.join(".nsp-previous/manifest.json")).unwrap(),
+        web_manifest
+    );
+    std::fs::remove_dir_all(out.join(".nsp-previous")).unwrap();
     // A lock file that is a link (opening it would overwrite the target)
     // or a FIFO (opening it would block).
     std::os::unix::fs::symlink(elsewhere.join("precious.txt"), out.join(".nsp.lock")).unwrap();

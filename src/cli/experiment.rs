@@ -91,25 +91,26 @@ fn run_into(
                                    "experiment": name, "quick": opts.quick, "status": status});
         outdir::write_whole(&out.join(outdir::MANIFEST), m.to_string().as_bytes())
     };
-    manifest("running")?;
-    let report = match run_quietly_under_settings(name, opts) {
-        Ok(r) => r,
-        Err(e) => {
+    let run = || -> anyhow::Result<String> {
+        manifest("running")?;
+        let report = run_quietly_under_settings(name, opts).map_err(|e| {
             let _ = manifest("failed");
-            if let Some(kept) = previous.kept() {
-                eprintln!("nsp: the earlier output is kept in {}", kept.display());
-            }
-            return Err(match e {
+            match e {
                 nsp::experiments::ExperimentError::Input(m) => InputError(m).into(),
-                other => other.into(),
-            });
-        }
+                other => anyhow::Error::from(other),
+            }
+        })?;
+        let text = serde_json::to_string_pretty(&report)?;
+        outdir::write_whole(&out.join("report.json"), text.as_bytes())?;
+        manifest("completed")?;
+        Ok(text)
     };
-    let text = serde_json::to_string_pretty(&report)?;
-    outdir::write_whole(&out.join("report.json"), text.as_bytes())?;
-    manifest("completed")?;
-    previous.discard_after_success();
-    Ok(text)
+    let ended = run();
+    match &ended {
+        Ok(_) => previous.discard_after_success(),
+        Err(_) => previous.say_kept(),
+    }
+    ended
 }
 
 /// [`nsp::experiments::run`]; with settings, a panic is the settings'

@@ -117,7 +117,9 @@ pub fn check_held(dir: &Path, replace: bool) -> Result<(), OutDirError> {
         }
     }
     refuse_protected(dir)?;
-    if !is_nsp_manifest(dir) && !super::previous::only_previous_output(dir) {
+    super::previous::check_previous(dir)?;
+    refuse_links_named_like_nsp_files(dir)?;
+    if !is_nsp_manifest(dir) && !super::previous::holds_previous_output(dir) {
         return Err(OutDirError::NotNspOutput(dir.to_path_buf()));
     }
     // A checkpoint folder with a user's file in it would stay, and a new
@@ -130,6 +132,39 @@ pub fn check_held(dir: &Path, replace: bool) -> Result<(), OutDirError> {
                 file.display()
             ),
         });
+    }
+    Ok(())
+}
+
+/// Refuses an entry of nsp's folders that is a symbolic link named like
+/// one of nsp's files or folders (`record/cycles.npy`,
+/// `checkpoints/cycle_N`, `data/seed_S/...`): nsp would write through it,
+/// to wherever it points.
+fn refuse_links_named_like_nsp_files(dir: &Path) -> Result<(), OutDirError> {
+    let seeds = named_entries(&dir.join("data"))?
+        .into_iter()
+        .filter(|(n, _)| numbered(n, "seed_", ""))
+        .map(|(_, e)| e.path());
+    let mut places: Vec<(PathBuf, NameTest)> = FOLDERS
+        .iter()
+        .map(|f| (dir.join(f.path), f.owns))
+        .chain(seeds.map(|d| (d, crate::experiments::data::is_data_file as NameTest)))
+        .collect();
+    let cycle_folder: NameTest = |n| numbered(n, "cycle_", "");
+    places.push((dir.join("checkpoints"), cycle_folder));
+    places.push((dir.join("links"), cycle_folder));
+    for (folder, owns) in places {
+        for (name, entry) in named_entries(&folder)? {
+            if entry.file_type().is_ok_and(|t| t.is_symlink()) && owns(&name) {
+                return Err(OutDirError::Unsafe {
+                    path: dir.to_path_buf(),
+                    reason: format!(
+                        "{} is a symbolic link named like nsp's output; nsp would write through it",
+                        entry.path().display()
+                    ),
+                });
+            }
+        }
     }
     Ok(())
 }
@@ -337,6 +372,27 @@ impl Disposal<'_> {
             source: io::Error::other(format!("not below {}", from.display())),
         })?;
         let target = to.join(below);
+        // Never through a link, never over what is not a plain file: the
+        // checks refuse both first; this holds if something changed since.
+        let mut at = to.to_path_buf();
+        for part in below.iter() {
+            if is_symlink(&at) {
+                return Err(OutDirError::Unsafe {
+                    path: to.to_path_buf(),
+                    reason: format!("{} is a symbolic link", at.display()),
+                });
+            }
+            at.push(part);
+        }
+        if target
+            .symlink_metadata()
+            .is_ok_and(|m| !m.file_type().is_file())
+        {
+            return Err(OutDirError::Unsafe {
+                path: to.to_path_buf(),
+                reason: format!("{} is in the way and not a file", target.display()),
+            });
+        }
         if let Some(parent) = target.parent() {
             std::fs::create_dir_all(parent).map_err(io_err(parent))?;
         }

@@ -1,10 +1,12 @@
 //! The earlier output kept while a new run replaces it (`--force`, and the
 //! default folders, which every run replaces). When the run starts, nsp's
 //! files are moved, not removed, into `DIR/.nsp-previous/`, each to the
-//! same place below it; they are removed only once the new run has ended
-//! with output of its own (completed, or interrupted and resumable). A run
-//! that fails, or is killed, loses nothing: the earlier output is still
-//! there, and the next run keeps it until it ends in turn.
+//! same place below it; they are removed only once the new run has
+//! completed. A run that fails, is killed or is interrupted loses nothing:
+//! the earlier output is still there. The next run keeps it until it
+//! completes in turn, unless the run before ended with output of its own
+//! (interrupted, with a checkpoint to resume from): that output is then the
+//! one kept.
 
 use super::outdir::{self, Disposal, OutDirError, MANIFEST};
 use std::path::{Path, PathBuf};
@@ -26,7 +28,18 @@ impl Previous {
         self.kept.as_deref()
     }
 
-    /// [`Previous::discard`] for a run that has succeeded: an earlier output
+    /// Says on stderr where the earlier output is kept, for a run that
+    /// ended without completing (nothing when there was none).
+    pub fn say_kept(&self) {
+        if let Some(kept) = &self.kept {
+            eprintln!(
+                "nsp: the earlier output is kept in {} until a run into this directory completes",
+                kept.display()
+            );
+        }
+    }
+
+    /// [`Previous::discard`] for a run that has completed: an earlier output
     /// that cannot be removed does not fail it, and stderr says where it is.
     pub fn discard_after_success(self) {
         let kept = self.kept.clone();
@@ -38,7 +51,7 @@ impl Previous {
         }
     }
 
-    /// The new run has ended with output of its own: the earlier output is
+    /// The new run has completed: the earlier output is
     /// removed (nsp's files by name; anything else in the folder stays, and
     /// with it the folder).
     pub fn discard(self) -> Result<(), OutDirError> {
@@ -54,10 +67,11 @@ impl Previous {
 /// earlier nsp output in `dir/.nsp-previous/`. Call it after
 /// [`outdir::check_held`] has allowed the replacement, under the lock.
 ///
-/// When `.nsp-previous` is already there, the run after it did not finish
-/// removing it: if that run ended with output of its own, its output is
-/// the one kept now; if it did not (killed, or failed), its partial output
-/// is removed and the output before it stays kept. A `.nsp-previous`
+/// When `.nsp-previous` is already there, the run after it did not
+/// complete, or died before removing it: if that run ended with output of
+/// its own (completed, or interrupted with a checkpoint), its output is the
+/// one kept now; if it did not (killed, or failed), its partial output is
+/// removed and the output before it stays kept. A `.nsp-previous`
 /// without a manifest was being filled when its process died (the manifest
 /// moves last), so the rest of that output joins it.
 pub fn set_aside(dir: &Path) -> Result<Previous, OutDirError> {
@@ -85,17 +99,55 @@ pub fn set_aside(dir: &Path) -> Result<Previous, OutDirError> {
     })
 }
 
-/// Whether `dir` holds nothing but an earlier output set aside (and nsp's
-/// lock file): a run killed between setting it aside and writing its own
-/// manifest.
-pub fn only_previous_output(dir: &Path) -> bool {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return false;
+/// Whether `dir` holds an earlier output set aside whole (its manifest
+/// moved last): a directory of nsp output even when a run killed at once,
+/// or a disk that filled, left no manifest of its own at the top.
+pub fn holds_previous_output(dir: &Path) -> bool {
+    outdir::is_nsp_manifest(&dir.join(PREVIOUS))
+}
+
+/// Refuses a `.nsp-previous` that is not nsp's to fill: one holding a
+/// `manifest.json` nsp did not write (a rename would replace it), or a
+/// symbolic link anywhere below it (a move would go behind it).
+pub(super) fn check_previous(dir: &Path) -> Result<(), OutDirError> {
+    let kept = dir.join(PREVIOUS);
+    let unsafe_because = |reason: String| OutDirError::Unsafe {
+        path: dir.to_path_buf(),
+        reason,
     };
-    let only = entries
-        .filter_map(Result::ok)
-        .all(|e| e.file_name() == PREVIOUS || e.file_name() == super::lock::LOCK_FILE);
-    only && outdir::is_nsp_manifest(&dir.join(PREVIOUS))
+    if !kept.is_dir() {
+        return Ok(());
+    }
+    let manifest = kept.join(MANIFEST);
+    if manifest.symlink_metadata().is_ok() && !outdir::is_nsp_manifest(&kept) {
+        return Err(unsafe_because(format!(
+            "{} is not nsp's; move it out of {PREVIOUS} first",
+            manifest.display()
+        )));
+    }
+    let mut folders = vec![kept];
+    while let Some(folder) = folders.pop() {
+        let entries = std::fs::read_dir(&folder).map_err(|source| OutDirError::Io {
+            path: folder.clone(),
+            source,
+        })?;
+        for e in entries.filter_map(Result::ok) {
+            let kind = e.file_type().map_err(|source| OutDirError::Io {
+                path: e.path(),
+                source,
+            })?;
+            if kind.is_symlink() {
+                return Err(unsafe_because(format!(
+                    "{} is a symbolic link; nsp moves its earlier output only into real folders",
+                    e.path().display()
+                )));
+            }
+            if kind.is_dir() {
+                folders.push(e.path());
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Whether the run whose manifest is in `dir` ended with output a user
@@ -179,9 +231,9 @@ mod tests {
         assert_eq!(read(&kept.join("report.json")), "moved");
         assert_eq!(read(&kept.join("tracing.gif")), "not yet moved");
         assert!(outdir::is_nsp_manifest(&kept));
-        assert!(only_previous_output(dir));
+        assert!(holds_previous_output(dir));
         p.discard().unwrap();
-        assert!(!only_previous_output(dir));
+        assert!(!holds_previous_output(dir));
         let p = set_aside(dir).unwrap();
         assert_eq!(p.kept(), None);
         assert!(!kept.exists());

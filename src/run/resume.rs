@@ -30,11 +30,20 @@ pub fn run_dir_of(ckpt: &Path) -> Option<PathBuf> {
 /// empty.
 pub fn default_out(ckpt: &Path, cycle: u64) -> PathBuf {
     let dir = checkpoint_dir(ckpt);
-    let base = run_dir_of(ckpt).unwrap_or_else(|| dir.canonicalize().unwrap_or(dir));
-    let name = base
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "nsp-out".into());
+    let mut base = run_dir_of(ckpt).unwrap_or_else(|| dir.canonicalize().unwrap_or(dir));
+    let name_of = |p: &Path| p.file_name().map(|n| n.to_string_lossy().into_owned());
+    let mut name = name_of(&base).unwrap_or_else(|| "nsp-out".into());
+    // An earlier output set aside inside DIR (DIR/.nsp-previous): beside
+    // DIR, as DIR-previous, not inside the directory a later run replaces.
+    if name == crate::record::previous::PREVIOUS {
+        if let Some(dir) = base.parent().map(Path::to_path_buf) {
+            name = format!(
+                "{}-previous",
+                name_of(&dir).unwrap_or_else(|| "nsp-out".into())
+            );
+            base = dir;
+        }
+    }
     let beside = base.parent().map(Path::to_path_buf).unwrap_or_default();
     let stem = format!("{name}-resumed-{cycle:06}");
     let free = |p: &PathBuf| !crate::record::outdir::is_non_empty(p) && !p.is_file();
