@@ -661,6 +661,8 @@ def compare(args):
         raise Unusable("report.json has no per_seed rows")
     if not names:
         raise Unusable("report.json lists no data files (an nsp before measurement data?)")
+    if not isinstance(names, dict):
+        raise Unusable("report.json's data.files is not an object")
     marks = report.get("marks") or []
     worst = 0
     for row in rows:
@@ -670,8 +672,6 @@ def compare(args):
         if lacking:
             raise Unusable(f"per_seed row of seed {row.get('seed')} lacks {', '.join(lacking[:3])}")
         seed = row["seed"]
-        if not isinstance(names, dict):
-            raise Unusable("report.json's data.files is not an object")
         d = load_seed(os.path.join(args.out, "data", f"seed_{seed}"), names, seed == rows[0]["seed"])
         got = recompute(d, report, row)
         first = flatten(report) if seed == rows[0]["seed"] else {}

@@ -407,17 +407,19 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
         awake: RefCell::new(None),
         link_counts: RefCell::new(None),
     };
-    match write_manifest(&job, &Ending::Running).and_then(|()| simulate_and_say(&job, &mut sim)) {
+    match write_manifest(&job, &Ending::Running)
+        .and_then(|()| simulate_and_write_ending(&job, &mut sim))
+    {
         Ok(ending @ Ending::Completed(_)) => {
             previous.discard_after_success();
             Ok(job.summary(&ending))
         }
         Ok(ending) => {
-            previous.say_kept();
+            previous.say_kept(true);
             Ok(job.summary(&ending))
         }
         Err(e) => {
-            previous.say_kept();
+            previous.say_kept(false);
             Err(e)
         }
     }
@@ -426,7 +428,7 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
 /// Simulates the job and writes the manifest of how it ended. Whatever
 /// failed, the directory says so; a manifest that cannot be written (a
 /// full disk) leaves the "running" one.
-fn simulate_and_say(job: &Job, sim: &mut Simulation) -> Result<Ending, RunError> {
+fn simulate_and_write_ending(job: &Job, sim: &mut Simulation) -> Result<Ending, RunError> {
     match simulate(job, sim) {
         Ok(ending) => {
             write_manifest(job, &ending)?;

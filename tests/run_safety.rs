@@ -574,9 +574,19 @@ fn a_run_that_fails_or_is_killed_keeps_the_output_it_replaces() {
     // from, yet the earlier output is kept until a run completes.
     let (code, err) = long_run_stopped_by("-INT");
     assert_eq!(code, 130, "{err}");
-    assert!(err.contains(".nsp-previous"), "{err}");
+    assert!(
+        err.contains(".nsp-previous") && err.contains("until the next run"),
+        "{err}"
+    );
     assert_eq!(manifest(&out)["status"], "interrupted");
     assert_eq!(files_below(&kept, "-"), earlier);
+    // A manifest at the top that nsp did not write is refused even so.
+    let interrupted = std::fs::read(out.join("manifest.json")).unwrap();
+    std::fs::write(out.join("manifest.json"), r#"{"name": "my web app"}"#).unwrap();
+    let (code, err) = nsp_in(&dir, &failing);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("does not look like nsp output"), "{err}");
+    std::fs::write(out.join("manifest.json"), interrupted).unwrap();
     assert_eq!(
         std::fs::read_to_string(out.join("notes.txt")).unwrap(),
         "mine"
@@ -601,8 +611,13 @@ fn a_run_that_fails_or_is_killed_keeps_the_output_it_replaces() {
         5
     );
     assert_eq!(files_below(&kept, "-"), earlier);
-    // A run that completes: the earlier output goes, and the interrupted
-    // run's too.
+    // The next run, as stderr said, keeps the interrupted run's output
+    // (resumable) in place of the older one, here when it fails.
+    let (code, err) = nsp_in(&dir, &failing);
+    assert_eq!(code, 1, "{err}");
+    assert_eq!(manifest(&kept)["status"], "interrupted");
+    assert!(kept.join("checkpoints").is_dir());
+    // A run that completes: the earlier output goes.
     let (code, err) = nsp_in(
         &dir,
         &[
@@ -1189,6 +1204,26 @@ fn force_never_follows_links_or_trusts_a_foreign_manifest() {
     assert_eq!(code, 2, "{err}");
     assert!(t.elapsed() < Duration::from_secs(20), "blocked on the FIFO");
     std::fs::remove_file(out.join(".nsp.lock")).unwrap();
+    // A file where one of nsp's folders would be: refused as not nsp
+    // output (exit 2), not an I/O error.
+    let plain = dir.join("plain");
+    std::fs::create_dir_all(&plain).unwrap();
+    std::fs::write(plain.join("data"), "mine").unwrap();
+    let (code, err) = nsp_in(
+        &dir,
+        &[
+            "run",
+            "--cycles",
+            "3",
+            "-q",
+            "--no-frames",
+            "--force",
+            "--out",
+            "plain",
+        ],
+    );
+    assert_eq!(code, 2, "{err}");
+    assert_eq!(std::fs::read_to_string(plain.join("data")).unwrap(), "mine");
     // A web app's manifest.json does not make a folder nsp output.
     let web = dir.join("web");
     std::fs::create_dir_all(web.join("record")).unwrap();

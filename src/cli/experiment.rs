@@ -108,7 +108,7 @@ fn run_into(
     let ended = run();
     match &ended {
         Ok(_) => previous.discard_after_success(),
-        Err(_) => previous.say_kept(),
+        Err(_) => previous.say_kept(false),
     }
     ended
 }

@@ -74,8 +74,34 @@ pub fn check_held(dir: &Path, replace: bool) -> Result<(), OutDirError> {
     if !replace {
         return Err(OutDirError::NotEmpty(dir.to_path_buf()));
     }
-    // nsp clears and writes its folders in place; one that is a link to
-    // somewhere else would make it delete and write there.
+    refuse_linked_folders(dir)?;
+    refuse_protected(dir)?;
+    // A manifest that is not nsp's (a web app's) is never replaced; without
+    // one, an earlier output set aside whole still marks the directory.
+    let foreign = dir.join(MANIFEST).symlink_metadata().is_ok() && !is_nsp_manifest(dir);
+    if foreign || !(is_nsp_manifest(dir) || super::previous::holds_previous_output(dir)) {
+        return Err(OutDirError::NotNspOutput(dir.to_path_buf()));
+    }
+    super::previous::check_previous(dir)?;
+    refuse_links_named_like_nsp_files(dir)?;
+    // A checkpoint folder with a user's file in it would stay, and a new
+    // checkpoint of that cycle could not take its place.
+    if let Some(file) = foreign_checkpoint_file(&dir.join("checkpoints")) {
+        return Err(OutDirError::Unsafe {
+            path: dir.to_path_buf(),
+            reason: format!(
+                "{} is not nsp's; move it out of the checkpoint folder first",
+                file.display()
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// Refuses a directory one of whose nsp folders is a symbolic link: nsp
+/// clears and writes its folders in place, and one that is a link to
+/// somewhere else would make it delete and write there.
+fn refuse_linked_folders(dir: &Path) -> Result<(), OutDirError> {
     let seeds = named_entries(&dir.join("data"))
         .unwrap_or_default()
         .into_iter()
@@ -87,14 +113,10 @@ pub fn check_held(dir: &Path, replace: bool) -> Result<(), OutDirError> {
         .chain(["checkpoints".into(), "data".into()])
         .chain(seeds)
         .collect();
-    // The earlier output set aside (super::previous) is written the same
-    // way, below its own folder.
+    // The folder an earlier output is set aside in (what lies below it:
+    // super::previous::check_previous).
     let previous = super::previous::PREVIOUS;
-    let set_aside = folders.iter().map(|f| match f.as_str() {
-        "" => previous.to_string(),
-        f => format!("{previous}/{f}"),
-    });
-    let folders: Vec<String> = folders.iter().cloned().chain(set_aside).collect();
+    let folders: Vec<String> = folders.into_iter().chain([previous.to_string()]).collect();
     if dir.join(previous).exists() && !dir.join(previous).is_dir() {
         return Err(OutDirError::Unsafe {
             path: dir.to_path_buf(),
@@ -116,23 +138,6 @@ pub fn check_held(dir: &Path, replace: bool) -> Result<(), OutDirError> {
             }
         }
     }
-    refuse_protected(dir)?;
-    super::previous::check_previous(dir)?;
-    refuse_links_named_like_nsp_files(dir)?;
-    if !is_nsp_manifest(dir) && !super::previous::holds_previous_output(dir) {
-        return Err(OutDirError::NotNspOutput(dir.to_path_buf()));
-    }
-    // A checkpoint folder with a user's file in it would stay, and a new
-    // checkpoint of that cycle could not take its place.
-    if let Some(file) = foreign_checkpoint_file(&dir.join("checkpoints")) {
-        return Err(OutDirError::Unsafe {
-            path: dir.to_path_buf(),
-            reason: format!(
-                "{} is not nsp's; move it out of the checkpoint folder first",
-                file.display()
-            ),
-        });
-    }
     Ok(())
 }
 
@@ -141,7 +146,8 @@ pub fn check_held(dir: &Path, replace: bool) -> Result<(), OutDirError> {
 /// `checkpoints/cycle_N`, `data/seed_S/...`): nsp would write through it,
 /// to wherever it points.
 fn refuse_links_named_like_nsp_files(dir: &Path) -> Result<(), OutDirError> {
-    let seeds = named_entries(&dir.join("data"))?
+    let seeds = named_entries(&dir.join("data"))
+        .unwrap_or_default()
         .into_iter()
         .filter(|(n, _)| numbered(n, "seed_", ""))
         .map(|(_, e)| e.path());
@@ -154,7 +160,8 @@ fn refuse_links_named_like_nsp_files(dir: &Path) -> Result<(), OutDirError> {
     places.push((dir.join("checkpoints"), cycle_folder));
     places.push((dir.join("links"), cycle_folder));
     for (folder, owns) in places {
-        for (name, entry) in named_entries(&folder)? {
+        // A file where a folder of nsp's would be holds no links.
+        for (name, entry) in named_entries(&folder).unwrap_or_default() {
             if entry.file_type().is_ok_and(|t| t.is_symlink()) && owns(&name) {
                 return Err(OutDirError::Unsafe {
                     path: dir.to_path_buf(),

@@ -29,14 +29,22 @@ impl Previous {
     }
 
     /// Says on stderr where the earlier output is kept, for a run that
-    /// ended without completing (nothing when there was none).
-    pub fn say_kept(&self) {
-        if let Some(kept) = &self.kept {
-            eprintln!(
-                "nsp: the earlier output is kept in {} until a run into this directory completes",
-                kept.display()
-            );
-        }
+    /// failed (`resumable: false`) or was interrupted with a checkpoint
+    /// (`true`: the next run sets this run's output aside in its place);
+    /// nothing when there was none.
+    pub fn say_kept(&self, resumable: bool) {
+        let Some(kept) = &self.kept else {
+            return;
+        };
+        let until = if resumable {
+            "until the next run into this directory starts (it then keeps this interrupted run's output instead; move the earlier one out to keep both)"
+        } else {
+            "until a run into this directory completes"
+        };
+        eprintln!(
+            "nsp: the earlier output is kept in {} {until}",
+            kept.display()
+        );
     }
 
     /// [`Previous::discard`] for a run that has completed: an earlier output

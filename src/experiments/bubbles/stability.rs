@@ -406,17 +406,17 @@ impl TorusLattice {
     /// symmetry, and then a mirror image is another lattice).
     fn same_but_orientation(&self, o: &TorusLattice, square: bool) -> bool {
         let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * x.abs().max(1.0);
+        // The square's eight symmetries, up to the sign a mode is named
+        // with (-k is k): the identity, a mirror, the swap of the axes and
+        // a quarter turn; an oblong sheet has the first two.
         let images: &[ModeMap] = &[
             |[m, n]| [m, n],
             |[m, n]| [-m, n],
-            |[m, n]| [m, -n],
             |[m, n]| [n, m],
             |[m, n]| [-n, m],
-            |[m, n]| [n, -m],
-            |[m, n]| [-n, -m],
         ];
-        let turns = if square { images.len() } else { 3 };
-        let mirrored = images[..turns].iter().any(|s| {
+        let maps = if square { images.len() } else { 2 };
+        let mirrored = images[..maps].iter().any(|s| {
             let mut key = self.modes.map(|k| sign_canonical(s(k)));
             key.sort();
             key == o.mode_set()

@@ -164,7 +164,7 @@ pub fn run(opts: &ExperimentOptions, default_seed: u64) -> Result<UniformOutcome
     })
 }
 
-/// The uniform sheet's figure: the three sheets at the end (weighted and
+/// The uniform sheet's figure: the three sheets as they formed (weighted and
 /// probabilistic growth, the Kohonen-style network), bubble centres marked,
 /// under `title`; below them lambda_max against the calibration with the
 /// measured contrasts.
@@ -175,7 +175,9 @@ fn draw(
     measured: &MeasuredOnset,
     lambda_curve: &[[f64; 2]],
 ) -> Result<image::RgbaImage, ExperimentError> {
-    let last = |r: &uniform::SheetRun| r.samples.first().map(|s| s.1.clone()).unwrap_or_default();
+    // Each sheet as its formation ended: its first sample (a lattice run
+    // takes a second after the drift control, which the figure leaves out).
+    let formed = |r: &uniform::SheetRun| r.samples.first().map(|s| s.1.clone()).unwrap_or_default();
     // Each sheet at its own size: the Kohonen-style network keeps its
     // file's sheet when the thesis' sheet is set to another.
     let names = [
@@ -186,7 +188,7 @@ fn draw(
     let panels = runs
         .iter()
         .zip(names)
-        .map(|(r, name)| marked_torus_plot(&last(r), r.width, r.height, name))
+        .map(|(r, name)| marked_torus_plot(&formed(r), r.width, r.height, name))
         .collect();
     let curve = plot::line_plot_image(
         &format!(
