@@ -1206,22 +1206,25 @@ fn force_never_follows_links_or_trusts_a_foreign_manifest() {
     std::fs::remove_file(out.join(".nsp.lock")).unwrap();
     // A file where one of nsp's folders would be: refused as not nsp
     // output (exit 2), not an I/O error.
+    let force_into = |out: &str| {
+        nsp_in(
+            &dir,
+            &[
+                "run",
+                "--cycles",
+                "3",
+                "-q",
+                "--no-frames",
+                "--force",
+                "--out",
+                out,
+            ],
+        )
+    };
     let plain = dir.join("plain");
     std::fs::create_dir_all(&plain).unwrap();
     std::fs::write(plain.join("data"), "mine").unwrap();
-    let (code, err) = nsp_in(
-        &dir,
-        &[
-            "run",
-            "--cycles",
-            "3",
-            "-q",
-            "--no-frames",
-            "--force",
-            "--out",
-            "plain",
-        ],
-    );
+    let (code, err) = force_into("plain");
     assert_eq!(code, 2, "{err}");
     assert_eq!(std::fs::read_to_string(plain.join("data")).unwrap(), "mine");
     // A web app's manifest.json does not make a folder nsp output.
@@ -1230,19 +1233,7 @@ fn force_never_follows_links_or_trusts_a_foreign_manifest() {
     std::fs::write(web.join("manifest.json"), r#"{"name": "my pwa"}"#).unwrap();
     std::fs::write(web.join("record/survey.npy"), "mine").unwrap();
     let before = contents(&web);
-    let (code, err) = nsp_in(
-        &dir,
-        &[
-            "run",
-            "--cycles",
-            "3",
-            "-q",
-            "--no-frames",
-            "--force",
-            "--out",
-            "web",
-        ],
-    );
+    let (code, err) = force_into("web");
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("does not look like nsp output"), "{err}");
     assert_eq!(contents(&web), before);
