@@ -83,7 +83,7 @@ fn run_into(
     outdir::check(out, replace).map_err(input)?;
     let _lock = nsp::record::lock::OutputLock::acquire(out).map_err(input)?;
     outdir::check_held(out, replace).map_err(input)?;
-    // The earlier output stays (set aside) until this run has ended.
+    // The earlier output stays (set aside) until this run has completed.
     let previous = nsp::record::previous::set_aside(out)?;
     // The manifest marks the directory as nsp output from the start.
     let manifest = |status: &str| {

@@ -17,7 +17,7 @@ pub const PREVIOUS: &str = ".nsp-previous";
 
 /// The earlier output of a directory a run is replacing, if it had one.
 #[derive(Debug)]
-#[must_use = "discard the earlier output once the run has ended with its own"]
+#[must_use = "discard the earlier output once the run has completed"]
 pub struct Previous {
     kept: Option<PathBuf>,
 }
@@ -59,9 +59,9 @@ impl Previous {
         }
     }
 
-    /// The new run has completed: the earlier output is
-    /// removed (nsp's files by name; anything else in the folder stays, and
-    /// with it the folder).
+    /// The new run has completed: the earlier output is removed (nsp's
+    /// files by name; anything else in the folder stays, and with it the
+    /// folder).
     pub fn discard(self) -> Result<(), OutDirError> {
         let Some(kept) = self.kept else {
             return Ok(());
