@@ -148,8 +148,9 @@ fn tracing_model(v: &Value) -> Result<(), String> {
     let least = super::tracing::least_cycles();
     if m.cycles < least {
         return Err(format!(
-            "cycles: tracing's full run draws Figure 41's frames up to cycle {}, so it runs at least {least} cycles (--quick runs its own 160), got {}",
+            "cycles: tracing's full run draws Figure 41's frames up to cycle {}, so it runs at least {least} cycles (--quick runs its own {}), got {}",
             least - 1,
+            super::tracing::QUICK_CYCLES,
             m.cycles
         ));
     }

@@ -98,15 +98,22 @@ pub fn check_held(dir: &Path, replace: bool) -> Result<(), OutDirError> {
     Ok(())
 }
 
+/// The names of an experiment's seed folders, `data/seed_S` (none when
+/// `data` is absent or not a folder).
+fn seed_folders(dir: &Path) -> Vec<String> {
+    named_entries(&dir.join("data"))
+        .unwrap_or_default()
+        .into_iter()
+        .map(|(n, _)| n)
+        .filter(|n| numbered(n, "seed_", ""))
+        .collect()
+}
+
 /// Refuses a directory one of whose nsp folders is a symbolic link: nsp
 /// clears and writes its folders in place, and one that is a link to
 /// somewhere else would make it delete and write there.
 fn refuse_linked_folders(dir: &Path) -> Result<(), OutDirError> {
-    let seeds = named_entries(&dir.join("data"))
-        .unwrap_or_default()
-        .into_iter()
-        .filter(|(n, _)| numbered(n, "seed_", ""))
-        .map(|(n, _)| format!("data/{n}"));
+    let seeds = seed_folders(dir).into_iter().map(|n| format!("data/{n}"));
     let folders: Vec<String> = FOLDERS
         .iter()
         .map(|f| f.path.to_string())
@@ -146,11 +153,9 @@ fn refuse_linked_folders(dir: &Path) -> Result<(), OutDirError> {
 /// `checkpoints/cycle_N`, `data/seed_S/...`): nsp would write through it,
 /// to wherever it points.
 fn refuse_links_named_like_nsp_files(dir: &Path) -> Result<(), OutDirError> {
-    let seeds = named_entries(&dir.join("data"))
-        .unwrap_or_default()
+    let seeds = seed_folders(dir)
         .into_iter()
-        .filter(|(n, _)| numbered(n, "seed_", ""))
-        .map(|(_, e)| e.path());
+        .map(|n| dir.join("data").join(n));
     let mut places: Vec<(PathBuf, NameTest)> = FOLDERS
         .iter()
         .map(|f| (dir.join(f.path), f.owns))
@@ -260,14 +265,21 @@ pub fn identity(path: &Path) -> Option<(u64, u64)> {
 /// Whether `dir/MANIFEST` is one nsp wrote: a JSON object with an
 /// `nsp_version` (a web app's `manifest.json` is not).
 pub fn is_nsp_manifest(dir: &Path) -> bool {
+    nsp_manifest(dir).is_some()
+}
+
+/// `dir/MANIFEST` when it is one nsp wrote (see [`is_nsp_manifest`]).
+pub(super) fn nsp_manifest(dir: &Path) -> Option<serde_json::Value> {
     let path = dir.join(MANIFEST);
     let small = std::fs::symlink_metadata(&path)
         .is_ok_and(|m| m.is_file() && m.len() <= super::manifest::MAX_BYTES);
-    small
-        && std::fs::read(&path)
-            .ok()
-            .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
-            .is_some_and(|v| v.get("nsp_version").is_some_and(|n| n.is_string()))
+    if !small {
+        return None;
+    }
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).ok()?).ok()?;
+    v.get("nsp_version")
+        .is_some_and(|n| n.is_string())
+        .then_some(v)
 }
 
 /// What nsp writes in one folder of an output directory.

@@ -161,14 +161,9 @@ pub(super) fn check_previous(dir: &Path) -> Result<(), OutDirError> {
 /// Whether the run whose manifest is in `dir` ended with output a user
 /// keeps: `completed`, or `interrupted` (which can be resumed).
 fn ended_with_output(dir: &Path) -> bool {
-    if !outdir::is_nsp_manifest(dir) {
-        return false;
-    }
-    let status = std::fs::read(dir.join(MANIFEST))
-        .ok()
-        .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
-        .and_then(|v| v.get("status").and_then(|s| s.as_str()).map(String::from));
-    matches!(status.as_deref(), Some("completed" | "interrupted"))
+    let manifest = outdir::nsp_manifest(dir);
+    let status = manifest.as_ref().and_then(|m| m.get("status")?.as_str());
+    matches!(status, Some("completed" | "interrupted"))
 }
 
 #[cfg(test)]

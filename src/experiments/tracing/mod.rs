@@ -520,6 +520,9 @@ impl FramePlan {
     }
 }
 
+/// The cycles of a `--quick` run, whatever the file says.
+pub(crate) const QUICK_CYCLES: u64 = 160;
+
 /// The fewest cycles a full run may be set to: its Figure 41 frames all
 /// drawn (fewer left the figure out, and 0 every trace undefined).
 pub(crate) fn least_cycles() -> u64 {
@@ -637,7 +640,11 @@ pub fn report(opts: &ExperimentOptions) -> Result<Report, ExperimentError> {
     let seed = opts.seed_or(base["seed"].as_u64().unwrap_or(1991));
     base["seed"] = json!(seed);
     let model = Model::from_value(base.clone()).map_err(ExperimentError::failed)?;
-    let cycles: u64 = if opts.quick { 160 } else { model.cycles };
+    let cycles: u64 = if opts.quick {
+        QUICK_CYCLES
+    } else {
+        model.cycles
+    };
     let visual = model
         .area_index("visual")
         .ok_or_else(|| ExperimentError::Failed("the tracing model has no area visual".into()))?;
